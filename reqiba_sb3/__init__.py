@@ -1,0 +1,32 @@
+"""REQIBA for Gymnasium and Stable-Baselines3.
+
+``import reqiba_sb3`` registers the ``Reqiba-v0`` environment (without importing torch). The
+torch-based parts (``DoubleDQN``, policies, callbacks) are imported on first attribute access.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.registration import ENV_ID, register_envs
+
+__version__ = "0.1.0"
+
+register_envs()
+
+# Lazy attributes: name -> module that defines it (imported on first use, they need torch).
+_LAZY = {
+    "DoubleDQN": "reqiba_sb3.algorithms",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'reqiba_sb3' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+__all__ = ["ENV_ID", "ReqibaConfig", "__version__", "register_envs", *_LAZY]

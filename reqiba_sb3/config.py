@@ -1,0 +1,217 @@
+"""The scenario configuration: one frozen, validated dataclass (paper Tables I and II).
+
+Units: metres, seconds, watts. Angles are given in degrees only in fields ending in ``_deg``;
+the derived properties (``beamwidth_rad``, ...) are in radians, as used inside the code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
+
+
+@dataclass(frozen=True)
+class ReqibaConfig:
+    """Scenario of the paper (Section III, Table I) plus the REQIBA sizes of Table II.
+
+    Every field is validated at construction; an invalid value raises ``ValueError`` naming the
+    field, the value and the allowed range.
+
+    :param area_m: side of the square simulation area centred on the origin (m).
+    :param carrier_hz: carrier frequency (Hz); informative, the path loss uses ``near_field_loss_db``.
+    :param building_density_per_km2: ITU-R P.1410 building density beta (buildings / km^2).
+    :param building_coverage: fraction delta of the ground covered by buildings, in (0, 1).
+    :param building_height_scale_m: Rayleigh scale kappa of the building heights (m).
+    :param uav_speed_mps: UAV horizontal speed (m/s).
+    :param alpha_los: path-loss exponent of line-of-sight links.
+    :param alpha_nlos: path-loss exponent of non-line-of-sight links.
+    :param bs_power_w: base-station transmit power p (W).
+    :param near_field_loss_db: near-field path loss c (dB, negative).
+    :param bs_antenna_elements: elements N_t of each BS's vertical uniform linear array.
+    :param noise_w: noise power sigma^2 (W).
+    :param handover_penalty: tau in [0, 1]; the reward of a handover step is tau * log2(1+SINR).
+    :param bs_height_m: base-station height gamma_G (m).
+    :param bs_density_per_km2: Poisson intensity lambda of the base stations (BS / km^2).
+    :param uav_height_m: UAV height gamma (m).
+    :param beamwidth_deg: horizontal and vertical beamwidth omega of the UAV antenna (degrees).
+    :param episode_steps: decisions T per episode.
+    :param step_s: duration of one decision (s).
+    :param n_candidates: zeta, candidate BSs per step (even: zeta/2 closest + zeta/2 strongest).
+    :param n_interferers: xi, interferers listed per candidate in the observation.
+    :param turn_probability: probability per step that the heading turns by +-30 degrees.
+    :param fixed_heading: if True the heading is always 0 (the paper authors' set-up), otherwise
+        it is drawn uniformly in [0, 2*pi) each episode.
+    :param initial_association: association before the first decision: "random" (a random
+        candidate of step 0), "closest" or "strongest".
+    """
+
+    area_m: float = 5000.0
+    carrier_hz: float = 2e9
+    building_density_per_km2: float = 300.0
+    building_coverage: float = 0.5
+    building_height_scale_m: float = 20.0
+    uav_speed_mps: float = 10.0
+    alpha_los: float = 2.1
+    alpha_nlos: float = 4.0
+    bs_power_w: float = 40.0
+    near_field_loss_db: float = -38.4
+    bs_antenna_elements: int = 8
+    noise_w: float = 8e-13
+    handover_penalty: float = 0.5
+    bs_height_m: float = 30.0
+    bs_density_per_km2: float = 5.0
+    uav_height_m: float = 100.0
+    beamwidth_deg: float = 45.0
+    episode_steps: int = 100
+    step_s: float = 1.0
+    n_candidates: int = 10
+    n_interferers: int = 125
+    turn_probability: float = 0.0
+    fixed_heading: bool = False
+    initial_association: str = "random"
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            # validated and normalised (ints stored as int, floats as float)
+            object.__setattr__(self, f.name, _validate(f.name, getattr(self, f.name)))
+        if self.n_candidates % 2:
+            raise ValueError(
+                f"n_candidates={self.n_candidates!r} is invalid: it must be even "
+                "(zeta/2 closest + zeta/2 strongest candidates)"
+            )
+        half_path = 0.5 * (self.episode_steps - 1) * self.uav_speed_mps * self.step_s
+        if half_path > self.area_m / 2:
+            raise ValueError(
+                f"uav_speed_mps={self.uav_speed_mps!r} with episode_steps={self.episode_steps!r} and "
+                f"step_s={self.step_s!r} gives a {2 * half_path:g} m straight path, which does not fit in "
+                f"area_m={self.area_m!r}: allowed (episode_steps-1)*uav_speed_mps*step_s <= area_m"
+            )
+
+    # ------------------------------------------------------------------ derived quantities
+    @property
+    def beamwidth_rad(self) -> float:
+        """Beamwidth omega (rad)."""
+        return math.radians(self.beamwidth_deg)
+
+    @property
+    def near_field_loss(self) -> float:
+        """Near-field path loss c as a linear factor."""
+        return 10.0 ** (self.near_field_loss_db / 10.0)
+
+    @property
+    def height_difference_m(self) -> float:
+        """Delta gamma = uav_height_m - bs_height_m (m)."""
+        return self.uav_height_m - self.bs_height_m
+
+    @property
+    def area_km2(self) -> float:
+        """Simulation area (km^2)."""
+        return (self.area_m / 1000.0) ** 2
+
+    @property
+    def max_uav_radius_m(self) -> float:
+        """Upper bound of the UAV's horizontal distance from the origin over any episode (m)."""
+        length = (self.episode_steps - 1) * self.uav_speed_mps * self.step_s
+        return 1.5 * length if self.turn_probability > 0 else 0.5 * length
+
+    @property
+    def episode_duration_s(self) -> float:
+        """Duration of one episode, T * step_s (s)."""
+        return self.episode_steps * self.step_s
+
+    # ------------------------------------------------------------------ constructors / dicts
+    @classmethod
+    def paper(cls) -> ReqibaConfig:
+        """The paper's baseline values (Tables I and II)."""
+        return cls()
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain ``dict`` of the fields (YAML/JSON friendly)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ReqibaConfig:
+        """Build from a mapping; unknown keys raise ``ValueError`` naming them."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f"unknown ReqibaConfig field(s) {unknown}: allowed fields are {sorted(names)}")
+        return cls(**dict(values))
+
+    def replace(self, **changes: Any) -> ReqibaConfig:
+        """A copy with some fields changed (validated like the constructor)."""
+        return ReqibaConfig.from_dict({**self.to_dict(), **changes})
+
+
+_INF = math.inf
+# field: (kind, low, high, low_inclusive, high_inclusive)
+_RULES: dict[str, tuple[str, float, float, bool, bool]] = {
+    "area_m": ("float", 0.0, _INF, False, False),
+    "carrier_hz": ("float", 0.0, _INF, False, False),
+    "building_density_per_km2": ("float", 0.0, _INF, False, False),
+    "building_coverage": ("float", 0.0, 1.0, False, False),
+    "building_height_scale_m": ("float", 0.0, _INF, True, False),
+    "uav_speed_mps": ("float", 0.0, _INF, True, False),
+    "alpha_los": ("float", 0.0, _INF, False, False),
+    "alpha_nlos": ("float", 0.0, _INF, False, False),
+    "bs_power_w": ("float", 0.0, _INF, False, False),
+    "near_field_loss_db": ("float", -_INF, 0.0, False, True),
+    "bs_antenna_elements": ("int", 1, _INF, True, False),
+    "noise_w": ("float", 0.0, _INF, False, False),
+    "handover_penalty": ("float", 0.0, 1.0, True, True),
+    "bs_height_m": ("float", 0.0, _INF, False, False),
+    "bs_density_per_km2": ("float", 0.0, _INF, False, False),
+    "uav_height_m": ("float", 0.0, _INF, False, False),
+    "beamwidth_deg": ("float", 0.0, 90.0, False, True),
+    "episode_steps": ("int", 1, _INF, True, False),
+    "step_s": ("float", 0.0, _INF, False, False),
+    "n_candidates": ("int", 2, _INF, True, False),
+    "n_interferers": ("int", 1, _INF, True, False),
+    "turn_probability": ("float", 0.0, 1.0, True, True),
+    "fixed_heading": ("bool", 0, 0, True, True),
+    "initial_association": ("str", 0, 0, True, True),
+}
+
+
+def _range_text(low: float, high: float, low_inc: bool, high_inc: bool) -> str:
+    left = "[" if low_inc else "("
+    right = "]" if high_inc else ")"
+    return f"{left}{low:g}, {high:g}{right}"
+
+
+def _validate(name: str, value: Any) -> Any:
+    """Check one field; return it normalised to its kind (raise ``ValueError`` otherwise)."""
+    kind, low, high, low_inc, high_inc = _RULES[name]
+    if kind == "bool":
+        if not isinstance(value, bool | np.bool_):
+            raise ValueError(f"{name}={value!r} is invalid: allowed values are True or False")
+        return bool(value)
+    if kind == "str":
+        if value not in INITIAL_ASSOCIATIONS:
+            raise ValueError(f"{name}={value!r} is invalid: allowed values are {list(INITIAL_ASSOCIATIONS)}")
+        return str(value)
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(
+            f"{name}={value!r} is invalid: expected a {kind} in {_range_text(low, high, low_inc, high_inc)}"
+        )
+    if math.isnan(value):
+        raise ValueError(
+            f"{name}={value!r} is invalid: NaN is not allowed, expected a value in "
+            f"{_range_text(low, high, low_inc, high_inc)}"
+        )
+    if kind == "int" and not float(value).is_integer():
+        raise ValueError(
+            f"{name}={value!r} is invalid: expected an integer in {_range_text(low, high, low_inc, high_inc)}"
+        )
+    ok_low = value >= low if low_inc else value > low
+    ok_high = value <= high if high_inc else value < high
+    if not (ok_low and ok_high):
+        raise ValueError(f"{name}={value!r} is out of range: allowed {_range_text(low, high, low_inc, high_inc)}")
+    return int(value) if kind == "int" else float(value)

@@ -1,0 +1,140 @@
+"""Channel model of the paper (Section III, SPEC section 3), vectorised over NumPy arrays.
+
+Units: metres, radians, watts. Every function broadcasts over its array arguments.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from reqiba_sb3.config import ReqibaConfig
+
+FloatArray = NDArray[np.float64]
+
+#: ``|sin(phi)|`` below which the ULA pattern is replaced by its limit ``N_t`` (relative error < 1e-20).
+_SMALL_SIN = 1e-10
+
+
+def elevation_rad(horizontal_m: ArrayLike, height_difference_m: float) -> FloatArray:
+    """Elevation ``phi = arctan(dgamma / r)`` of the UAV seen from a BS (rad, in [-pi/2, pi/2]).
+
+    :param horizontal_m: horizontal BS-UAV distance r (m), >= 0.
+    :param height_difference_m: dgamma = UAV height - BS height (m).
+    """
+    return np.arctan2(height_difference_m, np.asarray(horizontal_m, dtype=np.float64))
+
+
+def bs_antenna_gain(phi_rad: ArrayLike, n_elements: int) -> FloatArray:
+    """Vertical gain mu(phi) of an N_t-element ULA with no downtilt (linear, in [0, N_t]).
+
+    ``mu(phi) = sin^2(N_t*pi/2*sin phi) / (N_t * sin^2(pi/2*sin phi))``, equal to N_t at phi = 0.
+
+    :param phi_rad: elevation angle (rad).
+    :param n_elements: number of array elements N_t.
+    """
+    s = np.sin(np.asarray(phi_rad, dtype=np.float64))
+    small = np.abs(s) < _SMALL_SIN
+    s_safe = np.where(small, 1.0, s)
+    num = np.sin(n_elements * np.pi / 2 * s_safe) ** 2
+    den = n_elements * np.sin(np.pi / 2 * s_safe) ** 2
+    return np.where(small, float(n_elements), num / den)
+
+
+def uav_antenna_gain(beamwidth_rad: float) -> float:
+    """Main-lobe gain eta(omega) = 16*pi/omega^2 of the UAV's directional antenna (linear).
+
+    :param beamwidth_rad: beamwidth omega (rad).
+    """
+    return 16.0 * np.pi / beamwidth_rad**2
+
+
+def omni_power_w(horizontal_m: ArrayLike, los: ArrayLike, config: ReqibaConfig) -> FloatArray:
+    """Power received by the UAV's omni-directional antenna (gain 1) from a BS (W).
+
+    ``p * mu(phi) * c * (r^2 + dgamma^2)^(-alpha_z/2)``, alpha_z = alpha_los on LoS links.
+
+    :param horizontal_m: horizontal BS-UAV distance r (m).
+    :param los: True where the link is line-of-sight (broadcast with ``horizontal_m``).
+    :param config: the scenario configuration.
+    """
+    r = np.asarray(horizontal_m, dtype=np.float64)
+    dgamma = config.height_difference_m
+    alpha = np.where(np.asarray(los, dtype=bool), config.alpha_los, config.alpha_nlos)
+    mu = bs_antenna_gain(elevation_rad(r, dgamma), config.bs_antenna_elements)
+    return config.bs_power_w * mu * config.near_field_loss * (r * r + dgamma * dgamma) ** (-alpha / 2.0)
+
+
+def ring_radii(phi_s_rad: ArrayLike, height_difference_m: float, beamwidth_rad: float) -> tuple[FloatArray, FloatArray]:
+    """Inner and outer radius (u, v) of the ground ring illuminated when pointing at BS s (m).
+
+    - ``v = |dg| / tan(|phi_s| - w/2)`` if ``w/2 < |phi_s| < pi/2 - w/2``;
+      ``v = |dg| / tan(pi/2 - w)`` if ``|phi_s| >= pi/2 - w/2``; ``inf`` otherwise
+      (and ``inf`` where that tangent is 0, i.e. w = 90 deg).
+    - ``u = |dg| / tan(|phi_s| + w/2)`` if ``|phi_s| < pi/2 - w/2``; 0 otherwise.
+
+    :param phi_s_rad: elevation of the serving BS (rad).
+    :param height_difference_m: dgamma (m).
+    :param beamwidth_rad: beamwidth w (rad).
+    """
+    a = np.abs(np.asarray(phi_s_rad, dtype=np.float64))
+    dg = abs(height_difference_m)
+    half = beamwidth_rad / 2.0
+    top = np.pi / 2.0 - half
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v_mid = dg / np.tan(a - half)
+        tan_top = np.tan(np.pi / 2.0 - beamwidth_rad)
+        v_top = dg / tan_top if tan_top > 0 else np.inf
+        v = np.where((a > half) & (a < top), v_mid, np.where(a >= top, v_top, np.inf))
+        u = np.where(a < top, dg / np.tan(a + half), 0.0)
+    return u, v
+
+
+def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
+    """Wrap angles to [-pi, pi) (rad)."""
+    return (np.asarray(angle_rad, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def illuminated_mask(
+    serving: ArrayLike,
+    horizontal_m: FloatArray,
+    bearing_rad: FloatArray,
+    height_difference_m: float,
+    beamwidth_rad: float,
+) -> NDArray[np.bool_]:
+    """Which BSs lie in the ring sector W_s illuminated when the UAV points at BS ``s``.
+
+    The sector has angular half-width w/2 about the bearing to s and radii ``u <= r <= v``
+    (:func:`ring_radii`). The serving BS itself is excluded.
+
+    :param serving: BS index s, shape ``S`` (any leading shape), indexing the last axis below.
+    :param horizontal_m: horizontal distances of all N BSs, shape ``S + (N,)`` or ``(N,)`` (m).
+    :param bearing_rad: bearings of all N BSs from the UAV, same shape as ``horizontal_m`` (rad).
+    :param height_difference_m: dgamma (m).
+    :param beamwidth_rad: beamwidth w (rad).
+    :return: boolean mask of shape ``S + (N,)``.
+    """
+    s = np.asarray(serving, dtype=np.intp)
+    r = np.broadcast_to(horizontal_m, s.shape + horizontal_m.shape[-1:])
+    b = np.broadcast_to(bearing_rad, r.shape)
+    r_s = np.take_along_axis(r, s[..., None], axis=-1)
+    b_s = np.take_along_axis(b, s[..., None], axis=-1)
+    u, v = ring_radii(elevation_rad(r_s, height_difference_m), height_difference_m, beamwidth_rad)
+    inside = (r >= u) & (r <= v) & (np.abs(wrap_angle(b - b_s)) <= beamwidth_rad / 2.0)
+    not_self = np.arange(r.shape[-1]) != s[..., None]
+    return inside & not_self
+
+
+def throughput(sinr: ArrayLike) -> FloatArray:
+    """Shannon spectral efficiency log2(1 + SINR) (bit/s/Hz)."""
+    return np.log2(1.0 + np.asarray(sinr, dtype=np.float64))
+
+
+def to_dbm(power_w: ArrayLike) -> FloatArray:
+    """Watts to dBm."""
+    return 10.0 * np.log10(np.asarray(power_w, dtype=np.float64)) + 30.0
+
+
+def to_db(ratio: ArrayLike) -> FloatArray:
+    """Linear ratio to dB."""
+    return 10.0 * np.log10(np.asarray(ratio, dtype=np.float64))

@@ -1,0 +1,319 @@
+"""The ``Reqiba-v0`` Gymnasium environment (SPEC section 4)."""
+
+from __future__ import annotations
+
+import math
+import operator
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.scenario import Scenario
+
+#: Powers are reported in dBm with this floor: the BS array pattern has exact nulls (0 W).
+POWER_FLOOR_DBM = -250.0
+#: ``info`` key holding the episode summary on the last step.
+EPISODE_INFO_KEY = "reqiba_episode"
+
+
+class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
+    """A UAV flying over a city picks, every step, the base station (BS) to associate with.
+
+    The world of each episode (paper Section III) is a Poisson field of BSs at height
+    ``bs_height_m``, an ITU-R P.1410 building grid with Rayleigh heights, and a UAV flying a
+    straight (optionally randomly turning) line at ``uav_height_m``. The UAV senses every BS with an
+    omni antenna and communicates through a steerable directional antenna pointed at its serving
+    BS; only the BSs in the illuminated ring sector interfere.
+
+    **Action space** ``Discrete(zeta)``: the candidate slot to associate with for this step.
+    Slots ``0..zeta/2-1`` are the zeta/2 closest BSs (by horizontal distance, closest first),
+    slots ``zeta/2..zeta-1`` the zeta/2 strongest by omni received power (strongest first). A BS
+    can fill a slot in both halves (duplicates kept, as in the paper).
+
+    **Observation space** ``Dict`` of float32 arrays:
+
+    ============================  ============  ===========================================================
+    key                           shape         meaning
+    ============================  ============  ===========================================================
+    ``height_m``                  (1,)          UAV height gamma (m)
+    ``signal_power_dbm``          (zeta,)       omni received power of each slot's BS (dBm, floor -250)
+    ``serving``                   (zeta,)       1 where the slot's BS is the current association
+    ``candidate_distance_m``      (zeta,)       horizontal distance of each slot's BS (m)
+    ``candidate_los``             (zeta,)       1 where the slot's BS has line of sight
+    ``interferer_distance_m``     (zeta, xi)    row i: horizontal distances of the xi closest BSs in the
+                                                sector illuminated when pointing at slot i (closest first)
+    ``interferer_los``            (zeta, xi)    line of sight of those interferers
+    ``interferer_mask``           (zeta, xi)    1 on real entries, 0 on empty ones (distance and LoS 0)
+    ``final_step``                (1,)          1 on the last decision of the episode
+    ============================  ============  ===========================================================
+
+    **Reward**: ``log2(1 + SINR)`` of the chosen link (bit/s/Hz), times ``handover_penalty`` when
+    the chosen BS differs from the previous association (a handover).
+
+    **Episode**: ``episode_steps`` decisions; ``terminated=True`` after the last one (the final-step
+    flag is in the state); never truncated. The observation returned with ``terminated`` repeats
+    the last decision's candidates with the updated association.
+
+    **Info** (every step): ``bs_id``, ``handover``, ``sinr_db`` and ``throughput`` of the link just
+    chosen, ``step`` (the index of the next decision), and for the candidates of the returned
+    observation: ``candidate_bs``, ``candidate_sinr`` (true directional SINR, linear),
+    ``candidate_distance_m`` and ``candidate_omni_sinr`` (linear). On the last step
+    ``info["reqiba_episode"]`` holds the episode summary (see :meth:`_episode_summary`).
+
+    ``reset(options={"scenario": scenario})`` runs an episode on a given :class:`Scenario` (its
+    config must equal the env's). ``env.unwrapped.scenario`` is the current episode's world.
+
+    :param config: the scenario configuration; alternatively pass its fields as keyword arguments
+        (e.g. ``gymnasium.make("Reqiba-v0", uav_height_m=50)``), not both.
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}  # noqa: RUF012
+
+    def __init__(self, config: ReqibaConfig | None = None, render_mode: str | None = None, **kwargs: Any) -> None:
+        if config is not None and kwargs:
+            raise ValueError(f"pass either config or config fields, not both (got fields {sorted(kwargs)})")
+        if config is None:
+            config = ReqibaConfig.from_dict(kwargs)
+        elif not isinstance(config, ReqibaConfig):
+            config = ReqibaConfig.from_dict(dict(config))
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r} is not supported: allowed {self.metadata['render_modes']} or None"
+            )
+        self.config = config
+        self.render_mode = render_mode
+        self.action_space = spaces.Discrete(config.n_candidates)
+        self.observation_space = _observation_space(config)
+        self.scenario: Scenario | None = None
+        self._t = 0
+        self._done = True
+        self._serving = -1
+        self._initial_bs = -1
+        self._renderer: Any = None
+        self._history: list[int] = []
+        self._totals = np.zeros(4)  # reward, penalty-free rate, handovers, sum of SINR dB
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        scenario = options.pop("scenario", None)
+        if options:
+            raise ValueError(f"unknown reset option(s) {sorted(options)}: allowed ['scenario']")
+        if scenario is None:
+            scenario = Scenario.generate(self.config, self.np_random)
+        elif not isinstance(scenario, Scenario) or scenario.config != self.config:
+            raise ValueError("options['scenario'] must be a Scenario built with this env's config")
+        self.scenario = scenario
+        self._prepare_episode(scenario)
+        mode = self.config.initial_association
+        if mode == "random":
+            slot = int(self.np_random.integers(self.config.n_candidates))
+        else:
+            slot = 0 if mode == "closest" else self.config.n_candidates // 2
+        self._initial_bs = int(self._cand[0, slot])
+        self._serving = self._initial_bs
+        self._t = 0
+        self._done = False
+        self._history = []
+        self._totals[:] = 0.0
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(0), self._candidate_info(0)
+
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self._done:
+            raise RuntimeError("step() called on a finished episode (or before reset()): call reset() first")
+        slot = self._slot(action)
+        t = self._t
+        bs = int(self._cand[t, slot])
+        handover = bs != self._serving
+        sinr = float(self._cand_sinr[t, slot])
+        rate = math.log2(1.0 + sinr)
+        reward = rate * (self.config.handover_penalty if handover else 1.0)
+        self._serving = bs
+        self._history.append(bs)
+        self._totals += (reward, rate, float(handover), 10.0 * math.log10(sinr) if sinr > 0 else -np.inf)
+        self._t = t + 1
+        terminated = self._t >= self.config.episode_steps
+        obs_t = t if terminated else self._t
+        info = self._candidate_info(obs_t)
+        info.update(
+            bs_id=bs,
+            handover=bool(handover),
+            sinr_db=float(10.0 * np.log10(sinr)) if sinr > 0 else -np.inf,
+            throughput=rate,
+            step=self._t,
+        )
+        if terminated:
+            self._done = True
+            info[EPISODE_INFO_KEY] = self._episode_summary()
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(obs_t), float(reward), terminated, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None: pass render_mode='rgb_array' or 'human'")
+            return None
+        if self.scenario is None:
+            raise RuntimeError("render() called before reset()")
+        from reqiba_sb3.envs.rendering import ScenarioRenderer
+
+        if self._renderer is None:
+            self._renderer = ScenarioRenderer(human=self.render_mode == "human")
+        step = min(self._t, self.config.episode_steps - 1)
+        frame = self._renderer.draw(self.scenario, step, self._serving, self._history)
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def t(self) -> int:
+        """Index of the next decision (0..T; T once the episode has ended)."""
+        return self._t
+
+    @property
+    def serving_bs(self) -> int:
+        """Id of the current association (the initial one before the first step)."""
+        return self._serving
+
+    @property
+    def initial_bs(self) -> int:
+        """Id of the association before the first decision of this episode."""
+        return self._initial_bs
+
+    # ------------------------------------------------------------------ internals
+    def _slot(self, action: Any) -> int:
+        a = action
+        if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
+            a = a.reshape(()).item()
+        if isinstance(a, bool | np.bool_):
+            raise ValueError(
+                f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
+            )
+        try:
+            slot = operator.index(a)
+        except TypeError:
+            raise ValueError(
+                f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
+            ) from None
+        if not 0 <= slot < self.config.n_candidates:
+            raise ValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
+        return slot
+
+    def _prepare_episode(self, sc: Scenario) -> None:
+        """Precompute the float32 observation arrays of every step of the episode."""
+        cfg = self.config
+        self._cand = sc.candidate_ids
+        self._cand_sinr = sc.candidate_sinr
+        cand_power = np.take_along_axis(sc.omni_power_w, self._cand, axis=1)
+        with np.errstate(divide="ignore"):
+            self._power_dbm = np.maximum(channel.to_dbm(cand_power), POWER_FLOOR_DBM).astype(np.float32)
+        self._cand_dist = np.take_along_axis(sc.horizontal_m, self._cand, axis=1).astype(np.float32)
+        self._cand_los = np.take_along_axis(sc.los, self._cand, axis=1).astype(np.float32)
+        ids, mask = sc.interferer_ids
+        t_idx = np.arange(sc.n_steps)[:, None, None]
+        self._int_mask = mask.astype(np.float32)
+        self._int_dist = np.where(mask, sc.horizontal_m[t_idx, ids], 0.0).astype(np.float32)
+        self._int_los = (mask & sc.los[t_idx, ids]).astype(np.float32)
+        self._cand_omni_sinr = np.take_along_axis(sc.omni_sinr, self._cand, axis=1)
+        self._height = np.array([cfg.uav_height_m], dtype=np.float32)
+
+    def _observation(self, t: int) -> dict[str, np.ndarray]:
+        last = t == self.config.episode_steps - 1
+        return {
+            "height_m": self._height.copy(),
+            "signal_power_dbm": self._power_dbm[t].copy(),
+            "serving": (self._cand[t] == self._serving).astype(np.float32),
+            "candidate_distance_m": self._cand_dist[t].copy(),
+            "candidate_los": self._cand_los[t].copy(),
+            "interferer_distance_m": self._int_dist[t].copy(),
+            "interferer_los": self._int_los[t].copy(),
+            "interferer_mask": self._int_mask[t].copy(),
+            "final_step": np.array([1.0 if last else 0.0], dtype=np.float32),
+        }
+
+    def _candidate_info(self, t: int) -> dict[str, Any]:
+        return {
+            "candidate_bs": self._cand[t].copy(),
+            "candidate_sinr": self._cand_sinr[t].copy(),
+            "candidate_distance_m": self._cand_dist[t].astype(np.float64),
+            "candidate_omni_sinr": self._cand_omni_sinr[t].copy(),
+        }
+
+    def _episode_summary(self) -> dict[str, float]:
+        """Totals of the finished episode, and the same for closest-BS association.
+
+        Keys: ``throughput`` (sum of rewards), ``rate`` (sum of log2(1+SINR), no penalty),
+        ``handovers``, ``handover_rate_per_min``, ``mean_sinr_db``, ``steps``, the same with the
+        prefix ``closest_`` for closest-BS association from the same initial association, and
+        ``normalised_throughput`` = throughput / closest_throughput.
+        """
+        cfg = self.config
+        minutes = cfg.episode_duration_s / 60.0
+        reward, rate, handovers, sinr_db = self._totals
+        closest = self._cand[:, 0]
+        prev = np.concatenate([[self._initial_bs], closest[:-1]])
+        c_ho = closest != prev
+        c_sinr = self._cand_sinr[:, 0]
+        c_rate = np.log2(1.0 + c_sinr)
+        c_reward = float(np.sum(c_rate * np.where(c_ho, cfg.handover_penalty, 1.0)))
+        with np.errstate(divide="ignore"):
+            c_sinr_db = float(np.mean(10.0 * np.log10(c_sinr)))
+        steps = cfg.episode_steps
+        return {
+            "throughput": float(reward),
+            "rate": float(rate),
+            "handovers": float(handovers),
+            "handover_rate_per_min": float(handovers) / minutes,
+            "mean_sinr_db": float(sinr_db) / steps,
+            "steps": float(steps),
+            "closest_throughput": c_reward,
+            "closest_rate": float(np.sum(c_rate)),
+            "closest_handovers": float(np.sum(c_ho)),
+            "closest_handover_rate_per_min": float(np.sum(c_ho)) / minutes,
+            "closest_mean_sinr_db": c_sinr_db,
+            "normalised_throughput": float(reward) / c_reward if c_reward > 0 else math.nan,
+        }
+
+
+def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
+    z, xi = cfg.n_candidates, cfg.n_interferers
+    max_dist = cfg.area_m / math.sqrt(2.0) + max(cfg.area_m / math.sqrt(2.0), cfg.max_uav_radius_m)
+    dg = abs(cfg.height_difference_m)
+    if dg >= 1.0:  # p * N_t * c * d^-alpha with d >= |dgamma| >= 1 m: alpha_min gives the maximum
+        p_max = (
+            cfg.bs_power_w * cfg.bs_antenna_elements * cfg.near_field_loss * dg ** (-min(cfg.alpha_los, cfg.alpha_nlos))
+        )
+        power_high = float(channel.to_dbm(p_max)) + 1e-3
+    else:
+        power_high = np.inf
+
+    def box(low: float, high: float, shape: tuple[int, ...]) -> spaces.Box:
+        return spaces.Box(low=low, high=high, shape=shape, dtype=np.float32)
+
+    return spaces.Dict(
+        {
+            "height_m": box(0.0, max(1e4, cfg.uav_height_m), (1,)),
+            "signal_power_dbm": box(POWER_FLOOR_DBM, power_high, (z,)),
+            "serving": box(0.0, 1.0, (z,)),
+            "candidate_distance_m": box(0.0, max_dist, (z,)),
+            "candidate_los": box(0.0, 1.0, (z,)),
+            "interferer_distance_m": box(0.0, max_dist, (z, xi)),
+            "interferer_los": box(0.0, 1.0, (z, xi)),
+            "interferer_mask": box(0.0, 1.0, (z, xi)),
+            "final_step": box(0.0, 1.0, (1,)),
+        }
+    )

@@ -1,0 +1,293 @@
+"""One episode's world: base stations, building grid, UAV trajectory, and the per-step channel.
+
+Everything is precomputed per episode with vectorised NumPy over (T steps x N BSs); the
+expensive parts that only some users need (the directional SINR of every BS) are computed on
+first use and cached. Units: metres, radians, watts; SINR values are linear.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.envs.trajectory import sample_trajectory
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
+
+#: Steps per block when computing the (T, N, N) illumination of every BS.
+_SINR_BLOCK_STEPS = 8
+
+
+class Scenario:
+    """The world of one episode (SPEC sections 2-3).
+
+    Build it with :meth:`generate` (random, from a config and a NumPy generator) or
+    :meth:`from_arrays` (explicit BSs, building heights and trajectory).
+
+    Arrays are indexed ``[t, i]`` with t the step (0..T-1) and i the BS id (0..N-1).
+
+    :param config: the scenario configuration.
+    :param bs_xy: BS horizontal positions, shape (N, 2) (m).
+    :param grid: the building grid.
+    :param trajectory: UAV horizontal positions, shape (T, 2) (m).
+    :param headings: UAV heading at each step, shape (T,) (rad); derived from the trajectory if None.
+    """
+
+    def __init__(
+        self,
+        config: ReqibaConfig,
+        bs_xy: FloatArray,
+        grid: BuildingGrid,
+        trajectory: FloatArray,
+        headings: FloatArray | None = None,
+    ) -> None:
+        self.config = config
+        self.bs_xy = _frozen(bs_xy)
+        self.grid = grid
+        self.trajectory = _frozen(trajectory)
+        self.headings = _frozen(headings if headings is not None else _headings_of(self.trajectory))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def generate(cls, config: ReqibaConfig, rng: np.random.Generator) -> Scenario:
+        """A random scenario: PPP base stations (redrawn while fewer than zeta), Rayleigh
+        building heights and a random trajectory, all drawn from ``rng`` in that order."""
+        half = config.area_m / 2.0
+        mean = config.bs_density_per_km2 * config.area_km2
+        while True:
+            count = int(rng.poisson(mean))
+            if count >= config.n_candidates:
+                break
+        bs_xy = rng.uniform(-half, half, size=(count, 2))
+        grid = BuildingGrid.sample(config, rng)
+        trajectory, headings = sample_trajectory(config, rng)
+        return cls(config, bs_xy, grid, trajectory, headings)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        config: ReqibaConfig,
+        bs_xy: FloatArray,
+        building_heights: FloatArray,
+        trajectory: FloatArray,
+    ) -> Scenario:
+        """A scenario from explicit arrays (checked, with errors naming the argument).
+
+        :param config: the configuration (grid geometry, heights, channel parameters).
+        :param bs_xy: BS positions, shape (N, 2), N >= n_candidates/2 (m).
+        :param building_heights: heights (n, n) of the config's building grid, >= 0 (m).
+        :param trajectory: UAV positions, shape (episode_steps, 2) (m).
+        """
+        bs = np.asarray(bs_xy, dtype=np.float64)
+        if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
+            raise ValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
+        if bs.shape[0] < config.n_candidates // 2:
+            raise ValueError(
+                f"bs_xy has {bs.shape[0]} base stations: at least n_candidates/2 = "
+                f"{config.n_candidates // 2} are needed to fill the candidate slots"
+            )
+        traj = np.asarray(trajectory, dtype=np.float64)
+        if traj.shape != (config.episode_steps, 2) or not np.all(np.isfinite(traj)):
+            raise ValueError(
+                f"trajectory must be a finite ({config.episode_steps}, 2) array (episode_steps rows of x, y "
+                f"in m), got shape {traj.shape}"
+            )
+        heights = np.asarray(building_heights, dtype=np.float64)
+        if heights.ndim != 2 or not np.all(np.isfinite(heights)) or np.any(heights < 0):
+            raise ValueError(
+                f"building_heights must be a finite (n, n) array of heights >= 0 m, got shape {heights.shape}"
+            )
+        return cls(config, bs, BuildingGrid.from_config(config, heights), traj)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_bs(self) -> int:
+        """Number of base stations N."""
+        return int(self.bs_xy.shape[0])
+
+    @property
+    def n_steps(self) -> int:
+        """Number of steps T."""
+        return int(self.trajectory.shape[0])
+
+    # ------------------------------------------------------------------ geometry (T, N)
+    @cached_property
+    def offset_m(self) -> FloatArray:
+        """BS position minus UAV position, shape (T, N, 2) (m)."""
+        return _frozen(self.bs_xy[None, :, :] - self.trajectory[:, None, :])
+
+    @cached_property
+    def horizontal_m(self) -> FloatArray:
+        """Horizontal distances r, shape (T, N) (m)."""
+        d = self.offset_m
+        return _frozen(np.hypot(d[..., 0], d[..., 1]))
+
+    @cached_property
+    def bearing_rad(self) -> FloatArray:
+        """Bearing of each BS seen from the UAV, shape (T, N) (rad, in (-pi, pi])."""
+        d = self.offset_m
+        return _frozen(np.arctan2(d[..., 1], d[..., 0]))
+
+    @cached_property
+    def elevation_rad(self) -> FloatArray:
+        """Elevation phi = arctan(dgamma / r), shape (T, N) (rad)."""
+        return _frozen(channel.elevation_rad(self.horizontal_m, self.config.height_difference_m))
+
+    @cached_property
+    def los(self) -> BoolArray:
+        """Exact line of sight of every BS-UAV link, shape (T, N)."""
+        t, n = self.n_steps, self.n_bs
+        a = np.broadcast_to(self.bs_xy[None, :, :], (t, n, 2)).reshape(-1, 2)
+        b = np.broadcast_to(self.trajectory[:, None, :], (t, n, 2)).reshape(-1, 2)
+        out = self.grid.los(a, self.config.bs_height_m, b, self.config.uav_height_m)
+        return _frozen(out.reshape(t, n))
+
+    @cached_property
+    def omni_power_w(self) -> FloatArray:
+        """Power received by the omni antenna from every BS, shape (T, N) (W)."""
+        return _frozen(channel.omni_power_w(self.horizontal_m, self.los, self.config))
+
+    @cached_property
+    def omni_sinr(self) -> FloatArray:
+        """Omni-directional SINR of every BS (all other BSs interfere), shape (T, N) (linear)."""
+        p = self.omni_power_w
+        total = p.sum(axis=1, keepdims=True)
+        return _frozen(p / (total - p + self.config.noise_w))
+
+    # ------------------------------------------------------------------ candidates (T, zeta)
+    @cached_property
+    def distance_order(self) -> IntArray:
+        """BS ids sorted by distance at each step (closest first, stable), shape (T, N)."""
+        return _frozen(np.argsort(self.horizontal_m, axis=1, kind="stable"))
+
+    @cached_property
+    def power_order(self) -> IntArray:
+        """BS ids sorted by omni power at each step (strongest first, stable), shape (T, N)."""
+        return _frozen(np.argsort(-self.omni_power_w, axis=1, kind="stable"))
+
+    @cached_property
+    def candidate_ids(self) -> IntArray:
+        """Candidate BS of each slot, shape (T, zeta): slots 0..zeta/2-1 the closest BSs by
+        distance, slots zeta/2.. the strongest by omni power, both in order (duplicates kept)."""
+        half = self.config.n_candidates // 2
+        return _frozen(np.concatenate([self.distance_order[:, :half], self.power_order[:, :half]], axis=1))
+
+    def candidates(self, t: int) -> IntArray:
+        """The zeta candidate BS ids at step ``t`` (slot order of :attr:`candidate_ids`)."""
+        return self.candidate_ids[self._step(t)]
+
+    # ------------------------------------------------------------------ illumination and SINR
+    def illuminated(self, t: int, s: int) -> BoolArray:
+        """Interferers of BS ``s`` at step ``t``: the BSs j != s in the ring sector W_s, shape (N,)."""
+        t = self._step(t)
+        if not 0 <= s < self.n_bs:
+            raise ValueError(f"BS id s={s!r} is out of range: allowed 0..{self.n_bs - 1}")
+        return channel.illuminated_mask(
+            np.asarray(s),
+            self.horizontal_m[t],
+            self.bearing_rad[t],
+            self.config.height_difference_m,
+            self.config.beamwidth_rad,
+        )
+
+    @cached_property
+    def candidate_illumination(self) -> BoolArray:
+        """Illuminated set of every candidate slot, shape (T, zeta, N)."""
+        return _frozen(
+            channel.illuminated_mask(
+                self.candidate_ids,
+                self.horizontal_m[:, None, :],
+                self.bearing_rad[:, None, :],
+                self.config.height_difference_m,
+                self.config.beamwidth_rad,
+            )
+        )
+
+    def _sinr_of(self, serving_power: FloatArray, interference: FloatArray) -> FloatArray:
+        eta = channel.uav_antenna_gain(self.config.beamwidth_rad)
+        return eta * serving_power / (eta * interference + self.config.noise_w)
+
+    @cached_property
+    def candidate_interference_w(self) -> FloatArray:
+        """True omni-equivalent interference power in W of each candidate slot, shape (T, zeta) (W);
+        the UAV antenna gain eta is not included."""
+        return _frozen(np.einsum("tkn,tn->tk", self.candidate_illumination, self.omni_power_w))
+
+    @cached_property
+    def candidate_sinr(self) -> FloatArray:
+        """Directional SINR of each candidate slot if chosen, shape (T, zeta) (linear)."""
+        p_s = np.take_along_axis(self.omni_power_w, self.candidate_ids, axis=1)
+        return _frozen(self._sinr_of(p_s, self.candidate_interference_w))
+
+    def directional_sinr(self) -> FloatArray:
+        """Directional SINR of every BS if it were the serving one, shape (T, N) (linear)."""
+        return self._directional_sinr
+
+    @cached_property
+    def _directional_sinr(self) -> FloatArray:
+        t_all, n = self.n_steps, self.n_bs
+        out = np.empty((t_all, n))
+        ids = np.broadcast_to(np.arange(n), (min(_SINR_BLOCK_STEPS, t_all), n))
+        for t0 in range(0, t_all, _SINR_BLOCK_STEPS):
+            sl = slice(t0, min(t0 + _SINR_BLOCK_STEPS, t_all))
+            k = sl.stop - sl.start
+            mask = channel.illuminated_mask(
+                ids[:k],
+                self.horizontal_m[sl, None, :],
+                self.bearing_rad[sl, None, :],
+                self.config.height_difference_m,
+                self.config.beamwidth_rad,
+            )
+            interference = np.einsum("tsn,tn->ts", mask, self.omni_power_w[sl])
+            out[sl] = self._sinr_of(self.omni_power_w[sl], interference)
+        return _frozen(out)
+
+    # ------------------------------------------------------------------ interferer lists
+    @cached_property
+    def interferer_ids(self) -> tuple[IntArray, BoolArray]:
+        """The xi closest interferers of each candidate slot, closest first.
+
+        :return: (ids, mask), both shape (T, zeta, xi); ``mask`` is False on empty entries,
+            whose id is 0.
+        """
+        xi = self.config.n_interferers
+        order = self.distance_order  # (T, N)
+        mask = self.candidate_illumination  # (T, zeta, N)
+        sorted_mask = np.take_along_axis(mask, order[:, None, :], axis=2)
+        # Move the illuminated entries to the front, keeping distance order (stable sort on bool).
+        pos = np.argsort(~sorted_mask, axis=2, kind="stable")[:, :, :xi]
+        ids = np.take_along_axis(np.broadcast_to(order[:, None, :], mask.shape), pos, axis=2)
+        valid = np.take_along_axis(sorted_mask, pos, axis=2)
+        if ids.shape[2] < xi:
+            pad = xi - ids.shape[2]
+            ids = np.pad(ids, ((0, 0), (0, 0), (0, pad)))
+            valid = np.pad(valid, ((0, 0), (0, 0), (0, pad)))
+        ids = np.where(valid, ids, 0)
+        return _frozen(ids), _frozen(valid)
+
+    # ------------------------------------------------------------------ helpers
+    def _step(self, t: int) -> int:
+        if not 0 <= t < self.n_steps:
+            raise ValueError(f"step t={t!r} is out of range: allowed 0..{self.n_steps - 1}")
+        return int(t)
+
+
+def _frozen(a: NDArray) -> NDArray:
+    out = np.array(a)  # owned copy, so callers cannot mutate the scenario through it
+    out.setflags(write=False)
+    return out
+
+
+def _headings_of(trajectory: FloatArray) -> FloatArray:
+    d = np.diff(trajectory, axis=0)
+    if d.shape[0] == 0:
+        return np.zeros(trajectory.shape[0])
+    h = np.arctan2(d[:, 1], d[:, 0])
+    return np.concatenate([h[:1], h])
