@@ -86,6 +86,12 @@ class ReqibaConfig:
                 f"n_candidates={self.n_candidates!r} is invalid: it must be even "
                 "(zeta/2 closest + zeta/2 strongest candidates)"
             )
+        expected_bs = self.bs_density_per_km2 * self.area_km2
+        if expected_bs < self.n_candidates:
+            raise ValueError(
+                f"bs_density_per_km2={self.bs_density_per_km2!r} gives {expected_bs:g} base stations on average in "
+                f"area_m={self.area_m!r}: allowed bs_density_per_km2 * area_km2 >= n_candidates={self.n_candidates}"
+            )
         half_path = 0.5 * (self.episode_steps - 1) * self.uav_speed_mps * self.step_s
         if half_path > self.area_m / 2:
             raise ValueError(
@@ -197,21 +203,16 @@ def _validate(name: str, value: Any) -> Any:
         if value not in INITIAL_ASSOCIATIONS:
             raise ValueError(f"{name}={value!r} is invalid: allowed values are {list(INITIAL_ASSOCIATIONS)}")
         return str(value)
+    allowed = _range_text(low, high, low_inc, high_inc)
+    what = "an integer" if kind == "int" else "a number"
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(
-            f"{name}={value!r} is invalid: expected a {kind} in {_range_text(low, high, low_inc, high_inc)}"
-        )
+        raise ValueError(f"{name}={value!r} is invalid: expected {what} in {allowed}")
     if math.isnan(value):
-        raise ValueError(
-            f"{name}={value!r} is invalid: NaN is not allowed, expected a value in "
-            f"{_range_text(low, high, low_inc, high_inc)}"
-        )
+        raise ValueError(f"{name}={value!r} is invalid: NaN is not allowed, expected {what} in {allowed}")
     if kind == "int" and not float(value).is_integer():
-        raise ValueError(
-            f"{name}={value!r} is invalid: expected an integer in {_range_text(low, high, low_inc, high_inc)}"
-        )
+        raise ValueError(f"{name}={value!r} is invalid: expected an integer in {allowed}")
     ok_low = value >= low if low_inc else value > low
     ok_high = value <= high if high_inc else value < high
     if not (ok_low and ok_high):
-        raise ValueError(f"{name}={value!r} is out of range: allowed {_range_text(low, high, low_inc, high_inc)}")
+        raise ValueError(f"{name}={value!r} is out of range: allowed {allowed}")
     return int(value) if kind == "int" else float(value)

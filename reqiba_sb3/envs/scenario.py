@@ -21,6 +21,8 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 BoolArray = NDArray[np.bool_]
 
+#: Redraws of the BS process before giving up (the config guarantees a mean of at least zeta BSs).
+_MAX_REDRAWS = 1000
 #: Steps per block when computing the (T, N, N) illumination of every BS.
 _SINR_BLOCK_STEPS = 8
 
@@ -61,10 +63,12 @@ class Scenario:
         building heights and a random trajectory, all drawn from ``rng`` in that order."""
         half = config.area_m / 2.0
         mean = config.bs_density_per_km2 * config.area_km2
-        while True:
+        for _ in range(_MAX_REDRAWS):
             count = int(rng.poisson(mean))
             if count >= config.n_candidates:
                 break
+        else:  # pragma: no cover - the config guarantees mean >= zeta, so P(fail) < 2**-1000
+            raise RuntimeError(f"drew fewer than {config.n_candidates} base stations {_MAX_REDRAWS} times")
         bs_xy = rng.uniform(-half, half, size=(count, 2))
         grid = BuildingGrid.sample(config, rng)
         trajectory, headings = sample_trajectory(config, rng)
@@ -81,9 +85,9 @@ class Scenario:
         """A scenario from explicit arrays (checked, with errors naming the argument).
 
         :param config: the configuration (grid geometry, heights, channel parameters).
-        :param bs_xy: BS positions, shape (N, 2), N >= n_candidates/2 (m).
+        :param bs_xy: BS positions inside the area, shape (N, 2), N >= n_candidates/2 (m).
         :param building_heights: heights (n, n) of the config's building grid, >= 0 (m).
-        :param trajectory: UAV positions, shape (episode_steps, 2) (m).
+        :param trajectory: UAV positions inside the area, shape (episode_steps, 2) (m).
         """
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
@@ -93,11 +97,18 @@ class Scenario:
                 f"bs_xy has {bs.shape[0]} base stations: at least n_candidates/2 = "
                 f"{config.n_candidates // 2} are needed to fill the candidate slots"
             )
+        half = config.area_m / 2.0
+        if np.any(np.abs(bs) > half):
+            raise ValueError(f"bs_xy has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m")
         traj = np.asarray(trajectory, dtype=np.float64)
         if traj.shape != (config.episode_steps, 2) or not np.all(np.isfinite(traj)):
             raise ValueError(
                 f"trajectory must be a finite ({config.episode_steps}, 2) array (episode_steps rows of x, y "
                 f"in m), got shape {traj.shape}"
+            )
+        if np.any(np.abs(traj) > half):
+            raise ValueError(
+                f"trajectory has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m"
             )
         heights = np.asarray(building_heights, dtype=np.float64)
         if heights.ndim != 2 or not np.all(np.isfinite(heights)) or np.any(heights < 0):
