@@ -78,17 +78,21 @@ def reqiba_layout(
     rolling_window: int,
     exploration_tags: Sequence[str] = (EXPLORATION_TAG,),
     loss_tags: Sequence[str] = ("train/loss",),
+    eval_charts: bool = False,
 ) -> dict[str, dict[str, list[Any]]]:
     """The Custom Scalars layout of the REQIBA board, in the form ``SummaryWriter.add_custom_scalars`` takes.
 
     Charts: episode throughput (agent vs closest BS, per episode and rolling mean), handover rate
     per minute (agent vs closest BS), normalised throughput (per episode and rolling mean), mean
     SINR of the chosen links, and, when tags are given, exploration rate and loss. A chart whose
-    tag list is empty is left out, so the layout names only tags the run will contain.
+    tag list is empty is left out, so the layout names only tags the run will contain. With
+    ``eval_charts`` it adds the ``eval/`` charts of :class:`~reqiba_sb3.callbacks.ReqibaEvalCallback`
+    (throughput agent vs closest BS, normalised throughput, handover rate agent vs closest BS).
 
     :param rolling_window: N of the rolling means (episodes), used in chart titles only.
     :param exploration_tags: tags of the exploration rate (``()`` for algorithms without one).
     :param loss_tags: tags of the training loss(es) (``()`` to leave the chart out).
+    :param eval_charts: add the evaluation charts (only when the run has a ``ReqibaEvalCallback``).
     :return: ``{"REQIBA": {chart title: ["Multiline", [anchored tag regexes]]}}``.
     """
     n = rolling_window
@@ -120,6 +124,16 @@ def reqiba_layout(
         "exploration rate": list(exploration_tags),
         "loss": list(loss_tags),
     }
+    if eval_charts:
+        charts["evaluation: mean throughput over the seeds, agent vs closest BS"] = [
+            eval_tag("throughput"),
+            eval_tag("closest_throughput"),
+        ]
+        charts["evaluation: mean normalised throughput"] = [eval_tag("normalised_throughput")]
+        charts["evaluation: handover rate (per minute), agent vs closest BS"] = [
+            eval_tag("handover_rate_per_min"),
+            eval_tag("closest_handover_rate_per_min"),
+        ]
     return {BOARD_TITLE: {title: ["Multiline", [_anchored(t) for t in tags]] for title, tags in charts.items() if tags}}
 
 

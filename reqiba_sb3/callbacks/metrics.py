@@ -77,15 +77,20 @@ class ReqibaMetricsCallback(BaseCallback):
 
     :param rolling_window: N, the number of most recent episodes the rolling means cover (>= 1).
     :param write_dashboard: write the Custom Scalars layout at training start.
+    :param eval_charts: add the ``eval/`` charts to the board; set it when the same run also has a
+        :class:`~reqiba_sb3.callbacks.ReqibaEvalCallback` (whose tags appear after its first evaluation).
     :param verbose: 0 silent, 1 prints where the metrics go at training start.
     """
 
-    def __init__(self, rolling_window: int = 100, write_dashboard: bool = True, verbose: int = 0) -> None:
+    def __init__(
+        self, rolling_window: int = 100, write_dashboard: bool = True, eval_charts: bool = False, verbose: int = 0
+    ) -> None:
         super().__init__(verbose=verbose)
         if isinstance(rolling_window, bool) or not isinstance(rolling_window, int | np.integer) or rolling_window < 1:
             raise ValueError(f"rolling_window={rolling_window!r} is invalid: allowed an integer >= 1 (episodes)")
         self.rolling_window = int(rolling_window)
         self.write_dashboard = bool(write_dashboard)
+        self.eval_charts = bool(eval_charts)
         self.episodes = 0
         self.skipped_episodes = 0
         self._window: collections.deque[np.ndarray] = collections.deque(maxlen=self.rolling_window)
@@ -106,7 +111,7 @@ class ReqibaMetricsCallback(BaseCallback):
         """The Custom Scalars layout this callback writes for its model."""
         model = getattr(self, "model", None)
         exploration, loss = algorithm_tags(model) if model is not None else ((), ())
-        return reqiba_layout(self.rolling_window, exploration, loss)
+        return reqiba_layout(self.rolling_window, exploration, loss, eval_charts=self.eval_charts)
 
     # ------------------------------------------------------------------ SB3 hooks
     def _on_training_start(self) -> None:
