@@ -12,7 +12,7 @@ from reqiba_sb3.envs import BuildingGrid, los_reference
 
 # One 200 m x 200 m building centred on the origin: beta = 1/km^2 -> P = 1000 m, n = 1,
 # W = 1000*sqrt(0.04) = 200 m, x0 = -500, footprint [-100, 100]^2.
-ONE = ReqibaConfig(area_m=1000.0, building_density_per_km2=1.0, building_coverage=0.04, episode_steps=1)
+ONE = ReqibaConfig(area_m=1000.0, building_density_per_km2=1.0, building_coverage=0.04, episode_steps=1, n_candidates=2)
 
 
 def one_building(height: float) -> BuildingGrid:
@@ -37,7 +37,9 @@ def test_grid_dimensions_follow_spec() -> None:
 
 
 def test_building_index_i_is_along_x() -> None:
-    cfg = ReqibaConfig(area_m=2000.0, building_density_per_km2=1.0, building_coverage=0.04, episode_steps=1)
+    cfg = ReqibaConfig(
+        area_m=2000.0, building_density_per_km2=1.0, building_coverage=0.04, episode_steps=1, n_candidates=2
+    )
     heights = np.zeros((2, 2))
     heights[1, 0] = 100.0  # x0 = -1000, P = 1000, gap 400: x in [400, 600] (i=1), y in [-600, -400] (j=0)
     grid = BuildingGrid.from_config(cfg, heights)

@@ -88,5 +88,8 @@ def test_illuminated_mask_angle_radius_and_self() -> None:
 
 
 def test_wrap_angle() -> None:
-    np.testing.assert_allclose(channel.wrap_angle([0.0, math.pi * 1.5, -math.pi * 1.5, 2 * math.pi]),
-                               [0.0, -math.pi / 2, math.pi / 2, 0.0], atol=1e-12)
+    np.testing.assert_allclose(
+        channel.wrap_angle([0.0, math.pi * 1.5, -math.pi * 1.5, 2 * math.pi]),
+        [0.0, -math.pi / 2, math.pi / 2, 0.0],
+        atol=1e-12,
+    )

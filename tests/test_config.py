@@ -13,18 +13,34 @@ def test_defaults_are_the_paper_tables() -> None:
     cfg = ReqibaConfig.paper()
     assert cfg == ReqibaConfig()
     expected = {
-        "area_m": 5000.0, "carrier_hz": 2e9, "building_density_per_km2": 300.0, "building_coverage": 0.5,
-        "building_height_scale_m": 20.0, "uav_speed_mps": 10.0, "alpha_los": 2.1, "alpha_nlos": 4.0,
-        "bs_power_w": 40.0, "near_field_loss_db": -38.4, "bs_antenna_elements": 8, "noise_w": 8e-13,
-        "handover_penalty": 0.5, "bs_height_m": 30.0, "bs_density_per_km2": 5.0, "uav_height_m": 100.0,
-        "beamwidth_deg": 45.0, "episode_steps": 100, "step_s": 1.0, "n_candidates": 10, "n_interferers": 125,
+        "area_m": 5000.0,
+        "carrier_hz": 2e9,
+        "building_density_per_km2": 300.0,
+        "building_coverage": 0.5,
+        "building_height_scale_m": 20.0,
+        "uav_speed_mps": 10.0,
+        "alpha_los": 2.1,
+        "alpha_nlos": 4.0,
+        "bs_power_w": 40.0,
+        "near_field_loss_db": -38.4,
+        "bs_antenna_elements": 8,
+        "noise_w": 8e-13,
+        "handover_penalty": 0.5,
+        "bs_height_m": 30.0,
+        "bs_density_per_km2": 5.0,
+        "uav_height_m": 100.0,
+        "beamwidth_deg": 45.0,
+        "episode_steps": 100,
+        "step_s": 1.0,
+        "n_candidates": 10,
+        "n_interferers": 125,
         "turn_probability": 0.0,
     }
     got = cfg.to_dict()
     for key, value in expected.items():
         assert got[key] == value, key
     assert math.isclose(cfg.beamwidth_rad, math.pi / 4)
-    assert math.isclose(cfg.near_field_loss, 10 ** -3.84)
+    assert math.isclose(cfg.near_field_loss, 10**-3.84)
 
 
 def test_dict_round_trip_and_replace() -> None:

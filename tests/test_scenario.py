@@ -12,8 +12,15 @@ from reqiba_sb3.envs import Scenario
 
 # One 200 m building on [-100, 100]^2 (beta = 1/km^2, delta = 0.04 in a 1 km square), 60 m tall.
 HAND = ReqibaConfig(
-    area_m=1000.0, building_density_per_km2=1.0, building_coverage=0.04, episode_steps=1,
-    n_candidates=2, n_interferers=2, uav_height_m=100.0, bs_height_m=30.0, beamwidth_deg=45.0,
+    area_m=1000.0,
+    building_density_per_km2=1.0,
+    building_coverage=0.04,
+    episode_steps=1,
+    n_candidates=2,
+    n_interferers=2,
+    uav_height_m=100.0,
+    bs_height_m=30.0,
+    beamwidth_deg=45.0,
 )
 BS = np.array([[300.0, 0.0], [-150.0, 0.0], [450.0, 50.0]])
 
@@ -81,8 +88,11 @@ def test_hand_interferer_lists(hand: Scenario) -> None:
 @pytest.fixture(scope="module")
 def random_scenarios() -> list[Scenario]:
     rng = np.random.default_rng(11)
-    configs = [ReqibaConfig(), ReqibaConfig(uav_height_m=20.0, bs_density_per_km2=10.0, turn_probability=0.5),
-               ReqibaConfig(uav_height_m=200.0, beamwidth_deg=90.0, building_density_per_km2=1000.0)]
+    configs = [
+        ReqibaConfig(),
+        ReqibaConfig(uav_height_m=20.0, bs_density_per_km2=10.0, turn_probability=0.5),
+        ReqibaConfig(uav_height_m=200.0, beamwidth_deg=90.0, building_density_per_km2=1000.0),
+    ]
     return [Scenario.generate(cfg, rng) for cfg in configs]
 
 
@@ -139,8 +149,9 @@ def test_interference_is_monotone_in_beamwidth(random_scenarios: list[Scenario])
         cfg = sc.config.replace(beamwidth_deg=width)
         other = Scenario.from_arrays(cfg, sc.bs_xy, sc.grid.heights_m, sc.trajectory)
         n_illuminated = np.stack([other.illuminated(t, s) for t in (0, 50, 99) for s in range(sc.n_bs)])
-        interference = np.einsum("tkn,tn->tk", n_illuminated.reshape(3, sc.n_bs, sc.n_bs),
-                                 other.omni_power_w[[0, 50, 99]])
+        interference = np.einsum(
+            "tkn,tn->tk", n_illuminated.reshape(3, sc.n_bs, sc.n_bs), other.omni_power_w[[0, 50, 99]]
+        )
         if previous is not None:
             assert np.all(n_illuminated >= previous[0])  # sets only grow
             assert np.all(interference >= previous[1])
@@ -167,8 +178,9 @@ def test_turning_trajectory_turns_by_30_degrees() -> None:
     np.testing.assert_allclose(np.hypot(moves[:, 0], moves[:, 1]), 10.0)
     turn = np.degrees(np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(moves[:, 1], moves[:, 0]))))))
     np.testing.assert_allclose(turn, 30.0, atol=1e-9)
-    np.testing.assert_allclose(sc.trajectory[0], -49.5 * 10.0 * np.array([math.cos(sc.headings[0]),
-                                                                          math.sin(sc.headings[0])]))
+    np.testing.assert_allclose(
+        sc.trajectory[0], -49.5 * 10.0 * np.array([math.cos(sc.headings[0]), math.sin(sc.headings[0])])
+    )
 
 
 def test_from_arrays_rejects_bad_shapes() -> None:

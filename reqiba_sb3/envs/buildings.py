@@ -26,8 +26,9 @@ from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
 
-#: Columns processed per pass of the vectorised traversal (rays already blocked stop early).
-_CHUNK_COLUMNS = 4
+#: Columns in the first pass of the vectorised traversal; each later pass doubles it, and rays
+#: already blocked stop early (most rays are blocked next to their low end).
+_FIRST_CHUNK_COLUMNS = 3
 
 
 @dataclass(frozen=True)
@@ -143,15 +144,15 @@ class BuildingGrid:
         point = (d[:, 0] == 0.0) & (d[:, 1] == 0.0)
         if np.any(point):
             blocked[point] = self._blocked_vertical(p0[point], h0[point])
-        x_major = ~point & (np.abs(d[:, 0]) >= np.abs(d[:, 1]))
-        y_major = ~point & ~x_major
-        if np.any(x_major):
-            blocked[x_major] = self._blocked_major(p0[x_major], p1[x_major], h0[x_major], h1[x_major], self.heights_m)
-        if np.any(y_major):
-            # Swap the roles of x and y (the grid is the same along both axes).
-            blocked[y_major] = self._blocked_major(
-                p0[y_major][:, ::-1], p1[y_major][:, ::-1], h0[y_major], h1[y_major], self.heights_m.T
-            )
+        rays = np.flatnonzero(~point)
+        if rays.size:
+            # Rotate every ray so that its major axis is "u" (x for x-major rays, y otherwise):
+            # along u it crosses one building column per grid cell, and within a column its
+            # extent along the minor axis "v" is <= W < P, so it meets at most two buildings.
+            y_major = np.abs(d[rays, 1]) > np.abs(d[rays, 0])
+            q0 = np.where(y_major[:, None], p0[rays][:, ::-1], p0[rays])
+            q1 = np.where(y_major[:, None], p1[rays][:, ::-1], p1[rays])
+            blocked[rays] = self._blocked_rays(q0, q1, h0[rays], h1[rays], y_major)
         return ~blocked
 
     def _blocked_vertical(self, xy: NDArray[np.float64], h_low: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -165,78 +166,78 @@ class BuildingGrid:
         ic = np.clip(i, 0, self.n - 1)
         return inside & (self.heights_m[ic[:, 0], ic[:, 1]] > h_low)
 
-    def _blocked_major(
+    def _blocked_rays(
         self,
         p0: NDArray[np.float64],
         p1: NDArray[np.float64],
         h0: NDArray[np.float64],
         h1: NDArray[np.float64],
-        heights: NDArray[np.float64],
+        swapped: NDArray[np.bool_],
     ) -> NDArray[np.bool_]:
-        """Rays whose x-extent is at least their y-extent; ``heights`` is indexed [column, row]."""
+        """Blocking of rays given in (u, v) coordinates with |du| >= |dv| > 0 or |du| > 0, rising
+        from p0 (h1 >= h0). ``swapped`` marks rays whose (u, v) is (y, x)."""
         n, pitch, w, g, x0 = self.n, self.pitch_m, self.width_m, self.gap_m, self.origin_m
         m = p0.shape[0]
         blocked = np.zeros(m, dtype=bool)
-        h_max = float(heights.max()) if heights.size else 0.0
-        heights_flat = np.ascontiguousarray(heights).reshape(-1)
-        dx = p1[:, 0] - p0[:, 0]
-        dy = p1[:, 1] - p0[:, 1]
+        heights_flat = self.heights_m.reshape(-1)  # index i*n + j, i along x
+        h_max = float(heights_flat.max()) if heights_flat.size else 0.0
+        du = p1[:, 0] - p0[:, 0]
+        dv = p1[:, 1] - p0[:, 1]
         dh = h1 - h0
         # Beyond s_stop the ray is higher than every building: only [0, s_stop] can block.
         with np.errstate(divide="ignore", invalid="ignore"):
             s_stop = np.where(dh > 0, (h_max - h0) / dh, 1.0)
         s_stop = np.clip(s_stop, 0.0, 1.0)
-        never = h0 >= h_max  # the whole ray is at or above the tallest roof
-        x_end = p0[:, 0] + s_stop * dx
-        # Conservative column range (exact interval tests below discard extra columns).
-        step = np.sign(dx).astype(np.int64)
+        u_end = p0[:, 0] + s_stop * du
+        # Conservative column range from the start cell (exact interval tests discard extras).
+        step = np.sign(du).astype(np.int64)
         c_first = np.floor((p0[:, 0] - x0) / pitch).astype(np.int64)
-        c_last = np.floor((x_end - x0) / pitch).astype(np.int64)
-        count = np.abs(c_last - c_first) + 1
-        count[never] = 0
+        count = np.abs(np.floor((u_end - x0) / pitch).astype(np.int64) - c_first) + 1
+        count[h0 >= h_max] = 0  # the whole ray is at or above the tallest roof
+        # flat index = column * col_stride + row * row_stride (columns are along x unless swapped)
+        col_stride = np.where(swapped, 1, n)
+        row_stride = np.where(swapped, n, 1)
         alive = np.flatnonzero(count > 0)
         k0 = 0
+        chunk = _FIRST_CHUNK_COLUMNS
+        row_offsets = np.arange(3)
         while alive.size:
-            ks = k0 + np.arange(_CHUNK_COLUMNS)
+            ks = k0 + np.arange(chunk)
             valid = ks[None, :] < count[alive, None]
             cols = c_first[alive, None] + step[alive, None] * ks[None, :]
             valid &= (cols >= 0) & (cols < n)
-            ax, ay = p0[alive, 0, None], p0[alive, 1, None]
-            rdx, rdy = dx[alive, None], dy[alive, None]
-            x_lo = x0 + cols * pitch + g
-            sx1 = (x_lo - ax) / rdx
-            sx2 = (x_lo + w - ax) / rdx
-            s_a = np.maximum(np.minimum(sx1, sx2), 0.0)
-            s_b = np.minimum(np.maximum(sx1, sx2), 1.0)
+            au, av = p0[alive, 0, None], p0[alive, 1, None]
+            rdu, rdv = du[alive, None], dv[alive, None]
+            u_lo = x0 + cols * pitch + g
+            su1 = (u_lo - au) / rdu
+            su2 = (u_lo + w - au) / rdu
+            s_a = np.maximum(np.minimum(su1, su2), 0.0)
+            s_b = np.minimum(np.maximum(su1, su2), 1.0)
             valid &= s_b > s_a
-            ya = ay + s_a * rdy
-            yb = ay + s_b * rdy
-            y_min = np.minimum(ya, yb)
-            r_base = np.floor((y_min - x0 - g - w) / pitch).astype(np.int64)
-            # The y-range within a building column spans <= W < P, so at most two building rows
-            # are crossed; three candidates keep that exact despite rounding in r_base.
-            rows = r_base[..., None] + np.arange(3)
+            v_min = av + np.minimum(s_a * rdv, s_b * rdv)
+            # Two building rows at most; three candidates keep that exact despite rounding here.
+            rows = np.floor((v_min - x0 - g - w) / pitch).astype(np.int64)[..., None] + row_offsets
             ok = valid[..., None] & (rows >= 0) & (rows < n)
-            y_lo = x0 + rows * pitch + g
-            ay3, rdy3 = ay[..., None], rdy[..., None]
+            v_lo = x0 + rows * pitch + g
+            av3, rdv3 = av[..., None], rdv[..., None]
             with np.errstate(divide="ignore", invalid="ignore"):
-                sy1 = (y_lo - ay3) / rdy3
-                sy2 = (y_lo + w - ay3) / rdy3
-            sy_lo = np.minimum(sy1, sy2)
-            sy_hi = np.maximum(sy1, sy2)
-            flat = rdy3 == 0.0
-            if np.any(flat):  # horizontal rays: inside the row's open y-interval or not at all
-                inside = (ay3 > y_lo) & (ay3 < y_lo + w)
-                sy_lo = np.where(flat, np.where(inside, -np.inf, np.inf), sy_lo)
-                sy_hi = np.where(flat, np.where(inside, np.inf, -np.inf), sy_hi)
-            s3 = np.maximum(s_a[..., None], sy_lo)
-            ok &= np.minimum(s_b[..., None], sy_hi) > s3
+                sv1 = (v_lo - av3) / rdv3
+                sv2 = (v_lo + w - av3) / rdv3
+            sv_lo = np.minimum(sv1, sv2)
+            sv_hi = np.maximum(sv1, sv2)
+            flat = rdv3 == 0.0
+            if np.any(flat):  # rays parallel to u: inside the row's open v-interval or not at all
+                inside = (av3 > v_lo) & (av3 < v_lo + w)
+                sv_lo = np.where(flat, np.where(inside, -np.inf, np.inf), sv_lo)
+                sv_hi = np.where(flat, np.where(inside, np.inf, -np.inf), sv_hi)
+            s3 = np.maximum(s_a[..., None], sv_lo)
+            ok &= np.minimum(s_b[..., None], sv_hi) > s3
             z_low = h0[alive, None, None] + dh[alive, None, None] * s3  # rising ray: entry is lowest
-            flat_index = np.clip(cols[..., None] * n + rows, 0, n * n - 1)  # masked by ok when off-grid
-            bh = np.take(heights_flat, flat_index)
-            hit = np.any(ok & (bh > z_low), axis=2)
-            blocked[alive] = hit.any(axis=1)
-            k0 += _CHUNK_COLUMNS
+            flat_index = cols[..., None] * col_stride[alive, None, None] + rows * row_stride[alive, None, None]
+            bh = np.take(heights_flat, np.clip(flat_index, 0, n * n - 1))  # off-grid entries are masked by ok
+            blocked[alive] = np.any(ok & (bh > z_low), axis=(1, 2))
+            k0 += chunk
+            chunk *= 2  # rays still alive after the first columns are mostly clear: take longer strides
             alive = alive[~blocked[alive] & (count[alive] > k0)]
         return blocked
 

@@ -73,6 +73,7 @@ class ScenarioRenderer:
         self._ax = self._fig.add_axes((0.0, 0.0, 1.0, 1.0))
         self._scenario_id: int | None = None
         self._dynamic: list[Any] = []
+        self._background: Any = None
 
     def _draw_static(self, sc: Scenario) -> None:
         ax = self._ax
@@ -94,9 +95,11 @@ class ScenarioRenderer:
         ax.set_xlim(-half, half)
         ax.set_ylim(-half, half)
         ax.set_axis_off()
+        self._fig.canvas.draw()
+        self._background = self._fig.canvas.copy_from_bbox(self._fig.bbox)
         self._scenario_id = id(sc)
 
-    def draw(self, sc: Scenario, t: int, serving: int, history: list[int]) -> NDArray[np.uint8]:
+    def draw(self, sc: Scenario, t: int, serving: int) -> NDArray[np.uint8]:
         """Draw step ``t`` (current association ``serving``) and return the RGB frame (H, W, 3)."""
         if self._scenario_id != id(sc):
             self._draw_static(sc)
@@ -135,7 +138,13 @@ class ScenarioRenderer:
             ax.plot(sc.trajectory[: t + 1, 0], sc.trajectory[: t + 1, 1], color="tab:orange", lw=2.0, zorder=5)
         )
         self._dynamic.append(ax.scatter([uav[0]], [uav[1]], s=50, c="black", marker="o", zorder=6))
-        self._fig.canvas.draw()
+        # Blit: restore the cached static layer and draw only this step's artists on top.
+        canvas = self._fig.canvas
+        canvas.restore_region(self._background)
+        for artist in sorted(self._dynamic, key=lambda a: a.get_zorder()):
+            ax.draw_artist(artist)
+        if self.human:
+            canvas.blit(self._fig.bbox)
         frame = np.asarray(self._fig.canvas.buffer_rgba())[..., :3].copy()
         if self.human:
             import matplotlib.pyplot as plt

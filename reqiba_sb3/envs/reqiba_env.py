@@ -95,7 +95,6 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._serving = -1
         self._initial_bs = -1
         self._renderer: Any = None
-        self._history: list[int] = []
         self._totals = np.zeros(4)  # reward, penalty-free rate, handovers, sum of SINR dB
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -122,7 +121,6 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._serving = self._initial_bs
         self._t = 0
         self._done = False
-        self._history = []
         self._totals[:] = 0.0
         if self.render_mode == "human":
             self.render()
@@ -139,7 +137,6 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         rate = math.log2(1.0 + sinr)
         reward = rate * (self.config.handover_penalty if handover else 1.0)
         self._serving = bs
-        self._history.append(bs)
         self._totals += (reward, rate, float(handover), 10.0 * math.log10(sinr) if sinr > 0 else -np.inf)
         self._t = t + 1
         terminated = self._t >= self.config.episode_steps
@@ -170,7 +167,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         if self._renderer is None:
             self._renderer = ScenarioRenderer(human=self.render_mode == "human")
         step = min(self._t, self.config.episode_steps - 1)
-        frame = self._renderer.draw(self.scenario, step, self._serving, self._history)
+        frame = self._renderer.draw(self.scenario, step, self._serving)
         return frame if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:

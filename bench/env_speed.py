@@ -1,0 +1,85 @@
+"""Benchmark of Reqiba-v0: env steps per second and reset time (prints JSON).
+
+Single process, default config, random actions, resets included; median of ``--runs`` runs of
+``--episodes`` episodes each, through ``gymnasium.make`` (with its default wrappers). Also times
+one ``rgb_array`` frame.
+
+    python bench/env_speed.py [--episodes 20] [--runs 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
+
+
+def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float]:
+    """Return (steps per second, mean reset seconds) for ``episodes`` full episodes."""
+    rng = np.random.default_rng(seed)
+    steps = 0
+    reset_time = 0.0
+    start = time.perf_counter()
+    for ep in range(episodes):
+        t0 = time.perf_counter()
+        env.reset(seed=seed * 10_000 + ep)
+        reset_time += time.perf_counter() - t0
+        done = False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+            steps += 1
+            done = terminated or truncated
+    elapsed = time.perf_counter() - start
+    return steps / elapsed, reset_time / episodes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--runs", type=int, default=5)
+    args = parser.parse_args()
+
+    env = gym.make("Reqiba-v0")
+    run_once(env, 2, seed=999)  # warm-up (imports, caches)
+    results = [run_once(env, args.episodes, seed=run) for run in range(args.runs)]
+    sps = [r[0] for r in results]
+    resets = [r[1] for r in results]
+
+    render_env = gym.make("Reqiba-v0", render_mode="rgb_array")
+    render_env.reset(seed=0)
+    render_env.step(0)
+    render_env.render()  # first frame draws the static layer
+    frames = []
+    for k in range(20):
+        render_env.step(k % 10)
+        t0 = time.perf_counter()
+        render_env.render()
+        frames.append(time.perf_counter() - t0)
+
+    print(
+        json.dumps(
+            {
+                "benchmark": "env_speed",
+                "config": "default (ReqibaConfig.paper())",
+                "episodes_per_run": args.episodes,
+                "runs": args.runs,
+                "steps_per_second_median": round(float(np.median(sps)), 1),
+                "steps_per_second_runs": [round(float(x), 1) for x in sps],
+                "reset_ms_median": round(1e3 * float(np.median(resets)), 2),
+                "render_rgb_array_ms_median": round(1e3 * float(np.median(frames)), 2),
+                "python": platform.python_version(),
+                "machine": platform.machine(),
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
