@@ -1,0 +1,31 @@
+"""Offline training of the IPNN: Monte-Carlo dataset generation and supervised training.
+
+The network itself is :class:`reqiba_sb3.policies.IPNN`. Names are imported lazily (so that
+``reqiba_sb3.policies`` can use :mod:`reqiba_sb3.ipnn.files` without an import cycle).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_LAZY = {
+    "IPNNDataset": "reqiba_sb3.ipnn.dataset",
+    "generate_dataset": "reqiba_sb3.ipnn.dataset",
+    "load_dataset": "reqiba_sb3.ipnn.dataset",
+    "save_dataset": "reqiba_sb3.ipnn.dataset",
+    "TrainResult": "reqiba_sb3.ipnn.training",
+    "TrainSettings": "reqiba_sb3.ipnn.training",
+    "evaluate": "reqiba_sb3.ipnn.training",
+    "train_ipnn": "reqiba_sb3.ipnn.training",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'reqiba_sb3.ipnn' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+__all__ = sorted(_LAZY)

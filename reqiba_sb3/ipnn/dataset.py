@@ -1,0 +1,312 @@
+"""Monte-Carlo dataset for the interference prediction network (paper Section V, SPEC section 5).
+
+Each trial is a fresh scenario (new building grid) with the UAV hovering at the centre of the
+area at a height drawn from U[h_min, h_max] and one random base station, which for a Poisson
+field is a point uniform over the area. A sample records the BS's horizontal distance (m), the
+exact line of sight of the link through the building map, the UAV height (m), the true
+omni-equivalent received power (dBm) and the regression target (dBm, see below).
+
+**Target and the array nulls.** The BS pattern ``mu(phi)`` of the 8-element ULA has exact nulls
+(``sin phi = k/4``, and overhead), where the received power in dB goes to -inf. No smooth
+regressor can follow those singularities and they carry no interference power, so the target is
+the received power with the array gain floored at ``gain_floor_db`` dB below its peak ``N_t``
+(default 30 dB, the side-lobe floor of the 3GPP TR 38.901 vertical element pattern)::
+
+    target_dbm = 10*log10(p * max(mu, N_t * 10**(gain_floor_db/10)) * c * d**-alpha_z) + 30
+
+The floor changes the target only near the nulls (measured in :func:`floor_fraction`), and the
+power it adds there is at least ``-gain_floor_db`` dB below a peak-gain BS at the same distance.
+
+Vectorisation: the trials of a batch are laid out as tiles of one large building grid (each tile
+is the grid of one scenario, centred on its UAV), so one call of the exact grid line-of-sight
+traversal resolves the whole batch; rays never leave their tile, so each trial sees only its own
+buildings.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.ipnn.files import atomic_write
+
+FloatArray = NDArray[np.float64]
+
+#: Format tag and version written into every dataset file.
+DATASET_FORMAT = "reqiba-ipnn-dataset"
+DATASET_VERSION = 1
+#: Default side-lobe floor of the BS array gain in the target, dB below the peak gain N_t.
+DEFAULT_GAIN_FLOOR_DB = -30.0
+#: Default UAV height range of the trials (m), SPEC section 5.
+DEFAULT_HEIGHT_RANGE_M = (0.0, 300.0)
+#: Trials per tile of the batched building grid (tiles per side; 12 x 12 = 144 trials per pass).
+TILES_PER_SIDE = 12
+
+_ARRAYS = ("distance_m", "los", "height_m", "power_dbm", "target_dbm")
+
+
+@dataclass(frozen=True)
+class IPNNDataset:
+    """Samples of the IPNN regression, one per Monte-Carlo trial.
+
+    :param distance_m: horizontal BS-UAV distance r, shape (n,) (m).
+    :param los: line of sight of the link, shape (n,) (bool).
+    :param height_m: UAV height gamma, shape (n,) (m).
+    :param power_dbm: true omni-equivalent received power, shape (n,) (dBm; very negative near the
+        array nulls, -inf where the power is exactly 0 W).
+    :param target_dbm: regression target: the power with the array gain floored, shape (n,) (dBm).
+    :param config: the scenario configuration of the trials (its ``uav_height_m`` is unused).
+    :param seed: seed of the generator.
+    :param height_range_m: (min, max) of the uniform UAV height (m).
+    :param gain_floor_db: array-gain floor of the target, dB relative to the peak gain (< 0).
+    """
+
+    distance_m: FloatArray
+    los: NDArray[np.bool_]
+    height_m: FloatArray
+    power_dbm: FloatArray
+    target_dbm: FloatArray
+    config: ReqibaConfig
+    seed: int
+    height_range_m: tuple[float, float] = DEFAULT_HEIGHT_RANGE_M
+    gain_floor_db: float = DEFAULT_GAIN_FLOOR_DB
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = self.distance_m.shape[0]
+        for name in _ARRAYS:
+            a = getattr(self, name)
+            if a.shape != (n,):
+                raise ValueError(f"dataset array {name!r} has shape {a.shape}, expected ({n},)")
+
+    def __len__(self) -> int:
+        return int(self.distance_m.shape[0])
+
+    def metadata(self) -> dict[str, Any]:
+        """JSON-friendly description of how the dataset was generated."""
+        return {
+            "format": DATASET_FORMAT,
+            "version": DATASET_VERSION,
+            "n_samples": len(self),
+            "seed": self.seed,
+            "height_range_m": list(self.height_range_m),
+            "gain_floor_db": self.gain_floor_db,
+            "config": self.config.to_dict(),
+            **self.extra,
+        }
+
+
+# ---------------------------------------------------------------------- channel with per-sample height
+def array_gain(distance_m: FloatArray, height_m: FloatArray, config: ReqibaConfig) -> FloatArray:
+    """BS array gain mu(phi) towards a UAV at each (distance, height) (linear, in [0, N_t]).
+
+    :param distance_m: horizontal distance r (m).
+    :param height_m: UAV height (m), broadcast with ``distance_m``.
+    :param config: supplies the BS height and the number of array elements.
+    """
+    dgamma = np.asarray(height_m, dtype=np.float64) - config.bs_height_m
+    phi = np.arctan2(dgamma, np.asarray(distance_m, dtype=np.float64))
+    return channel.bs_antenna_gain(phi, config.bs_antenna_elements)
+
+
+def received_power_w(
+    distance_m: FloatArray,
+    los: NDArray[np.bool_],
+    height_m: FloatArray,
+    config: ReqibaConfig,
+    gain_floor_db: float | None = None,
+) -> FloatArray:
+    """Omni-equivalent received power ``p * mu * c * d^-alpha_z`` with a per-sample UAV height (W).
+
+    Equals :func:`reqiba_sb3.envs.channel.omni_power_w` when every height is ``config.uav_height_m``.
+
+    :param distance_m: horizontal distance r (m).
+    :param los: line-of-sight flags (broadcast with ``distance_m``).
+    :param height_m: UAV height (m), broadcast with ``distance_m``.
+    :param config: the channel parameters.
+    :param gain_floor_db: if given, the array gain is floored at ``N_t * 10**(gain_floor_db/10)``.
+    """
+    r = np.asarray(distance_m, dtype=np.float64)
+    dgamma = np.asarray(height_m, dtype=np.float64) - config.bs_height_m
+    mu = array_gain(r, height_m, config)
+    if gain_floor_db is not None:
+        mu = np.maximum(mu, config.bs_antenna_elements * 10.0 ** (gain_floor_db / 10.0))
+    alpha = np.where(np.asarray(los, dtype=bool), config.alpha_los, config.alpha_nlos)
+    return config.bs_power_w * mu * config.near_field_loss * (r * r + dgamma * dgamma) ** (-alpha / 2.0)
+
+
+def target_dbm(
+    distance_m: FloatArray,
+    los: NDArray[np.bool_],
+    height_m: FloatArray,
+    config: ReqibaConfig,
+    gain_floor_db: float = DEFAULT_GAIN_FLOOR_DB,
+) -> FloatArray:
+    """The IPNN regression target: received power with the array gain floored (dBm)."""
+    return channel.to_dbm(received_power_w(distance_m, los, height_m, config, gain_floor_db))
+
+
+def floor_fraction(dataset: IPNNDataset, tolerance_db: float = 0.01) -> float:
+    """Fraction of samples whose target differs from the true power by more than ``tolerance_db``."""
+    return float(np.mean(np.abs(dataset.target_dbm - dataset.power_dbm) > tolerance_db))
+
+
+# ---------------------------------------------------------------------- generation
+def _check_args(n_trials: int, height_range_m: tuple[float, float], gain_floor_db: float) -> None:
+    if isinstance(n_trials, bool) or not isinstance(n_trials, int | np.integer) or n_trials < 1:
+        raise ValueError(f"n_trials={n_trials!r} is invalid: expected an integer >= 1")
+    lo, hi = (float(v) for v in height_range_m)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise ValueError(f"height_range_m={height_range_m!r} is invalid: expected finite 0 <= min < max (m)")
+    if not (math.isfinite(gain_floor_db) and gain_floor_db < 0.0):
+        raise ValueError(f"gain_floor_db={gain_floor_db!r} is invalid: expected a finite value < 0 (dB)")
+
+
+@dataclass(frozen=True)
+class TrialBatch:
+    """Up to ``tiles_per_side**2`` trials laid out as the tiles of one large building grid.
+
+    :param grid: the tiled grid; tile (a, b) is cells ``[a*n, (a+1)*n) x [b*n, (b+1)*n)``.
+    :param cells: cells per side n of one scenario's grid.
+    :param tiles_per_side: tiles per side of the large grid.
+    :param uav_xy: UAV position of each trial in grid coordinates (the centre of its tile), (m, 2) (m).
+    :param offset_xy: BS position relative to its UAV, shape (m, 2) (m).
+    :param height_m: UAV height of each trial, shape (m,) (m).
+    """
+
+    grid: BuildingGrid
+    cells: int
+    tiles_per_side: int
+    uav_xy: FloatArray
+    offset_xy: FloatArray
+    height_m: FloatArray
+
+    def tile_heights(self, trial: int) -> FloatArray:
+        """Building heights (n, n) of the scenario of one trial (the same grid layout as ``from_config``)."""
+        a, b = divmod(trial, self.tiles_per_side)
+        n = self.cells
+        return self.grid.heights_m[a * n : (a + 1) * n, b * n : (b + 1) * n]
+
+    def los(self, config: ReqibaConfig) -> NDArray[np.bool_]:
+        """Exact line of sight of every trial's BS-UAV link, shape (m,)."""
+        return self.grid.los(self.uav_xy + self.offset_xy, config.bs_height_m, self.uav_xy, self.height_m)
+
+
+def draw_trial_batch(
+    config: ReqibaConfig, rng: np.random.Generator, n: int, height_range_m: tuple[float, float], tiles_per_side: int
+) -> TrialBatch:
+    """Draw ``n <= tiles_per_side**2`` trials: building heights, BS offsets, UAV heights (in that order)."""
+    pitch, width, cells = BuildingGrid.dimensions(config)
+    k = tiles_per_side
+    if not 1 <= n <= k * k:
+        raise ValueError(f"n={n!r} trials do not fit in {k} x {k} tiles")
+    heights = rng.rayleigh(scale=config.building_height_scale_m, size=(k * cells, k * cells))
+    grid = BuildingGrid(pitch, width, heights)
+    tile = np.arange(n)
+    # Centre of tile (a, b) = centre of the single-scenario grid placed at cells [a*cells, (a+1)*cells).
+    centre = grid.origin_m + (np.stack([tile // k, tile % k], axis=1) + 0.5) * cells * pitch
+    half = config.area_m / 2.0
+    offset = rng.uniform(-half, half, size=(n, 2))  # a random PPP base station is uniform in the area
+    h = rng.uniform(height_range_m[0], height_range_m[1], size=n)
+    return TrialBatch(grid, cells, k, centre, offset, h)
+
+
+def generate_dataset(
+    n_trials: int,
+    seed: int = 0,
+    config: ReqibaConfig | None = None,
+    height_range_m: tuple[float, float] = DEFAULT_HEIGHT_RANGE_M,
+    gain_floor_db: float = DEFAULT_GAIN_FLOOR_DB,
+    progress: bool = False,
+) -> IPNNDataset:
+    """Run ``n_trials`` Monte-Carlo trials (deterministic under ``seed``).
+
+    :param n_trials: number of trials = samples.
+    :param seed: seed of the NumPy generator.
+    :param config: scenario configuration (default: the paper's); ``uav_height_m`` is ignored.
+    :param height_range_m: (min, max) of the uniform UAV height (m).
+    :param gain_floor_db: array-gain floor of the target, dB below the peak gain (< 0).
+    :param progress: show a tqdm progress bar.
+    """
+    _check_args(n_trials, height_range_m, gain_floor_db)
+    cfg = config if config is not None else ReqibaConfig()
+    rng = np.random.default_rng(seed)
+    per_batch = TILES_PER_SIDE**2
+    parts: list[tuple[FloatArray, NDArray[np.bool_], FloatArray]] = []
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_trials, desc="IPNN trials", unit="trial")
+    done = 0
+    while done < n_trials:
+        m = min(per_batch, n_trials - done)
+        batch = draw_trial_batch(cfg, rng, m, height_range_m, TILES_PER_SIDE)
+        parts.append((np.hypot(batch.offset_xy[:, 0], batch.offset_xy[:, 1]), batch.los(cfg), batch.height_m))
+        done += m
+        if bar is not None:
+            bar.update(m)
+    if bar is not None:
+        bar.close()
+    distance = np.concatenate([p[0] for p in parts])
+    los = np.concatenate([p[1] for p in parts])
+    height = np.concatenate([p[2] for p in parts])
+    with np.errstate(divide="ignore"):
+        power = channel.to_dbm(received_power_w(distance, los, height, cfg))
+    target = target_dbm(distance, los, height, cfg, gain_floor_db)
+    return IPNNDataset(
+        distance, los, height, power, target, cfg, int(seed), tuple(map(float, height_range_m)), float(gain_floor_db)
+    )
+
+
+# ---------------------------------------------------------------------- files
+def save_dataset(dataset: IPNNDataset, path: str | os.PathLike[str]) -> Path:
+    """Write the dataset to an ``.npz`` file (atomically: temporary file, then ``os.replace``)."""
+    arrays = {name: getattr(dataset, name) for name in _ARRAYS}
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, metadata=np.array(json.dumps(dataset.metadata())), **arrays)
+
+    return atomic_write(path, write)
+
+
+def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
+    """Read a dataset written by :func:`save_dataset`; errors name the file and the problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"IPNN dataset file '{path}' does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["metadata"]))
+            arrays = {name: np.asarray(data[name]) for name in _ARRAYS}
+    except KeyError as exc:
+        raise ValueError(f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version") from None
+    except Exception as exc:  # zipfile / numpy format errors
+        raise ValueError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
+    if meta.get("format") != DATASET_FORMAT or meta.get("version") != DATASET_VERSION:
+        raise ValueError(
+            f"IPNN dataset file '{path}' has format {meta.get('format')!r} version {meta.get('version')!r}, "
+            f"expected {DATASET_FORMAT!r} version {DATASET_VERSION}"
+        )
+    return IPNNDataset(
+        arrays["distance_m"].astype(np.float64),
+        arrays["los"].astype(bool),
+        arrays["height_m"].astype(np.float64),
+        arrays["power_dbm"].astype(np.float64),
+        arrays["target_dbm"].astype(np.float64),
+        ReqibaConfig.from_dict(meta["config"]),
+        int(meta["seed"]),
+        (float(meta["height_range_m"][0]), float(meta["height_range_m"][1])),
+        float(meta["gain_floor_db"]),
+    )

@@ -1,0 +1,156 @@
+"""SB3 features extractor for the ``Reqiba-v0`` observation (paper Section IV.C, SPEC section 6).
+
+``ReqibaExtractor`` turns the Dict observation into the flat, normalised state vector the
+Q-network sees. With ``interference="ipnn"`` (REQIBA) it embeds the frozen IPNN and computes the
+interference vector i_zeta: the predicted power (W) of every real interferer of each candidate's
+row, summed, then converted to dBm. The feature vector is, in this order::
+
+    [ height, i_zeta (zeta), final_step, p_zeta (zeta), serving (zeta) ]
+
+- ``height = (height_m - 150 m) / 150 m`` (the IPNN's 0-300 m range maps to [-1, 1]);
+- ``i_zeta = (10*log10(max(I, 1e-18 W)) + 30 - (-75 dBm)) / 25 dB``: a row with no interferer
+  has I = 0 W and sits at the documented floor ``INTERFERENCE_FLOOR_DBM = -150 dBm`` (feature -3),
+  never NaN or -inf;
+- ``p_zeta = (signal_power_dbm + 75 dBm) / 25 dB``; ``final_step`` and ``serving`` are 0/1.
+
+Ablations (the paper's Section VI): ``"none"`` drops i_zeta ("DDQN (No Int.)"); ``"raw"`` drops
+i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened, with no IPNN
+("DDQN (With Int.)").
+
+The IPNN is a frozen stage: :meth:`ReqibaExtractor.frozen_stage` returns i_zeta in dBm for a batch
+of observations, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the IPNN
+(and needs none of the :attr:`ReqibaExtractor.frozen_keys`), with bit-identical features.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, Literal
+
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+from reqiba_sb3.policies.ipnn import IPNN
+
+#: Observation key under which a precomputed interference vector i_zeta (dBm, shape (B, zeta)) is used.
+PRECOMPUTED_KEY = "interference_dbm"
+#: i_zeta value of a row whose interference is below 1e-18 W (in particular an empty row), dBm.
+INTERFERENCE_FLOOR_DBM = -150.0
+#: Log-domain normalisation of powers (dBm): feature = (dBm - POWER_SHIFT_DBM) / POWER_SCALE_DB.
+POWER_SHIFT_DBM = -75.0
+POWER_SCALE_DB = 25.0
+#: Height normalisation: feature = (height_m - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M.
+HEIGHT_SHIFT_M = 150.0
+HEIGHT_SCALE_M = 150.0
+#: Distance normalisation of the "raw" variant: feature = distance_m / DISTANCE_SCALE_M.
+DISTANCE_SCALE_M = 1000.0
+INTERFERENCE_MODES = ("ipnn", "none", "raw")
+
+_FROZEN_KEYS = ("interferer_distance_m", "interferer_los", "interferer_mask")
+_BASE_KEYS = ("height_m", "signal_power_dbm", "serving", "final_step")
+
+
+def _log_power_w(power_w: torch.Tensor) -> torch.Tensor:
+    """Watts to dBm with the :data:`INTERFERENCE_FLOOR_DBM` floor."""
+    floor_w = 10.0 ** ((INTERFERENCE_FLOOR_DBM - 30.0) / 10.0)
+    return 10.0 * torch.log10(power_w.clamp_min(floor_w)) + 30.0
+
+
+class ReqibaExtractor(BaseFeaturesExtractor):
+    """Features extractor of REQIBA and its two ablations.
+
+    :param observation_space: the ``Reqiba-v0`` Dict observation space.
+    :param interference: ``"ipnn"`` (frozen IPNN -> i_zeta), ``"none"`` (no interference input) or
+        ``"raw"`` (F, L and mask flattened, no IPNN).
+    :param ipnn_weights: path of IPNN weights; ``None`` = the weights shipped with the package.
+    :param config: optional ``ReqibaConfig.to_dict()`` of the environment; when given, the IPNN
+        weights must have been trained for the same channel (see :meth:`IPNN.load`).
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        interference: Literal["ipnn", "none", "raw"] = "ipnn",
+        ipnn_weights: str | None = None,
+        config: Mapping[str, Any] | None = None,
+    ) -> None:
+        if interference not in INTERFERENCE_MODES:
+            raise ValueError(f"interference={interference!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
+        zeta, xi = _check_space(observation_space, interference)
+        dims = {"ipnn": 3 * zeta + 2, "none": 2 * zeta + 2, "raw": 2 * zeta + 2 + 3 * zeta * xi}
+        super().__init__(observation_space, features_dim=dims[interference])
+        self.interference = interference
+        self.n_candidates = zeta
+        self.n_interferers = xi
+        self.ipnn: IPNN | None = None
+        if interference == "ipnn":
+            self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
+        #: Observation keys read only by the frozen stage (a cache of :meth:`frozen_stage` replaces them).
+        self.frozen_keys: tuple[str, ...] = _FROZEN_KEYS if interference == "ipnn" else ()
+        #: Every observation key :meth:`forward` reads when no precomputed i_zeta is given.
+        self.used_keys: tuple[str, ...] = _BASE_KEYS + (_FROZEN_KEYS if interference != "none" else ())
+
+    def train(self, mode: bool = True) -> ReqibaExtractor:
+        """Set training mode; the embedded IPNN always stays in eval mode."""
+        super().train(mode)
+        if self.ipnn is not None:
+            self.ipnn.eval()
+        return self
+
+    def frozen_stage(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor | None:
+        """i_zeta (dBm, shape (B, zeta)) exactly as :meth:`forward` computes it; ``None`` without an IPNN.
+
+        :param observations: a batch with ``height_m`` and the :attr:`frozen_keys`.
+        """
+        if self.ipnn is None:
+            return None
+        with torch.no_grad():
+            height = observations["height_m"].reshape(-1, 1, 1)
+            power_w = self.ipnn.interference_w(
+                observations["interferer_distance_m"],
+                observations["interferer_los"],
+                observations["interferer_mask"],
+                height,
+            )
+            return _log_power_w(power_w)
+
+    def forward(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """Normalised features, shape (B, features_dim)."""
+        height = observations["height_m"].reshape(-1, 1)
+        parts = [(height - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M]
+        if self.interference == "ipnn":
+            i_dbm = observations.get(PRECOMPUTED_KEY)
+            if i_dbm is None:
+                i_dbm = self.frozen_stage(observations)
+            parts.append((i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB)
+        parts += [
+            observations["final_step"].reshape(-1, 1),
+            (observations["signal_power_dbm"] - POWER_SHIFT_DBM) / POWER_SCALE_DB,
+            observations["serving"],
+        ]
+        if self.interference == "raw":
+            parts += [
+                observations["interferer_distance_m"].flatten(1) / DISTANCE_SCALE_M,
+                observations["interferer_los"].flatten(1),
+                observations["interferer_mask"].flatten(1),
+            ]
+        return torch.cat(parts, dim=1)
+
+
+def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:
+    """(zeta, xi) of a Reqiba-v0 observation space; ``ValueError`` naming the problem otherwise."""
+    if not isinstance(space, spaces.Dict):
+        raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
+    needed = _BASE_KEYS + (_FROZEN_KEYS if interference != "none" else ())
+    missing = [k for k in needed if k not in space.spaces]
+    if missing:
+        raise ValueError(f"observation_space lacks the key(s) {missing} needed by interference={interference!r}")
+    zeta = space["signal_power_dbm"].shape[0]
+    xi = space["interferer_distance_m"].shape[-1] if "interferer_distance_m" in space.spaces else 0
+    shapes = {"height_m": (1,), "final_step": (1,), "signal_power_dbm": (zeta,), "serving": (zeta,)}
+    shapes.update({k: (zeta, xi) for k in _FROZEN_KEYS if k in needed})
+    for key, shape in shapes.items():
+        if tuple(space[key].shape) != shape:
+            raise ValueError(f"observation_space[{key!r}] has shape {space[key].shape}, expected {shape}")
+    return zeta, xi
