@@ -1,0 +1,81 @@
+"""``reqiba evaluate``: schemes and trained models on the same held-out seeds -> table (CSV + Markdown).
+
+Episodes are the worlds ``env.reset(seed=s)`` draws for ``s = seed .. seed + episodes - 1``.
+Prints the summary table and writes ``summary.csv``, ``summary.md`` and ``episodes.csv`` into
+``--out-dir``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from reqiba_sb3.baselines import BASELINES
+from reqiba_sb3.evaluation.config_args import add_config_arguments, config_from_args
+from reqiba_sb3.evaluation.runner import DEFAULT_SEED
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--schemes", nargs="*", default=None, metavar="NAME",
+        help=f"baselines to evaluate (default: all available of {', '.join(BASELINES)}); 'none' for models only",
+    )
+    parser.add_argument(
+        "--model", action="append", default=[], metavar="[LABEL=]PATH",
+        help="a trained SB3 model .zip to evaluate (repeatable); the label defaults to the file stem",
+    )
+    parser.add_argument("--episodes", type=int, default=100, help="held-out episodes (default 100)")
+    parser.add_argument(
+        "--seed", type=int, default=DEFAULT_SEED, help=f"first held-out reset seed (default {DEFAULT_SEED})"
+    )
+    parser.add_argument("--out-dir", type=Path, default=Path("results/evaluate"), help="output directory")
+    parser.add_argument("--no-optimum", action="store_true", help="skip the exact optimum (no fraction-of-optimum)")
+    parser.add_argument("--prior-weights", type=Path, default=None, help="weights file of prior_supervised")
+    parser.add_argument("--random-seed", type=int, default=0, help="seed of the random scheme (default 0)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_config_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from reqiba_sb3.baselines import available_baselines, make_baseline
+    from reqiba_sb3.evaluation.models import ModelScheme
+    from reqiba_sb3.evaluation.runner import evaluate_schemes
+
+    config = config_from_args(args)
+    if args.episodes < 1:
+        raise ValueError(f"--episodes={args.episodes} is invalid: expected an integer >= 1")
+    if args.seed < 0:
+        raise ValueError(f"--seed={args.seed} is invalid: expected an integer >= 0")
+    names = available_baselines() if args.schemes is None else [n for n in args.schemes if n != "none"]
+    unknown = sorted(set(names) - set(BASELINES))
+    if unknown:
+        raise ValueError(f"unknown scheme(s) {unknown}: allowed {sorted(BASELINES)}")
+    schemes = []
+    for name in names:
+        kwargs = {}
+        if name == "prior_supervised" and args.prior_weights is not None:
+            kwargs["weights"] = args.prior_weights
+        if name == "random":
+            kwargs["seed"] = args.random_seed
+        schemes.append(make_baseline(name, **kwargs))
+    for spec in args.model:
+        label, sep, path = spec.partition("=")
+        if not sep:
+            label, path = "", spec
+        schemes.append(ModelScheme.from_file(path, label or None))
+    if not schemes:
+        raise ValueError("nothing to evaluate: give --schemes and/or --model")
+    seeds = range(args.seed, args.seed + args.episodes)
+    start = time.perf_counter()
+    result = evaluate_schemes(config, schemes, seeds, optimum=not args.no_optimum, progress=not args.no_progress)
+    seconds = time.perf_counter() - start
+    paths = result.write(args.out_dir)
+    print(result.to_markdown(), end="")
+    print(
+        f"\n{args.episodes} held-out episodes (seeds {args.seed}..{args.seed + args.episodes - 1}) in {seconds:.1f} s; "
+        "normalised = mean of per-episode ratios to closest BS, ± = 95% CI half-width"
+    )
+    for kind, path in paths.items():
+        print(f"{kind}: {path}")
+    return 0

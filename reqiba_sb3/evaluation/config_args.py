@@ -1,0 +1,77 @@
+"""Command-line scenario configuration: a YAML/JSON file plus one flag per ``ReqibaConfig`` field.
+
+``--config FILE`` reads a mapping of field names to values; each field also has its own flag
+(``uav_height_m`` -> ``--uav-height-m``), which overrides the file. Values are validated by
+:class:`~reqiba_sb3.config.ReqibaConfig` (errors name the field).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from reqiba_sb3.config import INITIAL_ASSOCIATIONS, ReqibaConfig
+
+_DEST_PREFIX = "cfg_"
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--config FILE`` and one flag per ``ReqibaConfig`` field (all default to unset)."""
+    group = parser.add_argument_group("scenario", "ReqibaConfig fields (override --config; defaults: paper Table I/II)")
+    group.add_argument("--config", type=Path, default=None, metavar="FILE", help="YAML or JSON mapping of fields")
+    defaults = ReqibaConfig()
+    for f in dataclasses.fields(ReqibaConfig):
+        default = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        kwargs: dict[str, Any] = {"dest": _DEST_PREFIX + f.name, "default": None}
+        if isinstance(default, bool):
+            kwargs.update(type=_parse_bool, metavar="BOOL")
+        elif isinstance(default, int):
+            kwargs.update(type=int, metavar="INT")
+        elif isinstance(default, float):
+            kwargs.update(type=float, metavar="FLOAT")
+        else:
+            kwargs.update(type=str, choices=INITIAL_ASSOCIATIONS)
+        group.add_argument(flag, help=f"(default {default})", **kwargs)
+
+
+def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
+    """The configuration given by ``--config`` and the field flags."""
+    values: dict[str, Any] = {}
+    if getattr(args, "config", None) is not None:
+        values.update(load_config_file(args.config))
+    for f in dataclasses.fields(ReqibaConfig):
+        v = getattr(args, _DEST_PREFIX + f.name, None)
+        if v is not None:
+            values[f.name] = v
+    return ReqibaConfig.from_dict(values)
+
+
+def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a YAML or JSON mapping of ReqibaConfig fields (not validated yet)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"config file not found: {p}")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as err:
+        raise ValueError(f"config file {p} is not valid YAML/JSON: {err}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"config file {p} must hold a mapping of ReqibaConfig fields, got {type(data).__name__}")
+    return data
+
+
+def _parse_bool(text: str) -> bool:
+    low = text.strip().lower()
+    if low in ("1", "true", "yes", "on"):
+        return True
+    if low in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"{text!r} is not a boolean: use true/false")

@@ -1,0 +1,330 @@
+"""Evaluate association schemes and trained models on the same held-out episodes.
+
+:func:`evaluate_schemes` plays every scheme on the episodes ``env.reset(seed=s)`` draws for the
+given seeds and scores all of them with :func:`~reqiba_sb3.evaluation.metrics.episode_metrics`.
+Each episode also gets the closest-BS reference (for the normalised throughput) and, unless
+disabled, the exact optimum (for the fraction of the optimum). It returns per-episode
+``records`` and per-scheme aggregated ``rows`` (:data:`RECORD_COLUMNS`, :data:`ROW_COLUMNS`),
+which the sweeps and the demo reuse.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from reqiba_sb3.baselines import (
+    AssociationScheme,
+    Closest,
+    Episode,
+    Optimum,
+    PolicyScheme,
+    make_baseline,
+    make_env,
+)
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.evaluation.metrics import episode_metrics, mean_ci
+from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic, write_text_atomic
+
+#: Columns of a per-episode record.
+RECORD_COLUMNS: tuple[str, ...] = (
+    "scheme",
+    "seed",
+    "throughput",
+    "rate",
+    "handovers",
+    "handover_rate_per_min",
+    "mean_sinr_db",
+    "steps",
+    "closest_throughput",
+    "normalised_throughput",
+    "optimum_throughput",
+    "fraction_of_optimum",
+)
+#: Columns of an aggregated row (``*_ci95`` are half-widths of 95% Student-t intervals).
+ROW_COLUMNS: tuple[str, ...] = (
+    "scheme",
+    "episodes",
+    "throughput_mean",
+    "throughput_ci95",
+    "rate_mean",
+    "normalised_throughput_mean",
+    "normalised_throughput_ci95",
+    "handovers_mean",
+    "handover_rate_per_min_mean",
+    "handover_rate_per_min_ci95",
+    "fraction_of_optimum_mean",
+    "fraction_of_optimum_ci95",
+    "mean_sinr_db_mean",
+)
+#: Default first held-out seed (training code draws its episodes from other seeds).
+DEFAULT_SEED = 1_000_000
+
+SchemeSpec = str | AssociationScheme
+
+
+@dataclass
+class EvaluationResult:
+    """Outcome of :func:`evaluate_schemes`.
+
+    :param config: the scenario configuration evaluated.
+    :param seeds: the episodes' reset seeds.
+    :param schemes: scheme labels, in evaluation order.
+    :param records: one dict per (scheme, episode) with :data:`RECORD_COLUMNS`.
+    :param rows: one dict per scheme with :data:`ROW_COLUMNS`.
+    """
+
+    config: ReqibaConfig
+    seeds: tuple[int, ...]
+    schemes: tuple[str, ...]
+    records: list[dict[str, Any]] = field(repr=False)
+    rows: list[dict[str, Any]] = field(repr=False)
+
+    def row(self, scheme: str) -> dict[str, Any]:
+        """The aggregated row of one scheme (by label)."""
+        for r in self.rows:
+            if r["scheme"] == scheme:
+                return r
+        raise KeyError(f"no scheme {scheme!r} in this result: {list(self.schemes)}")
+
+    def values(self, scheme: str, column: str) -> np.ndarray:
+        """Per-episode values of one record column for one scheme, in seed order."""
+        if column not in RECORD_COLUMNS:
+            raise ValueError(f"unknown record column {column!r}: allowed {list(RECORD_COLUMNS)}")
+        return np.array([r[column] for r in self.records if r["scheme"] == scheme], dtype=np.float64)
+
+    def to_markdown(self) -> str:
+        """The summary table (Markdown)."""
+        return summary_markdown(self.rows)
+
+    def write(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+        """Write ``summary.csv``, ``summary.md`` and ``episodes.csv`` into ``out_dir`` (atomically).
+
+        :return: kind ("summary_csv", "summary_md", "episodes_csv") -> path.
+        """
+        out = Path(out_dir)
+        return {
+            "summary_csv": write_csv_atomic(out / "summary.csv", self.rows, ROW_COLUMNS),
+            "summary_md": write_text_atomic(out / "summary.md", self.to_markdown()),
+            "episodes_csv": write_csv_atomic(out / "episodes.csv", self.records, RECORD_COLUMNS),
+        }
+
+
+def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) -> list[AssociationScheme]:
+    """Scheme objects from registry names and/or scheme instances (a mapping relabels them).
+
+    Labels must be unique.
+    """
+    if isinstance(schemes, str):
+        raise ValueError(f"schemes must be a list of names or schemes, got the string {schemes!r}")
+    items: list[tuple[str | None, SchemeSpec]]
+    if isinstance(schemes, Mapping):
+        items = [(str(k), v) for k, v in schemes.items()]
+    else:
+        items = [(None, s) for s in schemes]
+    out: list[AssociationScheme] = []
+    for label, spec in items:
+        scheme = make_baseline(spec) if isinstance(spec, str) else spec
+        if not isinstance(scheme, AssociationScheme):
+            raise ValueError(f"scheme {spec!r} is neither a registered name nor an AssociationScheme")
+        if label is not None:
+            scheme.label = label
+        out.append(scheme)
+    labels = [s.label for s in out]
+    dupes = sorted({x for x in labels if labels.count(x) > 1})
+    if dupes:
+        raise ValueError(f"scheme labels must be unique, repeated: {dupes}")
+    if not out:
+        raise ValueError("no schemes to evaluate")
+    return out
+
+
+def evaluate_schemes(
+    config: ReqibaConfig,
+    schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec],
+    seeds: Iterable[int],
+    *,
+    optimum: bool = True,
+    env_factory: Callable[[ReqibaConfig], gym.Env] | None = None,
+    progress: bool = False,
+    torch_threads: int | None = 1,
+) -> EvaluationResult:
+    """Play every scheme on the episodes of ``seeds`` and score them.
+
+    :param config: the scenario configuration.
+    :param schemes: registry names (see :data:`reqiba_sb3.baselines.BASELINES`) and/or scheme
+        instances (e.g. :class:`~reqiba_sb3.evaluation.models.ModelScheme`); a mapping gives labels.
+    :param seeds: reset seeds of the held-out episodes (distinct ints >= 0).
+    :param optimum: also compute the exact optimum of every episode (the ``fraction_of_optimum``
+        column; costs one directional-SINR matrix per episode); NaN columns if False.
+    :param env_factory: builds the env episodes are drawn from and policies step
+        (default :func:`reqiba_sb3.baselines.make_env`, the unwrapped ``ReqibaEnv``).
+    :param progress: show a progress bar over the episodes.
+    :param torch_threads: torch intra-op threads while torch-based schemes run (restored afterwards);
+        these networks see small batches, for which one thread is fastest, especially on a shared
+        machine. None keeps torch's setting.
+    """
+    if not isinstance(config, ReqibaConfig):
+        raise ValueError(f"config must be a ReqibaConfig, got {type(config).__name__}")
+    resolved = resolve_schemes(schemes)
+    seed_list = [int(s) for s in seeds]
+    if not seed_list:
+        raise ValueError("seeds is empty: evaluate at least one episode")
+    if len(set(seed_list)) != len(seed_list):
+        raise ValueError("seeds must be distinct (each seed is one held-out episode)")
+    env = (env_factory or make_env)(config)
+    reference = Closest()
+    best = next((s for s in resolved if isinstance(s, Optimum)), None) or (Optimum() if optimum else None)
+    iterator: Iterable[int] = seed_list
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(seed_list, desc="evaluate", unit="episode")
+    records: list[dict[str, Any]] = []
+    threads = torch_threads if any(s.uses_torch for s in resolved) else None
+    try:
+        with _torch_threads(threads):
+            for seed in iterator:
+                episode = Episode.from_seed(config, seed, env)
+                records.extend(_evaluate_episode(episode, resolved, reference, best))
+    finally:
+        env.close()
+    labels = tuple(s.label for s in resolved)
+    return EvaluationResult(config, tuple(seed_list), labels, records, aggregate_records(records, labels))
+
+
+def _evaluate_episode(
+    episode: Episode,
+    schemes: Sequence[AssociationScheme],
+    reference: AssociationScheme,
+    best: AssociationScheme | None,
+) -> list[dict[str, Any]]:
+    def score(scheme: AssociationScheme) -> dict[str, Any]:
+        if isinstance(scheme, PolicyScheme):
+            rollout = scheme.rollout(episode)
+            m = episode_metrics(episode.scenario, rollout.bs_ids, episode.initial_bs)
+            _check_against_env(scheme.label, m.to_dict(), rollout.summary)
+        else:
+            m = episode_metrics(episode.scenario, scheme.associate(episode), episode.initial_bs)
+        return m.to_dict()
+
+    closest = score(reference)["throughput"]
+    opt = score(best)["throughput"] if best is not None else math.nan
+    out = []
+    for scheme in schemes:
+        m = score(scheme)
+        out.append(
+            {
+                "scheme": scheme.label,
+                "seed": episode.seed,
+                **m,
+                "closest_throughput": closest,
+                "normalised_throughput": _ratio(m["throughput"], closest),
+                "optimum_throughput": opt,
+                "fraction_of_optimum": _ratio(m["throughput"], opt),
+            }
+        )
+    return out
+
+
+def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[str] | None = None) -> list[dict]:
+    """Per-scheme means and 95% confidence half-widths of per-episode records.
+
+    The normalised throughput and the fraction of the optimum are means of per-episode ratios.
+
+    :param records: dicts with :data:`RECORD_COLUMNS`.
+    :param schemes: order of the rows (default: order of first appearance).
+    """
+    order = list(schemes) if schemes is not None else list(dict.fromkeys(r["scheme"] for r in records))
+    rows = []
+    for name in order:
+        mine = [r for r in records if r["scheme"] == name]
+        if not mine:
+            raise ValueError(f"no records for scheme {name!r}")
+
+        def col(key: str, rows_: list[Mapping[str, Any]] = mine) -> np.ndarray:
+            return np.array([r[key] for r in rows_], dtype=np.float64)
+
+        thr, thr_ci = mean_ci(col("throughput"))
+        norm, norm_ci = mean_ci(col("normalised_throughput"))
+        ho, ho_ci = mean_ci(col("handover_rate_per_min"))
+        frac, frac_ci = mean_ci(col("fraction_of_optimum"))
+        rows.append(
+            {
+                "scheme": name,
+                "episodes": len(mine),
+                "throughput_mean": thr,
+                "throughput_ci95": thr_ci,
+                "rate_mean": float(np.mean(col("rate"))),
+                "normalised_throughput_mean": norm,
+                "normalised_throughput_ci95": norm_ci,
+                "handovers_mean": float(np.mean(col("handovers"))),
+                "handover_rate_per_min_mean": ho,
+                "handover_rate_per_min_ci95": ho_ci,
+                "fraction_of_optimum_mean": frac,
+                "fraction_of_optimum_ci95": frac_ci,
+                "mean_sinr_db_mean": mean_ci(col("mean_sinr_db"))[0],
+            }
+        )
+    return rows
+
+
+def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Markdown table of aggregated rows (means ± 95% CI half-widths)."""
+    header = [
+        "scheme",
+        "episodes",
+        "throughput (bit/s/Hz)",
+        "normalised vs closest",
+        "handovers / min",
+        "fraction of optimum",
+        "mean SINR (dB)",
+    ]
+    body = [
+        [
+            str(r["scheme"]),
+            str(r["episodes"]),
+            fmt_ci(r["throughput_mean"], r["throughput_ci95"], 1),
+            fmt_ci(r["normalised_throughput_mean"], r["normalised_throughput_ci95"]),
+            fmt_ci(r["handover_rate_per_min_mean"], r["handover_rate_per_min_ci95"], 2),
+            fmt_ci(r["fraction_of_optimum_mean"], r["fraction_of_optimum_ci95"]),
+            fmt(r["mean_sinr_db_mean"], 2),
+        ]
+        for r in rows
+    ]
+    return markdown_table(header, body)
+
+
+@contextlib.contextmanager
+def _torch_threads(n: int | None) -> Iterator[None]:
+    if n is None:
+        yield
+        return
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def _ratio(num: float, den: float) -> float:
+    return num / den if den > 0 and math.isfinite(den) else math.nan
+
+
+def _check_against_env(label: str, mine: Mapping[str, float], env: Mapping[str, float]) -> None:
+    """Raise if the metric function and the env's episode summary disagree (they must not)."""
+    for key in ("throughput", "rate", "handovers"):
+        a, b = float(mine[key]), float(env[key])
+        if not math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9):
+            raise RuntimeError(f"{label}: {key} from the metric function ({a}) differs from the env's summary ({b})")

@@ -1,0 +1,75 @@
+"""Result tables: atomic CSV/text writers and a Markdown formatter."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from reqiba_sb3.baselines._io import atomic_path
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``."""
+    out = Path(path)
+    with atomic_path(out) as tmp:
+        tmp.write_text(text, encoding="utf-8", newline="")
+    return out
+
+
+def csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
+    """CSV text of ``rows`` with the given columns (floats with full precision, missing as empty)."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([_csv_value(row.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+def write_csv_atomic(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> Path:
+    """Write ``rows`` as CSV atomically (see :func:`write_text_atomic`)."""
+    return write_text_atomic(path, csv_text(rows, columns))
+
+
+def markdown_table(header: Sequence[str], body: Sequence[Sequence[str]], align_right_from: int = 1) -> str:
+    """A GitHub-flavoured Markdown table; columns from ``align_right_from`` on are right-aligned."""
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in body)) if body else len(str(h)) for i, h in enumerate(header)]
+
+    def line(cells: Sequence[str]) -> str:
+        parts = [
+            str(c).rjust(w) if i >= align_right_from else str(c).ljust(w)
+            for i, (c, w) in enumerate(zip(cells, widths, strict=True))
+        ]
+        return "| " + " | ".join(parts) + " |"
+
+    rule = "|" + "|".join(
+        ("-" * (w + 1) + ":") if i >= align_right_from else ("-" * (w + 2)) for i, w in enumerate(widths)
+    ) + "|"
+    return "\n".join([line(header), rule, *(line(r) for r in body)]) + "\n"
+
+
+def fmt(value: float, digits: int = 3) -> str:
+    """A number with ``digits`` decimals, or ``-`` for NaN/None."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def fmt_ci(mean: float, half: float, digits: int = 3) -> str:
+    """``mean ± half`` (or just the mean when the half-width is NaN)."""
+    if half is None or (isinstance(half, float) and math.isnan(half)):
+        return fmt(mean, digits)
+    return f"{fmt(mean, digits)} ± {fmt(half, digits)}"
+
+
+def _csv_value(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    return value
