@@ -93,6 +93,8 @@ class ReqibaMetricsCallback(BaseCallback):
         self.eval_charts = bool(eval_charts)
         self.episodes = 0
         self.skipped_episodes = 0
+        #: every counted episode's summary (``info["reqiba_episode"]``), in the order they ended
+        self.history: list[dict[str, float]] = []
         self._window: collections.deque[np.ndarray] = collections.deque(maxlen=self.rolling_window)
         self._writer: Any | None = None
         self._layout_writer: Any | None = None
@@ -141,6 +143,7 @@ class ReqibaMetricsCallback(BaseCallback):
                 continue
             values = summary_vector(summary)
             self._window.append(values)
+            self.history.append(dict(summary))
             self.episodes += 1
             added += 1
             if self._writer is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -11,8 +12,24 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
 
-from reqiba_sb3.policies.extractors import ReqibaExtractor
+from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY, ReqibaExtractor
 from reqiba_sb3.policies.q_networks import DuelingQNetwork
+
+
+def with_precomputed_key(observation_space: spaces.Space) -> spaces.Dict:
+    """The Reqiba-v0 Dict space plus the optional precomputed interference key (dBm, (zeta,)).
+
+    The policy may then be fed either raw observations (the IPNN runs) or replayed ones that carry
+    the frozen stage's output instead of the interferer matrices (SB3 preprocesses the keys an
+    observation has, looking each one up in the policy's space).
+    """
+    if not isinstance(observation_space, spaces.Dict):
+        raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(observation_space).__name__}")
+    if PRECOMPUTED_KEY in observation_space.spaces:
+        return observation_space
+    zeta = observation_space["signal_power_dbm"].shape
+    extra = spaces.Box(-np.inf, np.inf, shape=zeta, dtype=np.float32)
+    return spaces.Dict({**observation_space.spaces, PRECOMPUTED_KEY: extra})
 
 
 class ReqibaPolicy(DQNPolicy):
@@ -20,7 +37,9 @@ class ReqibaPolicy(DQNPolicy):
 
     Works with plain ``stable_baselines3.DQN`` (pass the class) and with
     :class:`reqiba_sb3.DoubleDQN` (alias ``"ReqibaPolicy"``). The optimizer holds only the
-    trainable parameters: the frozen IPNN is never updated.
+    trainable parameters: the frozen IPNN is never updated. With the IPNN extractor, the policy's
+    observation space is the env's plus the optional key ``interference_dbm`` (see
+    :func:`with_precomputed_key`), so that replayed observations may carry the cached i_zeta.
 
     :param observation_space: the ``Reqiba-v0`` Dict observation space.
     :param action_space: ``Discrete(zeta)``.
@@ -52,6 +71,12 @@ class ReqibaPolicy(DQNPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
+        extractor_kwargs = features_extractor_kwargs or {}
+        if (
+            issubclass(features_extractor_class, ReqibaExtractor)
+            and extractor_kwargs.get("interference", "ipnn") == "ipnn"
+        ):
+            observation_space = with_precomputed_key(observation_space)
         # Set before DQNPolicy.__init__, which builds the networks.
         self.dueling = dueling
         self.stream_arch = stream_arch

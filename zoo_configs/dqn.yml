@@ -1,0 +1,22 @@
+# Stock rl-zoo3 and stock SB3 DQN with the REQIBA features extractor (frozen IPNN) and a plain MLP
+# Q-head (no dueling head, vanilla targets, linear epsilon: those need reqiba_sb3.zoo and
+# zoo_configs/double_dqn.yml):
+#   python -m rl_zoo3.train --algo dqn --env Reqiba-v0 --gym-packages reqiba_sb3 -conf zoo_configs/dqn.yml
+# The replay buffer stores the raw observations (~30 KB per transition).
+Reqiba-v0:
+  n_timesteps: 50000
+  policy: 'MultiInputPolicy'
+  policy_kwargs: "dict(features_extractor_class=importlib.import_module('reqiba_sb3.policies').ReqibaExtractor, net_arch=[128, 64])"
+  learning_rate: 0.001
+  gamma: 0.1
+  buffer_size: 10000
+  batch_size: 256
+  learning_starts: 1000
+  train_freq: 4
+  gradient_steps: 1
+  target_update_interval: 500
+  exploration_fraction: 0.5
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.001
+  callback:
+    - reqiba_sb3.callbacks.ReqibaMetricsCallback
