@@ -47,7 +47,9 @@ HEIGHT_SCALE_M = 150.0
 DISTANCE_SCALE_M = 1000.0
 INTERFERENCE_MODES = ("ipnn", "none", "raw")
 
-_FROZEN_KEYS = ("interferer_distance_m", "interferer_los", "interferer_mask")
+#: Observation keys read only by the IPNN stage (F, L and the mask).
+FROZEN_KEYS = ("interferer_distance_m", "interferer_los", "interferer_mask")
+_FROZEN_KEYS = FROZEN_KEYS  # older private name, kept for callers
 _BASE_KEYS = ("height_m", "signal_power_dbm", "serving", "final_step")
 
 
@@ -87,9 +89,9 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         if interference == "ipnn":
             self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
         #: Observation keys read only by the frozen stage (a cache of :meth:`frozen_stage` replaces them).
-        self.frozen_keys: tuple[str, ...] = _FROZEN_KEYS if interference == "ipnn" else ()
+        self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if interference == "ipnn" else ()
         #: Every observation key :meth:`forward` reads when no precomputed i_zeta is given.
-        self.used_keys: tuple[str, ...] = _BASE_KEYS + (_FROZEN_KEYS if interference != "none" else ())
+        self.used_keys: tuple[str, ...] = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
 
     def train(self, mode: bool = True) -> ReqibaExtractor:
         """Set training mode; the embedded IPNN always stays in eval mode."""
@@ -142,14 +144,14 @@ def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:
     """(zeta, xi) of a Reqiba-v0 observation space; ``ValueError`` naming the problem otherwise."""
     if not isinstance(space, spaces.Dict):
         raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
-    needed = _BASE_KEYS + (_FROZEN_KEYS if interference != "none" else ())
+    needed = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
     missing = [k for k in needed if k not in space.spaces]
     if missing:
         raise ValueError(f"observation_space lacks the key(s) {missing} needed by interference={interference!r}")
     zeta = space["signal_power_dbm"].shape[0]
     xi = space["interferer_distance_m"].shape[-1] if "interferer_distance_m" in space.spaces else 0
     shapes = {"height_m": (1,), "final_step": (1,), "signal_power_dbm": (zeta,), "serving": (zeta,)}
-    shapes.update({k: (zeta, xi) for k in _FROZEN_KEYS if k in needed})
+    shapes.update({k: (zeta, xi) for k in FROZEN_KEYS if k in needed})
     for key, shape in shapes.items():
         if tuple(space[key].shape) != shape:
             raise ValueError(f"observation_space[{key!r}] has shape {space[key].shape}, expected {shape}")
