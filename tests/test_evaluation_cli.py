@@ -1,0 +1,87 @@
+"""``reqiba evaluate``: outputs (CSV + Markdown, atomic), config file and flags, errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from reqiba_sb3 import ReqibaConfig
+from reqiba_sb3.cli import main
+from reqiba_sb3.evaluation import RECORD_COLUMNS, ROW_COLUMNS, evaluate_schemes
+
+FAST = ["--episode-steps", "20", "--area-m", "3000", "--n-interferers", "30", "--no-progress"]
+
+
+def read_csv(path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_evaluate_writes_tables(tmp_path, capsys) -> None:
+    out = tmp_path / "res"
+    args = ["evaluate", "--schemes", "closest", "random", "optimum", "--episodes", "3", "--seed", "40",
+            "--out-dir", str(out), *FAST]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    summary = read_csv(out / "summary.csv")
+    assert list(summary[0]) == list(ROW_COLUMNS)
+    assert [r["scheme"] for r in summary] == ["closest", "random", "optimum"]
+    assert all(r["episodes"] == "3" for r in summary)
+    assert float(summary[0]["normalised_throughput_mean"]) == 1.0
+    assert float(summary[2]["fraction_of_optimum_mean"]) == 1.0
+    episodes = read_csv(out / "episodes.csv")
+    assert list(episodes[0]) == list(RECORD_COLUMNS) and len(episodes) == 9
+    assert sorted({int(r["seed"]) for r in episodes}) == [40, 41, 42]
+    md = (out / "summary.md").read_text()
+    assert md.splitlines()[0].startswith("| scheme") and "| optimum" in md and md in printed
+    assert "seeds 40..42" in printed
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+    # the CLI numbers are the Python API's numbers for the same config and seeds
+    cfg = ReqibaConfig(episode_steps=20, area_m=3000.0, n_interferers=30)
+    api = evaluate_schemes(cfg, ["closest", "random", "optimum"], [40, 41, 42])
+    for row, api_row in zip(summary, api.rows, strict=True):
+        assert float(row["throughput_mean"]) == api_row["throughput_mean"]
+
+
+def test_evaluate_config_file_and_flag_override(tmp_path) -> None:
+    cfg_file = tmp_path / "scenario.yaml"
+    cfg_file.write_text("uav_height_m: 50\nhandover_penalty: 0.2\nepisode_steps: 20\nn_interferers: 30\n")
+    json_file = tmp_path / "scenario.json"
+    json_file.write_text(json.dumps({"uav_height_m": 50, "handover_penalty": 0.2, "episode_steps": 20,
+                                     "n_interferers": 30}))
+    runs = {}
+    for name, extra in (("yaml", ["--config", str(cfg_file)]), ("json", ["--config", str(json_file)]),
+                        ("flags", ["--uav-height-m", "50", "--handover-penalty", "0.2", "--episode-steps", "20",
+                                   "--n-interferers", "30"]),
+                        ("override", ["--config", str(cfg_file), "--handover-penalty", "1.0"])):
+        out = tmp_path / name
+        assert main(["evaluate", "--schemes", "omni_sinr", "--episodes", "2", "--no-optimum", "--no-progress",
+                     "--out-dir", str(out), *extra]) == 0
+        runs[name] = read_csv(out / "summary.csv")[0]["throughput_mean"]
+    assert runs["yaml"] == runs["json"] == runs["flags"]
+    assert float(runs["override"]) > float(runs["yaml"])  # tau = 1 removes the handover penalty
+
+
+def test_evaluate_errors(tmp_path) -> None:
+    base = ["evaluate", "--episodes", "1", "--no-progress", "--out-dir", str(tmp_path)]
+    with pytest.raises(ValueError, match=r"unknown scheme\(s\) \['nearest'\]"):
+        main([*base, "--schemes", "nearest"])
+    with pytest.raises(ValueError, match="handover_penalty=1.5 is out of range"):
+        main([*base, "--schemes", "closest", "--handover-penalty", "1.5"])
+    with pytest.raises(ValueError, match="nothing to evaluate"):
+        main([*base, "--schemes", "none"])
+    with pytest.raises(FileNotFoundError, match="model file not found"):
+        main([*base, "--schemes", "none", "--model", str(tmp_path / "nope.zip")])
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- just\n- a list\n")
+    with pytest.raises(ValueError, match="must hold a mapping"):
+        main([*base, "--schemes", "closest", "--config", str(bad)])
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("uav_altitude: 10\n")
+    with pytest.raises(ValueError, match="unknown ReqibaConfig field"):
+        main([*base, "--schemes", "closest", "--config", str(unknown)])
+    with pytest.raises(ValueError, match="--episodes=0"):
+        main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir", str(tmp_path)])
