@@ -55,8 +55,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         handle_timeout_termination: bool = True,
         ipnn_weights: str | None = None,
     ) -> None:
-        from reqiba_sb3.policies.extractors import _FROZEN_KEYS as FROZEN_KEYS
-        from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY
+        from reqiba_sb3.policies.extractors import FROZEN_KEYS, PRECOMPUTED_KEY
 
         missing = [k for k in FROZEN_KEYS if k not in observation_space.spaces]
         if missing:

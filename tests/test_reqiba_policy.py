@@ -1,0 +1,131 @@
+"""ReqibaPolicy + DoubleDQN on Reqiba-v0: frozen IPNN, trainable-only optimizer, feature cache,
+save/load round trip, plain SB3 DQN compatibility."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import pytest
+import torch as th
+from stable_baselines3 import DQN
+from stable_baselines3.common.buffers import DictReplayBuffer
+
+from reqiba_sb3 import DoubleDQN
+from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer
+from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
+from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY
+
+ENV_KWARGS = {"episode_steps": 20}
+SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2000, "train_freq": 1, "gradient_steps": 1}
+
+
+def make_env() -> gym.Env:
+    return gym.make("Reqiba-v0", **ENV_KWARGS)
+
+
+def ipnn_state(model) -> dict[str, th.Tensor]:
+    ipnn = model.q_net.features_extractor.ipnn
+    return {k: v.clone() for k, v in ipnn.state_dict().items()}
+
+
+def test_default_uses_the_frozen_feature_cache_and_small_transitions() -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+    buffer = model.replay_buffer
+    assert isinstance(buffer, FrozenFeatureReplayBuffer)
+    assert PRECOMPUTED_KEY in buffer.observations and "interferer_distance_m" not in buffer.observations
+    assert buffer.bytes_per_transition() < 1024
+    raw = DoubleDQN("ReqibaPolicy", make_env(), cache_frozen_features=False, **SMALL).replay_buffer
+    assert type(raw) is DictReplayBuffer and "interferer_distance_m" in raw.observations
+
+
+def test_optimizer_holds_only_trainable_parameters() -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+    in_optimizer = {id(p) for group in model.policy.optimizer.param_groups for p in group["params"]}
+    ipnn_params = {id(p) for p in model.q_net.features_extractor.ipnn.parameters()}
+    assert ipnn_params and not (in_optimizer & ipnn_params)
+    assert in_optimizer == {id(p) for p in model.q_net.parameters() if p.requires_grad}
+
+
+def test_ipnn_frozen_through_training_and_save_load(tmp_path) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), seed=0, **SMALL)
+    before = ipnn_state(model)
+    head_before = [p.clone() for p in model.q_net.parameters() if p.requires_grad]
+    model.learn(200)
+    extractor = model.q_net.features_extractor
+    assert not extractor.ipnn.training
+    model.policy.set_training_mode(True)
+    assert not extractor.ipnn.training  # stays in eval mode even in training mode
+    after = ipnn_state(model)
+    for key in before:
+        assert th.equal(before[key], after[key]), key
+    head_after = [p for p in model.q_net.parameters() if p.requires_grad]
+    assert any(not th.equal(a, b) for a, b in zip(head_before, head_after, strict=True))  # the head learned
+
+    path = tmp_path / "model.zip"
+    model.save(path)
+    loaded = DoubleDQN.load(path, env=make_env())
+    assert isinstance(loaded.policy, ReqibaPolicy)
+    assert loaded.double_q and loaded.replay_buffer_class is FrozenFeatureReplayBuffer
+    for p in loaded.q_net.features_extractor.ipnn.parameters():
+        assert not p.requires_grad
+    for key, value in ipnn_state(loaded).items():
+        assert th.equal(value, before[key])
+    env = make_env()
+    obs, _ = env.reset(seed=123)
+    q1 = model.q_net(model.policy.obs_to_tensor(obs)[0])
+    q2 = loaded.q_net(loaded.policy.obs_to_tensor(obs)[0])
+    th.testing.assert_close(q1, q2, rtol=0, atol=0)
+    for seed in range(5):
+        obs, _ = env.reset(seed=1000 + seed)
+        a1, _ = model.predict(obs, deterministic=True)
+        a2, _ = loaded.predict(obs, deterministic=True)
+        assert a1 == a2
+
+
+def test_cached_and_raw_buffers_train_the_same() -> None:
+    models = []
+    for cache in (True, False):
+        model = DoubleDQN("ReqibaPolicy", make_env(), seed=3, cache_frozen_features=cache, **SMALL)
+        model.learn(160)
+        models.append(model)
+    cached, raw = models
+    for a, b in zip(cached.q_net.parameters(), raw.q_net.parameters(), strict=True):
+        th.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+    env = make_env()
+    for seed in range(10):
+        obs, _ = env.reset(seed=500 + seed)
+        assert cached.predict(obs, deterministic=True)[0] == raw.predict(obs, deterministic=True)[0]
+
+
+def test_precomputed_key_gives_the_same_q_values() -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+    env = make_env()
+    obs, _ = env.reset(seed=9)
+    tensors, _ = model.policy.obs_to_tensor(obs)
+    extractor = model.q_net.features_extractor
+    cached = {k: v for k, v in tensors.items() if k not in extractor.frozen_keys}
+    cached[PRECOMPUTED_KEY] = extractor.frozen_stage(tensors)
+    th.testing.assert_close(model.q_net(tensors), model.q_net(cached), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("variant", ["none", "raw"])
+def test_ablation_variants_store_raw_observations(variant: str) -> None:
+    model = DoubleDQN(
+        "ReqibaPolicy", make_env(), policy_kwargs={"features_extractor_kwargs": {"interference": variant}}, **SMALL
+    )
+    assert type(model.replay_buffer) is DictReplayBuffer
+    assert model.q_net.features_extractor.ipnn is None
+    model.learn(60)
+
+
+def test_plain_sb3_dqn_accepts_the_policy_class() -> None:
+    model = DQN(ReqibaPolicy, make_env(), seed=0, **SMALL)
+    model.learn(60)
+    obs, _ = make_env().reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert 0 <= int(action) < 10
+
+
+def test_buffer_rejects_a_foreign_space() -> None:
+    space = gym.spaces.Dict({"x": gym.spaces.Box(0, 1, (3,))})
+    with pytest.raises(ValueError, match="lacks the frozen-stage keys"):
+        FrozenFeatureReplayBuffer(10, space, gym.spaces.Discrete(2))
