@@ -153,6 +153,7 @@ def test_aggregate_records_by_hand() -> None:
     assert a["episodes"] == 2 and a["throughput_mean"] == 3.0 and a["normalised_throughput_mean"] == 1.5
     assert a["throughput_ci95"] == pytest.approx(12.7062047 * math.sqrt(2.0) / math.sqrt(2), rel=1e-6)
     assert a["handover_rate_per_min_mean"] == 9.0 and a["fraction_of_optimum_mean"] == 0.75
+    assert a["normalised_throughput_median"] == 1.5 and a["throughput_ratio_of_means"] == 3.0
     assert math.isnan(rows[1]["fraction_of_optimum_mean"]) and math.isnan(rows[1]["throughput_ci95"])
     assert set(a) == set(ROW_COLUMNS)
 

@@ -50,6 +50,9 @@ RECORD_COLUMNS: tuple[str, ...] = (
     "fraction_of_optimum",
 )
 #: Columns of an aggregated row (``*_ci95`` are half-widths of 95% Student-t intervals).
+#: ``normalised_throughput_*`` summarise the per-episode ratios to closest-BS throughput (the paper's
+#: metric; its mean is sensitive to episodes where closest-BS throughput is near 0, hence the median);
+#: ``throughput_ratio_of_means`` is mean scheme throughput / mean closest throughput.
 ROW_COLUMNS: tuple[str, ...] = (
     "scheme",
     "episodes",
@@ -58,6 +61,8 @@ ROW_COLUMNS: tuple[str, ...] = (
     "rate_mean",
     "normalised_throughput_mean",
     "normalised_throughput_ci95",
+    "normalised_throughput_median",
+    "throughput_ratio_of_means",
     "handovers_mean",
     "handover_rate_per_min_mean",
     "handover_rate_per_min_ci95",
@@ -65,8 +70,9 @@ ROW_COLUMNS: tuple[str, ...] = (
     "fraction_of_optimum_ci95",
     "mean_sinr_db_mean",
 )
-#: Default first held-out seed (training code draws its episodes from other seeds).
-DEFAULT_SEED = 1_000_000
+#: Default first held-out seed: disjoint from the validation seeds (1_000_000..) the training eval
+#: callback selects the best model on, and from the small seeds training envs are seeded with.
+DEFAULT_SEED = 2_000_000
 
 SchemeSpec = str | AssociationScheme
 
@@ -255,6 +261,9 @@ def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[st
 
         thr, thr_ci = mean_ci(col("throughput"))
         norm, norm_ci = mean_ci(col("normalised_throughput"))
+        ratios = col("normalised_throughput")
+        ratios = ratios[np.isfinite(ratios)]
+        closest_mean = float(np.mean(col("closest_throughput")))
         ho, ho_ci = mean_ci(col("handover_rate_per_min"))
         frac, frac_ci = mean_ci(col("fraction_of_optimum"))
         rows.append(
@@ -266,6 +275,8 @@ def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[st
                 "rate_mean": float(np.mean(col("rate"))),
                 "normalised_throughput_mean": norm,
                 "normalised_throughput_ci95": norm_ci,
+                "normalised_throughput_median": float(np.median(ratios)) if ratios.size else math.nan,
+                "throughput_ratio_of_means": _ratio(thr, closest_mean),
                 "handovers_mean": float(np.mean(col("handovers"))),
                 "handover_rate_per_min_mean": ho,
                 "handover_rate_per_min_ci95": ho_ci,
@@ -284,6 +295,7 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
         "episodes",
         "throughput (bit/s/Hz)",
         "normalised vs closest",
+        "median normalised",
         "handovers / min",
         "fraction of optimum",
         "mean SINR (dB)",
@@ -294,6 +306,7 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
             str(r["episodes"]),
             fmt_ci(r["throughput_mean"], r["throughput_ci95"], 1),
             fmt_ci(r["normalised_throughput_mean"], r["normalised_throughput_ci95"]),
+            fmt(r["normalised_throughput_median"]),
             fmt_ci(r["handover_rate_per_min_mean"], r["handover_rate_per_min_ci95"], 2),
             fmt_ci(r["fraction_of_optimum_mean"], r["fraction_of_optimum_ci95"]),
             fmt(r["mean_sinr_db_mean"], 2),
