@@ -52,8 +52,14 @@ def test_evaluate_config_file_and_flag_override(tmp_path) -> None:
     json_file = tmp_path / "scenario.json"
     json_file.write_text(json.dumps({"uav_height_m": 50, "handover_penalty": 0.2, "episode_steps": 20,
                                      "n_interferers": 30}))
+    train_file = tmp_path / "train.yml"  # a `reqiba train` settings file: its env mapping applies
+    train_file.write_text("env:\n  uav_height_m: 50\n  handover_penalty: 0.2\n  episode_steps: 20\n"
+                          "  n_interferers: 30\nepisodes: 300\nseed: 4\n")
     runs = {}
     for name, extra in (("yaml", ["--config", str(cfg_file)]), ("json", ["--config", str(json_file)]),
+                        ("train", ["--config", str(train_file)]),
+                        ("env", ["--env", "uav_height_m=50", "handover_penalty=0.2", "episode_steps=20",
+                                 "n_interferers=30"]),
                         ("flags", ["--uav-height-m", "50", "--handover-penalty", "0.2", "--episode-steps", "20",
                                    "--n-interferers", "30"]),
                         ("override", ["--config", str(cfg_file), "--handover-penalty", "1.0"])):
@@ -61,7 +67,7 @@ def test_evaluate_config_file_and_flag_override(tmp_path) -> None:
         assert main(["evaluate", "--schemes", "omni_sinr", "--episodes", "2", "--no-optimum", "--no-progress",
                      "--out-dir", str(out), *extra]) == 0
         runs[name] = read_csv(out / "summary.csv")[0]["throughput_mean"]
-    assert runs["yaml"] == runs["json"] == runs["flags"]
+    assert runs["yaml"] == runs["json"] == runs["train"] == runs["env"] == runs["flags"]
     assert float(runs["override"]) > float(runs["yaml"])  # tau = 1 removes the handover penalty
 
 
@@ -83,5 +89,7 @@ def test_evaluate_errors(tmp_path) -> None:
     unknown.write_text("uav_altitude: 10\n")
     with pytest.raises(ValueError, match="unknown ReqibaConfig field"):
         main([*base, "--schemes", "closest", "--config", str(unknown)])
+    with pytest.raises(ValueError, match="--env entry 'uav_height_m' is invalid"):
+        main([*base, "--schemes", "closest", "--env", "uav_height_m"])
     with pytest.raises(ValueError, match="--episodes=0"):
         main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir", str(tmp_path)])

@@ -1,7 +1,9 @@
-"""Command-line scenario configuration: a YAML/JSON file plus one flag per ``ReqibaConfig`` field.
+"""Command-line scenario configuration: a YAML/JSON file, ``--env FIELD=VALUE`` and one flag per field.
 
-``--config FILE`` reads a mapping of field names to values; each field also has its own flag
-(``uav_height_m`` -> ``--uav-height-m``), which overrides the file. Values are validated by
+``--config FILE`` reads a mapping of ``ReqibaConfig`` field names to values, or a ``reqiba train``
+settings file, whose ``env`` mapping is used (its training keys do not apply to evaluation).
+``--env FIELD=VALUE ...`` (as in ``reqiba train``) overrides the file, and each field's own flag
+(``uav_height_m`` -> ``--uav-height-m``) overrides both. Values are validated by
 :class:`~reqiba_sb3.config.ReqibaConfig` (errors name the field).
 """
 
@@ -23,7 +25,11 @@ _DEST_PREFIX = "cfg_"
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--config FILE`` and one flag per ``ReqibaConfig`` field (all default to unset)."""
     group = parser.add_argument_group("scenario", "ReqibaConfig fields (override --config; defaults: paper Table I/II)")
-    group.add_argument("--config", type=Path, default=None, metavar="FILE", help="YAML or JSON mapping of fields")
+    group.add_argument(
+        "--config", type=Path, default=None, metavar="FILE",
+        help="YAML/JSON mapping of fields (or a `reqiba train` settings file: its `env` mapping)",
+    )
+    group.add_argument("--env", nargs="*", default=None, metavar="FIELD=VALUE", help="fields, e.g. uav_height_m=50")
     defaults = ReqibaConfig()
     for f in dataclasses.fields(ReqibaConfig):
         default = getattr(defaults, f.name)
@@ -45,6 +51,11 @@ def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
     values: dict[str, Any] = {}
     if getattr(args, "config", None) is not None:
         values.update(load_config_file(args.config))
+    for item in getattr(args, "env", None) or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--env entry {item!r} is invalid: expected FIELD=VALUE, e.g. uav_height_m=50")
+        values[key.strip()] = yaml.safe_load(value)
     for f in dataclasses.fields(ReqibaConfig):
         v = getattr(args, _DEST_PREFIX + f.name, None)
         if v is not None:
@@ -53,7 +64,8 @@ def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
 
 
 def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a YAML or JSON mapping of ReqibaConfig fields (not validated yet)."""
+    """Read a YAML or JSON mapping of ReqibaConfig fields, or the ``env`` mapping of a settings file
+    with an ``env`` key (not validated yet)."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"config file not found: {p}")
@@ -65,6 +77,11 @@ def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:
         return {}
     if not isinstance(data, dict):
         raise ValueError(f"config file {p} must hold a mapping of ReqibaConfig fields, got {type(data).__name__}")
+    if "env" in data:
+        env = data["env"] or {}
+        if not isinstance(env, dict):
+            raise ValueError(f"config file {p}: 'env' must map ReqibaConfig fields to values, not {type(env).__name__}")
+        return env
     return data
 
 
