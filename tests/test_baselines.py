@@ -242,3 +242,12 @@ def test_ipnn_only_batched_equals_per_observation(random_episodes: list[Episode]
     est = scheme.interference_w(ep.observations)
     assert np.array_equal(batched, np.argmin(est, axis=1))
     assert np.mean(batched == true_best) > 0.5
+
+
+def test_importing_the_baselines_and_evaluation_does_not_import_torch() -> None:
+    import subprocess
+    import sys
+
+    code = "import sys, reqiba_sb3.baselines, reqiba_sb3.evaluation; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
