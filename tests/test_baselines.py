@@ -251,3 +251,12 @@ def test_importing_the_baselines_and_evaluation_does_not_import_torch() -> None:
     code = "import sys, reqiba_sb3.baselines, reqiba_sb3.evaluation; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.skipif(not HAS_IPNN, reason="reqiba_sb3.policies (IPNN) not available")
+def test_ipnn_only_refuses_a_channel_the_ipnn_was_not_trained_on() -> None:
+    from reqiba_sb3.baselines import IpnnOnly
+
+    cfg = ReqibaConfig(episode_steps=5, alpha_los=2.5)
+    with pytest.raises(ValueError, match="alpha_los"):
+        IpnnOnly().associate(Episode.from_seed(cfg, 0))

@@ -9,12 +9,15 @@ from typing import Any, ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import Episode, IntArray, SlotScheme
+from reqiba_sb3.config import ReqibaConfig
 
 
 class IpnnOnly(SlotScheme):
     """Lowest IPNN-estimated interference among the candidates (first slot on ties).
 
-    :param ipnn: a ``reqiba_sb3.policies.IPNN``; None: ``IPNN.pretrained()`` on first use.
+    :param ipnn: a ``reqiba_sb3.policies.IPNN``; None: ``IPNN.pretrained()`` on first use (checked
+        against the first episode's channel parameters, so a scenario whose path loss differs from the
+        IPNN's training data raises a clear error instead of being scored with the wrong network).
     """
 
     name: ClassVar[str] = "ipnn_only"
@@ -26,6 +29,9 @@ class IpnnOnly(SlotScheme):
     @property
     def ipnn(self) -> Any:
         """The interference prediction network (the shipped one unless given)."""
+        return self._load(None)
+
+    def _load(self, config: ReqibaConfig | None) -> Any:
         if self._ipnn is None:
             try:
                 from reqiba_sb3.policies import IPNN
@@ -33,7 +39,7 @@ class IpnnOnly(SlotScheme):
                 raise ImportError(
                     f"the ipnn_only baseline needs reqiba_sb3.policies.IPNN, which could not be imported: {err}"
                 ) from err
-            self._ipnn = IPNN.pretrained()
+            self._ipnn = IPNN.pretrained(config=config)
         return self._ipnn
 
     def interference_w(self, observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -55,4 +61,5 @@ class IpnnOnly(SlotScheme):
         return np.argmin(self.interference_w(observation), axis=-1)
 
     def select_slots(self, episode: Episode) -> IntArray:
+        self._load(episode.config)
         return self.slots_from_observation(episode.observations).astype(np.intp)
