@@ -169,12 +169,16 @@ class IPNN(nn.Module):
                 f"interference_w: distance_m has shape {tuple(d.shape)} but the inputs broadcast to {tuple(shape)}; "
                 "los and mask must have the shape of distance_m and height_m must broadcast to it"
             )
-        real = real.expand(shape)
-        power = torch.zeros(shape, dtype=dtype, device=device)
-        if bool(real.any()):
-            dbm = self(d[real], flag.expand(shape)[real], h.expand(shape)[real])
-            power[real] = torch.pow(10.0, (dbm - 30.0) / 10.0)
-        return power.sum(dim=-1)
+        where = torch.nonzero(real.expand(shape).reshape(-1)).squeeze(1)  # flat indices of the real entries
+
+        def pick(x: torch.Tensor) -> torch.Tensor:
+            return x.expand(shape).reshape(-1).index_select(0, where)
+
+        power = torch.zeros(d.numel(), dtype=dtype, device=device)
+        if where.numel():
+            dbm = self(pick(d), pick(flag), pick(h))
+            power.index_copy_(0, where, torch.pow(10.0, (dbm - 30.0) / 10.0))
+        return power.reshape(shape).sum(dim=-1)
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | os.PathLike[str], config: ReqibaConfig, training: Mapping[str, Any]) -> Path:
