@@ -45,6 +45,15 @@ def test_forward_broadcasts_any_leading_dims(shipped: IPNN) -> None:
     torch.testing.assert_close(per_row, out[0], rtol=0, atol=1e-5)
 
 
+@pytest.mark.parametrize(
+    ("distance", "height", "field"),
+    [(-5.0, 100.0, "distance_m"), (float("nan"), 100.0, "distance_m"), (10.0, float("inf"), "height_m")],
+)
+def test_bad_inputs_raise(shipped: IPNN, distance, height, field) -> None:
+    with pytest.raises(ValueError, match=field):
+        shipped(torch.tensor([100.0, distance]), torch.ones(2), torch.tensor(height))
+
+
 def test_prediction_is_physical(shipped: IPNN) -> None:
     """In the main lobe of the BS array (elevation below ~5 deg) power falls with distance and LoS
     beats NLoS (alpha 2.1 vs 4). (Closer in, the array pattern makes power non-monotone.)"""

@@ -132,8 +132,15 @@ class IPNN(nn.Module):
         :param los: line-of-sight flags (1/0), broadcastable with ``distance_m``.
         :param height_m: UAV height(s) (m), broadcastable with ``distance_m``.
         :return: the broadcast shape of the inputs (dBm).
+        :raises ValueError: a distance that is negative or not finite, or a height that is not finite.
         """
-        x = (self.raw_features(distance_m, los, height_m) - self.input_shift) / self.input_scale
+        raw = self.raw_features(distance_m, los, height_m)
+        d, h = raw[..., 0], raw[..., 2]  # log10(1 + r) is NaN for r < -1 and -inf for r = -1
+        if not bool(torch.all(torch.isfinite(d))) or bool(torch.any(d < 0)):
+            raise ValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
+        if not bool(torch.all(torch.isfinite(h))):
+            raise ValueError("height_m must be finite (found NaN or infinity)")
+        x = (raw - self.input_shift) / self.input_scale
         return self.output_shift + self.output_scale * self.net(x).squeeze(-1)
 
     def interference_w(
