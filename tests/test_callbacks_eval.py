@@ -19,8 +19,8 @@ from tensorboard.plugins.custom_scalar import layout_pb2
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.callbacks import METRIC_KEYS, ReqibaEvalCallback, ReqibaMetricsCallback, eval_tag, missing_tags
-from reqiba_sb3.callbacks.evaluation import _atomic_write
 from reqiba_sb3.envs import EPISODE_INFO_KEY
+from reqiba_sb3.files import atomic_write
 
 T = 20
 ENV_KWARGS = {"episode_steps": T}
@@ -177,10 +177,10 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path: Any) -> None:
         raise OSError("disk full")
 
     with pytest.raises(OSError, match="disk full"):
-        _atomic_write(str(final), fails)
+        atomic_write(str(final), fails)
     assert final.read_bytes() == b"old"
     assert os.listdir(tmp_path) == ["best_model.zip"]
-    _atomic_write(str(final), lambda p: pathlib.Path(p).write_bytes(b"new"))
+    atomic_write(str(final), lambda p: pathlib.Path(p).write_bytes(b"new"))
     assert final.read_bytes() == b"new" and os.listdir(tmp_path) == ["best_model.zip"]
 
 

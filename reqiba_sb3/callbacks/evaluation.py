@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from collections.abc import Sequence
 from typing import Any
 
@@ -18,6 +16,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, sync_envs_norm
 from reqiba_sb3.callbacks.dashboard import METRIC_KEYS, eval_tag
 from reqiba_sb3.callbacks.metrics import summary_vector
 from reqiba_sb3.envs.reqiba_env import EPISODE_INFO_KEY
+from reqiba_sb3.files import atomic_write
 from reqiba_sb3.registration import ENV_ID
 
 #: Default evaluation seeds: ten seeds far from the small seeds training runs are given.
@@ -210,12 +209,12 @@ class ReqibaEvalCallback(EvalCallback):
             "ep_lengths": np.array(self.evaluations_length),
             **{k: np.stack(v) for k, v in self.evaluations_metrics.items()},
         }
-        _atomic_write(self.log_path + ".npz", lambda tmp: np.savez(tmp, **arrays))
+        atomic_write(self.log_path + ".npz", lambda tmp: np.savez(tmp, **arrays))
 
     def _save_best_model(self) -> None:
         assert self.best_model_save_path is not None
         final = os.path.join(self.best_model_save_path, "best_model.zip")
-        _atomic_write(final, self.model.save)
+        atomic_write(final, self.model.save)
 
 
 def _checked_seeds(eval_seeds: Sequence[int]) -> tuple[int, ...]:
@@ -230,17 +229,3 @@ def _checked_seeds(eval_seeds: Sequence[int]) -> tuple[int, ...]:
     return seeds
 
 
-def _atomic_write(final: str, write: Any) -> None:
-    """Call ``write(tmp_path)`` on a temporary file beside ``final`` (same suffix), then rename it to ``final``."""
-    folder = os.path.dirname(os.path.abspath(final))
-    os.makedirs(folder, exist_ok=True)
-    suffix = os.path.splitext(final)[1]
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(final)}.", suffix=f".tmp{suffix}", dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, final)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-        raise

@@ -10,10 +10,9 @@ which the sweeps and the demo reuse.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,6 +32,7 @@ from reqiba_sb3.baselines import (
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.evaluation.metrics import episode_metrics, mean_ci
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic, write_text_atomic
+from reqiba_sb3.threads import torch_threads as limit_torch_threads
 
 #: Columns of a per-episode record.
 RECORD_COLUMNS: tuple[str, ...] = (
@@ -197,7 +197,7 @@ def evaluate_schemes(
     records: list[dict[str, Any]] = []
     threads = torch_threads if any(s.uses_torch for s in resolved) else None
     try:
-        with _torch_threads(threads):
+        with limit_torch_threads(threads):
             for seed in iterator:
                 episode = Episode.from_seed(config, seed, env)
                 records.extend(_evaluate_episode(episode, resolved, reference, best))
@@ -314,21 +314,6 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
         for r in rows
     ]
     return markdown_table(header, body)
-
-
-@contextlib.contextmanager
-def _torch_threads(n: int | None) -> Iterator[None]:
-    if n is None:
-        yield
-        return
-    import torch
-
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 def _ratio(num: float, den: float) -> float:

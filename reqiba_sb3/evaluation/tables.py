@@ -10,15 +10,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.baselines._io import atomic_path
-
-
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``."""
-    out = Path(path)
-    with atomic_path(out) as tmp:
-        tmp.write_text(text, encoding="utf-8", newline="")
-    return out
+from reqiba_sb3.files import write_text_atomic
 
 
 def csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:

@@ -1,7 +1,7 @@
 """Offline training of the IPNN: Monte-Carlo dataset generation and supervised training.
 
-The network itself is :class:`reqiba_sb3.policies.IPNN`. Names are imported lazily (so that
-``reqiba_sb3.policies`` can use :mod:`reqiba_sb3.ipnn.files` without an import cycle).
+The network itself is :class:`reqiba_sb3.policies.IPNN`. Names are imported lazily (importing
+this package does not pull in the dataset generator or torch training code).
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
-from reqiba_sb3.ipnn.files import atomic_write
+from reqiba_sb3.files import atomic_write
 
 FloatArray = NDArray[np.float64]
 

@@ -8,9 +8,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from reqiba_sb3.files import atomic_write
 from reqiba_sb3.ipnn.dataset import generate_dataset, load_dataset
 from reqiba_sb3.ipnn.dataset_cli import add_config_arguments, parse_overrides
-from reqiba_sb3.ipnn.files import atomic_write
 from reqiba_sb3.ipnn.training import TrainSettings, train_ipnn
 from reqiba_sb3.policies.ipnn import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 

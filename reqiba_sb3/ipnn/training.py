@@ -19,6 +19,7 @@ import torch
 
 from reqiba_sb3.ipnn.dataset import DEFAULT_GAIN_FLOOR_DB, IPNNDataset, generate_dataset
 from reqiba_sb3.policies.ipnn import IPNN, PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
+from reqiba_sb3.threads import torch_threads
 
 #: UAV height bands (m) over which the held-out RMSE is also reported.
 HEIGHT_BANDS_M: tuple[tuple[float, float], ...] = ((0.0, 50.0), (50.0, 100.0), (100.0, 200.0), (200.0, 300.0))
@@ -182,12 +183,8 @@ def train_ipnn(
     :param log: optional callable receiving one line of text per epoch.
     """
     s = settings or TrainSettings()
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # the network is tiny: one thread is fastest and run-to-run stable
-    try:
+    with torch_threads(1):  # the network is tiny: one thread is fastest and run-to-run stable
         return _train(s, dataset, progress, log)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: Any) -> TrainResult:

@@ -26,7 +26,7 @@ import torch
 from torch import nn
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.ipnn.files import atomic_write
+from reqiba_sb3.files import atomic_write
 
 #: Layer sizes and activations of the paper's IPNN (the first hidden layer is the 10-unit one).
 PAPER_HIDDEN_SIZES: tuple[int, ...] = (10, 20, 20)

@@ -14,7 +14,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.ipnn.files import atomic_write
+from reqiba_sb3.files import atomic_write
 from reqiba_sb3.policies.extractors import INTERFERENCE_MODES
 from reqiba_sb3.training.presets import preset
 

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from reqiba_sb3.baselines._io import atomic_path
 from reqiba_sb3.baselines.observations import observation_batch
 from reqiba_sb3.baselines.prior.features import prior_features
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import Scenario
+from reqiba_sb3.files import atomic_path
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class PriorDataset:
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write as ``.npz`` (temporary file, then ``os.replace``)."""
         out = Path(path)
-        with atomic_path(out, suffix=".npz") as tmp:
+        with atomic_path(out) as tmp:
             np.savez_compressed(tmp, features=self.features, labels=self.labels, candidate_sinr=self.candidate_sinr,
                                 trial=self.trial, height_m=self.height_m)
         return out

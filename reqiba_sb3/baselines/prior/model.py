@@ -19,8 +19,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from reqiba_sb3.baselines._io import atomic_path
 from reqiba_sb3.baselines.prior.features import n_features, prior_features
+from reqiba_sb3.files import atomic_path
 
 #: Metadata key of the JSON record in the safetensors header, and the record's format tag.
 METADATA_KEY = "reqiba"

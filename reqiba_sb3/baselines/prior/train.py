@@ -11,6 +11,7 @@ from torch import nn
 
 from reqiba_sb3.baselines.prior.dataset import PriorDataset
 from reqiba_sb3.baselines.prior.model import PriorClassifier
+from reqiba_sb3.threads import torch_threads
 
 
 @dataclass(frozen=True)
@@ -105,14 +106,9 @@ def train_prior(
     model.set_normalisation(train.features)
     x = torch.as_tensor(train.features)
     y = torch.as_tensor(train.labels)
-    previous_threads = torch.get_num_threads()
-    if num_threads is not None:
-        torch.set_num_threads(num_threads)
     start = time.perf_counter()
-    try:
+    with torch_threads(num_threads):
         epoch_loss = _fit(model, x, y, epochs, batch_size, lr, generator)
-    finally:
-        torch.set_num_threads(previous_threads)
     seconds = time.perf_counter() - start
     model.eval()
     with torch.no_grad():
