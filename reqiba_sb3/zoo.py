@@ -5,11 +5,13 @@
     python -m reqiba_sb3.zoo enjoy --algo double_dqn --env Reqiba-v0 --gym-packages reqiba_sb3 \\
         --folder logs --exp-id 1 --no-render -n 500
 
-Every other argument is rl-zoo3's own (``python -m rl_zoo3.train --help``).
+Every other argument is rl-zoo3's own (``python -m rl_zoo3.train --help``). Torch runs with
+``REQIBA_TORCH_THREADS`` threads (default 1: fastest for these small networks).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 
 #: algorithm name on the rl-zoo3 command line -> "module:class"
@@ -35,6 +37,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     command, rest = argv[0], argv[1:]
     register_algorithms()
+    import torch
+
+    torch.set_num_threads(int(os.environ.get("REQIBA_TORCH_THREADS", "1")))
     sys.argv = [f"rl_zoo3.{command}", *rest]
     if command == "train":
         from rl_zoo3.train import train

@@ -4,6 +4,7 @@ save/load round trip, plain SB3 DQN compatibility."""
 from __future__ import annotations
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import DQN
@@ -129,3 +130,28 @@ def test_buffer_rejects_a_foreign_space() -> None:
     space = gym.spaces.Dict({"x": gym.spaces.Box(0, 1, (3,))})
     with pytest.raises(ValueError, match="lacks the frozen-stage keys"):
         FrozenFeatureReplayBuffer(10, space, gym.spaces.Discrete(2))
+
+
+def test_buffer_stores_the_frozen_stage_of_every_observation() -> None:
+    env = make_env()
+    extractor = DoubleDQN("ReqibaPolicy", env, **SMALL).q_net.features_extractor
+    buffer = FrozenFeatureReplayBuffer(100, env.observation_space, env.action_space)
+    buffer.attach(extractor)
+    raw_obs, raw_next = [], []
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=4)
+    for _ in range(45):  # crosses two episode ends (20 steps each)
+        nxt, reward, terminated, _, info = env.step(int(rng.integers(10)))
+        batch = {k: v[None] for k, v in obs.items()}
+        next_batch = {k: v[None] for k, v in nxt.items()}
+        buffer.add(batch, next_batch, np.array([0]), np.array([reward]), np.array([terminated]), [info])
+        raw_obs.append(batch)
+        raw_next.append(next_batch)
+        obs = env.reset()[0] if terminated else nxt
+
+    def stage(batch: dict[str, np.ndarray]) -> np.ndarray:
+        return extractor.frozen_stage({k: th.as_tensor(v) for k, v in batch.items()}).numpy()
+
+    for i in range(45):
+        np.testing.assert_array_equal(buffer.observations[PRECOMPUTED_KEY][i], stage(raw_obs[i]))
+        np.testing.assert_array_equal(buffer.next_observations[PRECOMPUTED_KEY][i], stage(raw_next[i]))

@@ -68,6 +68,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         kept = {k: s for k, s in observation_space.spaces.items() if k not in self.frozen_keys}
         kept[self.precomputed_key] = spaces.Box(-np.inf, np.inf, shape=(n_candidates,), dtype=np.float32)
         self._stage: FrozenStage | None = None
+        self._last: tuple[list[np.ndarray], np.ndarray] | None = None
         super().__init__(
             buffer_size,
             spaces.Dict(kept),
@@ -81,6 +82,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     def attach(self, extractor: FrozenStage) -> None:
         """Use ``extractor.frozen_stage`` to compute the stored features."""
         self._stage = extractor
+        self._last = None
 
     def _frozen_stage(self) -> FrozenStage:
         if self._stage is None:
@@ -91,15 +93,25 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
 
     def reduce(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The stored form of a batch of observations (leading dim = envs)."""
+        out = {k: v for k, v in obs.items() if k not in self.frozen_keys}
+        out[self.precomputed_key] = self._features(obs)
+        return out
+
+    def _features(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        # A transition's observation is the previous transition's next observation (except after a
+        # reset): reuse the last result when the frozen stage's inputs are the same.
+        inputs = [np.asarray(obs[k]) for k in ("height_m", *self.frozen_keys)]
+        if self._last is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._last[0], strict=True)):
+            return self._last[1]
         stage = self._frozen_stage()
         tensors = {k: th.as_tensor(np.asarray(v), dtype=th.float32) for k, v in obs.items()}
         with th.no_grad():
             features = stage.frozen_stage(tensors)
         if features is None:
             raise ValueError("the attached features extractor has no frozen stage (interference != 'ipnn')")
-        out = {k: v for k, v in obs.items() if k not in self.frozen_keys}
-        out[self.precomputed_key] = features.cpu().numpy().astype(np.float32)
-        return out
+        result = features.cpu().numpy().astype(np.float32)
+        self._last = ([a.copy() for a in inputs], result)
+        return result
 
     def add(  # type: ignore[override]
         self,
@@ -127,4 +139,5 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_stage"] = None  # the extractor belongs to the policy; re-attached after loading
+        state["_last"] = None
         return state

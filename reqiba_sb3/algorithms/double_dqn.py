@@ -103,9 +103,11 @@ class DoubleDQN(DQN):
 
     def _policy_has_frozen_stage(self) -> bool:
         """Whether the policy's features extractor will be a REQIBA extractor with a frozen IPNN."""
-        if not self.cache_frozen_features:
+        from reqiba_sb3.policies.extractors import FROZEN_KEYS, ReqibaExtractor
+
+        spaces_ = getattr(self.observation_space, "spaces", {})
+        if not self.cache_frozen_features or not all(k in spaces_ for k in FROZEN_KEYS):
             return False
-        from reqiba_sb3.policies.extractors import ReqibaExtractor
 
         default = inspect.signature(self.policy_class.__init__).parameters.get("features_extractor_class")
         extractor_class = self.policy_kwargs.get(

@@ -19,7 +19,9 @@ i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened,
 
 The IPNN is a frozen stage: :meth:`ReqibaExtractor.frozen_stage` returns i_zeta in dBm for a batch
 of observations, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the IPNN
-(and needs none of the :attr:`ReqibaExtractor.frozen_keys`), with bit-identical features.
+(and needs none of the :attr:`ReqibaExtractor.frozen_keys`), with bit-identical features. The
+extractor also accepts an observation space that has :data:`PRECOMPUTED_KEY` instead of the
+interferer matrices (observations that always carry i_zeta).
 """
 
 from __future__ import annotations
@@ -145,6 +147,8 @@ def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:
     if not isinstance(space, spaces.Dict):
         raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
     needed = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
+    if interference == "ipnn" and PRECOMPUTED_KEY in space.spaces and not set(FROZEN_KEYS) & set(space.spaces):
+        needed = _BASE_KEYS  # observations carry i_zeta already (e.g. a wrapper computed it)
     missing = [k for k in needed if k not in space.spaces]
     if missing:
         raise ValueError(f"observation_space lacks the key(s) {missing} needed by interference={interference!r}")

@@ -16,6 +16,7 @@ from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.files import atomic_write
 from reqiba_sb3.policies.extractors import INTERFERENCE_MODES
+from reqiba_sb3.threads import torch_threads as limit_torch_threads
 from reqiba_sb3.training.presets import preset
 
 #: The paper's names of the variants (interference input of the extractor).
@@ -100,6 +101,7 @@ def train(
     policy_kwargs: dict[str, Any] | None = None,
     callbacks: Sequence[BaseCallback] = (),
     progress_bar: bool = False,
+    torch_threads: int | None = 1,
     verbose: int = 0,
 ) -> TrainResult:
     """Train for ``episodes`` episodes (default: the preset's) and optionally save the model.
@@ -113,6 +115,8 @@ def train(
     :param output: path of the saved model (``.zip``), or None.
     :param callbacks: further SB3 callbacks.
     :param progress_bar: show SB3's progress bar.
+    :param torch_threads: torch threads during training (None: torch's default). One thread is
+        the fastest for these small networks and avoids oversubscribing shared machines.
     :return: the model, the episode summaries and the saved path.
 
     Other parameters as in :func:`make_model`.
@@ -133,12 +137,13 @@ def train(
         verbose=verbose,
     )
     metrics = ReqibaMetricsCallback()
-    model.learn(
-        total_timesteps=episodes * config.episode_steps,
-        callback=[metrics, *callbacks],
-        tb_log_name=tb_log_name,
-        progress_bar=progress_bar,
-    )
+    with limit_torch_threads(torch_threads):
+        model.learn(
+            total_timesteps=episodes * config.episode_steps,
+            callback=[metrics, *callbacks],
+            tb_log_name=tb_log_name,
+            progress_bar=progress_bar,
+        )
     result = TrainResult(model=model, episodes=list(metrics.history))
     if output is not None:
         result.model_path = save_model(model, output)
