@@ -1,0 +1,71 @@
+"""Learning: on fixed seeds, the trained greedy policy measurably beats baselines on held-out episodes."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from reqiba_sb3 import ReqibaConfig
+from reqiba_sb3.envs import EPISODE_INFO_KEY
+from reqiba_sb3.training import train
+
+HELD_OUT = range(50_000, 50_010)
+
+
+def greedy_summaries(model, config: ReqibaConfig, seeds) -> list[dict[str, float]]:
+    env = gym.make("Reqiba-v0", **config.to_dict())
+    out = []
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        out.append(info[EPISODE_INFO_KEY])
+    return out
+
+
+def random_summaries(config: ReqibaConfig, seeds) -> list[dict[str, float]]:
+    env = gym.make("Reqiba-v0", **config.to_dict())
+    rng = np.random.default_rng(0)
+    out = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(int(rng.integers(config.n_candidates)))
+            done = terminated or truncated
+        out.append(info[EPISODE_INFO_KEY])
+    return out
+
+
+def test_short_training_beats_a_random_policy_on_held_out_seeds() -> None:
+    config = ReqibaConfig()
+    result = train(
+        config, episodes=25, preset_name="fast", seed=0,
+        overrides={"learning_starts": 500, "batch_size": 64, "train_freq": 2, "exploration_decay": 0.85},
+    )
+    trained = greedy_summaries(result.model, config, HELD_OUT)
+    random = random_summaries(config, HELD_OUT)
+    t = np.array([s["throughput"] for s in trained])
+    r = np.array([s["throughput"] for s in random])
+    assert t.mean() > 2.0 * r.mean(), (t.mean(), r.mean())
+    assert np.mean(t > r) >= 0.9  # episode by episode, not just on average
+    ho_trained = np.mean([s["handover_rate_per_min"] for s in trained])
+    ho_random = np.mean([s["handover_rate_per_min"] for s in random])
+    assert ho_trained < 0.5 * ho_random
+
+
+@pytest.mark.slow
+def test_trained_reqiba_beats_closest_bs_by_30_percent_at_100_m() -> None:
+    config = ReqibaConfig(uav_height_m=100.0)
+    result = train(config, preset_name="fast", seed=0)
+    trained = greedy_summaries(result.model, config, range(60_000, 60_100))
+    ratios = np.array([s["normalised_throughput"] for s in trained])
+    t = np.array([s["throughput"] for s in trained])
+    c = np.array([s["closest_throughput"] for s in trained])
+    # the SPEC's normalised throughput (mean of per-episode ratios) and the robust ratio of means
+    assert ratios.mean() >= 1.3, ratios.mean()
+    assert t.mean() / c.mean() >= 1.3, t.mean() / c.mean()
