@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
 from pathlib import Path
 from typing import Any, ClassVar
@@ -13,8 +12,8 @@ from reqiba_sb3.baselines.base import Episode, PolicyScheme
 
 
 def load_model(path: str | os.PathLike[str], device: str = "cpu") -> Any:
-    """Load a trained model ``.zip``: with ``reqiba_sb3.DoubleDQN`` if the package provides it
-    (``reqiba_sb3.algorithms``), with ``stable_baselines3.DQN`` otherwise.
+    """Load a trained model ``.zip`` with :class:`reqiba_sb3.DoubleDQN` (which also reads models saved
+    by ``stable_baselines3.DQN``: for greedy evaluation the two are the same).
 
     :param path: the SB3 model file.
     :param device: torch device to load on.
@@ -22,13 +21,9 @@ def load_model(path: str | os.PathLike[str], device: str = "cpu") -> Any:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"model file not found: {p}")
-    if importlib.util.find_spec("reqiba_sb3.algorithms") is not None:
-        from reqiba_sb3 import DoubleDQN
+    from reqiba_sb3.algorithms import DoubleDQN
 
-        return DoubleDQN.load(p, device=device)
-    from stable_baselines3 import DQN
-
-    return DQN.load(p, device=device)
+    return DoubleDQN.load(p, device=device)
 
 
 class ModelScheme(PolicyScheme):
