@@ -132,9 +132,12 @@ def run(args: argparse.Namespace) -> int:
             )
         )
     cfg: ReqibaConfig = settings["config"]
+    defaults = ReqibaConfig.paper().to_dict()
+    changed = {k: v for k, v in cfg.to_dict().items() if v != defaults[k]}
+    where = f"paper defaults except {changed}" if changed else "paper defaults (Table I)"
     print(
         f"Training {VARIANT_LABELS[settings['variant']]} ({settings['preset_name']} preset, seed {settings['seed']}) "
-        f"on Reqiba-v0 with {cfg.to_dict()}"
+        f"on Reqiba-v0, {where}"
     )
     start = time.perf_counter()
     result = train(
