@@ -19,6 +19,11 @@ register_envs()
 # Lazy attributes: name -> module that defines it (imported on first use, they need torch).
 _LAZY = {
     "DoubleDQN": "reqiba_sb3.algorithms",
+    "ReqibaPolicy": "reqiba_sb3.policies",
+    "ReqibaExtractor": "reqiba_sb3.policies",
+    "IPNN": "reqiba_sb3.policies",
+    "ReqibaMetricsCallback": "reqiba_sb3.callbacks",
+    "ReqibaEvalCallback": "reqiba_sb3.callbacks",
 }
 
 
