@@ -1,0 +1,144 @@
+"""Sweep plots in the style of the paper's figures: one line with markers per scheme against the
+swept parameter, normalised throughput in one PNG and handover rate in another.
+
+Rendered with matplotlib's Agg canvas through :class:`matplotlib.figure.Figure` (no pyplot, no
+global backend switch, no display needed) and written atomically.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from reqiba_sb3.experiments.sweep import NORMALISED_METRICS, SCHEME_LABELS, SweepDefinition
+from reqiba_sb3.files import atomic_write
+
+#: Schemes drawn by default: the paper's (learned variants, IPNN, the prior solution, the four
+#: heuristics) and the two reference bounds; ``random`` and ``optimum_candidates`` only on request.
+DEFAULT_PLOT_SCHEMES: tuple[str, ...] = (
+    "ddqn_ipnn",
+    "ddqn_none",
+    "ddqn_raw",
+    "ipnn_only",
+    "prior_supervised",
+    "closest",
+    "omni_sinr",
+    "mean_distance",
+    "angle",
+    "genie_greedy",
+    "optimum",
+)
+#: scheme -> (colour, marker, line style); the heuristics use the paper's colours.
+STYLES: dict[str, tuple[str, str, str]] = {
+    "ddqn_ipnn": ("tab:green", "o", "-"),
+    "ddqn_none": ("tab:olive", "v", "-"),
+    "ddqn_raw": ("tab:cyan", "^", "-"),
+    "ipnn_only": ("black", "s", "-"),
+    "prior_supervised": ("tab:brown", "D", "-"),
+    "closest": ("tab:blue", "o", "-"),
+    "omni_sinr": ("tab:red", "x", "-"),
+    "mean_distance": ("tab:orange", "*", "-"),
+    "angle": ("tab:purple", "P", "-"),
+    "random": ("tab:pink", ".", ":"),
+    "genie_greedy": ("tab:gray", "<", "--"),
+    "optimum_candidates": ("tab:gray", ">", "-."),
+    "optimum": ("dimgray", "", "--"),
+}
+_METRIC_TITLES = {
+    "ratio_of_means": "mean throughput / mean {ref} throughput",
+    "mean": "mean of per-episode ratios to {ref}",
+    "median": "median of per-episode ratios to {ref}",
+}
+
+
+def plot_sweep(
+    definition: SweepDefinition,
+    rows: Sequence[Mapping[str, Any]],
+    out_dir: str | os.PathLike[str],
+    *,
+    metric: str = "ratio_of_means",
+    protocol: str = "online",
+    schemes: Sequence[str] | None = None,
+    dpi: int = 120,
+) -> dict[str, Path]:
+    """Write ``<sweep>_throughput.png`` and ``<sweep>_handovers.png``.
+
+    :param definition: the sweep (axis label, name).
+    :param rows: the sweep's :data:`~reqiba_sb3.experiments.sweep.ROW_COLUMNS` rows.
+    :param out_dir: output directory.
+    :param metric: normalised-throughput statistic (key of ``NORMALISED_METRICS``); "mean" also draws
+        the 95% confidence intervals as error bars.
+    :param protocol: "online" (training episodes, the paper's) or "heldout".
+    :param schemes: schemes to draw, in legend order (default :data:`DEFAULT_PLOT_SCHEMES` that have rows).
+    :param dpi: resolution (dots per inch).
+    :return: {"throughput_png": path, "handovers_png": path}.
+    """
+    if metric not in NORMALISED_METRICS:
+        raise ValueError(f"metric={metric!r} is unknown: allowed {list(NORMALISED_METRICS)}")
+    mine = [r for r in rows if r["protocol"] == protocol]
+    if not mine:
+        raise ValueError(f"no rows with protocol={protocol!r} to plot for sweep {definition.name!r}")
+    present = list(dict.fromkeys(r["scheme"] for r in mine))
+    if schemes is None:
+        names = [s for s in DEFAULT_PLOT_SCHEMES if s in present]
+    else:
+        missing = [s for s in schemes if s not in present]
+        if missing:
+            raise ValueError(f"plot schemes {missing} have no {protocol} results in this sweep: available {present}")
+        names = list(schemes)
+    reference = SCHEME_LABELS.get(str(mine[0]["reference"]), str(mine[0]["reference"]))
+    where = "training episodes (online)" if protocol == "online" else "held-out episodes (greedy)"
+    column = NORMALISED_METRICS[metric]
+    out = Path(out_dir)
+    specs = (
+        ("throughput_png", column, f"normalised throughput\n({_METRIC_TITLES[metric].format(ref=reference)})",
+         "normalised_throughput_ci95" if metric == "mean" else None, True),
+        ("handovers_png", "handover_rate_per_min_mean", "handover rate (1/min)", "handover_rate_per_min_ci95", False),
+    )
+    paths = {}
+    for kind, col, ylabel, err_col, reference_line in specs:
+        fig = _figure(definition, mine, names, col, err_col, ylabel, where, reference_line)
+        suffix = "throughput" if kind == "throughput_png" else "handovers"
+        paths[kind] = atomic_write(
+            out / f"{definition.name}_{suffix}.png", lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi)
+        )
+    return paths
+
+
+def _figure(
+    definition: SweepDefinition,
+    rows: Sequence[Mapping[str, Any]],
+    names: Sequence[str],
+    column: str,
+    err_column: str | None,
+    ylabel: str,
+    where: str,
+    reference_line: bool,
+) -> Any:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.5, 4.6), layout="constrained")
+    ax = fig.add_subplot()
+    for scheme in names:
+        pts = sorted((float(r["value"]), r) for r in rows if r["scheme"] == scheme)
+        if not pts:
+            continue
+        x = [v for v, _ in pts]
+        y = [float(r[column]) for _, r in pts]
+        color, marker, style = STYLES.get(scheme, ("tab:gray", "o", "-"))
+        label = SCHEME_LABELS.get(scheme, scheme)
+        if err_column is not None:
+            err = [float(r[err_column]) for _, r in pts]
+            ax.errorbar(x, y, yerr=err, color=color, marker=marker, linestyle=style, label=label, capsize=3)
+        else:
+            ax.plot(x, y, color=color, marker=marker, linestyle=style, label=label)
+    if reference_line:
+        ax.axhline(1.0, color="lightgray", linewidth=0.8, zorder=0)
+    ax.set_xlabel(definition.label)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{definition.figures.split(' (')[0]}: {where}", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
+    return fig
