@@ -6,10 +6,8 @@ torch-based parts (``DoubleDQN``, policies, callbacks) are imported on first att
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.lazy import lazy_getattr
 from reqiba_sb3.registration import ENV_ID, register_envs
 
 __version__ = "0.1.0"
@@ -27,11 +25,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'reqiba_sb3' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+__getattr__ = lazy_getattr("reqiba_sb3", _LAZY)
 
 
 __all__ = ["ENV_ID", "ReqibaConfig", "__version__", "register_envs", *_LAZY]

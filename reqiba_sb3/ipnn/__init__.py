@@ -6,8 +6,7 @@ this package does not pull in the dataset generator or torch training code).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from reqiba_sb3.lazy import lazy_getattr
 
 _LAZY = {
     "IPNNDataset": "reqiba_sb3.ipnn.dataset",
@@ -21,11 +20,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'reqiba_sb3.ipnn' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+__getattr__ = lazy_getattr("reqiba_sb3.ipnn", _LAZY)
 
 
 __all__ = sorted(_LAZY)

@@ -10,8 +10,7 @@ The torch-based modules are imported on first attribute access.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from reqiba_sb3.lazy import lazy_getattr
 
 _LAZY = {
     "PriorClassifier": "reqiba_sb3.baselines.prior.model",
@@ -24,11 +23,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'reqiba_sb3.baselines.prior' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+__getattr__ = lazy_getattr("reqiba_sb3.baselines.prior", _LAZY)
 
 
 __all__ = sorted(_LAZY)
