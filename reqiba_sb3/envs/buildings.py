@@ -200,7 +200,7 @@ class BuildingGrid:
         alive = np.flatnonzero(count > 0)
         k0 = 0
         chunk = _FIRST_CHUNK_COLUMNS
-        row_offsets = np.arange(3)
+        row_offsets = np.arange(2)
         while alive.size:
             ks = k0 + np.arange(chunk)
             valid = ks[None, :] < count[alive, None]
@@ -215,8 +215,12 @@ class BuildingGrid:
             s_b = np.minimum(np.maximum(su1, su2), 1.0)
             valid &= s_b > s_a
             v_min = av + np.minimum(s_a * rdv, s_b * rdv)
-            # Two building rows at most; three candidates keep that exact despite rounding here.
-            rows = np.floor((v_min - x0 - g - w) / pitch).astype(np.int64)[..., None] + row_offsets
+            # The first row whose top edge is above v_min (rounding fixed up with the same edge
+            # formula as below), and the next one: the span <= W < P reaches no further row.
+            first = np.floor((v_min - x0 - g - w) / pitch).astype(np.int64) + 1
+            first -= (x0 + (first - 1) * pitch + g + w) > v_min
+            first += (x0 + first * pitch + g + w) <= v_min
+            rows = first[..., None] + row_offsets
             ok = valid[..., None] & (rows >= 0) & (rows < n)
             v_lo = x0 + rows * pitch + g
             av3, rdv3 = av[..., None], rdv[..., None]

@@ -51,10 +51,10 @@ class Scenario:
         headings: FloatArray | None = None,
     ) -> None:
         self.config = config
-        self.bs_xy = _frozen(bs_xy)
+        self.bs_xy = _frozen(bs_xy, copy=True)
         self.grid = grid
-        self.trajectory = _frozen(trajectory)
-        self.headings = _frozen(headings if headings is not None else _headings_of(self.trajectory))
+        self.trajectory = _frozen(trajectory, copy=True)
+        self.headings = _frozen(headings if headings is not None else _headings_of(self.trajectory), copy=True)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -290,8 +290,9 @@ class Scenario:
         return int(t)
 
 
-def _frozen(a: NDArray) -> NDArray:
-    out = np.array(a)  # owned copy, so callers cannot mutate the scenario through it
+def _frozen(a: NDArray, copy: bool = False) -> NDArray:
+    """Read-only array; ``copy=True`` for arrays that came from outside (callers keep theirs)."""
+    out = np.array(a) if copy else np.asarray(a)
     out.setflags(write=False)
     return out
 
