@@ -135,9 +135,10 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         handover = bs != self._serving
         sinr = float(self._cand_sinr[t, slot])
         rate = math.log2(1.0 + sinr)
+        sinr_db = 10.0 * math.log10(sinr) if sinr > 0 else -math.inf
         reward = rate * (self.config.handover_penalty if handover else 1.0)
         self._serving = bs
-        self._totals += (reward, rate, float(handover), 10.0 * math.log10(sinr) if sinr > 0 else -np.inf)
+        self._totals += (reward, rate, float(handover), sinr_db)
         self._t = t + 1
         terminated = self._t >= self.config.episode_steps
         obs_t = t if terminated else self._t
@@ -145,7 +146,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         info.update(
             bs_id=bs,
             handover=bool(handover),
-            sinr_db=float(10.0 * np.log10(sinr)) if sinr > 0 else -np.inf,
+            sinr_db=sinr_db,
             throughput=rate,
             step=self._t,
         )
