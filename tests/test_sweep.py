@@ -194,6 +194,8 @@ def test_swept_field_in_base_config_is_refused(tmp_path) -> None:
     settings = tiny_settings(base=TINY_CONFIG.replace(uav_height_m=60.0))
     with pytest.raises(ValueError, match=r"varies uav_height_m, which the base config also sets \(uav_height_m=60.0\)"):
         run_sweeps(["height"], settings=settings, out_dir=tmp_path, log=lambda _: None)
+    with pytest.raises(ValueError, match=r"nothing to run: variants and schemes are both empty"):
+        run_sweeps(["height"], settings=tiny_settings(variants=(), schemes=()), out_dir=tmp_path, log=lambda _: None)
 
 
 def test_cli_errors_and_list(capsys, tmp_path) -> None:

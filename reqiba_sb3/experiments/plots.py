@@ -138,7 +138,7 @@ def _figure(
         ax.axhline(1.0, color="lightgray", linewidth=0.8, zorder=0)
     ax.set_xlabel(definition.label)
     ax.set_ylabel(ylabel)
-    ax.set_title(f"{definition.figures.split(' (')[0]}: {where}", fontsize=10)
+    ax.set_title(f"{definition.name} sweep (paper {definition.figures.split(' (')[0]}), {where}", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     return fig

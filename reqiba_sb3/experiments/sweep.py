@@ -658,13 +658,12 @@ class PointStore:
         for rel, blob in output.files.items():
             target = self.out_dir / rel
             atomic_write(target, lambda tmp, b=blob: Path(tmp).write_bytes(b))
-        data = {
-            "spec": output.spec.identity(),
-            "seconds": output.seconds,
-            "files": sorted(output.files),
-            "records": output.records,
-        }
-        return write_text_atomic(self.path(output.spec), json.dumps(data, indent=1) + "\n")
+        records = ",\n".join("  " + json.dumps(r) for r in output.records)
+        text = (
+            f'{{\n "spec": {json.dumps(output.spec.identity())},\n "seconds": {output.seconds!r},\n'
+            f' "files": {json.dumps(sorted(output.files))},\n "records": [\n{records}\n ]\n}}\n'
+        )
+        return write_text_atomic(self.path(output.spec), text)
 
 
 # ---------------------------------------------------------------------- aggregation
@@ -842,6 +841,8 @@ def run_sweeps(
         raise ValueError(
             f"reference={reference!r} is invalid: allowed 'closest' or a scheme of {list(settings.schemes or ())}"
         )
+    if not settings.variants and not settings.schemes:
+        raise ValueError("nothing to run: variants and schemes are both empty (give at least one of them)")
     if plot_protocol == "heldout" and settings.eval_episodes == 0:
         raise ValueError("plot_protocol='heldout' needs eval_episodes >= 1")
     unknown = sorted(set(values or {}) - set(names))
@@ -889,8 +890,14 @@ def run_sweeps(
             if owned:
                 runner.close()
     if failures:
+        hint = ""
+        if any(type(e).__name__ == "BrokenProcessPool" for e in failures.values()):
+            hint = (
+                " (a local worker process died: out of memory, killed, or, when run_sweeps is called from a "
+                "script, a missing `if __name__ == '__main__':` guard, which spawned workers need)"
+            )
         raise RuntimeError(
-            f"{len(failures)} point(s) failed (the {len(ran)} others are saved; rerun to retry): "
+            f"{len(failures)} point(s) failed{hint} (the {len(ran)} others are saved; rerun to retry): "
             + "; ".join(f"{n}: {type(e).__name__}: {e}" for n, e in failures.items())
         )
     results = []

@@ -64,7 +64,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="normalised-throughput statistic of the plots and tables (default ratio_of_means)",
     )
     out.add_argument("--plot-protocol", choices=PROTOCOLS, default="online", help="protocol plotted (default online)")
-    out.add_argument("--plot-schemes", nargs="+", default=None, metavar="NAME", help="schemes drawn in the plots")
+    out.add_argument(
+        "--plot-schemes", nargs="+", default=None, metavar="NAME",
+        help="schemes drawn in the plots: ddqn_ipnn, ddqn_none, ddqn_raw and baseline names (default: all but random "
+        "and optimum_candidates)",
+    )
     out.add_argument("--no-plots", action="store_true", help="no PNG plots")
     add_config_arguments(parser)
 
