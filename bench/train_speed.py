@@ -8,7 +8,8 @@ one thread. Measured side by side, in alternating rounds after the replay buffer
 - ``precomputed``: the same network fed observations that already carry i_zeta (a wrapper computes
   it once per episode, outside the timed loop), stored in a plain ``DictReplayBuffer``.
 
-Also reports the replay memory per stored transition with the cache, and without it.
+The ratio is the median over rounds of the per-round ratio. Also reports the replay memory per
+stored transition with the cache, and without it.
 
     python bench/train_speed.py [--steps 400] [--rounds 3]
 """
@@ -75,7 +76,7 @@ def ms_per_step(model: DoubleDQN, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=400, help="timed env steps per round and setup")
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     th.set_num_threads(1)
     _, kwargs = preset("paper")
@@ -91,6 +92,8 @@ def main() -> None:
         for name, model in models.items():
             times[name].append(ms_per_step(model, args.steps))
     med = {name: float(np.median(v)) for name, v in times.items()}
+    # each round times both setups back to back: the per-round ratio cancels most machine noise
+    ratios = np.array(times["ipnn_extractor"]) / np.array(times["precomputed"])
     cached = models["ipnn_extractor"].replay_buffer
     space = gym.make("Reqiba-v0").observation_space
     raw_obs_bytes = sum(int(np.prod(s.shape)) * 4 for s in space.spaces.values())
@@ -104,7 +107,7 @@ def main() -> None:
                 "rounds": args.rounds,
                 "ms_per_env_step_ipnn_extractor": round(med["ipnn_extractor"], 2),
                 "ms_per_env_step_precomputed_i_zeta": round(med["precomputed"], 2),
-                "ratio_ipnn_over_precomputed": round(med["ipnn_extractor"] / med["precomputed"], 3),
+                "ratio_ipnn_over_precomputed_median_of_rounds": round(float(np.median(ratios)), 3),
                 "runs_ms": {k: [round(x, 2) for x in v] for k, v in times.items()},
                 "replay_bytes_per_transition_cached": round(cached.bytes_per_transition(), 1),
                 "replay_bytes_per_transition_raw_obs": 2 * raw_obs_bytes + 8 + 12,

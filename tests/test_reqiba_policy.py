@@ -155,3 +155,23 @@ def test_buffer_stores_the_frozen_stage_of_every_observation() -> None:
     for i in range(45):
         np.testing.assert_array_equal(buffer.observations[PRECOMPUTED_KEY][i], stage(raw_obs[i]))
         np.testing.assert_array_equal(buffer.next_observations[PRECOMPUTED_KEY][i], stage(raw_next[i]))
+
+
+def test_frozen_stage_memo_is_exact_and_cleared_by_loading_weights() -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+    extractor = model.q_net.features_extractor
+    env = make_env()
+    first = model.policy.obs_to_tensor(env.reset(seed=1)[0])[0]
+    second = model.policy.obs_to_tensor(env.reset(seed=2)[0])[0]
+    a = extractor.frozen_stage(first)
+    assert extractor.frozen_stage({k: v.clone() for k, v in first.items()}) is a  # same content: memo hit
+    b = extractor.frozen_stage(second)
+    assert not th.equal(a, b)
+    extractor._memo = None
+    th.testing.assert_close(extractor.frozen_stage(second), b, rtol=0, atol=0)
+    # loading other IPNN weights must not serve the old result
+    state = model.policy.state_dict()
+    key = next(k for k in state if k.startswith("q_net.features_extractor.ipnn.") and k.endswith("weight"))
+    state[key] = state[key] * 1.5
+    model.policy.load_state_dict(state)
+    assert not th.equal(extractor.frozen_stage(second), b)

@@ -68,7 +68,6 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         kept = {k: s for k, s in observation_space.spaces.items() if k not in self.frozen_keys}
         kept[self.precomputed_key] = spaces.Box(-np.inf, np.inf, shape=(n_candidates,), dtype=np.float32)
         self._stage: FrozenStage | None = None
-        self._last: tuple[list[np.ndarray], np.ndarray] | None = None
         super().__init__(
             buffer_size,
             spaces.Dict(kept),
@@ -82,7 +81,6 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     def attach(self, extractor: FrozenStage) -> None:
         """Use ``extractor.frozen_stage`` to compute the stored features."""
         self._stage = extractor
-        self._last = None
 
     def _frozen_stage(self) -> FrozenStage:
         if self._stage is None:
@@ -98,20 +96,14 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         return out
 
     def _features(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        # A transition's observation is the previous transition's next observation (except after a
-        # reset): reuse the last result when the frozen stage's inputs are the same.
-        inputs = [np.asarray(obs[k]) for k in ("height_m", *self.frozen_keys)]
-        if self._last is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._last[0], strict=True)):
-            return self._last[1]
+        # The extractor memoises its last small batch: a transition's observation is the previous
+        # transition's next observation, and the policy acts on it too, so the IPNN runs once per step.
         stage = self._frozen_stage()
         tensors = {k: th.as_tensor(np.asarray(v), dtype=th.float32) for k, v in obs.items()}
-        with th.no_grad():
-            features = stage.frozen_stage(tensors)
+        features = stage.frozen_stage(tensors)
         if features is None:
             raise ValueError("the attached features extractor has no frozen stage (interference != 'ipnn')")
-        result = features.cpu().numpy().astype(np.float32)
-        self._last = ([a.copy() for a in inputs], result)
-        return result
+        return features.cpu().numpy().astype(np.float32)
 
     def add(  # type: ignore[override]
         self,
@@ -139,5 +131,4 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_stage"] = None  # the extractor belongs to the policy; re-attached after loading
-        state["_last"] = None
         return state

@@ -52,6 +52,8 @@ INTERFERENCE_MODES = ("ipnn", "none", "raw")
 #: Observation keys read only by the IPNN stage (F, L and the mask).
 FROZEN_KEYS = ("interferer_distance_m", "interferer_los", "interferer_mask")
 _FROZEN_KEYS = FROZEN_KEYS  # older private name, kept for callers
+#: Largest batch whose frozen-stage result is memoised (rollout batches, not replay batches).
+_MEMO_MAX_BATCH = 64
 _BASE_KEYS = ("height_m", "signal_power_dbm", "serving", "final_step")
 
 
@@ -59,6 +61,10 @@ def _log_power_w(power_w: torch.Tensor) -> torch.Tensor:
     """Watts to dBm with the :data:`INTERFERENCE_FLOOR_DBM` floor."""
     floor_w = 10.0 ** ((INTERFERENCE_FLOOR_DBM - 30.0) / 10.0)
     return 10.0 * torch.log10(power_w.clamp_min(floor_w)) + 30.0
+
+
+def _same(a: torch.Tensor, b: torch.Tensor) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and a.device == b.device and torch.equal(a, b)
 
 
 class ReqibaExtractor(BaseFeaturesExtractor):
@@ -94,6 +100,11 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if interference == "ipnn" else ()
         #: Every observation key :meth:`forward` reads when no precomputed i_zeta is given.
         self.used_keys: tuple[str, ...] = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
+        # The last small batch's frozen-stage inputs and output: during rollouts the same observation
+        # is seen twice (stored as a transition's next observation, then acted on), so the IPNN runs
+        # once per env step. Cleared when weights are loaded.
+        self._memo: tuple[tuple[torch.Tensor, ...], torch.Tensor] | None = None
+        self._register_load_state_dict_pre_hook(self._clear_memo)
 
     def train(self, mode: bool = True) -> ReqibaExtractor:
         """Set training mode; the embedded IPNN always stays in eval mode."""
@@ -109,15 +120,19 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         """
         if self.ipnn is None:
             return None
+        inputs = (observations["height_m"], *(observations[k] for k in FROZEN_KEYS))
+        memo = self._memo
+        if memo is not None and all(_same(a, b) for a, b in zip(inputs, memo[0], strict=True)):
+            return memo[1]
         with torch.no_grad():
-            height = observations["height_m"].reshape(-1, 1, 1)
-            power_w = self.ipnn.interference_w(
-                observations["interferer_distance_m"],
-                observations["interferer_los"],
-                observations["interferer_mask"],
-                height,
-            )
-            return _log_power_w(power_w)
+            height = inputs[0].reshape(-1, 1, 1)
+            result = _log_power_w(self.ipnn.interference_w(*inputs[1:], height))
+        if inputs[0].shape[0] <= _MEMO_MAX_BATCH:
+            self._memo = (tuple(t.clone() for t in inputs), result)
+        return result
+
+    def _clear_memo(self, *args: Any, **kwargs: Any) -> None:
+        self._memo = None
 
     def forward(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Normalised features, shape (B, features_dim)."""
