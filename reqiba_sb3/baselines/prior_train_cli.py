@@ -13,7 +13,7 @@ import json
 import time
 from pathlib import Path
 
-from reqiba_sb3.evaluation.config_args import add_config_arguments, config_from_args
+from reqiba_sb3.cli_args import add_config_arguments, config_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

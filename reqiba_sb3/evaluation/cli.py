@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from reqiba_sb3.baselines import BASELINES
-from reqiba_sb3.evaluation.config_args import add_config_arguments, config_from_args
+from reqiba_sb3.cli_args import add_config_arguments, config_from_args
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 
 

@@ -18,7 +18,7 @@ import argparse
 import time
 from pathlib import Path
 
-from reqiba_sb3.evaluation.config_args import add_config_arguments, config_from_args
+from reqiba_sb3.cli_args import add_config_arguments, config_from_args
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.experiments.backends import BACKENDS
 from reqiba_sb3.experiments.sweep import NORMALISED_METRICS, PROTOCOLS, SWEEPS
@@ -74,8 +74,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from reqiba_sb3.cli_args import parse_assignments
     from reqiba_sb3.experiments.sweep import PointStore, SweepSettings, plan_points, run_sweeps, sweep_values
-    from reqiba_sb3.training.cli import parse_assignments
 
     if args.list:
         for d in SWEEPS.values():

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import time
-from typing import Any
 
 import numpy as np
-import yaml
 
+from reqiba_sb3.cli_args import parse_assignments
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.ipnn.dataset import (
     DEFAULT_GAIN_FLOOR_DB,
@@ -22,17 +21,11 @@ DEFAULT_TRIALS = 200_000
 
 
 def parse_overrides(items: list[str] | None) -> ReqibaConfig:
-    """A ``ReqibaConfig`` from ``field=value`` strings (values parsed as YAML scalars)."""
-    changes: dict[str, Any] = {}
-    for item in items or []:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            raise ValueError(f"--set {item!r} is invalid: expected FIELD=VALUE, e.g. --set bs_density_per_km2=3")
-        changes[name.strip()] = yaml.safe_load(value)
-    return ReqibaConfig().replace(**changes)
+    """A ``ReqibaConfig`` from ``--set FIELD=VALUE`` strings (values parsed as YAML scalars)."""
+    return ReqibaConfig.from_dict(parse_assignments(items, "--set"))
 
 
-def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments shared with ``reqiba ipnn-train`` that define how trials are generated."""
     parser.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help="Monte-Carlo trials (= samples)")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
@@ -51,7 +44,7 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_config_arguments(parser)
+    add_trial_arguments(parser)
     parser.add_argument("--out", default="ipnn_dataset.npz", help="output .npz file")
 
 

@@ -10,7 +10,7 @@ from typing import Any
 
 from reqiba_sb3.files import atomic_write
 from reqiba_sb3.ipnn.dataset import generate_dataset, load_dataset
-from reqiba_sb3.ipnn.dataset_cli import add_config_arguments, parse_overrides
+from reqiba_sb3.ipnn.dataset_cli import add_trial_arguments, parse_overrides
 from reqiba_sb3.ipnn.training import TrainSettings, train_ipnn
 from reqiba_sb3.policies.ipnn import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 
@@ -29,7 +29,7 @@ def _name_list(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_config_arguments(parser)
+    add_trial_arguments(parser)
     parser.add_argument("--dataset", help="train on this .npz (from reqiba ipnn-dataset) instead of generating one")
     parser.add_argument(
         "--hidden", type=_int_list, default=PAPER_HIDDEN_SIZES, help="hidden layer sizes (default 10,20,20)"

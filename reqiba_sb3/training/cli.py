@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from reqiba_sb3.cli_args import parse_assignments
 from reqiba_sb3.config import ReqibaConfig
 
 FILE_KEYS = (
@@ -37,17 +38,6 @@ FILE_KEYS = (
     "eval_freq",
     "eval_seeds",
 )
-
-
-def parse_assignments(items: list[str] | None, what: str) -> dict[str, Any]:
-    """``["a=1", "b=x"]`` -> ``{"a": 1, "b": "x"}`` (values parsed as YAML scalars)."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"{what} entry {item!r} is invalid: expected key=value")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
 
 
 def load_settings_file(path: str | None) -> dict[str, Any]:

@@ -1,4 +1,7 @@
-"""Command-line scenario configuration: a YAML/JSON file, ``--env FIELD=VALUE`` and one flag per field.
+"""Command-line helpers shared by the ``reqiba`` subcommands.
+
+``KEY=VALUE`` lists (:func:`parse_assignments`), and the scenario configuration: a YAML/JSON file,
+``--env FIELD=VALUE`` and one flag per field.
 
 ``--config FILE`` reads a mapping of ``ReqibaConfig`` field names to values, or a ``reqiba train``
 settings file, whose ``env`` mapping is used (its training keys do not apply to evaluation).
@@ -22,11 +25,29 @@ from reqiba_sb3.config import INITIAL_ASSOCIATIONS, ReqibaConfig
 _DEST_PREFIX = "cfg_"
 
 
+def parse_assignments(items: list[str] | None, flag: str) -> dict[str, Any]:
+    """``["a=1", "b=x"]`` -> ``{"a": 1, "b": "x"}`` (values parsed as YAML scalars).
+
+    :param items: the ``KEY=VALUE`` strings given to ``flag``.
+    :param flag: the option's name, for the error message.
+    """
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"{flag} entry {item!r} is invalid: expected KEY=VALUE, e.g. {flag} uav_height_m=50")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--config FILE`` and one flag per ``ReqibaConfig`` field (all default to unset)."""
     group = parser.add_argument_group("scenario", "ReqibaConfig fields (override --config; defaults: paper Table I/II)")
     group.add_argument(
-        "--config", type=Path, default=None, metavar="FILE",
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
         help="YAML/JSON mapping of fields (or a `reqiba train` settings file: its `env` mapping)",
     )
     group.add_argument("--env", nargs="*", default=None, metavar="FIELD=VALUE", help="fields, e.g. uav_height_m=50")
@@ -51,11 +72,7 @@ def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
     values: dict[str, Any] = {}
     if getattr(args, "config", None) is not None:
         values.update(load_config_file(args.config))
-    for item in getattr(args, "env", None) or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ValueError(f"--env entry {item!r} is invalid: expected FIELD=VALUE, e.g. uav_height_m=50")
-        values[key.strip()] = yaml.safe_load(value)
+    values.update(parse_assignments(getattr(args, "env", None), "--env"))
     for f in dataclasses.fields(ReqibaConfig):
         v = getattr(args, _DEST_PREFIX + f.name, None)
         if v is not None:
