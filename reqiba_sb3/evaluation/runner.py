@@ -200,19 +200,32 @@ def evaluate_schemes(
         with limit_torch_threads(threads):
             for seed in iterator:
                 episode = Episode.from_seed(config, seed, env)
-                records.extend(_evaluate_episode(episode, resolved, reference, best))
+                records.extend(evaluate_episode(episode, resolved, reference, best))
     finally:
         env.close()
     labels = tuple(s.label for s in resolved)
     return EvaluationResult(config, tuple(seed_list), labels, records, aggregate_records(records, labels))
 
 
-def _evaluate_episode(
+def evaluate_episode(
     episode: Episode,
     schemes: Sequence[AssociationScheme],
     reference: AssociationScheme,
     best: AssociationScheme | None,
 ) -> list[dict[str, Any]]:
+    """Score every scheme on one episode, with the reference and the optimum played on that same episode.
+
+    A :class:`~reqiba_sb3.baselines.PolicyScheme` is rolled out in the episode's env (its summary is
+    checked against :func:`~reqiba_sb3.evaluation.metrics.episode_metrics`); any other scheme gives its
+    association sequence directly.
+
+    :param episode: the episode (scenario, initial association, seed, env).
+    :param schemes: the schemes scored, one record each, in this order.
+    :param reference: the scheme of ``closest_throughput`` (the normalised throughput divides by it).
+    :param best: the scheme of ``optimum_throughput`` (None: NaN, and so is ``fraction_of_optimum``).
+    :return: one :data:`RECORD_COLUMNS` dict per scheme; throughputs in bit/s/Hz summed over the episode.
+    """
+
     def score(scheme: AssociationScheme) -> dict[str, Any]:
         if isinstance(scheme, PolicyScheme):
             rollout = scheme.rollout(episode)

@@ -8,6 +8,7 @@
   baselines on them (the paper's online protocol).
 """
 
+from reqiba_sb3.experiments.aggregation import ROW_COLUMNS, aggregate_value
 from reqiba_sb3.experiments.backends import (
     BACKENDS,
     Backend,
@@ -16,27 +17,19 @@ from reqiba_sb3.experiments.backends import (
     SerialBackend,
     make_backend,
 )
-from reqiba_sb3.experiments.sweep import (
+from reqiba_sb3.experiments.definitions import (
     LEARNED_SCHEMES,
     NORMALISED_METRICS,
     PROTOCOLS,
-    RECORD_FIELDS,
-    ROW_COLUMNS,
     SCHEME_LABELS,
     SWEEPS,
-    PointSpec,
-    PointStore,
-    RunReport,
     SweepDefinition,
-    SweepResult,
-    SweepSettings,
-    aggregate_value,
     get_sweep,
-    plan_points,
-    run_point,
-    run_sweeps,
-    training_episodes,
 )
+from reqiba_sb3.experiments.points import RECORD_FIELDS, PointSpec, plan_points, run_point, training_episodes
+from reqiba_sb3.experiments.settings import SweepSettings
+from reqiba_sb3.experiments.store import PointStore
+from reqiba_sb3.experiments.sweep import RunReport, SweepResult, run_sweeps
 
 __all__ = [
     "BACKENDS",

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.experiments.sweep import NORMALISED_METRICS, SCHEME_LABELS, SweepDefinition
+from reqiba_sb3.experiments.definitions import NORMALISED_METRICS, SCHEME_LABELS, SweepDefinition
 from reqiba_sb3.files import atomic_write
 
 #: Schemes drawn by default: the paper's (learned variants, IPNN, the prior solution, the four
@@ -66,7 +66,7 @@ def plot_sweep(
     """Write ``<sweep>_throughput.png`` and ``<sweep>_handovers.png``.
 
     :param definition: the sweep (axis label, name).
-    :param rows: the sweep's :data:`~reqiba_sb3.experiments.sweep.ROW_COLUMNS` rows.
+    :param rows: the sweep's :data:`~reqiba_sb3.experiments.aggregation.ROW_COLUMNS` rows.
     :param out_dir: output directory.
     :param metric: normalised-throughput statistic (key of ``NORMALISED_METRICS``); "mean" also draws
         the 95% confidence intervals as error bars.
@@ -93,8 +93,13 @@ def plot_sweep(
     column = NORMALISED_METRICS[metric]
     out = Path(out_dir)
     specs = (
-        ("throughput_png", column, f"normalised throughput\n({_METRIC_TITLES[metric].format(ref=reference)})",
-         "normalised_throughput_ci95" if metric == "mean" else None, True),
+        (
+            "throughput_png",
+            column,
+            f"normalised throughput\n({_METRIC_TITLES[metric].format(ref=reference)})",
+            "normalised_throughput_ci95" if metric == "mean" else None,
+            True,
+        ),
         ("handovers_png", "handover_rate_per_min_mean", "handover rate (1/min)", "handover_rate_per_min_ci95", False),
     )
     paths = {}

@@ -1,0 +1,122 @@
+"""Budgets and choices shared by every point of a sweep (:class:`SweepSettings`), checked on construction."""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from reqiba_sb3.baselines import BASELINES, available_baselines
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.evaluation.runner import DEFAULT_SEED
+from reqiba_sb3.experiments.definitions import LEARNED_SCHEMES
+from reqiba_sb3.training.presets import PRESETS, preset
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """Budgets and choices shared by every point of a sweep.
+
+    :param base: scenario every value is applied to (the other fields stay as given here).
+    :param preset: DoubleDQN hyperparameter preset ("paper": Table II; "fast").
+    :param episodes: training episodes per point (None: the preset's, 2000 for "paper").
+    :param last_k: online protocol: mean over the last ``last_k`` training episodes (None: 3/4 of
+        ``episodes``, i.e. the paper's 1500 of 2000).
+    :param eval_episodes: held-out episodes per value (0: no held-out protocol).
+    :param eval_seed: first held-out reset seed (seeds ``eval_seed .. eval_seed + eval_episodes - 1``).
+    :param seeds: training seeds; each seeds a model and its training env.
+    :param variants: trained variants ("ipnn" = REQIBA, "none", "raw").
+    :param schemes: baselines scored on the same episodes (None: every available one).
+    :param overrides: DoubleDQN keyword arguments replacing the preset's (e.g. a tiny batch).
+    :param prior_weights: weights file of ``prior_supervised`` (None: the shipped ones).
+    :param random_seed: seed of the ``random`` baseline.
+    :param save_models: keep every trained model (``models/``).
+    :param tensorboard: write TensorBoard logs (training curves + HParams, ``tensorboard/``).
+    """
+
+    base: ReqibaConfig = field(default_factory=ReqibaConfig)
+    preset: str = "paper"
+    episodes: int | None = None
+    last_k: int | None = None
+    eval_episodes: int = 100
+    eval_seed: int = DEFAULT_SEED
+    seeds: tuple[int, ...] = (0,)
+    variants: tuple[str, ...] = ("ipnn", "none", "raw")
+    schemes: tuple[str, ...] | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    prior_weights: str | None = None
+    random_seed: int = 0
+    save_models: bool = True
+    tensorboard: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.base, ReqibaConfig):
+            raise ValueError(f"base={self.base!r} is invalid: expected a ReqibaConfig")
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset={self.preset!r} is unknown: allowed {sorted(PRESETS)}")
+        episodes = preset(self.preset)[0] if self.episodes is None else _int("episodes", self.episodes, 1)
+        last_k = max(1, (3 * episodes) // 4) if self.last_k is None else _int("last_k", self.last_k, 1)
+        if last_k > episodes:
+            raise ValueError(f"last_k={last_k} is out of range: allowed 1..episodes={episodes}")
+        object.__setattr__(self, "episodes", episodes)
+        object.__setattr__(self, "last_k", last_k)
+        _int("eval_episodes", self.eval_episodes, 0)
+        _int("eval_seed", self.eval_seed, 0)
+        _int("random_seed", self.random_seed, 0)
+        seeds = tuple(_int("seeds", s, 0) for s in self.seeds)
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise ValueError(f"seeds={list(self.seeds)!r} is invalid: expected at least one seed, all distinct")
+        object.__setattr__(self, "seeds", seeds)
+        variants = tuple(self.variants)
+        bad = [v for v in variants if v not in LEARNED_SCHEMES]
+        if bad or len(set(variants)) != len(variants):
+            raise ValueError(
+                f"variants={list(variants)!r} is invalid: allowed distinct values of {list(LEARNED_SCHEMES)}"
+            )
+        object.__setattr__(self, "variants", variants)
+        schemes = tuple(available_baselines() if self.schemes is None else self.schemes)
+        bad = [s for s in schemes if s not in BASELINES]
+        if bad or len(set(schemes)) != len(schemes):
+            raise ValueError(f"schemes={list(schemes)!r} is invalid: allowed distinct names of {list(BASELINES)}")
+        object.__setattr__(self, "schemes", schemes)
+        object.__setattr__(self, "overrides", _checked_overrides(self.overrides))
+        if self.prior_weights is not None:
+            object.__setattr__(self, "prior_weights", str(self.prior_weights))
+
+    @property
+    def eval_seeds(self) -> range:
+        """The held-out reset seeds."""
+        return range(self.eval_seed, self.eval_seed + self.eval_episodes)
+
+    @property
+    def online_episodes(self) -> range:
+        """Indices of the training episodes the online protocol averages over (the last ``last_k``)."""
+        assert self.episodes is not None and self.last_k is not None
+        return range(self.episodes - self.last_k, self.episodes)
+
+
+def _int(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        raise ValueError(f"{name}={value!r} is invalid: allowed an integer >= {low}")
+    return int(value)
+
+
+def _checked_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """DoubleDQN keyword arguments (names checked against DoubleDQN/DQN; values must be JSON scalars)."""
+    from stable_baselines3 import DQN
+
+    from reqiba_sb3.algorithms import DoubleDQN
+
+    allowed = set(inspect.signature(DoubleDQN.__init__).parameters) | set(inspect.signature(DQN.__init__).parameters)
+    allowed -= {"self", "policy", "env", "kwargs", "_init_setup_model", "seed", "tensorboard_log", "verbose"}
+    out = dict(overrides or {})
+    bad = sorted(set(out) - allowed)
+    if bad:
+        raise ValueError(f"overrides has unknown DoubleDQN argument(s) {bad}: allowed {sorted(allowed)}")
+    for k, v in out.items():
+        if not isinstance(v, bool | int | float | str | type(None)):
+            raise ValueError(f"overrides[{k!r}]={v!r} is invalid: allowed a number, string, bool or None")
+    return out
