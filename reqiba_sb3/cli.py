@@ -23,7 +23,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="reqiba", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="reqiba", description="REQIBA on Reqiba-v0: train, evaluate, sweep, demo.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     wanted = None
