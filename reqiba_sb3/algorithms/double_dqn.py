@@ -8,7 +8,6 @@ from typing import Any, ClassVar
 import numpy as np
 import torch as th
 from stable_baselines3 import DQN
-from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from stable_baselines3.common.utils import polyak_update
@@ -185,5 +184,3 @@ class DoubleDQN(DQN):
         """Episodes finished during training (all envs)."""
         return self._episodes_finished
 
-
-__all__ = ["DoubleDQN", "ReplayBuffer"]
