@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from reqiba_sb3.config import INITIAL_ASSOCIATIONS, ReqibaConfig
+from reqiba_sb3.config import FIELD_CHOICES, ReqibaConfig
 
 _DEST_PREFIX = "cfg_"
 
@@ -62,8 +62,10 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
             kwargs.update(type=int, metavar="INT")
         elif isinstance(default, float):
             kwargs.update(type=float, metavar="FLOAT")
+        elif f.name in FIELD_CHOICES:
+            kwargs.update(type=str, choices=FIELD_CHOICES[f.name])
         else:
-            kwargs.update(type=str, choices=INITIAL_ASSOCIATIONS)
+            kwargs.update(type=str, metavar="PATH")
         group.add_argument(flag, help=f"(default {default})", **kwargs)
 
 

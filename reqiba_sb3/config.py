@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -15,6 +16,8 @@ from typing import Any
 import numpy as np
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
+#: How the zeta candidate slots are chosen at each step (SPEC sections 4 and 8).
+CANDIDATE_RULES = ("paper", "predicted_sinr")
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,12 @@ class ReqibaConfig:
         it is drawn uniformly in [0, 2*pi) each episode.
     :param initial_association: association before the first decision: "random" (a random
         candidate of step 0), "closest" or "strongest".
+    :param candidate_rule: "paper" (zeta/2 closest + zeta/2 strongest, duplicates kept; the
+        paper's) or "predicted_sinr" (the zeta BSs with the highest IPNN-predicted directional
+        SINR, no duplicates, the serving BS always keeps a slot; ours, SPEC section 8).
+    :param ipnn_weights: IPNN weights file (safetensors) used wherever this scenario needs the
+        IPNN (the predicted-SINR candidate rule, the REQIBA extractor); None = the file shipped in
+        the package.
     """
 
     area_m: float = 5000.0
@@ -76,6 +85,8 @@ class ReqibaConfig:
     turn_probability: float = 0.0
     fixed_heading: bool = False
     initial_association: str = "random"
+    candidate_rule: str = "paper"
+    ipnn_weights: str | None = None
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -183,6 +194,13 @@ _RULES: dict[str, tuple[str, float, float, bool, bool]] = {
     "turn_probability": ("float", 0.0, 1.0, True, True),
     "fixed_heading": ("bool", 0, 0, True, True),
     "initial_association": ("str", 0, 0, True, True),
+    "candidate_rule": ("str", 0, 0, True, True),
+    "ipnn_weights": ("path", 0, 0, True, True),
+}
+#: Allowed values of the ``"str"`` fields.
+FIELD_CHOICES: dict[str, tuple[str, ...]] = {
+    "initial_association": INITIAL_ASSOCIATIONS,
+    "candidate_rule": CANDIDATE_RULES,
 }
 
 
@@ -200,9 +218,19 @@ def _validate(name: str, value: Any) -> Any:
             raise ValueError(f"{name}={value!r} is invalid: allowed values are True or False")
         return bool(value)
     if kind == "str":
-        if value not in INITIAL_ASSOCIATIONS:
-            raise ValueError(f"{name}={value!r} is invalid: allowed values are {list(INITIAL_ASSOCIATIONS)}")
+        if value not in FIELD_CHOICES[name]:
+            raise ValueError(f"{name}={value!r} is invalid: allowed values are {list(FIELD_CHOICES[name])}")
         return str(value)
+    if kind == "path":
+        if value is None:
+            return None
+        if isinstance(value, os.PathLike):
+            value = os.fspath(value)
+        if not isinstance(value, str) or not value:
+            raise ValueError(
+                f"{name}={value!r} is invalid: allowed None (the shipped file) or the path of a weights file"
+            )
+        return value
     allowed = _range_text(low, high, low_inc, high_inc)
     what = "an integer" if kind == "int" else "a number"
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):

@@ -16,11 +16,11 @@ FloatArray = NDArray[np.float64]
 _SMALL_SIN = 1e-10
 
 
-def elevation_rad(horizontal_m: ArrayLike, height_difference_m: float) -> FloatArray:
+def elevation_rad(horizontal_m: ArrayLike, height_difference_m: ArrayLike) -> FloatArray:
     """Elevation ``phi = arctan(dgamma / r)`` of the UAV seen from a BS (rad, in [-pi/2, pi/2]).
 
     :param horizontal_m: horizontal BS-UAV distance r (m), >= 0.
-    :param height_difference_m: dgamma = UAV height - BS height (m).
+    :param height_difference_m: dgamma = UAV height - BS height (m), broadcast with ``horizontal_m``.
     """
     return np.arctan2(height_difference_m, np.asarray(horizontal_m, dtype=np.float64))
 
@@ -49,19 +49,34 @@ def uav_antenna_gain(beamwidth_rad: float) -> float:
     return 16.0 * np.pi / beamwidth_rad**2
 
 
-def omni_power_w(horizontal_m: ArrayLike, los: ArrayLike, config: ReqibaConfig) -> FloatArray:
+def omni_power_w(
+    horizontal_m: ArrayLike,
+    los: ArrayLike,
+    config: ReqibaConfig,
+    uav_height_m: ArrayLike | None = None,
+    min_gain: float = 0.0,
+) -> FloatArray:
     """Power received by the UAV's omni-directional antenna (gain 1) from a BS (W).
 
-    ``p * mu(phi) * c * (r^2 + dgamma^2)^(-alpha_z/2)``, alpha_z = alpha_los on LoS links.
+    ``p * max(mu(phi), min_gain) * c * (r^2 + dgamma^2)^(-alpha_z/2)``, alpha_z = alpha_los on
+    LoS links, ``phi = arctan(dgamma / r)``.
 
     :param horizontal_m: horizontal BS-UAV distance r (m).
     :param los: True where the link is line-of-sight (broadcast with ``horizontal_m``).
-    :param config: the scenario configuration.
+    :param config: the scenario configuration (channel parameters and BS height).
+    :param uav_height_m: UAV height(s) (m), broadcast with ``horizontal_m``; None means
+        ``config.uav_height_m`` (the IPNN dataset draws one height per sample).
+    :param min_gain: floor of the BS array gain mu (linear); 0 is the exact pattern.
     """
     r = np.asarray(horizontal_m, dtype=np.float64)
-    dgamma = config.height_difference_m
+    if uav_height_m is None:
+        dgamma: ArrayLike = config.height_difference_m
+    else:
+        dgamma = np.asarray(uav_height_m, dtype=np.float64) - config.bs_height_m
     alpha = np.where(np.asarray(los, dtype=bool), config.alpha_los, config.alpha_nlos)
     mu = bs_antenna_gain(elevation_rad(r, dgamma), config.bs_antenna_elements)
+    if min_gain > 0.0:
+        mu = np.maximum(mu, min_gain)
     return config.bs_power_w * mu * config.near_field_loss * (r * r + dgamma * dgamma) ** (-alpha / 2.0)
 
 
