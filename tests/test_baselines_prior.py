@@ -129,7 +129,7 @@ def test_shipped_weights_generalise_to_fresh_scenarios() -> None:
     assert model.hidden == 500 and model.n_candidates == 10 and model.n_nearest == 5
     assert [tuple(p.shape) for p in model.net.parameters()] == [(500, 71), (500,), (500, 500), (500,), (10, 500), (10,)]
     meta = model.metadata
-    assert meta["config"] == CFG.to_dict() and meta["report"]["test_accuracy"] > 0.55
+    assert ReqibaConfig.from_dict(meta["config"]) == CFG and meta["report"]["test_accuracy"] > 0.55
     assert default_weights_path().stat().st_size < 2_000_000
     fresh = generate_prior_dataset(CFG, 60, 10, seed=987_654)  # seeds the shipped dataset never used
     with torch.no_grad():
