@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
 
+import numpy as np
 import pytest
 import torch
 from safetensors.torch import save_file
@@ -110,3 +112,137 @@ def test_non_finite_weights(tmp_path) -> None:
     path = net.save(tmp_path / "nan.safetensors", ReqibaConfig(), {})
     with pytest.raises(IPNNWeightsError, match=r"nan\.safetensors' has non-finite values in \['net\.0\.weight'\]"):
         IPNN.load(path)
+
+
+# ---------------------------------------------------------------------- reqiba_sb3.ipnn.weights
+def _with_metadata(tmp_path, name: str, **changes: str):
+    """The shipped file's tensors with some metadata entries replaced."""
+    from safetensors import safe_open
+
+    with safe_open(str(default_weights_path()), framework="pt") as fh:
+        meta = dict(fh.metadata())
+        tensors = {k: fh.get_tensor(k) for k in fh.keys()}
+    meta.update(changes)
+    path = tmp_path / name
+    save_file(tensors, str(path), metadata=meta)
+    return path
+
+
+def _bad_files(tmp_path) -> dict[str, tuple[object, str]]:
+    """name -> (path, regex of the problem) for every kind of bad file."""
+    raw = default_weights_path().read_bytes()
+    (tmp_path / "cut.safetensors").write_bytes(raw[: len(raw) // 2])
+    (tmp_path / "junk.safetensors").write_bytes(b"not a tensor file" * 20)
+    save_file({"q_net.weight": torch.zeros(4, 4)}, str(tmp_path / "other.safetensors"))
+    nan = IPNN()
+    with torch.no_grad():
+        nan.net[2].bias[3] = float("inf")
+    nan.save(tmp_path / "nan.safetensors", ReqibaConfig(), {})
+    arch = json.dumps({"hidden_sizes": [10, 20], "activations": ["linear", "tanh"]})
+    return {
+        "missing": (tmp_path / "missing.safetensors", "does not exist"),
+        "directory": (tmp_path, "is a directory"),
+        "truncated": (tmp_path / "cut.safetensors", "truncated or not a safetensors file"),
+        "not_safetensors": (tmp_path / "junk.safetensors", "truncated or not a safetensors file"),
+        "other_format": (tmp_path / "other.safetensors", "not an IPNN weights file.*'reqiba-ipnn-weights'"),
+        "other_version": (_with_metadata(tmp_path, "v0.safetensors", version="0"), "version '0'.*reads version '1'"),
+        "other_architecture": (_with_metadata(tmp_path, "arch.safetensors", architecture=arch), "does not match its"),
+        "bad_metadata": (_with_metadata(tmp_path, "meta.safetensors", config="{oops"), "invalid 'config' metadata"),
+        "non_finite": (tmp_path / "nan.safetensors", r"non-finite values in \['net\.2\.bias'\]"),
+    }
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "missing",
+        "directory",
+        "truncated",
+        "not_safetensors",
+        "other_format",
+        "other_version",
+        "other_architecture",
+        "bad_metadata",
+        "non_finite",
+    ],
+)
+def test_check_weights_file_names_the_field_the_file_and_what_is_allowed(tmp_path, kind) -> None:
+    from reqiba_sb3.ipnn.inference import load_numpy_ipnn
+    from reqiba_sb3.ipnn.weights import check_weights_file
+
+    path, problem = _bad_files(tmp_path)[kind]
+    allowed = re.escape('allowed: None (the shipped file) or a file written by "reqiba ipnn-train"')
+    for call in (lambda: check_weights_file(str(path)), lambda: load_numpy_ipnn(str(path))):
+        with pytest.raises(IPNNWeightsError) as info:
+            call()
+        message = str(info.value)
+        assert message.startswith(f"ipnn_weights='{path}': "), message
+        assert re.search(problem, message), message
+        assert re.search(allowed, message) or kind in ("non_finite", "other_architecture"), message
+        assert message.count("allowed:") == 1 and "allowed: " in message and "reqiba ipnn-train" in message
+    with pytest.raises(IPNNWeightsError, match=f"IPNN weights file '{re.escape(str(path))}'.*{problem}"):
+        IPNN.load(path)  # the torch module reads through the same checks
+    assert isinstance(info.value, ValueError)
+
+
+def test_check_weights_file_names_the_differing_field_and_the_command_that_fixes_it(tmp_path) -> None:
+    from reqiba_sb3.ipnn.dataset_cli import parse_overrides
+    from reqiba_sb3.ipnn.weights import check_weights_file
+
+    scenario = ReqibaConfig(alpha_los=3.0, beamwidth_deg=30.0)
+    with pytest.raises(IPNNWeightsError) as info:
+        check_weights_file(None, scenario)
+    message = str(info.value)
+    assert message.startswith(f"ipnn_weights=None (the shipped file '{default_weights_path()}'): trained for")
+    assert "trained for alpha_los=2.1, the scenario has alpha_los=3.0: " in message
+    command = '"reqiba ipnn-train --set alpha_los=3.0 --out ipnn_alpha_los3.safetensors"'
+    assert f"train matching weights with {command}" in message
+    assert message.endswith("and pass ipnn_weights=ipnn_alpha_los3.safetensors")
+    # Two fields differ; the suggested --set flags give a config that passes the check.
+    scenario = ReqibaConfig(alpha_nlos=3.5, bs_antenna_elements=4)
+    trained = IPNN().save(tmp_path / "w.safetensors", ReqibaConfig(alpha_nlos=3.0), {})
+    with pytest.raises(IPNNWeightsError) as info:
+        check_weights_file(str(trained), scenario)
+    message = str(info.value)
+    assert message.startswith(f"ipnn_weights='{trained}': trained for bs_antenna_elements=8, alpha_nlos=3.0, ")
+    assert "the scenario has bs_antenna_elements=4, alpha_nlos=3.5" in message
+    command = re.search(r'"reqiba ipnn-train (.*) --out (\S+)"', message)
+    assert command is not None and f"pass ipnn_weights={command.group(2)}" in message
+    sets = re.findall(r"--set (\S+)", command.group(1))
+    fixed = IPNN().save(tmp_path / command.group(2), parse_overrides(sets), {})
+    assert check_weights_file(str(fixed), scenario).config["bs_antenna_elements"] == 4
+    # A default-channel scenario with other weights is pointed at the shipped file.
+    with pytest.raises(IPNNWeightsError, match=r"use the shipped file \(ipnn_weights=None"):
+        check_weights_file(str(trained), ReqibaConfig())
+
+
+def test_check_weights_file_returns_the_validated_arrays() -> None:
+    from reqiba_sb3.ipnn.weights import check_weights_file, expected_shapes
+
+    weights = check_weights_file(None, ReqibaConfig(uav_height_m=40.0, bs_density_per_km2=9.0))
+    assert {k: v.shape for k, v in weights.tensors.items()} == expected_shapes(weights.architecture)
+    assert all(v.dtype == np.float32 and not v.flags.writeable for v in weights.tensors.values())
+    state = IPNN.pretrained().state_dict()
+    assert all(np.array_equal(state[k].numpy(), v) for k, v in weights.tensors.items())
+    assert weights.metadata["held_out"] == IPNN.pretrained().metadata["held_out"]
+
+
+def test_write_weights_refuses_tensors_of_another_architecture(tmp_path) -> None:
+    from reqiba_sb3.ipnn.weights import write_weights
+
+    tensors = {k: v.numpy() for k, v in IPNN((4,), ("tanh",)).state_dict().items()}
+    with pytest.raises(ValueError, match="do not match the architecture"):
+        write_weights(tmp_path / "x.safetensors", tensors, {"hidden_sizes": [5], "activations": ["tanh"]},
+                      ReqibaConfig(), {})
+    assert not list(tmp_path.iterdir())
+
+
+def test_one_owner_of_the_format_and_names() -> None:
+    from reqiba_sb3.ipnn import weights
+    from reqiba_sb3.policies import ipnn
+
+    assert IPNNWeightsError is weights.IPNNWeightsError
+    assert default_weights_path is weights.default_weights_path
+    assert tuple(ipnn.ACTIVATIONS) == weights.ACTIVATION_NAMES
+    assert ipnn.CHANNEL_FIELDS is weights.CHANNEL_FIELDS
+    assert not hasattr(ipnn, "_read_safetensors") and not hasattr(ipnn, "_check_config")

@@ -107,18 +107,6 @@ class IPNNDataset:
 
 
 # ---------------------------------------------------------------------- channel with per-sample height
-def array_gain(distance_m: FloatArray, height_m: FloatArray, config: ReqibaConfig) -> FloatArray:
-    """BS array gain mu(phi) towards a UAV at each (distance, height) (linear, in [0, N_t]).
-
-    :param distance_m: horizontal distance r (m).
-    :param height_m: UAV height (m), broadcast with ``distance_m``.
-    :param config: supplies the BS height and the number of array elements.
-    """
-    dgamma = np.asarray(height_m, dtype=np.float64) - config.bs_height_m
-    phi = np.arctan2(dgamma, np.asarray(distance_m, dtype=np.float64))
-    return channel.bs_antenna_gain(phi, config.bs_antenna_elements)
-
-
 def received_power_w(
     distance_m: FloatArray,
     los: NDArray[np.bool_],
@@ -128,7 +116,8 @@ def received_power_w(
 ) -> FloatArray:
     """Omni-equivalent received power ``p * mu * c * d^-alpha_z`` with a per-sample UAV height (W).
 
-    Equals :func:`reqiba_sb3.envs.channel.omni_power_w` when every height is ``config.uav_height_m``.
+    The formula is :func:`reqiba_sb3.envs.channel.omni_power_w` (its one home); this adds only the
+    gain floor in dB relative to the peak gain N_t.
 
     :param distance_m: horizontal distance r (m).
     :param los: line-of-sight flags (broadcast with ``distance_m``).
@@ -136,13 +125,8 @@ def received_power_w(
     :param config: the channel parameters.
     :param gain_floor_db: if given, the array gain is floored at ``N_t * 10**(gain_floor_db/10)``.
     """
-    r = np.asarray(distance_m, dtype=np.float64)
-    dgamma = np.asarray(height_m, dtype=np.float64) - config.bs_height_m
-    mu = array_gain(r, height_m, config)
-    if gain_floor_db is not None:
-        mu = np.maximum(mu, config.bs_antenna_elements * 10.0 ** (gain_floor_db / 10.0))
-    alpha = np.where(np.asarray(los, dtype=bool), config.alpha_los, config.alpha_nlos)
-    return config.bs_power_w * mu * config.near_field_loss * (r * r + dgamma * dgamma) ** (-alpha / 2.0)
+    min_gain = 0.0 if gain_floor_db is None else config.bs_antenna_elements * 10.0 ** (gain_floor_db / 10.0)
+    return channel.omni_power_w(distance_m, los, config, uav_height_m=height_m, min_gain=min_gain)
 
 
 def target_dbm(

@@ -12,7 +12,7 @@ from reqiba_sb3.files import atomic_write
 from reqiba_sb3.ipnn.dataset import generate_dataset, load_dataset
 from reqiba_sb3.ipnn.dataset_cli import add_trial_arguments, parse_overrides
 from reqiba_sb3.ipnn.training import TrainSettings, train_ipnn
-from reqiba_sb3.policies.ipnn import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
+from reqiba_sb3.ipnn.weights import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 
 _DEFAULTS = TrainSettings()
 

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 
 from reqiba_sb3.ipnn.dataset import DEFAULT_GAIN_FLOOR_DB, IPNNDataset, generate_dataset
-from reqiba_sb3.policies.ipnn import IPNN, PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
+from reqiba_sb3.ipnn.weights import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
+from reqiba_sb3.policies.ipnn import IPNN
 from reqiba_sb3.threads import torch_threads
 
 #: UAV height bands (m) over which the held-out RMSE is also reported.
@@ -83,7 +84,7 @@ class TrainSettings:
 
 
 @dataclass
-class TrainResult:
+class IPNNTrainResult:
     """Outcome of :func:`train_ipnn`.
 
     :param model: the trained network (best validation epoch), in eval mode.
@@ -174,7 +175,7 @@ def train_ipnn(
     dataset: IPNNDataset | None = None,
     progress: bool = False,
     log: Any = None,
-) -> TrainResult:
+) -> IPNNTrainResult:
     """Generate (or use) a dataset and train an IPNN on it.
 
     :param settings: training settings (defaults: :class:`TrainSettings`).
@@ -187,7 +188,7 @@ def train_ipnn(
         return _train(s, dataset, progress, log)
 
 
-def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: Any) -> TrainResult:
+def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: Any) -> IPNNTrainResult:
     generated_s = None
     if dataset is None:
         start = time.perf_counter()
@@ -268,4 +269,4 @@ def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: A
         "torch_version": torch.__version__,
     }
     record["dataset"].pop("config")  # the config is stored once, at the top level of the file metadata
-    return TrainResult(model, record, history)
+    return IPNNTrainResult(model, record, history)

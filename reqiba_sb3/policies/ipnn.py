@@ -8,17 +8,15 @@ buffers saved with the weights.
 
 Weights files are safetensors (no pickle) with string metadata: format tag, architecture,
 the scenario configuration of the training data and the training record (seed, dataset size,
-held-out errors). :meth:`IPNN.load` checks all of it and raises :class:`IPNNWeightsError` naming
-the file and the problem.
+held-out errors); the format has one owner, :mod:`reqiba_sb3.ipnn.weights`, which
+:meth:`IPNN.load` reads through (it raises :class:`IPNNWeightsError` naming the file, the problem
+and what is allowed). :mod:`reqiba_sb3.ipnn.inference` evaluates the same file without torch.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import os
 from collections.abc import Mapping, Sequence
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -26,37 +24,20 @@ import torch
 from torch import nn
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.files import atomic_write
-
-#: Layer sizes and activations of the paper's IPNN (the first hidden layer is the 10-unit one).
-PAPER_HIDDEN_SIZES: tuple[int, ...] = (10, 20, 20)
-PAPER_ACTIVATIONS: tuple[str, ...] = ("linear", "linear", "tanh")
-ACTIVATIONS: dict[str, type[nn.Module]] = {"linear": nn.Identity, "tanh": nn.Tanh, "relu": nn.ReLU}
-#: Config fields that define the learnt function (distance, LoS, height) -> power. Other fields
-#: (densities, beamwidth, ...) change which interferers are seen, not the power of each.
-CHANNEL_FIELDS: tuple[str, ...] = (
-    "bs_power_w",
-    "near_field_loss_db",
-    "bs_antenna_elements",
-    "bs_height_m",
-    "alpha_los",
-    "alpha_nlos",
+from reqiba_sb3.ipnn.weights import (
+    CHANNEL_FIELDS,  # noqa: F401  (re-exported: the config fields a weights file is checked on)
+    DISTANCE_REF_M,
+    PAPER_ACTIVATIONS,
+    PAPER_HIDDEN_SIZES,
+    IPNNWeightsError,  # noqa: F401  (re-exported by reqiba_sb3.policies)
+    check_architecture,
+    default_weights_path,
+    read_weights,
+    write_weights,
 )
-WEIGHTS_FORMAT = "reqiba-ipnn-weights"
-WEIGHTS_VERSION = "1"
-#: File name of the shipped weights inside ``reqiba_sb3/policies/weights``.
-DEFAULT_WEIGHTS_NAME = "ipnn_default.safetensors"
-#: Reference distance of the log-distance input feature ``log10(1 + r / DISTANCE_REF_M)`` (m).
-DISTANCE_REF_M = 1.0
 
-
-class IPNNWeightsError(ValueError):
-    """A weights file that is missing, unreadable, or does not match what is asked of it."""
-
-
-def default_weights_path() -> Path:
-    """Path of the weights shipped inside the package."""
-    return Path(str(resources.files("reqiba_sb3.policies") / "weights" / DEFAULT_WEIGHTS_NAME))
+#: torch module of each activation name of :data:`reqiba_sb3.ipnn.weights.ACTIVATION_NAMES`.
+ACTIVATIONS: dict[str, type[nn.Module]] = {"linear": nn.Identity, "tanh": nn.Tanh, "relu": nn.ReLU}
 
 
 class IPNN(nn.Module):
@@ -77,14 +58,9 @@ class IPNN(nn.Module):
         activations: Sequence[str] = PAPER_ACTIVATIONS,
     ) -> None:
         super().__init__()
-        sizes = tuple(hidden_sizes)
-        acts = tuple(activations)
-        if not sizes or any(isinstance(s, bool) or not isinstance(s, int) or s < 1 for s in sizes):
-            raise ValueError(f"hidden_sizes={hidden_sizes!r} is invalid: expected one or more integers >= 1")
-        if len(acts) != len(sizes) or any(a not in ACTIVATIONS for a in acts):
-            raise ValueError(
-                f"activations={activations!r} is invalid: expected {len(sizes)} names from {sorted(ACTIVATIONS)}"
-            )
+        arch = check_architecture(hidden_sizes, activations)
+        sizes = tuple(arch["hidden_sizes"])
+        acts = tuple(arch["activations"])
         self.hidden_sizes = sizes
         self.activations = acts
         layers: list[nn.Module] = []
@@ -195,17 +171,8 @@ class IPNN(nn.Module):
         :param config: scenario configuration of the training data.
         :param training: JSON-friendly record (seed, dataset size, held-out errors, ...).
         """
-        from safetensors.torch import save_file
-
-        tensors = {k: v.detach().cpu().contiguous() for k, v in self.state_dict().items()}
-        metadata = {
-            "format": WEIGHTS_FORMAT,
-            "version": WEIGHTS_VERSION,
-            "architecture": json.dumps(self.architecture),
-            "config": json.dumps(config.to_dict()),
-            "training": json.dumps(dict(training)),
-        }
-        return atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=metadata))
+        tensors = {k: v.detach().cpu().numpy() for k, v in self.state_dict().items()}
+        return write_weights(path, tensors, self.architecture, config, training)
 
     @classmethod
     def load(
@@ -223,38 +190,10 @@ class IPNN(nn.Module):
         :raises IPNNWeightsError: the file is missing, truncated/unreadable, not IPNN weights, of
             another architecture, or of another config; the message names the file and the problem.
         """
-        path = Path(path)
-        tensors, meta = _read_safetensors(path)
-        if meta.get("format") != WEIGHTS_FORMAT:
-            raise IPNNWeightsError(
-                f"IPNN weights file '{path}' is not an IPNN weights file: metadata format is "
-                f"{meta.get('format')!r}, expected {WEIGHTS_FORMAT!r}"
-            )
-        if meta.get("version") != WEIGHTS_VERSION:
-            raise IPNNWeightsError(
-                f"IPNN weights file '{path}' has version {meta.get('version')!r}, this code reads {WEIGHTS_VERSION!r}"
-            )
-        try:
-            arch = json.loads(meta["architecture"])
-            file_config = json.loads(meta["config"])
-            training = json.loads(meta.get("training", "{}"))
-            model = cls(arch["hidden_sizes"], arch["activations"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise IPNNWeightsError(f"IPNN weights file '{path}' has invalid metadata: {exc}") from None
-        if architecture is not None:
-            wanted = {
-                "hidden_sizes": list(architecture["hidden_sizes"]),
-                "activations": list(architecture["activations"]),
-            }
-            if wanted != model.architecture:
-                raise IPNNWeightsError(
-                    f"IPNN weights file '{path}' has another architecture: {model.architecture}, expected {wanted}"
-                )
-        _check_tensors(path, model, tensors)
-        if config is not None:
-            _check_config(path, file_config, config)
-        model.load_state_dict(tensors, strict=True)
-        model.metadata = {"path": str(path), "architecture": model.architecture, "config": file_config, **training}
+        weights = read_weights(path, config=config, architecture=architecture)
+        model = cls(weights.architecture["hidden_sizes"], weights.architecture["activations"])
+        model.load_state_dict({k: torch.from_numpy(v.copy()) for k, v in weights.tensors.items()}, strict=True)
+        model.metadata = weights.metadata
         return model
 
     @classmethod
@@ -267,51 +206,3 @@ class IPNN(nn.Module):
         :param config: optional config the weights must match (see :meth:`load`).
         """
         return cls.load(default_weights_path() if path is None else path, config=config).freeze()
-
-
-# ---------------------------------------------------------------------- file checks
-def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, str]]:
-    from safetensors import safe_open
-
-    if not path.is_file():
-        raise IPNNWeightsError(f"IPNN weights file '{path}' does not exist")
-    size = path.stat().st_size
-    try:
-        with safe_open(str(path), framework="pt") as fh:
-            meta = dict(fh.metadata() or {})
-            tensors = {k: fh.get_tensor(k) for k in fh.keys()}
-    except Exception as exc:  # safetensors raises its own error types for bad headers / short files
-        raise IPNNWeightsError(
-            f"IPNN weights file '{path}' ({size} bytes) is truncated or not a safetensors file: {exc}"
-        ) from None
-    return tensors, meta
-
-
-def _check_tensors(path: Path, model: IPNN, tensors: Mapping[str, torch.Tensor]) -> None:
-    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
-    found = {k: tuple(v.shape) for k, v in tensors.items()}
-    if expected != found:
-        missing = sorted(set(expected) - set(found))
-        unexpected = sorted(set(found) - set(expected))
-        wrong = sorted(k for k in set(expected) & set(found) if expected[k] != found[k])
-        details = [f"missing tensors {missing}"] if missing else []
-        details += [f"unexpected tensors {unexpected}"] if unexpected else []
-        details += [f"{k} has shape {found[k]}, expected {expected[k]}" for k in wrong]
-        raise IPNNWeightsError(
-            f"IPNN weights file '{path}' does not match its architecture {model.architecture}: " + "; ".join(details)
-        )
-    bad = sorted(k for k, v in tensors.items() if not bool(torch.isfinite(v).all()))
-    if bad:
-        raise IPNNWeightsError(f"IPNN weights file '{path}' has non-finite values in {bad}")
-
-
-def _check_config(path: Path, file_config: Mapping[str, Any], config: ReqibaConfig | Mapping[str, Any]) -> None:
-    wanted = config.to_dict() if isinstance(config, ReqibaConfig) else ReqibaConfig.from_dict(config).to_dict()
-    diffs = []
-    for name in CHANNEL_FIELDS:
-        have = file_config.get(name)
-        want = wanted[name]
-        if have is None or not math.isclose(float(have), float(want), rel_tol=1e-9, abs_tol=0.0):
-            diffs.append(f"{name}={have!r} in the file, {want!r} expected")
-    if diffs:
-        raise IPNNWeightsError(f"IPNN weights file '{path}' was trained for another config: " + "; ".join(diffs))

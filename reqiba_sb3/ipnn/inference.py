@@ -1,0 +1,178 @@
+"""Torch-free IPNN inference: the network of a weights file evaluated with NumPy.
+
+:class:`NumpyIPNN` computes what :class:`reqiba_sb3.policies.IPNN` computes, from the same
+safetensors file (read and checked by :mod:`reqiba_sb3.ipnn.weights`), in float32 like the torch
+module, so the two agree to float32 precision (tested). It is what the environment uses (the env
+must not import torch), e.g. to predict every BS's directional SINR at each reset.
+
+Speed: consecutive linear layers (the paper's 10- and 20-unit layers have no activation) are
+composed into one affine map and the input scaling is folded into the first one, once, when the
+file is read; :func:`load_numpy_ipnn` memoises the network per file version, so calling it at every
+reset costs a ``stat``.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.ipnn.weights import (
+    DISTANCE_REF_M,
+    IPNNWeights,
+    IPNNWeightsError,
+    as_field_error,
+    check_config,
+    default_weights_path,
+    read_weights,
+)
+
+FloatArray = NDArray[np.float64]
+_F32 = np.float32
+
+
+def _tanh(x: NDArray[np.float32]) -> NDArray[np.float32]:
+    return np.tanh(x, out=x)
+
+
+def _relu(x: NDArray[np.float32]) -> NDArray[np.float32]:
+    return np.maximum(x, 0.0, out=x)
+
+
+_ACTIVATIONS = {"tanh": _tanh, "relu": _relu}
+
+
+def _compose(weights: IPNNWeights) -> list[tuple[NDArray[np.float32], NDArray[np.float32], str]]:
+    """Affine maps ``x -> x @ A + c`` (A: (in, out)) with the activation after each.
+
+    The input scaling ``(raw - shift) / scale`` is folded into the first map and runs of linear
+    layers are multiplied out (in float64, then stored as float32).
+    """
+    shift = weights.tensors["input_shift"].astype(np.float64)
+    scale = weights.tensors["input_scale"].astype(np.float64)
+    # x_scaled = (raw - shift) / scale  ==  raw @ diag(1/scale) - shift/scale
+    a = np.diag(1.0 / scale)
+    c = -shift / scale
+    out: list[tuple[NDArray[np.float32], NDArray[np.float32], str]] = []
+    for w, b, act in weights.layers():
+        a = a @ w.astype(np.float64).T
+        c = c @ w.astype(np.float64).T + b.astype(np.float64)
+        if act != "linear":
+            out.append((a.astype(_F32), c.astype(_F32), act))
+            a, c = np.eye(w.shape[0]), np.zeros(w.shape[0])
+    # Output layer (linear) with the output scaling: y = shift + scale * (x @ a + c).
+    o_shift = float(weights.tensors["output_shift"])
+    o_scale = float(weights.tensors["output_scale"])
+    out.append(((a * o_scale).astype(_F32), (o_shift + o_scale * c).astype(_F32), "linear"))
+    return out
+
+
+class NumpyIPNN:
+    """The IPNN of a weights file, evaluated with NumPy (float32 network, float64 results).
+
+    Build it with :func:`load_numpy_ipnn` (memoised) or from validated weights.
+
+    :param weights: the content of a weights file (:func:`reqiba_sb3.ipnn.weights.read_weights`).
+    """
+
+    def __init__(self, weights: IPNNWeights) -> None:
+        self._weights = weights
+        self._maps = _compose(weights)
+
+    @property
+    def architecture(self) -> dict[str, list[Any]]:
+        """``{"hidden_sizes": [...], "activations": [...]}`` of the file."""
+        return {k: list(v) for k, v in self._weights.architecture.items()}
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        """What ``IPNN.metadata`` holds: ``path``, ``architecture``, ``config`` and the training record."""
+        return self._weights.metadata
+
+    @property
+    def path(self) -> Path:
+        """The weights file."""
+        return self._weights.path
+
+    def check_config(self, config: ReqibaConfig | Mapping[str, Any]) -> None:
+        """Raise ``IPNNWeightsError`` if the file was trained for another channel than ``config``."""
+        check_config(self.path, self._weights.config, config)
+
+    def power_dbm(self, distance_m: ArrayLike, los: ArrayLike, height_m: ArrayLike) -> FloatArray:
+        """Predicted omni-equivalent received power (dBm), as ``IPNN.forward``.
+
+        :param distance_m: horizontal BS-UAV distances (m), any shape.
+        :param los: line-of-sight flags (1/0 or bool), broadcastable with ``distance_m``.
+        :param height_m: UAV height(s) (m), broadcastable with ``distance_m``.
+        :return: float64 array of the broadcast shape (dBm).
+        :raises ValueError: a distance that is negative or not finite, or a height that is not finite.
+        """
+        r, flag, h = np.broadcast_arrays(
+            np.asarray(distance_m, dtype=np.float64),
+            np.asarray(los, dtype=np.float64),
+            np.asarray(height_m, dtype=np.float64),
+        )
+        if not bool(np.all(np.isfinite(r) & (r >= 0.0))):
+            raise ValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
+        if not bool(np.all(np.isfinite(h))):
+            raise ValueError("height_m must be finite (found NaN or infinity)")
+        shape = r.shape
+        x = np.empty((r.size, 3), dtype=_F32)
+        x[:, 0] = np.log10(1.0 + r.reshape(-1) / DISTANCE_REF_M)
+        x[:, 1] = flag.reshape(-1)
+        x[:, 2] = h.reshape(-1)
+        for a, c, act in self._maps:
+            x = x @ a
+            x += c
+            if act != "linear":
+                x = _ACTIVATIONS[act](x)
+        return x[:, 0].astype(np.float64).reshape(shape)
+
+    def power_w(self, distance_m: ArrayLike, los: ArrayLike, height_m: ArrayLike) -> FloatArray:
+        """Predicted omni-equivalent received power (W); see :meth:`power_dbm`."""
+        return 10.0 ** ((self.power_dbm(distance_m, los, height_m) - 30.0) / 10.0)
+
+    def __repr__(self) -> str:
+        return f"NumpyIPNN(path='{self.path}', architecture={self.architecture})"
+
+
+@functools.lru_cache(maxsize=16)
+def _load(path: str, mtime_ns: int, size: int, inode: int) -> NumpyIPNN:
+    """One network per file version (the key changes when the file is rewritten)."""
+    return NumpyIPNN(read_weights(path))
+
+
+def load_numpy_ipnn(
+    path: str | os.PathLike[str] | None = None, config: ReqibaConfig | Mapping[str, Any] | None = None
+) -> NumpyIPNN:
+    """The NumPy IPNN of a weights file, memoised on (resolved path, mtime, size, inode).
+
+    Repeated calls for an unchanged file return the same object; a rewritten file is read again.
+    The config check (cheap) runs at every call.
+
+    :param path: weights file; ``None`` means the shipped file.
+    :param config: if given, the file's training config must match it on the channel fields.
+    :raises IPNNWeightsError: (a ``ValueError``) starting with ``ipnn_weights='<path>': `` (see
+        :func:`~reqiba_sb3.ipnn.weights.check_weights_file`), naming what is wrong (missing,
+        corrupt, another format, version, architecture or channel) and what is allowed.
+    """
+    file = default_weights_path() if path is None else Path(path)
+    try:
+        try:
+            resolved = file.resolve()
+            st = resolved.stat()
+        except OSError:
+            read_weights(file)  # raises the documented "does not exist" error
+            raise
+        net = _load(str(resolved), st.st_mtime_ns, st.st_size, st.st_ino)
+        if config is not None:
+            net.check_config(config)
+    except IPNNWeightsError as err:
+        raise as_field_error(err, path) from None
+    return net

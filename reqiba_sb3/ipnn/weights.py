@@ -1,0 +1,421 @@
+"""The IPNN weights file format: the one reader, writer and checker (torch-free).
+
+A weights file is a safetensors file (no pickle) holding the network's tensors and string
+metadata:
+
+- ``format`` = :data:`WEIGHTS_FORMAT`, ``version`` = :data:`WEIGHTS_VERSION`;
+- ``architecture``: JSON ``{"hidden_sizes": [...], "activations": [...]}``;
+- ``config``: JSON of the full :class:`~reqiba_sb3.config.ReqibaConfig` of the training trials;
+- ``training``: JSON training record (settings, seed, dataset, held-out errors, timings).
+
+The tensors are those of the torch module :class:`reqiba_sb3.policies.IPNN` (its
+``state_dict``): ``net.<2k>.weight`` (out, in) and ``net.<2k>.bias`` (out,) of the k-th linear
+layer, the feature scaling ``input_shift``/``input_scale`` (:data:`N_FEATURES`,) and the output
+scaling ``output_shift``/``output_scale`` (scalars). :func:`read_weights` checks the format tag,
+the version, the architecture, the tensor names, shapes and dtypes against it and that every
+value is finite; :func:`check_config` compares the training config with a scenario on
+:data:`CHANNEL_FIELDS`. Both the torch module and :class:`reqiba_sb3.ipnn.inference.NumpyIPNN`
+read files through this module. Every error is an :class:`IPNNWeightsError` (a ``ValueError``)
+that names the file, the problem and what is allowed.
+
+This module imports neither torch nor the dataset generator.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.files import atomic_write
+
+#: Format tag and version of the metadata (a file of another version is refused).
+WEIGHTS_FORMAT = "reqiba-ipnn-weights"
+WEIGHTS_VERSION = "1"
+#: File name of the shipped weights inside ``reqiba_sb3/policies/weights``.
+DEFAULT_WEIGHTS_NAME = "ipnn_default.safetensors"
+#: The command that writes weights files.
+TRAIN_COMMAND = "reqiba ipnn-train"
+#: What a weights file may be, for error messages.
+ALLOWED_FILES = f'None (the shipped file) or a file written by "{TRAIN_COMMAND}"'
+
+#: Layer sizes and activations of the paper's IPNN (Section IV.C.1): 3 -> 10 -> 20 -> 20 (tanh) -> 1;
+#: the 10- and 20-unit layers before the tanh one are linear (Keras' default activation).
+PAPER_HIDDEN_SIZES: tuple[int, ...] = (10, 20, 20)
+PAPER_ACTIVATIONS: tuple[str, ...] = ("linear", "linear", "tanh")
+#: Activations a hidden layer may have.
+ACTIVATION_NAMES: tuple[str, ...] = ("linear", "tanh", "relu")
+
+#: Config fields that define the learnt function (distance, LoS, height) -> power. Other fields
+#: (densities, beamwidth, ...) change which interferers are seen, not the power of each.
+CHANNEL_FIELDS: tuple[str, ...] = (
+    "bs_power_w",
+    "near_field_loss_db",
+    "bs_antenna_elements",
+    "bs_height_m",
+    "alpha_los",
+    "alpha_nlos",
+)
+
+#: Input features of the network, before the fitted affine scaling (ours: the paper does not say
+#: how its inputs are scaled): ``log10(1 + r / DISTANCE_REF_M)``, the LoS flag, the UAV height (m).
+FEATURE_NAMES: tuple[str, ...] = ("log10(1 + distance_m / 1 m)", "los", "height_m")
+N_FEATURES = len(FEATURE_NAMES)
+#: Reference distance of the log-distance feature (m).
+DISTANCE_REF_M = 1.0
+#: Scaling tensors and their shapes (the same for every architecture).
+SCALING_SHAPES: dict[str, tuple[int, ...]] = {
+    "input_shift": (N_FEATURES,),
+    "input_scale": (N_FEATURES,),
+    "output_shift": (),
+    "output_scale": (),
+}
+
+FloatArray = NDArray[np.float32]
+
+
+class IPNNWeightsError(ValueError):
+    """A weights file that is missing, unreadable, or does not match what is asked of it.
+
+    :param message: the full message (names the file, the problem and what is allowed).
+    :param path: the file.
+    :param problem: the message without the file name prefix.
+    """
+
+    def __init__(self, message: str, path: Path | None = None, problem: str | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+        self.problem = problem if problem is not None else message
+
+
+def _error(path: Path, problem: str, allowed: str | None = ALLOWED_FILES) -> IPNNWeightsError:
+    """``IPNN weights file '<path>' <problem>; allowed: <allowed>`` (no suffix when ``allowed`` is None)."""
+    text = problem if allowed is None else f"{problem}; allowed: {allowed}"
+    return IPNNWeightsError(f"IPNN weights file '{path}' {text}", path=path, problem=text)
+
+
+def default_weights_path() -> Path:
+    """Path of the IPNN weights shipped inside the package (``reqiba_sb3/policies/weights``).
+
+    Resolved from the top-level package, so that torch-free callers do not import ``reqiba_sb3.policies``.
+    """
+    return Path(str(resources.files("reqiba_sb3") / "policies" / "weights" / DEFAULT_WEIGHTS_NAME))
+
+
+# ---------------------------------------------------------------------- architecture
+def check_architecture(hidden_sizes: Sequence[int], activations: Sequence[str]) -> dict[str, list[Any]]:
+    """Validate layer sizes and activations; return ``{"hidden_sizes": [...], "activations": [...]}``.
+
+    :param hidden_sizes: units of each hidden layer (integers >= 1, at least one layer).
+    :param activations: one name from :data:`ACTIVATION_NAMES` per hidden layer.
+    :raises ValueError: naming ``hidden_sizes`` or ``activations`` and what is allowed.
+    """
+    try:
+        sizes = list(hidden_sizes)
+        acts = list(activations)
+    except TypeError:
+        raise ValueError(
+            f"hidden_sizes={hidden_sizes!r}, activations={activations!r} are invalid: expected two sequences"
+        ) from None
+    if not sizes or any(isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 1 for s in sizes):
+        raise ValueError(f"hidden_sizes={hidden_sizes!r} is invalid: expected one or more integers >= 1")
+    if len(acts) != len(sizes) or any(a not in ACTIVATION_NAMES for a in acts):
+        raise ValueError(
+            f"activations={activations!r} is invalid: expected {len(sizes)} names from {list(ACTIVATION_NAMES)}"
+        )
+    return {"hidden_sizes": [int(s) for s in sizes], "activations": [str(a) for a in acts]}
+
+
+def linear_names(n_hidden: int) -> list[tuple[str, str]]:
+    """(weight, bias) tensor names of the ``n_hidden + 1`` linear layers, input to output.
+
+    The torch module is ``Sequential(Linear, act, Linear, act, ..., Linear)``, so the k-th linear
+    layer is entry ``2k``.
+    """
+    return [(f"net.{2 * k}.weight", f"net.{2 * k}.bias") for k in range(n_hidden + 1)]
+
+
+def expected_shapes(architecture: Mapping[str, Sequence[Any]]) -> dict[str, tuple[int, ...]]:
+    """Tensor names and shapes of a weights file of this architecture."""
+    sizes = check_architecture(architecture["hidden_sizes"], architecture["activations"])["hidden_sizes"]
+    shapes: dict[str, tuple[int, ...]] = {}
+    width = N_FEATURES
+    for (w, b), out in zip(linear_names(len(sizes)), [*sizes, 1], strict=True):
+        shapes[w], shapes[b] = (out, width), (out,)
+        width = out
+    return {**shapes, **SCALING_SHAPES}
+
+
+# ---------------------------------------------------------------------- reading
+@dataclass(frozen=True)
+class IPNNWeights:
+    """The validated content of a weights file.
+
+    :param path: the file.
+    :param architecture: ``{"hidden_sizes": [...], "activations": [...]}``.
+    :param tensors: name -> float32 array (read-only), exactly :func:`expected_shapes`.
+    :param config: the training config as stored (a ``ReqibaConfig.to_dict()``).
+    :param training: the training record.
+    """
+
+    path: Path
+    architecture: dict[str, list[Any]]
+    tensors: dict[str, FloatArray]
+    config: dict[str, Any]
+    training: dict[str, Any]
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        """``{"path", "architecture", "config", **training}``: what ``IPNN.metadata`` holds."""
+        return {"path": str(self.path), "architecture": self.architecture, "config": self.config, **self.training}
+
+    def layers(self) -> list[tuple[FloatArray, FloatArray, str]]:
+        """(weight (out, in), bias (out,), activation) of each linear layer; the last is ``"linear"``."""
+        acts = [*self.architecture["activations"], "linear"]
+        names = linear_names(len(self.architecture["hidden_sizes"]))
+        return [(self.tensors[w], self.tensors[b], a) for (w, b), a in zip(names, acts, strict=True)]
+
+
+def _read_safetensors(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    from safetensors import safe_open
+
+    if not path.is_file():
+        what = "is a directory" if path.is_dir() else "does not exist"
+        raise _error(path, what)
+    size = path.stat().st_size
+    try:
+        with safe_open(str(path), framework="np") as fh:
+            meta = dict(fh.metadata() or {})
+            tensors = {k: fh.get_tensor(k) for k in fh.keys()}
+    except Exception as exc:  # safetensors raises its own error types for bad headers / short files
+        raise _error(path, f"({size} bytes) is truncated or not a safetensors file ({exc})") from None
+    return tensors, meta
+
+
+def _check_tensors(path: Path, architecture: dict[str, list[Any]], tensors: Mapping[str, np.ndarray]) -> None:
+    expected = expected_shapes(architecture)
+    found = {k: tuple(v.shape) for k, v in tensors.items()}
+    if expected != found:
+        missing = sorted(set(expected) - set(found))
+        unexpected = sorted(set(found) - set(expected))
+        wrong = sorted(k for k in set(expected) & set(found) if expected[k] != found[k])
+        details = [f"missing tensors {missing}"] if missing else []
+        details += [f"unexpected tensors {unexpected}"] if unexpected else []
+        details += [f"{k} has shape {found[k]}, expected {expected[k]}" for k in wrong]
+        raise _error(
+            path,
+            f"does not match its architecture {architecture}: " + ", ".join(details),
+            f"the tensors {sorted(expected)} with the shapes of that architecture, {ALLOWED_FILES}",
+        )
+    not_float = sorted(f"{k} ({v.dtype})" for k, v in tensors.items() if not np.issubdtype(v.dtype, np.floating))
+    if not_float:
+        raise _error(path, f"has non-floating tensors {not_float}", "float32 tensors, " + ALLOWED_FILES)
+    bad = sorted(k for k, v in tensors.items() if not bool(np.isfinite(v).all()))
+    if bad:
+        raise _error(path, f"has non-finite values in {bad}", "finite weights only, " + ALLOWED_FILES)
+
+
+def _json_field(path: Path, meta: Mapping[str, str], key: str, default: str | None = None) -> Any:
+    text = meta.get(key, default)
+    if text is None:
+        raise _error(path, f"has no {key!r} metadata")
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise _error(path, f"has invalid {key!r} metadata ({exc})") from None
+
+
+def read_weights(
+    path: str | os.PathLike[str] | None = None,
+    config: ReqibaConfig | Mapping[str, Any] | None = None,
+    architecture: Mapping[str, Sequence[Any]] | None = None,
+) -> IPNNWeights:
+    """Read and validate a weights file.
+
+    :param path: the ``.safetensors`` file; ``None`` means :func:`default_weights_path`.
+    :param config: if given, the file's training config must match it on :data:`CHANNEL_FIELDS`
+        (:func:`check_config`).
+    :param architecture: if given (``{"hidden_sizes": ..., "activations": ...}``), the file must have
+        exactly this architecture.
+    :raises IPNNWeightsError: the file is missing, truncated/unreadable, not IPNN weights, of another
+        version or architecture, has tensors that do not match its architecture, non-finite values,
+        or was trained for another config.
+    """
+    path = default_weights_path() if path is None else Path(path)
+    tensors, meta = _read_safetensors(path)
+    if meta.get("format") != WEIGHTS_FORMAT:
+        raise _error(
+            path,
+            f"is not an IPNN weights file: metadata format is {meta.get('format')!r}, expected {WEIGHTS_FORMAT!r}",
+        )
+    if meta.get("version") != WEIGHTS_VERSION:
+        raise _error(
+            path,
+            f"has version {meta.get('version')!r}, this code reads version {WEIGHTS_VERSION!r} "
+            f'(retrain it with "{TRAIN_COMMAND}")',
+        )
+    arch_meta = _json_field(path, meta, "architecture")
+    file_config = _json_field(path, meta, "config")
+    training = _json_field(path, meta, "training", "{}")
+    try:
+        arch = check_architecture(arch_meta["hidden_sizes"], arch_meta["activations"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise _error(path, f"has invalid architecture metadata {arch_meta!r}: {exc}") from None
+    if not isinstance(file_config, dict) or not isinstance(training, dict):
+        raise _error(path, "has invalid metadata: 'config' and 'training' must be JSON objects")
+    if architecture is not None:
+        wanted = check_architecture(architecture["hidden_sizes"], architecture["activations"])
+        if wanted != arch:
+            raise _error(path, f"has another architecture: {arch}", f"a file of the architecture {wanted}")
+    _check_tensors(path, arch, tensors)
+    if config is not None:
+        check_config(path, file_config, config)
+    arrays: dict[str, FloatArray] = {}
+    for name, value in tensors.items():
+        array = np.array(value, dtype=np.float32, order="C")  # (ascontiguousarray would make scalars 1-d)
+        array.setflags(write=False)
+        arrays[name] = array
+    return IPNNWeights(path, arch, arrays, file_config, training)
+
+
+# ---------------------------------------------------------------------- config check
+def config_mismatch(
+    file_config: Mapping[str, Any], config: ReqibaConfig | Mapping[str, Any]
+) -> list[tuple[str, Any, Any]]:
+    """``(field, value in the file, value wanted)`` for each of :data:`CHANNEL_FIELDS` that differs.
+
+    :param file_config: the training config stored in a weights file.
+    :param config: the scenario (a ``ReqibaConfig`` or a mapping of its fields).
+    """
+    wanted = config.to_dict() if isinstance(config, ReqibaConfig) else ReqibaConfig.from_dict(config).to_dict()
+    diffs = []
+    for name in CHANNEL_FIELDS:
+        have, want = file_config.get(name), wanted[name]
+        try:
+            same = have is not None and math.isclose(float(have), float(want), rel_tol=1e-9, abs_tol=0.0)
+        except (TypeError, ValueError):
+            same = False
+        if not same:
+            diffs.append((name, have, want))
+    return diffs
+
+
+def _train_hint(config: ReqibaConfig | Mapping[str, Any]) -> str:
+    """How to get weights for ``config``'s channel: the command and the value to pass."""
+    cfg = config if isinstance(config, ReqibaConfig) else ReqibaConfig.from_dict(config)
+    default = ReqibaConfig()
+    changed = [(n, getattr(cfg, n)) for n in CHANNEL_FIELDS if getattr(cfg, n) != getattr(default, n)]
+    if not changed:
+        return (
+            f"use the shipped file (ipnn_weights=None, trained for this channel) or train matching weights with "
+            f'"{TRAIN_COMMAND} --out ipnn_default_channel.safetensors"'
+        )
+    sets = " ".join(f"--set {n}={v!r}" for n, v in changed)
+    name = "ipnn_" + "_".join(f"{n}{v:g}" for n, v in changed) + ".safetensors"
+    return f'train matching weights with "{TRAIN_COMMAND} {sets} --out {name}" and pass ipnn_weights={name}'
+
+
+_MISMATCH = "was trained for another config: "
+
+
+def check_config(
+    path: str | os.PathLike[str], file_config: Mapping[str, Any], config: ReqibaConfig | Mapping[str, Any]
+) -> None:
+    """Raise :class:`IPNNWeightsError` if the file was trained for another channel than ``config``.
+
+    :param path: the file (for the message).
+    :param file_config: its stored training config.
+    :param config: the scenario it is meant for.
+    """
+    diffs = config_mismatch(file_config, config)
+    if diffs:
+        have = ", ".join(f"{n}={h!r}" for n, h, _ in diffs)
+        want = ", ".join(f"{n}={w!r}" for n, _, w in diffs)
+        raise _error(
+            Path(path),
+            f"{_MISMATCH}trained for {have}, the scenario has {want}: {_train_hint(config)}",
+            allowed=None,
+        )
+
+
+def check_weights_file(
+    path: str | os.PathLike[str] | None,
+    config: ReqibaConfig | Mapping[str, Any] | None = None,
+    field: str = "ipnn_weights",
+) -> IPNNWeights:
+    """Validate the weights file named by a config field (and, if given, its match with ``config``).
+
+    :param path: the field's value: a file, or ``None`` for the shipped file.
+    :param config: the scenario the weights are for (compared on :data:`CHANNEL_FIELDS`).
+    :param field: the field's name, for the message.
+    :return: the validated weights.
+    :raises IPNNWeightsError: a ``ValueError`` whose message starts with ``<field>='<path>': `` (or
+        ``<field>=None (the shipped file '<path>'): ``), then says what is wrong and what is allowed.
+    """
+    try:
+        return read_weights(path, config=config)
+    except IPNNWeightsError as err:
+        raise as_field_error(err, path, field) from None
+
+
+def as_field_error(
+    err: IPNNWeightsError, path: str | os.PathLike[str] | None, field: str = "ipnn_weights"
+) -> IPNNWeightsError:
+    """The error ``err`` of a file given as a config field, re-worded as :func:`check_weights_file` words it.
+
+    :param err: an error of :func:`read_weights` or :func:`check_config`.
+    :param path: the field's value (``None`` for the shipped file).
+    :param field: the field's name.
+    """
+    if path is None:
+        shown = f"{field}=None (the shipped file '{default_weights_path()}'):"
+    else:
+        shown = f"{field}={str(path)!r}:"
+    problem = err.problem
+    if problem.startswith(_MISMATCH):
+        problem = problem.removeprefix(_MISMATCH)
+    return IPNNWeightsError(f"{shown} {problem}", path=err.path, problem=problem)
+
+
+# ---------------------------------------------------------------------- writing
+def write_weights(
+    path: str | os.PathLike[str],
+    tensors: Mapping[str, np.ndarray],
+    architecture: Mapping[str, Sequence[Any]],
+    config: ReqibaConfig,
+    training: Mapping[str, Any],
+) -> Path:
+    """Write a weights file (atomically: temporary file, then ``os.replace``).
+
+    :param path: destination (``.safetensors``).
+    :param tensors: name -> array, exactly :func:`expected_shapes` of ``architecture``.
+    :param architecture: ``{"hidden_sizes": ..., "activations": ...}``.
+    :param config: scenario configuration of the training data.
+    :param training: JSON-friendly record (seed, dataset size, held-out errors, ...).
+    :raises ValueError: tensors that do not match the architecture.
+    """
+    from safetensors.numpy import save_file
+
+    arch = check_architecture(architecture["hidden_sizes"], architecture["activations"])
+    arrays = {k: np.array(v, order="C") for k, v in tensors.items()}
+    expected = expected_shapes(arch)
+    found = {k: tuple(v.shape) for k, v in arrays.items()}
+    if found != expected:
+        raise ValueError(f"tensors {found} do not match the architecture {arch}: expected {expected}")
+    metadata = {
+        "format": WEIGHTS_FORMAT,
+        "version": WEIGHTS_VERSION,
+        "architecture": json.dumps(arch),
+        "config": json.dumps(config.to_dict()),
+        "training": json.dumps(dict(training)),
+    }
+    return atomic_write(path, lambda tmp: save_file(arrays, tmp, metadata=metadata))

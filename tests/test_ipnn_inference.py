@@ -1,0 +1,149 @@
+"""Torch-free IPNN inference: equal to the torch module, input checks, memoisation, no torch import."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.ipnn.inference import NumpyIPNN, load_numpy_ipnn
+from reqiba_sb3.ipnn.weights import read_weights
+from reqiba_sb3.policies import IPNN, IPNNWeightsError, default_weights_path
+
+#: Largest allowed |numpy - torch| (dB): float32 rounding of a ~-100 dBm output is ~1e-5 dB.
+TOLERANCE_DB = 1e-3
+
+
+def _random_inputs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    distance = np.concatenate([[0.0, 5000.0], rng.uniform(0.0, 5000.0, n), 10 ** rng.uniform(-2, 3.7, n)])
+    los = rng.random(distance.size) < 0.5
+    height = np.concatenate([[0.0, 300.0], rng.uniform(0.0, 300.0, distance.size - 2)])
+    return distance, los, height
+
+
+def _torch_dbm(net: IPNN, d: np.ndarray, los: np.ndarray, h: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+        return net(torch.as_tensor(d), torch.as_tensor(los.astype(np.float64)), torch.as_tensor(h)).double().numpy()
+
+
+def test_shipped_numpy_network_equals_the_torch_module() -> None:
+    d, los, h = _random_inputs(50_000, seed=3)
+    numpy_net = load_numpy_ipnn()
+    got = numpy_net.power_dbm(d, los, h)
+    want = _torch_dbm(IPNN.pretrained(), d, los, h)
+    assert got.dtype == np.float64 and got.shape == d.shape
+    diff = np.max(np.abs(got - want))
+    print(f"\nshipped IPNN, numpy vs torch over {d.size} inputs: max |difference| {diff:.2e} dB")
+    assert diff <= TOLERANCE_DB
+    assert np.ptp(want) > 50.0  # the inputs span the network's range (tens of dB), not one point
+    np.testing.assert_allclose(numpy_net.power_w(d, los, h), 10 ** ((got - 30) / 10), rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("sizes", "acts"),
+    [
+        ((10, 20, 20), ("linear", "linear", "tanh")),
+        ((7,), ("relu",)),
+        ((16, 8, 12), ("tanh", "linear", "relu")),
+        ((5, 6), ("linear", "linear")),  # a purely affine network (every layer composed into one)
+        ((64, 64), ("tanh", "tanh")),
+    ],
+)
+def test_numpy_network_equals_torch_for_every_architecture(tmp_path, sizes, acts) -> None:
+    torch.manual_seed(sum(sizes))
+    net = IPNN(sizes, acts)
+    with torch.no_grad():  # non-trivial scaling, as after training
+        net.input_shift.copy_(torch.tensor([2.5, 0.5, 140.0]))
+        net.input_scale.copy_(torch.tensor([0.6, 0.5, 90.0]))
+        net.output_shift.fill_(-95.0)
+        net.output_scale.fill_(25.0)
+    path = net.save(tmp_path / "net.safetensors", ReqibaConfig(), {})
+    d, los, h = _random_inputs(5000, seed=len(sizes))
+    got = NumpyIPNN(read_weights(path)).power_dbm(d, los, h)
+    assert np.max(np.abs(got - _torch_dbm(net.eval(), d, los, h))) <= TOLERANCE_DB
+
+
+def test_broadcasting_like_the_torch_module() -> None:
+    net = load_numpy_ipnn()
+    d = np.array([[50.0, 400.0, 2500.0], [900.0, 10.0, 3000.0]])
+    los = np.array([[1, 0, 1], [0, 1, 0]])
+    out = net.power_dbm(d, los, 120.0)
+    assert out.shape == (2, 3) and out.dtype == np.float64
+    np.testing.assert_array_equal(out.reshape(-1), net.power_dbm(d.reshape(-1), los.reshape(-1), np.full(6, 120.0)))
+    np.testing.assert_array_equal(net.power_dbm(d, los.astype(bool), [[120.0], [120.0]]), out)
+    assert net.power_w(1000.0, True, 50.0).shape == ()
+    with pytest.raises(ValueError, match="broadcast"):
+        net.power_dbm(np.ones(3), np.ones(4), 10.0)
+
+
+@pytest.mark.parametrize(
+    ("distance", "height", "field"),
+    [(-5.0, 100.0, "distance_m"), (float("nan"), 100.0, "distance_m"), (np.inf, 1.0, "distance_m"),
+     (10.0, float("inf"), "height_m"), (10.0, float("nan"), "height_m")],
+)
+def test_bad_inputs_raise_like_the_torch_module(distance, height, field) -> None:
+    with pytest.raises(ValueError, match=field):
+        load_numpy_ipnn().power_dbm(np.array([100.0, distance]), np.ones(2), height)
+    with pytest.raises(ValueError, match=field):
+        IPNN.pretrained()(torch.tensor([100.0, distance]), torch.ones(2), torch.tensor(height))
+
+
+def test_metadata_and_architecture_are_the_files() -> None:
+    net = load_numpy_ipnn()
+    torch_meta = IPNN.pretrained().metadata
+    assert net.architecture == torch_meta["architecture"]
+    assert net.metadata["held_out"] == torch_meta["held_out"] and net.metadata["config"] == torch_meta["config"]
+    assert net.path == default_weights_path()
+
+
+def test_memoised_per_file_version(tmp_path) -> None:
+    path = tmp_path / "w.safetensors"
+    shutil.copyfile(default_weights_path(), path)
+    first = load_numpy_ipnn(path)
+    assert load_numpy_ipnn(str(path)) is first
+    assert load_numpy_ipnn(os.path.relpath(path)) is first  # same resolved file
+    assert load_numpy_ipnn() is load_numpy_ipnn(default_weights_path())
+    d = np.array([100.0, 2000.0])
+    before = first.power_dbm(d, [1, 0], 80.0)
+    torch.manual_seed(0)
+    IPNN((4,), ("tanh",)).save(path, ReqibaConfig(), {"note": "rewritten"})
+    second = load_numpy_ipnn(path)
+    assert second is not first and second.architecture["hidden_sizes"] == [4]
+    assert second.metadata["note"] == "rewritten"
+    assert not np.allclose(second.power_dbm(d, [1, 0], 80.0), before)
+    assert load_numpy_ipnn(path) is second
+
+
+def test_load_checks_the_config_at_every_call(tmp_path) -> None:
+    net = load_numpy_ipnn(config=ReqibaConfig(uav_height_m=30.0))  # non-channel fields may differ
+    with pytest.raises(IPNNWeightsError, match=r"^ipnn_weights=None \(the shipped file .*alpha_nlos=3\.0"):
+        load_numpy_ipnn(config=ReqibaConfig(alpha_nlos=3.0))
+    assert load_numpy_ipnn(config=ReqibaConfig()) is net
+    with pytest.raises(ValueError, match=r"^ipnn_weights='.*gone\.safetensors': does not exist; allowed: None"):
+        load_numpy_ipnn(tmp_path / "gone.safetensors")
+
+
+def test_torch_free_import_and_evaluation() -> None:
+    code = (
+        "import sys, numpy as np\n"
+        "import reqiba_sb3.ipnn.weights\n"
+        "import reqiba_sb3.ipnn\n"
+        "assert 'reqiba_sb3.ipnn.dataset' not in sys.modules and 'reqiba_sb3.ipnn.inference' not in sys.modules\n"
+        "net = reqiba_sb3.ipnn.load_numpy_ipnn()\n"
+        "p = net.power_w(np.linspace(0, 3000, 50), np.ones(50), 100.0)\n"
+        "assert p.shape == (50,) and np.all(p > 0)\n"
+        "reqiba_sb3.ipnn.check_weights_file(None)\n"
+        "assert 'torch' not in sys.modules, 'torch was imported'\n"
+        "assert 'reqiba_sb3.policies' not in sys.modules\n"
+        "print('ok')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"
