@@ -13,8 +13,8 @@ from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.baselines import Closest, Episode, PolicyScheme, make_baseline, make_env, rollout_slots
 from reqiba_sb3.envs import Scenario
 from reqiba_sb3.evaluation import (
-    RECORD_COLUMNS,
-    ROW_COLUMNS,
+    EPISODE_COLUMNS,
+    SUMMARY_COLUMNS,
     ModelScheme,
     aggregate_records,
     episode_metrics,
@@ -22,7 +22,6 @@ from reqiba_sb3.evaluation import (
     load_model,
     mean_ci,
     served_sinr,
-    student_t_quantile,
 )
 
 SMALL = ReqibaConfig(area_m=3000.0, episode_steps=30, n_interferers=40)
@@ -123,12 +122,17 @@ def test_hand_computed_metrics() -> None:
         episode_metrics(sc, np.array([0, 0]), 0, handover_penalty=2)
 
 
+def t_quantile_of(values: list[float], level: float = 0.95) -> float:
+    """The Student-t quantile mean_ci used: its half-width over the standard error."""
+    x = np.asarray(values)
+    return mean_ci(x, level)[1] / (np.std(x, ddof=1) / math.sqrt(x.size))
+
+
 def test_student_t_quantiles_and_mean_ci() -> None:
     table = {1: 12.7062047, 2: 4.3026527, 5: 2.5705818, 10: 2.2281389, 30: 2.0422725, 1000: 1.9623391}
-    for df, q in table.items():
-        assert student_t_quantile(0.975, df) == pytest.approx(q, rel=1e-6)
-    assert student_t_quantile(0.025, 4) == pytest.approx(-student_t_quantile(0.975, 4))
-    assert student_t_quantile(0.995, 3) == pytest.approx(5.8409093, rel=1e-6)
+    for df, q in table.items():  # published two-sided 95% t quantiles
+        assert t_quantile_of([float(i % 7) for i in range(df + 1)]) == pytest.approx(q, rel=1e-6)
+    assert t_quantile_of([1.0, 5.0, 2.0, 8.0], level=0.99) == pytest.approx(5.8409093, rel=1e-6)
     x = [1.0, 2.0, 3.0, 4.0]  # mean 2.5, sd sqrt(5/3)
     mean, half = mean_ci(x)
     assert mean == 2.5 and half == pytest.approx(3.1824463 * math.sqrt(5 / 3) / 2, rel=1e-6)
@@ -155,7 +159,7 @@ def test_aggregate_records_by_hand() -> None:
     assert a["handover_rate_per_min_mean"] == 9.0 and a["fraction_of_optimum_mean"] == 0.75
     assert a["normalised_throughput_median"] == 1.5 and a["throughput_ratio_of_means"] == 3.0
     assert math.isnan(rows[1]["fraction_of_optimum_mean"]) and math.isnan(rows[1]["throughput_ci95"])
-    assert set(a) == set(ROW_COLUMNS)
+    assert set(a) == set(SUMMARY_COLUMNS)
 
 
 def test_evaluation_is_deterministic_and_consistent() -> None:
@@ -165,7 +169,7 @@ def test_evaluation_is_deterministic_and_consistent() -> None:
     assert first.records == again.records and first.rows == again.rows
     other = evaluate_schemes(SMALL, schemes, range(20, 24))
     assert first.values("random", "throughput").tolist() != other.values("random", "throughput").tolist()
-    assert set(first.records[0]) == set(RECORD_COLUMNS)
+    assert set(first.records[0]) == set(EPISODE_COLUMNS)
     assert np.all(first.values("closest", "normalised_throughput") == 1.0)
     assert np.all(first.values("optimum", "fraction_of_optimum") == 1.0)
     frac = first.values("genie_greedy", "fraction_of_optimum")

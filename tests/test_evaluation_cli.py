@@ -9,7 +9,7 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.cli import main
-from reqiba_sb3.evaluation import RECORD_COLUMNS, ROW_COLUMNS, evaluate_schemes
+from reqiba_sb3.evaluation import EPISODE_COLUMNS, SUMMARY_COLUMNS, evaluate_schemes
 
 FAST = ["--episode-steps", "20", "--area-m", "3000", "--n-interferers", "30", "--no-progress"]
 
@@ -26,13 +26,13 @@ def test_evaluate_writes_tables(tmp_path, capsys) -> None:
     assert main(args) == 0
     printed = capsys.readouterr().out
     summary = read_csv(out / "summary.csv")
-    assert list(summary[0]) == list(ROW_COLUMNS)
+    assert list(summary[0]) == list(SUMMARY_COLUMNS)
     assert [r["scheme"] for r in summary] == ["closest", "random", "optimum"]
     assert all(r["episodes"] == "3" for r in summary)
     assert float(summary[0]["normalised_throughput_mean"]) == 1.0
     assert float(summary[2]["fraction_of_optimum_mean"]) == 1.0
     episodes = read_csv(out / "episodes.csv")
-    assert list(episodes[0]) == list(RECORD_COLUMNS) and len(episodes) == 9
+    assert list(episodes[0]) == list(EPISODE_COLUMNS) and len(episodes) == 9
     assert sorted({int(r["seed"]) for r in episodes}) == [40, 41, 42]
     md = (out / "summary.md").read_text()
     assert md.splitlines()[0].startswith("| scheme") and "| optimum" in md and md in printed

@@ -1,38 +1,63 @@
 """Evaluation of association schemes and trained models on held-out episodes (``reqiba evaluate``).
 
 - :func:`episode_metrics`: the one metric function (scenario, BS sequence, initial association, tau).
+- :func:`summarise`: the one summary of a scheme's per-episode records (:data:`STAT_COLUMNS`), used
+  by evaluation, sweeps, their HParams sessions and the demo; :func:`mean_ci` (Student-t intervals).
+- :func:`make_schemes`: the one factory of baselines from names and options; :func:`scheme_label`:
+  the display label of any result-table scheme id.
 - :func:`evaluate_schemes`: every scheme on the same seeds -> :class:`EvaluationResult` with
-  per-episode ``records`` and aggregated ``rows`` (CSV/Markdown writers included).
+  per-episode ``records`` (:data:`EPISODE_COLUMNS`) and per-scheme ``rows`` (:data:`SUMMARY_COLUMNS`),
+  CSV/Markdown writers included.
 - :class:`ModelScheme`, :func:`load_model`: trained SB3 models as schemes.
 """
 
-from reqiba_sb3.evaluation.metrics import EpisodeMetrics, episode_metrics, mean_ci, served_sinr, student_t_quantile
+from reqiba_sb3.evaluation.metrics import EpisodeMetrics, episode_metrics, served_sinr
 from reqiba_sb3.evaluation.models import ModelScheme, load_model
 from reqiba_sb3.evaluation.runner import (
     DEFAULT_SEED,
-    RECORD_COLUMNS,
-    ROW_COLUMNS,
+    EPISODE_COLUMNS,
+    METRIC_FIELDS,
+    SUMMARY_COLUMNS,
     EvaluationResult,
     aggregate_records,
     evaluate_schemes,
     resolve_schemes,
     summary_markdown,
 )
+from reqiba_sb3.evaluation.schemes import (
+    BASELINE_LABELS,
+    CANDIDATE_BOUNDS,
+    baseline_scheme,
+    make_scheme,
+    make_schemes,
+    scheme_ids,
+    scheme_label,
+)
+from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, mean_ci, summarise
 
 __all__ = [
+    "BASELINE_LABELS",
+    "CANDIDATE_BOUNDS",
     "DEFAULT_SEED",
-    "RECORD_COLUMNS",
-    "ROW_COLUMNS",
+    "EPISODE_COLUMNS",
+    "METRIC_FIELDS",
+    "STAT_COLUMNS",
+    "SUMMARY_COLUMNS",
     "EpisodeMetrics",
     "EvaluationResult",
     "ModelScheme",
     "aggregate_records",
+    "baseline_scheme",
     "episode_metrics",
     "evaluate_schemes",
     "load_model",
+    "make_scheme",
+    "make_schemes",
     "mean_ci",
     "resolve_schemes",
+    "scheme_ids",
+    "scheme_label",
     "served_sinr",
-    "student_t_quantile",
+    "summarise",
     "summary_markdown",
 ]

@@ -38,9 +38,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.baselines import available_baselines, make_baseline
+    from reqiba_sb3.baselines import available_baselines
     from reqiba_sb3.evaluation.models import ModelScheme
     from reqiba_sb3.evaluation.runner import evaluate_schemes
+    from reqiba_sb3.evaluation.schemes import make_schemes
 
     config = config_from_args(args)
     if args.episodes < 1:
@@ -51,14 +52,7 @@ def run(args: argparse.Namespace) -> int:
     unknown = sorted(set(names) - set(BASELINES))
     if unknown:
         raise ValueError(f"unknown scheme(s) {unknown}: allowed {sorted(BASELINES)}")
-    schemes = []
-    for name in names:
-        kwargs = {}
-        if name == "prior_supervised" and args.prior_weights is not None:
-            kwargs["weights"] = args.prior_weights
-        if name == "random":
-            kwargs["seed"] = args.random_seed
-        schemes.append(make_baseline(name, **kwargs))
+    schemes = make_schemes(names, prior_weights=args.prior_weights, random_seed=args.random_seed)
     for spec in args.model:
         label, sep, path = spec.partition("=")
         if not sep:

@@ -1,4 +1,4 @@
-"""Episode metrics of any BS sequence, and the statistics of per-episode values.
+"""Episode metrics of any BS sequence (their statistics over episodes: :mod:`reqiba_sb3.evaluation.statistics`).
 
 :func:`episode_metrics` is the one function every scheme is scored with: from the scenario, the
 serving BS of each step, the initial association and the handover penalty it gives the same
@@ -7,7 +7,6 @@ numbers as the environment's ``info["reqiba_episode"]`` when the sequence was pl
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -121,88 +120,3 @@ def _checked_ids(scenario: Scenario, bs_ids: ArrayLike) -> NDArray[np.intp]:
         bad = np.unique(s[(s < 0) | (s >= scenario.n_bs)])
         raise ValueError(f"bs_ids has ids {bad.tolist()} outside the allowed 0..{scenario.n_bs - 1}")
     return s.astype(np.intp)
-
-
-# ---------------------------------------------------------------------- statistics
-def mean_ci(values: ArrayLike, level: float = 0.95) -> tuple[float, float]:
-    """Mean and half-width of its two-sided Student-t confidence interval.
-
-    Non-finite values are ignored; the half-width is NaN with fewer than 2 finite values.
-
-    :param values: per-episode values.
-    :param level: confidence level in (0, 1).
-    """
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level={level!r} is out of range: allowed (0, 1)")
-    x = np.asarray(values, dtype=np.float64)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return math.nan, math.nan
-    if x.size == 1:
-        return float(x[0]), math.nan
-    half = student_t_quantile(0.5 + level / 2.0, x.size - 1) * float(np.std(x, ddof=1)) / math.sqrt(x.size)
-    return float(np.mean(x)), half
-
-
-def student_t_quantile(p: float, df: float) -> float:
-    """Quantile of Student's t distribution (inverse CDF), by bisection on the exact CDF.
-
-    :param p: probability in (0, 1).
-    :param df: degrees of freedom (> 0).
-    """
-    if not 0.0 < p < 1.0:
-        raise ValueError(f"p={p!r} is out of range: allowed (0, 1)")
-    if not df > 0:
-        raise ValueError(f"df={df!r} is invalid: expected degrees of freedom > 0")
-    if p == 0.5:
-        return 0.0
-    if p < 0.5:
-        return -student_t_quantile(1.0 - p, df)
-    lo, hi = 0.0, 1.0
-    while student_t_cdf(hi, df) < p:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if student_t_cdf(mid, df) < p:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-12 * max(1.0, hi):
-            break
-    return 0.5 * (lo + hi)
-
-
-def student_t_cdf(t: float, df: float) -> float:
-    """CDF of Student's t distribution: ``1 - I_x(df/2, 1/2) / 2`` with ``x = df / (df + t^2)`` for t >= 0."""
-    x = df / (df + t * t)
-    tail = 0.5 * _betainc(0.5 * df, 0.5, x)
-    return 1.0 - tail if t >= 0 else tail
-
-
-def _betainc(a: float, b: float, x: float) -> float:
-    """Regularised incomplete beta function I_x(a, b) (continued fraction, modified Lentz)."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    log_front = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    if x > (a + 1.0) / (a + b + 2.0):  # the continued fraction converges fast on the other side
-        return 1.0 - _betainc(b, a, 1.0 - x)
-    tiny = 1e-300
-    c, d = 1.0, 1.0 - (a + b) * x / (a + 1.0)
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 500):
-        m2 = 2 * m
-        for num in (
-            m * (b - m) * x / ((a + m2 - 1.0) * (a + m2)),
-            -(a + m) * (a + b + m) * x / ((a + m2) * (a + m2 + 1.0)),
-        ):
-            d = 1.0 + num * d
-            d = 1.0 / (d if abs(d) > tiny else tiny)
-            c = 1.0 + num / c
-            c = c if abs(c) > tiny else tiny
-            h *= d * c
-        if abs(d * c - 1.0) < 1e-15:
-            break
-    return math.exp(log_front) * h / a

@@ -4,12 +4,13 @@
 given seeds and scores all of them with :func:`~reqiba_sb3.evaluation.metrics.episode_metrics`.
 Each episode also gets the closest-BS reference (for the normalised throughput) and, unless
 disabled, the exact optimum (for the fraction of the optimum). It returns per-episode
-``records`` and per-scheme aggregated ``rows`` (:data:`RECORD_COLUMNS`, :data:`ROW_COLUMNS`),
+``records`` and per-scheme aggregated ``rows`` (:data:`EPISODE_COLUMNS`, :data:`SUMMARY_COLUMNS`),
 which the sweeps and the demo reuse.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -26,50 +27,32 @@ from reqiba_sb3.baselines import (
     Episode,
     Optimum,
     PolicyScheme,
-    make_baseline,
     make_env,
 )
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.evaluation.metrics import episode_metrics, mean_ci
+from reqiba_sb3.evaluation.metrics import EpisodeMetrics, episode_metrics
+from reqiba_sb3.evaluation.schemes import make_scheme
+from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic, write_text_atomic
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 
-#: Columns of a per-episode record.
-RECORD_COLUMNS: tuple[str, ...] = (
+#: The fields of :class:`~reqiba_sb3.evaluation.metrics.EpisodeMetrics` (one episode's totals).
+METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(EpisodeMetrics))
+#: Columns of a per-episode record of :func:`evaluate_schemes` (``episodes.csv``): the scheme's label, the
+#: episode's reset seed, its :class:`~reqiba_sb3.evaluation.metrics.EpisodeMetrics`, and the closest-BS and
+#: optimum throughputs on the same episode with the scheme's ratios to them.
+EPISODE_COLUMNS: tuple[str, ...] = (
     "scheme",
     "seed",
-    "throughput",
-    "rate",
-    "handovers",
-    "handover_rate_per_min",
-    "mean_sinr_db",
-    "steps",
+    *METRIC_FIELDS,
     "closest_throughput",
     "normalised_throughput",
     "optimum_throughput",
     "fraction_of_optimum",
 )
-#: Columns of an aggregated row (``*_ci95`` are half-widths of 95% Student-t intervals).
-#: ``normalised_throughput_*`` summarise the per-episode ratios to closest-BS throughput (the paper's
-#: metric; its mean is sensitive to episodes where closest-BS throughput is near 0, hence the median);
-#: ``throughput_ratio_of_means`` is mean scheme throughput / mean closest throughput.
-ROW_COLUMNS: tuple[str, ...] = (
-    "scheme",
-    "episodes",
-    "throughput_mean",
-    "throughput_ci95",
-    "rate_mean",
-    "normalised_throughput_mean",
-    "normalised_throughput_ci95",
-    "normalised_throughput_median",
-    "throughput_ratio_of_means",
-    "handovers_mean",
-    "handover_rate_per_min_mean",
-    "handover_rate_per_min_ci95",
-    "fraction_of_optimum_mean",
-    "fraction_of_optimum_ci95",
-    "mean_sinr_db_mean",
-)
+#: Columns of a per-scheme row of :func:`evaluate_schemes` (``summary.csv``): the label, then
+#: :func:`~reqiba_sb3.evaluation.statistics.summarise`'s :data:`~reqiba_sb3.evaluation.statistics.STAT_COLUMNS`.
+SUMMARY_COLUMNS: tuple[str, ...] = ("scheme", *STAT_COLUMNS)
 #: Default first held-out seed: disjoint from the validation seeds (1_000_000..) the training eval
 #: callback selects the best model on, and from the small seeds training envs are seeded with.
 DEFAULT_SEED = 2_000_000
@@ -84,8 +67,8 @@ class EvaluationResult:
     :param config: the scenario configuration evaluated.
     :param seeds: the episodes' reset seeds.
     :param schemes: scheme labels, in evaluation order.
-    :param records: one dict per (scheme, episode) with :data:`RECORD_COLUMNS`.
-    :param rows: one dict per scheme with :data:`ROW_COLUMNS`.
+    :param records: one dict per (scheme, episode) with :data:`EPISODE_COLUMNS`.
+    :param rows: one dict per scheme with :data:`SUMMARY_COLUMNS`.
     """
 
     config: ReqibaConfig
@@ -103,8 +86,8 @@ class EvaluationResult:
 
     def values(self, scheme: str, column: str) -> np.ndarray:
         """Per-episode values of one record column for one scheme, in seed order."""
-        if column not in RECORD_COLUMNS:
-            raise ValueError(f"unknown record column {column!r}: allowed {list(RECORD_COLUMNS)}")
+        if column not in EPISODE_COLUMNS:
+            raise ValueError(f"unknown record column {column!r}: allowed {list(EPISODE_COLUMNS)}")
         return np.array([r[column] for r in self.records if r["scheme"] == scheme], dtype=np.float64)
 
     def to_markdown(self) -> str:
@@ -118,9 +101,9 @@ class EvaluationResult:
         """
         out = Path(out_dir)
         return {
-            "summary_csv": write_csv_atomic(out / "summary.csv", self.rows, ROW_COLUMNS),
+            "summary_csv": write_csv_atomic(out / "summary.csv", self.rows, SUMMARY_COLUMNS),
             "summary_md": write_text_atomic(out / "summary.md", self.to_markdown()),
-            "episodes_csv": write_csv_atomic(out / "episodes.csv", self.records, RECORD_COLUMNS),
+            "episodes_csv": write_csv_atomic(out / "episodes.csv", self.records, EPISODE_COLUMNS),
         }
 
 
@@ -138,7 +121,7 @@ def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) ->
         items = [(None, s) for s in schemes]
     out: list[AssociationScheme] = []
     for label, spec in items:
-        scheme = make_baseline(spec) if isinstance(spec, str) else spec
+        scheme = make_scheme(spec) if isinstance(spec, str) else spec
         if not isinstance(scheme, AssociationScheme):
             raise ValueError(f"scheme {spec!r} is neither a registered name nor an AssociationScheme")
         if label is not None:
@@ -223,7 +206,7 @@ def evaluate_episode(
     :param schemes: the schemes scored, one record each, in this order.
     :param reference: the scheme of ``closest_throughput`` (the normalised throughput divides by it).
     :param best: the scheme of ``optimum_throughput`` (None: NaN, and so is ``fraction_of_optimum``).
-    :return: one :data:`RECORD_COLUMNS` dict per scheme; throughputs in bit/s/Hz summed over the episode.
+    :return: one :data:`EPISODE_COLUMNS` dict per scheme; throughputs in bit/s/Hz summed over the episode.
     """
 
     def score(scheme: AssociationScheme) -> dict[str, Any]:
@@ -246,20 +229,20 @@ def evaluate_episode(
                 "seed": episode.seed,
                 **m,
                 "closest_throughput": closest,
-                "normalised_throughput": _ratio(m["throughput"], closest),
+                "normalised_throughput": float(ratios(m["throughput"], closest)),
                 "optimum_throughput": opt,
-                "fraction_of_optimum": _ratio(m["throughput"], opt),
+                "fraction_of_optimum": float(ratios(m["throughput"], opt)),
             }
         )
     return out
 
 
 def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[str] | None = None) -> list[dict]:
-    """Per-scheme means and 95% confidence half-widths of per-episode records.
+    """Per-scheme :data:`SUMMARY_COLUMNS` rows of per-episode records: the
+    :func:`~reqiba_sb3.evaluation.statistics.summarise` of each scheme's records (normalised by their
+    ``closest_throughput``).
 
-    The normalised throughput and the fraction of the optimum are means of per-episode ratios.
-
-    :param records: dicts with :data:`RECORD_COLUMNS`.
+    :param records: dicts with :data:`EPISODE_COLUMNS`.
     :param schemes: order of the rows (default: order of first appearance).
     """
     order = list(schemes) if schemes is not None else list(dict.fromkeys(r["scheme"] for r in records))
@@ -268,36 +251,7 @@ def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[st
         mine = [r for r in records if r["scheme"] == name]
         if not mine:
             raise ValueError(f"no records for scheme {name!r}")
-
-        def col(key: str, rows_: list[Mapping[str, Any]] = mine) -> np.ndarray:
-            return np.array([r[key] for r in rows_], dtype=np.float64)
-
-        thr, thr_ci = mean_ci(col("throughput"))
-        norm, norm_ci = mean_ci(col("normalised_throughput"))
-        ratios = col("normalised_throughput")
-        ratios = ratios[np.isfinite(ratios)]
-        closest_mean = float(np.mean(col("closest_throughput")))
-        ho, ho_ci = mean_ci(col("handover_rate_per_min"))
-        frac, frac_ci = mean_ci(col("fraction_of_optimum"))
-        rows.append(
-            {
-                "scheme": name,
-                "episodes": len(mine),
-                "throughput_mean": thr,
-                "throughput_ci95": thr_ci,
-                "rate_mean": float(np.mean(col("rate"))),
-                "normalised_throughput_mean": norm,
-                "normalised_throughput_ci95": norm_ci,
-                "normalised_throughput_median": float(np.median(ratios)) if ratios.size else math.nan,
-                "throughput_ratio_of_means": _ratio(thr, closest_mean),
-                "handovers_mean": float(np.mean(col("handovers"))),
-                "handover_rate_per_min_mean": ho,
-                "handover_rate_per_min_ci95": ho_ci,
-                "fraction_of_optimum_mean": frac,
-                "fraction_of_optimum_ci95": frac_ci,
-                "mean_sinr_db_mean": mean_ci(col("mean_sinr_db"))[0],
-            }
-        )
+        rows.append({"scheme": name, **summarise(mine)})
     return rows
 
 
@@ -327,10 +281,6 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
         for r in rows
     ]
     return markdown_table(header, body)
-
-
-def _ratio(num: float, den: float) -> float:
-    return num / den if den > 0 and math.isfinite(den) else math.nan
 
 
 def _check_against_env(label: str, mine: Mapping[str, float], env: Mapping[str, float]) -> None:
