@@ -1,41 +1,45 @@
-"""Atomic file writes: a failed or interrupted run never leaves a half-written file.
+"""Atomic file writes: a failed or interrupted run never leaves a half-written file in place.
 
 Every writer of the project (models, weights, datasets, CSV/Markdown tables, sweep results) goes
 through :func:`atomic_path`: it writes to a temporary file next to the target, whose name keeps
 the target's extension (``np.savez`` and ``model.save`` append one otherwise), then
-``os.replace``-s it onto the target.
+``os.replace``-s it onto the target. A run killed while writing (SIGKILL, power loss) leaves only
+that temporary file, named ``.<target>.<pid>-<8 hex digits>.tmp<suffix>``;
+:func:`remove_stale_temporaries` removes those whose writing process is gone (``reqiba sweep`` calls
+it on its output directory before it writes anything).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import re
+import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
+
+#: Name of a temporary file of :func:`atomic_path`: dot, target name, writer's pid, random tag, ``.tmp``, suffix.
+_TEMP_NAME = re.compile(r"^\.(?P<target>.+)\.(?P<pid>\d+)-[0-9a-f]{8}\.tmp(?P<suffix>\.[^.]*)?$")
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; when the body succeeds it replaces ``path``.
 
-    The file gets the usual permissions (0o666 minus the umask, not mkstemp's 0o600). If the body
+    The temporary file is created with ``os.open(..., 0o666)``, so the process umask applies to it
+    exactly as to a file made by ``open(path, "w")`` (no umask is read or changed). If the body
     raises, the temporary file is removed and ``path`` is left untouched.
 
     :param path: the final file; its parent directory is created if needed.
     """
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=f".tmp{out.suffix}", dir=out.parent)
-    os.close(fd)
+    tmp = _create_temporary(out)
     try:
-        yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        yield tmp
         os.replace(tmp, out)
     finally:
-        if os.path.exists(tmp):
+        if os.path.lexists(tmp):
             os.unlink(tmp)
 
 
@@ -52,3 +56,54 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], object]) -
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8", newline=""))
+
+
+def remove_stale_temporaries(directory: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files of :func:`atomic_path` under ``directory`` (recursively) whose writing
+    process no longer runs, i.e. those a killed run left behind.
+
+    Files of running processes (including this one) are kept, so a concurrent writer is never disturbed.
+
+    :param directory: the directory to clean (nothing happens if it does not exist).
+    :return: the removed files.
+    """
+    root = Path(directory)
+    if not root.is_dir():
+        return []
+    removed = []
+    for candidate in root.rglob(".*.tmp*"):
+        match = _TEMP_NAME.match(candidate.name)
+        if not match or (match["suffix"] or "") != Path(match["target"]).suffix or not candidate.is_file():
+            continue
+        if _process_exists(int(match["pid"])):
+            continue
+        with contextlib.suppress(FileNotFoundError):
+            candidate.unlink()
+            removed.append(candidate)
+    return sorted(removed)
+
+
+def _create_temporary(out: Path) -> Path:
+    for _ in range(100):
+        tmp = out.with_name(f".{out.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp{out.suffix}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return tmp
+    raise FileExistsError(f"could not create a temporary file beside {out}")
+
+
+def _process_exists(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    except OverflowError:
+        return False
+    return True

@@ -12,8 +12,15 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.cli import main
-from reqiba_sb3.experiments import ROW_COLUMNS, SWEEPS, PointStore, SweepSettings, aggregate_value, run_sweeps
-from reqiba_sb3.experiments.sweep import plan_points
+from reqiba_sb3.experiments import (
+    SWEEP_COLUMNS,
+    SWEEPS,
+    PointStore,
+    SweepSettings,
+    aggregate_value,
+    plan_points,
+    run_sweeps,
+)
 
 TINY_CONFIG = ReqibaConfig(episode_steps=10, n_interferers=20)
 TINY_HYPER = {"batch_size": 16, "learning_starts": 20, "buffer_size": 500}
@@ -23,7 +30,7 @@ SCHEMES = ("closest", "omni_sinr", "ipnn_only", "random", "optimum")
 def tiny_settings(**changes) -> SweepSettings:
     kwargs = dict(
         base=TINY_CONFIG, preset="fast", episodes=6, last_k=4, eval_episodes=3, seeds=(0,),
-        variants=("ipnn", "none"), schemes=SCHEMES, overrides=TINY_HYPER,
+        interference=("ipnn", "none"), schemes=SCHEMES, overrides=TINY_HYPER,
     )
     kwargs.update(changes)
     return SweepSettings(**kwargs)
@@ -46,7 +53,7 @@ def tiny_sweep(tmp_path_factory):
 def test_tiny_sweep_outputs(tiny_sweep) -> None:
     out, report, _ = tiny_sweep
     rows = read_csv(out / "height.csv")
-    assert list(rows[0]) == list(ROW_COLUMNS)
+    assert list(rows[0]) == list(SWEEP_COLUMNS)
     schemes = ["ddqn_ipnn", "ddqn_none", *SCHEMES]
     # one row per value x protocol x scheme, values and schemes in order
     assert [(float(r["value"]), r["protocol"], r["scheme"]) for r in rows] == [
@@ -98,7 +105,7 @@ def test_tensorboard_hparams_session(tiny_sweep) -> None:
     content = acc.PluginTagToContent("hparams")["_hparams_/session_start_info"]
     start = plugin_data_pb2.HParamsPluginData.FromString(content)
     hp = start.session_start_info.hparams
-    assert hp["uav_height_m"].number_value == 150.0 and hp["variant"].string_value == "ipnn"
+    assert hp["uav_height_m"].number_value == 150.0 and hp["interference"].string_value == "ipnn"
     assert hp["batch_size"].number_value == 16 and hp["preset"].string_value == "fast"
     assert "online/throughput_ratio_of_means" in acc.Tags()["scalars"]
     assert (out / "models" / spec.group / f"{spec.stem}.zip").stat().st_size > 0
@@ -119,10 +126,10 @@ def test_rerun_reuses_every_point(tiny_sweep) -> None:
     assert by_random.ran == {} and row["normalised_throughput_mean"] == 1.0 and row["reference"] == "random"
 
 
-def record(scheme, episode, thr, closest, optimum=math.nan, protocol="online", train_seed=0, ho=3.0):
-    return {"scheme": scheme, "protocol": protocol, "train_seed": train_seed, "episode": episode, "throughput": thr,
-            "rate": thr, "handovers": 1.0, "handover_rate_per_min": ho, "mean_sinr_db": 0.0,
-            "closest_throughput": closest, "optimum_throughput": optimum}
+def record(scheme, episode, thr, closest, optimum=math.nan, protocol="online", train_seed=0, ho=3.0, rule="paper"):
+    return {"scheme": scheme, "protocol": protocol, "candidate_rule": rule, "train_seed": train_seed,
+            "episode": episode, "throughput": thr, "rate": thr, "handovers": 1.0, "handover_rate_per_min": ho,
+            "mean_sinr_db": 0.0, "steps": 10.0, "closest_throughput": closest, "optimum_throughput": optimum}
 
 
 def test_aggregation_hand_computed() -> None:
@@ -178,7 +185,7 @@ def test_bad_inputs(tmp_path, kwargs, match) -> None:
     [
         ({"episodes": 6, "last_k": 7}, r"last_k=7 is out of range: allowed 1..episodes=6"),
         ({"preset": "huge"}, r"preset='huge' is unknown"),
-        ({"variants": ("ipnn", "cnn")}, r"variants=\['ipnn', 'cnn'\] is invalid"),
+        ({"interference": ("ipnn", "cnn")}, r"interference=\['ipnn', 'cnn'\] is invalid"),
         ({"schemes": ("closest", "oracle")}, r"schemes=\['closest', 'oracle'\] is invalid"),
         ({"seeds": (0, 0)}, r"seeds=\[0, 0\] is invalid"),
         ({"overrides": {"batchsize": 16}}, r"unknown DoubleDQN argument\(s\) \['batchsize'\]"),
@@ -194,8 +201,9 @@ def test_swept_field_in_base_config_is_refused(tmp_path) -> None:
     settings = tiny_settings(base=TINY_CONFIG.replace(uav_height_m=60.0))
     with pytest.raises(ValueError, match=r"varies uav_height_m, which the base config also sets \(uav_height_m=60.0\)"):
         run_sweeps(["height"], settings=settings, out_dir=tmp_path, log=lambda _: None)
-    with pytest.raises(ValueError, match=r"nothing to run: variants and schemes are both empty"):
-        run_sweeps(["height"], settings=tiny_settings(variants=(), schemes=()), out_dir=tmp_path, log=lambda _: None)
+    with pytest.raises(ValueError, match=r"nothing to run: interference and schemes are both empty"):
+        run_sweeps(["height"], settings=tiny_settings(interference=(), schemes=()), out_dir=tmp_path,
+                   log=lambda _: None)
 
 
 def test_cli_errors_and_list(capsys, tmp_path) -> None:
@@ -211,7 +219,7 @@ def test_cli_errors_and_list(capsys, tmp_path) -> None:
 
 def test_plan_lists_points(capsys, tmp_path) -> None:
     args = ["sweep", "height", "--values", "50", "100", "--preset", "fast", "--episodes", "6", "--last-k", "4",
-            "--eval-episodes", "3", "--variants", "ipnn", "--schemes", "closest", "optimum", "--out-dir",
+            "--eval-episodes", "3", "--interference", "ipnn", "--schemes", "closest", "optimum", "--out-dir",
             str(tmp_path), "--plan", "--env", "episode_steps=10"]
     assert main(args) == 0
     lines = capsys.readouterr().out.splitlines()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 ARGS = [
     "sweep", "height", "--values", "50", "150", "--preset", "fast", "--episodes", "40", "--last-k", "10",
-    "--eval-episodes", "3", "--variants", "ipnn", "none", "--schemes", "closest", "optimum",
+    "--eval-episodes", "3", "--interference", "ipnn", "none", "--schemes", "closest", "optimum",
     "--hyperparams", "batch_size=16", "learning_starts=20", "buffer_size=500",
     "--env", "episode_steps=10", "n_interferers=20", "--workers", "1", "--no-tensorboard", "--no-models",
 ]

@@ -8,15 +8,22 @@ a Ray worker on another machine needs no shared file system.
 
 - :class:`SerialBackend`: one call after the other in this process.
 - :class:`ProcessPoolBackend`: ``concurrent.futures.ProcessPoolExecutor`` with ``spawn`` workers
-  (safe with torch; each worker runs torch with one thread).
+  (safe with torch; each worker runs torch with one thread). Workers die with the process that
+  started them, even when it is SIGKILLed (:func:`exit_with_parent`), so no orphan keeps computing.
 - :class:`RayBackend`: Ray tasks of one CPU each, on a local Ray instance or an existing cluster
   (``address``); needs the optional extra ``reqiba-sb3[ray]``.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -75,8 +82,40 @@ class SerialBackend(Backend):
         return "serial (this process)"
 
 
-def _init_worker() -> None:
-    """Pool worker start-up: one torch thread (small networks; several processes share the cores)."""
+#: Linux ``prctl`` option: signal to receive when the parent dies (``<linux/prctl.h>``).
+_PR_SET_PDEATHSIG = 1
+#: How often a worker checks that its parent is still alive (s).
+PARENT_POLL_S = 1.0
+
+
+def exit_with_parent(parent_pid: int, poll_s: float = PARENT_POLL_S) -> None:
+    """Make this process end when process ``parent_pid`` (its parent) ends, however the parent died.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``); everywhere a
+    daemon thread also polls ``os.getppid()`` every ``poll_s`` seconds and exits the process when it
+    changes (an orphan is re-parented). Either way no worker outlives a SIGKILLed sweep.
+
+    :param parent_pid: pid of the process that started this one.
+    :param poll_s: polling period (s).
+    """
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before the death signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="reqiba-parent-watch", daemon=True).start()
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Pool worker start-up: die with the parent; one torch thread (small networks; several processes
+    share the cores)."""
+    exit_with_parent(parent_pid)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
@@ -99,7 +138,10 @@ class ProcessPoolBackend(Backend):
             return
         context = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(
-            max_workers=min(self.workers, len(items)), mp_context=context, initializer=_init_worker
+            max_workers=min(self.workers, len(items)),
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
         )
         futures: dict[Future[R], int] = {}
         try:

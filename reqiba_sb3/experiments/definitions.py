@@ -1,6 +1,6 @@
 """The paper's sweeps (Sections VI-VII, Figs. 3-15): which :class:`~reqiba_sb3.config.ReqibaConfig` field
-each varies over which values, the scheme ids and labels of the result tables, the evaluation protocols
-and the normalised-throughput statistics a table or plot shows.
+each varies over which values, the evaluation protocols and the normalised-throughput statistics a table
+or plot shows. Scheme ids and labels: :mod:`reqiba_sb3.evaluation.schemes`.
 """
 
 from __future__ import annotations
@@ -64,24 +64,6 @@ SWEEPS: dict[str, SweepDefinition] = {
 }
 # fmt: on
 
-#: Scheme id of a trained variant (interference input of the extractor) in result tables.
-LEARNED_SCHEMES: dict[str, str] = {"ipnn": "ddqn_ipnn", "none": "ddqn_none", "raw": "ddqn_raw"}
-#: Display names (the paper's where it has one).
-SCHEME_LABELS: dict[str, str] = {
-    "ddqn_ipnn": "IPNN+DDQN",
-    "ddqn_none": "DDQN (No Int.)",
-    "ddqn_raw": "DDQN (With Int.)",
-    "closest": "Closest BS",
-    "omni_sinr": "SINR",
-    "mean_distance": "Mean distance",
-    "angle": "Angle alignment",
-    "ipnn_only": "IPNN",
-    "prior_supervised": "Prior (Galkin 2020)",
-    "random": "Random",
-    "genie_greedy": "Genie greedy",
-    "optimum_candidates": "Optimum (candidates)",
-    "optimum": "Optimum",
-}
 #: Evaluation protocols: on the training episodes (the paper's) and on held-out seeds (greedy).
 PROTOCOLS = ("online", "heldout")
 #: Which normalised-throughput column a plot or table shows.

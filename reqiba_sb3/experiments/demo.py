@@ -19,12 +19,14 @@ import numpy as np
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.files import atomic_write
+from reqiba_sb3.training.presets import PRESETS
+from reqiba_sb3.variants import learned_label
 
-REQIBA_LABEL = "REQIBA (IPNN+DDQN)"
+REQIBA_LABEL = learned_label("ipnn")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", choices=["fast", "paper"], default="fast", help="training preset (default: fast)")
+    parser.add_argument("--preset", choices=list(PRESETS), default="fast", help="training preset (default: fast)")
     parser.add_argument("--episodes", type=int, help="training episodes (default: the preset's)")
     parser.add_argument("--eval-episodes", type=int, default=100, help="held-out evaluation episodes (default: 100)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
@@ -33,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.baselines import BASELINES
-    from reqiba_sb3.evaluation import DEFAULT_SEED, ModelScheme, evaluate_schemes
+    from reqiba_sb3.evaluation import DEFAULT_SEED, ModelScheme, evaluate_schemes, make_schemes
     from reqiba_sb3.training import train
 
     if args.eval_episodes < 1:
@@ -56,9 +58,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"      {len(result.episodes)} episodes in {train_s:.0f} s -> {result.model_path}")
 
     print(f"[2/3] Evaluating REQIBA, every baseline and the optimum on {args.eval_episodes} held-out episodes")
-    schemes: dict[str, Any] = {REQIBA_LABEL: ModelScheme(result.model, REQIBA_LABEL)}
-    schemes.update({name: name for name in BASELINES if name != "optimum"})
-    schemes["optimum"] = "optimum"
+    baselines = [name for name in BASELINES if name != "optimum"] + ["optimum"]
+    schemes: list[Any] = [ModelScheme(result.model, REQIBA_LABEL), *make_schemes(baselines)]
     seeds = range(DEFAULT_SEED, DEFAULT_SEED + args.eval_episodes)
     evaluation = evaluate_schemes(config, schemes, seeds, progress=True)
     paths = evaluation.write(out / "evaluation")

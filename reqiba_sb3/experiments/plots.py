@@ -12,15 +12,19 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.experiments.definitions import NORMALISED_METRICS, SCHEME_LABELS, SweepDefinition
+from reqiba_sb3.evaluation.schemes import scheme_label
+from reqiba_sb3.experiments.definitions import NORMALISED_METRICS, SweepDefinition
 from reqiba_sb3.files import atomic_write
 
 #: Schemes drawn by default: the paper's (learned variants, IPNN, the prior solution, the four
-#: heuristics) and the two reference bounds; ``random`` and ``optimum_candidates`` only on request.
+#: heuristics), REQIBA over predicted-SINR candidates and ``ipnn_sinr`` (SPEC section 8), and two
+#: reference bounds; ``random`` and the candidate-set optima only on request.
 DEFAULT_PLOT_SCHEMES: tuple[str, ...] = (
     "ddqn_ipnn",
     "ddqn_none",
     "ddqn_raw",
+    "ddqn_ipnn_predicted_sinr",
+    "ipnn_sinr",
     "ipnn_only",
     "prior_supervised",
     "closest",
@@ -35,6 +39,10 @@ STYLES: dict[str, tuple[str, str, str]] = {
     "ddqn_ipnn": ("tab:green", "o", "-"),
     "ddqn_none": ("tab:olive", "v", "-"),
     "ddqn_raw": ("tab:cyan", "^", "-"),
+    "ddqn_ipnn_predicted_sinr": ("darkgreen", "o", "-"),
+    "ddqn_none_predicted_sinr": ("darkolivegreen", "v", "-"),
+    "ddqn_raw_predicted_sinr": ("darkcyan", "^", "-"),
+    "ipnn_sinr": ("magenta", "s", "--"),
     "ipnn_only": ("black", "s", "-"),
     "prior_supervised": ("tab:brown", "D", "-"),
     "closest": ("tab:blue", "o", "-"),
@@ -43,7 +51,9 @@ STYLES: dict[str, tuple[str, str, str]] = {
     "angle": ("tab:purple", "P", "-"),
     "random": ("tab:pink", ".", ":"),
     "genie_greedy": ("tab:gray", "<", "--"),
+    "genie_greedy_predicted_sinr": ("silver", "<", "--"),
     "optimum_candidates": ("tab:gray", ">", "-."),
+    "optimum_candidates_predicted_sinr": ("silver", ">", "-."),
     "optimum": ("dimgray", "", "--"),
 }
 _METRIC_TITLES = {
@@ -66,7 +76,7 @@ def plot_sweep(
     """Write ``<sweep>_throughput.png`` and ``<sweep>_handovers.png``.
 
     :param definition: the sweep (axis label, name).
-    :param rows: the sweep's :data:`~reqiba_sb3.experiments.aggregation.ROW_COLUMNS` rows.
+    :param rows: the sweep's :data:`~reqiba_sb3.experiments.aggregation.SWEEP_COLUMNS` rows.
     :param out_dir: output directory.
     :param metric: normalised-throughput statistic (key of ``NORMALISED_METRICS``); "mean" also draws
         the 95% confidence intervals as error bars.
@@ -88,7 +98,7 @@ def plot_sweep(
         if missing:
             raise ValueError(f"plot schemes {missing} have no {protocol} results in this sweep: available {present}")
         names = list(schemes)
-    reference = SCHEME_LABELS.get(str(mine[0]["reference"]), str(mine[0]["reference"]))
+    reference = scheme_label(str(mine[0]["reference"]))
     where = "training episodes (online)" if protocol == "online" else "held-out episodes (greedy)"
     column = NORMALISED_METRICS[metric]
     out = Path(out_dir)
@@ -133,7 +143,7 @@ def _figure(
         x = [v for v, _ in pts]
         y = [float(r[column]) for _, r in pts]
         color, marker, style = STYLES.get(scheme, ("tab:gray", "o", "-"))
-        label = SCHEME_LABELS.get(scheme, scheme)
+        label = scheme_label(scheme)
         if err_column is not None:
             err = [float(r[err_column]) for _, r in pts]
             ax.errorbar(x, y, yerr=err, color=color, marker=marker, linestyle=style, label=label, capsize=3)

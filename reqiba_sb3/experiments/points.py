@@ -5,16 +5,23 @@ A sweep is cut into independent *points*; the hash in a point's file name is ove
 determines its result, and points are keyed by their scenario, not by the sweep, so the Table I
 point shared by all sweeps is computed once. The kinds:
 
-- ``train`` (value x variant x seed): trains a :class:`~reqiba_sb3.algorithms.DoubleDQN` with
+- ``train`` (value x learned variant x seed): trains a :class:`~reqiba_sb3.algorithms.DoubleDQN` with
   :func:`reqiba_sb3.training.train` and keeps every training episode's summary (the *online*
   protocol of the paper: the mean over the last ``last_k`` of ``episodes`` training episodes, with
   exploration still on), then evaluates the greedy policy on the held-out seeds (the *held-out*
   protocol). It also returns the model file and TensorBoard logs (training curves and an HParams
-  session of the point's hyperparameters and final metrics).
+  session of the point's hyperparameters and final metrics). A learned variant is an interference
+  mode and the candidate rule it trains under (:class:`~reqiba_sb3.experiments.settings.SweepSettings`);
+  its point's scenario is the value's config with that ``candidate_rule``.
 - ``baselines_online`` (value x seed): every baseline and the optimum on the very training
   episodes of that seed, rebuilt by :func:`training_episodes` (the training env's scenario
   sequence depends on its seed only, not on the agent's actions).
 - ``baselines_heldout`` (value): every baseline and the optimum on the held-out seeds.
+
+Baseline points are planned once per candidate rule of the sweep (the scenario's and those of its
+learned variants), on the value's config with that rule: the episodes of two rules are the same
+worlds, but the initial association (a random candidate of step 0) may differ, so each learned
+variant is compared with baselines played on its own config's episodes.
 
 Points seed everything they use, so every backend gives identical results.
 """
@@ -31,32 +38,36 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.baselines import Closest, Episode, Optimum, make_baseline
+from reqiba_sb3.baselines import Closest, Episode, Optimum
 from reqiba_sb3.baselines.base import make_env
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.evaluation.runner import evaluate_episode, evaluate_schemes, resolve_schemes
-from reqiba_sb3.experiments.aggregation import episode_stats
-from reqiba_sb3.experiments.definitions import LEARNED_SCHEMES, SWEEPS, format_value
+from reqiba_sb3.evaluation.runner import METRIC_FIELDS, evaluate_episode, evaluate_schemes
+from reqiba_sb3.evaluation.schemes import make_schemes
+from reqiba_sb3.evaluation.statistics import summarise, with_ratios
+from reqiba_sb3.experiments.definitions import SWEEPS, format_value
 from reqiba_sb3.experiments.settings import SweepSettings
 from reqiba_sb3.threads import torch_threads
 from reqiba_sb3.training.presets import preset
+from reqiba_sb3.variants import learned_scheme
 
-#: Fields of a per-episode record in point files.
-RECORD_FIELDS: tuple[str, ...] = (
+#: Fields of a per-episode record in point files: the scheme (a baseline's registry name or a learned
+#: variant's :func:`~reqiba_sb3.variants.learned_scheme` id), the protocol, the ``candidate_rule`` of the
+#: config the episode was played on, the training seed (None for held-out baselines), the episode (its
+#: training-episode index online, its reset seed held out), the episode's
+#: :data:`~reqiba_sb3.evaluation.runner.METRIC_FIELDS`, and the closest-BS throughput and the optimum's
+#: (NaN where the point does not compute it) on the same episode.
+POINT_RECORD_FIELDS: tuple[str, ...] = (
     "scheme",
     "protocol",
+    "candidate_rule",
     "train_seed",
     "episode",
-    "throughput",
-    "rate",
-    "handovers",
-    "handover_rate_per_min",
-    "mean_sinr_db",
+    *METRIC_FIELDS,
     "closest_throughput",
     "optimum_throughput",
 )
 POINT_KINDS = ("train", "baselines_online", "baselines_heldout")
-_FORMAT = 1
+_FORMAT = 2
 
 
 @dataclass(frozen=True)
@@ -65,7 +76,7 @@ class PointSpec:
 
     :param kind: "train", "baselines_online" or "baselines_heldout".
     :param config: the scenario (``ReqibaConfig.to_dict()``).
-    :param params: the kind's other inputs (seed, variant, budgets, schemes, ...), JSON values.
+    :param params: the kind's other inputs (seed, interference, budgets, schemes, ...), JSON values.
     """
 
     kind: str
@@ -92,7 +103,7 @@ class PointSpec:
         """File stem, e.g. ``train_ipnn_seed0_1a2b3c4d5e``."""
         p = self.params
         if self.kind == "train":
-            head = f"train_{p['variant']}_seed{p['seed']}"
+            head = f"train_{p['interference']}_seed{p['seed']}"
         elif self.kind == "baselines_online":
             head = f"baselines_online_seed{p['seed']}"
         else:
@@ -103,6 +114,15 @@ class PointSpec:
     def name(self) -> str:
         """``<group>/<stem>``: how logs name the point."""
         return f"{self.group}/{self.stem}"
+
+    def expected_records(self) -> dict[str, int]:
+        """Protocol -> number of records the point's result holds (every point has a fixed number)."""
+        p = self.params
+        if self.kind == "train":
+            return {"online": p["episodes"], "heldout": p["eval_episodes"]}
+        if self.kind == "baselines_online":
+            return {"online": p["last_k"] * len(p["schemes"]), "heldout": 0}
+        return {"online": 0, "heldout": p["eval_episodes"] * len(p["schemes"])}
 
 
 @dataclass(frozen=True)
@@ -142,42 +162,41 @@ def config_dirname(config: Mapping[str, Any]) -> str:
 
 
 def plan_points(config: ReqibaConfig, settings: SweepSettings) -> list[PointSpec]:
-    """The points of one scenario: training (variant x seed), online baselines (per seed), held-out
-    baselines; longest first."""
-    cfg = config.to_dict()
+    """The points of one scenario: training (learned variant x seed), then per candidate rule of the
+    sweep online baselines (per seed) and held-out baselines; longest first.
+
+    :param config: the value's scenario (its ``candidate_rule`` is the scenario's rule).
+    :param settings: the sweep's budgets and schemes.
+    """
     held = {"eval_seed": settings.eval_seed, "eval_episodes": settings.eval_episodes}
     schemes = {
         "schemes": list(settings.schemes or ()),
         "prior_weights": settings.prior_weights,
         "random_seed": settings.random_seed,
     }
+    budget = {"preset": settings.preset, "episodes": settings.episodes, "overrides": dict(settings.overrides)}
     points = [
         PointSpec(
             "train",
-            cfg,
-            {
-                "variant": variant,
-                "seed": seed,
-                "preset": settings.preset,
-                "episodes": settings.episodes,
-                "overrides": dict(settings.overrides),
-                **held,
-            },
+            config.replace(candidate_rule=rule).to_dict(),
+            {"interference": mode, "seed": seed, **budget, **held},
         )
-        for variant in settings.variants
+        for mode, rule in settings.learned
         for seed in settings.seeds
     ]
     if settings.schemes:
-        points += [
-            PointSpec(
-                "baselines_online",
-                cfg,
-                {"seed": seed, "episodes": settings.episodes, "last_k": settings.last_k, **schemes},
-            )
-            for seed in settings.seeds
-        ]
-        if settings.eval_episodes:
-            points.append(PointSpec("baselines_heldout", cfg, {**held, **schemes}))
+        for rule in dict.fromkeys([config.candidate_rule, *(r for _, r in settings.learned)]):
+            cfg = config.replace(candidate_rule=rule).to_dict()
+            points += [
+                PointSpec(
+                    "baselines_online",
+                    cfg,
+                    {"seed": seed, "episodes": settings.episodes, "last_k": settings.last_k, **schemes},
+                )
+                for seed in settings.seeds
+            ]
+            if settings.eval_episodes:
+                points.append(PointSpec("baselines_heldout", cfg, {**held, **schemes}))
     return points
 
 
@@ -239,28 +258,20 @@ def run_point_task(task: tuple[PointSpec, PointOptions]) -> PointOutput:
 
 
 def _schemes(params: Mapping[str, Any]) -> list[Any]:
-    out = []
-    for name in params["schemes"]:
-        kwargs: dict[str, Any] = {}
-        if name == "prior_supervised" and params.get("prior_weights"):
-            kwargs["weights"] = params["prior_weights"]
-        if name == "random":
-            kwargs["seed"] = params["random_seed"]
-        out.append(make_baseline(name, **kwargs))
-    return resolve_schemes(out)
+    return make_schemes(params["schemes"], prior_weights=params["prior_weights"], random_seed=params["random_seed"])
 
 
-def _record(rec: Mapping[str, Any], protocol: str, train_seed: int | None, episode: int, scheme: str) -> dict:
+def _record(
+    rec: Mapping[str, Any], protocol: str, rule: str, train_seed: int | None, episode: int, scheme: str
+) -> dict[str, Any]:
+    """A :data:`POINT_RECORD_FIELDS` dict from an evaluation record or an env episode summary."""
     return {
         "scheme": scheme,
         "protocol": protocol,
+        "candidate_rule": rule,
         "train_seed": train_seed,
         "episode": int(episode),
-        "throughput": float(rec["throughput"]),
-        "rate": float(rec["rate"]),
-        "handovers": float(rec["handovers"]),
-        "handover_rate_per_min": float(rec["handover_rate_per_min"]),
-        "mean_sinr_db": float(rec["mean_sinr_db"]),
+        **{k: float(rec[k]) for k in METRIC_FIELDS},
         "closest_throughput": float(rec["closest_throughput"]),
         "optimum_throughput": float(rec.get("optimum_throughput", math.nan)),
     }
@@ -271,7 +282,8 @@ def _run_train(spec: PointSpec, config: ReqibaConfig, options: PointOptions) -> 
     from reqiba_sb3.training import save_model, train
 
     p = spec.params
-    scheme = LEARNED_SCHEMES[p["variant"]]
+    rule = config.candidate_rule
+    scheme = learned_scheme(p["interference"], rule)
     files: dict[str, bytes] = {}
     with tempfile.TemporaryDirectory(prefix="reqiba-point-") as tmp:
         tb_dir = Path(tmp) / "tb" if options.tensorboard else None
@@ -279,7 +291,7 @@ def _run_train(spec: PointSpec, config: ReqibaConfig, options: PointOptions) -> 
             config,
             episodes=p["episodes"],
             preset_name=p["preset"],
-            variant=p["variant"],
+            variant=p["interference"],
             seed=p["seed"],
             tensorboard_log=tb_dir,
             tb_log_name="train",
@@ -290,11 +302,11 @@ def _run_train(spec: PointSpec, config: ReqibaConfig, options: PointOptions) -> 
             raise RuntimeError(
                 f"{spec.name}: training recorded {len(result.episodes)} episodes, expected {p['episodes']}"
             )
-        records = [_record(s, "online", p["seed"], k, scheme) for k, s in enumerate(result.episodes)]
+        records = [_record(s, "online", rule, p["seed"], k, scheme) for k, s in enumerate(result.episodes)]
         if p["eval_episodes"]:
             seeds = range(p["eval_seed"], p["eval_seed"] + p["eval_episodes"])
             ev = evaluate_schemes(config, {scheme: ModelScheme(result.model, scheme)}, seeds, torch_threads=1)
-            records += [_record(r, "heldout", p["seed"], r["seed"], scheme) for r in ev.records]
+            records += [_record(r, "heldout", rule, p["seed"], r["seed"], scheme) for r in ev.records]
         if tb_dir is not None:
             _write_hparams(tb_dir, spec, records, options.last_k)
             files.update(_collect(tb_dir, f"tensorboard/{spec.group}/{spec.stem}"))
@@ -313,7 +325,7 @@ def _run_baselines_online(spec: PointSpec, config: ReqibaConfig) -> PointOutput:
     with torch_threads(1):
         for episode in training_episodes(config, p["seed"], indices):
             for r in evaluate_episode(episode, schemes, Closest(), best):
-                records.append(_record(r, "online", p["seed"], episode.seed, r["scheme"]))
+                records.append(_record(r, "online", config.candidate_rule, p["seed"], episode.seed, r["scheme"]))
     return PointOutput(spec, records)
 
 
@@ -321,7 +333,8 @@ def _run_baselines_heldout(spec: PointSpec, config: ReqibaConfig) -> PointOutput
     p = spec.params
     seeds = range(p["eval_seed"], p["eval_seed"] + p["eval_episodes"])
     ev = evaluate_schemes(config, _schemes(p), seeds, optimum=True, torch_threads=1)
-    return PointOutput(spec, [_record(r, "heldout", None, r["seed"], r["scheme"]) for r in ev.records])
+    rule = config.candidate_rule
+    return PointOutput(spec, [_record(r, "heldout", rule, None, r["seed"], r["scheme"]) for r in ev.records])
 
 
 def _collect(root: Path, prefix: str) -> dict[str, bytes]:
@@ -329,8 +342,9 @@ def _collect(root: Path, prefix: str) -> dict[str, bytes]:
     return {f"{prefix}/{f.relative_to(root).as_posix()}": f.read_bytes() for f in files}
 
 
-#: Swept fields always listed in the HParams table (so any sweep's points can be filtered there).
-_HPARAM_FIELDS = tuple(d.field for d in SWEEPS.values())
+#: Swept fields and the candidate rule, always listed in the HParams table (so any sweep's points can be
+#: filtered there).
+_HPARAM_FIELDS = (*(d.field for d in SWEEPS.values()), "candidate_rule")
 _HPARAM_KEYS = ("learning_rate", "gamma", "batch_size", "buffer_size", "train_freq", "exploration_decay")
 
 
@@ -342,14 +356,15 @@ def _write_hparams(tb_dir: Path, spec: PointSpec, records: Sequence[Mapping[str,
     p = spec.params
     algo = {**preset(p["preset"])[1], **p["overrides"]}
     hp: dict[str, Any] = {k: spec.config[k] for k in _HPARAM_FIELDS}
-    hp.update(variant=p["variant"], seed=p["seed"], preset=p["preset"], episodes=p["episodes"])
+    hp.update(interference=p["interference"], seed=p["seed"], preset=p["preset"], episodes=p["episodes"])
     hp.update({k: algo[k] for k in _HPARAM_KEYS if isinstance(algo.get(k), int | float | str | bool)})
     metrics: dict[str, float] = {}
     online = [r for r in records if r["protocol"] == "online"][-last_k:]
     for protocol, recs in (("online", online), ("heldout", [r for r in records if r["protocol"] == "heldout"])):
         if not recs:
             continue
-        stats = episode_stats(recs, [r["closest_throughput"] for r in recs])
+        closest = [r["closest_throughput"] for r in recs]
+        stats = summarise(with_ratios(recs, closest, [r["optimum_throughput"] for r in recs]), closest)
         for key in (
             "throughput_mean",
             "normalised_throughput_mean",

@@ -10,10 +10,22 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.baselines import BASELINES, available_baselines
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config import CANDIDATE_RULES, ReqibaConfig
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
-from reqiba_sb3.experiments.definitions import LEARNED_SCHEMES
 from reqiba_sb3.training.presets import PRESETS, preset
+from reqiba_sb3.variants import INTERFERENCE_MODES
+
+#: A learned variant of a sweep: (interference mode, ``candidate_rule`` of the scenario it trains on).
+LearnedVariant = tuple[str, str]
+#: The candidate rule REQIBA is also trained under by default (SPEC section 8: beyond the paper).
+EXTRA_RULE = "predicted_sinr"
+
+
+def default_learned(candidate_rule: str = "paper") -> tuple[LearnedVariant, ...]:
+    """The learned variants of a sweep by default: REQIBA and both ablations under the scenario's
+    ``candidate_rule``, plus REQIBA under ``"predicted_sinr"`` (ours, SPEC section 8)."""
+    pairs = [(mode, candidate_rule) for mode in INTERFERENCE_MODES] + [("ipnn", EXTRA_RULE)]
+    return tuple(dict.fromkeys(pairs))
 
 
 @dataclass(frozen=True)
@@ -28,7 +40,10 @@ class SweepSettings:
     :param eval_episodes: held-out episodes per value (0: no held-out protocol).
     :param eval_seed: first held-out reset seed (seeds ``eval_seed .. eval_seed + eval_episodes - 1``).
     :param seeds: training seeds; each seeds a model and its training env.
-    :param variants: trained variants ("ipnn" = REQIBA, "none", "raw").
+    :param interference: the learned variants: each an interference mode of
+        :data:`~reqiba_sb3.variants.INTERFERENCE_MODES` ("ipnn" = REQIBA, "none", "raw"), trained under
+        ``base.candidate_rule``, or an ``(interference, candidate_rule)`` pair, trained on
+        ``base.replace(candidate_rule=...)``. None: :func:`default_learned`. Stored as pairs.
     :param schemes: baselines scored on the same episodes (None: every available one).
     :param overrides: DoubleDQN keyword arguments replacing the preset's (e.g. a tiny batch).
     :param prior_weights: weights file of ``prior_supervised`` (None: the shipped ones).
@@ -44,7 +59,7 @@ class SweepSettings:
     eval_episodes: int = 100
     eval_seed: int = DEFAULT_SEED
     seeds: tuple[int, ...] = (0,)
-    variants: tuple[str, ...] = ("ipnn", "none", "raw")
+    interference: tuple[str | LearnedVariant, ...] | None = None
     schemes: tuple[str, ...] | None = None
     overrides: Mapping[str, Any] = field(default_factory=dict)
     prior_weights: str | None = None
@@ -70,13 +85,7 @@ class SweepSettings:
         if not seeds or len(set(seeds)) != len(seeds):
             raise ValueError(f"seeds={list(self.seeds)!r} is invalid: expected at least one seed, all distinct")
         object.__setattr__(self, "seeds", seeds)
-        variants = tuple(self.variants)
-        bad = [v for v in variants if v not in LEARNED_SCHEMES]
-        if bad or len(set(variants)) != len(variants):
-            raise ValueError(
-                f"variants={list(variants)!r} is invalid: allowed distinct values of {list(LEARNED_SCHEMES)}"
-            )
-        object.__setattr__(self, "variants", variants)
+        object.__setattr__(self, "interference", _checked_learned(self.interference, self.base.candidate_rule))
         schemes = tuple(available_baselines() if self.schemes is None else self.schemes)
         bad = [s for s in schemes if s not in BASELINES]
         if bad or len(set(schemes)) != len(schemes):
@@ -85,6 +94,11 @@ class SweepSettings:
         object.__setattr__(self, "overrides", _checked_overrides(self.overrides))
         if self.prior_weights is not None:
             object.__setattr__(self, "prior_weights", str(self.prior_weights))
+
+    @property
+    def learned(self) -> tuple[LearnedVariant, ...]:
+        """The learned variants as ``(interference, candidate_rule)`` pairs."""
+        return tuple(self.interference or ())  # type: ignore[arg-type]
 
     @property
     def eval_seeds(self) -> range:
@@ -102,6 +116,34 @@ def _int(name: str, value: Any, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
         raise ValueError(f"{name}={value!r} is invalid: allowed an integer >= {low}")
     return int(value)
+
+
+def _checked_learned(
+    interference: tuple[str | LearnedVariant, ...] | None, candidate_rule: str
+) -> tuple[LearnedVariant, ...]:
+    """The learned variants as distinct ``(interference, candidate_rule)`` pairs (a bare mode takes the
+    scenario's rule), each checked."""
+    if interference is None:
+        return default_learned(candidate_rule)
+    if isinstance(interference, str):
+        raise ValueError(f"interference={interference!r} is invalid: expected a list of modes or (mode, rule) pairs")
+    pairs = []
+    for item in interference:
+        if isinstance(item, str):
+            mode, rule = item, candidate_rule
+        elif isinstance(item, tuple | list) and len(item) == 2:
+            mode, rule = item
+        else:
+            mode, rule = None, None
+        if mode not in INTERFERENCE_MODES or rule not in CANDIDATE_RULES:
+            raise ValueError(
+                f"interference={list(interference)!r} is invalid: {item!r} is not a mode of {list(INTERFERENCE_MODES)} "
+                f"or an (interference, candidate_rule) pair with a rule of {list(CANDIDATE_RULES)}"
+            )
+        pairs.append((str(mode), str(rule)))
+    if len(set(pairs)) != len(pairs):
+        raise ValueError(f"interference={list(interference)!r} is invalid: repeated variant(s)")
+    return tuple(pairs)
 
 
 def _checked_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:

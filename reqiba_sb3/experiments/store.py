@@ -1,21 +1,35 @@
 """The point files of a sweep (:class:`PointStore`): each finished point is one JSON file under
 ``<out_dir>/points/<config>/<kind>..._<hash>.json``, written atomically after the files it produced,
 so a rerun loads finished points instead of redoing them.
+
+A point file that cannot be trusted (unreadable, not JSON, not the point it is named after, records
+missing, of the wrong count or malformed, or a file it lists gone) raises :class:`DamagedPointError`
+naming the file and the problem; :func:`~reqiba_sb3.experiments.sweep.run_sweeps` reports it in one
+line and recomputes the point.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
-from reqiba_sb3.experiments.points import PointOutput, PointSpec
+from reqiba_sb3.experiments.definitions import PROTOCOLS
+from reqiba_sb3.experiments.points import POINT_RECORD_FIELDS, PointOutput, PointSpec
 from reqiba_sb3.files import atomic_write, write_text_atomic
+
+_INT_FIELDS = ("episode",)
+_TEXT_FIELDS = ("scheme", "protocol", "candidate_rule")
+
+
+class DamagedPointError(ValueError):
+    """A point file exists but cannot be used (the message names the file and the problem)."""
 
 
 class PointStore:
-    """Point files under ``<out_dir>/points``; a point is finished when its file exists.
+    """Point files under ``<out_dir>/points``; a point is finished when its file exists and is sound.
 
     :param out_dir: the sweep output directory.
     """
@@ -30,15 +44,26 @@ class PointStore:
     def load(self, spec: PointSpec) -> PointOutput | None:
         """The finished point, or None if it has no file yet.
 
-        :raises ValueError: if the file exists but holds another point (a hash collision or an edit).
+        :raises DamagedPointError: if the file exists but is damaged (see the module docstring).
         """
         path = self.path(spec)
         if not path.is_file():
             return None
-        data = json.loads(path.read_text(encoding="utf-8"))
-        if data.get("spec") != spec.identity():
-            raise ValueError(f"point file {path} does not hold the point it is named after: remove it to recompute")
-        return PointOutput(spec, data["records"], {}, float(data.get("seconds", math.nan)))
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise DamagedPointError(f"point file {path} is unreadable ({type(err).__name__}: {err})") from None
+        problem = _problem(spec, data, self.out_dir)
+        if problem:
+            raise DamagedPointError(f"point file {path} is damaged: {problem}")
+        return PointOutput(spec, data["records"], {}, float(data["seconds"]))
+
+    def state(self, spec: PointSpec) -> tuple[str, str]:
+        """``("finished", "")``, ``("to run", "")`` or ``("to run", <why the file is damaged>)``."""
+        try:
+            return ("finished", "") if self.load(spec) is not None else ("to run", "")
+        except DamagedPointError as err:
+            return "to run", str(err)
 
     def save(self, output: PointOutput) -> Path:
         """Write the point's files, then its result file (each atomically; the result file last, so a
@@ -52,3 +77,59 @@ class PointStore:
             f' "files": {json.dumps(sorted(output.files))},\n "records": [\n{records}\n ]\n}}\n'
         )
         return write_text_atomic(self.path(output.spec), text)
+
+
+def _problem(spec: PointSpec, data: Any, out_dir: Path) -> str:
+    """What is wrong with a point file's content ("" if nothing)."""
+    if not isinstance(data, dict):
+        return f"expected a JSON object, got {type(data).__name__}"
+    missing = sorted({"spec", "seconds", "files", "records"} - set(data))
+    if missing:
+        return f"missing key(s) {missing}"
+    if data["spec"] != spec.identity():
+        return "it does not hold the point it is named after (another point, or edited)"
+    if not _is_number(data["seconds"]):
+        return f"seconds={data['seconds']!r} is not a number"
+    files, records = data["files"], data["records"]
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        return "files must be a list of paths"
+    gone = [f for f in files if not (out_dir / f).is_file()]
+    if gone:
+        return f"{len(gone)} file(s) it produced are missing, e.g. {gone[0]}"
+    if not isinstance(records, list):
+        return f"records must be a list, got {type(records).__name__}"
+    for i, r in enumerate(records):
+        bad = _record_problem(r)
+        if bad:
+            return f"record {i}: {bad}"
+    counts = {p: sum(r["protocol"] == p for r in records) for p in PROTOCOLS}
+    expected = spec.expected_records()
+    if counts != expected:
+        return f"it holds {counts} records per protocol, expected {expected}"
+    return ""
+
+
+def _record_problem(record: Any) -> str:
+    if not isinstance(record, Mapping):
+        return f"expected an object, got {type(record).__name__}"
+    if set(record) != set(POINT_RECORD_FIELDS):
+        return f"fields {sorted(record)} differ from {list(POINT_RECORD_FIELDS)}"
+    if record["protocol"] not in PROTOCOLS:
+        return f"protocol={record['protocol']!r} is not one of {list(PROTOCOLS)}"
+    for key in POINT_RECORD_FIELDS:
+        value = record[key]
+        if key in _TEXT_FIELDS:
+            ok = isinstance(value, str)
+        elif key == "train_seed":
+            ok = value is None or (isinstance(value, int) and not isinstance(value, bool))
+        elif key in _INT_FIELDS:
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        else:
+            ok = _is_number(value)
+        if not ok:
+            return f"{key}={value!r} has the wrong type"
+    return ""
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)

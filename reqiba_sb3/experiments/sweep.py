@@ -6,16 +6,13 @@ every baseline on the same episodes, write CSV, Markdown and PNG plots; resumabl
 run resumes where it stopped) and writes each sweep's outputs (:func:`write_sweep_outputs`). The
 pieces, one module each:
 
-- :mod:`~reqiba_sb3.experiments.definitions`: the sweeps (:data:`SWEEPS`), scheme labels, protocols;
-- :mod:`~reqiba_sb3.experiments.settings`: :class:`SweepSettings` (budgets and schemes);
+- :mod:`~reqiba_sb3.experiments.definitions`: the sweeps (:data:`SWEEPS`), protocols;
+- :mod:`~reqiba_sb3.experiments.settings`: :class:`SweepSettings` (budgets, learned variants, schemes);
 - :mod:`~reqiba_sb3.experiments.points`: the points (kinds ``train``, ``baselines_online``,
   ``baselines_heldout``), their planning and computation;
 - :mod:`~reqiba_sb3.experiments.store`: :class:`PointStore`, the point files;
-- :mod:`~reqiba_sb3.experiments.aggregation`: the per-value metrics, :data:`ROW_COLUMNS`;
+- :mod:`~reqiba_sb3.experiments.aggregation`: the per-value rows, :data:`SWEEP_COLUMNS`;
 - :mod:`~reqiba_sb3.experiments.plots`: the PNG plots.
-
-The public names this module defined before it was split into them are still importable from here
-(``X as X`` imports re-export those it does not use itself).
 """
 
 from __future__ import annotations
@@ -28,27 +25,23 @@ from pathlib import Path
 from typing import Any
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.evaluation.schemes import scheme_label
 from reqiba_sb3.evaluation.tables import fmt, markdown_table, write_csv_atomic
-from reqiba_sb3.experiments.aggregation import ROW_COLUMNS, aggregate_value
+from reqiba_sb3.experiments.aggregation import SWEEP_COLUMNS, aggregate_value
 from reqiba_sb3.experiments.backends import Backend, make_backend
-from reqiba_sb3.experiments.definitions import LEARNED_SCHEMES as LEARNED_SCHEMES
 from reqiba_sb3.experiments.definitions import (
     NORMALISED_METRICS,
     PROTOCOLS,
-    SCHEME_LABELS,
     SWEEPS,
     SweepDefinition,
     format_value,
     get_sweep,
     sweep_values,
 )
-from reqiba_sb3.experiments.points import RECORD_FIELDS as RECORD_FIELDS
-from reqiba_sb3.experiments.points import PointOptions, PointSpec, plan_points, run_point_task
-from reqiba_sb3.experiments.points import run_point as run_point
-from reqiba_sb3.experiments.points import training_episodes as training_episodes
+from reqiba_sb3.experiments.points import PointOptions, PointOutput, PointSpec, plan_points, run_point_task
 from reqiba_sb3.experiments.settings import SweepSettings
-from reqiba_sb3.experiments.store import PointStore
-from reqiba_sb3.files import write_text_atomic
+from reqiba_sb3.experiments.store import DamagedPointError, PointStore
+from reqiba_sb3.files import remove_stale_temporaries, write_text_atomic
 
 
 @dataclass
@@ -57,7 +50,7 @@ class SweepResult:
 
     :param definition: the sweep.
     :param values: the values run.
-    :param rows: :data:`ROW_COLUMNS` dicts (value x protocol x scheme).
+    :param rows: :data:`SWEEP_COLUMNS` dicts (value x protocol x scheme).
     :param paths: kind ("csv", "markdown", "throughput_png", "handovers_png") -> written file.
     """
 
@@ -104,7 +97,9 @@ def run_sweeps(
     """Run sweeps (their points deduplicated and run together), then write their tables and plots.
 
     Finished points (``<out_dir>/points/...``) are loaded, not recomputed; each new point is saved
-    as soon as it finishes, so an interrupted run resumes where it stopped.
+    as soon as it finishes, so an interrupted run resumes where it stopped. A damaged point file
+    (:class:`~reqiba_sb3.experiments.store.DamagedPointError`) is logged in one line and recomputed;
+    temporary files that killed runs left in ``out_dir`` are removed first.
 
     :param names: sweep names (keys of :data:`SWEEPS`).
     :param values: sweep name -> values (default: each definition's).
@@ -132,8 +127,8 @@ def run_sweeps(
         raise ValueError(
             f"reference={reference!r} is invalid: allowed 'closest' or a scheme of {list(settings.schemes or ())}"
         )
-    if not settings.variants and not settings.schemes:
-        raise ValueError("nothing to run: variants and schemes are both empty (give at least one of them)")
+    if not settings.learned and not settings.schemes:
+        raise ValueError("nothing to run: interference and schemes are both empty (give at least one of them)")
     if plot_protocol == "heldout" and settings.eval_episodes == 0:
         raise ValueError("plot_protocol='heldout' needs eval_episodes >= 1")
     unknown = sorted(set(values or {}) - set(names))
@@ -151,8 +146,18 @@ def run_sweeps(
         vals = sweep_values(d, (values or {}).get(d.name), settings.base)
         plan[d.name] = [(v, plan_points(settings.base.replace(**{d.field: v}), settings)) for v in vals]
     unique = {s.name: s for per in plan.values() for _, specs in per for s in specs}
+    for path in remove_stale_temporaries(out_dir):
+        log(f"removed {path}, left by an interrupted run")
     store = PointStore(out_dir)
-    finished = {n: out for n, s in unique.items() if (out := store.load(s)) is not None}
+    finished: dict[str, PointOutput] = {}
+    for name, spec in unique.items():
+        try:
+            out = store.load(spec)
+        except DamagedPointError as err:
+            log(f"warning: {err}: recomputing it")
+            continue
+        if out is not None:
+            finished[name] = out
     pending = [s for n, s in unique.items() if n not in finished]
     if finished:
         log(f"skipping {len(finished)} finished point(s):\n" + "\n".join(f"  {n}" for n in sorted(finished)))
@@ -198,7 +203,7 @@ def run_sweeps(
         rows = []
         for v, specs in plan[d.name]:
             recs = [r for s in specs for r in finished[s.name].records]
-            for row in aggregate_value(recs, reference, settings.online_episodes):
+            for row in aggregate_value(recs, reference, settings.online_episodes, settings.base.candidate_rule):
                 rows.append({"sweep": d.name, "parameter": d.field, "value": v, **row})
         results.append(
             write_sweep_outputs(
@@ -221,7 +226,7 @@ def write_sweep_outputs(
     """Write ``<sweep>.csv``, ``<sweep>.md`` and (if ``plot``) ``<sweep>_throughput.png`` and
     ``<sweep>_handovers.png`` into ``out_dir``."""
     out = Path(out_dir)
-    paths = {"csv": write_csv_atomic(out / f"{definition.name}.csv", rows, ROW_COLUMNS)}
+    paths = {"csv": write_csv_atomic(out / f"{definition.name}.csv", rows, SWEEP_COLUMNS)}
     text = [f"# Sweep {definition.name}: {definition.label} ({definition.figures})\n"]
     for prot in PROTOCOLS:
         if any(r["protocol"] == prot for r in rows):
@@ -257,7 +262,7 @@ def sweep_markdown(
         ("handovers per minute", "handover_rate_per_min_mean", 2),
     ):
         body = [
-            [SCHEME_LABELS.get(s, s), *(fmt(cell[(s, v)][column], digits) if (s, v) in cell else "-" for v in values)]
+            [scheme_label(s), *(fmt(cell[(s, v)][column], digits) if (s, v) in cell else "-" for v in values)]
             for s in schemes
         ]
         out.append(

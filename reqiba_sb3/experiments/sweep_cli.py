@@ -19,9 +19,20 @@ import time
 from pathlib import Path
 
 from reqiba_sb3.cli_args import add_config_arguments, config_from_args
+from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
+from reqiba_sb3.evaluation.schemes import scheme_ids
 from reqiba_sb3.experiments.backends import BACKENDS
-from reqiba_sb3.experiments.sweep import NORMALISED_METRICS, PROTOCOLS, SWEEPS
+from reqiba_sb3.experiments.definitions import NORMALISED_METRICS, PROTOCOLS, SWEEPS
+from reqiba_sb3.experiments.settings import default_learned
+from reqiba_sb3.training.presets import PRESETS
+from reqiba_sb3.variants import INTERFERENCE_MODES
+
+#: ``--interference`` values: a mode (trained under the scenario's candidate rule) or ``MODE:RULE``.
+INTERFERENCE_CHOICES: tuple[str, ...] = (
+    *INTERFERENCE_MODES,
+    *(f"{mode}:{rule}" for rule in CANDIDATE_RULES for mode in INTERFERENCE_MODES),
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--list", action="store_true", help="list the sweeps and their default values, then exit")
     parser.add_argument("--values", type=float, nargs="+", default=None, help="values of the swept field (one sweep)")
     budget = parser.add_argument_group("budget")
-    budget.add_argument("--preset", choices=["paper", "fast"], default="paper", help="training preset (default paper)")
+    budget.add_argument("--preset", choices=list(PRESETS), default="paper", help="training preset (default paper)")
     budget.add_argument("--episodes", type=int, default=None, help="training episodes per point (default: preset's)")
     budget.add_argument(
         "--last-k", type=int, default=None, help="online protocol: mean over the last K training episodes (default 3/4)"
@@ -39,9 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     budget.add_argument("--eval-episodes", type=int, default=100, help="held-out episodes per value (0: none)")
     budget.add_argument("--eval-seed", type=int, default=DEFAULT_SEED, help=f"first held-out seed ({DEFAULT_SEED})")
     budget.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
+    default = " ".join(mode if rule == "paper" else f"{mode}:{rule}" for mode, rule in default_learned())
     budget.add_argument(
-        "--variants", nargs="*", choices=["ipnn", "none", "raw"], default=["ipnn", "none", "raw"],
-        help="trained variants (default: all three; none given: baselines only)",
+        "--interference", nargs="*", choices=INTERFERENCE_CHOICES, default=None, metavar="MODE[:RULE]",
+        help=f"learned variants: an interference mode ({', '.join(INTERFERENCE_MODES)}) trained under the scenario's "
+        f"candidate_rule, or MODE:RULE to train under another rule ({', '.join(CANDIDATE_RULES)}) (default: {default}, "
+        "the scenario's rule for the bare modes; none given: baselines only)",
     )
     budget.add_argument(
         "--schemes", nargs="*", default=None, metavar="NAME", help="baselines (default: every available one)"
@@ -65,9 +79,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     out.add_argument("--plot-protocol", choices=PROTOCOLS, default="online", help="protocol plotted (default online)")
     out.add_argument(
-        "--plot-schemes", nargs="+", default=None, metavar="NAME",
-        help="schemes drawn in the plots: ddqn_ipnn, ddqn_none, ddqn_raw and baseline names (default: all but random "
-        "and optimum_candidates)",
+        "--plot-schemes", nargs="+", default=None, choices=scheme_ids(), metavar="NAME",
+        help=f"schemes drawn in the plots, of {', '.join(scheme_ids())} (default: the paper's schemes, REQIBA over "
+        "predicted-SINR candidates, ipnn_sinr, genie_greedy and optimum)",
     )
     out.add_argument("--no-plots", action="store_true", help="no PNG plots")
     add_config_arguments(parser)
@@ -75,7 +89,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.cli_args import parse_assignments
-    from reqiba_sb3.experiments.sweep import PointStore, SweepSettings, plan_points, run_sweeps, sweep_values
+    from reqiba_sb3.experiments.definitions import sweep_values
+    from reqiba_sb3.experiments.points import plan_points
+    from reqiba_sb3.experiments.settings import SweepSettings
+    from reqiba_sb3.experiments.store import PointStore
+    from reqiba_sb3.experiments.sweep import run_sweeps
 
     if args.list:
         for d in SWEEPS.values():
@@ -98,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         eval_seed=args.eval_seed,
         seeds=tuple(args.seeds),
-        variants=tuple(args.variants),
+        interference=None if args.interference is None else tuple(_learned(v) for v in args.interference),
         schemes=None if args.schemes is None else tuple(args.schemes),
         overrides=parse_assignments(args.hyperparams, "--hyperparams"),
         prior_weights=None if args.prior_weights is None else str(args.prior_weights),
@@ -116,8 +134,8 @@ def run(args: argparse.Namespace) -> int:
                 for spec in plan_points(settings.base.replace(**{d.field: v}), settings):
                     if spec.name not in seen:
                         seen.add(spec.name)
-                        state = "finished" if store.path(spec).is_file() else "to run"
-                        print(f"{state:9s} {spec.name}")
+                        state, damage = store.state(spec)
+                        print(f"{state:9s} {spec.name}" + (f"  ({damage})" if damage else ""))
         return 0
     start = time.perf_counter()
     report = run_sweeps(
@@ -143,3 +161,9 @@ def run(args: argparse.Namespace) -> int:
         f"\n{len(report.ran)} point(s) computed, {len(report.skipped)} reused, in {time.perf_counter() - start:.1f} s"
     )
     return 0
+
+
+def _learned(value: str) -> str | tuple[str, str]:
+    """``MODE`` -> ``MODE`` (the scenario's rule); ``MODE:RULE`` -> ``(MODE, RULE)``."""
+    mode, sep, rule = value.partition(":")
+    return (mode, rule) if sep else mode
