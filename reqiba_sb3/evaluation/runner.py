@@ -33,7 +33,8 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.evaluation.metrics import EpisodeMetrics, episode_metrics
 from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
-from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic, write_text_atomic
+from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
+from reqiba_sb3.files import write_text_atomic
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 
 #: The fields of :class:`~reqiba_sb3.evaluation.metrics.EpisodeMetrics` (one episode's totals).
