@@ -5,8 +5,8 @@ through :func:`atomic_path`: it writes to a temporary file next to the target, w
 the target's extension (``np.savez`` and ``model.save`` append one otherwise), then
 ``os.replace``-s it onto the target. A run killed while writing (SIGKILL, power loss) leaves only
 that temporary file, named ``.<target>.<pid>-<8 hex digits>.tmp<suffix>``;
-:func:`remove_stale_temporaries` removes those whose writing process is gone (``reqiba sweep`` calls
-it on its output directory before it writes anything).
+:func:`remove_stale_temporaries` removes those whose writing process is gone (``reqiba sweep`` and
+``reqiba evaluate`` call it on their output directory before they write into it).
 """
 
 from __future__ import annotations
@@ -58,20 +58,21 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8", newline=""))
 
 
-def remove_stale_temporaries(directory: str | os.PathLike[str]) -> list[Path]:
-    """Remove the temporary files of :func:`atomic_path` under ``directory`` (recursively) whose writing
-    process no longer runs, i.e. those a killed run left behind.
+def remove_stale_temporaries(directory: str | os.PathLike[str], recursive: bool = True) -> list[Path]:
+    """Remove the temporary files of :func:`atomic_path` in ``directory`` whose writing process no longer
+    runs, i.e. those a killed run left behind.
 
     Files of running processes (including this one) are kept, so a concurrent writer is never disturbed.
 
     :param directory: the directory to clean (nothing happens if it does not exist).
+    :param recursive: also clean its subdirectories.
     :return: the removed files.
     """
     root = Path(directory)
     if not root.is_dir():
         return []
     removed = []
-    for candidate in root.rglob(".*.tmp*"):
+    for candidate in (root.rglob if recursive else root.glob)(".*.tmp*"):
         match = _TEMP_NAME.match(candidate.name)
         if not match or (match["suffix"] or "") != Path(match["target"]).suffix or not candidate.is_file():
             continue

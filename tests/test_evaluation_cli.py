@@ -93,3 +93,26 @@ def test_evaluate_errors(tmp_path) -> None:
         main([*base, "--schemes", "closest", "--env", "uav_height_m"])
     with pytest.raises(ValueError, match="--episodes=0"):
         main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir", str(tmp_path)])
+
+
+KILLED_WRITER = """
+import os, signal, sys
+from reqiba_sb3.files import atomic_path
+with atomic_path(sys.argv[1]) as tmp:
+    tmp.write_text("scheme,episodes\\nclos")
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_evaluate_removes_what_a_killed_run_left(tmp_path) -> None:
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "res"
+    killed = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(out / "summary.csv")], check=False)
+    assert killed.returncode == -signal.SIGKILL
+    assert len([p for p in out.iterdir() if p.name.startswith(".summary.csv.")]) == 1  # the kill's leftover
+    assert main(["evaluate", "--schemes", "closest", "--episodes", "1", "--no-optimum", "--out-dir", str(out),
+                 *FAST]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["episodes.csv", "summary.csv", "summary.md"]

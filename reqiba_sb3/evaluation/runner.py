@@ -34,7 +34,7 @@ from reqiba_sb3.evaluation.metrics import EpisodeMetrics, episode_metrics
 from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
-from reqiba_sb3.files import write_text_atomic
+from reqiba_sb3.files import remove_stale_temporaries, write_text_atomic
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 
 #: The fields of :class:`~reqiba_sb3.evaluation.metrics.EpisodeMetrics` (one episode's totals).
@@ -96,11 +96,13 @@ class EvaluationResult:
         return summary_markdown(self.rows)
 
     def write(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
-        """Write ``summary.csv``, ``summary.md`` and ``episodes.csv`` into ``out_dir`` (atomically).
+        """Write ``summary.csv``, ``summary.md`` and ``episodes.csv`` into ``out_dir`` (atomically; temporary
+        files that killed runs left there are removed first).
 
         :return: kind ("summary_csv", "summary_md", "episodes_csv") -> path.
         """
         out = Path(out_dir)
+        remove_stale_temporaries(out, recursive=False)  # left by a run killed while writing here
         return {
             "summary_csv": write_csv_atomic(out / "summary.csv", self.rows, SUMMARY_COLUMNS),
             "summary_md": write_text_atomic(out / "summary.md", self.to_markdown()),
