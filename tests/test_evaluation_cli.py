@@ -9,7 +9,7 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.cli import main
-from reqiba_sb3.evaluation import RECORD_COLUMNS, ROW_COLUMNS, evaluate_schemes
+from reqiba_sb3.evaluation import EPISODE_COLUMNS, SUMMARY_COLUMNS, evaluate_schemes
 
 FAST = ["--episode-steps", "20", "--area-m", "3000", "--n-interferers", "30", "--no-progress"]
 
@@ -26,13 +26,13 @@ def test_evaluate_writes_tables(tmp_path, capsys) -> None:
     assert main(args) == 0
     printed = capsys.readouterr().out
     summary = read_csv(out / "summary.csv")
-    assert list(summary[0]) == list(ROW_COLUMNS)
+    assert list(summary[0]) == list(SUMMARY_COLUMNS)
     assert [r["scheme"] for r in summary] == ["closest", "random", "optimum"]
     assert all(r["episodes"] == "3" for r in summary)
     assert float(summary[0]["normalised_throughput_mean"]) == 1.0
     assert float(summary[2]["fraction_of_optimum_mean"]) == 1.0
     episodes = read_csv(out / "episodes.csv")
-    assert list(episodes[0]) == list(RECORD_COLUMNS) and len(episodes) == 9
+    assert list(episodes[0]) == list(EPISODE_COLUMNS) and len(episodes) == 9
     assert sorted({int(r["seed"]) for r in episodes}) == [40, 41, 42]
     md = (out / "summary.md").read_text()
     assert md.splitlines()[0].startswith("| scheme") and "| optimum" in md and md in printed
@@ -93,3 +93,26 @@ def test_evaluate_errors(tmp_path) -> None:
         main([*base, "--schemes", "closest", "--env", "uav_height_m"])
     with pytest.raises(ValueError, match="--episodes=0"):
         main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir", str(tmp_path)])
+
+
+KILLED_WRITER = """
+import os, signal, sys
+from reqiba_sb3.files import atomic_path
+with atomic_path(sys.argv[1]) as tmp:
+    tmp.write_text("scheme,episodes\\nclos")
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_evaluate_removes_what_a_killed_run_left(tmp_path) -> None:
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "res"
+    killed = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(out / "summary.csv")], check=False)
+    assert killed.returncode == -signal.SIGKILL
+    assert len([p for p in out.iterdir() if p.name.startswith(".summary.csv.")]) == 1  # the kill's leftover
+    assert main(["evaluate", "--schemes", "closest", "--episodes", "1", "--no-optimum", "--out-dir", str(out),
+                 *FAST]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["episodes.csv", "summary.csv", "summary.md"]
