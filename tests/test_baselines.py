@@ -23,7 +23,6 @@ from reqiba_sb3.baselines import (
     available_baselines,
     make_baseline,
     make_env,
-    observation_batch,
     rollout_slots,
 )
 from reqiba_sb3.envs import Scenario
@@ -144,9 +143,14 @@ def test_random_is_seeded_per_scheme_and_episode(random_episodes: list[Episode])
 
 def test_slot_schemes_agree_with_the_env_when_stepped(random_episodes: list[Episode]) -> None:
     for ep in random_episodes:
-        for scheme in (Closest(), OmniSinr(), GenieGreedy(), RandomAssociation(seed=1)):
+        for scheme in (GenieGreedy(), RandomAssociation(seed=1)):
             slots = scheme.select_slots(ep)
             rollout = rollout_slots(ep, slots)
+            assert np.array_equal(rollout.bs_ids, scheme.associate(ep))
+        # Under the paper's candidate rule, closest and strongest BS are the slots 0 and zeta/2.
+        half = ep.config.n_candidates // 2
+        for scheme, slot in ((Closest(), 0), (OmniSinr(), half)):
+            rollout = rollout_slots(ep, np.full(ep.n_steps, slot))
             assert np.array_equal(rollout.bs_ids, scheme.associate(ep))
 
 
@@ -168,7 +172,7 @@ def test_genie_greedy_has_the_best_candidate_sinr(random_episodes: list[Episode]
 
 def test_observation_batch_equals_the_env_observations(random_episodes: list[Episode]) -> None:
     ep = random_episodes[0]
-    batch = observation_batch(ep.scenario)
+    batch = ep.observations
     obs, _ = ep.reset()
     for t in range(ep.n_steps):
         for key, value in batch.items():
@@ -204,7 +208,7 @@ def test_registry() -> None:
         make_baseline("nearest")
     slot_based = {n for n, c in BASELINES.items() if c.uses_candidates}
     assert slot_based == {
-        "closest", "omni_sinr", "ipnn_only", "prior_supervised", "random", "genie_greedy", "optimum_candidates"
+        "ipnn_only", "prior_supervised", "random", "genie_greedy", "optimum_candidates"
     }
     assert all(issubclass(BASELINES[n], SlotScheme) for n in slot_based - {"optimum_candidates"})
     assert set(available_baselines()) <= set(BASELINES)

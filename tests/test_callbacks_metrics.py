@@ -77,7 +77,7 @@ class EpisodeRecorder(gym.Wrapper):
         tp = float(sum(self._rewards))
         return {
             "throughput": tp,
-            "rate": float(sum(i["throughput"] for i in self._infos)),
+            "rate": float(sum(i["rate"] for i in self._infos)),
             "handovers": handovers,
             "handover_rate_per_min": handovers / minutes,
             "mean_sinr_db": float(np.mean([i["sinr_db"] for i in self._infos])),

@@ -78,7 +78,7 @@ def test_episode_length_final_flag_and_summary() -> None:
     summary = infos[-1][EPISODE_INFO_KEY]
     assert all(EPISODE_INFO_KEY not in i for i in infos[:-1])
     assert summary["throughput"] == pytest.approx(sum(rewards))
-    assert summary["rate"] == pytest.approx(sum(i["throughput"] for i in infos[1:]))
+    assert summary["rate"] == pytest.approx(sum(i["rate"] for i in infos[1:]))
     assert summary["handovers"] == sum(i["handover"] for i in infos[1:])
     assert summary["handover_rate_per_min"] == pytest.approx(60 * summary["handovers"] / 20.0)
     assert summary["normalised_throughput"] == pytest.approx(summary["throughput"] / summary["closest_throughput"])
@@ -101,7 +101,7 @@ def test_reward_handover_and_serving_flag_follow_the_definitions() -> None:
         assert info["bs_id"] == cand[slot]
         assert info["handover"] == (cand[slot] != previous)
         assert reward == pytest.approx(expected_rate * (0.25 if info["handover"] else 1.0))
-        assert info["sinr_db"] == pytest.approx(10 * np.log10(2 ** info["throughput"] - 1), rel=1e-9)
+        assert info["sinr_db"] == pytest.approx(10 * np.log10(2 ** info["rate"] - 1), rel=1e-9)
         previous = cand[slot]
     assert terminated
 

@@ -58,8 +58,8 @@ def test_metrics_equal_the_env_summary_for_stepped_schemes(tau: float) -> None:
         policy = StrongestUnlessServing().rollout(ep)
         handovers += policy.summary["handovers"]
         assert_same_as_env(episode_metrics(ep.scenario, policy.bs_ids, ep.initial_bs).to_dict(), policy.summary)
-        for name in ("omni_sinr", "random", "genie_greedy"):
-            slots = make_baseline(name).select_slots(ep)
+        strongest_slot = np.full(ep.n_steps, cfg.n_candidates // 2)  # omni_sinr under the paper's rule
+        for slots in (strongest_slot, *(make_baseline(n).select_slots(ep) for n in ("random", "genie_greedy"))):
             rollout = rollout_slots(ep, slots)
             assert_same_as_env(episode_metrics(ep.scenario, rollout.bs_ids, ep.initial_bs).to_dict(), rollout.summary)
             assert float(np.sum(rollout.rewards)) == pytest.approx(rollout.summary["throughput"])

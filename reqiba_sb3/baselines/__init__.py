@@ -39,7 +39,6 @@ from reqiba_sb3.baselines.base import (
 from reqiba_sb3.baselines.genie import GenieGreedy
 from reqiba_sb3.baselines.heuristics import AngleAlignment, Closest, MeanDistance, OmniSinr, RandomAssociation
 from reqiba_sb3.baselines.ipnn_only import IpnnOnly
-from reqiba_sb3.baselines.observations import observation_batch
 from reqiba_sb3.baselines.optimal import CandidateOptimum, Optimum, optimal_association, sequence_value
 from reqiba_sb3.baselines.prior_supervised import PriorSupervised
 
@@ -100,7 +99,6 @@ __all__ = [
     "available_baselines",
     "make_baseline",
     "make_env",
-    "observation_batch",
     "optimal_association",
     "rollout_slots",
     "sequence_value",

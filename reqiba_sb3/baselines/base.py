@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.envs import EPISODE_INFO_KEY, ReqibaEnv, Scenario
+from reqiba_sb3.envs import EPISODE_INFO_KEY, EpisodeObservations, ReqibaEnv, Scenario, channel
 
 IntArray = NDArray[np.intp]
 FloatArray = NDArray[np.float64]
@@ -111,15 +111,13 @@ class Episode:
     @cached_property
     def rates(self) -> FloatArray:
         """Penalty-free rate log2(1 + directional SINR) of every BS at every step, shape (T, N) (bit/s/Hz)."""
-        return np.log2(1.0 + self.scenario.directional_sinr())
+        return channel.rate(self.scenario.directional_sinr())
 
     @cached_property
     def observations(self) -> dict[str, np.ndarray]:
-        """The association-independent observation arrays of every step (see
-        :func:`reqiba_sb3.baselines.observations.observation_batch`)."""
-        from reqiba_sb3.baselines.observations import observation_batch
-
-        return observation_batch(self.scenario)
+        """The association-independent observation arrays of every step, leading axis T (see
+        :meth:`reqiba_sb3.envs.EpisodeObservations.batch`: the env's observations without ``serving``)."""
+        return EpisodeObservations.build(self.scenario).batch()
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """The paper's heuristic association schemes (Section VII) and a seeded random scheme.
 
-- :class:`Closest`: the closest BS at every step (candidate slot 0).
-- :class:`OmniSinr`: the candidate with the highest omni-directional SINR at every step (the
-  ground-user rule). The omni SINR ``p_i / (sum_j p_j - p_i + sigma^2)`` increases with ``p_i``, so
-  this is always the strongest BS (slot zeta/2).
+- :class:`Closest`: the closest BS at every step (candidate slot 0 under the paper's candidate rule).
+- :class:`OmniSinr`: the BS with the highest omni-directional SINR at every step (the ground-user
+  rule). The omni SINR ``p_i / (sum_j p_j - p_i + sigma^2)`` increases with ``p_i``, so this is
+  always the strongest BS (candidate slot zeta/2 under the paper's rule).
 - :class:`MeanDistance`: one BS for the whole episode, the one with the shortest mean horizontal
   distance to the (known) trajectory, among all BSs.
 - :class:`AngleAlignment`: one BS for the whole episode, the one best aligned with the flight
@@ -25,24 +25,23 @@ from reqiba_sb3.envs import channel
 ANGLE_POOLS = ("initial_candidates", "all")
 
 
-class Closest(SlotScheme):
-    """Closest BS (by horizontal distance) at every step, whatever the current association."""
+class Closest(AssociationScheme):
+    """Closest BS (by horizontal distance) at every step, whatever the current association
+    (whatever the candidate rule: it is the reference of the normalised throughput)."""
 
     name: ClassVar[str] = "closest"
 
-    def select_slots(self, episode: Episode) -> IntArray:
-        return np.zeros(episode.n_steps, dtype=np.intp)
+    def associate(self, episode: Episode) -> IntArray:
+        return np.array(episode.scenario.closest_ids, dtype=np.intp)
 
 
-class OmniSinr(SlotScheme):
-    """Candidate with the highest omni-directional SINR at every step (first slot on ties)."""
+class OmniSinr(AssociationScheme):
+    """BS with the highest omni-directional SINR (the strongest BS) at every step (lowest id on ties)."""
 
     name: ClassVar[str] = "omni_sinr"
 
-    def select_slots(self, episode: Episode) -> IntArray:
-        sc = episode.scenario
-        omni = np.take_along_axis(sc.omni_sinr, sc.candidate_ids, axis=1)
-        return np.argmax(omni, axis=1)
+    def associate(self, episode: Episode) -> IntArray:
+        return np.argmax(episode.scenario.omni_sinr, axis=1).astype(np.intp)
 
 
 class MeanDistance(AssociationScheme):

@@ -110,6 +110,20 @@ def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
     return (np.asarray(angle_rad, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def angular_separation(bearing_a_rad: ArrayLike, bearing_b_rad: ArrayLike) -> FloatArray:
+    """Absolute angle between two bearings, ``|wrap(a - b)|`` in [0, pi] (rad).
+
+    For bearings in [-pi, pi] (as ``arctan2`` gives) the difference lies in [-2 pi, 2 pi] and the
+    separation is ``min(|d|, 2 pi - |d|)``: the same value as :func:`wrap_angle` without its
+    floating-point modulo (which dominated the cost of illuminating every BS).
+
+    :param bearing_a_rad: bearings in [-pi, pi] (rad), broadcast with ``bearing_b_rad``.
+    :param bearing_b_rad: bearings in [-pi, pi] (rad).
+    """
+    d = np.abs(np.subtract(bearing_a_rad, bearing_b_rad, dtype=np.float64))
+    return np.minimum(d, 2.0 * np.pi - d)
+
+
 def illuminated_mask(
     serving: ArrayLike,
     horizontal_m: FloatArray,
@@ -120,7 +134,7 @@ def illuminated_mask(
     """Which BSs lie in the ring sector W_s illuminated when the UAV points at BS ``s``.
 
     The sector has angular half-width w/2 about the bearing to s and radii ``u <= r <= v``
-    (:func:`ring_radii`). The serving BS itself is excluded.
+    (:func:`ring_radii`). The serving BS itself is excluded. Bearings are in [-pi, pi].
 
     :param serving: BS index s, shape ``S`` (any leading shape), indexing the last axis below.
     :param horizontal_m: horizontal distances of all N BSs, shape ``S + (N,)`` or ``(N,)`` (m).
@@ -135,21 +149,30 @@ def illuminated_mask(
     r_s = np.take_along_axis(r, s[..., None], axis=-1)
     b_s = np.take_along_axis(b, s[..., None], axis=-1)
     u, v = ring_radii(elevation_rad(r_s, height_difference_m), height_difference_m, beamwidth_rad)
-    inside = (r >= u) & (r <= v) & (np.abs(wrap_angle(b - b_s)) <= beamwidth_rad / 2.0)
+    inside = (r >= u) & (r <= v) & (angular_separation(b, b_s) <= beamwidth_rad / 2.0)
     not_self = np.arange(r.shape[-1]) != s[..., None]
     return inside & not_self
 
 
-def throughput(sinr: ArrayLike) -> FloatArray:
-    """Shannon spectral efficiency log2(1 + SINR) (bit/s/Hz)."""
+def directional_sinr(
+    serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig
+) -> FloatArray:
+    """SINR through the UAV's directional antenna, ``eta*p_s / (eta*I + sigma^2)`` (linear).
+
+    :param serving_power_w: omni-equivalent received power of the serving BS, p_s (W).
+    :param interference_w: omni-equivalent power summed over the illuminated interferers, I (W),
+        broadcast with ``serving_power_w``.
+    :param config: supplies the beamwidth (for eta) and the noise power sigma^2.
+    """
+    eta = uav_antenna_gain(config.beamwidth_rad)
+    return eta * np.asarray(serving_power_w, dtype=np.float64) / (eta * np.asarray(interference_w) + config.noise_w)
+
+
+def rate(sinr: ArrayLike) -> FloatArray:
+    """Rate of a link: Shannon spectral efficiency log2(1 + SINR) (bit/s/Hz), without handover penalty."""
     return np.log2(1.0 + np.asarray(sinr, dtype=np.float64))
 
 
 def to_dbm(power_w: ArrayLike) -> FloatArray:
     """Watts to dBm."""
     return 10.0 * np.log10(np.asarray(power_w, dtype=np.float64)) + 30.0
-
-
-def to_db(ratio: ArrayLike) -> FloatArray:
-    """Linear ratio to dB."""
-    return 10.0 * np.log10(np.asarray(ratio, dtype=np.float64))

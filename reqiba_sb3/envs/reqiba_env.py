@@ -12,10 +12,9 @@ from gymnasium import spaces
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.observations import POWER_FLOOR_DBM, EpisodeObservations, StepCandidates
 from reqiba_sb3.envs.scenario import Scenario
 
-#: Powers are reported in dBm with this floor: the BS array pattern has exact nulls (0 W).
-POWER_FLOOR_DBM = -250.0
 #: ``info`` key holding the episode summary on the last step.
 EPISODE_INFO_KEY = "reqiba_episode"
 
@@ -29,10 +28,15 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     omni antenna and communicates through a steerable directional antenna pointed at its serving
     BS; only the BSs in the illuminated ring sector interfere.
 
-    **Action space** ``Discrete(zeta)``: the candidate slot to associate with for this step.
-    Slots ``0..zeta/2-1`` are the zeta/2 closest BSs (by horizontal distance, closest first),
-    slots ``zeta/2..zeta-1`` the zeta/2 strongest by omni received power (strongest first). A BS
-    can fill a slot in both halves (duplicates kept, as in the paper).
+    **Action space** ``Discrete(zeta)``: the candidate slot to associate with for this step. The
+    candidates follow ``candidate_rule``:
+
+    - ``"paper"`` (default): slots ``0..zeta/2-1`` are the zeta/2 closest BSs (by horizontal
+      distance, closest first), slots ``zeta/2..zeta-1`` the zeta/2 strongest by omni received
+      power (strongest first). A BS can fill a slot in both halves (duplicates kept, as in the paper).
+    - ``"predicted_sinr"`` (ours, SPEC section 8): the zeta BSs with the highest directional SINR
+      predicted with the IPNN (``ipnn_weights``), best first, no duplicates; the serving BS always
+      keeps a slot: when it is not among them it takes the last one.
 
     **Observation space** ``Dict`` of float32 arrays:
 
@@ -58,10 +62,12 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     flag is in the state); never truncated. The observation returned with ``terminated`` repeats
     the last decision's candidates with the updated association.
 
-    **Info** (every step): ``bs_id``, ``handover``, ``sinr_db`` and ``throughput`` of the link just
-    chosen, ``step`` (the index of the next decision), and for the candidates of the returned
+    **Info** (every step): ``bs_id``, ``handover``, ``sinr_db`` and ``rate`` (log2(1 + SINR),
+    bit/s/Hz, without the handover penalty: the reward is ``rate`` or ``tau * rate``) of the link
+    just chosen, ``step`` (the index of the next decision), and for the candidates of the returned
     observation: ``candidate_bs``, ``candidate_sinr`` (true directional SINR, linear),
-    ``candidate_distance_m`` and ``candidate_omni_sinr`` (linear). On the last step
+    ``candidate_distance_m`` and ``candidate_omni_sinr`` (linear), and under
+    ``candidate_rule="predicted_sinr"`` ``candidate_predicted_sinr`` (linear). On the last step
     ``info["reqiba_episode"]`` holds the episode summary (see :meth:`_episode_summary`).
 
     ``reset(options={"scenario": scenario})`` runs an episode on a given :class:`Scenario` (its
@@ -95,6 +101,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._serving = -1
         self._initial_bs = -1
         self._renderer: Any = None
+        self._episode: EpisodeObservations | None = None
+        self._current: StepCandidates | None = None  # candidates of the next decision (or the last one)
         self._totals = np.zeros(4)  # reward, penalty-free rate, handovers, sum of SINR dB
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -111,43 +119,46 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         elif not isinstance(scenario, Scenario) or scenario.config != self.config:
             raise ValueError("options['scenario'] must be a Scenario built with this env's config")
         self.scenario = scenario
-        self._prepare_episode(scenario)
+        self._episode = EpisodeObservations.build(scenario)
         mode = self.config.initial_association
         if mode == "random":
-            slot = int(self.np_random.integers(self.config.n_candidates))
+            self._initial_bs = int(scenario.candidate_ids[0, self.np_random.integers(self.config.n_candidates)])
+        elif mode == "closest":
+            self._initial_bs = int(scenario.closest_ids[0])
         else:
-            slot = 0 if mode == "closest" else self.config.n_candidates // 2
-        self._initial_bs = int(self._cand[0, slot])
+            self._initial_bs = int(scenario.power_order[0, 0])
         self._serving = self._initial_bs
         self._t = 0
         self._done = False
         self._totals[:] = 0.0
+        self._current = self._episode.step(0, self._serving)
         if self.render_mode == "human":
             self.render()
-        return self._observation(0), self._candidate_info(0)
+        return self._current.observation, dict(self._current.info)
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self._done:
             raise RuntimeError("step() called on a finished episode (or before reset()): call reset() first")
         slot = self._slot(action)
         t = self._t
-        bs = int(self._cand[t, slot])
+        current = self._current
+        bs = int(current.ids[slot])
         handover = bs != self._serving
-        sinr = float(self._cand_sinr[t, slot])
-        rate = math.log2(1.0 + sinr)
+        sinr = float(current.info["candidate_sinr"][slot])
+        rate = math.log2(1.0 + sinr)  # channel.rate, on a Python float
         sinr_db = 10.0 * math.log10(sinr) if sinr > 0 else -math.inf
         reward = rate * (self.config.handover_penalty if handover else 1.0)
         self._serving = bs
         self._totals += (reward, rate, float(handover), sinr_db)
         self._t = t + 1
         terminated = self._t >= self.config.episode_steps
-        obs_t = t if terminated else self._t
-        info = self._candidate_info(obs_t)
+        self._current = self._episode.step(t if terminated else self._t, self._serving)
+        info = dict(self._current.info)
         info.update(
             bs_id=bs,
             handover=bool(handover),
             sinr_db=sinr_db,
-            throughput=rate,
+            rate=rate,
             step=self._t,
         )
         if terminated:
@@ -155,7 +166,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
             info[EPISODE_INFO_KEY] = self._episode_summary()
         if self.render_mode == "human":
             self.render()
-        return self._observation(obs_t), float(reward), terminated, False, info
+        return self._current.observation, float(reward), terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -211,46 +222,6 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
             raise ValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
         return slot
 
-    def _prepare_episode(self, sc: Scenario) -> None:
-        """Precompute the float32 observation arrays of every step of the episode."""
-        cfg = self.config
-        self._cand = sc.candidate_ids
-        self._cand_sinr = sc.candidate_sinr
-        cand_power = np.take_along_axis(sc.omni_power_w, self._cand, axis=1)
-        with np.errstate(divide="ignore"):
-            self._power_dbm = np.maximum(channel.to_dbm(cand_power), POWER_FLOOR_DBM).astype(np.float32)
-        self._cand_dist = np.take_along_axis(sc.horizontal_m, self._cand, axis=1).astype(np.float32)
-        self._cand_los = np.take_along_axis(sc.los, self._cand, axis=1).astype(np.float32)
-        ids, mask = sc.interferer_ids
-        t_idx = np.arange(sc.n_steps)[:, None, None]
-        self._int_mask = mask.astype(np.float32)
-        self._int_dist = np.where(mask, sc.horizontal_m[t_idx, ids], 0.0).astype(np.float32)
-        self._int_los = (mask & sc.los[t_idx, ids]).astype(np.float32)
-        self._cand_omni_sinr = np.take_along_axis(sc.omni_sinr, self._cand, axis=1)
-        self._height = np.array([cfg.uav_height_m], dtype=np.float32)
-
-    def _observation(self, t: int) -> dict[str, np.ndarray]:
-        last = t == self.config.episode_steps - 1
-        return {
-            "height_m": self._height.copy(),
-            "signal_power_dbm": self._power_dbm[t].copy(),
-            "serving": (self._cand[t] == self._serving).astype(np.float32),
-            "candidate_distance_m": self._cand_dist[t].copy(),
-            "candidate_los": self._cand_los[t].copy(),
-            "interferer_distance_m": self._int_dist[t].copy(),
-            "interferer_los": self._int_los[t].copy(),
-            "interferer_mask": self._int_mask[t].copy(),
-            "final_step": np.array([1.0 if last else 0.0], dtype=np.float32),
-        }
-
-    def _candidate_info(self, t: int) -> dict[str, Any]:
-        return {
-            "candidate_bs": self._cand[t].copy(),
-            "candidate_sinr": self._cand_sinr[t].copy(),
-            "candidate_distance_m": self._cand_dist[t].astype(np.float64),
-            "candidate_omni_sinr": self._cand_omni_sinr[t].copy(),
-        }
-
     def _episode_summary(self) -> dict[str, float]:
         """Totals of the finished episode, and the same for closest-BS association.
 
@@ -262,11 +233,11 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         cfg = self.config
         minutes = cfg.episode_duration_s / 60.0
         reward, rate, handovers, sinr_db = self._totals
-        closest = self._cand[:, 0]
+        closest = self.scenario.closest_ids
         prev = np.concatenate([[self._initial_bs], closest[:-1]])
         c_ho = closest != prev
-        c_sinr = self._cand_sinr[:, 0]
-        c_rate = np.log2(1.0 + c_sinr)
+        c_sinr = self.scenario.closest_sinr
+        c_rate = channel.rate(c_sinr)
         c_reward = float(np.sum(c_rate * np.where(c_ho, cfg.handover_penalty, 1.0)))
         with np.errstate(divide="ignore"):
             c_sinr_db = float(np.mean(10.0 * np.log10(c_sinr)))

@@ -85,17 +85,20 @@ class Scenario:
         """A scenario from explicit arrays (checked, with errors naming the argument).
 
         :param config: the configuration (grid geometry, heights, channel parameters).
-        :param bs_xy: BS positions inside the area, shape (N, 2), N >= n_candidates/2 (m).
+        :param bs_xy: BS positions inside the area, shape (N, 2) (m); N >= n_candidates/2 (paper rule)
+            or N >= n_candidates (``candidate_rule="predicted_sinr"``, no duplicates).
         :param building_heights: heights (n, n) of the config's building grid, >= 0 (m).
         :param trajectory: UAV positions inside the area, shape (episode_steps, 2) (m).
         """
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
             raise ValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
-        if bs.shape[0] < config.n_candidates // 2:
+        needed = config.n_candidates if config.candidate_rule == "predicted_sinr" else config.n_candidates // 2
+        if bs.shape[0] < needed:
+            what = "n_candidates" if config.candidate_rule == "predicted_sinr" else "n_candidates/2"
             raise ValueError(
-                f"bs_xy has {bs.shape[0]} base stations: at least n_candidates/2 = "
-                f"{config.n_candidates // 2} are needed to fill the candidate slots"
+                f"bs_xy has {bs.shape[0]} base stations: at least {what} = {needed} are needed to fill the "
+                f"candidate slots of candidate_rule={config.candidate_rule!r}"
             )
         half = config.area_m / 2.0
         if np.any(np.abs(bs) > half):
@@ -184,11 +187,32 @@ class Scenario:
         return _frozen(np.argsort(-self.omni_power_w, axis=1, kind="stable"))
 
     @cached_property
+    def closest_ids(self) -> IntArray:
+        """The closest BS at each step, shape (T,) (the reference scheme of the normalised throughput)."""
+        return _frozen(self.distance_order[:, 0])
+
+    @cached_property
     def candidate_ids(self) -> IntArray:
-        """Candidate BS of each slot, shape (T, zeta): slots 0..zeta/2-1 the closest BSs by
-        distance, slots zeta/2.. the strongest by omni power, both in order (duplicates kept)."""
-        half = self.config.n_candidates // 2
+        """Candidate BS of each slot, shape (T, zeta), by the config's ``candidate_rule``.
+
+        - ``"paper"``: slots 0..zeta/2-1 the closest BSs by distance, slots zeta/2.. the strongest
+          by omni power, both in order (duplicates kept, as in the paper and the authors' code).
+        - ``"predicted_sinr"``: the zeta BSs with the highest :attr:`predicted_sinr`, best first
+          (ties: lower id first), no duplicates (ours, SPEC section 8). The env additionally keeps
+          the serving BS in the last slot when it is not among them (not part of this array).
+        """
+        zeta = self.config.n_candidates
+        if self.config.candidate_rule == "predicted_sinr":
+            return _frozen(np.argsort(-self.predicted_sinr, axis=1, kind="stable")[:, :zeta])
+        half = zeta // 2
         return _frozen(np.concatenate([self.distance_order[:, :half], self.power_order[:, :half]], axis=1))
+
+    @cached_property
+    def closest_sinr(self) -> FloatArray:
+        """Directional SINR of the closest BS at each step, shape (T,) (linear)."""
+        if self.config.candidate_rule == "paper":
+            return _frozen(self.candidate_sinr[:, 0])  # slot 0 is the closest BS
+        return _frozen(self.directional_sinr()[np.arange(self.n_steps), self.closest_ids])
 
     def candidates(self, t: int) -> IntArray:
         """The zeta candidate BS ids at step ``t`` (slot order of :attr:`candidate_ids`)."""
@@ -198,8 +222,7 @@ class Scenario:
     def illuminated(self, t: int, s: int) -> BoolArray:
         """Interferers of BS ``s`` at step ``t``: the BSs j != s in the ring sector W_s, shape (N,)."""
         t = self._step(t)
-        if not 0 <= s < self.n_bs:
-            raise ValueError(f"BS id s={s!r} is out of range: allowed 0..{self.n_bs - 1}")
+        s = self._bs(s)
         return channel.illuminated_mask(
             np.asarray(s),
             self.horizontal_m[t],
@@ -221,10 +244,6 @@ class Scenario:
             )
         )
 
-    def _sinr_of(self, serving_power: FloatArray, interference: FloatArray) -> FloatArray:
-        eta = channel.uav_antenna_gain(self.config.beamwidth_rad)
-        return eta * serving_power / (eta * interference + self.config.noise_w)
-
     @cached_property
     def candidate_interference_w(self) -> FloatArray:
         """True omni-equivalent interference power in W of each candidate slot, shape (T, zeta) (W);
@@ -235,7 +254,7 @@ class Scenario:
     def candidate_sinr(self) -> FloatArray:
         """Directional SINR of each candidate slot if chosen, shape (T, zeta) (linear)."""
         p_s = np.take_along_axis(self.omni_power_w, self.candidate_ids, axis=1)
-        return _frozen(self._sinr_of(p_s, self.candidate_interference_w))
+        return _frozen(channel.directional_sinr(p_s, self.candidate_interference_w, self.config))
 
     def directional_sinr(self) -> FloatArray:
         """Directional SINR of every BS if it were the serving one, shape (T, N) (linear)."""
@@ -243,22 +262,77 @@ class Scenario:
 
     @cached_property
     def _directional_sinr(self) -> FloatArray:
-        t_all, n = self.n_steps, self.n_bs
-        out = np.empty((t_all, n))
+        return _frozen(channel.directional_sinr(self.omni_power_w, self._sector_sums[0], self.config))
+
+    def served_sinr(self, bs_ids: NDArray[np.integer]) -> FloatArray:
+        """Directional SINR of a given serving BS at each step, shape (T,) (linear).
+
+        O(T*N): only the sector of the chosen BS is illuminated at each step.
+
+        :param bs_ids: serving BS of each step, shape (T,), ids in 0..N-1.
+        """
+        s = self.checked_ids(bs_ids)
+        cfg = self.config
+        mask = channel.illuminated_mask(
+            s, self.horizontal_m, self.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad
+        )
+        interference = np.einsum("tn,tn->t", mask, self.omni_power_w)
+        return channel.directional_sinr(self.omni_power_w[np.arange(s.shape[0]), s], interference, cfg)
+
+    # ------------------------------------------------------------------ predicted SINR (SPEC section 8)
+    @cached_property
+    def predicted_power_w(self) -> FloatArray:
+        """IPNN-predicted omni-equivalent received power of every BS, shape (T, N) (W): the network of
+        ``config.ipnn_weights`` evaluated (with NumPy) on (horizontal distance, LoS, UAV height)."""
+        from reqiba_sb3.ipnn.inference import load_numpy_ipnn
+
+        ipnn = load_numpy_ipnn(self.config.ipnn_weights, config=self.config)
+        return _frozen(ipnn.power_w(self.horizontal_m, self.los, self.config.uav_height_m))
+
+    @cached_property
+    def predicted_interference_w(self) -> FloatArray:
+        """Predicted interference of every BS as the serving one, shape (T, N) (W): the predicted powers
+        summed over the xi closest BSs of its illuminated sector (the rows of the observation's
+        interferer matrices), i.e. the extractor's i_zeta computed for every BS."""
+        return _frozen(self._sector_sums[1])
+
+    @cached_property
+    def predicted_sinr(self) -> FloatArray:
+        """Predicted directional SINR of every BS, ``eta*p_j / (eta*predicted interference + sigma^2)``,
+        shape (T, N) (linear); ``p_j`` is the true omni power (what ``signal_power_dbm`` reports)."""
+        return _frozen(channel.directional_sinr(self.omni_power_w, self.predicted_interference_w, self.config))
+
+    @cached_property
+    def _sector_sums(self) -> tuple[FloatArray, FloatArray | None]:
+        """Sums over the illuminated sector of every BS at every step, in blocks of steps:
+        (true interference over all of W_s, predicted interference over the xi closest of W_s or None
+        when the config does not use the prediction), both shape (T, N) (W)."""
+        t_all, n, xi = self.n_steps, self.n_bs, self.config.n_interferers
+        predicted = self.config.candidate_rule == "predicted_sinr"
+        p_hat = self.predicted_power_w if predicted else None
+        true_sum = np.empty((t_all, n))
+        pred_sum = np.empty((t_all, n)) if predicted else None
         ids = np.broadcast_to(np.arange(n), (min(_SINR_BLOCK_STEPS, t_all), n))
         for t0 in range(0, t_all, _SINR_BLOCK_STEPS):
             sl = slice(t0, min(t0 + _SINR_BLOCK_STEPS, t_all))
-            k = sl.stop - sl.start
             mask = channel.illuminated_mask(
-                ids[:k],
+                ids[: sl.stop - sl.start],
                 self.horizontal_m[sl, None, :],
                 self.bearing_rad[sl, None, :],
                 self.config.height_difference_m,
                 self.config.beamwidth_rad,
             )
-            interference = np.einsum("tsn,tn->ts", mask, self.omni_power_w[sl])
-            out[sl] = self._sinr_of(self.omni_power_w[sl], interference)
-        return _frozen(out)
+            true_sum[sl] = np.einsum("tsn,tn->ts", mask, self.omni_power_w[sl])
+            if pred_sum is None:
+                continue
+            if int(mask.sum(axis=2).max(initial=0)) <= xi:
+                pred_sum[sl] = np.einsum("tsn,tn->ts", mask, p_hat[sl])
+            else:  # keep the xi closest interferers of each sector, as the observation rows do
+                order = self.distance_order[sl]
+                in_order = np.take_along_axis(mask, order[:, None, :], axis=2)
+                kept = in_order & (np.cumsum(in_order, axis=2) <= xi)
+                pred_sum[sl] = np.einsum("tsn,tn->ts", kept, np.take_along_axis(p_hat[sl], order, axis=1))
+        return _frozen(true_sum), (None if pred_sum is None else _frozen(pred_sum))
 
     # ------------------------------------------------------------------ interferer lists
     @cached_property
@@ -283,11 +357,43 @@ class Scenario:
         ids = np.where(valid, ids, 0)
         return _frozen(ids), _frozen(valid)
 
+    def interferer_row(self, t: int, s: int) -> tuple[IntArray, BoolArray]:
+        """The xi closest interferers of BS ``s`` at step ``t``, closest first: one row of
+        :attr:`interferer_ids` for any BS (the env's serving slot under ``"predicted_sinr"``).
+
+        :return: (ids, mask), both shape (xi,); empty entries have id 0 and mask False.
+        """
+        xi = self.config.n_interferers
+        t = self._step(t)
+        order = self.distance_order[t]
+        hits = order[self.illuminated(t, s)[order]][:xi]
+        ids = np.zeros(xi, dtype=np.intp)
+        ids[: hits.size] = hits
+        return ids, np.arange(xi) < hits.size
+
+    # ------------------------------------------------------------------ checks
+    def checked_ids(self, bs_ids: NDArray[np.integer]) -> IntArray:
+        """``bs_ids`` as an (T,) intp array of BS ids, or ``ValueError`` naming the problem."""
+        s = np.asarray(bs_ids)
+        if s.shape != (self.n_steps,):
+            raise ValueError(f"bs_ids must have shape ({self.n_steps},) (one BS per step), got {s.shape}")
+        if not np.issubdtype(s.dtype, np.integer):
+            raise ValueError(f"bs_ids must be integer BS ids, got dtype {s.dtype}")
+        if np.any(s < 0) or np.any(s >= self.n_bs):
+            bad = np.unique(s[(s < 0) | (s >= self.n_bs)])
+            raise ValueError(f"bs_ids has ids {bad.tolist()} outside the allowed 0..{self.n_bs - 1}")
+        return s.astype(np.intp)
+
     # ------------------------------------------------------------------ helpers
     def _step(self, t: int) -> int:
         if not 0 <= t < self.n_steps:
             raise ValueError(f"step t={t!r} is out of range: allowed 0..{self.n_steps - 1}")
         return int(t)
+
+    def _bs(self, s: int) -> int:
+        if not 0 <= s < self.n_bs:
+            raise ValueError(f"BS id s={s!r} is out of range: allowed 0..{self.n_bs - 1}")
+        return int(s)
 
 
 def _frozen(a: NDArray, copy: bool = False) -> NDArray:

@@ -42,23 +42,12 @@ class EpisodeMetrics:
 
 
 def served_sinr(scenario: Scenario, bs_ids: ArrayLike) -> FloatArray:
-    """Directional SINR of the given serving BS at each step, shape (T,) (linear).
-
-    O(T*N): only the sector of the chosen BS is illuminated at each step.
+    """Directional SINR of the given serving BS at each step, shape (T,) (linear): :meth:`Scenario.served_sinr`.
 
     :param scenario: the episode's world.
     :param bs_ids: serving BS of each step, shape (T,).
     """
-    s = _checked_ids(scenario, bs_ids)
-    cfg = scenario.config
-    mask = channel.illuminated_mask(
-        s, scenario.horizontal_m, scenario.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad
-    )
-    power = scenario.omni_power_w
-    interference = np.einsum("tn,tn->t", mask, power)
-    eta = channel.uav_antenna_gain(cfg.beamwidth_rad)
-    p_s = power[np.arange(s.shape[0]), s]
-    return eta * p_s / (eta * interference + cfg.noise_w)
+    return scenario.served_sinr(np.asarray(bs_ids))
 
 
 def handover_flags(bs_ids: ArrayLike, initial_bs: int | None) -> NDArray[np.bool_]:
@@ -93,9 +82,9 @@ def episode_metrics(
     integer = isinstance(initial_bs, int | np.integer) and not isinstance(initial_bs, bool)
     if initial_bs is not None and not (integer and 0 <= initial_bs < scenario.n_bs):
         raise ValueError(f"initial_bs={initial_bs!r} is invalid: allowed None or a BS id in 0..{scenario.n_bs - 1}")
-    s = _checked_ids(scenario, bs_ids)
-    sinr = served_sinr(scenario, s)
-    rate = np.log2(1.0 + sinr)
+    s = scenario.checked_ids(np.asarray(bs_ids))
+    sinr = scenario.served_sinr(s)
+    rate = channel.rate(sinr)
     ho = handover_flags(s, initial_bs)
     reward = np.where(ho, tau * rate, rate)
     with np.errstate(divide="ignore"):
@@ -109,18 +98,6 @@ def episode_metrics(
         mean_sinr_db=float(np.mean(sinr_db)),
         steps=int(s.shape[0]),
     )
-
-
-def _checked_ids(scenario: Scenario, bs_ids: ArrayLike) -> NDArray[np.intp]:
-    s = np.asarray(bs_ids)
-    if s.shape != (scenario.n_steps,):
-        raise ValueError(f"bs_ids must have shape ({scenario.n_steps},) (one BS per step), got {s.shape}")
-    if not np.issubdtype(s.dtype, np.integer):
-        raise ValueError(f"bs_ids must be integer BS ids, got dtype {s.dtype}")
-    if np.any(s < 0) or np.any(s >= scenario.n_bs):
-        bad = np.unique(s[(s < 0) | (s >= scenario.n_bs)])
-        raise ValueError(f"bs_ids has ids {bad.tolist()} outside the allowed 0..{scenario.n_bs - 1}")
-    return s.astype(np.intp)
 
 
 # ---------------------------------------------------------------------- statistics

@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from reqiba_sb3.baselines.observations import observation_batch
 from reqiba_sb3.baselines.prior.features import prior_features
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.envs import Scenario
+from reqiba_sb3.envs import EpisodeObservations, Scenario
 from reqiba_sb3.files import atomic_path
 
 
@@ -119,7 +118,7 @@ def generate_prior_dataset(
         # only the sampled positions: a scenario whose trajectory is those positions
         sub_cfg = cfg.replace(episode_steps=positions_per_scenario)
         sc = Scenario(sub_cfg, full.bs_xy, full.grid, full.trajectory[steps], full.headings[steps])
-        feats.append(prior_features(observation_batch(sc), n_nearest))
+        feats.append(prior_features(EpisodeObservations.build(sc).batch(), n_nearest))
         labels.append(np.argmax(sc.candidate_sinr, axis=1))
         sinrs.append(np.asarray(sc.candidate_sinr))
         trial_ids.append(np.full(positions_per_scenario, i))

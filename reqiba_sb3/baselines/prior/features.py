@@ -32,7 +32,7 @@ def n_features(n_candidates: int, n_nearest: int) -> int:
 def prior_features(observation: Mapping[str, np.ndarray], n_nearest: int) -> np.ndarray:
     """Feature vectors from (batched) observation arrays.
 
-    :param observation: env observation or :func:`~reqiba_sb3.baselines.observations.observation_batch`
+    :param observation: env observation or :meth:`~reqiba_sb3.envs.EpisodeObservations.batch`
         arrays with any leading shape L: ``height_m`` L+(1,) (m), ``signal_power_dbm`` L+(zeta,) (dBm),
         ``candidate_distance_m`` L+(zeta,) (m), ``interferer_distance_m`` and ``interferer_mask``
         L+(zeta, xi) (m, flags; closest first).

@@ -1,0 +1,152 @@
+"""The observation arrays of an episode (SPEC section 4): the one builder used by the env and the baselines.
+
+:func:`EpisodeObservations.build` precomputes, with vectorised NumPy, every step's candidates and
+their observation arrays (float32, powers floored at :data:`POWER_FLOOR_DBM`). Everything but the
+``serving`` flags is independent of the association, so observation-driven baselines read the whole
+episode at once (:meth:`EpisodeObservations.batch`), and the env reads one step
+(:meth:`EpisodeObservations.step`) given its current association.
+
+Under ``candidate_rule="predicted_sinr"`` the serving BS always keeps a slot: when it is not among
+the step's zeta best predicted BSs, it takes the last slot (ours, SPEC section 8). Only that case
+depends on the association; :meth:`EpisodeObservations.step` builds the replaced slot on the fly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.scenario import Scenario
+
+#: Powers are reported in dBm with this floor: the BS array pattern has exact nulls (0 W).
+POWER_FLOOR_DBM = -250.0
+#: Observation keys that do not depend on the association (all but ``serving``), per step.
+BATCH_KEYS = (
+    "height_m",
+    "signal_power_dbm",
+    "candidate_distance_m",
+    "candidate_los",
+    "interferer_distance_m",
+    "interferer_los",
+    "interferer_mask",
+    "final_step",
+)
+#: Keys of the ``(T, zeta)`` per-candidate arrays reported in ``info`` (float64).
+INFO_KEYS = ("candidate_sinr", "candidate_distance_m", "candidate_omni_sinr")
+
+
+def power_dbm(power_w: NDArray[np.float64]) -> NDArray[np.float32]:
+    """Received power in dBm with the :data:`POWER_FLOOR_DBM` floor (float32), any shape."""
+    with np.errstate(divide="ignore"):
+        return np.maximum(channel.to_dbm(power_w), POWER_FLOOR_DBM).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class StepCandidates:
+    """The candidates of one decision and what the env returns about them.
+
+    :param ids: BS id of each slot, shape (zeta,).
+    :param observation: the env observation (a fresh dict of float32 arrays).
+    :param info: per-candidate ``info`` entries: ``candidate_bs``, ``candidate_sinr`` (true
+        directional SINR, linear), ``candidate_distance_m`` (m), ``candidate_omni_sinr`` (linear),
+        and ``candidate_predicted_sinr`` (linear) under ``candidate_rule="predicted_sinr"``.
+    """
+
+    ids: NDArray[np.intp]
+    observation: dict[str, np.ndarray]
+    info: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class EpisodeObservations:
+    """Per-step candidate arrays of one episode (leading axis T).
+
+    :param scenario: the episode's world.
+    :param candidate_ids: BS of each slot, (T, zeta) (the rule's candidates, without the serving slot).
+    :param arrays: :data:`BATCH_KEYS` -> float32 arrays with a leading T axis (``height_m`` (T, 1),
+        ``signal_power_dbm`` (T, zeta) dBm, ``candidate_distance_m`` (T, zeta) m, ``candidate_los``
+        (T, zeta), ``interferer_distance_m`` / ``interferer_los`` / ``interferer_mask`` (T, zeta, xi),
+        ``final_step`` (T, 1)).
+    :param info: :data:`INFO_KEYS` (and ``candidate_predicted_sinr``) -> float64 (T, zeta) arrays.
+    """
+
+    scenario: Scenario
+    candidate_ids: NDArray[np.intp]
+    arrays: dict[str, np.ndarray]
+    info: dict[str, np.ndarray]
+
+    @classmethod
+    def build(cls, scenario: Scenario) -> EpisodeObservations:
+        """All steps' candidate arrays of ``scenario`` (vectorised)."""
+        sc = scenario
+        cfg = sc.config
+        steps = sc.n_steps
+        cand = sc.candidate_ids
+        ids, mask = sc.interferer_ids
+        t_idx = np.arange(steps)[:, None, None]
+        final = np.zeros((steps, 1), dtype=np.float32)
+        final[-1] = 1.0
+        distance = np.take_along_axis(sc.horizontal_m, cand, axis=1)
+        arrays = {
+            "height_m": np.full((steps, 1), cfg.uav_height_m, dtype=np.float32),
+            "signal_power_dbm": power_dbm(np.take_along_axis(sc.omni_power_w, cand, axis=1)),
+            "candidate_distance_m": distance.astype(np.float32),
+            "candidate_los": np.take_along_axis(sc.los, cand, axis=1).astype(np.float32),
+            "interferer_distance_m": np.where(mask, sc.horizontal_m[t_idx, ids], 0.0).astype(np.float32),
+            "interferer_los": (mask & sc.los[t_idx, ids]).astype(np.float32),
+            "interferer_mask": mask.astype(np.float32),
+            "final_step": final,
+        }
+        info = {
+            "candidate_sinr": sc.candidate_sinr,
+            "candidate_distance_m": distance.astype(np.float32).astype(np.float64),
+            "candidate_omni_sinr": np.take_along_axis(sc.omni_sinr, cand, axis=1),
+        }
+        if cfg.candidate_rule == "predicted_sinr":
+            info["candidate_predicted_sinr"] = np.take_along_axis(sc.predicted_sinr, cand, axis=1)
+        return cls(sc, cand, arrays, info)
+
+    def batch(self) -> dict[str, np.ndarray]:
+        """The association-independent observation arrays of every step (:data:`BATCH_KEYS`, leading T axis).
+
+        Row t equals the env's observation at step t (without ``serving``) whenever the rule's
+        candidates of step t include the serving BS (always under the paper rule).
+        """
+        return dict(self.arrays)
+
+    def step(self, t: int, serving_bs: int) -> StepCandidates:
+        """The candidates, observation and candidate ``info`` of decision ``t`` for the association ``serving_bs``.
+
+        :param t: step index (0..T-1).
+        :param serving_bs: the current association (BS id).
+        """
+        ids = self.candidate_ids[t].copy()
+        obs = {k: v[t].copy() for k, v in self.arrays.items()}
+        info = {k: v[t].copy() for k, v in self.info.items()}
+        if self.scenario.config.candidate_rule == "predicted_sinr" and serving_bs not in ids:
+            self._put_serving_last(t, serving_bs, ids, obs, info)
+        obs["serving"] = (ids == serving_bs).astype(np.float32)
+        info["candidate_bs"] = ids
+        return StepCandidates(ids, obs, info)
+
+    def _put_serving_last(
+        self, t: int, bs: int, ids: np.ndarray, obs: dict[str, np.ndarray], info: dict[str, np.ndarray]
+    ) -> None:
+        """Overwrite the last slot with BS ``bs`` (the serving slot of the predicted-SINR rule)."""
+        sc = self.scenario
+        row_ids, row_mask = sc.interferer_row(t, bs)
+        ids[-1] = bs
+        obs["signal_power_dbm"][-1] = power_dbm(sc.omni_power_w[t, bs])
+        obs["candidate_distance_m"][-1] = np.float32(sc.horizontal_m[t, bs])
+        obs["candidate_los"][-1] = np.float32(sc.los[t, bs])
+        obs["interferer_distance_m"][-1] = np.where(row_mask, sc.horizontal_m[t, row_ids], 0.0)
+        obs["interferer_los"][-1] = row_mask & sc.los[t, row_ids]
+        obs["interferer_mask"][-1] = row_mask
+        info["candidate_sinr"][-1] = sc.directional_sinr()[t, bs]
+        info["candidate_distance_m"][-1] = float(np.float32(sc.horizontal_m[t, bs]))
+        info["candidate_omni_sinr"][-1] = sc.omni_sinr[t, bs]
+        info["candidate_predicted_sinr"][-1] = sc.predicted_sinr[t, bs]
