@@ -1,8 +1,9 @@
 """Benchmark of Reqiba-v0: env steps per second and reset time (prints JSON).
 
 Single process, default config, random actions, resets included; median of ``--runs`` runs of
-``--episodes`` episodes each, through ``gymnasium.make`` (with its default wrappers). Also times
-one ``rgb_array`` frame.
+``--episodes`` episodes each, through ``gymnasium.make`` (with its default wrappers), for each
+candidate rule (the paper's and ``predicted_sinr``). Also times one ``rgb_array`` frame and the load
+of the machine (``os.getloadavg``), since the machine may be shared.
 
     python bench/env_speed.py [--episodes 20] [--runs 5]
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 
@@ -18,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
+from reqiba_sb3.config import CANDIDATE_RULES
 
 
 def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float]:
@@ -45,11 +48,17 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args()
 
-    env = gym.make("Reqiba-v0")
-    run_once(env, 2, seed=999)  # warm-up (imports, caches)
-    results = [run_once(env, args.episodes, seed=run) for run in range(args.runs)]
-    sps = [r[0] for r in results]
-    resets = [r[1] for r in results]
+    rules = {}
+    for rule in CANDIDATE_RULES:
+        env = gym.make("Reqiba-v0", candidate_rule=rule)
+        run_once(env, 2, seed=999)  # warm-up (imports, caches)
+        results = [run_once(env, args.episodes, seed=run) for run in range(args.runs)]
+        sps = [r[0] for r in results]
+        rules[rule] = {
+            "steps_per_second_median": round(float(np.median(sps)), 1),
+            "steps_per_second_runs": [round(float(x), 1) for x in sps],
+            "reset_ms_median": round(1e3 * float(np.median([r[1] for r in results])), 2),
+        }
 
     render_env = gym.make("Reqiba-v0", render_mode="rgb_array")
     render_env.reset(seed=0)
@@ -69,10 +78,9 @@ def main() -> None:
                 "config": "default (ReqibaConfig.paper())",
                 "episodes_per_run": args.episodes,
                 "runs": args.runs,
-                "steps_per_second_median": round(float(np.median(sps)), 1),
-                "steps_per_second_runs": [round(float(x), 1) for x in sps],
-                "reset_ms_median": round(1e3 * float(np.median(resets)), 2),
+                "candidate_rule": rules,
                 "render_rgb_array_ms_median": round(1e3 * float(np.median(frames)), 2),
+                "load_average_1min": round(os.getloadavg()[0], 2),
                 "python": platform.python_version(),
                 "machine": platform.machine(),
             },

@@ -7,11 +7,12 @@ such sequence. ``BASELINES`` maps each registry name to its scheme class:
 ==================== ========== ===============================================================
 name                 picks from decision
 ==================== ========== ===============================================================
-closest              candidates closest BS at every step
-omni_sinr            candidates highest omni-directional SINR (= strongest BS) at every step
+closest              all BSs    closest BS at every step (slot 0 under the paper rule)
+omni_sinr            all BSs    highest omni-directional SINR (= strongest BS) at every step
 mean_distance        all BSs    one BS all episode: shortest mean distance over the trajectory
 angle                all BSs    one BS all episode: best aligned with the flight direction
 ipnn_only            candidates lowest IPNN-estimated interference (needs reqiba_sb3.policies)
+ipnn_sinr            all BSs    highest IPNN-predicted directional SINR at every step (ours, NumPy)
 prior_supervised     candidates Galkin-2020 classifier (shipped weights, ``reqiba prior-train``)
 random               candidates uniformly random slot (seeded)
 genie_greedy         candidates highest true directional SINR (myopic reference)
@@ -19,7 +20,8 @@ optimum_candidates   candidates exact optimum restricted to the candidate slots 
 optimum              all BSs    exact optimum of the paper's problem (DP, upper bound)
 ==================== ========== ===============================================================
 
-Importing this package does not import torch (the IPNN and classifier load on first use).
+"candidates" schemes pick among the slots of the scenario's ``candidate_rule`` (the paper's, or the predicted-SINR
+rule). Importing this package does not import torch (the IPNN and classifier load on first use).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from reqiba_sb3.baselines.base import (
 from reqiba_sb3.baselines.genie import GenieGreedy
 from reqiba_sb3.baselines.heuristics import AngleAlignment, Closest, MeanDistance, OmniSinr, RandomAssociation
 from reqiba_sb3.baselines.ipnn_only import IpnnOnly
+from reqiba_sb3.baselines.ipnn_sinr import IpnnSinr
 from reqiba_sb3.baselines.optimal import CandidateOptimum, Optimum, optimal_association, sequence_value
 from reqiba_sb3.baselines.prior_supervised import PriorSupervised
 
@@ -51,6 +54,7 @@ BASELINES: dict[str, type[AssociationScheme]] = {
         MeanDistance,
         AngleAlignment,
         IpnnOnly,
+        IpnnSinr,
         PriorSupervised,
         RandomAssociation,
         GenieGreedy,
@@ -88,6 +92,7 @@ __all__ = [
     "Episode",
     "GenieGreedy",
     "IpnnOnly",
+    "IpnnSinr",
     "MeanDistance",
     "OmniSinr",
     "Optimum",

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode
+from reqiba_sb3.envs import channel
 
 IntArray = NDArray[np.intp]
 
@@ -132,6 +133,6 @@ class CandidateOptimum(AssociationScheme):
         rates = np.zeros((steps, sc.n_bs))
         allowed = np.zeros((steps, sc.n_bs), dtype=bool)
         rows = np.arange(steps)[:, None]
-        rates[rows, sc.candidate_ids] = np.log2(1.0 + sc.candidate_sinr)
+        rates[rows, sc.candidate_ids] = channel.rate(sc.candidate_sinr)
         allowed[rows, sc.candidate_ids] = True
         return optimal_association(rates, episode.config.handover_penalty, episode.initial_bs, allowed)

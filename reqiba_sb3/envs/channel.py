@@ -5,6 +5,8 @@ Units: metres, radians, watts. Every function broadcasts over its array argument
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -152,6 +154,61 @@ def illuminated_mask(
     inside = (r >= u) & (r <= v) & (angular_separation(b, b_s) <= beamwidth_rad / 2.0)
     not_self = np.arange(r.shape[-1]) != s[..., None]
     return inside & not_self
+
+
+def sector_sums(
+    horizontal_m: FloatArray,
+    bearing_rad: FloatArray,
+    values: Sequence[FloatArray],
+    height_difference_m: float,
+    beamwidth_rad: float,
+) -> tuple[list[FloatArray], NDArray[np.intp]]:
+    """For every step t and every BS s: the sum of ``values[t, j]`` over the BSs j of the sector W_s
+    illuminated when pointing at s (exactly :func:`illuminated_mask` of s), and the size of W_s.
+
+    Equal to ``einsum("tsj,tj->ts", illuminated_mask(every s), value)`` without the (T, N, N) mask:
+    at each step the BSs are sorted by bearing, so the ones within w/2 of s's bearing are a window of
+    that order (found with ``searchsorted``), and only the window is tested exactly. With a sector
+    of w/2 on each side, a window holds about ``N * w / (2 pi)`` BSs instead of N.
+
+    :param horizontal_m: horizontal distances, shape (T, N) (m).
+    :param bearing_rad: bearings from the UAV in [-pi, pi], shape (T, N) (rad).
+    :param values: per-BS quantities to sum (e.g. received powers in W), each of shape (T, N).
+    :param height_difference_m: dgamma (m).
+    :param beamwidth_rad: beamwidth w in (0, pi/2] (rad).
+    :return: the sums, one (T, N) array per value, and the sector sizes, shape (T, N).
+    """
+    r = np.asarray(horizontal_m, dtype=np.float64)
+    b = np.asarray(bearing_rad, dtype=np.float64)
+    steps, n = r.shape
+    half = beamwidth_rad / 2.0
+    u, v = ring_radii(elevation_rad(r, height_difference_m), height_difference_m, beamwidth_rad)
+    # Bearings sorted per step and repeated shifted by -2 pi and +2 pi (the sector may wrap), laid end
+    # to end with a per-step offset: one sorted array, one searchsorted for every (t, s).
+    order = np.argsort(b, axis=1, kind="stable")
+    sorted_b = np.take_along_axis(b, order, axis=1)
+    ext_b = np.concatenate([sorted_b - 2.0 * np.pi, sorted_b, sorted_b + 2.0 * np.pi], axis=1)
+    offset = 8.0 * np.pi * np.arange(steps)[:, None]  # > the 6 pi span of ext_b
+    keys = (ext_b + offset).ravel()
+    margin = 1e-9  # rad: the window may hold a few extra BSs; the exact test below decides
+    lo = np.searchsorted(keys, (b - half - margin + offset).ravel(), side="left").reshape(steps, n)
+    hi = np.searchsorted(keys, (b + half + margin + offset).ravel(), side="right").reshape(steps, n)
+    width = int((hi - lo).max(initial=0))
+    pos = lo[..., None] + np.arange(width)  # (T, N, K) positions in keys
+    inside = pos < hi[..., None]
+    ext_ids = np.concatenate([order, order, order], axis=1).ravel()
+    j = np.take(ext_ids, pos, mode="clip")  # BS ids of the window, (T, N, K)
+    flat = j + (n * np.arange(steps))[:, None, None]
+    r_j = np.take(r, flat)
+    hit = (
+        inside
+        & (j != np.arange(n)[None, :, None])
+        & (r_j >= u[..., None])
+        & (r_j <= v[..., None])
+        & (angular_separation(np.take(b, flat), b[..., None]) <= half)
+    )
+    sums = [(hit * np.take(np.asarray(x, dtype=np.float64), flat)).sum(axis=2) for x in values]
+    return sums, hit.sum(axis=2)
 
 
 def directional_sinr(

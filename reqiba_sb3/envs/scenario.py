@@ -262,7 +262,14 @@ class Scenario:
 
     @cached_property
     def _directional_sinr(self) -> FloatArray:
-        return _frozen(channel.directional_sinr(self.omni_power_w, self._sector_sums[0], self.config))
+        return _frozen(channel.directional_sinr(self.omni_power_w, self.interference_w, self.config))
+
+    @cached_property
+    def interference_w(self) -> FloatArray:
+        """True interference of every BS as the serving one: omni-equivalent power summed over its whole
+        illuminated sector W_s, shape (T, N) (W; the UAV gain eta is not included)."""
+        predicted = self.config.candidate_rule == "predicted_sinr"  # the env needs both: one pass
+        return self._sector_sums(true=True, predicted=predicted)[0]
 
     def served_sinr(self, bs_ids: NDArray[np.integer]) -> FloatArray:
         """Directional SINR of a given serving BS at each step, shape (T,) (linear).
@@ -294,7 +301,7 @@ class Scenario:
         """Predicted interference of every BS as the serving one, shape (T, N) (W): the predicted powers
         summed over the xi closest BSs of its illuminated sector (the rows of the observation's
         interferer matrices), i.e. the extractor's i_zeta computed for every BS."""
-        return _frozen(self._sector_sums[1])
+        return self._sector_sums(true="interference_w" not in self.__dict__, predicted=True)[1]
 
     @cached_property
     def predicted_sinr(self) -> FloatArray:
@@ -302,16 +309,28 @@ class Scenario:
         shape (T, N) (linear); ``p_j`` is the true omni power (what ``signal_power_dbm`` reports)."""
         return _frozen(channel.directional_sinr(self.omni_power_w, self.predicted_interference_w, self.config))
 
-    @cached_property
-    def _sector_sums(self) -> tuple[FloatArray, FloatArray | None]:
-        """Sums over the illuminated sector of every BS at every step, in blocks of steps:
-        (true interference over all of W_s, predicted interference over the xi closest of W_s or None
-        when the config does not use the prediction), both shape (T, N) (W)."""
+    def _sector_sums(self, true: bool, predicted: bool) -> tuple[FloatArray | None, FloatArray | None]:
+        """Sums over the illuminated sector of every BS at every step, in one pass
+        (:func:`~reqiba_sb3.envs.channel.sector_sums`): the true interference over all of W_s and/or the
+        predicted interference over the xi closest BSs of W_s, each shape (T, N) (W). Each result is
+        cached as the attribute that owns it (``interference_w``, ``predicted_interference_w``)."""
+        cfg = self.config
+        values = ([self.omni_power_w] if true else []) + ([self.predicted_power_w] if predicted else [])
+        sums, sizes = channel.sector_sums(
+            self.horizontal_m, self.bearing_rad, values, cfg.height_difference_m, cfg.beamwidth_rad
+        )
+        if true:
+            self.__dict__.setdefault("interference_w", _frozen(sums[0]))
+        if predicted:
+            pred = sums[-1] if int(sizes.max(initial=0)) <= cfg.n_interferers else self._truncated_predicted_sums()
+            self.__dict__.setdefault("predicted_interference_w", _frozen(pred))
+        return self.__dict__.get("interference_w"), self.__dict__.get("predicted_interference_w")
+
+    def _truncated_predicted_sums(self) -> FloatArray:
+        """Predicted powers summed over the xi closest BSs of each sector, for sectors of more than xi
+        BSs (dense maps), in blocks of steps (T, N) (W)."""
         t_all, n, xi = self.n_steps, self.n_bs, self.config.n_interferers
-        predicted = self.config.candidate_rule == "predicted_sinr"
-        p_hat = self.predicted_power_w if predicted else None
-        true_sum = np.empty((t_all, n))
-        pred_sum = np.empty((t_all, n)) if predicted else None
+        out = np.empty((t_all, n))
         ids = np.broadcast_to(np.arange(n), (min(_SINR_BLOCK_STEPS, t_all), n))
         for t0 in range(0, t_all, _SINR_BLOCK_STEPS):
             sl = slice(t0, min(t0 + _SINR_BLOCK_STEPS, t_all))
@@ -322,17 +341,11 @@ class Scenario:
                 self.config.height_difference_m,
                 self.config.beamwidth_rad,
             )
-            true_sum[sl] = np.einsum("tsn,tn->ts", mask, self.omni_power_w[sl])
-            if pred_sum is None:
-                continue
-            if int(mask.sum(axis=2).max(initial=0)) <= xi:
-                pred_sum[sl] = np.einsum("tsn,tn->ts", mask, p_hat[sl])
-            else:  # keep the xi closest interferers of each sector, as the observation rows do
-                order = self.distance_order[sl]
-                in_order = np.take_along_axis(mask, order[:, None, :], axis=2)
-                kept = in_order & (np.cumsum(in_order, axis=2) <= xi)
-                pred_sum[sl] = np.einsum("tsn,tn->ts", kept, np.take_along_axis(p_hat[sl], order, axis=1))
-        return _frozen(true_sum), (None if pred_sum is None else _frozen(pred_sum))
+            order = self.distance_order[sl]
+            in_order = np.take_along_axis(mask, order[:, None, :], axis=2)
+            kept = in_order & (np.cumsum(in_order, axis=2) <= xi)
+            out[sl] = np.einsum("tsn,tn->ts", kept, np.take_along_axis(self.predicted_power_w[sl], order, axis=1))
+        return out
 
     # ------------------------------------------------------------------ interferer lists
     @cached_property
