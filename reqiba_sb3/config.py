@@ -110,6 +110,16 @@ class ReqibaConfig:
                 f"step_s={self.step_s!r} gives a {2 * half_path:g} m straight path, which does not fit in "
                 f"area_m={self.area_m!r}: allowed (episode_steps-1)*uav_speed_mps*step_s <= area_m"
             )
+        self._check_ipnn_weights()
+
+    def _check_ipnn_weights(self) -> None:
+        """The IPNN weights file must be readable (and, when the env uses it for the predicted-SINR
+        candidates, trained for this channel); memoised per file, so cheap after the first config."""
+        if self.candidate_rule == "paper" and self.ipnn_weights is None:
+            return  # nothing of this config needs the IPNN (the shipped file is checked by the tests)
+        from reqiba_sb3.ipnn.inference import load_numpy_ipnn
+
+        load_numpy_ipnn(self.ipnn_weights, config=self if self.candidate_rule == "predicted_sinr" else None)
 
     # ------------------------------------------------------------------ derived quantities
     @property

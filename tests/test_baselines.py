@@ -197,7 +197,7 @@ def test_episode_reset_reproduces_the_world() -> None:
 
 def test_registry() -> None:
     assert list(BASELINES) == [
-        "closest", "omni_sinr", "mean_distance", "angle", "ipnn_only", "prior_supervised", "random",
+        "closest", "omni_sinr", "mean_distance", "angle", "ipnn_only", "ipnn_sinr", "prior_supervised", "random",
         "genie_greedy", "optimum_candidates", "optimum",
     ]
     for name, cls in BASELINES.items():

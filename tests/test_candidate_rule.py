@@ -15,7 +15,7 @@ import torch
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.baselines import CandidateOptimum, Episode, IpnnSinr
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.envs import ReqibaEnv, Scenario, channel
+from reqiba_sb3.envs import BuildingGrid, ReqibaEnv, Scenario, channel
 from reqiba_sb3.policies import IPNN
 
 PREDICTED = ReqibaConfig(candidate_rule="predicted_sinr")
@@ -63,15 +63,9 @@ def hand_world(tmp_path_factory: pytest.TempPathFactory) -> tuple[ReqibaConfig, 
     )
     weights = constant_ipnn_file(tmp_path_factory.mktemp("ipnn") / "constant.safetensors", base)
     cfg = base.replace(candidate_rule="predicted_sinr", ipnn_weights=str(weights))
-    n = BuildingGrid_cells(cfg)
+    n = BuildingGrid.dimensions(cfg)[2]
     sc = Scenario.from_arrays(cfg, np.array(list(BS_XY.values())), np.zeros((n, n)), np.zeros((2, 2)))
     return cfg, sc
-
-
-def BuildingGrid_cells(cfg: ReqibaConfig) -> int:  # noqa: N802 - mirrors the class it asks
-    from reqiba_sb3.envs import BuildingGrid
-
-    return BuildingGrid.dimensions(cfg)[2]
 
 
 def test_hand_built_ranking_and_serving_slot(hand_world: tuple[ReqibaConfig, Scenario]) -> None:
@@ -171,12 +165,13 @@ def test_predicted_interference_is_the_sum_of_the_observation_rows() -> None:
     # xi = 3 truncates many sectors: the prediction sums the 3 closest, like the observation rows.
     for xi in (3, 125):
         env = ReqibaEnv(PREDICTED.replace(n_interferers=xi))
-        obs, _ = env.reset(seed=1)
+        env.reset(seed=1)
         sc = env.scenario
         ids, mask = sc.interferer_ids
         t_idx = np.arange(sc.n_steps)[:, None, None]
         rows = np.where(mask, sc.predicted_power_w[t_idx, ids], 0.0).sum(axis=2)
-        np.testing.assert_allclose(np.take_along_axis(sc.predicted_interference_w, sc.candidate_ids, 1), rows, rtol=1e-12)
+        predicted = np.take_along_axis(sc.predicted_interference_w, sc.candidate_ids, axis=1)
+        np.testing.assert_allclose(predicted, rows, rtol=1e-12)
         if xi == 3:
             assert int(mask.sum(axis=2).max()) == 3 and np.any(channel_sector_sizes(sc) > 3)
 
@@ -261,3 +256,22 @@ def test_stepping_the_rule_does_not_import_torch() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_bad_rule_and_weights_files_are_refused_naming_the_field(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"candidate_rule='best' is invalid: allowed .*\['paper', 'predicted_sinr'\]"):
+        ReqibaConfig(candidate_rule="best")
+    missing = tmp_path / "missing.safetensors"
+    with pytest.raises(ValueError, match=r"ipnn_weights='.*missing.safetensors': .*does not exist"):
+        ReqibaConfig(candidate_rule="predicted_sinr", ipnn_weights=str(missing))
+    corrupt = tmp_path / "corrupt.safetensors"
+    corrupt.write_bytes(b"\x00" * 40)
+    for rule in ("paper", "predicted_sinr"):  # a given file must be readable under either rule
+        with pytest.raises(ValueError, match=r"ipnn_weights='.*corrupt.safetensors': "):
+            ReqibaConfig(candidate_rule=rule, ipnn_weights=str(corrupt))
+    # the shipped weights were trained for alpha_los=2.1: the env would predict with the wrong channel
+    with pytest.raises(ValueError, match=r"ipnn_weights=None .*alpha_los.*reqiba ipnn-train --set alpha_los=3"):
+        ReqibaConfig(candidate_rule="predicted_sinr", alpha_los=3.0)
+    ReqibaConfig(alpha_los=3.0)  # the paper's rule does not use the IPNN
+    with pytest.raises(ValueError, match="at least n_candidates = 10"):
+        Scenario.from_arrays(PREDICTED, np.zeros((6, 2)), np.zeros((71, 71)), np.zeros((100, 2)))
