@@ -12,29 +12,14 @@ import numpy as np
 import pytest
 
 from reqiba_sb3 import ReqibaConfig
-from reqiba_sb3.baselines import Episode
+from reqiba_sb3.baselines import CandidateOptimum, Episode
 from reqiba_sb3.cli import main
-from reqiba_sb3.evaluation import scheme_ids, scheme_label
+from reqiba_sb3.evaluation import episode_metrics, scheme_ids, scheme_label
 from reqiba_sb3.experiments import PointStore, SweepSettings, aggregate_value, default_learned, plan_points, run_sweeps
 
 TINY = ReqibaConfig(episode_steps=6, n_interferers=10)
 HYPER = {"batch_size": 8, "learning_starts": 10, "buffer_size": 100}
 PRED = "predicted_sinr"
-
-
-def rule_is_honoured(config: ReqibaConfig = TINY, seeds: range = range(3)) -> bool:
-    """Whether the env's candidates change under candidate_rule='predicted_sinr' (the lead's issue 9 work)."""
-    pred = config.replace(candidate_rule=PRED)
-    return any(
-        not np.array_equal(Episode.from_seed(config, s).scenario.candidate_ids,
-                           Episode.from_seed(pred, s).scenario.candidate_ids)
-        for s in seeds
-    )
-
-
-needs_rule = pytest.mark.skipif(
-    not rule_is_honoured(), reason="the env does not apply candidate_rule='predicted_sinr' yet (issue 9, the lead's)"
-)
 
 
 def test_default_learned_variants_and_interference_settings() -> None:
@@ -176,22 +161,24 @@ def test_cli_interference_pairs_plan(capsys, tmp_path) -> None:
         main([*args[:-1], "--interference", "ipnn:best", "--plan"])
 
 
-@needs_rule
 def test_predicted_rule_episodes_differ_and_stay_matched(two_rule_sweep) -> None:
-    """Once the env applies the rule: the two rules' candidate sets really differ, so do the candidate-set
-    bounds of the two rules in the tables, and the sweep (which checks every episode's closest-BS throughput
-    across the schemes matched on it) still ran."""
+    """The two rules' candidate sets really differ on the held-out episodes, and each rule's candidate-set
+    bound in the point files is the optimum over that rule's own candidates (recomputed on its own episodes);
+    the sweep (which checks every episode's closest-BS throughput across the schemes matched on it) ran."""
     out, settings, _ = two_rule_sweep
     store = PointStore(out)
-    specs = plan_points(TINY.replace(uav_height_m=50.0), settings)
-    bounds = {}
-    for s in specs:
-        if s.kind == "baselines_heldout":
-            bounds[s.config["candidate_rule"]] = [r["throughput"] for r in store.load(s).records
-                                                  if r["scheme"] == "optimum_candidates"]
-    assert bounds["paper"] != bounds[PRED]
-    with open(out / "height.csv", newline="") as f:
-        rows = {(r["protocol"], r["scheme"]): r for r in csv.DictReader(f)}
-    for protocol in ("online", "heldout"):
-        assert rows[(protocol, "optimum_candidates")]["throughput_mean"] != rows[
-            (protocol, "optimum_candidates_predicted_sinr")]["throughput_mean"]
+    config = TINY.replace(uav_height_m=50.0)
+    seeds = range(settings.eval_seed, settings.eval_seed + settings.eval_episodes)
+    for s in plan_points(config, settings):
+        if s.kind != "baselines_heldout":
+            continue
+        rule = s.config["candidate_rule"]
+        stored = {r["episode"]: r["throughput"] for r in store.load(s).records if r["scheme"] == "optimum_candidates"}
+        for seed in seeds:
+            ep = Episode.from_seed(config.replace(candidate_rule=rule), seed)
+            value = episode_metrics(ep.scenario, CandidateOptimum().associate(ep), ep.initial_bs).throughput
+            assert stored[seed] == pytest.approx(value, rel=1e-12)
+    for seed in seeds:
+        paper = Episode.from_seed(config, seed).scenario.candidate_ids
+        predicted = Episode.from_seed(config.replace(candidate_rule=PRED), seed).scenario.candidate_ids
+        assert not np.array_equal(paper, predicted)

@@ -5,6 +5,8 @@ Units: metres, radians, watts. Every function broadcasts over its array argument
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -110,6 +112,20 @@ def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
     return (np.asarray(angle_rad, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def angular_separation(bearing_a_rad: ArrayLike, bearing_b_rad: ArrayLike) -> FloatArray:
+    """Absolute angle between two bearings, ``|wrap(a - b)|`` in [0, pi] (rad).
+
+    For bearings in [-pi, pi] (as ``arctan2`` gives) the difference lies in [-2 pi, 2 pi] and the
+    separation is ``min(|d|, 2 pi - |d|)``: the same value as :func:`wrap_angle` without its
+    floating-point modulo (which dominated the cost of illuminating every BS).
+
+    :param bearing_a_rad: bearings in [-pi, pi] (rad), broadcast with ``bearing_b_rad``.
+    :param bearing_b_rad: bearings in [-pi, pi] (rad).
+    """
+    d = np.abs(np.subtract(bearing_a_rad, bearing_b_rad, dtype=np.float64))
+    return np.minimum(d, 2.0 * np.pi - d)
+
+
 def illuminated_mask(
     serving: ArrayLike,
     horizontal_m: FloatArray,
@@ -120,7 +136,7 @@ def illuminated_mask(
     """Which BSs lie in the ring sector W_s illuminated when the UAV points at BS ``s``.
 
     The sector has angular half-width w/2 about the bearing to s and radii ``u <= r <= v``
-    (:func:`ring_radii`). The serving BS itself is excluded.
+    (:func:`ring_radii`). The serving BS itself is excluded. Bearings are in [-pi, pi].
 
     :param serving: BS index s, shape ``S`` (any leading shape), indexing the last axis below.
     :param horizontal_m: horizontal distances of all N BSs, shape ``S + (N,)`` or ``(N,)`` (m).
@@ -135,21 +151,85 @@ def illuminated_mask(
     r_s = np.take_along_axis(r, s[..., None], axis=-1)
     b_s = np.take_along_axis(b, s[..., None], axis=-1)
     u, v = ring_radii(elevation_rad(r_s, height_difference_m), height_difference_m, beamwidth_rad)
-    inside = (r >= u) & (r <= v) & (np.abs(wrap_angle(b - b_s)) <= beamwidth_rad / 2.0)
+    inside = (r >= u) & (r <= v) & (angular_separation(b, b_s) <= beamwidth_rad / 2.0)
     not_self = np.arange(r.shape[-1]) != s[..., None]
     return inside & not_self
 
 
-def throughput(sinr: ArrayLike) -> FloatArray:
-    """Shannon spectral efficiency log2(1 + SINR) (bit/s/Hz)."""
+def sector_sums(
+    horizontal_m: FloatArray,
+    bearing_rad: FloatArray,
+    values: Sequence[FloatArray],
+    height_difference_m: float,
+    beamwidth_rad: float,
+) -> tuple[list[FloatArray], NDArray[np.intp]]:
+    """For every step t and every BS s: the sum of ``values[t, j]`` over the BSs j of the sector W_s
+    illuminated when pointing at s (exactly :func:`illuminated_mask` of s), and the size of W_s.
+
+    Equal to ``einsum("tsj,tj->ts", illuminated_mask(every s), value)`` without the (T, N, N) mask:
+    at each step the BSs are sorted by bearing, so the ones within w/2 of s's bearing are a window of
+    that order (found with ``searchsorted``), and only the window is tested exactly. With a sector
+    of w/2 on each side, a window holds about ``N * w / (2 pi)`` BSs instead of N.
+
+    :param horizontal_m: horizontal distances, shape (T, N) (m).
+    :param bearing_rad: bearings from the UAV in [-pi, pi], shape (T, N) (rad).
+    :param values: per-BS quantities to sum (e.g. received powers in W), each of shape (T, N).
+    :param height_difference_m: dgamma (m).
+    :param beamwidth_rad: beamwidth w in (0, pi/2] (rad).
+    :return: the sums, one (T, N) array per value, and the sector sizes, shape (T, N).
+    """
+    r = np.asarray(horizontal_m, dtype=np.float64)
+    b = np.asarray(bearing_rad, dtype=np.float64)
+    steps, n = r.shape
+    half = beamwidth_rad / 2.0
+    u, v = ring_radii(elevation_rad(r, height_difference_m), height_difference_m, beamwidth_rad)
+    # Bearings sorted per step and repeated shifted by -2 pi and +2 pi (the sector may wrap), laid end
+    # to end with a per-step offset: one sorted array, one searchsorted for every (t, s).
+    order = np.argsort(b, axis=1, kind="stable")
+    sorted_b = np.take_along_axis(b, order, axis=1)
+    ext_b = np.concatenate([sorted_b - 2.0 * np.pi, sorted_b, sorted_b + 2.0 * np.pi], axis=1)
+    offset = 8.0 * np.pi * np.arange(steps)[:, None]  # > the 6 pi span of ext_b
+    keys = (ext_b + offset).ravel()
+    margin = 1e-9  # rad: the window may hold a few extra BSs; the exact test below decides
+    lo = np.searchsorted(keys, (b - half - margin + offset).ravel(), side="left").reshape(steps, n)
+    hi = np.searchsorted(keys, (b + half + margin + offset).ravel(), side="right").reshape(steps, n)
+    width = int((hi - lo).max(initial=0))
+    pos = lo[..., None] + np.arange(width)  # (T, N, K) positions in keys
+    inside = pos < hi[..., None]
+    ext_ids = np.concatenate([order, order, order], axis=1).ravel()
+    j = np.take(ext_ids, pos, mode="clip")  # BS ids of the window, (T, N, K)
+    flat = j + (n * np.arange(steps))[:, None, None]
+    r_j = np.take(r, flat)
+    hit = (
+        inside
+        & (j != np.arange(n)[None, :, None])
+        & (r_j >= u[..., None])
+        & (r_j <= v[..., None])
+        & (angular_separation(np.take(b, flat), b[..., None]) <= half)
+    )
+    sums = [(hit * np.take(np.asarray(x, dtype=np.float64), flat)).sum(axis=2) for x in values]
+    return sums, hit.sum(axis=2)
+
+
+def directional_sinr(
+    serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig
+) -> FloatArray:
+    """SINR through the UAV's directional antenna, ``eta*p_s / (eta*I + sigma^2)`` (linear).
+
+    :param serving_power_w: omni-equivalent received power of the serving BS, p_s (W).
+    :param interference_w: omni-equivalent power summed over the illuminated interferers, I (W),
+        broadcast with ``serving_power_w``.
+    :param config: supplies the beamwidth (for eta) and the noise power sigma^2.
+    """
+    eta = uav_antenna_gain(config.beamwidth_rad)
+    return eta * np.asarray(serving_power_w, dtype=np.float64) / (eta * np.asarray(interference_w) + config.noise_w)
+
+
+def rate(sinr: ArrayLike) -> FloatArray:
+    """Rate of a link: Shannon spectral efficiency log2(1 + SINR) (bit/s/Hz), without handover penalty."""
     return np.log2(1.0 + np.asarray(sinr, dtype=np.float64))
 
 
 def to_dbm(power_w: ArrayLike) -> FloatArray:
     """Watts to dBm."""
     return 10.0 * np.log10(np.asarray(power_w, dtype=np.float64)) + 30.0
-
-
-def to_db(ratio: ArrayLike) -> FloatArray:
-    """Linear ratio to dB."""
-    return 10.0 * np.log10(np.asarray(ratio, dtype=np.float64))
