@@ -27,10 +27,10 @@ INTERFERENCE_LABELS: dict[str, str] = {
     "none": "DDQN (No Int.)",
     "raw": "DDQN (With Int.)",
 }
-#: Suffix of the scheme id and label of a variant trained under a non-default candidate rule.
-_RULE_SUFFIX: dict[str, tuple[str, str]] = {
-    "paper": ("", ""),
-    "predicted_sinr": ("_predicted_sinr", "predicted-SINR candidates"),
+#: What the candidates of each ``ReqibaConfig.candidate_rule`` are, in labels.
+CANDIDATE_RULE_LABELS: dict[str, str] = {
+    "paper": "paper candidates",
+    "predicted_sinr": "predicted-SINR candidates",
 }
 
 
@@ -50,15 +50,15 @@ def learned_scheme(interference: str, candidate_rule: str = "paper") -> str:
     check_interference(interference)
     if candidate_rule not in CANDIDATE_RULES:
         raise ValueError(f"candidate_rule={candidate_rule!r} is invalid: allowed {list(CANDIDATE_RULES)}")
-    return f"ddqn_{interference}{_RULE_SUFFIX[candidate_rule][0]}"
+    return f"ddqn_{interference}" if candidate_rule == "paper" else f"ddqn_{interference}_{candidate_rule}"
 
 
 def learned_label(interference: str, candidate_rule: str = "paper") -> str:
     """Display name of a trained variant, e.g. ``REQIBA (IPNN+DDQN)``, ``REQIBA (predicted-SINR candidates)``."""
     learned_scheme(interference, candidate_rule)  # validates both
-    suffix = _RULE_SUFFIX[candidate_rule][1]
-    if not suffix:
+    if candidate_rule == "paper":
         return INTERFERENCE_LABELS[interference]
+    suffix = CANDIDATE_RULE_LABELS[candidate_rule]
     if interference == "ipnn":
         return f"REQIBA ({suffix})"
     return f"{INTERFERENCE_LABELS[interference][:-1]}, {suffix})"

@@ -20,7 +20,13 @@ from collections.abc import Iterable
 
 from reqiba_sb3.baselines import BASELINES, AssociationScheme, make_baseline
 from reqiba_sb3.config import CANDIDATE_RULES
-from reqiba_sb3.variants import INTERFERENCE_MODES, learned_label, learned_scheme, parse_learned_scheme
+from reqiba_sb3.variants import (
+    CANDIDATE_RULE_LABELS,
+    INTERFERENCE_MODES,
+    learned_label,
+    learned_scheme,
+    parse_learned_scheme,
+)
 
 #: Display name of each baseline (the paper's where it has one; ``ipnn_sinr`` is ours).
 BASELINE_LABELS: dict[str, str] = {
@@ -35,11 +41,6 @@ BASELINE_LABELS: dict[str, str] = {
     "genie_greedy": "Genie greedy",
     "optimum_candidates": "Optimum (candidates)",
     "optimum": "Optimum",
-}
-#: What the candidates of each ``ReqibaConfig.candidate_rule`` are, in labels.
-CANDIDATE_RULE_LABELS: dict[str, str] = {
-    "paper": "paper candidates",
-    "predicted_sinr": "predicted-SINR candidates",
 }
 #: Reference bounds defined over the env's candidate sets: their value depends on the candidate rule,
 #: so a table that holds several rules names each (:func:`baseline_scheme`).

@@ -1,8 +1,9 @@
 """``reqiba demo``: the main job, end to end on the default scenario.
 
-Trains REQIBA (frozen IPNN + dueling Double DQN, the ``fast`` preset by default: ~5 minutes here),
-evaluates it on held-out episodes against every baseline and the exact optimum, prints the table,
-and writes the model, TensorBoard logs, the tables and a plot::
+Trains REQIBA (frozen IPNN + dueling Double DQN, the ``fast`` preset by default) twice: over the
+paper's candidates and over the predicted-SINR candidates (ours, SPEC section 8); evaluates both on
+the same held-out worlds against every baseline, the candidate-set bounds of both rules and the exact
+optimum; prints the table, and writes the models, TensorBoard logs, the tables and a plot::
 
     reqiba demo [--preset fast|paper] [--episodes N] [--eval-episodes 100] [--out-dir results/demo]
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,10 @@ from reqiba_sb3.training.presets import PRESETS
 from reqiba_sb3.variants import learned_label
 
 REQIBA_LABEL = learned_label("ipnn")
+PREDICTED = "predicted_sinr"
+REQIBA_PREDICTED_LABEL = learned_label("ipnn", PREDICTED)
+#: Schemes scored again on the predicted-SINR config's episodes: its candidate-set bounds.
+PREDICTED_BOUNDS = ("genie_greedy", "optimum_candidates")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,42 +40,81 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.baselines import BASELINES
-    from reqiba_sb3.evaluation import DEFAULT_SEED, ModelScheme, evaluate_schemes, make_schemes
+    from reqiba_sb3.evaluation import (
+        DEFAULT_SEED,
+        EvaluationResult,
+        ModelScheme,
+        baseline_scheme,
+        evaluate_schemes,
+        make_schemes,
+        scheme_label,
+    )
     from reqiba_sb3.training import train
 
     if args.eval_episodes < 1:
         raise ValueError(f"--eval-episodes={args.eval_episodes} is invalid: allowed >= 1")
     out = Path(args.out_dir)
     config = ReqibaConfig.paper()
-    print(f"[1/3] Training REQIBA on the default scenario (Table I), preset {args.preset!r}, seed {args.seed}")
+    predicted = config.replace(candidate_rule=PREDICTED)
     start = time.perf_counter()
-    result = train(
-        config,
-        episodes=args.episodes,
-        preset_name=args.preset,
-        seed=args.seed,
-        tensorboard_log=out / "tensorboard",
-        tb_log_name="reqiba",
-        output=out / "reqiba.zip",
-        progress_bar=True,
-    )
-    train_s = time.perf_counter() - start
-    print(f"      {len(result.episodes)} episodes in {train_s:.0f} s -> {result.model_path}")
+    results = {}
+    for step, (cfg, label, name) in enumerate(
+        ((config, REQIBA_LABEL, "reqiba"), (predicted, REQIBA_PREDICTED_LABEL, "reqiba_predicted_sinr")), start=1
+    ):
+        print(
+            f"[{step}/4] Training {label} on the default scenario (Table I), preset {args.preset!r}, seed {args.seed}"
+        )
+        t0 = time.perf_counter()
+        results[name] = train(
+            cfg,
+            episodes=args.episodes,
+            preset_name=args.preset,
+            seed=args.seed,
+            tensorboard_log=out / "tensorboard",
+            tb_log_name=name,
+            output=out / f"{name}.zip",
+            progress_bar=True,
+        )
+        print(f"      {len(results[name].episodes)} episodes in {time.perf_counter() - t0:.0f} s -> {out / name}.zip")
 
-    print(f"[2/3] Evaluating REQIBA, every baseline and the optimum on {args.eval_episodes} held-out episodes")
-    baselines = [name for name in BASELINES if name != "optimum"] + ["optimum"]
-    schemes: list[Any] = [ModelScheme(result.model, REQIBA_LABEL), *make_schemes(baselines)]
+    print(f"[3/4] Evaluating both, every baseline and the optimum on {args.eval_episodes} held-out episodes")
     seeds = range(DEFAULT_SEED, DEFAULT_SEED + args.eval_episodes)
-    evaluation = evaluate_schemes(config, schemes, seeds, progress=True)
+    baselines = [name for name in BASELINES if name != "optimum"] + ["optimum"]
+    paper_eval = evaluate_schemes(
+        config, [ModelScheme(results["reqiba"].model, REQIBA_LABEL), *make_schemes(baselines)], seeds, progress=True
+    )
+    # The same worlds with the predicted-SINR candidates (only the candidates, hence the initial
+    # association, differ): REQIBA over them and that rule's candidate-set bounds.
+    bounds = {
+        scheme_label(baseline_scheme(n, PREDICTED)): s
+        for n, s in zip(PREDICTED_BOUNDS, make_schemes(PREDICTED_BOUNDS), strict=True)
+    }
+    predicted_eval = evaluate_schemes(
+        predicted,
+        {REQIBA_PREDICTED_LABEL: ModelScheme(results["reqiba_predicted_sinr"].model, REQIBA_PREDICTED_LABEL), **bounds},
+        seeds,
+        progress=True,
+    )
+    evaluation = EvaluationResult(
+        config,
+        paper_eval.seeds,
+        (*paper_eval.schemes[:1], *predicted_eval.schemes, *paper_eval.schemes[1:]),
+        [*paper_eval.records, *predicted_eval.records],
+        [*paper_eval.rows[:1], *predicted_eval.rows, *paper_eval.rows[1:]],
+    )
     paths = evaluation.write(out / "evaluation")
     print()
     print(evaluation.to_markdown())
     print()
 
-    print("[3/3] Plotting")
-    plot_path = atomic_write(out / "demo.png", lambda tmp: _plot(result.episodes, evaluation.rows, tmp))
+    print("[4/4] Plotting")
+    episodes = {
+        REQIBA_LABEL: results["reqiba"].episodes,
+        REQIBA_PREDICTED_LABEL: results["reqiba_predicted_sinr"].episodes,
+    }
+    plot_path = atomic_write(out / "demo.png", lambda tmp: _plot(episodes, evaluation.rows, tmp))
     print(f"Done in {time.perf_counter() - start:.0f} s. Outputs:")
-    print(f"  model:        {result.model_path}")
+    print(f"  models:       {results['reqiba'].model_path}, {results['reqiba_predicted_sinr'].model_path}")
     print(f"  tables:       {paths['summary_md']} (also {paths['summary_csv'].name}, {paths['episodes_csv'].name})")
     print(f"  plot:         {plot_path}")
     print(f"  TensorBoard:  tensorboard --logdir {out / 'tensorboard'}   (Custom Scalars tab: the REQIBA board)")
@@ -82,20 +126,21 @@ def _rolling(values: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(values, kernel, mode="valid")
 
 
-def _plot(episodes: Sequence[dict[str, float]], rows: Sequence[dict[str, Any]], path: str) -> None:
-    """Training curve (left) and the held-out comparison of every scheme (right)."""
+def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dict[str, Any]], path: str) -> None:
+    """Training curves (left) and the held-out comparison of every scheme (right)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(13, 4.5), dpi=110)
     FigureCanvasAgg(fig)
     ax1, ax2, ax3 = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.2, 1, 1]})
-    thr = np.array([e["throughput"] for e in episodes])
-    closest = np.array([e["closest_throughput"] for e in episodes])
-    window = max(1, min(50, len(episodes) // 5))
-    x = np.arange(window, len(episodes) + 1)
-    ax1.plot(x, _rolling(thr, window), label="REQIBA (training, online)")
-    ax1.plot(x, _rolling(closest, window), label="closest BS, same episodes")
+    first = next(iter(episodes.values()))
+    window = max(1, min(50, len(first) // 5))
+    for label, eps in episodes.items():
+        thr = np.array([e["throughput"] for e in eps])
+        ax1.plot(np.arange(window, len(eps) + 1), _rolling(thr, window), label=f"{label} (training, online)")
+    closest = np.array([e["closest_throughput"] for e in first])
+    ax1.plot(np.arange(window, len(first) + 1), _rolling(closest, window), label="closest BS, same episodes")
     ax1.set_xlabel("episode")
     ax1.set_ylabel(f"episode throughput (bit/s/Hz), mean of {window}")
     ax1.legend(loc="lower right")
