@@ -7,6 +7,7 @@ the derived properties (``beamwidth_rad``, ...) are in radians, as used inside t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from collections.abc import Mapping
@@ -14,6 +15,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from reqiba_sb3.config_bounds import check_memory, check_numbers
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
 #: How the zeta candidate slots are chosen at each step (SPEC sections 4 and 8).
@@ -25,7 +28,11 @@ class ReqibaConfig:
     """Scenario of the paper (Section III, Table I) plus the REQIBA sizes of Table II.
 
     Every field is validated at construction; an invalid value raises ``ValueError`` naming the
-    field, the value and the allowed range.
+    field, the value and the allowed range. So is the whole: a config whose episode would need more
+    memory than :data:`~reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES` (2 GiB, estimated from the
+    array sizes), or whose channel numbers overflow float64 or underflow the observation's power
+    floor, is refused in microseconds, naming the field most responsible
+    (:mod:`reqiba_sb3.config_bounds`).
 
     :param area_m: side of the square simulation area centred on the origin (m).
     :param carrier_hz: carrier frequency (Hz); informative, the path loss uses ``near_field_loss_db``.
@@ -97,6 +104,9 @@ class ReqibaConfig:
                 f"n_candidates={self.n_candidates!r} is invalid: it must be even "
                 "(zeta/2 closest + zeta/2 strongest candidates)"
             )
+        defaults = _defaults()
+        # First the sizes (arithmetic only), so that the checks below never see absurd numbers.
+        check_memory(self.to_dict(), defaults)
         expected_bs = self.bs_density_per_km2 * self.area_km2
         if expected_bs < self.n_candidates:
             raise ValueError(
@@ -110,6 +120,7 @@ class ReqibaConfig:
                 f"step_s={self.step_s!r} gives a {2 * half_path:g} m straight path, which does not fit in "
                 f"area_m={self.area_m!r}: allowed (episode_steps-1)*uav_speed_mps*step_s <= area_m"
             )
+        check_numbers(self.to_dict(), defaults)
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -130,7 +141,8 @@ class ReqibaConfig:
     @property
     def area_km2(self) -> float:
         """Simulation area (km^2)."""
-        return (self.area_m / 1000.0) ** 2
+        side_km = self.area_m / 1000.0
+        return side_km * side_km
 
     @property
     def max_uav_radius_m(self) -> float:
@@ -204,6 +216,12 @@ FIELD_CHOICES: dict[str, tuple[str, ...]] = {
 }
 
 
+@functools.cache
+def _defaults() -> dict[str, Any]:
+    """The default value of every field."""
+    return {f.name: f.default for f in dataclasses.fields(ReqibaConfig)}
+
+
 def _range_text(low: float, high: float, low_inc: bool, high_inc: bool) -> str:
     left = "[" if low_inc else "("
     right = "]" if high_inc else ")"
@@ -235,12 +253,28 @@ def _validate(name: str, value: Any) -> Any:
     what = "an integer" if kind == "int" else "a number"
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"{name}={value!r} is invalid: expected {what} in {allowed}")
-    if math.isnan(value):
-        raise ValueError(f"{name}={value!r} is invalid: NaN is not allowed, expected {what} in {allowed}")
-    if kind == "int" and not float(value).is_integer():
-        raise ValueError(f"{name}={value!r} is invalid: expected an integer in {allowed}")
+    if isinstance(value, float | np.floating):
+        if math.isnan(value):
+            raise ValueError(f"{name}={value!r} is invalid: NaN is not allowed, expected {what} in {allowed}")
+        if kind == "int" and not float(value).is_integer():
+            raise ValueError(f"{name}={value!r} is invalid: expected an integer in {allowed}")
+    shown = _show_number(value)
+    # Python compares ints and floats exactly, so huge ints (10**400) are range-checked without overflow.
     ok_low = value >= low if low_inc else value > low
     ok_high = value <= high if high_inc else value < high
     if not (ok_low and ok_high):
-        raise ValueError(f"{name}={value!r} is out of range: allowed {allowed}")
-    return int(value) if kind == "int" else float(value)
+        raise ValueError(f"{name}={shown} is out of range: allowed {allowed}")
+    if kind == "int":
+        return int(value)
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"{name}={shown} is out of range: too large for a float64 (allowed {allowed})") from None
+
+
+def _show_number(value: Any) -> str:
+    """``repr`` of a value, except ints of more than 16 digits: ``1.00e+400``."""
+    if isinstance(value, int | np.integer) and abs(int(value)) >= 10**16:
+        digits = str(abs(int(value)))
+        return f"{'-' if value < 0 else ''}{digits[0]}.{digits[1:3]}e+{len(digits) - 1}"
+    return repr(value)
