@@ -1,7 +1,8 @@
 """Command-line helpers shared by the ``reqiba`` subcommands.
 
 ``KEY=VALUE`` lists (:func:`parse_assignments`), and the scenario configuration: a YAML/JSON file,
-``--env FIELD=VALUE`` and one flag per field.
+``--env FIELD=VALUE`` and one flag per field. Values are read by :mod:`reqiba_sb3.yaml_loader`
+(YAML 1.2 floats: ``noise_w=8e-13`` is a number).
 
 ``--config FILE`` reads a mapping of ``ReqibaConfig`` field names to values, or a ``reqiba train``
 settings file, whose ``env`` mapping is used (its training keys do not apply to evaluation).
@@ -18,15 +19,15 @@ import os
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from reqiba_sb3.config import FIELD_CHOICES, ReqibaConfig
+from reqiba_sb3.yaml_loader import read_mapping_file, scalar
 
 _DEST_PREFIX = "cfg_"
 
 
 def parse_assignments(items: list[str] | None, flag: str) -> dict[str, Any]:
-    """``["a=1", "b=x"]`` -> ``{"a": 1, "b": "x"}`` (values parsed as YAML scalars).
+    """``["a=1", "b=x", "c=8e-13"]`` -> ``{"a": 1, "b": "x", "c": 8e-13}`` (values read by
+    :func:`reqiba_sb3.yaml_loader.scalar`: YAML scalars with YAML 1.2 floats).
 
     :param items: the ``KEY=VALUE`` strings given to ``flag``.
     :param flag: the option's name, for the error message.
@@ -36,12 +37,12 @@ def parse_assignments(items: list[str] | None, flag: str) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise ValueError(f"{flag} entry {item!r} is invalid: expected KEY=VALUE, e.g. {flag} uav_height_m=50")
-        out[key.strip()] = yaml.safe_load(value)
+        out[key.strip()] = scalar(value)
     return out
 
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--config FILE`` and one flag per ``ReqibaConfig`` field (all default to unset)."""
+    """Add ``--config FILE``, ``--env FIELD=VALUE ...`` and one flag per ``ReqibaConfig`` field (all unset)."""
     group = parser.add_argument_group("scenario", "ReqibaConfig fields (override --config; defaults: paper Table I/II)")
     group.add_argument(
         "--config",
@@ -51,6 +52,11 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
         help="YAML/JSON mapping of fields (or a `reqiba train` settings file: its `env` mapping)",
     )
     group.add_argument("--env", nargs="*", default=None, metavar="FIELD=VALUE", help="fields, e.g. uav_height_m=50")
+    add_field_arguments(group)
+
+
+def add_field_arguments(group: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """Add one flag per ``ReqibaConfig`` field (``uav_height_m`` -> ``--uav-height-m``), all unset by default."""
     defaults = ReqibaConfig()
     for f in dataclasses.fields(ReqibaConfig):
         default = getattr(defaults, f.name)
@@ -69,37 +75,36 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
         group.add_argument(flag, help=f"(default {default})", **kwargs)
 
 
-def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
-    """The configuration given by ``--config`` and the field flags."""
+def field_values(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``ReqibaConfig`` fields given by their own flags (:func:`add_field_arguments`)."""
     values: dict[str, Any] = {}
-    if getattr(args, "config", None) is not None:
-        values.update(load_config_file(args.config))
-    values.update(parse_assignments(getattr(args, "env", None), "--env"))
     for f in dataclasses.fields(ReqibaConfig):
         v = getattr(args, _DEST_PREFIX + f.name, None)
         if v is not None:
             values[f.name] = v
+    return values
+
+
+def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
+    """The configuration given by ``--config``, then ``--env``, then the field flags (later ones win)."""
+    values: dict[str, Any] = {}
+    if getattr(args, "config", None) is not None:
+        values.update(load_config_file(args.config))
+    values.update(parse_assignments(getattr(args, "env", None), "--env"))
+    values.update(field_values(args))
     return ReqibaConfig.from_dict(values)
 
 
 def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a YAML or JSON mapping of ReqibaConfig fields, or the ``env`` mapping of a settings file
-    with an ``env`` key (not validated yet)."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"config file not found: {p}")
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as err:
-        raise ValueError(f"config file {p} is not valid YAML/JSON: {err}") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ValueError(f"config file {p} must hold a mapping of ReqibaConfig fields, got {type(data).__name__}")
+    with an ``env`` key (not validated yet; errors name the file)."""
+    data = read_mapping_file(path, "config file")
     if "env" in data:
         env = data["env"] or {}
         if not isinstance(env, dict):
-            raise ValueError(f"config file {p}: 'env' must map ReqibaConfig fields to values, not {type(env).__name__}")
+            raise ValueError(
+                f"config file {path}: 'env' must map ReqibaConfig fields to values, not {type(env).__name__}"
+            )
         return env
     return data
 
