@@ -1,17 +1,32 @@
-"""rl-zoo3 configs (stock DQN and DoubleDQN entry point), `reqiba train`, atomic model saving."""
+"""rl-zoo3 configs (stock DQN and DoubleDQN entry point), `reqiba train` and the training API's checks,
+scientific notation in user values, atomic model saving."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from reqiba_sb3 import DoubleDQN, ReqibaConfig
+from reqiba_sb3.cli import build_parser
 from reqiba_sb3.cli import main as reqiba_main
-from reqiba_sb3.training import PRESETS, save_model
+from reqiba_sb3.cli_args import load_config_file, parse_assignments
+from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.envs import ReqibaEnv
+from reqiba_sb3.ipnn.dataset_cli import parse_overrides
+from reqiba_sb3.policies import IPNNWeightsError, default_weights_path
+from reqiba_sb3.policies.extractors import FROZEN_KEYS
+from reqiba_sb3.training import PRESETS, make_model, save_model, train
+from reqiba_sb3.training import cli as training_cli
+from reqiba_sb3.training.cli import load_settings_file, resolve
+from reqiba_sb3.training.hyperparams import NoTrainingWarning, check_replay_memory, transition_bytes
+from reqiba_sb3.variants import INTERFERENCE_MODES
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["-n", "300", "-params", "learning_starts:100", "batch_size:32", "--eval-freq", "-1", "--seed", "0"]
@@ -90,15 +105,57 @@ def test_reqiba_train_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert list((tmp_path / "tb").glob("reqiba_ipnn_*/events.out.tfevents.*"))
 
 
-def test_reqiba_train_rejects_bad_settings(tmp_path: Path) -> None:
+def test_reqiba_train_rejects_bad_settings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # One line each, status 2 (tests/test_cli_errors.py has the other cases).
     bad = tmp_path / "bad.yml"
     bad.write_text("env: {uav_height_m: 50}\nepisodez: 3\n")
-    with pytest.raises(ValueError, match=r"unknown key\(s\) \['episodez'\]"):
-        reqiba_main(["train", "--config", str(bad)])
-    with pytest.raises(ValueError, match="handover_penalty=3"):
-        reqiba_main(["train", "--env", "handover_penalty=3"])
-    with pytest.raises(ValueError, match="--hyperparams entry 'batch_size' is invalid"):
-        reqiba_main(["train", "--hyperparams", "batch_size"])
+    assert reqiba_main(["train", "--config", str(bad)]) == 2
+    assert "unknown key(s) ['episodez']" in capsys.readouterr().err
+    assert reqiba_main(["train", "--env", "handover_penalty=3"]) == 2
+    assert "handover_penalty=3" in capsys.readouterr().err
+    assert reqiba_main(["train", "--hyperparams", "batch_size"]) == 2
+    assert "--hyperparams entry 'batch_size' is invalid" in capsys.readouterr().err
+
+
+def test_scientific_notation_is_a_number_everywhere(tmp_path: Path) -> None:
+    assert parse_assignments(["noise_w=8e-13", "learning_rate=1e-4", "n=1E+3", "name=abc"], "--env") == {
+        "noise_w": 8e-13, "learning_rate": 1e-4, "n": 1000.0, "name": "abc",
+    }
+    scenario = tmp_path / "scenario.yml"
+    scenario.write_text("noise_w: 8e-13\nbs_power_w: 4e1\n")
+    assert ReqibaConfig.from_dict(load_config_file(scenario)) == ReqibaConfig(noise_w=8e-13, bs_power_w=40.0)
+    settings = tmp_path / "train.yml"
+    settings.write_text("env:\n  noise_w: 8e-13\nhyperparams:\n  learning_rate: 1e-4\n")
+    loaded = load_settings_file(str(settings))
+    assert loaded["env"]["noise_w"] == 8e-13 and loaded["hyperparams"]["learning_rate"] == 1e-4
+    assert parse_overrides(["noise_w=9e-13"]).noise_w == 9e-13  # reqiba ipnn-dataset --set
+    assert yaml.safe_load("x: 8e-13") == {"x": "8e-13"}  # PyYAML's own loader is left as it is
+
+
+def test_the_yaml_loader_imports_without_torch() -> None:
+    code = "import sys, reqiba_sb3.yaml_loader, reqiba_sb3.cli_args; assert 'torch' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=120)
+
+
+def test_reqiba_train_field_flags_override_env_and_settings(tmp_path: Path) -> None:
+    settings = tmp_path / "train.yml"
+    settings.write_text("env: {uav_height_m: 60, episode_steps: 20, noise_w: 1e-12}\npreset: fast\n")
+    args = build_parser(["train"]).parse_args(
+        ["train", "--config", str(settings), "--env", "uav_height_m=70", "bs_height_m=25",
+         "--bs-height-m", "35", "--noise-w", "8e-13", "--interference", "none", "--hyperparams", "learning_rate=1e-4"]
+    )
+    resolved = resolve(args)
+    cfg = resolved["config"]
+    assert (cfg.uav_height_m, cfg.bs_height_m, cfg.noise_w, cfg.episode_steps) == (70.0, 35.0, 8e-13, 20)
+    assert resolved["interference"] == "none" and resolved["overrides"] == {"learning_rate": 1e-4}
+    assert resolved["output"] == "models/reqiba_none_seed0.zip" and resolved["n_envs"] == 1
+
+
+def test_cli_choices_come_from_presets_and_interference_modes(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(PRESETS, "tiny", PRESETS["fast"])
+    monkeypatch.setattr(training_cli, "INTERFERENCE_MODES", (*INTERFERENCE_MODES, "other"))
+    args = build_parser(["train"]).parse_args(["train", "--preset", "tiny", "--interference", "other"])
+    assert (args.preset, args.interference) == ("tiny", "other")
 
 
 def test_failed_save_leaves_no_file(tmp_path: Path) -> None:
@@ -111,3 +168,72 @@ def test_failed_save_leaves_no_file(tmp_path: Path) -> None:
     with pytest.raises(OSError, match="disk full"):
         save_model(Broken(), target)  # type: ignore[arg-type]
     assert not target.exists() and list(tmp_path.iterdir()) == []
+
+
+TINY_ENV = ReqibaConfig(episode_steps=20, n_interferers=20)
+
+
+def test_ipnn_weights_of_another_channel_are_refused_before_training(tmp_path: Path) -> None:
+    with pytest.raises(IPNNWeightsError, match=r"alpha_los=2\.1 in the file, 3\.0 expected"):
+        make_model(ReqibaConfig(alpha_los=3.0, episode_steps=20), preset_name="fast")
+    assert issubclass(IPNNWeightsError, ValueError)  # one line from the CLI
+    model = make_model(ReqibaConfig(alpha_los=3.0, episode_steps=20), preset_name="fast", interference="none")
+    assert model.policy.q_net.features_extractor.ipnn is None  # the ablation without IPNN needs no weights
+    # the scenario's ipnn_weights are the ones the extractor loads
+    weights = tmp_path / "ipnn.safetensors"
+    shutil.copy(default_weights_path(), weights)
+    model = make_model(TINY_ENV.replace(ipnn_weights=str(weights)), preset_name="fast")
+    for net in (model.policy.q_net, model.policy.q_net_target):
+        assert net.features_extractor.ipnn.metadata["path"] == str(weights)
+
+
+def test_bad_hyperparameters_are_refused_by_the_python_api() -> None:
+    with pytest.raises(ValueError, match=r"hyperparameter gamma=5 is invalid: allowed a number in \[0, 1\]"):
+        train(TINY_ENV, episodes=1, overrides={"gamma": 5})
+    with pytest.raises(ValueError, match=r"unknown ReqibaPolicy keyword argument\(s\) \['net_arc'\]"):
+        make_model(TINY_ENV, policy_kwargs={"net_arc": [64]})
+    with pytest.raises(ValueError, match=r"policy_kwargs net_arch=\[64, 0\] is invalid"):
+        make_model(TINY_ENV, policy_kwargs={"net_arch": [64, 0]})
+    with pytest.raises(ValueError, match="conflicts with interference='ipnn'"):
+        make_model(TINY_ENV, policy_kwargs={"features_extractor_kwargs": {"interference": "raw"}})
+    with pytest.raises(ValueError, match=r"n_envs=0 is invalid"):
+        make_model(TINY_ENV, n_envs=0)
+    with pytest.deprecated_call():
+        model = make_model(TINY_ENV, preset_name="fast", variant="none")  # the old name, until callers move
+    assert model.reqiba_interference == "none"
+
+
+def _allocated_bytes(buffer: object) -> int:
+    arrays = [v for v in vars(buffer).values() if isinstance(v, np.ndarray)]
+    arrays += [a for v in vars(buffer).values() if isinstance(v, dict) for a in v.values() if isinstance(a, np.ndarray)]
+    return sum(a.nbytes for a in arrays)
+
+
+@pytest.mark.parametrize(("cache", "per_transition"), [(True, 436), (False, 30_356)])
+def test_replay_memory_is_bounded_by_the_per_transition_size(cache: bool, per_transition: int) -> None:
+    space = ReqibaEnv(ReqibaConfig()).observation_space
+    estimate = transition_bytes(space, FROZEN_KEYS, 10) if cache else transition_bytes(space)
+    assert estimate == per_transition  # cached frozen stage: i_zeta instead of 3 x 10 x 125 floats, twice
+    hyper = {"buffer_size": 1000, "cache_frozen_features": cache}
+    model = make_model(ReqibaConfig(episode_steps=20), preset_name="fast", overrides=hyper)
+    assert _allocated_bytes(model.replay_buffer) == 1000 * per_transition  # what SB3 really allocates
+    limit = MEMORY_BUDGET_BYTES // per_transition
+    check_replay_memory(limit, per_transition)
+    with pytest.raises(ValueError, match=rf"buffer_size={limit + 1} is too large: .* allowed buffer_size <= {limit}"):
+        check_replay_memory(limit + 1, per_transition)
+    with pytest.raises(ValueError, match=rf"allowed buffer_size <= {limit}$"):
+        make_model(ReqibaConfig(episode_steps=20), preset_name="fast", overrides={**hyper, "buffer_size": 10 * limit})
+
+
+@pytest.mark.parametrize(("episodes", "updates"), [(5, False), (6, True)])
+def test_the_no_training_warning_matches_what_sb3_does(episodes: int, updates: bool) -> None:
+    # fast preset with learning_starts=100 on 20-step episodes: SB3 trains once more than 100 steps are done
+    overrides = {"learning_starts": 100, "batch_size": 16}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = train(TINY_ENV, episodes=episodes, preset_name="fast", overrides=overrides)
+    warned = [w for w in caught if issubclass(w.category, NoTrainingWarning)]
+    assert (result.model._n_updates > 0) == updates
+    assert len(warned) == (0 if updates else 1)
+    if warned:
+        assert "100 env steps (5 episodes x 20 steps) do not pass learning_starts=100" in str(warned[0].message)

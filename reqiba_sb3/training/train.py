@@ -1,4 +1,12 @@
-"""Training REQIBA and its ablations on ``Reqiba-v0`` (the Python API behind ``reqiba train``)."""
+"""Training REQIBA and its ablations on ``Reqiba-v0`` (the Python API behind ``reqiba train``).
+
+A learned variant is named by its interference input, ``interference`` ("ipnn" = REQIBA, "none",
+"raw"; :mod:`reqiba_sb3.variants`). Before anything is built, the DoubleDQN keywords and policy
+kwargs are checked (:mod:`reqiba_sb3.training.hyperparams`), the REQIBA extractor is given the
+scenario config so that IPNN weights trained for another channel are refused
+(:class:`~reqiba_sb3.policies.IPNNWeightsError`), the replay buffer must fit the memory budget,
+and a run too short for a single gradient step warns (:class:`NoTrainingWarning`).
+"""
 
 from __future__ import annotations
 
@@ -15,12 +23,17 @@ from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.files import atomic_write
-from reqiba_sb3.policies.extractors import INTERFERENCE_MODES
+from reqiba_sb3.policies.extractors import FROZEN_KEYS, ReqibaExtractor
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
+from reqiba_sb3.training.hyperparams import (
+    check_hyperparams,
+    check_policy_kwargs,
+    check_replay_memory,
+    transition_bytes,
+    warn_if_untrained,
+)
 from reqiba_sb3.training.presets import preset
-
-#: The paper's names of the variants (interference input of the extractor).
-VARIANT_LABELS = {"ipnn": "IPNN+DDQN", "none": "DDQN (No Int.)", "raw": "DDQN (With Int.)"}
+from reqiba_sb3.variants import check_interference
 
 
 @dataclass
@@ -41,37 +54,49 @@ def make_model(
     config: ReqibaConfig,
     *,
     preset_name: str = "paper",
-    variant: str = "ipnn",
+    interference: str = "ipnn",
     seed: int = 0,
     n_envs: int = 1,
     tensorboard_log: str | os.PathLike[str] | None = None,
     overrides: dict[str, Any] | None = None,
     policy_kwargs: dict[str, Any] | None = None,
     verbose: int = 0,
+    **legacy: Any,
 ) -> DoubleDQN:
     """A :class:`DoubleDQN` with :class:`ReqibaPolicy` on ``n_envs`` copies of ``Reqiba-v0``.
 
-    :param config: scenario configuration of the training envs.
+    :param config: scenario configuration of the training envs. The REQIBA extractor gets it (and
+        ``config.ipnn_weights``) and refuses IPNN weights trained for another channel.
     :param preset_name: hyperparameter preset (:mod:`reqiba_sb3.training.presets`).
-    :param variant: interference input: "ipnn" (REQIBA), "none" or "raw" (the paper's ablations).
-    :param seed: seed of the model and of the envs (env i is seeded ``seed + i``).
-    :param n_envs: parallel envs (in-process ``DummyVecEnv``).
+    :param interference: the learned variant: "ipnn" (REQIBA), "none" or "raw" (the paper's
+        ablations), see :mod:`reqiba_sb3.variants`.
+    :param seed: seed of the model and of the envs (env i is seeded ``seed + i``), >= 0.
+    :param n_envs: parallel envs (in-process ``DummyVecEnv``), >= 1.
     :param tensorboard_log: TensorBoard directory (None: no TensorBoard).
-    :param overrides: DoubleDQN keyword arguments replacing the preset's.
-    :param policy_kwargs: extra ``ReqibaPolicy`` keyword arguments.
+    :param overrides: DoubleDQN keyword arguments replacing the preset's (checked: unknown names
+        and values of the wrong type or range are refused).
+    :param policy_kwargs: extra ``ReqibaPolicy`` keyword arguments (checked likewise).
     :param verbose: SB3 verbosity.
+    :raises ValueError: a bad argument, or a replay buffer over the memory budget.
+    :raises IPNNWeightsError: the IPNN weights were trained for another channel than ``config``'s.
     """
-    if variant not in INTERFERENCE_MODES:
-        raise ValueError(f"variant={variant!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
-    if not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"n_envs={n_envs!r} is invalid: allowed an integer >= 1")
+    interference = _interference(interference, legacy)
+    _check_int("n_envs", n_envs, 1)
+    _check_int("seed", seed, 0)
     _, kwargs = preset(preset_name)
-    kwargs.update(overrides or {})
-    pk = dict(policy_kwargs or {})
-    extractor_kwargs = dict(pk.pop("features_extractor_kwargs", {}) or {})
-    extractor_kwargs["interference"] = variant
-    pk["features_extractor_kwargs"] = extractor_kwargs
+    kwargs = check_hyperparams({**kwargs, **(overrides or {})})
+    pk = _policy_kwargs(check_policy_kwargs(policy_kwargs), interference, config)
     env = make_vec_env("reqiba_sb3:Reqiba-v0", n_envs=n_envs, seed=seed, env_kwargs=config.to_dict())
+    cached = (
+        "features_extractor_kwargs" in pk
+        and interference == "ipnn"
+        and kwargs.get("cache_frozen_features", True)
+        and kwargs.get("replay_buffer_class") is None
+    )
+    per_transition = transition_bytes(
+        env.observation_space, FROZEN_KEYS if cached else (), config.n_candidates if cached else 0
+    )
+    check_replay_memory(kwargs["buffer_size"], per_transition, n_envs)
     model = DoubleDQN(
         "ReqibaPolicy",
         env,
@@ -82,7 +107,7 @@ def make_model(
         **kwargs,
     )
     model.reqiba_config = config.to_dict()  # saved with the model (evaluation rebuilds the env from it)
-    model.reqiba_variant = variant
+    model.reqiba_interference = interference
     return model
 
 
@@ -91,7 +116,7 @@ def train(
     *,
     episodes: int | None = None,
     preset_name: str = "paper",
-    variant: str = "ipnn",
+    interference: str = "ipnn",
     seed: int = 0,
     n_envs: int = 1,
     tensorboard_log: str | os.PathLike[str] | None = None,
@@ -103,15 +128,18 @@ def train(
     progress_bar: bool = False,
     torch_threads: int | None = 1,
     verbose: int = 0,
+    **legacy: Any,
 ) -> TrainResult:
     """Train for ``episodes`` episodes (default: the preset's) and optionally save the model.
 
     Every finished episode's summary is recorded (and logged to TensorBoard under ``reqiba/`` when
     ``tensorboard_log`` is set) by a :class:`ReqibaMetricsCallback`. The model is saved atomically
     to ``output`` (a temporary file renamed into place), so a failed run leaves no partial file.
+    A run that ends before its first gradient step (``episodes * episode_steps`` not past
+    ``learning_starts``) warns with :class:`~reqiba_sb3.training.hyperparams.NoTrainingWarning`.
 
     :param config: scenario configuration.
-    :param episodes: training episodes (summed over envs); None for the preset's number.
+    :param episodes: training episodes (summed over envs), >= 1; None for the preset's number.
     :param output: path of the saved model (``.zip``), or None.
     :param callbacks: further SB3 callbacks.
     :param progress_bar: show SB3's progress bar.
@@ -121,14 +149,17 @@ def train(
 
     Other parameters as in :func:`make_model`.
     """
-    default_episodes, _ = preset(preset_name)
+    interference = _interference(interference, legacy)
+    default_episodes, preset_kwargs = preset(preset_name)
     episodes = default_episodes if episodes is None else episodes
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r} is invalid: allowed an integer >= 1")
+    _check_int("episodes", episodes, 1)
+    _check_int("n_envs", n_envs, 1)
+    checked = check_hyperparams({**preset_kwargs, **(overrides or {})})
+    warn_if_untrained(checked, episodes, config.episode_steps, n_envs)
     model = make_model(
         config,
         preset_name=preset_name,
-        variant=variant,
+        interference=interference,
         seed=seed,
         n_envs=n_envs,
         tensorboard_log=tensorboard_log,
@@ -148,6 +179,45 @@ def train(
     if output is not None:
         result.model_path = save_model(model, output)
     return result
+
+
+def _interference(interference: str, legacy: dict[str, Any]) -> str:
+    """The interference mode; ``variant=`` is the old name (kept until every caller has moved)."""
+    if "variant" in legacy:
+        import warnings
+
+        warnings.warn("variant= is deprecated: use interference=", DeprecationWarning, stacklevel=3)
+        interference = legacy.pop("variant")
+    if legacy:
+        raise TypeError(f"unexpected keyword argument(s) {sorted(legacy)}")
+    return check_interference(interference)
+
+
+def _check_int(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name}={value!r} is invalid: allowed an integer >= {low}")
+
+
+def _policy_kwargs(pk: dict[str, Any], interference: str, config: ReqibaConfig) -> dict[str, Any]:
+    """Policy kwargs with the REQIBA extractor's interference mode, IPNN weights and scenario config."""
+    extractor_class = pk.get("features_extractor_class", ReqibaExtractor)
+    if not (isinstance(extractor_class, type) and issubclass(extractor_class, ReqibaExtractor)):
+        return pk  # a user's own extractor: its kwargs are the user's
+    ekw = dict(pk.get("features_extractor_kwargs") or {})
+    given = ekw.get("interference", interference)
+    if given != interference:
+        raise ValueError(
+            f"policy_kwargs features_extractor_kwargs interference={given!r} conflicts with "
+            f"interference={interference!r}: set it once (--interference)"
+        )
+    weights = ekw.get("ipnn_weights", config.ipnn_weights)
+    if weights != config.ipnn_weights:
+        raise ValueError(
+            f"policy_kwargs features_extractor_kwargs ipnn_weights={weights!r} conflicts with the scenario's "
+            f"ipnn_weights={config.ipnn_weights!r}: set it once (--env ipnn_weights=PATH)"
+        )
+    ekw.update(interference=interference, ipnn_weights=config.ipnn_weights, config=config.to_dict())
+    return {**pk, "features_extractor_kwargs": ekw}
 
 
 def save_model(model: DoubleDQN, path: str | os.PathLike[str]) -> Path:
