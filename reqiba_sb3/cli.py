@@ -2,6 +2,11 @@
 
 Each subcommand module defines ``add_arguments(parser: argparse.ArgumentParser) -> None`` and
 ``run(args: argparse.Namespace) -> int``.
+
+Errors a user can cause (a bad value, a missing or damaged file, a config over the memory budget,
+...) print one line ``reqiba <command>: error: <message>`` to stderr and exit with status 2, as
+argparse's own errors do; ``reqiba --debug <command> ...`` shows the traceback instead. Warnings
+print as one line ``reqiba <command>: warning: <message>``.
 """
 
 from __future__ import annotations
@@ -9,6 +14,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
+import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any, TextIO
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -20,10 +30,18 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "ipnn-train": ("reqiba_sb3.ipnn.train_cli", "(re)train the interference prediction network"),
     "prior-train": ("reqiba_sb3.baselines.prior_train_cli", "(re)train the prior static classifier baseline"),
 }
+#: Exit status of a command that failed on its input (argparse's too).
+USAGE_ERROR = 2
+#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+INTERRUPTED = 130
+#: Exceptions that report bad input (values, files, sizes): one line, no traceback. Other exceptions
+#: are bugs and keep their traceback. ``IPNNWeightsError`` and ``json.JSONDecodeError`` are ValueErrors.
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, MemoryError, zipfile.BadZipFile)
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="reqiba", description="REQIBA on Reqiba-v0: train, evaluate, sweep, demo.")
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     wanted = None
@@ -36,12 +54,64 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def run_command(args: argparse.Namespace) -> int:
+    """Run a parsed command; errors propagate (``main`` turns the user's into one line)."""
+    module = importlib.import_module(SUBCOMMANDS[args.command][0])
+    return int(module.run(args) or 0)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``reqiba`` console script.
+
+    :param argv: the arguments (default ``sys.argv[1:]``).
+    :return: 0 on success, :data:`USAGE_ERROR` (2) when the input was refused.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
-    module = importlib.import_module(SUBCOMMANDS[args.command][0])
-    return int(module.run(args) or 0)
+    prog = f"reqiba {args.command}"
+    if args.debug:
+        return run_command(args)
+    try:
+        with one_line_warnings(prog):
+            return run_command(args)
+    except USER_ERRORS as err:
+        print(f"{prog}: error: {error_text(err)}", file=sys.stderr)
+        return USAGE_ERROR
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+
+
+def error_text(err: BaseException) -> str:
+    """The exception's message on one line (``MemoryError`` gets a hint; empty messages name the type)."""
+    if isinstance(err, MemoryError):
+        detail = " ".join(str(err).split())
+        return f"out of memory{': ' + detail if detail else ''} (use a smaller scenario or --hyperparams buffer_size)"
+    text = " ".join(str(err).split())
+    return text or type(err).__name__
+
+
+@contextmanager
+def one_line_warnings(prog: str) -> Iterator[None]:
+    """Show warnings as ``<prog>: warning: <message>`` (one line each) inside the block."""
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        print(f"{prog}: warning: {' '.join(str(message).split())}", file=sys.stderr if file is None else file)
+
+    saved: Any = warnings.showwarning
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = saved
 
 
 if __name__ == "__main__":
