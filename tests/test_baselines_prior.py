@@ -13,7 +13,7 @@ from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.baselines import Episode, PriorSupervised, make_env
 from reqiba_sb3.baselines.prior.dataset import PriorDataset, generate_prior_dataset
 from reqiba_sb3.baselines.prior.features import n_features, prior_features, proximity
-from reqiba_sb3.baselines.prior.model import PriorClassifier, default_weights_path
+from reqiba_sb3.baselines.prior.model import PriorClassifier, default_prior_weights_path
 from reqiba_sb3.baselines.prior.train import slot_quality, train_prior
 from reqiba_sb3.cli import main
 
@@ -130,7 +130,7 @@ def test_shipped_weights_generalise_to_fresh_scenarios() -> None:
     assert [tuple(p.shape) for p in model.net.parameters()] == [(500, 71), (500,), (500, 500), (500,), (10, 500), (10,)]
     meta = model.metadata
     assert ReqibaConfig.from_dict(meta["config"]) == CFG and meta["report"]["test_accuracy"] > 0.55
-    assert default_weights_path().stat().st_size < 2_000_000
+    assert default_prior_weights_path().stat().st_size < 2_000_000
     fresh = generate_prior_dataset(CFG, 60, 10, seed=987_654)  # seeds the shipped dataset never used
     with torch.no_grad():
         pred = model(torch.as_tensor(fresh.features)).argmax(dim=1).numpy()

@@ -14,7 +14,7 @@ from reqiba_sb3.lazy import lazy_getattr
 
 _LAZY = {
     "PriorClassifier": "reqiba_sb3.baselines.prior.model",
-    "default_weights_path": "reqiba_sb3.baselines.prior.model",
+    "default_prior_weights_path": "reqiba_sb3.baselines.prior.model",
     "PriorDataset": "reqiba_sb3.baselines.prior.dataset",
     "generate_prior_dataset": "reqiba_sb3.baselines.prior.dataset",
     "PriorReport": "reqiba_sb3.baselines.prior.train",

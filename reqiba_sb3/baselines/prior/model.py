@@ -30,8 +30,9 @@ FORMAT_VERSION = 1
 DEFAULT_WEIGHTS_NAME = "prior_classifier.safetensors"
 
 
-def default_weights_path() -> Path:
-    """Path of the weights shipped with the package."""
+def default_prior_weights_path() -> Path:
+    """Path of the prior classifier's weights shipped with the package (not the IPNN's: see
+    ``reqiba_sb3.policies.default_weights_path``)."""
     return Path(str(resources.files("reqiba_sb3.baselines") / "weights" / DEFAULT_WEIGHTS_NAME))
 
 
@@ -126,7 +127,7 @@ class PriorClassifier(nn.Module):
         """
         from safetensors import SafetensorError, safe_open
 
-        p = default_weights_path() if path is None else Path(path)
+        p = default_prior_weights_path() if path is None else Path(path)
         if not p.is_file():
             raise FileNotFoundError(f"prior classifier weights not found: {p}")
         try:
