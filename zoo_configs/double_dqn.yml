@@ -1,4 +1,10 @@
-# REQIBA with the paper's hyperparameters (Table II, Algorithm 1): IPNN + dueling Double DQN.
+# REQIBA, "paper" preset (reqiba_sb3/training/presets.py, which says whose each value is): IPNN +
+# dueling Double DQN. Paper (Tables I/II, Algorithm 1): gamma, buffer, batch, learning_starts (one
+# batch), train_freq/gradient_steps (a step per env step), epsilon 1 -> 0.001 with factor 0.995,
+# 2000 episodes. Authors' published code: epsilon decayed per episode (Algorithm 1: per step) and
+# the target net updated every 5 episodes (Algorithm 1: every episode). van Hasselt et al.: the
+# Double-DQN roles (online net picks, target net scores). Ours: learning_rate (Keras' Adam default;
+# the paper gives none).
 # Run through the thin entry point that registers the algorithm with rl-zoo3:
 #   python -m reqiba_sb3.zoo train --algo double_dqn --env Reqiba-v0 --gym-packages reqiba_sb3 \
 #       -conf zoo_configs/double_dqn.yml --tensorboard-log runs

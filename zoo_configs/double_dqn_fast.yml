@@ -1,4 +1,5 @@
-# REQIBA, "fast" preset: the same algorithm with much less compute (see README: Training).
+# REQIBA, "fast" preset (ours, reqiba_sb3/training/presets.py): the paper preset's algorithm with much
+# less compute: batch 256, a gradient step every 4 env steps, epsilon x0.98 per episode, 500 episodes.
 #   python -m reqiba_sb3.zoo train --algo double_dqn --env Reqiba-v0 --gym-packages reqiba_sb3 \
 #       -conf zoo_configs/double_dqn_fast.yml --tensorboard-log runs
 Reqiba-v0:

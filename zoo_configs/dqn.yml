@@ -2,7 +2,8 @@
 # Q-head (no dueling head, vanilla targets, linear epsilon: those need reqiba_sb3.zoo and
 # zoo_configs/double_dqn.yml):
 #   python -m rl_zoo3.train --algo dqn --env Reqiba-v0 --gym-packages reqiba_sb3 -conf zoo_configs/dqn.yml
-# The replay buffer stores the raw observations (~30 KB per transition).
+# The replay buffer stores the raw observations (~30 KB per transition). Values are the fast preset's
+# (ours) where stock DQN has them; the linear epsilon and the 500-step target update are ours too.
 Reqiba-v0:
   n_timesteps: 50000
   policy: 'MultiInputPolicy'

@@ -1,7 +1,35 @@
-"""Hyperparameter presets of :class:`reqiba_sb3.DoubleDQN` for ``Reqiba-v0``.
+"""Hyperparameter presets of :class:`reqiba_sb3.DoubleDQN` for ``Reqiba-v0``, and whose each choice is.
 
-``paper`` is Table II and Algorithm 1 of the paper; the zoo file ``zoo_configs/double_dqn.yml``
-holds the same values (a test checks it). Episode counts assume one env.
+``paper`` follows the paper where it says something (Table II, Table I and Algorithm 1), the
+authors' published code where the paper's Algorithm 1 and that code differ, and is ours where
+both are silent; the zoo file ``zoo_configs/double_dqn.yml`` holds the same values (a test checks
+it). ``fast`` is ours. Episode counts assume one env.
+
+=============================  ==========================  =============================================
+setting                        ``paper`` preset            whose
+=============================  ==========================  =============================================
+discount ``gamma``             0.1                         paper, Table II
+replay ``buffer_size``         10 000                      paper, Table II
+``batch_size``                 2048                        paper, Table II
+``learning_starts``            2048                        paper, Algorithm 1 (train once the replay
+                                                           holds one batch)
+``train_freq``,                1, 1                        paper, Algorithm 1 (one training step per
+``gradient_steps``                                         env step)
+epsilon 1 -> 0.001, x0.995     per finished episode        the values are Table II's; the per-episode
+(``exploration_*``)                                        decay is the authors' published code
+                                                           (Algorithm 1 decays epsilon every *step*)
+target update                  every 5 episodes            the authors' published code (Algorithm 1
+(``target_update_episodes``)                               copies the online net at the end of every
+                                                           episode)
+Double-DQN targets             online net picks the next   van Hasselt et al. (2016); Algorithm 1 has
+(``double_q``)                 action, target net scores   the roles the other way round (the target
+                                                           net picks, the evaluation net scores)
+``learning_rate``              1e-3 (Adam)                 ours: Keras' Adam default; the paper gives
+                                                           no learning rate
+episodes                       2000                        paper, Table I (MC trials)
+loss, gradient clipping,       Huber, 10, hard copy        Stable-Baselines3's DQN defaults
+``tau``
+=============================  ==========================  =============================================
 """
 
 from __future__ import annotations
@@ -10,29 +38,26 @@ from typing import Any
 
 #: preset name -> (episodes, DoubleDQN keyword arguments)
 PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
-    # Table II / Algorithm 1: discount 0.1, replay 10 000, batch 2048, training as soon as the
-    # replay holds one batch, one gradient step per env step, epsilon 1 -> 0.001 decayed x0.995
-    # per episode, target net updated every 5 episodes, 2000 episodes. The learning rate is not
-    # given in the paper: Keras' Adam default (1e-3).
+    # Whose each value is: see the module docstring's table.
     "paper": (
-        2000,
+        2000,  # paper: Table I, 2000 MC trials of one episode
         {
-            "learning_rate": 1e-3,
-            "gamma": 0.1,
-            "buffer_size": 10_000,
-            "batch_size": 2048,
-            "learning_starts": 2048,
-            "train_freq": 1,
-            "gradient_steps": 1,
-            "target_update_episodes": 5,
-            "exploration_schedule": "exponential",
-            "exploration_initial_eps": 1.0,
-            "exploration_final_eps": 0.001,
-            "exploration_decay": 0.995,
+            "learning_rate": 1e-3,  # ours (Keras' Adam default; the paper gives none)
+            "gamma": 0.1,  # paper: Table II
+            "buffer_size": 10_000,  # paper: Table II
+            "batch_size": 2048,  # paper: Table II
+            "learning_starts": 2048,  # paper: Algorithm 1 trains once the replay holds one batch
+            "train_freq": 1,  # paper: Algorithm 1, a training step per env step
+            "gradient_steps": 1,  # paper: Algorithm 1
+            "target_update_episodes": 5,  # authors' published code (Algorithm 1: every episode)
+            "exploration_schedule": "exponential",  # epsilon x decay per finished episode: authors' code
+            "exploration_initial_eps": 1.0,  # paper: Table II
+            "exploration_final_eps": 0.001,  # paper: Table II
+            "exploration_decay": 0.995,  # paper: Table II (per episode as in the authors' code, not per step)
         },
     ),
-    # Same algorithm, ~16x less compute per episode and 4x fewer episodes: smaller batches,
-    # a gradient step every 4 env steps, faster epsilon decay.
+    # Ours: the same algorithm with ~16x less compute per episode and 4x fewer episodes: smaller
+    # batches, a gradient step every 4 env steps, faster epsilon decay.
     "fast": (
         500,
         {
