@@ -1,4 +1,13 @@
-"""Learning: on fixed seeds, the trained greedy policy measurably beats baselines on held-out episodes."""
+"""Learning: on fixed seeds, the trained greedy policy measurably beats baselines on held-out episodes.
+
+The CI-sized test trains 25 episodes (2500 env steps, ~1000 gradient steps on batches of 64; ~6 s
+on an idle core, 25-37 s on the loaded 2-core machine) and requires the greedy policy's held-out
+throughput to beat closest-BS association by 20% (:data:`CLOSEST_MARGIN`, ratio of means over the
+same 10 held-out episodes). Closest BS itself scores 1.0, and the trivial policies stay far below:
+always the strongest slot (highest omni power) 0.71, random 0.27 (the myopic genie, which knows
+the true SINR, scores 1.53). The trained policy, with training seeds 0, 1 and 2: 1.50, 1.38 and
+1.54, so the margin holds for every seed, not just the one the test uses.
+"""
 
 from __future__ import annotations
 
@@ -41,7 +50,11 @@ def random_summaries(config: ReqibaConfig, seeds) -> list[dict[str, float]]:
     return out
 
 
-def test_short_training_beats_a_random_policy_on_held_out_seeds() -> None:
+#: Ratio of means (trained / closest BS, same held-out episodes) the CI-sized training must reach.
+CLOSEST_MARGIN = 1.2
+
+
+def test_short_training_beats_closest_bs_and_random_on_held_out_seeds() -> None:
     config = ReqibaConfig()
     result = train(
         config, episodes=25, preset_name="fast", seed=0,
@@ -51,6 +64,9 @@ def test_short_training_beats_a_random_policy_on_held_out_seeds() -> None:
     random = random_summaries(config, HELD_OUT)
     t = np.array([s["throughput"] for s in trained])
     r = np.array([s["throughput"] for s in random])
+    closest = np.array([s["closest_throughput"] for s in trained])
+    assert t.sum() / closest.sum() >= CLOSEST_MARGIN, t.sum() / closest.sum()  # closest BS scores 1.0
+    assert r.sum() / closest.sum() < CLOSEST_MARGIN  # a trivial policy fails this test
     assert t.mean() > 2.0 * r.mean(), (t.mean(), r.mean())
     assert np.mean(t > r) >= 0.9  # episode by episode, not just on average
     ho_trained = np.mean([s["handover_rate_per_min"] for s in trained])
