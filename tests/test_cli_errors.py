@@ -168,3 +168,25 @@ def test_the_console_script_prints_one_line_and_exits_2(tmp_path: Path) -> None:
     assert out.returncode == 2, out.stderr
     assert out.stderr.count("\n") == 1 and out.stderr.startswith("reqiba evaluate: error: config file "), out.stderr
     assert str(bad) in out.stderr
+
+
+def test_non_utf8_and_invalid_json_files_name_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    binary = tmp_path / "settings.yml"
+    binary.write_bytes(b"env:\n  uav_height_m: \xff\xfe\n")
+    line = one_error_line(capsys, ["train", "--config", str(binary)])
+    assert f"settings file {binary} is not UTF-8 text" in line
+    broken = tmp_path / "settings.json"
+    broken.write_text('{"env": {"uav_height_m": 50,}}')
+    line = one_error_line(capsys, ["train", "--config", str(broken)])
+    assert f"settings file {broken} is not valid JSON" in line and "line 1" in line
+
+
+def test_ctrl_c_is_one_line(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    from reqiba_sb3.training import cli as training_cli
+
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(training_cli, "run", interrupted)
+    assert main(["train"]) == 130
+    assert capsys.readouterr().err == "reqiba train: interrupted\n"
