@@ -17,12 +17,18 @@ import argparse
 import dataclasses
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from reqiba_sb3.config import FIELD_CHOICES, ReqibaConfig
 from reqiba_sb3.yaml_loader import read_mapping_file, scalar
 
 _DEST_PREFIX = "cfg_"
+
+
+class ArgumentAdder(Protocol):
+    """An ``argparse`` parser or argument group."""
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> Any: ...
 
 
 def parse_assignments(items: list[str] | None, flag: str) -> dict[str, Any]:
@@ -55,7 +61,7 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     add_field_arguments(group)
 
 
-def add_field_arguments(group: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+def add_field_arguments(group: ArgumentAdder) -> None:
     """Add one flag per ``ReqibaConfig`` field (``uav_height_m`` -> ``--uav-height-m``), all unset by default."""
     defaults = ReqibaConfig()
     for f in dataclasses.fields(ReqibaConfig):

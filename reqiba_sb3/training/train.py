@@ -85,10 +85,14 @@ def make_model(
     _check_int("seed", seed, 0)
     _, kwargs = preset(preset_name)
     kwargs = check_hyperparams({**kwargs, **(overrides or {})})
-    pk = _policy_kwargs(check_policy_kwargs(policy_kwargs), interference, config)
+    pk = check_policy_kwargs(policy_kwargs)
+    reqiba_extractor = _is_reqiba_extractor(pk)
+    if reqiba_extractor:
+        pk = _reqiba_extractor_kwargs(pk, interference, config)
     env = make_vec_env("reqiba_sb3:Reqiba-v0", n_envs=n_envs, seed=seed, env_kwargs=config.to_dict())
+    # As DoubleDQN decides: the frozen IPNN stage's output is cached in the replay buffer.
     cached = (
-        "features_extractor_kwargs" in pk
+        reqiba_extractor
         and interference == "ipnn"
         and kwargs.get("cache_frozen_features", True)
         and kwargs.get("replay_buffer_class") is None
@@ -198,11 +202,13 @@ def _check_int(name: str, value: Any, low: int) -> None:
         raise ValueError(f"{name}={value!r} is invalid: allowed an integer >= {low}")
 
 
-def _policy_kwargs(pk: dict[str, Any], interference: str, config: ReqibaConfig) -> dict[str, Any]:
-    """Policy kwargs with the REQIBA extractor's interference mode, IPNN weights and scenario config."""
+def _is_reqiba_extractor(pk: dict[str, Any]) -> bool:
     extractor_class = pk.get("features_extractor_class", ReqibaExtractor)
-    if not (isinstance(extractor_class, type) and issubclass(extractor_class, ReqibaExtractor)):
-        return pk  # a user's own extractor: its kwargs are the user's
+    return isinstance(extractor_class, type) and issubclass(extractor_class, ReqibaExtractor)
+
+
+def _reqiba_extractor_kwargs(pk: dict[str, Any], interference: str, config: ReqibaConfig) -> dict[str, Any]:
+    """Policy kwargs with the REQIBA extractor's interference mode, IPNN weights and scenario config."""
     ekw = dict(pk.get("features_extractor_kwargs") or {})
     given = ekw.get("interference", interference)
     if given != interference:
