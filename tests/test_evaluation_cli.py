@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
-
-import pytest
+import re
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.cli import main
@@ -71,28 +70,29 @@ def test_evaluate_config_file_and_flag_override(tmp_path) -> None:
     assert float(runs["override"]) > float(runs["yaml"])  # tau = 1 removes the handover penalty
 
 
-def test_evaluate_errors(tmp_path) -> None:
+def test_evaluate_errors(tmp_path, capsys) -> None:
     base = ["evaluate", "--episodes", "1", "--no-progress", "--out-dir", str(tmp_path)]
-    with pytest.raises(ValueError, match=r"unknown scheme\(s\) \['nearest'\]"):
-        main([*base, "--schemes", "nearest"])
-    with pytest.raises(ValueError, match="handover_penalty=1.5 is out of range"):
-        main([*base, "--schemes", "closest", "--handover-penalty", "1.5"])
-    with pytest.raises(ValueError, match="nothing to evaluate"):
-        main([*base, "--schemes", "none"])
-    with pytest.raises(FileNotFoundError, match="model file not found"):
-        main([*base, "--schemes", "none", "--model", str(tmp_path / "nope.zip")])
+    assert main([*base, "--schemes", "nearest"]) == 2
+    assert re.search(r"unknown scheme\(s\) \['nearest'\]", capsys.readouterr().err)
+    assert main([*base, "--schemes", "closest", "--handover-penalty", "1.5"]) == 2
+    assert re.search("handover_penalty=1.5 is out of range", capsys.readouterr().err)
+    assert main([*base, "--schemes", "none"]) == 2
+    assert re.search("nothing to evaluate", capsys.readouterr().err)
+    assert main([*base, "--schemes", "none", "--model", str(tmp_path / "nope.zip")]) == 2
+    assert re.search("model file not found", capsys.readouterr().err)
     bad = tmp_path / "bad.yaml"
     bad.write_text("- just\n- a list\n")
-    with pytest.raises(ValueError, match="must hold a mapping"):
-        main([*base, "--schemes", "closest", "--config", str(bad)])
+    assert main([*base, "--schemes", "closest", "--config", str(bad)]) == 2
+    assert re.search("must hold a mapping", capsys.readouterr().err)
     unknown = tmp_path / "unknown.yaml"
     unknown.write_text("uav_altitude: 10\n")
-    with pytest.raises(ValueError, match="unknown ReqibaConfig field"):
-        main([*base, "--schemes", "closest", "--config", str(unknown)])
-    with pytest.raises(ValueError, match="--env entry 'uav_height_m' is invalid"):
-        main([*base, "--schemes", "closest", "--env", "uav_height_m"])
-    with pytest.raises(ValueError, match="--episodes=0"):
-        main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir", str(tmp_path)])
+    assert main([*base, "--schemes", "closest", "--config", str(unknown)]) == 2
+    assert re.search("unknown ReqibaConfig field", capsys.readouterr().err)
+    assert main([*base, "--schemes", "closest", "--env", "uav_height_m"]) == 2
+    assert re.search("--env entry 'uav_height_m' is invalid", capsys.readouterr().err)
+    assert main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir",
+                 str(tmp_path)]) == 2
+    assert re.search("--episodes=0", capsys.readouterr().err)
 
 
 KILLED_WRITER = """

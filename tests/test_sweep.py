@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -207,10 +208,11 @@ def test_swept_field_in_base_config_is_refused(tmp_path) -> None:
 
 
 def test_cli_errors_and_list(capsys, tmp_path) -> None:
-    with pytest.raises(ValueError, match=r"value 0.0 is invalid for bs_density_per_km2: bs_density_per_km2=0.0 is out"):
-        main(["sweep", "bs_density", "--values", "0", "5", "--out-dir", str(tmp_path)])
-    with pytest.raises(ValueError, match=r"sweep\(s\) \['heigth'\] unknown"):
-        main(["sweep", "heigth", "--out-dir", str(tmp_path)])
+    assert main(["sweep", "bs_density", "--values", "0", "5", "--out-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"value 0.0 is invalid for bs_density_per_km2: bs_density_per_km2=0.0 is out", err)
+    assert main(["sweep", "heigth", "--out-dir", str(tmp_path)]) == 2
+    assert re.search(r"sweep\(s\) \['heigth'\] unknown", capsys.readouterr().err)
     assert main(["sweep", "--list"]) == 0
     listed = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in listed] == list(SWEEPS)

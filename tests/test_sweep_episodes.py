@@ -41,10 +41,10 @@ class EpisodeRecorder(BaseCallback):
         return True
 
 
-@pytest.mark.parametrize("variant", ["ipnn", "none"])
-def test_training_episodes_replay_the_training_run(variant) -> None:
+@pytest.mark.parametrize("interference", ["ipnn", "none"])
+def test_training_episodes_replay_the_training_run(interference) -> None:
     recorder = EpisodeRecorder()
-    result = train(CONFIG, episodes=6, preset_name="fast", variant=variant, seed=11, callbacks=[recorder],
+    result = train(CONFIG, episodes=6, preset_name="fast", interference=interference, seed=11, callbacks=[recorder],
                    overrides={"batch_size": 8, "learning_starts": 10, "buffer_size": 200})
     assert len(recorder.episodes) == len(result.episodes) == 6
     replayed = list(training_episodes(CONFIG, 11, range(6)))

@@ -18,7 +18,10 @@ N_POINTS = 2 * (2 + 1 + 1)  # values x (2 trainings + online baselines + held-ou
 
 def point_files(out: Path) -> dict[str, Path]:
     root = out / "points"
-    return {str(p.relative_to(root).with_suffix("")): p for p in root.rglob("*.json")} if root.is_dir() else {}
+    if not root.is_dir():
+        return {}
+    # finished points only: atomic writes' temporaries (".<name>.<pid>-<tag>.tmp.json") start with a dot
+    return {str(p.relative_to(root).with_suffix("")): p for p in root.rglob("*.json") if not p.name.startswith(".")}
 
 
 def test_killed_sweep_resumes(tmp_path) -> None:

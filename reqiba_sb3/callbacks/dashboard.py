@@ -171,7 +171,7 @@ def tensorboard_writer(logger: Logger) -> Any | None:
     :param logger: an SB3 logger (``model.logger``).
     """
     for fmt in logger.output_formats:
-        if isinstance(fmt, TensorBoardOutputFormat) and not fmt._is_closed:
+        if isinstance(fmt, TensorBoardOutputFormat):
             return fmt.writer
     return None
 

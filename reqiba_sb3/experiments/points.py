@@ -291,7 +291,7 @@ def _run_train(spec: PointSpec, config: ReqibaConfig, options: PointOptions) -> 
             config,
             episodes=p["episodes"],
             preset_name=p["preset"],
-            variant=p["interference"],
+            interference=p["interference"],
             seed=p["seed"],
             tensorboard_log=tb_dir,
             tb_log_name="train",
