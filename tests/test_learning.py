@@ -74,6 +74,42 @@ def test_short_training_beats_closest_bs_and_random_on_held_out_seeds() -> None:
     assert ho_trained < 0.5 * ho_random
 
 
+def best_slot_summaries(config: ReqibaConfig, seeds) -> list[dict[str, float]]:
+    """Always slot 0: under the predicted-SINR rule, the BS with the highest predicted SINR (``ipnn_sinr``)."""
+    env = gym.make("Reqiba-v0", **config.to_dict())
+    out = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(0)
+            done = terminated or truncated
+        out.append(info[EPISODE_INFO_KEY])
+    return out
+
+
+def test_short_training_over_predicted_candidates_beats_closest_twice_over() -> None:
+    """REQIBA over the predicted-SINR candidates, same CI-sized training: held-out throughput at least 2x
+    closest BS (the paper's rule caps REQIBA near 1.7x, closest scores 1.0, random 0.33), at least the
+    greedy best-predicted slot's (2.40) with no more handovers than it (10.7/min). Training seeds 0, 1, 2
+    gave 2.407, 2.413, 2.415 with 10.7, 6.7, 6.7 handovers/min."""
+    config = ReqibaConfig(candidate_rule="predicted_sinr")
+    result = train(
+        config, episodes=25, preset_name="fast", seed=0,
+        overrides={"learning_starts": 500, "batch_size": 64, "train_freq": 2, "exploration_decay": 0.85},
+    )
+    trained = greedy_summaries(result.model, config, HELD_OUT)
+    greedy = best_slot_summaries(config, HELD_OUT)
+    random = random_summaries(config, HELD_OUT)
+    closest = sum(s["closest_throughput"] for s in trained)
+    t, g, r = (sum(s["throughput"] for s in x) for x in (trained, greedy, random))
+    assert t / closest >= 2.0, t / closest
+    assert r / closest < 1.0  # a trivial policy over the same candidates fails
+    assert t >= 0.99 * g, (t, g)
+    ho = [np.mean([s["handover_rate_per_min"] for s in x]) for x in (trained, greedy)]
+    assert ho[0] <= ho[1], ho
+
+
 @pytest.mark.slow
 def test_trained_reqiba_beats_closest_bs_by_30_percent_at_100_m() -> None:
     config = ReqibaConfig(uav_height_m=100.0)
