@@ -19,8 +19,10 @@ from tensorboard.plugins.custom_scalar import layout_pb2
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.callbacks import METRIC_KEYS, ReqibaEvalCallback, ReqibaMetricsCallback, eval_tag, missing_tags
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY
 from reqiba_sb3.files import atomic_write
+from reqiba_sb3.model_files import load_model, read_model_info
 
 T = 20
 ENV_KWARGS = {"episode_steps": T}
@@ -128,6 +130,12 @@ def test_eval_deterministic_logged_and_best_model_kept(tmp_path: Any) -> None:
     best = DQN.load(str(best_dir / "best_model.zip"), device="cpu")
     np.testing.assert_array_equal(
         greedy_rollouts(best, SEEDS)["throughput"], probe.log[int(np.argmax(means))]["first"]["throughput"]
+    )
+    # The best model carries its training scenario and loads without unpickling (same policy).
+    assert read_model_info(best_dir / "best_model.zip").config == ReqibaConfig(**ENV_KWARGS)
+    safe = load_model(best_dir / "best_model.zip")
+    np.testing.assert_array_equal(
+        greedy_rollouts(safe, SEEDS)["throughput"], probe.log[int(np.argmax(means))]["first"]["throughput"]
     )
     data = np.load(log_dir / "evaluations.npz")
     np.testing.assert_array_equal(data["timesteps"], [p["step"] for p in probe.log])

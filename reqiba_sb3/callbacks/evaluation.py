@@ -17,6 +17,7 @@ from reqiba_sb3.callbacks.dashboard import METRIC_KEYS, eval_tag
 from reqiba_sb3.callbacks.metrics import summary_vector
 from reqiba_sb3.envs.reqiba_env import EPISODE_INFO_KEY
 from reqiba_sb3.files import atomic_write
+from reqiba_sb3.model_files import save_model
 from reqiba_sb3.registration import ENV_ID
 
 #: Default evaluation seeds: ten seeds far from the small seeds training runs are given.
@@ -43,8 +44,10 @@ class ReqibaEvalCallback(EvalCallback):
     are in :attr:`last_results`; when ``log_path`` is given, ``<log_path>/evaluations.npz`` holds
     ``timesteps``, ``seeds``, ``results`` and ``ep_lengths`` (as SB3's) and one ``(n_evals, n_seeds)``
     array per metric key. When the mean of ``best_metric`` improves, the model is saved to
-    ``<best_model_save_path>/best_model.zip`` and ``callback_on_new_best`` fires. Both files are
-    written to a temporary name and then ``os.replace``-d.
+    ``<best_model_save_path>/best_model.zip`` with :func:`reqiba_sb3.model_files.save_model` (so it
+    carries its training scenario; load it with :func:`reqiba_sb3.model_files.load_model`, which runs
+    no code from the file) and ``callback_on_new_best`` fires. Both files are written to a temporary
+    name and then ``os.replace``-d. The best model is only saved, never reloaded here.
 
     The evaluation env is ``eval_env`` when given (a ``gym.Env`` or a one-env ``VecEnv``), otherwise
     ``gym.make(env_id, **env_kwargs)`` wrapped in ``Monitor`` and ``DummyVecEnv`` (the form an rl-zoo3
@@ -213,8 +216,7 @@ class ReqibaEvalCallback(EvalCallback):
 
     def _save_best_model(self) -> None:
         assert self.best_model_save_path is not None
-        final = os.path.join(self.best_model_save_path, "best_model.zip")
-        atomic_write(final, self.model.save)
+        save_model(self.model, os.path.join(self.best_model_save_path, "best_model.zip"))
 
 
 def _checked_seeds(eval_seeds: Sequence[int]) -> tuple[int, ...]:

@@ -14,7 +14,6 @@ from stable_baselines3.common.env_util import make_vec_env
 from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.files import atomic_write
 from reqiba_sb3.policies.extractors import INTERFERENCE_MODES
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 from reqiba_sb3.training.presets import preset
@@ -81,8 +80,9 @@ def make_model(
         verbose=verbose,
         **kwargs,
     )
-    model.reqiba_config = config.to_dict()  # saved with the model (evaluation rebuilds the env from it)
-    model.reqiba_variant = variant
+    # The scenario the model carries (reqiba_sb3.model_files.save_model writes it into the file).
+    model.reqiba_config = config.to_dict()
+    model.reqiba_interference = variant
     return model
 
 
@@ -151,8 +151,8 @@ def train(
 
 
 def save_model(model: DoubleDQN, path: str | os.PathLike[str]) -> Path:
-    """Save ``model`` to ``path`` atomically (``.zip`` appended if there is no suffix)."""
-    out = Path(path)
-    if out.suffix == "":
-        out = out.with_suffix(".zip")
-    return atomic_write(out, model.save)
+    """Save ``model`` to ``path`` atomically with its scenario and weights files (``.zip`` appended if
+    there is no suffix): :func:`reqiba_sb3.model_files.save_model`."""
+    from reqiba_sb3 import model_files
+
+    return model_files.save_model(model, path)
