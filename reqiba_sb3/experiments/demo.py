@@ -56,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"      {len(result.episodes)} episodes in {train_s:.0f} s -> {result.model_path}")
 
     print(f"[2/3] Evaluating REQIBA, every baseline and the optimum on {args.eval_episodes} held-out episodes")
-    schemes: dict[str, Any] = {REQIBA_LABEL: ModelScheme(result.model, REQIBA_LABEL)}
+    # The saved file, loaded without running code from it (what `reqiba evaluate --model` plays).
+    schemes: dict[str, Any] = {REQIBA_LABEL: ModelScheme.from_file(result.model_path, REQIBA_LABEL)}
     schemes.update({name: name for name in BASELINES if name != "optimum"})
     schemes["optimum"] = "optimum"
     seeds = range(DEFAULT_SEED, DEFAULT_SEED + args.eval_episodes)
