@@ -91,14 +91,20 @@ def field_values(args: argparse.Namespace) -> dict[str, Any]:
     return values
 
 
-def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
-    """The configuration given by ``--config``, then ``--env``, then the field flags (later ones win)."""
+def config_values(args: argparse.Namespace) -> dict[str, Any]:
+    """The scenario fields the user gave: ``--config``, then ``--env``, then the field flags (later ones
+    win); not validated yet, empty when none was given."""
     values: dict[str, Any] = {}
     if getattr(args, "config", None) is not None:
         values.update(load_config_file(args.config))
     values.update(parse_assignments(getattr(args, "env", None), "--env"))
     values.update(field_values(args))
-    return ReqibaConfig.from_dict(values)
+    return values
+
+
+def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
+    """The configuration of :func:`config_values` (defaults: the paper's Table I/II)."""
+    return ReqibaConfig.from_dict(config_values(args))
 
 
 def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:

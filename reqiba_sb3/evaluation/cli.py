@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from reqiba_sb3.baselines import BASELINES
-from reqiba_sb3.cli_args import add_config_arguments, config_from_args
+from reqiba_sb3.cli_args import add_config_arguments, config_values
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 
 
@@ -34,16 +34,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--prior-weights", type=Path, default=None, help="weights file of prior_supervised")
     parser.add_argument("--random-seed", type=int, default=0, help="seed of the random scheme (default 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--allow-config-change", action="store_true",
+        help="evaluate --model files on a scenario other than the one they were trained on (the scenario flags)",
+    )
     add_config_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.baselines import available_baselines
-    from reqiba_sb3.evaluation.models import ModelScheme
+    from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
     from reqiba_sb3.evaluation.runner import evaluate_schemes
     from reqiba_sb3.evaluation.schemes import make_schemes
 
-    config = config_from_args(args)
+    values = config_values(args)
     if args.episodes < 1:
         raise ValueError(f"--episodes={args.episodes} is invalid: expected an integer >= 1")
     if args.seed < 0:
@@ -53,13 +57,19 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise ValueError(f"unknown scheme(s) {unknown}: allowed {sorted(BASELINES)}")
     schemes = make_schemes(names, prior_weights=args.prior_weights, random_seed=args.random_seed)
+    models = []
     for spec in args.model:
         label, sep, path = spec.partition("=")
         if not sep:
             label, path = "", spec
-        schemes.append(ModelScheme.from_file(path, label or None))
-    if not schemes:
+        models.append(ModelScheme.from_file(path, label or None))
+    if not schemes and not models:
         raise ValueError("nothing to evaluate: give --schemes and/or --model")
+    # A model plays the scenario it was trained on; the scenario flags may change it only with
+    # --allow-config-change (refused otherwise, naming the differing fields).
+    config = evaluation_config(models, values, allow_config_change=args.allow_config_change)
+    print(f"scenario: {describe_scenario(config)}")
+    schemes = [*schemes, *models]
     seeds = range(args.seed, args.seed + args.episodes)
     start = time.perf_counter()
     result = evaluate_schemes(config, schemes, seeds, optimum=not args.no_optimum, progress=not args.no_progress)

@@ -80,9 +80,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"[3/4] Evaluating both, every baseline and the optimum on {args.eval_episodes} held-out episodes")
     seeds = range(DEFAULT_SEED, DEFAULT_SEED + args.eval_episodes)
     baselines = [name for name in BASELINES if name != "optimum"] + ["optimum"]
-    paper_eval = evaluate_schemes(
-        config, [ModelScheme(results["reqiba"].model, REQIBA_LABEL), *make_schemes(baselines)], seeds, progress=True
-    )
+    # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
+    models = {
+        name: ModelScheme.from_file(r.model_path, label)
+        for (name, r), label in zip(results.items(), (REQIBA_LABEL, REQIBA_PREDICTED_LABEL), strict=True)
+    }
+    paper_eval = evaluate_schemes(config, [models["reqiba"], *make_schemes(baselines)], seeds, progress=True)
     # The same worlds with the predicted-SINR candidates (only the candidates, hence the initial
     # association, differ): REQIBA over them and that rule's candidate-set bounds.
     bounds = {
@@ -91,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     }
     predicted_eval = evaluate_schemes(
         predicted,
-        {REQIBA_PREDICTED_LABEL: ModelScheme(results["reqiba_predicted_sinr"].model, REQIBA_PREDICTED_LABEL), **bounds},
+        {REQIBA_PREDICTED_LABEL: models["reqiba_predicted_sinr"], **bounds},
         seeds,
         progress=True,
     )

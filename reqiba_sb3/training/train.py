@@ -22,7 +22,6 @@ from stable_baselines3.common.env_util import make_vec_env
 from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.files import atomic_write
 from reqiba_sb3.policies.extractors import FROZEN_KEYS, ReqibaExtractor
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 from reqiba_sb3.training.hyperparams import (
@@ -213,8 +212,8 @@ def _reqiba_extractor_kwargs(pk: dict[str, Any], interference: str, config: Reqi
 
 
 def save_model(model: DoubleDQN, path: str | os.PathLike[str]) -> Path:
-    """Save ``model`` to ``path`` atomically (``.zip`` appended if there is no suffix)."""
-    out = Path(path)
-    if out.suffix == "":
-        out = out.with_suffix(".zip")
-    return atomic_write(out, model.save)
+    """Save ``model`` to ``path`` atomically with its scenario and weights files (``.zip`` appended if
+    there is no suffix): :func:`reqiba_sb3.model_files.save_model`."""
+    from reqiba_sb3 import model_files
+
+    return model_files.save_model(model, path)
