@@ -58,12 +58,15 @@ def test_aggregate_interference_matches_the_true_sum() -> None:
     lines += [f"  vs the full sector sum: median {np.median(full):.3f} dB, p90 {np.percentile(full, 90):.3f} dB"]
     lines += [
         f"  h={h:g} m: median {np.median(np.abs(e)):.3f} dB, p90 {np.percentile(np.abs(e), 90):.3f} dB, "
-        f"bias {np.mean(e):+.3f} dB (n={e.size})"
+        f"p99 {np.percentile(np.abs(e), 99):.3f} dB, max {np.max(np.abs(e)):.2f} dB, bias {np.mean(e):+.3f} dB "
+        f"(n={e.size})"
         for h, e in errors.items()
     ]
     print("\n".join(lines) + f"\n  empty rows checked: {empty_checked}")
     assert err.size >= 1000
-    assert median <= 1.0
-    assert p90 <= 3.0
-    for e in errors.values():
-        assert np.median(np.abs(e)) <= 1.0
+    assert median <= 0.5
+    assert p90 <= 1.0
+    for e in errors.values():  # issue 9's target: p90 <= 1 dB at 20 m; the shipped IPNN meets it at every height
+        assert np.median(np.abs(e)) <= 0.5
+        assert np.percentile(np.abs(e), 90) <= 1.0
+    assert np.percentile(np.abs(errors[20.0]), 90) <= 1.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -16,6 +17,7 @@ from reqiba_sb3.ipnn.dataset import (
     floor_fraction,
     generate_dataset,
     load_dataset,
+    offsets_at_distance,
     received_power_w,
     save_dataset,
     target_dbm,
@@ -96,10 +98,17 @@ def test_los_becomes_more_likely_with_height() -> None:
 
 
 def test_floor_fraction_is_small_and_counts_changed_samples() -> None:
-    ds = generate_dataset(3000, seed=5)
+    """On the SPEC's trials (BS uniform over the area) the floor changes few targets; with half the
+    trials near the UAV, many more BSs sit close to the overhead null (sin phi -> 1), all floored."""
+    ds = generate_dataset(3000, seed=5, log_fraction=0.0)
     frac = floor_fraction(ds)
     assert 0.0 < frac < 0.03
     assert frac == pytest.approx(np.mean(np.abs(ds.target_dbm - ds.power_dbm) > 0.01))
+    near = generate_dataset(3000, seed=5)
+    floored = np.abs(near.target_dbm - near.power_dbm) > 0.01
+    assert 0.05 < floor_fraction(near) < 0.3
+    gain = channel.bs_antenna_gain(np.arctan2(near.height_m - 30.0, near.distance_m), 8)
+    assert np.all(gain[floored] < 8 * 1e-3)  # only where the exact gain is below the floor
 
 
 def test_save_load_roundtrip_and_bad_files(tmp_path) -> None:
@@ -130,3 +139,108 @@ def test_save_load_roundtrip_and_bad_files(tmp_path) -> None:
 def test_bad_arguments_raise(kwargs, field) -> None:
     with pytest.raises(ValueError, match=field):
         generate_dataset(**kwargs)
+
+
+# ---------------------------------------------------------------------- where the BS is (ours)
+def test_log_fraction_zero_is_the_spec_dataset() -> None:
+    """log_fraction=0: every BS uniform over the area, so P(r < 300 m) = pi 300^2 / 25 km^2 = 1.1 %."""
+    ds = generate_dataset(20_000, seed=21, log_fraction=0.0)
+    assert ds.log_fraction == 0.0 and ds.metadata()["log_fraction"] == 0.0
+    near = np.mean(ds.distance_m < 300.0)
+    assert abs(near - math.pi * 300.0**2 / 25e6) < 0.003
+    # The first batch makes the same draws as the default dataset up to the distances (the log-uniform
+    # ones come after the SPEC's, so log_fraction=0 draws exactly what the SPEC's generator drew).
+    mixed = generate_dataset(20_000, seed=21)
+    first = slice(0, TILES_PER_SIDE**2)
+    np.testing.assert_array_equal(ds.height_m[first], mixed.height_m[first])
+    assert 0 < np.sum(ds.distance_m[first] == mixed.distance_m[first]) < TILES_PER_SIDE**2
+
+
+def test_log_uniform_distances_and_bearings_inside_the_area() -> None:
+    rng = np.random.default_rng(4)
+    half = CFG.area_m / 2
+    batch = draw_trial_batch(CFG, rng, 144, (0.0, 300.0), TILES_PER_SIDE, log_fraction=1.0)
+    assert np.all(np.abs(batch.offset_xy) <= half + 1e-9)  # every BS inside its scenario's area
+    ds = generate_dataset(40_000, seed=3, log_fraction=1.0)
+    log_r = np.log(ds.distance_m)
+    top = math.log(CFG.area_m / math.sqrt(2))
+    assert log_r.min() >= 0.0 - 1e-12 and log_r.max() <= top + 1e-9
+    # log r uniform on [0, log(area/sqrt 2)]: each fifth of the range holds a fifth of the samples
+    counts = np.histogram(log_r, bins=5, range=(0.0, top))[0] / log_r.size
+    np.testing.assert_allclose(counts, 0.2, atol=0.01)
+    # Half of the default trials are log-uniform: ~36 % of them below 300 m (vs 1 % for the SPEC's).
+    mixed = generate_dataset(20_000, seed=3)
+    frac = np.mean(mixed.distance_m < 300.0)
+    expected = 0.5 * math.log(300.0) / top + 0.5 * math.pi * 300.0**2 / 25e6
+    assert abs(frac - expected) < 0.015
+
+
+def test_bearings_are_uniform_on_the_arc_inside_the_area() -> None:
+    rng = np.random.default_rng(9)
+    half = 2500.0
+    near = offsets_at_distance(np.full(40_000, 1000.0), half, rng)  # r < half: every bearing
+    bearing = np.arctan2(near[:, 1], near[:, 0])
+    np.testing.assert_allclose(np.histogram(bearing, bins=8, range=(-np.pi, np.pi))[0] / 40_000, 1 / 8, atol=0.01)
+    np.testing.assert_allclose(np.hypot(near[:, 0], near[:, 1]), 1000.0, rtol=1e-12)
+    far = offsets_at_distance(np.full(1000, 3400.0), half, rng)  # r > half: only near the diagonals
+    assert np.all(np.abs(far) <= half + 1e-9)
+    theta = np.mod(np.arctan2(far[:, 1], far[:, 0]), np.pi / 2)
+    lo = math.acos(half / 3400.0)
+    assert theta.min() >= lo - 1e-9 and theta.max() <= np.pi / 2 - lo + 1e-9
+    assert offsets_at_distance(np.zeros(3), half, rng).tolist() == [[0.0, 0.0]] * 3
+
+
+def test_tiled_trials_with_near_bss_see_only_their_own_buildings() -> None:
+    """The tile-by-tile LoS check of the layout, with the BS at log-uniform distances (many near the UAV)."""
+    rng = np.random.default_rng(17)
+    batch = draw_trial_batch(CFG, rng, 30, (0.0, 300.0), tiles_per_side=6, log_fraction=1.0)
+    tiled = batch.los(CFG)
+    single = np.array(
+        [
+            BuildingGrid.from_config(CFG, batch.tile_heights(i)).los(
+                batch.offset_xy[i : i + 1], CFG.bs_height_m, np.zeros((1, 2)), batch.height_m[i]
+            )[0]
+            for i in range(30)
+        ]
+    )
+    np.testing.assert_array_equal(tiled, single)
+    assert 0 < tiled.sum() < 30
+
+
+def test_held_out_style_uniform_distances() -> None:
+    ds = generate_dataset(5000, seed=6, distance_range_m=(5.0, 3500.0))
+    assert ds.distance_range_m == (5.0, 3500.0) and ds.log_fraction == 0.0
+    assert ds.distance_m.min() >= 5.0 and ds.distance_m.max() <= 3500.0
+    counts = np.histogram(ds.distance_m, bins=5, range=(5.0, 3500.0))[0] / 5000
+    np.testing.assert_allclose(counts, 0.2, atol=0.025)
+
+
+def test_dataset_files_keep_the_sampling_and_version_1_files_load(tmp_path) -> None:
+    ds = generate_dataset(150, seed=2, distance_range_m=(5.0, 300.0))
+    back = load_dataset(save_dataset(ds, tmp_path / "d.npz"))
+    assert back.distance_range_m == (5.0, 300.0) and back.log_fraction == 0.0
+    mixed = load_dataset(save_dataset(generate_dataset(150, seed=2, log_fraction=0.25), tmp_path / "m.npz"))
+    assert mixed.log_fraction == 0.25 and mixed.distance_range_m is None
+    # A version-1 file (written before the log-uniform trials) reads as log_fraction = 0.
+    meta = {**ds.metadata(), "version": 1}
+    for key in ("log_fraction", "distance_range_m"):
+        meta.pop(key)
+    arrays = {name: getattr(ds, name) for name in ("distance_m", "los", "height_m", "power_dbm", "target_dbm")}
+    old = tmp_path / "v1.npz"
+    np.savez(old, metadata=np.array(json.dumps(meta)), **arrays)
+    v1 = load_dataset(old)
+    assert v1.log_fraction == 0.0 and v1.distance_range_m is None and len(v1) == 150
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"log_fraction": -0.1}, "log_fraction"),
+        ({"log_fraction": True}, "log_fraction"),
+        ({"distance_range_m": (5.0, 4000.0)}, "distance_range_m"),
+        ({"distance_range_m": (300.0, 5.0)}, "distance_range_m"),
+    ],
+)
+def test_bad_sampling_arguments_raise(kwargs, field) -> None:
+    with pytest.raises(ValueError, match=field):
+        generate_dataset(10, **kwargs)

@@ -47,24 +47,28 @@ def test_shipped_numpy_network_equals_the_torch_module() -> None:
 
 
 @pytest.mark.parametrize(
-    ("sizes", "acts"),
+    ("sizes", "acts", "features", "bs_height"),
     [
-        ((10, 20, 20), ("linear", "linear", "tanh")),
-        ((7,), ("relu",)),
-        ((16, 8, 12), ("tanh", "linear", "relu")),
-        ((5, 6), ("linear", "linear")),  # a purely affine network (every layer composed into one)
-        ((64, 64), ("tanh", "tanh")),
+        ((10, 20, 20), ("linear", "linear", "tanh"), "paper", None),  # the paper's network
+        ((10, 20, 20), ("linear", "linear", "tanh"), "elevation", 30.0),
+        ((32, 32), ("tanh", "tanh"), "elevation", 25.0),  # the default, another BS height
+        ((7,), ("relu",), "paper", None),
+        ((16, 8, 12), ("tanh", "linear", "relu"), "elevation", 30.0),
+        ((5, 6), ("linear", "linear"), "elevation", 40.0),  # purely affine (every layer composed into one)
+        ((64, 64), ("tanh", "tanh"), "paper", None),
     ],
 )
-def test_numpy_network_equals_torch_for_every_architecture(tmp_path, sizes, acts) -> None:
+def test_numpy_network_equals_torch_for_every_architecture(tmp_path, sizes, acts, features, bs_height) -> None:
     torch.manual_seed(sum(sizes))
-    net = IPNN(sizes, acts)
+    net = IPNN(sizes, acts, features, bs_height)
     with torch.no_grad():  # non-trivial scaling, as after training
-        net.input_shift.copy_(torch.tensor([2.5, 0.5, 140.0]))
-        net.input_scale.copy_(torch.tensor([0.6, 0.5, 90.0]))
+        scale = [2.5, 0.5, 140.0] if features == "paper" else [2.8, 0.5, 0.4]
+        net.input_shift.copy_(torch.tensor(scale))
+        net.input_scale.copy_(torch.tensor([0.6, 0.5, 90.0] if features == "paper" else [0.5, 0.5, 0.3]))
         net.output_shift.fill_(-95.0)
         net.output_scale.fill_(25.0)
-    path = net.save(tmp_path / "net.safetensors", ReqibaConfig(), {})
+    config = ReqibaConfig() if bs_height is None else ReqibaConfig(bs_height_m=bs_height)
+    path = net.save(tmp_path / "net.safetensors", config, {})
     d, los, h = _random_inputs(5000, seed=len(sizes))
     got = NumpyIPNN(read_weights(path)).power_dbm(d, los, h)
     assert np.max(np.abs(got - _torch_dbm(net.eval(), d, los, h))) <= TOLERANCE_DB

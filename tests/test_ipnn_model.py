@@ -8,6 +8,7 @@ import torch
 
 from reqiba_sb3.ipnn.dataset import generate_dataset
 from reqiba_sb3.ipnn.training import evaluate
+from reqiba_sb3.ipnn.weights import ARCHITECTURE_PRESETS
 from reqiba_sb3.policies import IPNN
 from reqiba_sb3.policies.ipnn import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 
@@ -17,13 +18,36 @@ def shipped() -> IPNN:
     return IPNN.pretrained()
 
 
-def test_paper_architecture_by_default() -> None:
-    net = IPNN()
+def test_paper_architecture_is_selectable_and_ours_is_the_default() -> None:
+    net = IPNN(PAPER_HIDDEN_SIZES, PAPER_ACTIVATIONS, "paper")
     linears = [m for m in net.net if isinstance(m, torch.nn.Linear)]
     assert [(m.in_features, m.out_features) for m in linears] == [(3, 10), (10, 20), (20, 20), (20, 1)]
     assert [type(m).__name__ for m in net.net if not isinstance(m, torch.nn.Linear)] == ["Identity", "Identity", "Tanh"]
+    paper = {"features": "paper", "bs_height_m": None, "hidden_sizes": [10, 20, 20]}
+    paper["activations"] = ["linear", "linear", "tanh"]
+    assert net.architecture == paper
+    assert IPNN(**ARCHITECTURE_PRESETS["paper"]).architecture == paper  # the --architecture paper preset
+    ours = IPNN()
+    assert [(m.in_features, m.out_features) for m in ours.net if isinstance(m, torch.nn.Linear)] == [
+        (3, 32), (32, 32), (32, 1)
+    ]
+    assert ours.features == "elevation" and ours.bs_height_m == 30.0
     custom = IPNN((32, 16), ("relu", "tanh"))
     assert [m.out_features for m in custom.net if isinstance(m, torch.nn.Linear)] == [32, 16, 1]
+
+
+def test_feature_transforms_hand_computed() -> None:
+    """paper: [log10(1 + r), los, h]; elevation: [log10(1 + d), los, atan2(|h - h_bs|, r)]."""
+    r = torch.tensor([0.0, 40.0, 300.0])
+    h = torch.tensor([30.0, 0.0, 330.0])
+    paper = IPNN(features="paper").raw_features(r, torch.tensor([1.0, 0.0, 1.0]), h)
+    torch.testing.assert_close(paper[:, 0], torch.log10(1 + r))
+    torch.testing.assert_close(paper[:, 2], h)
+    elev = IPNN(bs_height_m=30.0).raw_features(r, torch.tensor([1.0, 0.0, 1.0]), h)
+    # (0 m, 30 m): d = 0, elevation 0 (atan2(0, 0)); (40 m, 0 m): d = 50 m, atan(30/40); (300, 330): d = 300 sqrt 2
+    expected = [[0.0, 1.0, 0.0], [np.log10(51.0), 0.0, np.arctan(0.75)]]
+    expected.append([np.log10(1 + 300 * np.sqrt(2)), 1.0, np.pi / 4])
+    torch.testing.assert_close(elev, torch.tensor(expected, dtype=torch.float32))
 
 
 @pytest.mark.parametrize(
@@ -98,24 +122,37 @@ def test_pretrained_is_frozen_with_metadata(shipped: IPNN) -> None:
     assert not shipped.training
     assert all(not p.requires_grad for p in shipped.parameters())
     meta = shipped.metadata
-    assert meta["architecture"] == {"hidden_sizes": list(PAPER_HIDDEN_SIZES), "activations": list(PAPER_ACTIVATIONS)}
+    assert meta["architecture"] == {
+        "features": "elevation", "bs_height_m": 30.0, "hidden_sizes": [32, 32], "activations": ["tanh", "tanh"]
+    }
     assert meta["config"]["alpha_los"] == 2.1 and meta["config"]["bs_height_m"] == 30.0
     assert meta["seed"] == 0 and meta["dataset_size"] >= 100_000
-    assert {"rmse_db", "mae_db", "p95_db"} <= set(meta["held_out"])
+    assert {"rmse_db", "mae_db", "p95_db", "by_distance_band", "by_los"} <= set(meta["held_out"])
+    assert meta["held_out_set"]["distance_range_m"] == [5.0, 3500.0]
     assert IPNN.pretrained() is not shipped  # every call gives an independent module
 
 
 def test_shipped_weights_meet_the_accuracy_target_on_fresh_trials(shipped: IPNN) -> None:
-    """Per-interferer error on 20 000 new trials (another seed than training), heights 0-300 m."""
-    fresh = generate_dataset(20_000, seed=20_240_601)
+    """Per-interferer error on new trials (other seeds than training and its held-out set), heights
+    U[0, 300] m, both LoS states: BS distance uniform in [5, 3500] m for the overall target
+    (RMSE <= 1 dB), and uniform in [5, 300] m for the bands near the UAV (RMSE <= 1.5 dB in each
+    band below 300 m, per LoS state)."""
+    fresh = generate_dataset(12_000, seed=20_240_601, distance_range_m=(5.0, 3500.0))
     stats = evaluate(shipped, fresh)
-    print(f"\nshipped IPNN on fresh trials: {stats}")
-    assert stats["rmse_db"] <= 1.5
+    near = evaluate(shipped, generate_dataset(6_000, seed=20_240_602, distance_range_m=(5.0, 300.0)))
+    print(f"\nshipped IPNN on fresh trials: RMSE {stats['rmse_db']:.3f} dB, by LoS {stats['by_los']}")
+    for row in near["by_distance_band"]:
+        print(f"  {row['distance_m']} m, LoS {row['los']}: RMSE {row['rmse_db']:.3f} dB (n={row['n']})")
+    assert stats["rmse_db"] <= 1.0
+    assert all(v["rmse_db"] <= 1.0 for v in stats["by_los"].values())
     assert all(v <= 1.5 for v in stats["rmse_db_by_height_m"].values())
+    bands = [row for row in near["by_distance_band"] if row["distance_m"][1] <= 300.0]
+    assert len(bands) == 8 and all(row["n"] >= 150 for row in bands)  # 4 bands x 2 LoS states, enough samples
+    assert all(row["rmse_db"] <= 1.5 for row in bands), bands
     # The stored held-out error describes the same network: the fresh RMSE is close to it.
-    assert abs(stats["rmse_db"] - shipped.metadata["held_out"]["rmse_db"]) < 0.3
+    assert abs(stats["rmse_db"] - shipped.metadata["held_out"]["rmse_db"]) < 0.2
     # Against the true (unfloored) power where the floor does not apply, the error is as small.
-    assert stats["unfloored"]["rmse_db"] <= 1.5
+    assert stats["unfloored"]["rmse_db"] <= 1.0
 
 
 def test_untrained_network_is_far_from_the_target() -> None:

@@ -11,6 +11,7 @@ import torch
 from safetensors.torch import save_file
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.ipnn.weights import WEIGHTS_VERSION
 from reqiba_sb3.policies import IPNN, IPNNWeightsError, default_weights_path
 from reqiba_sb3.policies.ipnn import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 
@@ -33,7 +34,9 @@ def test_save_load_roundtrip_is_exact(tmp_path) -> None:
         net.output_shift.fill_(-91.5)
     path = net.save(tmp_path / "w" / "net.safetensors", ReqibaConfig(), {"seed": 5, "note": "x"})
     back = IPNN.load(path)
-    assert back.architecture == {"hidden_sizes": [7, 5], "activations": ["relu", "tanh"]}
+    assert back.architecture == {
+        "features": "elevation", "bs_height_m": 30.0, "hidden_sizes": [7, 5], "activations": ["relu", "tanh"]
+    }
     for (k, a), (k2, b) in zip(net.state_dict().items(), back.state_dict().items(), strict=True):
         assert k == k2 and torch.equal(a, b)
     assert back.metadata["seed"] == 5 and back.metadata["config"]["alpha_nlos"] == 4.0
@@ -81,11 +84,12 @@ def test_other_architecture_than_requested(tmp_path) -> None:
 
 def test_tensors_not_matching_the_declared_architecture(tmp_path) -> None:
     """Metadata says the paper network but the tensors are of another one."""
-    tensors = {k: v.contiguous() for k, v in IPNN((12, 20, 20)).state_dict().items()}
+    tensors = {k: v.contiguous() for k, v in IPNN((12, 20, 20), PAPER_ACTIVATIONS, "paper").state_dict().items()}
+    arch = {"features": "paper", "bs_height_m": None, "hidden_sizes": [10, 20, 20], "activations": PAPER_ACTIVATIONS}
     meta = {
         "format": "reqiba-ipnn-weights",
-        "version": "1",
-        "architecture": json.dumps({"hidden_sizes": [10, 20, 20], "activations": list(PAPER_ACTIVATIONS)}),
+        "version": WEIGHTS_VERSION,
+        "architecture": json.dumps(arch),
         "config": json.dumps(ReqibaConfig().to_dict()),
     }
     path = tmp_path / "mixed.safetensors"
@@ -95,7 +99,7 @@ def test_tensors_not_matching_the_declared_architecture(tmp_path) -> None:
 
 
 def test_other_config(tmp_path) -> None:
-    path = IPNN().save(tmp_path / "cfg.safetensors", ReqibaConfig(alpha_los=2.5, bs_height_m=25.0), {})
+    path = IPNN(bs_height_m=25.0).save(tmp_path / "cfg.safetensors", ReqibaConfig(alpha_los=2.5, bs_height_m=25.0), {})
     with pytest.raises(IPNNWeightsError, match=r"cfg\.safetensors' was trained for another config.*alpha_los=2\.5"):
         IPNN.load(path, config=ReqibaConfig())
     with pytest.raises(IPNNWeightsError, match="bs_height_m"):
@@ -138,14 +142,16 @@ def _bad_files(tmp_path) -> dict[str, tuple[object, str]]:
     with torch.no_grad():
         nan.net[2].bias[3] = float("inf")
     nan.save(tmp_path / "nan.safetensors", ReqibaConfig(), {})
-    arch = json.dumps({"hidden_sizes": [10, 20], "activations": ["linear", "tanh"]})
+    arch = json.dumps(
+        {"features": "elevation", "bs_height_m": 30.0, "hidden_sizes": [10, 20], "activations": ["linear", "tanh"]}
+    )
     return {
         "missing": (tmp_path / "missing.safetensors", "does not exist"),
         "directory": (tmp_path, "is a directory"),
         "truncated": (tmp_path / "cut.safetensors", "truncated or not a safetensors file"),
         "not_safetensors": (tmp_path / "junk.safetensors", "truncated or not a safetensors file"),
         "other_format": (tmp_path / "other.safetensors", "not an IPNN weights file.*'reqiba-ipnn-weights'"),
-        "other_version": (_with_metadata(tmp_path, "v0.safetensors", version="0"), "version '0'.*reads version '1'"),
+        "other_version": (_with_metadata(tmp_path, "v1.safetensors", version="1"), "version '1'.*reads version '2'"),
         "other_architecture": (_with_metadata(tmp_path, "arch.safetensors", architecture=arch), "does not match its"),
         "bad_metadata": (_with_metadata(tmp_path, "meta.safetensors", config="{oops"), "invalid 'config' metadata"),
         "non_finite": (tmp_path / "nan.safetensors", r"non-finite values in \['net\.2\.bias'\]"),
@@ -232,8 +238,7 @@ def test_write_weights_refuses_tensors_of_another_architecture(tmp_path) -> None
 
     tensors = {k: v.numpy() for k, v in IPNN((4,), ("tanh",)).state_dict().items()}
     with pytest.raises(ValueError, match="do not match the architecture"):
-        write_weights(tmp_path / "x.safetensors", tensors, {"hidden_sizes": [5], "activations": ["tanh"]},
-                      ReqibaConfig(), {})
+        write_weights(tmp_path / "x.safetensors", tensors, IPNN((5,), ("tanh",)).architecture, ReqibaConfig(), {})
     assert not list(tmp_path.iterdir())
 
 
@@ -246,3 +251,25 @@ def test_one_owner_of_the_format_and_names() -> None:
     assert tuple(ipnn.ACTIVATIONS) == weights.ACTIVATION_NAMES
     assert ipnn.CHANNEL_FIELDS is weights.CHANNEL_FIELDS
     assert not hasattr(ipnn, "_read_safetensors") and not hasattr(ipnn, "_check_config")
+
+
+def test_old_version_and_inconsistent_files_are_refused(tmp_path) -> None:
+    """Version-1 files (the paper-feature network shipped before the elevation features) and files whose
+    elevation features use another BS height than their config are refused with a clear message."""
+    old = {"hidden_sizes": [10, 20, 20], "activations": list(PAPER_ACTIVATIONS)}  # a version-1 architecture
+    path = _with_metadata(tmp_path, "old.safetensors", version="1", architecture=json.dumps(old))
+    with pytest.raises(IPNNWeightsError, match=r"old\.safetensors' has version '1', this code reads version '2' "
+                       r"\(retrain it with \"reqiba ipnn-train\"\)"):
+        IPNN.load(path)
+    odd = _with_metadata(tmp_path, "odd.safetensors", config=json.dumps(ReqibaConfig(bs_height_m=20.0).to_dict()))
+    with pytest.raises(IPNNWeightsError, match=r"odd\.safetensors' is inconsistent: .*bs_height_m=30\.0.*20\.0"):
+        IPNN.load(odd)
+    with pytest.raises(ValueError, match="build the network with the config's BS height"):
+        IPNN().save(tmp_path / "x.safetensors", ReqibaConfig(bs_height_m=20.0), {})
+    # The paper's features use no BS height: any config.
+    paper = IPNN(PAPER_HIDDEN_SIZES, PAPER_ACTIVATIONS, "paper").save(
+        tmp_path / "p.safetensors", ReqibaConfig(bs_height_m=20.0), {}
+    )
+    assert IPNN.load(paper).architecture == {
+        "features": "paper", "bs_height_m": None, "hidden_sizes": [10, 20, 20], "activations": list(PAPER_ACTIVATIONS)
+    }

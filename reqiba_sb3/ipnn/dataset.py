@@ -1,10 +1,19 @@
 """Monte-Carlo dataset for the interference prediction network (paper Section V, SPEC section 5).
 
 Each trial is a fresh scenario (new building grid) with the UAV hovering at the centre of the
-area at a height drawn from U[h_min, h_max] and one random base station, which for a Poisson
-field is a point uniform over the area. A sample records the BS's horizontal distance (m), the
-exact line of sight of the link through the building map, the UAV height (m), the true
-omni-equivalent received power (dBm) and the regression target (dBm, see below).
+area at a height drawn from U[h_min, h_max] and one base station. A sample records the BS's
+horizontal distance (m), the exact line of sight of the link through the building map, the UAV
+height (m), the true omni-equivalent received power (dBm) and the regression target (dBm, see
+below).
+
+**Where the BS is (ours).** In the SPEC's trials the BS is a random point of the Poisson field,
+i.e. uniform over the area; then only ~1 % of the samples are within 300 m of the UAV, where the
+interferers that dominate the interference sum are and where the BS array's side lobes make the
+power oscillate with the elevation. So a fraction ``log_fraction`` of the trials (default 1/2)
+puts the BS at a horizontal distance log-uniform in [``LOG_DISTANCE_MIN_M``, area/sqrt(2)] instead,
+with a bearing uniform over the part of that circle inside the area (every bearing below area/2);
+the other trials are the SPEC's (``log_fraction=0`` gives exactly the SPEC's dataset). For the
+held-out evaluation, ``distance_range_m=(lo, hi)`` draws every distance uniform in [lo, hi].
 
 **Target and the array nulls.** The BS pattern ``mu(phi)`` of the 8-element ULA has exact nulls
 (``sin phi = k/4``, and overhead), where the received power in dB goes to -inf. No smooth
@@ -44,11 +53,17 @@ FloatArray = NDArray[np.float64]
 
 #: Format tag and version written into every dataset file.
 DATASET_FORMAT = "reqiba-ipnn-dataset"
-DATASET_VERSION = 1
+DATASET_VERSION = 2
+#: Versions this code reads (version 1: every BS uniform over the area, i.e. ``log_fraction = 0``).
+READABLE_DATASET_VERSIONS = (1, 2)
 #: Default side-lobe floor of the BS array gain in the target, dB below the peak gain N_t.
 DEFAULT_GAIN_FLOOR_DB = -30.0
 #: Default UAV height range of the trials (m), SPEC section 5.
 DEFAULT_HEIGHT_RANGE_M = (0.0, 300.0)
+#: Default fraction of trials whose BS is at a log-uniform distance (ours; the rest are the SPEC's).
+DEFAULT_LOG_FRACTION = 0.5
+#: Lower end of the log-uniform BS distance (m).
+LOG_DISTANCE_MIN_M = 1.0
 #: Trials per tile of the batched building grid (tiles per side; 12 x 12 = 144 trials per pass).
 TILES_PER_SIDE = 12
 
@@ -69,6 +84,9 @@ class IPNNDataset:
     :param seed: seed of the generator.
     :param height_range_m: (min, max) of the uniform UAV height (m).
     :param gain_floor_db: array-gain floor of the target, dB relative to the peak gain (< 0).
+    :param log_fraction: fraction of trials whose BS distance is log-uniform (the others: uniform
+        over the area); unused when ``distance_range_m`` is given.
+    :param distance_range_m: if given, every BS distance is uniform in this range (m).
     """
 
     distance_m: FloatArray
@@ -80,6 +98,8 @@ class IPNNDataset:
     seed: int
     height_range_m: tuple[float, float] = DEFAULT_HEIGHT_RANGE_M
     gain_floor_db: float = DEFAULT_GAIN_FLOOR_DB
+    log_fraction: float = 0.0
+    distance_range_m: tuple[float, float] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -101,6 +121,8 @@ class IPNNDataset:
             "seed": self.seed,
             "height_range_m": list(self.height_range_m),
             "gain_floor_db": self.gain_floor_db,
+            "log_fraction": self.log_fraction,
+            "distance_range_m": None if self.distance_range_m is None else list(self.distance_range_m),
             "config": self.config.to_dict(),
             **self.extra,
         }
@@ -146,7 +168,19 @@ def floor_fraction(dataset: IPNNDataset, tolerance_db: float = 0.01) -> float:
 
 
 # ---------------------------------------------------------------------- generation
-def _check_args(n_trials: int, height_range_m: tuple[float, float], gain_floor_db: float) -> None:
+def max_distance_m(config: ReqibaConfig) -> float:
+    """Largest horizontal distance of a BS in the area from the UAV at its centre: area/sqrt(2) (m)."""
+    return config.area_m / math.sqrt(2.0)
+
+
+def _check_args(
+    n_trials: int,
+    height_range_m: tuple[float, float],
+    gain_floor_db: float,
+    log_fraction: float,
+    distance_range_m: tuple[float, float] | None,
+    config: ReqibaConfig,
+) -> None:
     if isinstance(n_trials, bool) or not isinstance(n_trials, int | np.integer) or n_trials < 1:
         raise ValueError(f"n_trials={n_trials!r} is invalid: expected an integer >= 1")
     lo, hi = (float(v) for v in height_range_m)
@@ -154,6 +188,16 @@ def _check_args(n_trials: int, height_range_m: tuple[float, float], gain_floor_d
         raise ValueError(f"height_range_m={height_range_m!r} is invalid: expected finite 0 <= min < max (m)")
     if not (math.isfinite(gain_floor_db) and gain_floor_db < 0.0):
         raise ValueError(f"gain_floor_db={gain_floor_db!r} is invalid: expected a finite value < 0 (dB)")
+    if isinstance(log_fraction, bool) or not (isinstance(log_fraction, int | float) and 0.0 <= log_fraction <= 1.0):
+        raise ValueError(f"log_fraction={log_fraction!r} is invalid: expected a fraction in [0, 1]")
+    if distance_range_m is not None:
+        top = max_distance_m(config)
+        lo, hi = (float(v) for v in distance_range_m)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi <= top):
+            raise ValueError(
+                f"distance_range_m={distance_range_m!r} is invalid: expected 0 <= min < max <= {top:.1f} m "
+                f"(area_m/sqrt(2), the farthest point of the area)"
+            )
 
 
 @dataclass(frozen=True)
@@ -186,10 +230,36 @@ class TrialBatch:
         return self.grid.los(self.uav_xy + self.offset_xy, config.bs_height_m, self.uav_xy, self.height_m)
 
 
+def offsets_at_distance(distance_m: FloatArray, half_m: float, rng: np.random.Generator) -> FloatArray:
+    """BS offsets at the given horizontal distances, bearing uniform over the arc inside the area.
+
+    The arc is the part of the circle of radius r inside the square ``[-half, half]^2``: every
+    bearing for ``r <= half``, the four arcs about the diagonals for ``half < r <= half*sqrt(2)``.
+
+    :param distance_m: horizontal distances r, shape (m,), each <= ``half_m * sqrt(2)`` (m).
+    :param half_m: half the side of the area (m).
+    :param rng: draws one uniform and one quadrant per trial.
+    :return: shape (m, 2) (m).
+    """
+    r = np.asarray(distance_m, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        lo = np.arccos(np.minimum(1.0, np.divide(half_m, r, out=np.full(r.shape, np.inf), where=r > 0)))
+    theta = lo + rng.random(r.shape) * (np.pi / 2.0 - 2.0 * lo) + rng.integers(0, 4, r.shape) * (np.pi / 2.0)
+    return np.stack([r * np.cos(theta), r * np.sin(theta)], axis=-1)
+
+
 def draw_trial_batch(
-    config: ReqibaConfig, rng: np.random.Generator, n: int, height_range_m: tuple[float, float], tiles_per_side: int
+    config: ReqibaConfig,
+    rng: np.random.Generator,
+    n: int,
+    height_range_m: tuple[float, float],
+    tiles_per_side: int,
+    log_fraction: float = 0.0,
+    distance_range_m: tuple[float, float] | None = None,
 ) -> TrialBatch:
-    """Draw ``n <= tiles_per_side**2`` trials: building heights, BS offsets, UAV heights (in that order)."""
+    """Draw ``n <= tiles_per_side**2`` trials: building heights, BS offsets uniform over the area,
+    UAV heights, then (when ``log_fraction > 0`` or ``distance_range_m`` is given) the distances
+    and bearings that replace some or all of those offsets (in that order)."""
     pitch, width, cells = BuildingGrid.dimensions(config)
     k = tiles_per_side
     if not 1 <= n <= k * k:
@@ -202,6 +272,13 @@ def draw_trial_batch(
     half = config.area_m / 2.0
     offset = rng.uniform(-half, half, size=(n, 2))  # a random PPP base station is uniform in the area
     h = rng.uniform(height_range_m[0], height_range_m[1], size=n)
+    if distance_range_m is not None:
+        offset = offsets_at_distance(rng.uniform(distance_range_m[0], distance_range_m[1], size=n), half, rng)
+    elif log_fraction > 0.0:
+        near = rng.random(n) < log_fraction
+        log_r = rng.uniform(math.log(LOG_DISTANCE_MIN_M), math.log(max_distance_m(config)), size=n)
+        placed = offsets_at_distance(np.exp(log_r), half, rng)
+        offset = np.where(near[:, None], placed, offset)
     return TrialBatch(grid, cells, k, centre, offset, h)
 
 
@@ -212,6 +289,8 @@ def generate_dataset(
     height_range_m: tuple[float, float] = DEFAULT_HEIGHT_RANGE_M,
     gain_floor_db: float = DEFAULT_GAIN_FLOOR_DB,
     progress: bool = False,
+    log_fraction: float = DEFAULT_LOG_FRACTION,
+    distance_range_m: tuple[float, float] | None = None,
 ) -> IPNNDataset:
     """Run ``n_trials`` Monte-Carlo trials (deterministic under ``seed``).
 
@@ -221,9 +300,17 @@ def generate_dataset(
     :param height_range_m: (min, max) of the uniform UAV height (m).
     :param gain_floor_db: array-gain floor of the target, dB below the peak gain (< 0).
     :param progress: show a tqdm progress bar.
+    :param log_fraction: fraction of trials whose BS is at a log-uniform distance in
+        [``LOG_DISTANCE_MIN_M``, area/sqrt(2)] (ours, default 1/2); the others put it uniformly
+        over the area (the SPEC's trials; ``0`` gives exactly the SPEC's dataset).
+    :param distance_range_m: if given, every trial's BS distance is uniform in this range (m),
+        e.g. the held-out evaluation set; ``log_fraction`` is then unused.
     """
-    _check_args(n_trials, height_range_m, gain_floor_db)
     cfg = config if config is not None else ReqibaConfig()
+    _check_args(n_trials, height_range_m, gain_floor_db, log_fraction, distance_range_m, cfg)
+    if distance_range_m is not None:
+        distance_range_m = (float(distance_range_m[0]), float(distance_range_m[1]))
+        log_fraction = 0.0
     rng = np.random.default_rng(seed)
     per_batch = TILES_PER_SIDE**2
     parts: list[tuple[FloatArray, NDArray[np.bool_], FloatArray]] = []
@@ -235,7 +322,7 @@ def generate_dataset(
     done = 0
     while done < n_trials:
         m = min(per_batch, n_trials - done)
-        batch = draw_trial_batch(cfg, rng, m, height_range_m, TILES_PER_SIDE)
+        batch = draw_trial_batch(cfg, rng, m, height_range_m, TILES_PER_SIDE, log_fraction, distance_range_m)
         parts.append((np.hypot(batch.offset_xy[:, 0], batch.offset_xy[:, 1]), batch.los(cfg), batch.height_m))
         done += m
         if bar is not None:
@@ -249,7 +336,17 @@ def generate_dataset(
         power = channel.to_dbm(received_power_w(distance, los, height, cfg))
     target = target_dbm(distance, los, height, cfg, gain_floor_db)
     return IPNNDataset(
-        distance, los, height, power, target, cfg, int(seed), tuple(map(float, height_range_m)), float(gain_floor_db)
+        distance,
+        los,
+        height,
+        power,
+        target,
+        cfg,
+        int(seed),
+        (float(height_range_m[0]), float(height_range_m[1])),
+        float(gain_floor_db),
+        float(log_fraction),
+        distance_range_m,
     )
 
 
@@ -278,11 +375,12 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
         raise ValueError(f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version") from None
     except Exception as exc:  # zipfile / numpy format errors
         raise ValueError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
-    if meta.get("format") != DATASET_FORMAT or meta.get("version") != DATASET_VERSION:
+    if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
         raise ValueError(
             f"IPNN dataset file '{path}' has format {meta.get('format')!r} version {meta.get('version')!r}, "
-            f"expected {DATASET_FORMAT!r} version {DATASET_VERSION}"
+            f"expected {DATASET_FORMAT!r} version {' or '.join(map(str, READABLE_DATASET_VERSIONS))}"
         )
+    span = meta.get("distance_range_m")
     return IPNNDataset(
         arrays["distance_m"].astype(np.float64),
         arrays["los"].astype(bool),
@@ -293,4 +391,6 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
         int(meta["seed"]),
         (float(meta["height_range_m"][0]), float(meta["height_range_m"][1])),
         float(meta["gain_floor_db"]),
+        float(meta.get("log_fraction", 0.0)),
+        None if span is None else (float(span[0]), float(span[1])),
     )

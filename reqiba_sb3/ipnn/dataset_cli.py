@@ -12,6 +12,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.ipnn.dataset import (
     DEFAULT_GAIN_FLOOR_DB,
     DEFAULT_HEIGHT_RANGE_M,
+    DEFAULT_LOG_FRACTION,
     floor_fraction,
     generate_dataset,
     save_dataset,
@@ -38,6 +39,13 @@ def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
         help="floor of the BS array gain in the target, dB relative to its peak (negative)",
     )
     parser.add_argument(
+        "--log-fraction",
+        type=float,
+        default=DEFAULT_LOG_FRACTION,
+        help="fraction of trials whose BS is at a log-uniform distance (the rest: uniform over the area, "
+        "the SPEC's trials; 0 = exactly the SPEC's dataset)",
+    )
+    parser.add_argument(
         "--set", action="append", metavar="FIELD=VALUE", help="override a ReqibaConfig field (repeatable)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -58,11 +66,14 @@ def run(args: argparse.Namespace) -> int:
         height_range_m=(args.height_min, args.height_max),
         gain_floor_db=args.gain_floor_db,
         progress=not args.no_progress,
+        log_fraction=args.log_fraction,
     )
     elapsed = time.perf_counter() - start
     path = save_dataset(dataset, args.out)
     print(
         f"{len(dataset)} samples in {elapsed:.1f} s -> {path}\n"
+        f"  BS distance below 300 m in {100 * np.mean(dataset.distance_m < 300):.1f} % of samples "
+        f"(log-uniform distance in {100 * dataset.log_fraction:g} % of trials)\n"
         f"  LoS fraction {np.mean(dataset.los):.3f}, target changed by the gain floor on "
         f"{100 * floor_fraction(dataset):.2f} % of samples\n"
         f"  target range {dataset.target_dbm.min():.1f} .. {dataset.target_dbm.max():.1f} dBm"

@@ -1,14 +1,15 @@
 """Torch-free IPNN inference: the network of a weights file evaluated with NumPy.
 
-:class:`NumpyIPNN` computes what :class:`reqiba_sb3.policies.IPNN` computes, from the same
-safetensors file (read and checked by :mod:`reqiba_sb3.ipnn.weights`), in float32 like the torch
-module, so the two agree to float32 precision (tested). It is what the environment uses (the env
-must not import torch), e.g. to predict every BS's directional SINR at each reset.
+:class:`NumpyIPNN` computes what :class:`reqiba_sb3.policies.IPNN` computes (same feature
+transform, same layers), from the same safetensors file (read and checked by
+:mod:`reqiba_sb3.ipnn.weights`), in float32 like the torch module, so the two agree to float32
+precision (tested). It is what the environment uses (the env must not import torch), e.g. to
+predict every BS's directional SINR at each reset.
 
 Speed: consecutive linear layers (the paper's 10- and 20-unit layers have no activation) are
-composed into one affine map and the input scaling is folded into the first one, once, when the
+composed into one affine map and the output scaling is folded into the last one, once, when the
 file is read; :func:`load_numpy_ipnn` memoises the network per file version, so calling it at every
-reset costs a ``stat``.
+reset costs a ``stat``. ``bench/ipnn_extractor_cost.py`` times one reset's 12 500 links.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.ipnn.weights import (
     DISTANCE_REF_M,
+    N_FEATURES,
     IPNNWeights,
     IPNNWeightsError,
     as_field_error,
@@ -49,16 +51,15 @@ _ACTIVATIONS = {"tanh": _tanh, "relu": _relu}
 
 
 def _compose(weights: IPNNWeights) -> list[tuple[NDArray[np.float32], NDArray[np.float32], str]]:
-    """Affine maps ``x -> x @ A + c`` (A: (in, out)) with the activation after each.
+    """Affine maps ``x -> x @ A + c`` (A: (in, out)) with the activation after each, applied to the
+    scaled features.
 
-    The input scaling ``(raw - shift) / scale`` is folded into the first map and runs of linear
-    layers are multiplied out (in float64, then stored as float32).
+    Runs of linear layers are multiplied out (in float64, then stored as float32) and the output
+    scaling is folded into the last map. (The input scaling is not folded in: ``raw @ diag(1/scale)
+    - shift/scale`` cancels large terms in float32, ~10x the rounding of the torch module's order.)
     """
-    shift = weights.tensors["input_shift"].astype(np.float64)
-    scale = weights.tensors["input_scale"].astype(np.float64)
-    # x_scaled = (raw - shift) / scale  ==  raw @ diag(1/scale) - shift/scale
-    a = np.diag(1.0 / scale)
-    c = -shift / scale
+    a = np.eye(N_FEATURES)
+    c = np.zeros(N_FEATURES)
     out: list[tuple[NDArray[np.float32], NDArray[np.float32], str]] = []
     for w, b, act in weights.layers():
         a = a @ w.astype(np.float64).T
@@ -84,11 +85,16 @@ class NumpyIPNN:
     def __init__(self, weights: IPNNWeights) -> None:
         self._weights = weights
         self._maps = _compose(weights)
+        self._shift = weights.tensors["input_shift"]
+        self._scale = weights.tensors["input_scale"]
+        self._bs_height_m: float | None = weights.architecture["bs_height_m"]
+        if weights.architecture["features"] not in ("paper", "elevation"):
+            raise ValueError(f"features={weights.architecture['features']!r} has no NumPy implementation")
 
     @property
-    def architecture(self) -> dict[str, list[Any]]:
-        """``{"hidden_sizes": [...], "activations": [...]}`` of the file."""
-        return {k: list(v) for k, v in self._weights.architecture.items()}
+    def architecture(self) -> dict[str, Any]:
+        """``{"features", "bs_height_m", "hidden_sizes", "activations"}`` of the file."""
+        return {k: list(v) if isinstance(v, list) else v for k, v in self._weights.architecture.items()}
 
     @property
     def metadata(self) -> dict[str, Any]:
@@ -123,10 +129,19 @@ class NumpyIPNN:
         if not bool(np.all(np.isfinite(h))):
             raise ValueError("height_m must be finite (found NaN or infinity)")
         shape = r.shape
-        x = np.empty((r.size, 3), dtype=_F32)
-        x[:, 0] = np.log10(1.0 + r.reshape(-1) / DISTANCE_REF_M)
-        x[:, 1] = flag.reshape(-1)
-        x[:, 2] = h.reshape(-1)
+        # float32 from here on, in the torch module's order of operations
+        r, flag, h = (v.reshape(-1).astype(_F32) for v in (r, flag, h))
+        x = np.empty((r.size, N_FEATURES), dtype=_F32)
+        if self._bs_height_m is None:  # the "paper" features
+            x[:, 0] = np.log10(_F32(1.0) + r / _F32(DISTANCE_REF_M))
+            x[:, 2] = h
+        else:  # the "elevation" features
+            dg = np.abs(h - _F32(self._bs_height_m))
+            x[:, 0] = np.log10(_F32(1.0) + np.hypot(r, dg) / _F32(DISTANCE_REF_M))
+            x[:, 2] = np.arctan2(dg, r)
+        x[:, 1] = flag
+        x -= self._shift
+        x /= self._scale
         for a, c, act in self._maps:
             x = x @ a
             x += c

@@ -11,8 +11,8 @@ from typing import Any
 from reqiba_sb3.files import atomic_write
 from reqiba_sb3.ipnn.dataset import generate_dataset, load_dataset
 from reqiba_sb3.ipnn.dataset_cli import add_trial_arguments, parse_overrides
-from reqiba_sb3.ipnn.training import TrainSettings, train_ipnn
-from reqiba_sb3.ipnn.weights import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
+from reqiba_sb3.ipnn.training import TrainSettings, band_table, train_ipnn
+from reqiba_sb3.ipnn.weights import ACTIVATION_NAMES, ARCHITECTURE_PRESETS, FEATURE_SETS
 
 _DEFAULTS = TrainSettings()
 
@@ -32,13 +32,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_trial_arguments(parser)
     parser.add_argument("--dataset", help="train on this .npz (from reqiba ipnn-dataset) instead of generating one")
     parser.add_argument(
-        "--hidden", type=_int_list, default=PAPER_HIDDEN_SIZES, help="hidden layer sizes (default 10,20,20)"
+        "--architecture",
+        choices=list(ARCHITECTURE_PRESETS),
+        default="default",
+        help="named architecture: 'default' (ours: elevation features, 32,32 tanh) or 'paper' (the paper's "
+        "inputs and 10,20,20 linear,linear,tanh); --features/--hidden/--activations override its parts",
     )
+    parser.add_argument("--features", choices=list(FEATURE_SETS), help="input feature set (default: the preset's)")
+    parser.add_argument("--hidden", type=_int_list, help="hidden layer sizes, e.g. 32,32 (default: the preset's)")
     parser.add_argument(
         "--activations",
         type=_name_list,
-        default=PAPER_ACTIVATIONS,
-        help="one activation per hidden layer: linear, tanh, relu (default linear,linear,tanh)",
+        help=f"one activation per hidden layer from {', '.join(ACTIVATION_NAMES)} (default: the preset's)",
+    )
+    parser.add_argument(
+        "--held-out-trials", type=int, default=_DEFAULTS.held_out_trials, help="trials of the held-out set"
     )
     parser.add_argument("--batch-size", type=int, default=_DEFAULTS.batch_size)
     parser.add_argument("--lr", type=float, default=_DEFAULTS.lr, help="initial Adam learning rate")
@@ -63,15 +71,25 @@ def run(args: argparse.Namespace) -> int:
     dataset = None
     if args.dataset:
         dataset = load_dataset(args.dataset)
-        config, n_trials, floor = dataset.config, len(dataset), dataset.gain_floor_db
+        config, n_trials, floor, log_fraction = (
+            dataset.config,
+            len(dataset),
+            dataset.gain_floor_db,
+            dataset.log_fraction,
+        )
     else:
         config, n_trials, floor = parse_overrides(args.set), args.trials, args.gain_floor_db
+        log_fraction = args.log_fraction
+    preset = ARCHITECTURE_PRESETS[args.architecture]
     settings = TrainSettings(
         n_trials=n_trials,
         seed=args.seed,
-        hidden_sizes=args.hidden,
-        activations=args.activations,
+        hidden_sizes=args.hidden or preset["hidden_sizes"],
+        activations=args.activations or preset["activations"],
+        features=args.features or preset["features"],
         gain_floor_db=floor,
+        log_fraction=log_fraction,
+        held_out_trials=args.held_out_trials,
         batch_size=args.batch_size,
         lr=args.lr,
         max_epochs=args.max_epochs,
@@ -79,12 +97,22 @@ def run(args: argparse.Namespace) -> int:
     )
     dataset_s = None
     if dataset is None:
-        print(f"generating {n_trials} trials, UAV heights U[{args.height_min:g}, {args.height_max:g}] m")
+        print(
+            f"generating {n_trials} trials, UAV heights U[{args.height_min:g}, {args.height_max:g}] m, "
+            f"{100 * log_fraction:g} % with a log-uniform BS distance"
+        )
         start = time.perf_counter()
         dataset = generate_dataset(
-            n_trials, args.seed, config, (args.height_min, args.height_max), floor, progress=not args.no_progress
+            n_trials,
+            args.seed,
+            config,
+            (args.height_min, args.height_max),
+            floor,
+            progress=not args.no_progress,
+            log_fraction=log_fraction,
         )
         dataset_s = round(time.perf_counter() - start, 2)
+        print(f"dataset generated in {dataset_s:.1f} s")
     start = time.perf_counter()
     result = train_ipnn(settings, dataset, progress=not args.no_progress, log=print if args.verbose else None)
     elapsed = time.perf_counter() - start
@@ -96,14 +124,20 @@ def run(args: argparse.Namespace) -> int:
         out.with_suffix(".json"),
         {"architecture": result.model.architecture, "config": dataset.config.to_dict(), "training": result.record},
     )
-    held = result.record["held_out"]
+    record = result.record
+    held = record["held_out"]
+    lo, hi = record["held_out_set"]["distance_range_m"]
     print(
-        f"trained on {result.record['split']['train']} samples, {result.record['epochs']} epochs "
-        f"(best {result.record['best_epoch']}) in {elapsed:.1f} s\n"
-        f"held-out ({held['n']} samples): RMSE {held['rmse_db']:.3f} dB, MAE {held['mae_db']:.3f} dB, "
-        f"p95 {held['p95_db']:.3f} dB, max {held['max_db']:.2f} dB\n"
+        f"architecture {result.model.architecture}\n"
+        f"trained on {record['split']['train']} samples, {record['epochs']} epochs "
+        f"(best {record['best_epoch']}) in {record['training_seconds']:.1f} s "
+        f"({elapsed:.1f} s with the held-out set)\n"
+        f"held-out ({held['n']} samples, BS distance uniform in [{lo:g}, {hi:g}] m): RMSE {held['rmse_db']:.3f} dB, "
+        f"MAE {held['mae_db']:.3f} dB, p95 {held['p95_db']:.3f} dB, max {held['max_db']:.2f} dB\n"
         f"held-out RMSE by UAV height: "
         + ", ".join(f"{band} m {v:.3f} dB" for band, v in held["rmse_db_by_height_m"].items())
+        + "\nheld-out errors by distance band and LoS state (dB):\n"
+        + band_table(held)
         + f"\nweights -> {out} (metadata copy {out.with_suffix('.json')})"
     )
     return 0

@@ -1,9 +1,12 @@
 """Supervised training of the IPNN on a Monte-Carlo dataset (the paper's "offline training").
 
-The dataset is split (seeded) into train / validation / held-out parts. Adam minimises the mean
-squared error in dB on the train part; the learning rate is halved when the validation RMSE
-stops improving and training stops early after ``patience`` epochs without improvement, keeping
-the best validation weights. The held-out errors are measured once, at the end.
+The dataset is split (seeded) into train / validation parts. Adam minimises the mean squared
+error in dB on the train part; the learning rate is halved when the validation RMSE stops
+improving and training stops early after ``patience`` epochs without improvement, keeping the
+best validation weights. The held-out errors are measured once, at the end, on a separately
+drawn set (ours): ``held_out_trials`` trials of the same scenario with the BS horizontal distance
+uniform in :data:`HELD_OUT_DISTANCE_M` (the UAV height as in the dataset), reported overall, per
+UAV height band and per (distance band, LoS state).
 """
 
 from __future__ import annotations
@@ -17,13 +20,32 @@ from typing import Any
 import numpy as np
 import torch
 
-from reqiba_sb3.ipnn.dataset import DEFAULT_GAIN_FLOOR_DB, IPNNDataset, generate_dataset
-from reqiba_sb3.ipnn.weights import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
+from reqiba_sb3.ipnn.dataset import (
+    DEFAULT_GAIN_FLOOR_DB,
+    DEFAULT_LOG_FRACTION,
+    IPNNDataset,
+    generate_dataset,
+    max_distance_m,
+)
+from reqiba_sb3.ipnn.weights import DEFAULT_ACTIVATIONS, DEFAULT_FEATURES, DEFAULT_HIDDEN_SIZES, USES_BS_HEIGHT
 from reqiba_sb3.policies.ipnn import IPNN
 from reqiba_sb3.threads import torch_threads
 
 #: UAV height bands (m) over which the held-out RMSE is also reported.
 HEIGHT_BANDS_M: tuple[tuple[float, float], ...] = ((0.0, 50.0), (50.0, 100.0), (100.0, 200.0), (200.0, 300.0))
+#: Horizontal distance bands (m) of the per-band table (each reported per LoS state).
+DISTANCE_BANDS_M: tuple[tuple[float, float], ...] = (
+    (5.0, 50.0),
+    (50.0, 100.0),
+    (100.0, 200.0),
+    (200.0, 300.0),
+    (300.0, 1000.0),
+    (1000.0, 3500.0),
+)
+#: BS horizontal distance range of the held-out set (m): uniform in it (ours, issue 9's targets).
+HELD_OUT_DISTANCE_M: tuple[float, float] = (5.0, 3500.0)
+#: The held-out set of training seed ``s`` is drawn with seed ``HELD_OUT_SEED_OFFSET + s``.
+HELD_OUT_SEED_OFFSET = 1_000_003
 
 
 @dataclass(frozen=True)
@@ -31,12 +53,16 @@ class TrainSettings:
     """Settings of :func:`train_ipnn`; the defaults produce the shipped weights.
 
     :param n_trials: Monte-Carlo trials (= samples) when the dataset is generated.
-    :param seed: seed of the dataset generator, the split, the initialisation and the shuffling.
-    :param hidden_sizes: IPNN hidden layer sizes.
-    :param activations: IPNN activations (one per hidden layer).
+    :param seed: seed of the dataset generator, the split, the initialisation and the shuffling
+        (and, offset by :data:`HELD_OUT_SEED_OFFSET`, of the held-out set).
+    :param hidden_sizes: IPNN hidden layer sizes (default ours: 32, 32).
+    :param activations: IPNN activations, one per hidden layer (default ours: tanh, tanh).
+    :param features: IPNN feature set (default ours: ``"elevation"``; ``"paper"``: the paper's inputs).
     :param gain_floor_db: array-gain floor of the target, dB below the peak (dataset generation).
+    :param log_fraction: fraction of trials with a log-uniform BS distance (dataset generation).
     :param val_fraction: fraction of samples for early stopping.
-    :param test_fraction: fraction of samples held out for the reported errors.
+    :param held_out_trials: trials of the held-out set (BS distance uniform in
+        :data:`HELD_OUT_DISTANCE_M`).
     :param batch_size: minibatch size.
     :param lr: initial Adam learning rate.
     :param max_epochs: upper bound on the epochs.
@@ -47,14 +73,16 @@ class TrainSettings:
 
     n_trials: int = 200_000
     seed: int = 0
-    hidden_sizes: tuple[int, ...] = PAPER_HIDDEN_SIZES
-    activations: tuple[str, ...] = PAPER_ACTIVATIONS
+    hidden_sizes: tuple[int, ...] = DEFAULT_HIDDEN_SIZES
+    activations: tuple[str, ...] = DEFAULT_ACTIVATIONS
+    features: str = DEFAULT_FEATURES
     gain_floor_db: float = DEFAULT_GAIN_FLOOR_DB
+    log_fraction: float = DEFAULT_LOG_FRACTION
     val_fraction: float = 0.1
-    test_fraction: float = 0.1
+    held_out_trials: int = 50_000
     batch_size: int = 512
     lr: float = 3e-3
-    max_epochs: int = 150
+    max_epochs: int = 300
     patience: int = 12
     lr_patience: int = 4
     min_delta_db: float = 1e-3
@@ -62,6 +90,7 @@ class TrainSettings:
     def __post_init__(self) -> None:
         checks = {
             "n_trials": (self.n_trials, 10, math.inf),
+            "held_out_trials": (self.held_out_trials, 10, math.inf),
             "batch_size": (self.batch_size, 1, math.inf),
             "max_epochs": (self.max_epochs, 1, math.inf),
             "patience": (self.patience, 1, math.inf),
@@ -70,17 +99,17 @@ class TrainSettings:
         for name, (value, low, high) in checks.items():
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
                 raise ValueError(f"{name}={value!r} is invalid: expected an integer >= {low}")
-        for name in ("val_fraction", "test_fraction"):
-            value = getattr(self, name)
-            if not (isinstance(value, float | int) and 0.0 < value < 0.5):
-                raise ValueError(f"{name}={value!r} is invalid: expected a fraction in (0, 0.5)")
+        if not (isinstance(self.val_fraction, float | int) and 0.0 < self.val_fraction < 0.5):
+            raise ValueError(f"val_fraction={self.val_fraction!r} is invalid: expected a fraction in (0, 0.5)")
+        if not (isinstance(self.log_fraction, float | int) and 0.0 <= self.log_fraction <= 1.0):
+            raise ValueError(f"log_fraction={self.log_fraction!r} is invalid: expected a fraction in [0, 1]")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"lr={self.lr!r} is invalid: expected a finite value > 0")
         if not (math.isfinite(self.min_delta_db) and self.min_delta_db >= 0):
             raise ValueError(f"min_delta_db={self.min_delta_db!r} is invalid: expected a finite value >= 0 (dB)")
         object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         object.__setattr__(self, "activations", tuple(self.activations))
-        IPNN(self.hidden_sizes, self.activations)  # validates the architecture
+        IPNN(self.hidden_sizes, self.activations, self.features)  # validates the architecture
 
 
 @dataclass
@@ -97,12 +126,27 @@ class IPNNTrainResult:
     history: list[float] = field(default_factory=list)
 
 
-def split_indices(n: int, val_fraction: float, test_fraction: float, seed: int) -> tuple[np.ndarray, ...]:
-    """Seeded random (train, validation, held-out) index arrays covering ``0..n-1`` once."""
+def split_indices(n: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded random (train, validation) index arrays covering ``0..n-1`` once."""
     perm = np.random.default_rng([seed, 1]).permutation(n)
-    n_test = max(1, round(test_fraction * n))
     n_val = max(1, round(val_fraction * n))
-    return perm[n_test + n_val :], perm[n_test : n_test + n_val], perm[:n_test]
+    return perm[n_val:], perm[:n_val]
+
+
+def held_out_set(dataset: IPNNDataset, n_trials: int, seed: int, progress: bool = False) -> IPNNDataset:
+    """The held-out set of a training dataset: same scenario, heights and gain floor, BS distance
+    uniform in :data:`HELD_OUT_DISTANCE_M` (capped at the area's farthest point), seed
+    ``HELD_OUT_SEED_OFFSET + seed``."""
+    lo, hi = HELD_OUT_DISTANCE_M
+    return generate_dataset(
+        n_trials,
+        seed=HELD_OUT_SEED_OFFSET + seed,
+        config=dataset.config,
+        height_range_m=dataset.height_range_m,
+        gain_floor_db=dataset.gain_floor_db,
+        progress=progress,
+        distance_range_m=(lo, min(hi, max_distance_m(dataset.config))),
+    )
 
 
 def error_stats(error_db: np.ndarray) -> dict[str, float]:
@@ -132,8 +176,10 @@ def evaluate(model: IPNN, dataset: IPNNDataset, index: np.ndarray | None = None)
     """Held-out style errors of ``model`` on ``dataset[index]``.
 
     Keys: the :func:`error_stats` of the error against the target, ``n``, per-height-band
-    RMSE (``rmse_db_by_height_m``), and ``unfloored`` = the same stats against the true power on
-    the samples where the gain floor does not change the target.
+    RMSE (``rmse_db_by_height_m``), per-LoS-state stats (``by_los``), the per (distance band, LoS
+    state) table (``by_distance_band``: rows with ``distance_m`` [lo, hi), ``los``, ``n`` and the
+    :func:`error_stats`; bands without samples are left out), and ``unfloored`` = the stats
+    against the true power on the samples where the gain floor does not change the target.
     """
     idx = np.arange(len(dataset)) if index is None else index
     pred = predict_dbm(model, dataset, idx)
@@ -145,6 +191,20 @@ def evaluate(model: IPNN, dataset: IPNNDataset, index: np.ndarray | None = None)
         for lo, hi in HEIGHT_BANDS_M
         if np.any((heights >= lo) & (heights < hi))
     }
+    los = dataset.los[idx]
+    distance = dataset.distance_m[idx]
+    out["by_los"] = {
+        ("los" if flag else "nlos"): {"n": int(np.sum(los == flag)), **error_stats(err[los == flag])}
+        for flag in (True, False)
+        if np.any(los == flag)
+    }
+    rows = []
+    for lo, hi in DISTANCE_BANDS_M:
+        for flag in (True, False):
+            sel = (distance >= lo) & (distance < hi) & (los == flag)
+            if np.any(sel):
+                rows.append({"distance_m": [lo, hi], "los": flag, "n": int(sel.sum()), **error_stats(err[sel])})
+    out["by_distance_band"] = rows
     same = np.abs(dataset.target_dbm[idx] - dataset.power_dbm[idx]) <= 1e-9
     out["floored_fraction"] = float(1.0 - same.mean())
     if np.any(same):
@@ -192,11 +252,14 @@ def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: A
     generated_s = None
     if dataset is None:
         start = time.perf_counter()
-        dataset = generate_dataset(s.n_trials, seed=s.seed, gain_floor_db=s.gain_floor_db, progress=progress)
+        dataset = generate_dataset(
+            s.n_trials, seed=s.seed, gain_floor_db=s.gain_floor_db, progress=progress, log_fraction=s.log_fraction
+        )
         generated_s = round(time.perf_counter() - start, 2)
-    train_idx, val_idx, test_idx = split_indices(len(dataset), s.val_fraction, s.test_fraction, s.seed)
+    train_idx, val_idx = split_indices(len(dataset), s.val_fraction, s.seed)
     torch.manual_seed(s.seed)
-    model = IPNN(s.hidden_sizes, s.activations)
+    bs_height = dataset.config.bs_height_m if s.features in USES_BS_HEIGHT else None
+    model = IPNN(s.hidden_sizes, s.activations, s.features, bs_height)
     _fit_scaling(model, dataset, train_idx)
     with torch.no_grad():
         x_all = (
@@ -254,19 +317,41 @@ def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: A
     train_s = time.perf_counter() - train_start
     model.load_state_dict(best_state)
     model.eval()
+    start = time.perf_counter()
+    held = held_out_set(dataset, s.held_out_trials, s.seed, progress=progress)
+    held_out_s = round(time.perf_counter() - start, 2)
     record = {
         "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(s).items()},
         "seed": s.seed,
         "dataset": {**dataset.metadata(), "config": None},
         "dataset_size": len(dataset),
-        "split": {"train": int(train_idx.size), "validation": int(val_idx.size), "held_out": int(test_idx.size)},
+        "split": {"train": int(train_idx.size), "validation": int(val_idx.size)},
         "epochs": len(history),
         "best_epoch": best_epoch,
         "validation_rmse_db": best_rmse,
-        "held_out": evaluate(model, dataset, test_idx),
+        "held_out_set": {
+            "n_samples": len(held),
+            "seed": held.seed,
+            "distance_range_m": list(held.distance_range_m or ()),
+            "height_range_m": list(held.height_range_m),
+        },
+        "held_out": evaluate(model, held),
         "dataset_seconds": generated_s,  # None when the dataset was given
         "training_seconds": round(train_s, 2),
+        "held_out_seconds": held_out_s,
         "torch_version": torch.__version__,
     }
     record["dataset"].pop("config")  # the config is stored once, at the top level of the file metadata
     return IPNNTrainResult(model, record, history)
+
+
+def band_table(stats: dict[str, Any]) -> str:
+    """The per (distance band, LoS state) rows of :func:`evaluate` as a text table (dB)."""
+    lines = [f"{'distance (m)':>13} {'LoS':>5} {'n':>6} {'RMSE':>7} {'MAE':>7} {'p95':>7} {'max':>7}"]
+    for row in stats["by_distance_band"]:
+        lo, hi = row["distance_m"]
+        lines.append(
+            f"{f'{lo:g}-{hi:g}':>13} {'LoS' if row['los'] else 'NLoS':>5} {row['n']:6d} {row['rmse_db']:7.3f} "
+            f"{row['mae_db']:7.3f} {row['p95_db']:7.3f} {row['max_db']:7.2f}"
+        )
+    return "\n".join(lines)

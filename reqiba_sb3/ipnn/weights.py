@@ -4,7 +4,9 @@ A weights file is a safetensors file (no pickle) holding the network's tensors a
 metadata:
 
 - ``format`` = :data:`WEIGHTS_FORMAT`, ``version`` = :data:`WEIGHTS_VERSION`;
-- ``architecture``: JSON ``{"hidden_sizes": [...], "activations": [...]}``;
+- ``architecture``: JSON ``{"features": ..., "bs_height_m": ..., "hidden_sizes": [...], "activations": [...]}``
+  (the input feature set of :data:`FEATURE_SETS`, the BS height its elevation feature uses or null,
+  and the hidden layers);
 - ``config``: JSON of the full :class:`~reqiba_sb3.config.ReqibaConfig` of the training trials;
 - ``training``: JSON training record (settings, seed, dataset, held-out errors, timings).
 
@@ -40,7 +42,7 @@ from reqiba_sb3.files import atomic_write
 
 #: Format tag and version of the metadata (a file of another version is refused).
 WEIGHTS_FORMAT = "reqiba-ipnn-weights"
-WEIGHTS_VERSION = "1"
+WEIGHTS_VERSION = "2"  # 2: feature sets ("elevation" added) in the architecture; 1 files are refused
 #: File name of the shipped weights inside ``reqiba_sb3/policies/weights``.
 DEFAULT_WEIGHTS_NAME = "ipnn_default.safetensors"
 #: The command that writes weights files.
@@ -66,12 +68,39 @@ CHANNEL_FIELDS: tuple[str, ...] = (
     "alpha_nlos",
 )
 
-#: Input features of the network, before the fitted affine scaling (ours: the paper does not say
-#: how its inputs are scaled): ``log10(1 + r / DISTANCE_REF_M)``, the LoS flag, the UAV height (m).
-FEATURE_NAMES: tuple[str, ...] = ("log10(1 + distance_m / 1 m)", "los", "height_m")
-N_FEATURES = len(FEATURE_NAMES)
+#: Input feature sets: the network's inputs are always (horizontal distance r, LoS flag, UAV height
+#: h); a feature set is the fixed transform of them that the layers see (before the fitted affine
+#: scaling, which is ours too: the paper does not say how its inputs are scaled).
+#:
+#: - ``"paper"``: the paper's inputs as they are: ``log10(1 + r / 1 m)``, LoS, ``h`` (m).
+#: - ``"elevation"`` (ours, the default): ``log10(1 + d / 1 m)`` with the 3-D distance
+#:   ``d = sqrt(r^2 + (h - h_bs)^2)``, LoS, and the elevation ``|phi| = atan2(|h - h_bs|, r)`` (rad),
+#:   ``h_bs`` being the BS height of the training config. The received power is a function of
+#:   ``d`` (path loss) and ``|phi|`` (the BS array gain) only, so the layers need not learn that
+#:   geometry; with the paper's inputs even a wider network misses the side lobes near the UAV.
+FEATURE_SETS: dict[str, tuple[str, ...]] = {
+    "elevation": ("log10(1 + d / 1 m), d = sqrt(r^2 + (h - h_bs)^2)", "los", "atan2(|h - h_bs|, r) (rad)"),
+    "paper": ("log10(1 + r / 1 m)", "los", "h (m)"),
+}
+DEFAULT_FEATURES = "elevation"
+#: Features per sample (the same for every feature set).
+N_FEATURES = 3
 #: Reference distance of the log-distance feature (m).
 DISTANCE_REF_M = 1.0
+#: Feature sets that use the BS height (stored in the architecture as ``bs_height_m``).
+USES_BS_HEIGHT: frozenset[str] = frozenset({"elevation"})
+
+#: Default hidden layers (ours): 3 -> 32 -> 32 -> 1, tanh. With the elevation features the paper's
+#: 10-20-20 network (one 20-unit tanh layer) met the accuracy targets on two seeds of three, but the
+#: default seed stopped at 1.86 dB in a band below 300 m (target 1.5 dB); two 32-unit tanh layers
+#: met them on every seed tried, with 0.3-0.4 dB there (docs/ipnn.md, "The network").
+DEFAULT_HIDDEN_SIZES: tuple[int, ...] = (32, 32)
+DEFAULT_ACTIVATIONS: tuple[str, ...] = ("tanh", "tanh")
+#: Named architectures (``reqiba ipnn-train --architecture``).
+ARCHITECTURE_PRESETS: dict[str, dict[str, Any]] = {
+    "default": {"features": DEFAULT_FEATURES, "hidden_sizes": DEFAULT_HIDDEN_SIZES, "activations": DEFAULT_ACTIVATIONS},
+    "paper": {"features": "paper", "hidden_sizes": PAPER_HIDDEN_SIZES, "activations": PAPER_ACTIVATIONS},
+}
 #: Scaling tensors and their shapes (the same for every architecture).
 SCALING_SHAPES: dict[str, tuple[int, ...]] = {
     "input_shift": (N_FEATURES,),
@@ -112,13 +141,35 @@ def default_weights_path() -> Path:
 
 
 # ---------------------------------------------------------------------- architecture
-def check_architecture(hidden_sizes: Sequence[int], activations: Sequence[str]) -> dict[str, list[Any]]:
-    """Validate layer sizes and activations; return ``{"hidden_sizes": [...], "activations": [...]}``.
+def check_architecture(
+    hidden_sizes: Sequence[int],
+    activations: Sequence[str],
+    features: str = DEFAULT_FEATURES,
+    bs_height_m: float | None = None,
+) -> dict[str, Any]:
+    """Validate an architecture; return ``{"features", "bs_height_m", "hidden_sizes", "activations"}``.
 
     :param hidden_sizes: units of each hidden layer (integers >= 1, at least one layer).
     :param activations: one name from :data:`ACTIVATION_NAMES` per hidden layer.
-    :raises ValueError: naming ``hidden_sizes`` or ``activations`` and what is allowed.
+    :param features: a key of :data:`FEATURE_SETS`.
+    :param bs_height_m: the BS height (m) of the elevation features; must be None for the others.
+    :raises ValueError: naming the argument and what is allowed.
     """
+    if features not in FEATURE_SETS:
+        raise ValueError(f"features={features!r} is invalid: allowed values are {list(FEATURE_SETS)}")
+    if features in USES_BS_HEIGHT:
+        if isinstance(bs_height_m, bool) or not isinstance(bs_height_m, int | float) or not (
+            math.isfinite(bs_height_m) and bs_height_m >= 0.0
+        ):
+            raise ValueError(
+                f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features need the BS height, "
+                "a finite number >= 0 (m)"
+            )
+        height: float | None = float(bs_height_m)
+    elif bs_height_m is not None:
+        raise ValueError(f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features use none (None)")
+    else:
+        height = None
     try:
         sizes = list(hidden_sizes)
         acts = list(activations)
@@ -132,7 +183,19 @@ def check_architecture(hidden_sizes: Sequence[int], activations: Sequence[str]) 
         raise ValueError(
             f"activations={activations!r} is invalid: expected {len(sizes)} names from {list(ACTIVATION_NAMES)}"
         )
-    return {"hidden_sizes": [int(s) for s in sizes], "activations": [str(a) for a in acts]}
+    return {
+        "features": features,
+        "bs_height_m": height,
+        "hidden_sizes": [int(s) for s in sizes],
+        "activations": [str(a) for a in acts],
+    }
+
+
+def architecture_from(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """:func:`check_architecture` of a mapping with those keys (``features`` and ``bs_height_m`` optional)."""
+    return check_architecture(
+        spec["hidden_sizes"], spec["activations"], spec.get("features", DEFAULT_FEATURES), spec.get("bs_height_m")
+    )
 
 
 def linear_names(n_hidden: int) -> list[tuple[str, str]]:
@@ -144,9 +207,9 @@ def linear_names(n_hidden: int) -> list[tuple[str, str]]:
     return [(f"net.{2 * k}.weight", f"net.{2 * k}.bias") for k in range(n_hidden + 1)]
 
 
-def expected_shapes(architecture: Mapping[str, Sequence[Any]]) -> dict[str, tuple[int, ...]]:
+def expected_shapes(architecture: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
     """Tensor names and shapes of a weights file of this architecture."""
-    sizes = check_architecture(architecture["hidden_sizes"], architecture["activations"])["hidden_sizes"]
+    sizes = [int(s) for s in architecture["hidden_sizes"]]
     shapes: dict[str, tuple[int, ...]] = {}
     width = N_FEATURES
     for (w, b), out in zip(linear_names(len(sizes)), [*sizes, 1], strict=True):
@@ -161,14 +224,14 @@ class IPNNWeights:
     """The validated content of a weights file.
 
     :param path: the file.
-    :param architecture: ``{"hidden_sizes": [...], "activations": [...]}``.
+    :param architecture: ``{"features", "bs_height_m", "hidden_sizes", "activations"}``.
     :param tensors: name -> float32 array (read-only), exactly :func:`expected_shapes`.
     :param config: the training config as stored (a ``ReqibaConfig.to_dict()``).
     :param training: the training record.
     """
 
     path: Path
-    architecture: dict[str, list[Any]]
+    architecture: dict[str, Any]
     tensors: dict[str, FloatArray]
     config: dict[str, Any]
     training: dict[str, Any]
@@ -201,7 +264,7 @@ def _read_safetensors(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]
     return tensors, meta
 
 
-def _check_tensors(path: Path, architecture: dict[str, list[Any]], tensors: Mapping[str, np.ndarray]) -> None:
+def _check_tensors(path: Path, architecture: dict[str, Any], tensors: Mapping[str, np.ndarray]) -> None:
     expected = expected_shapes(architecture)
     found = {k: tuple(v.shape) for k, v in tensors.items()}
     if expected != found:
@@ -244,8 +307,9 @@ def read_weights(
     :param path: the ``.safetensors`` file; ``None`` means :func:`default_weights_path`.
     :param config: if given, the file's training config must match it on :data:`CHANNEL_FIELDS`
         (:func:`check_config`).
-    :param architecture: if given (``{"hidden_sizes": ..., "activations": ...}``), the file must have
-        exactly this architecture.
+    :param architecture: if given (a mapping with some of the keys ``features``, ``bs_height_m``,
+        ``hidden_sizes``, ``activations``), the file must have these values (keys not given are not
+        compared).
     :raises IPNNWeightsError: the file is missing, truncated/unreadable, not IPNN weights, of another
         version or architecture, has tensors that do not match its architecture, non-finite values,
         or was trained for another config.
@@ -267,14 +331,22 @@ def read_weights(
     file_config = _json_field(path, meta, "config")
     training = _json_field(path, meta, "training", "{}")
     try:
-        arch = check_architecture(arch_meta["hidden_sizes"], arch_meta["activations"])
+        arch = check_architecture(
+            arch_meta["hidden_sizes"], arch_meta["activations"], arch_meta["features"], arch_meta["bs_height_m"]
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise _error(path, f"has invalid architecture metadata {arch_meta!r}: {exc}") from None
     if not isinstance(file_config, dict) or not isinstance(training, dict):
         raise _error(path, "has invalid metadata: 'config' and 'training' must be JSON objects")
+    if arch["bs_height_m"] is not None and file_config.get("bs_height_m") != arch["bs_height_m"]:
+        raise _error(
+            path,
+            f"is inconsistent: its {arch['features']!r} features use bs_height_m={arch['bs_height_m']!r} but it "
+            f"was trained with bs_height_m={file_config.get('bs_height_m')!r}",
+        )
     if architecture is not None:
-        wanted = check_architecture(architecture["hidden_sizes"], architecture["activations"])
-        if wanted != arch:
+        wanted = {k: (list(v) if isinstance(v, tuple | list) else v) for k, v in architecture.items()}
+        if any(arch.get(k) != v for k, v in wanted.items()):
             raise _error(path, f"has another architecture: {arch}", f"a file of the architecture {wanted}")
     _check_tensors(path, arch, tensors)
     if config is not None:
@@ -390,7 +462,7 @@ def as_field_error(
 def write_weights(
     path: str | os.PathLike[str],
     tensors: Mapping[str, np.ndarray],
-    architecture: Mapping[str, Sequence[Any]],
+    architecture: Mapping[str, Any],
     config: ReqibaConfig,
     training: Mapping[str, Any],
 ) -> Path:
@@ -398,14 +470,20 @@ def write_weights(
 
     :param path: destination (``.safetensors``).
     :param tensors: name -> array, exactly :func:`expected_shapes` of ``architecture``.
-    :param architecture: ``{"hidden_sizes": ..., "activations": ...}``.
+    :param architecture: ``{"features", "bs_height_m", "hidden_sizes", "activations"}``.
     :param config: scenario configuration of the training data.
     :param training: JSON-friendly record (seed, dataset size, held-out errors, ...).
-    :raises ValueError: tensors that do not match the architecture.
+    :raises ValueError: tensors that do not match the architecture, or elevation features whose BS
+        height is not the config's.
     """
     from safetensors.numpy import save_file
 
-    arch = check_architecture(architecture["hidden_sizes"], architecture["activations"])
+    arch = architecture_from(architecture)
+    if arch["bs_height_m"] is not None and arch["bs_height_m"] != config.bs_height_m:
+        raise ValueError(
+            f"the network's {arch['features']!r} features use bs_height_m={arch['bs_height_m']!r} but the "
+            f"config has bs_height_m={config.bs_height_m!r}: build the network with the config's BS height"
+        )
     arrays = {k: np.array(v, order="C") for k, v in tensors.items()}
     expected = expected_shapes(arch)
     found = {k: tuple(v.shape) for k, v in arrays.items()}

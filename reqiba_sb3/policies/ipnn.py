@@ -3,7 +3,10 @@
 A small regression MLP mapping one interferer's (horizontal distance, LoS flag, UAV height) to
 its omni-equivalent received power in dBm (the UAV antenna gain eta is applied by the caller).
 Paper architecture: 3 inputs -> 10 -> 20 (linear) -> 20 (tanh) -> 1 output; the 10-unit layer is
-linear too (Keras' default activation). Input and output scaling live inside the module, as
+linear too (Keras' default activation). The default here is ours: the "elevation" features (log
+3-D distance, LoS, elevation angle) and 3 -> 32 -> 32 (tanh) -> 1 (see
+:mod:`reqiba_sb3.ipnn.weights` for why); ``IPNN(PAPER_HIDDEN_SIZES, PAPER_ACTIVATIONS, "paper")``
+is the paper's network on the paper's inputs. Input and output scaling live inside the module, as
 buffers saved with the weights.
 
 Weights files are safetensors (no pickle) with string metadata: format tag, architecture,
@@ -24,12 +27,17 @@ import torch
 from torch import nn
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.ipnn.weights import (
-    CHANNEL_FIELDS,  # noqa: F401  (re-exported: the config fields a weights file is checked on)
+from reqiba_sb3.ipnn.weights import (  # noqa: F401  (PAPER_*, CHANNEL_FIELDS, IPNNWeightsError re-exported)
+    CHANNEL_FIELDS,
+    DEFAULT_ACTIVATIONS,
+    DEFAULT_FEATURES,
+    DEFAULT_HIDDEN_SIZES,
     DISTANCE_REF_M,
+    N_FEATURES,
     PAPER_ACTIVATIONS,
     PAPER_HIDDEN_SIZES,
-    IPNNWeightsError,  # noqa: F401  (re-exported by reqiba_sb3.policies)
+    USES_BS_HEIGHT,
+    IPNNWeightsError,
     check_architecture,
     default_weights_path,
     read_weights,
@@ -43,36 +51,46 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {"linear": nn.Identity, "tanh": nn.Tan
 class IPNN(nn.Module):
     """Per-interferer received-power regressor.
 
-    Input features (before the fitted affine scaling held in buffers): ``log10(1 + r/1 m)``, the
-    LoS flag (0/1) and the UAV height in m. Output: received power (dBm), un-scaled by the
-    ``output_shift``/``output_scale`` buffers.
+    Inputs: horizontal distance r (m), LoS flag (0/1), UAV height h (m). The layers see a fixed
+    feature transform of them (:data:`reqiba_sb3.ipnn.weights.FEATURE_SETS`), then the fitted affine
+    scaling held in the ``input_shift``/``input_scale`` buffers. Output: received power (dBm),
+    un-scaled by the ``output_shift``/``output_scale`` buffers.
 
-    :param hidden_sizes: units of each hidden layer (default: the paper's 10, 20, 20).
+    :param hidden_sizes: units of each hidden layer (default ours: 32, 32; the paper's is 10, 20, 20,
+        :data:`PAPER_HIDDEN_SIZES`).
     :param activations: activation after each hidden layer, one of ``"linear"``, ``"tanh"``,
-        ``"relu"`` (default: the paper's linear, linear, tanh).
+        ``"relu"`` (default ours: tanh, tanh; the paper's: linear, linear, tanh).
+    :param features: ``"elevation"`` (default, ours: log 3-D distance, LoS, elevation angle) or
+        ``"paper"`` (log horizontal distance, LoS, height).
+    :param bs_height_m: BS height (m) of the elevation features; None means the default config's
+        (30 m). Must match the config the network is trained on and saved with.
     """
 
     def __init__(
         self,
-        hidden_sizes: Sequence[int] = PAPER_HIDDEN_SIZES,
-        activations: Sequence[str] = PAPER_ACTIVATIONS,
+        hidden_sizes: Sequence[int] = DEFAULT_HIDDEN_SIZES,
+        activations: Sequence[str] = DEFAULT_ACTIVATIONS,
+        features: str = DEFAULT_FEATURES,
+        bs_height_m: float | None = None,
     ) -> None:
         super().__init__()
-        arch = check_architecture(hidden_sizes, activations)
-        sizes = tuple(arch["hidden_sizes"])
-        acts = tuple(arch["activations"])
-        self.hidden_sizes = sizes
-        self.activations = acts
+        if bs_height_m is None and features in USES_BS_HEIGHT:
+            bs_height_m = ReqibaConfig().bs_height_m
+        arch = check_architecture(hidden_sizes, activations, features, bs_height_m)
+        self.hidden_sizes: tuple[int, ...] = tuple(arch["hidden_sizes"])
+        self.activations: tuple[str, ...] = tuple(arch["activations"])
+        self.features: str = arch["features"]
+        self.bs_height_m: float | None = arch["bs_height_m"]
         layers: list[nn.Module] = []
-        width = 3
-        for size, act in zip(sizes, acts, strict=True):
+        width = N_FEATURES
+        for size, act in zip(self.hidden_sizes, self.activations, strict=True):
             layers += [nn.Linear(width, size), ACTIVATIONS[act]()]
             width = size
         layers.append(nn.Linear(width, 1))
         self.net = nn.Sequential(*layers)
         # Affine scaling of the features and of the output; fitted on the training data.
-        self.register_buffer("input_shift", torch.tensor([3.0, 0.5, 150.0]))
-        self.register_buffer("input_scale", torch.tensor([0.5, 0.5, 150.0]))
+        self.register_buffer("input_shift", torch.zeros(N_FEATURES))
+        self.register_buffer("input_scale", torch.ones(N_FEATURES))
         self.register_buffer("output_shift", torch.tensor(-100.0))
         self.register_buffer("output_scale", torch.tensor(30.0))
         #: Metadata of the file the weights came from (empty for a fresh network).
@@ -80,9 +98,14 @@ class IPNN(nn.Module):
 
     # ------------------------------------------------------------------ architecture
     @property
-    def architecture(self) -> dict[str, list[Any]]:
-        """``{"hidden_sizes": [...], "activations": [...]}``."""
-        return {"hidden_sizes": list(self.hidden_sizes), "activations": list(self.activations)}
+    def architecture(self) -> dict[str, Any]:
+        """``{"features", "bs_height_m", "hidden_sizes", "activations"}`` (as stored in weights files)."""
+        return {
+            "features": self.features,
+            "bs_height_m": self.bs_height_m,
+            "hidden_sizes": list(self.hidden_sizes),
+            "activations": list(self.activations),
+        }
 
     def freeze(self) -> IPNN:
         """Stop gradients to every parameter and switch to eval mode (returns ``self``)."""
@@ -92,14 +115,25 @@ class IPNN(nn.Module):
 
     # ------------------------------------------------------------------ computation
     def raw_features(self, distance_m: torch.Tensor, los: torch.Tensor, height_m: torch.Tensor) -> torch.Tensor:
-        """Unscaled features ``[log10(1 + r/1 m), los, height]``, shape ``(..., 3)``."""
+        """Unscaled features of :attr:`features`, shape ``(..., 3)``.
+
+        :raises ValueError: a distance that is negative or not finite, or a height that is not finite.
+        """
         dtype = self.output_shift.dtype
-        d, flag, h = torch.broadcast_tensors(
-            torch.as_tensor(distance_m, dtype=dtype, device=self.output_shift.device),
-            torch.as_tensor(los, dtype=dtype, device=self.output_shift.device),
-            torch.as_tensor(height_m, dtype=dtype, device=self.output_shift.device),
+        device = self.output_shift.device
+        r, flag, h = torch.broadcast_tensors(
+            torch.as_tensor(distance_m, dtype=dtype, device=device),
+            torch.as_tensor(los, dtype=dtype, device=device),
+            torch.as_tensor(height_m, dtype=dtype, device=device),
         )
-        return torch.stack([torch.log10(1.0 + d / DISTANCE_REF_M), flag, h], dim=-1)
+        if not bool(torch.all(torch.isfinite(r) & (r >= 0))):
+            raise ValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
+        if not bool(torch.all(torch.isfinite(h))):
+            raise ValueError("height_m must be finite (found NaN or infinity)")
+        if self.features == "paper":
+            return torch.stack([torch.log10(1.0 + r / DISTANCE_REF_M), flag, h], dim=-1)
+        dg = (h - self.bs_height_m).abs()
+        return torch.stack([torch.log10(1.0 + torch.hypot(r, dg) / DISTANCE_REF_M), flag, torch.atan2(dg, r)], dim=-1)
 
     def forward(self, distance_m: torch.Tensor, los: torch.Tensor, height_m: torch.Tensor) -> torch.Tensor:
         """Predicted omni-equivalent received power (dBm).
@@ -111,11 +145,6 @@ class IPNN(nn.Module):
         :raises ValueError: a distance that is negative or not finite, or a height that is not finite.
         """
         raw = self.raw_features(distance_m, los, height_m)
-        d, h = raw[..., 0], raw[..., 2]  # log10(1 + r) is NaN for r < -1 and -inf for r = -1
-        if not bool(torch.all(torch.isfinite(d))) or bool(torch.any(d < 0)):
-            raise ValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
-        if not bool(torch.all(torch.isfinite(h))):
-            raise ValueError("height_m must be finite (found NaN or infinity)")
         x = (raw - self.input_shift) / self.input_scale
         return self.output_shift + self.output_scale * self.net(x).squeeze(-1)
 
@@ -185,13 +214,14 @@ class IPNN(nn.Module):
 
         :param path: the ``.safetensors`` file.
         :param config: if given, the file's training config must match it on :data:`CHANNEL_FIELDS`.
-        :param architecture: if given (``{"hidden_sizes": ..., "activations": ...}``), the file must
-            have exactly this architecture.
+        :param architecture: if given (some of the keys of :attr:`architecture`), the file must have
+            these values.
         :raises IPNNWeightsError: the file is missing, truncated/unreadable, not IPNN weights, of
             another architecture, or of another config; the message names the file and the problem.
         """
         weights = read_weights(path, config=config, architecture=architecture)
-        model = cls(weights.architecture["hidden_sizes"], weights.architecture["activations"])
+        arch = weights.architecture
+        model = cls(arch["hidden_sizes"], arch["activations"], arch["features"], arch["bs_height_m"])
         model.load_state_dict({k: torch.from_numpy(v.copy()) for k, v in weights.tensors.items()}, strict=True)
         model.metadata = weights.metadata
         return model
