@@ -55,3 +55,24 @@ def test_default_streams_have_two_dense_layers_each() -> None:
     assert sum(isinstance(m, th.nn.Linear) for m in net.value_stream) == 2
     assert sum(isinstance(m, th.nn.Linear) for m in net.advantage_stream) == 2
     assert sum(isinstance(m, th.nn.Linear) for m in net.shared) == 1
+
+
+def test_parent_init_runs_and_leaves_the_initial_weights_alone() -> None:
+    net = make(net_arch=[32], stream_arch=[16])
+    # QNetwork.__init__ ran (its attributes are set) and its plain head was dropped
+    assert net.features_dim == 6 and net.net_arch == [32] and net.activation_fn is th.nn.ReLU
+    assert not hasattr(net, "q_net")
+    assert {k.split(".")[0] for k in net.state_dict()} == {"shared", "value_stream", "advantage_stream"}
+    # the dueling layers drew exactly the numbers they would draw if nothing had been built before them
+    th.manual_seed(0)
+    FlattenExtractor(OBS)
+    expected = [
+        th.nn.Linear(6, 32),
+        th.nn.Linear(32, 16),
+        th.nn.Linear(16, 1),
+        th.nn.Linear(32, 16),
+        th.nn.Linear(16, 10),
+    ]
+    linear = [m for m in net.modules() if isinstance(m, th.nn.Linear)]
+    for got, want in zip(linear, expected, strict=True):
+        assert th.equal(got.weight, want.weight) and th.equal(got.bias, want.bias)

@@ -6,7 +6,6 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_mlp
 from stable_baselines3.common.type_aliases import PyTorchObs
 from stable_baselines3.dqn.policies import QNetwork
@@ -45,18 +44,22 @@ class DuelingQNetwork(QNetwork):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
     ) -> None:
-        # QNetwork.__init__ would build a plain MLP head: set up the BasePolicy part only.
-        BasePolicy.__init__(
-            self,
-            observation_space,
-            action_space,
-            features_extractor=features_extractor,
-            normalize_images=normalize_images,
-        )
-        self.net_arch = list(DEFAULT_SHARED_ARCH if net_arch is None else net_arch)
+        net_arch = list(DEFAULT_SHARED_ARCH if net_arch is None else net_arch)
+        # QNetwork.__init__ sets up the SB3 parts and builds a plain MLP head (self.q_net) that this
+        # network replaces. It is built with torch's RNG forked, so the dueling layers below draw the
+        # same initial weights as if it had never been built, and then dropped.
+        with th.random.fork_rng(devices=[]):
+            super().__init__(
+                observation_space,
+                action_space,
+                features_extractor=features_extractor,
+                features_dim=features_dim,
+                net_arch=net_arch,
+                activation_fn=activation_fn,
+                normalize_images=normalize_images,
+            )
+        del self.q_net
         self.stream_arch = list(DEFAULT_STREAM_ARCH if stream_arch is None else stream_arch)
-        self.activation_fn = activation_fn
-        self.features_dim = features_dim
         n_actions = int(self.action_space.n)
         shared = create_mlp(features_dim, -1, self.net_arch, activation_fn)  # -1: no output layer
         self.shared = nn.Sequential(*shared)
