@@ -13,7 +13,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
-from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY
+from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY, ReqibaExtractor
 
 ENV_KWARGS = {"episode_steps": 20}
 SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2000, "train_freq": 1, "gradient_steps": 1}
@@ -127,16 +127,16 @@ def test_plain_sb3_dqn_accepts_the_policy_class() -> None:
 
 
 def test_buffer_rejects_a_foreign_space() -> None:
+    stage = ReqibaExtractor(make_env().observation_space)
     space = gym.spaces.Dict({"x": gym.spaces.Box(0, 1, (3,))})
     with pytest.raises(ValueError, match="lacks the frozen-stage keys"):
-        FrozenFeatureReplayBuffer(10, space, gym.spaces.Discrete(2))
+        FrozenFeatureReplayBuffer(10, space, gym.spaces.Discrete(2), frozen_stage=stage)
 
 
 def test_buffer_stores_the_frozen_stage_of_every_observation() -> None:
     env = make_env()
     extractor = DoubleDQN("ReqibaPolicy", env, **SMALL).q_net.features_extractor
-    buffer = FrozenFeatureReplayBuffer(100, env.observation_space, env.action_space)
-    buffer.attach(extractor)
+    buffer = FrozenFeatureReplayBuffer(100, env.observation_space, env.action_space, frozen_stage=extractor)
     raw_obs, raw_next = [], []
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=4)
@@ -155,23 +155,3 @@ def test_buffer_stores_the_frozen_stage_of_every_observation() -> None:
     for i in range(45):
         np.testing.assert_array_equal(buffer.observations[PRECOMPUTED_KEY][i], stage(raw_obs[i]))
         np.testing.assert_array_equal(buffer.next_observations[PRECOMPUTED_KEY][i], stage(raw_next[i]))
-
-
-def test_frozen_stage_memo_is_exact_and_cleared_by_loading_weights() -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
-    extractor = model.q_net.features_extractor
-    env = make_env()
-    first = model.policy.obs_to_tensor(env.reset(seed=1)[0])[0]
-    second = model.policy.obs_to_tensor(env.reset(seed=2)[0])[0]
-    a = extractor.frozen_stage(first)
-    assert extractor.frozen_stage({k: v.clone() for k, v in first.items()}) is a  # same content: memo hit
-    b = extractor.frozen_stage(second)
-    assert not th.equal(a, b)
-    extractor._memo = None
-    th.testing.assert_close(extractor.frozen_stage(second), b, rtol=0, atol=0)
-    # loading other IPNN weights must not serve the old result
-    state = model.policy.state_dict()
-    key = next(k for k in state if k.startswith("q_net.features_extractor.ipnn.") and k.endswith("weight"))
-    state[key] = state[key] * 1.5
-    model.policy.load_state_dict(state)
-    assert not th.equal(extractor.frozen_stage(second), b)

@@ -1,38 +1,49 @@
 """Replay buffer that stores the frozen features stage's output instead of its raw inputs.
 
 The REQIBA extractor's first stage (the frozen IPNN summing per-interferer powers into the
-interference vector i_zeta) never changes during training, so its output per transition is fixed.
-Storing it once, at ``add`` time, instead of the zeta x xi interferer matrices cuts the memory per
-transition from ~30 KB to a few hundred bytes and removes the IPNN from every gradient step.
+interference vector i_zeta) never changes during training, so its output per observation is
+fixed. Storing it instead of the zeta x xi interferer matrices cuts the memory per transition from
+~30 KB to a few hundred bytes and removes the IPNN from every gradient step (see
+:mod:`reqiba_sb3.policies.frozen_stage` for who does what).
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer
 
+from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations, reduced_space
 
-class FrozenStage(Protocol):
-    """What the buffer needs from a features extractor with a frozen first stage."""
-
-    frozen_keys: tuple[str, ...]
-
-    def frozen_stage(self, obs: dict[str, th.Tensor]) -> th.Tensor | None: ...
+#: A frozen stage, or what builds one from the env's observation space (e.g. ``ReqibaExtractor``).
+StageOrFactory = FrozenStage | Callable[[spaces.Dict], FrozenStage]
 
 
 class FrozenFeatureReplayBuffer(DictReplayBuffer):
-    """``DictReplayBuffer`` keeping ``precomputed_key`` (the frozen stage's output) in place of
-    the observation keys ``frozen_keys`` that only the frozen stage reads.
+    """``DictReplayBuffer`` of *reduced* observations: the frozen stage's output under
+    ``PRECOMPUTED_KEY`` in place of the keys only that stage reads (``frozen_stage.frozen_keys``).
 
-    The frozen stage comes from :meth:`attach` (``DoubleDQN`` attaches its policy's extractor);
-    if nothing was attached when the first transition arrives, a :class:`ReqibaExtractor` with the
-    shipped IPNN weights (or ``ipnn_weights``) is built, so the buffer also works with stock
-    ``stable_baselines3.DQN`` and rl-zoo3 (``replay_buffer_class``). Samples contain
-    ``precomputed_key`` and no frozen keys; the REQIBA extractor accepts that form.
+    ``add`` takes observations in either form. Reduced ones are stored as they are:
+    :class:`~reqiba_sb3.DoubleDQN` reduces each observation once when it arrives from the env, so
+    with it the IPNN runs once per env step. Raw ones are reduced here, with ``frozen_stage``.
+
+    With :class:`~reqiba_sb3.DoubleDQN` and the REQIBA policy this buffer is the default, and
+    ``DoubleDQN`` hands it the policy's stage. With stock ``stable_baselines3.DQN``, which builds
+    the buffer before the policy, pass a stage or its factory, and ``ReqibaPolicy`` (whose space
+    accepts reduced observations)::
+
+        DQN(ReqibaPolicy, env, replay_buffer_class=FrozenFeatureReplayBuffer,
+            replay_buffer_kwargs={"frozen_stage": ReqibaExtractor})
+        # custom weights: {"frozen_stage": functools.partial(ReqibaExtractor, ipnn_weights="w.safetensors")}
+
+    The buffer then holds its own extractor built from the same weights, i.e. the same function
+    as the policy's (built with torch's RNG forked, so the policy's initial weights do not change),
+    and the IPNN runs on both observations of every stored transition. Samples contain
+    ``PRECOMPUTED_KEY`` and no frozen keys.
 
     :param buffer_size: transitions kept (per all envs).
     :param observation_space: the env's full Dict observation space.
@@ -41,7 +52,9 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     :param n_envs: parallel environments.
     :param optimize_memory_usage: unsupported for Dict observations (as in SB3).
     :param handle_timeout_termination: as in SB3.
-    :param ipnn_weights: IPNN weights of the fallback frozen stage (None: the shipped ones).
+    :param frozen_stage: what reduces raw observations: an object with ``frozen_keys`` and
+        ``frozen_stage(obs)`` (e.g. the policy's :class:`ReqibaExtractor`), or a callable that
+        builds one from ``observation_space`` (e.g. the class ``ReqibaExtractor``).
     """
 
     def __init__(
@@ -53,24 +66,29 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         n_envs: int = 1,
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
-        ipnn_weights: str | None = None,
+        *,
+        frozen_stage: StageOrFactory,
     ) -> None:
-        from reqiba_sb3.policies.extractors import FROZEN_KEYS, PRECOMPUTED_KEY
-
-        missing = [k for k in FROZEN_KEYS if k not in observation_space.spaces]
-        if missing:
-            raise ValueError(f"observation_space lacks the frozen-stage keys {missing}: expected a Reqiba-v0 space")
+        if not isinstance(frozen_stage, FrozenStage):
+            if not callable(frozen_stage):
+                raise ValueError(
+                    f"frozen_stage={frozen_stage!r} is invalid: expected a frozen stage (e.g. a ReqibaExtractor) "
+                    "or a callable building one from the observation space (e.g. ReqibaExtractor)"
+                )
+            with th.random.fork_rng(devices=[]):
+                frozen_stage = frozen_stage(observation_space)
+            if not isinstance(frozen_stage, FrozenStage):
+                raise ValueError(f"frozen_stage built {type(frozen_stage).__name__}, which is not a frozen stage")
+        if not frozen_stage.frozen_keys:
+            raise ValueError(
+                f"frozen_stage {type(frozen_stage).__name__} has no frozen stage (frozen_keys is empty, "
+                "e.g. interference != 'ipnn'): store raw observations in a DictReplayBuffer instead"
+            )
         self.full_observation_space = observation_space
-        self.frozen_keys = tuple(FROZEN_KEYS)
-        self.precomputed_key = PRECOMPUTED_KEY
-        self.ipnn_weights = ipnn_weights
-        n_candidates = observation_space["serving"].shape[0]
-        kept = {k: s for k, s in observation_space.spaces.items() if k not in self.frozen_keys}
-        kept[self.precomputed_key] = spaces.Box(-np.inf, np.inf, shape=(n_candidates,), dtype=np.float32)
-        self._stage: FrozenStage | None = None
+        self.frozen_stage: FrozenStage | None = frozen_stage
         super().__init__(
             buffer_size,
-            spaces.Dict(kept),
+            reduced_space(observation_space, tuple(frozen_stage.frozen_keys)),
             action_space,
             device=device,
             n_envs=n_envs,
@@ -78,32 +96,20 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             handle_timeout_termination=handle_timeout_termination,
         )
 
-    def attach(self, extractor: FrozenStage) -> None:
-        """Use ``extractor.frozen_stage`` to compute the stored features."""
-        self._stage = extractor
-
-    def _frozen_stage(self) -> FrozenStage:
-        if self._stage is None:
-            from reqiba_sb3.policies.extractors import ReqibaExtractor
-
-            self._stage = ReqibaExtractor(self.full_observation_space, ipnn_weights=self.ipnn_weights)
-        return self._stage
+    def set_frozen_stage(self, frozen_stage: FrozenStage) -> None:
+        """Hand the stage again after unpickling (a saved buffer does not keep it; cf. HER's ``set_env``)."""
+        self.frozen_stage = frozen_stage
 
     def reduce(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The stored form of a batch of observations (leading dim = envs)."""
-        out = {k: v for k, v in obs.items() if k not in self.frozen_keys}
-        out[self.precomputed_key] = self._features(obs)
-        return out
-
-    def _features(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        # The extractor memoises its last small batch: a transition's observation is the previous
-        # transition's next observation, and the policy acts on it too, so the IPNN runs once per step.
-        stage = self._frozen_stage()
-        tensors = {k: th.as_tensor(np.asarray(v), dtype=th.float32) for k, v in obs.items()}
-        features = stage.frozen_stage(tensors)
-        if features is None:
-            raise ValueError("the attached features extractor has no frozen stage (interference != 'ipnn')")
-        return features.cpu().numpy().astype(np.float32)
+        """The stored form of a batch of observations (leading dim = envs); reduced ones are kept."""
+        if is_reduced(obs):
+            return obs
+        if self.frozen_stage is None:
+            raise ValueError(
+                "FrozenFeatureReplayBuffer got raw observations but has no frozen stage (an unpickled buffer): "
+                "call set_frozen_stage(policy.frozen_stage) first"
+            )
+        return reduce_observations(self.frozen_stage, obs)
 
     def add(  # type: ignore[override]
         self,
@@ -130,5 +136,5 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_stage"] = None  # the extractor belongs to the policy; re-attached after loading
+        state["frozen_stage"] = None  # the stage belongs to the policy: set_frozen_stage after loading
         return state

@@ -2,22 +2,27 @@
 
 from __future__ import annotations
 
-import inspect
 from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3 import DQN
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
+from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
+#: Stands for the replay buffer while SB3's _setup_model builds the policy (see DoubleDQN._setup_model).
+_BUFFER_AFTER_POLICY = object()
 
 
 class DoubleDQN(DQN):
@@ -29,11 +34,14 @@ class DoubleDQN(DQN):
     when the buffer provides it (n-step returns), else ``gamma``. ``double_q=False`` gives SB3's
     vanilla max target.
 
-    With the REQIBA policy (the default extractor has a frozen IPNN stage) and no
-    ``replay_buffer_class`` given, transitions are stored in a :class:`FrozenFeatureReplayBuffer`
-    that keeps the frozen stage's output, so the IPNN runs once per transition instead of at every
-    gradient step. Set ``cache_frozen_features=False`` to store the raw observations instead
-    (same training results, much more memory and time).
+    The frozen stage: the policy is built before the replay buffer and says whether its extractor
+    has a frozen stage (``policy.frozen_stage``, the REQIBA policy with ``interference="ipnn"``).
+    If it has one and no ``replay_buffer_class`` is given, transitions are stored in a
+    :class:`FrozenFeatureReplayBuffer` (handed the stage through its keyword arguments), and every
+    observation is reduced once, when it arrives from the env: the policy acts on the reduced form
+    and the buffer stores it, so the IPNN runs once per env step and never on replayed samples.
+    Set ``cache_frozen_features=False`` to store the raw observations instead (same training
+    results to float rounding, much more memory and time: the IPNN then runs in every gradient step).
 
     Save/load: use ``DoubleDQN.load``; ``stable_baselines3.DQN.load`` on the same file would
     rebuild a plain DQN, silently dropping the double targets and the episode schedules.
@@ -89,33 +97,91 @@ class DoubleDQN(DQN):
 
     # ------------------------------------------------------------------ setup
     def _setup_model(self) -> None:
-        if self.replay_buffer_class is None and self._policy_has_frozen_stage():
-            self.replay_buffer_class = FrozenFeatureReplayBuffer
+        # SB3 builds the replay buffer before the policy; the frozen stage belongs to the policy, so
+        # the buffer is built here, after it. A placeholder makes SB3 skip its own buffer; SB3 still
+        # picks the default class, and nothing it does before the policy draws random numbers, so
+        # the policy's initial weights are those of plain SB3.
+        chosen_class = self.replay_buffer_class
+        build_buffer = self.replay_buffer is None
+        if build_buffer:
+            self.replay_buffer = _BUFFER_AFTER_POLICY  # type: ignore[assignment]
         super()._setup_model()
-        if isinstance(self.replay_buffer, FrozenFeatureReplayBuffer):
-            self.replay_buffer.attach(self.q_net.features_extractor)
+        stage: FrozenStage | None = getattr(self.policy, "frozen_stage", None)
+        if chosen_class is None and stage is not None and self.cache_frozen_features:
+            self.replay_buffer_class = FrozenFeatureReplayBuffer
+        if build_buffer:
+            self.replay_buffer = self._make_replay_buffer(stage)
         self._epsilon = ExponentialEpsilon(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_decay
         )
         if self.exploration_schedule_name == "exponential":
             self.exploration_rate = self._epsilon(self._episodes_finished)
 
-    def _policy_has_frozen_stage(self) -> bool:
-        """Whether the policy's features extractor will be a REQIBA extractor with a frozen IPNN."""
-        from reqiba_sb3.policies.extractors import FROZEN_KEYS, ReqibaExtractor
-
-        spaces_ = getattr(self.observation_space, "spaces", {})
-        if not self.cache_frozen_features or not all(k in spaces_ for k in FROZEN_KEYS):
-            return False
-
-        default = inspect.signature(self.policy_class.__init__).parameters.get("features_extractor_class")
-        extractor_class = self.policy_kwargs.get(
-            "features_extractor_class", default.default if default is not None else None
+    def _make_replay_buffer(self, stage: FrozenStage | None) -> ReplayBuffer:
+        """The replay buffer, built as SB3's ``OffPolicyAlgorithm._setup_model`` builds it, plus the stage."""
+        assert self.replay_buffer_class is not None  # set by SB3's _setup_model
+        kwargs = self.replay_buffer_kwargs.copy()  # a local copy: neither the env nor the stage is saved
+        if issubclass(self.replay_buffer_class, HerReplayBuffer):
+            kwargs["env"] = self.env
+        if issubclass(self.replay_buffer_class, FrozenFeatureReplayBuffer) and "frozen_stage" not in kwargs:
+            if stage is None:
+                raise ValueError(
+                    "replay_buffer_class=FrozenFeatureReplayBuffer needs a policy with a frozen stage "
+                    f"(ReqibaPolicy with interference='ipnn'); {type(self.policy).__name__} has none"
+                )
+            kwargs["frozen_stage"] = stage
+        return self.replay_buffer_class(
+            self.buffer_size,
+            self.observation_space,
+            self.action_space,
+            device=self.device,
+            n_envs=self.n_envs,
+            optimize_memory_usage=self.optimize_memory_usage,
+            **kwargs,
         )
-        if not (isinstance(extractor_class, type) and issubclass(extractor_class, ReqibaExtractor)):
-            return False
-        kwargs = self.policy_kwargs.get("features_extractor_kwargs") or {}
-        return kwargs.get("interference", "ipnn") == "ipnn"
+
+    @property
+    def _rollout_stage(self) -> FrozenStage | None:
+        """The stage observations are reduced with as they arrive from the env, if they are (else None).
+
+        They are when the buffer stores reduced observations and no ``VecNormalize`` sits in between
+        (SB3 then stores the un-normalised observations, which the buffer reduces itself).
+        """
+        if not isinstance(self.replay_buffer, FrozenFeatureReplayBuffer) or self._vec_normalize_env is not None:
+            return None
+        return getattr(self.policy, "frozen_stage", None)
+
+    # ------------------------------------------------------------------ rollouts
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
+        result = super()._setup_learn(*args, **kwargs)
+        stage = self._rollout_stage
+        if stage is not None and self._last_obs is not None and not is_reduced(self._last_obs):
+            self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
+        return result
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        # Reduce the new observations once: the policy acts on them at the next step and they are
+        # the next transition's observations. Terminal observations (replacing the reset ones as
+        # next observations of finished episodes) are reduced together.
+        stage = self._rollout_stage
+        if stage is not None and isinstance(new_obs, dict):
+            new_obs = reduce_observations(stage, new_obs)
+            finished = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
+            if finished:
+                ends = [infos[i]["terminal_observation"] for i in finished]
+                terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
+                infos = list(infos)
+                for row, i in enumerate(finished):
+                    infos[i] = {**infos[i], "terminal_observation": {k: v[row] for k, v in terminal.items()}}
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     # ------------------------------------------------------------------ schedules
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
@@ -174,7 +240,7 @@ class DoubleDQN(DQN):
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         super().load_replay_buffer(path, truncate_last_traj)
         if isinstance(self.replay_buffer, FrozenFeatureReplayBuffer):
-            self.replay_buffer.attach(self.q_net.features_extractor)
+            self.replay_buffer.set_frozen_stage(self.policy.frozen_stage)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_epsilon"]
@@ -183,4 +249,3 @@ class DoubleDQN(DQN):
     def episodes_finished(self) -> int:
         """Episodes finished during training (all envs)."""
         return self._episodes_finished
-

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -12,24 +11,9 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
 
-from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY, ReqibaExtractor
+from reqiba_sb3.policies.extractors import ReqibaExtractor
+from reqiba_sb3.policies.frozen_stage import FrozenStage, with_precomputed_key
 from reqiba_sb3.policies.q_networks import DuelingQNetwork
-
-
-def with_precomputed_key(observation_space: spaces.Space) -> spaces.Dict:
-    """The Reqiba-v0 Dict space plus the optional precomputed interference key (dBm, (zeta,)).
-
-    The policy may then be fed either raw observations (the IPNN runs) or replayed ones that carry
-    the frozen stage's output instead of the interferer matrices (SB3 preprocesses the keys an
-    observation has, looking each one up in the policy's space).
-    """
-    if not isinstance(observation_space, spaces.Dict):
-        raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(observation_space).__name__}")
-    if PRECOMPUTED_KEY in observation_space.spaces:
-        return observation_space
-    zeta = observation_space["signal_power_dbm"].shape
-    extra = spaces.Box(-np.inf, np.inf, shape=zeta, dtype=np.float32)
-    return spaces.Dict({**observation_space.spaces, PRECOMPUTED_KEY: extra})
 
 
 class ReqibaPolicy(DQNPolicy):
@@ -37,9 +21,11 @@ class ReqibaPolicy(DQNPolicy):
 
     Works with plain ``stable_baselines3.DQN`` (pass the class) and with
     :class:`reqiba_sb3.DoubleDQN` (alias ``"ReqibaPolicy"``). The optimizer holds only the
-    trainable parameters: the frozen IPNN is never updated. With the IPNN extractor, the policy's
-    observation space is the env's plus the optional key ``interference_dbm`` (see
-    :func:`with_precomputed_key`), so that replayed observations may carry the cached i_zeta.
+    trainable parameters: the frozen IPNN is never updated. Once its features extractor is built,
+    the policy asks it whether it has a frozen stage (``has_frozen_stage``); if so the policy's
+    observation space becomes the env's plus the optional key ``interference_dbm`` (see
+    :func:`~reqiba_sb3.policies.frozen_stage.with_precomputed_key`), so that it accepts reduced
+    observations (carrying i_zeta) as well as raw ones, and :attr:`frozen_stage` is that extractor.
 
     :param observation_space: the ``Reqiba-v0`` Dict observation space.
     :param action_space: ``Discrete(zeta)``.
@@ -71,12 +57,6 @@ class ReqibaPolicy(DQNPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
-        extractor_kwargs = features_extractor_kwargs or {}
-        if (
-            issubclass(features_extractor_class, ReqibaExtractor)
-            and extractor_kwargs.get("interference", "ipnn") == "ipnn"
-        ):
-            observation_space = with_precomputed_key(observation_space)
         # Set before DQNPolicy.__init__, which builds the networks.
         self.dueling = dueling
         self.stream_arch = stream_arch
@@ -97,6 +77,9 @@ class ReqibaPolicy(DQNPolicy):
 
     def make_q_net(self) -> QNetwork:
         net_args = self._update_features_extractor(self.net_args, features_extractor=None)
+        if getattr(net_args["features_extractor"], "has_frozen_stage", False):
+            # observations may carry the frozen stage's output instead of its inputs (replayed ones do)
+            self.observation_space = net_args["observation_space"] = with_precomputed_key(self.observation_space)
         if not self.dueling:
             return QNetwork(**net_args).to(self.device)
         return DuelingQNetwork(**net_args, stream_arch=self.stream_arch).to(self.device)
@@ -107,6 +90,15 @@ class ReqibaPolicy(DQNPolicy):
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
             self.trainable_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
         )
+
+    @property
+    def frozen_stage(self) -> FrozenStage | None:
+        """The online Q-network's features extractor if it has a frozen stage (the IPNN), else None.
+
+        What :class:`~reqiba_sb3.DoubleDQN` reduces observations with and hands the replay buffer.
+        """
+        extractor = self.q_net.features_extractor
+        return extractor if getattr(extractor, "has_frozen_stage", False) else None
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         """Parameters of the online Q-network that training updates."""

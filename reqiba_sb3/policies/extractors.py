@@ -17,11 +17,9 @@ Ablations (the paper's Section VI): ``"none"`` drops i_zeta ("DDQN (No Int.)"); 
 i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened, with no IPNN
 ("DDQN (With Int.)").
 
-The IPNN is a frozen stage: :meth:`ReqibaExtractor.frozen_stage` returns i_zeta in dBm for a batch
-of observations, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the IPNN
-(and needs none of the :attr:`ReqibaExtractor.frozen_keys`), with bit-identical features. The
-extractor also accepts an observation space that has :data:`PRECOMPUTED_KEY` instead of the
-interferer matrices (observations that always carry i_zeta).
+The IPNN is a frozen stage (see :mod:`reqiba_sb3.policies.frozen_stage`): :meth:`frozen_stage`
+returns i_zeta in dBm, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the
+IPNN (and needs none of the :attr:`frozen_keys`), with bit-identical features.
 """
 
 from __future__ import annotations
@@ -33,10 +31,18 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN
+from reqiba_sb3.variants import INTERFERENCE_MODES, check_interference
 
-#: Observation key under which a precomputed interference vector i_zeta (dBm, shape (B, zeta)) is used.
-PRECOMPUTED_KEY = "interference_dbm"
+__all__ = [
+    "FROZEN_KEYS",
+    "INTERFERENCE_FLOOR_DBM",
+    "INTERFERENCE_MODES",
+    "PRECOMPUTED_KEY",
+    "ReqibaExtractor",
+]
+
 #: i_zeta value of a row whose interference is below 1e-18 W (in particular an empty row), dBm.
 INTERFERENCE_FLOOR_DBM = -150.0
 #: Log-domain normalisation of powers (dBm): feature = (dBm - POWER_SHIFT_DBM) / POWER_SCALE_DB.
@@ -47,13 +53,7 @@ HEIGHT_SHIFT_M = 150.0
 HEIGHT_SCALE_M = 150.0
 #: Distance normalisation of the "raw" variant: feature = distance_m / DISTANCE_SCALE_M.
 DISTANCE_SCALE_M = 1000.0
-INTERFERENCE_MODES = ("ipnn", "none", "raw")
 
-#: Observation keys read only by the IPNN stage (F, L and the mask).
-FROZEN_KEYS = ("interferer_distance_m", "interferer_los", "interferer_mask")
-_FROZEN_KEYS = FROZEN_KEYS  # older private name, kept for callers
-#: Largest batch whose frozen-stage result is memoised (rollout batches, not replay batches).
-_MEMO_MAX_BATCH = 64
 _BASE_KEYS = ("height_m", "signal_power_dbm", "serving", "final_step")
 
 
@@ -63,16 +63,13 @@ def _log_power_w(power_w: torch.Tensor) -> torch.Tensor:
     return 10.0 * torch.log10(power_w.clamp_min(floor_w)) + 30.0
 
 
-def _same(a: torch.Tensor, b: torch.Tensor) -> bool:
-    return a.shape == b.shape and a.dtype == b.dtype and a.device == b.device and torch.equal(a, b)
-
-
 class ReqibaExtractor(BaseFeaturesExtractor):
     """Features extractor of REQIBA and its two ablations.
 
-    :param observation_space: the ``Reqiba-v0`` Dict observation space.
+    :param observation_space: the ``Reqiba-v0`` Dict observation space (or one that also has, or
+        has instead of the interferer matrices, :data:`PRECOMPUTED_KEY`).
     :param interference: ``"ipnn"`` (frozen IPNN -> i_zeta), ``"none"`` (no interference input) or
-        ``"raw"`` (F, L and mask flattened, no IPNN).
+        ``"raw"`` (F, L and mask flattened, no IPNN): one of ``INTERFERENCE_MODES``.
     :param ipnn_weights: path of IPNN weights; ``None`` = the weights shipped with the package.
     :param config: optional ``ReqibaConfig.to_dict()`` of the environment; when given, the IPNN
         weights must have been trained for the same channel (see :meth:`IPNN.load`).
@@ -85,8 +82,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         ipnn_weights: str | None = None,
         config: Mapping[str, Any] | None = None,
     ) -> None:
-        if interference not in INTERFERENCE_MODES:
-            raise ValueError(f"interference={interference!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
+        check_interference(interference)
         zeta, xi = _check_space(observation_space, interference)
         dims = {"ipnn": 3 * zeta + 2, "none": 2 * zeta + 2, "raw": 2 * zeta + 2 + 3 * zeta * xi}
         super().__init__(observation_space, features_dim=dims[interference])
@@ -96,15 +92,19 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self.ipnn: IPNN | None = None
         if interference == "ipnn":
             self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
-        #: Observation keys read only by the frozen stage (a cache of :meth:`frozen_stage` replaces them).
+        #: Observation keys read only by the frozen stage (a reduced observation carries its output instead).
         self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if interference == "ipnn" else ()
         #: Every observation key :meth:`forward` reads when no precomputed i_zeta is given.
         self.used_keys: tuple[str, ...] = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
-        # The last small batch's frozen-stage inputs and output: during rollouts the same observation
-        # is seen twice (stored as a transition's next observation, then acted on), so the IPNN runs
-        # once per env step. Cleared when weights are loaded.
-        self._memo: tuple[tuple[torch.Tensor, ...], torch.Tensor] | None = None
-        self._register_load_state_dict_pre_hook(self._clear_memo)
+
+    @property
+    def has_frozen_stage(self) -> bool:
+        """Whether the features start with the frozen IPNN stage (``interference="ipnn"``).
+
+        The one answer to "may observations carry i_zeta instead of the interferer matrices?":
+        :class:`ReqibaPolicy` and :class:`~reqiba_sb3.DoubleDQN` ask it once the extractor is built.
+        """
+        return self.ipnn is not None
 
     def train(self, mode: bool = True) -> ReqibaExtractor:
         """Set training mode; the embedded IPNN always stays in eval mode."""
@@ -120,34 +120,30 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         """
         if self.ipnn is None:
             return None
-        inputs = (observations["height_m"], *(observations[k] for k in FROZEN_KEYS))
-        memo = self._memo
-        if memo is not None and all(_same(a, b) for a, b in zip(inputs, memo[0], strict=True)):
-            return memo[1]
         with torch.no_grad():
-            height = inputs[0].reshape(-1, 1, 1)
-            result = _log_power_w(self.ipnn.interference_w(*inputs[1:], height))
-        if inputs[0].shape[0] <= _MEMO_MAX_BATCH:
-            self._memo = (tuple(t.clone() for t in inputs), result)
-        return result
+            height = observations["height_m"].reshape(-1, 1, 1)
+            power_w = self.ipnn.interference_w(*(observations[k] for k in FROZEN_KEYS), height)
+            return _log_power_w(power_w)
 
-    def _clear_memo(self, *args: Any, **kwargs: Any) -> None:
-        self._memo = None
+    def _base_parts(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        height = (observations["height_m"].reshape(-1, 1) - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M
+        rest = [
+            observations["final_step"].reshape(-1, 1),
+            (observations["signal_power_dbm"] - POWER_SHIFT_DBM) / POWER_SCALE_DB,
+            observations["serving"],
+        ]
+        return height, rest
 
     def forward(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Normalised features, shape (B, features_dim)."""
-        height = observations["height_m"].reshape(-1, 1)
-        parts = [(height - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M]
+        height, rest = self._base_parts(observations)
+        parts = [height]
         if self.interference == "ipnn":
             i_dbm = observations.get(PRECOMPUTED_KEY)
             if i_dbm is None:
                 i_dbm = self.frozen_stage(observations)
             parts.append((i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB)
-        parts += [
-            observations["final_step"].reshape(-1, 1),
-            (observations["signal_power_dbm"] - POWER_SHIFT_DBM) / POWER_SCALE_DB,
-            observations["serving"],
-        ]
+        parts += rest
         if self.interference == "raw":
             parts += [
                 observations["interferer_distance_m"].flatten(1) / DISTANCE_SCALE_M,

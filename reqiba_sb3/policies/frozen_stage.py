@@ -1,0 +1,115 @@
+"""The frozen first stage of the REQIBA features extractor, and observations that carry its output.
+
+REQIBA's extractor starts with the frozen IPNN: the interferer matrices F, L and the mask of an
+observation go in, the interference vector i_zeta (dBm, one value per candidate) comes out.
+Nothing trains it, so an observation's i_zeta never changes: it can be computed once, when the
+observation arrives from the env, and kept instead of the ~15 KB of matrices it was computed from.
+An observation in that form is *reduced*: it has :data:`PRECOMPUTED_KEY` and none of the
+:data:`FROZEN_KEYS`.
+
+Who does what (one owner each):
+
+- :class:`~reqiba_sb3.policies.ReqibaExtractor` computes the stage (``frozen_stage(obs)``) and
+  says whether it has one (``has_frozen_stage``: True with ``interference="ipnn"``); it accepts
+  raw and reduced observations and gives bit-identical features for both;
+- :class:`~reqiba_sb3.policies.ReqibaPolicy` asks its extractor once it is built, then accepts
+  both forms (:func:`with_precomputed_key`) and exposes the stage as ``policy.frozen_stage``
+  (``None`` without one);
+- :class:`~reqiba_sb3.DoubleDQN` builds the policy before the replay buffer, reduces every
+  observation once when it arrives from the env (:func:`reduce_observations`), acts on the reduced
+  form and stores it: the IPNN runs once per env step and never on replayed samples;
+- :class:`~reqiba_sb3.algorithms.FrozenFeatureReplayBuffer` stores reduced observations
+  (:func:`reduced_space`) and reduces raw ones with the stage it was handed.
+
+This split (and the names) are ours; the paper only states that the IPNN is frozen.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+#: Observation keys read only by the frozen stage (F, L and the mask); a reduced observation lacks them.
+FROZEN_KEYS: tuple[str, ...] = ("interferer_distance_m", "interferer_los", "interferer_mask")
+#: Key of the frozen stage's output, i_zeta (dBm, shape (zeta,) per observation), in a reduced observation.
+PRECOMPUTED_KEY = "interference_dbm"
+
+
+@runtime_checkable
+class FrozenStage(Protocol):
+    """What computes the reduced form of observations (a :class:`ReqibaExtractor` with an IPNN)."""
+
+    #: Observation keys only the stage reads: dropped from reduced observations.
+    frozen_keys: tuple[str, ...]
+
+    def frozen_stage(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor | None:
+        """The stage's output (dBm, shape (B, zeta)) for a batch of raw observations."""
+        ...
+
+
+def _dict_space(space: spaces.Space) -> spaces.Dict:
+    if not isinstance(space, spaces.Dict):
+        raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
+    return space
+
+
+def _precomputed_box(space: spaces.Dict) -> spaces.Box:
+    return spaces.Box(-np.inf, np.inf, shape=space["signal_power_dbm"].shape, dtype=np.float32)
+
+
+def with_precomputed_key(observation_space: spaces.Space) -> spaces.Dict:
+    """The ``Reqiba-v0`` Dict space plus :data:`PRECOMPUTED_KEY`: a space that admits both forms.
+
+    SB3 preprocesses the keys an observation has, looking each one up in the policy's space, so
+    a policy fed raw observations (acting) and reduced ones (replayed) needs every key of both.
+    """
+    space = _dict_space(observation_space)
+    if PRECOMPUTED_KEY in space.spaces:
+        return space
+    return spaces.Dict({**space.spaces, PRECOMPUTED_KEY: _precomputed_box(space)})
+
+
+def reduced_space(observation_space: spaces.Space, frozen_keys: tuple[str, ...] = FROZEN_KEYS) -> spaces.Dict:
+    """The space of reduced observations: ``frozen_keys`` replaced by :data:`PRECOMPUTED_KEY`.
+
+    :param observation_space: the ``Reqiba-v0`` Dict observation space.
+    :param frozen_keys: the keys the stage reads (those of :class:`FrozenStage`).
+    """
+    space = _dict_space(observation_space)
+    missing = [k for k in frozen_keys if k not in space.spaces]
+    if missing:
+        raise ValueError(f"observation_space lacks the frozen-stage keys {missing}: expected a Reqiba-v0 space")
+    kept = {k: s for k, s in space.spaces.items() if k not in frozen_keys and k != PRECOMPUTED_KEY}
+    kept[PRECOMPUTED_KEY] = _precomputed_box(space)
+    return spaces.Dict(kept)
+
+
+def is_reduced(observations: Mapping[str, object]) -> bool:
+    """Whether ``observations`` already carry the frozen stage's output."""
+    return PRECOMPUTED_KEY in observations
+
+
+def reduce_observations(stage: FrozenStage, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The reduced form of a batch of raw observations (leading dimension = batch, e.g. envs).
+
+    The stage runs once on the whole batch; the result (float32) replaces ``stage.frozen_keys``.
+    Already reduced observations are returned as they are (a shallow copy).
+
+    :param stage: the frozen stage, e.g. ``policy.frozen_stage``.
+    :param observations: key -> array of shape (B, ...), as a VecEnv returns them.
+    :raises ValueError: the stage has no output (an extractor without IPNN).
+    """
+    if is_reduced(observations):
+        return dict(observations)
+    tensors = {k: torch.as_tensor(np.asarray(v), dtype=torch.float32) for k, v in observations.items()}
+    with torch.no_grad():
+        features = stage.frozen_stage(tensors)
+    if features is None:
+        raise ValueError("the frozen stage returned no output: its extractor has no IPNN (interference != 'ipnn')")
+    out = {k: v for k, v in observations.items() if k not in stage.frozen_keys}
+    out[PRECOMPUTED_KEY] = features.cpu().numpy().astype(np.float32)
+    return out

@@ -1,0 +1,209 @@
+"""The frozen stage has one owner: the built extractor says whether it has one, the policy exposes it,
+DoubleDQN hands it to the buffer and reduces each observation once; stock SB3 DQN gets it through
+``replay_buffer_kwargs``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import DQN
+from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+from reqiba_sb3 import DoubleDQN
+from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer
+from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor, ReqibaPolicy, reduce_observations
+from reqiba_sb3.policies.frozen_stage import is_reduced, reduced_space
+
+SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2000, "train_freq": 1, "gradient_steps": 1}
+
+
+def make_env() -> gym.Env:
+    return gym.make("Reqiba-v0", episode_steps=20)
+
+
+class DelegatingExtractor(BaseFeaturesExtractor):
+    """Not a ReqibaExtractor subclass, but it has a frozen stage: only the built object can say so."""
+
+    def __init__(self, observation_space: gym.spaces.Dict) -> None:
+        inner = ReqibaExtractor(observation_space)
+        super().__init__(observation_space, features_dim=inner.features_dim)
+        self.inner = inner
+        self.frozen_keys = inner.frozen_keys
+
+    @property
+    def has_frozen_stage(self) -> bool:
+        return True
+
+    def frozen_stage(self, observations: dict[str, th.Tensor]) -> th.Tensor | None:
+        return self.inner.frozen_stage(observations)
+
+    def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+        return self.inner(observations)
+
+
+def count_ipnn_runs(extractor: ReqibaExtractor) -> list[int]:
+    calls = [0]
+    extractor.ipnn.register_forward_hook(lambda *_: calls.__setitem__(0, calls[0] + 1))
+    return calls
+
+
+@pytest.mark.parametrize(("interference", "has_stage"), [("ipnn", True), ("none", False), ("raw", False)])
+def test_the_policy_asks_its_built_extractor(interference: str, has_stage: bool) -> None:
+    env = make_env()
+    policy = ReqibaPolicy(
+        env.observation_space,
+        env.action_space,
+        lambda _: 1e-3,
+        features_extractor_kwargs={"interference": interference},
+    )
+    assert policy.q_net.features_extractor.has_frozen_stage is has_stage
+    assert (policy.frozen_stage is policy.q_net.features_extractor) is has_stage
+    for space in (policy.observation_space, policy.q_net.observation_space, policy.q_net_target.observation_space):
+        assert (PRECOMPUTED_KEY in space.spaces) is has_stage
+
+
+def test_a_duck_typed_extractor_gets_the_cache_and_a_plain_one_does_not() -> None:
+    duck = DoubleDQN(
+        "ReqibaPolicy", make_env(), policy_kwargs={"features_extractor_class": DelegatingExtractor}, **SMALL
+    )
+    assert isinstance(duck.replay_buffer, FrozenFeatureReplayBuffer)
+    assert duck.replay_buffer.frozen_stage is duck.policy.frozen_stage is duck.q_net.features_extractor
+    duck.learn(60)
+    assert is_reduced(duck._last_obs)
+    plain = DoubleDQN("MultiInputPolicy", make_env(), policy_kwargs={"features_extractor_class": ReqibaExtractor})
+    assert type(plain.replay_buffer) is DictReplayBuffer  # SB3's own policy exposes no frozen stage
+
+
+def test_double_dqn_hands_the_stage_without_saving_it() -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+    assert model.replay_buffer.frozen_stage is model.policy.frozen_stage
+    assert "frozen_stage" not in model.replay_buffer_kwargs  # a local copy, as SB3 does with HER's env
+
+
+def test_ipnn_runs_once_per_env_step_and_never_on_replayed_samples() -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), seed=0, **SMALL)
+    model.exploration_initial_eps = model.exploration_final_eps = 0.0  # act greedily: the policy runs every step
+    model._setup_model()
+    online = count_ipnn_runs(model.q_net.features_extractor)
+    target = count_ipnn_runs(model.q_net_target.features_extractor)
+    model.learn(100)
+    assert model._n_updates == 100 - SMALL["learning_starts"]
+    # the first observation, one new observation per step, one terminal observation per episode (5)
+    assert online[0] == 1 + 100 + 5
+    assert target[0] == 0
+
+
+def test_cached_and_raw_buffers_hold_the_same_transitions_with_several_envs() -> None:
+    models = []
+    for cache in (True, False):
+        env = make_vec_env("reqiba_sb3:Reqiba-v0", n_envs=2, seed=5, env_kwargs={"episode_steps": 20})
+        kwargs = {**SMALL, "learning_starts": 1000}  # no training: the same actions in both
+        model = DoubleDQN("ReqibaPolicy", env, seed=5, cache_frozen_features=cache, **kwargs)
+        model.learn(45 * 2)  # 45 steps of each env, two episode ends
+        models.append(model)
+    cached, raw = (m.replay_buffer for m in models)
+    extractor = models[1].q_net.features_extractor
+    n = cached.pos
+    assert n == 45 and raw.pos == 45
+    for stored, raw_stored in (
+        (cached.observations, raw.observations),
+        (cached.next_observations, raw.next_observations),
+    ):
+        for key in stored:
+            if key != PRECOMPUTED_KEY:
+                np.testing.assert_array_equal(stored[key][:n], raw_stored[key][:n])
+        flat = {k: th.as_tensor(v[:n].reshape(2 * n, *v.shape[2:])) for k, v in raw_stored.items()}
+        expected = extractor.frozen_stage(flat).numpy().reshape(n, 2, -1)
+        np.testing.assert_allclose(stored[PRECOMPUTED_KEY][:n], expected, rtol=1e-6, atol=1e-5)
+    # the next observation of a finished episode is its last one, not the next episode's first
+    assert cached.dones[19].all() and not np.array_equal(
+        cached.next_observations[PRECOMPUTED_KEY][19], cached.observations[PRECOMPUTED_KEY][20]
+    )
+
+
+class RefusingStage:
+    frozen_keys = FROZEN_KEYS
+
+    def frozen_stage(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+        raise AssertionError("reduced observations must not be reduced again")
+
+
+def test_reduced_observations_are_stored_as_given() -> None:
+    env = make_env()
+    buffer = FrozenFeatureReplayBuffer(10, env.observation_space, env.action_space, frozen_stage=RefusingStage())
+    obs, _ = env.reset(seed=0)
+    reduced = {k: v[None] for k, v in obs.items() if k not in FROZEN_KEYS}
+    reduced[PRECOMPUTED_KEY] = np.full((1, 10), -90.0, dtype=np.float32)
+    buffer.add(reduced, reduced, np.array([1]), np.array([2.0]), np.array([False]), [{}])
+    np.testing.assert_array_equal(buffer.observations[PRECOMPUTED_KEY][0], reduced[PRECOMPUTED_KEY])
+    assert set(buffer.observations) == set(reduced_space(env.observation_space).spaces) == set(reduced)
+
+
+def test_buffer_needs_a_frozen_stage() -> None:
+    env = make_env()
+    args = (10, env.observation_space, env.action_space)
+    with pytest.raises(TypeError, match="frozen_stage"):
+        FrozenFeatureReplayBuffer(*args)  # type: ignore[call-arg]
+    with pytest.raises(ValueError, match="has no frozen stage"):
+        FrozenFeatureReplayBuffer(*args, frozen_stage=ReqibaExtractor(env.observation_space, interference="none"))
+    with pytest.raises(ValueError, match="frozen_stage=3 is invalid"):
+        FrozenFeatureReplayBuffer(*args, frozen_stage=3)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="needs a policy with a frozen stage"):
+        DoubleDQN(
+            "ReqibaPolicy",
+            make_env(),
+            replay_buffer_class=FrozenFeatureReplayBuffer,
+            policy_kwargs={"features_extractor_kwargs": {"interference": "none"}},
+            **SMALL,
+        )
+
+
+def test_a_stage_factory_leaves_torch_rng_alone() -> None:
+    env = make_env()
+    th.manual_seed(0)
+    before = th.random.get_rng_state()
+    buffer = FrozenFeatureReplayBuffer(10, env.observation_space, env.action_space, frozen_stage=ReqibaExtractor)
+    assert isinstance(buffer.frozen_stage, ReqibaExtractor)
+    assert th.equal(th.random.get_rng_state(), before)
+
+
+def test_stock_dqn_with_the_buffer_trains_like_stock_dqn_without_it() -> None:
+    def run(**kwargs: Any) -> DQN:
+        model = DQN(ReqibaPolicy, make_env(), seed=3, **SMALL, **kwargs)
+        initial = [p.detach().clone() for p in model.q_net.parameters()]
+        model.learn(120)
+        return model, initial
+
+    cached, cached_init = run(
+        replay_buffer_class=FrozenFeatureReplayBuffer, replay_buffer_kwargs={"frozen_stage": ReqibaExtractor}
+    )
+    raw, raw_init = run()
+    assert isinstance(cached.replay_buffer, FrozenFeatureReplayBuffer) and type(raw.replay_buffer) is DictReplayBuffer
+    for a, b in zip(cached_init, raw_init, strict=True):
+        assert th.equal(a, b)  # same initial network: the buffer's own extractor drew no random numbers
+    for a, b in zip(cached.q_net.parameters(), raw.q_net.parameters(), strict=True):
+        th.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_a_saved_replay_buffer_is_handed_the_stage_again(tmp_path) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_env(), seed=0, **SMALL)
+    model.learn(50)
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    other = DoubleDQN("ReqibaPolicy", make_env(), seed=1, **SMALL)
+    other.load_replay_buffer(tmp_path / "buffer.pkl")
+    assert other.replay_buffer.frozen_stage is other.policy.frozen_stage
+    np.testing.assert_array_equal(
+        other.replay_buffer.observations[PRECOMPUTED_KEY][:50], model.replay_buffer.observations[PRECOMPUTED_KEY][:50]
+    )
+    obs, _ = make_env().reset(seed=2)
+    raw = {k: v[None] for k, v in obs.items()}
+    np.testing.assert_array_equal(
+        other.replay_buffer.reduce(raw)[PRECOMPUTED_KEY],
+        reduce_observations(model.policy.frozen_stage, raw)[PRECOMPUTED_KEY],
+    )
