@@ -1,17 +1,24 @@
-"""Benchmark of REQIBA training with the paper's hyperparameters (prints JSON).
+"""Benchmark of training speed per env step, REQIBA and its ablations side by side (prints JSON).
 
-Paper preset (batch 2048, one gradient step per env step), default scenario, one env, torch on
-one thread. Measured side by side, in alternating rounds after the replay buffer is filled:
+Default scenario, one env, torch on one thread, the ``paper`` preset (batch 2048, one gradient
+step per env step) and the ``fast`` preset (batch 256, a gradient step every 4 env steps). Each
+setup's replay buffer is first filled past ``learning_starts``; then, in alternating rounds, each
+setup trains for ``--steps`` env steps and the time per env step is recorded:
 
-- ``ipnn_extractor``: ``DoubleDQN("ReqibaPolicy", env)`` as users run it: the frozen IPNN runs on
-  the raw observation at every env step, and the replay buffer caches its output (i_zeta);
+- ``ipnn``: ``DoubleDQN("ReqibaPolicy", env)`` as users run it (REQIBA): the frozen IPNN runs on
+  the raw observation once per env step, and the replay buffer keeps its output (i_zeta);
 - ``precomputed``: the same network fed observations that already carry i_zeta (a wrapper computes
-  it once per episode, outside the timed loop), stored in a plain ``DictReplayBuffer``.
+  it once per episode, outside the timed loop), stored in a plain ``DictReplayBuffer``: the cost of
+  REQIBA without any IPNN at all;
+- ``none``: the "DDQN (No Int.)" ablation (``interference="none"``);
+- ``raw``: the "DDQN (With Int.)" ablation (``interference="raw"``: F, L and the mask fed to the
+  Q-network, no IPNN).
 
-The ratio is the median over rounds of the per-round ratio. Also reports the replay memory per
-stored transition with the cache, and without it.
+Ratios are medians over rounds of the per-round ratio (each round times every setup back to
+back, which cancels most of a shared machine's noise). Also reports the replay memory per stored
+transition of each setup.
 
-    python bench/train_speed.py [--steps 400] [--rounds 3]
+    python bench/train_speed.py [--presets paper fast] [--steps 300] [--rounds 5]
 """
 
 from __future__ import annotations
@@ -24,12 +31,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import DictReplayBuffer
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3 import DoubleDQN
-from reqiba_sb3.policies.extractors import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor
+from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor
 from reqiba_sb3.training.presets import preset
+
+SETUPS = ("ipnn", "precomputed", "none", "raw")
+#: (numerator, denominator) setups of the reported ratios
+RATIOS = (("ipnn", "precomputed"), ("raw", "ipnn"), ("none", "ipnn"))
 
 
 class PrecomputedInterference(gym.Wrapper):
@@ -67,50 +77,69 @@ class PrecomputedInterference(gym.Wrapper):
         return self._convert(obs, t), reward, terminated, truncated, info
 
 
+def make(setup: str, kwargs: dict[str, Any]) -> DoubleDQN:
+    env = gym.make("Reqiba-v0")
+    if setup == "precomputed":
+        env = PrecomputedInterference(env)
+    interference = setup if setup in ("none", "raw") else "ipnn"
+    policy_kwargs = {"features_extractor_kwargs": {"interference": interference}}
+    return DoubleDQN("ReqibaPolicy", env, seed=0, policy_kwargs=policy_kwargs, **kwargs)
+
+
 def ms_per_step(model: DoubleDQN, steps: int) -> float:
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     return 1e3 * (time.perf_counter() - start) / steps
 
 
+def bytes_per_transition(model: DoubleDQN) -> float:
+    buffer = model.replay_buffer
+    arrays = [*buffer.observations.values(), *buffer.next_observations.values()]
+    arrays += [buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
+    return sum(a.nbytes for a in arrays) / (buffer.buffer_size * buffer.n_envs)
+
+
+def bench_preset(name: str, setups: list[str], steps: int, rounds: int) -> dict[str, Any]:
+    _, kwargs = preset(name)
+    models = {setup: make(setup, kwargs) for setup in setups}
+    for model in models.values():  # fill the buffer past learning_starts, then some training
+        model.learn(kwargs["learning_starts"] + 100)
+    times: dict[str, list[float]] = {setup: [] for setup in models}
+    for _ in range(rounds):
+        for setup, model in models.items():
+            times[setup].append(ms_per_step(model, steps))
+    result: dict[str, Any] = {
+        "preset": name,
+        "batch_size": kwargs["batch_size"],
+        "train_freq": kwargs["train_freq"],
+        "ms_per_env_step": {s: round(float(np.median(v)), 2) for s, v in times.items()},
+    }
+    for num, den in RATIOS:
+        if num in times and den in times:
+            ratio = np.array(times[num]) / np.array(times[den])
+            result[f"ratio_{num}_over_{den}"] = round(float(np.median(ratio)), 3)
+    result["runs_ms"] = {s: [round(x, 2) for x in v] for s, v in times.items()}
+    result["replay_bytes_per_transition"] = {s: round(bytes_per_transition(m), 1) for s, m in models.items()}
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=400, help="timed env steps per round and setup")
+    parser.add_argument("--presets", nargs="+", default=["paper", "fast"], help="presets to time (paper fast)")
+    parser.add_argument("--setups", nargs="+", default=list(SETUPS), choices=SETUPS, help="setups to time")
+    parser.add_argument("--steps", type=int, default=300, help="timed env steps per round and setup")
     parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     th.set_num_threads(1)
-    _, kwargs = preset("paper")
-    models = {
-        "ipnn_extractor": DoubleDQN("ReqibaPolicy", gym.make("Reqiba-v0"), seed=0, **kwargs),
-        "precomputed": DoubleDQN("ReqibaPolicy", PrecomputedInterference(gym.make("Reqiba-v0")), seed=0, **kwargs),
-    }
-    assert type(models["precomputed"].replay_buffer) is DictReplayBuffer
-    for model in models.values():  # fill the buffer past learning_starts (one gradient step per step after)
-        model.learn(kwargs["learning_starts"] + 100)
-    times: dict[str, list[float]] = {name: [] for name in models}
-    for _ in range(args.rounds):
-        for name, model in models.items():
-            times[name].append(ms_per_step(model, args.steps))
-    med = {name: float(np.median(v)) for name, v in times.items()}
-    # each round times both setups back to back: the per-round ratio cancels most machine noise
-    ratios = np.array(times["ipnn_extractor"]) / np.array(times["precomputed"])
-    cached = models["ipnn_extractor"].replay_buffer
-    space = gym.make("Reqiba-v0").observation_space
-    raw_obs_bytes = sum(int(np.prod(s.shape)) * 4 for s in space.spaces.values())
+    results = [bench_preset(name, args.setups, args.steps, args.rounds) for name in args.presets]
     print(
         json.dumps(
             {
                 "benchmark": "train_speed",
-                "preset": "paper (batch 2048, train_freq 1, gradient_steps 1)",
                 "torch_threads": 1,
                 "timed_steps_per_round": args.steps,
                 "rounds": args.rounds,
-                "ms_per_env_step_ipnn_extractor": round(med["ipnn_extractor"], 2),
-                "ms_per_env_step_precomputed_i_zeta": round(med["precomputed"], 2),
-                "ratio_ipnn_over_precomputed_median_of_rounds": round(float(np.median(ratios)), 3),
-                "runs_ms": {k: [round(x, 2) for x in v] for k, v in times.items()},
-                "replay_bytes_per_transition_cached": round(cached.bytes_per_transition(), 1),
-                "replay_bytes_per_transition_raw_obs": 2 * raw_obs_bytes + 8 + 12,
+                "presets": results,
                 "paper_reported_ms_per_step": 420,
             },
             indent=2,
