@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import io
+import pathlib
+from collections.abc import Iterable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -44,7 +47,9 @@ class DoubleDQN(DQN):
     results to float rounding, much more memory and time: the IPNN then runs in every gradient step).
 
     Save/load: use ``DoubleDQN.load``; ``stable_baselines3.DQN.load`` on the same file would
-    rebuild a plain DQN, silently dropping the double targets and the episode schedules.
+    rebuild a plain DQN, silently dropping the double targets and the episode schedules. A saved
+    model carries its IPNN (tensors in the state dict, architecture and metadata in
+    ``policy_kwargs``): it loads without the IPNN weights file.
 
     :param policy: policy class or alias ("ReqibaPolicy", or SB3's DQN aliases).
     :param env: environment.
@@ -237,6 +242,23 @@ class DoubleDQN(DQN):
         self.logger.record("train/loss", np.mean(losses))
 
     # ------------------------------------------------------------------ persistence
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """SB3's ``save``; with the REQIBA policy the saved ``policy_kwargs`` carry the IPNN's record.
+
+        ``features_extractor_kwargs["saved_ipnn"]`` (architecture, metadata, SHA-256 of the tensors;
+        see :meth:`ReqibaPolicy.saved_extractor_kwargs`) lets ``load`` rebuild the IPNN from the
+        zip's state dict, without the weights file the model was trained with.
+        """
+        if isinstance(self.policy, ReqibaPolicy):
+            extractor_kwargs = self.policy.saved_extractor_kwargs()
+            self.policy_kwargs = {**self.policy_kwargs, "features_extractor_kwargs": extractor_kwargs}
+        super().save(path, exclude=exclude, include=include)
+
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         super().load_replay_buffer(path, truncate_last_traj)
         if isinstance(self.replay_buffer, FrozenFeatureReplayBuffer):

@@ -104,7 +104,22 @@ class ReqibaPolicy(DQNPolicy):
         """Parameters of the online Q-network that training updates."""
         return [p for p in self.q_net.parameters() if p.requires_grad]
 
+    def saved_extractor_kwargs(self) -> dict[str, Any]:
+        """``features_extractor_kwargs`` that rebuild the extractor without reading a weights file.
+
+        The given ones plus, with an IPNN, ``saved_ipnn``: its architecture, metadata and digest
+        (:attr:`ReqibaExtractor.ipnn_record`); the tensors come from the saved state dict. A model
+        saved this way loads after its IPNN weights file moved or was deleted.
+        """
+        kwargs = dict(self.features_extractor_kwargs)
+        record = getattr(self.q_net.features_extractor, "ipnn_record", None)
+        if record is not None:
+            kwargs["saved_ipnn"] = record
+        return kwargs
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(stream_arch=self.stream_arch, dueling=self.dueling)
+        data.update(
+            stream_arch=self.stream_arch, dueling=self.dueling, features_extractor_kwargs=self.saved_extractor_kwargs()
+        )
         return data

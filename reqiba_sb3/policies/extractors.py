@@ -20,16 +20,24 @@ i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened,
 The IPNN is a frozen stage (see :mod:`reqiba_sb3.policies.frozen_stage`): :meth:`frozen_stage`
 returns i_zeta in dBm, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the
 IPNN (and needs none of the :attr:`frozen_keys`), with bit-identical features.
+
+A saved policy rebuilds its extractor without the weights file: :attr:`ipnn_record` (architecture,
+metadata and a SHA-256 of the IPNN's tensors, JSON) goes into the saved keyword arguments as
+``saved_ipnn``; the extractor then builds an IPNN of that architecture, the policy's state dict
+fills it, and the digest is checked before the IPNN first runs.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Mapping
 from typing import Any, Literal
 
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
 
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN
@@ -41,6 +49,7 @@ __all__ = [
     "INTERFERENCE_MODES",
     "PRECOMPUTED_KEY",
     "ReqibaExtractor",
+    "ipnn_digest",
 ]
 
 #: i_zeta value of a row whose interference is below 1e-18 W (in particular an empty row), dBm.
@@ -63,6 +72,16 @@ def _log_power_w(power_w: torch.Tensor) -> torch.Tensor:
     return 10.0 * torch.log10(power_w.clamp_min(floor_w)) + 30.0
 
 
+def ipnn_digest(ipnn: nn.Module) -> str:
+    """SHA-256 (hex) of a module's state dict: names, dtypes, shapes and bytes, in name order."""
+    digest = hashlib.sha256()
+    for name, tensor in sorted(ipnn.state_dict().items()):
+        t = tensor.detach().cpu().contiguous()
+        digest.update(f"{name}:{t.dtype}:{tuple(t.shape)};".encode())
+        digest.update(t.numpy().tobytes())
+    return digest.hexdigest()
+
+
 class ReqibaExtractor(BaseFeaturesExtractor):
     """Features extractor of REQIBA and its two ablations.
 
@@ -73,6 +92,10 @@ class ReqibaExtractor(BaseFeaturesExtractor):
     :param ipnn_weights: path of IPNN weights; ``None`` = the weights shipped with the package.
     :param config: optional ``ReqibaConfig.to_dict()`` of the environment; when given, the IPNN
         weights must have been trained for the same channel (see :meth:`IPNN.load`).
+    :param saved_ipnn: the :attr:`ipnn_record` of a saved policy's extractor. Given, no weights
+        file is read (``ipnn_weights`` and ``config`` are not used): the IPNN is built with the
+        recorded architecture and metadata, and its tensors must then come from the saved policy's
+        state dict (SB3's ``load`` does this); the recorded SHA-256 is checked before it first runs.
     """
 
     def __init__(
@@ -81,6 +104,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         interference: Literal["ipnn", "none", "raw"] = "ipnn",
         ipnn_weights: str | None = None,
         config: Mapping[str, Any] | None = None,
+        saved_ipnn: Mapping[str, Any] | None = None,
     ) -> None:
         check_interference(interference)
         zeta, xi = _check_space(observation_space, interference)
@@ -90,8 +114,13 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self.n_candidates = zeta
         self.n_interferers = xi
         self.ipnn: IPNN | None = None
+        #: SHA-256 the IPNN's tensors must have before it runs (rebuilt from ``saved_ipnn``), else None.
+        self._pending_digest: str | None = None
         if interference == "ipnn":
-            self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
+            if saved_ipnn is None:
+                self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
+            else:
+                self.ipnn, self._pending_digest = _ipnn_from_record(saved_ipnn)
         #: Observation keys read only by the frozen stage (a reduced observation carries its output instead).
         self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if interference == "ipnn" else ()
         #: Every observation key :meth:`forward` reads when no precomputed i_zeta is given.
@@ -106,6 +135,19 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         """
         return self.ipnn is not None
 
+    @property
+    def ipnn_record(self) -> dict[str, Any] | None:
+        """What rebuilds this IPNN without its weights file (JSON): ``{"architecture", "metadata", "sha256"}``.
+
+        Pass it back as ``saved_ipnn`` together with a state dict that holds the tensors
+        (:class:`ReqibaPolicy` and :class:`~reqiba_sb3.DoubleDQN` save it with the model).
+        ``None`` without an IPNN.
+        """
+        if self.ipnn is None:
+            return None
+        metadata = json.loads(json.dumps(self.ipnn.metadata, default=str))
+        return {"architecture": self.ipnn.architecture, "metadata": metadata, "sha256": ipnn_digest(self.ipnn)}
+
     def train(self, mode: bool = True) -> ReqibaExtractor:
         """Set training mode; the embedded IPNN always stays in eval mode."""
         super().train(mode)
@@ -117,13 +159,26 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         """i_zeta (dBm, shape (B, zeta)) exactly as :meth:`forward` computes it; ``None`` without an IPNN.
 
         :param observations: a batch with ``height_m`` and the :attr:`frozen_keys`.
+        :raises ValueError: the IPNN was rebuilt from ``saved_ipnn`` but its tensors were never loaded.
         """
         if self.ipnn is None:
             return None
+        if self._pending_digest is not None:
+            self._check_loaded()
         with torch.no_grad():
             height = observations["height_m"].reshape(-1, 1, 1)
             power_w = self.ipnn.interference_w(*(observations[k] for k in FROZEN_KEYS), height)
             return _log_power_w(power_w)
+
+    def _check_loaded(self) -> None:
+        found = ipnn_digest(self.ipnn)
+        if found != self._pending_digest:
+            raise ValueError(
+                f"ReqibaExtractor: the IPNN was rebuilt from saved_ipnn (sha256 {self._pending_digest[:12]}...) "
+                f"but holds other tensors (sha256 {found[:12]}...): saved_ipnn only rebuilds a saved policy, "
+                "whose state dict must then be loaded; to build a new policy pass ipnn_weights instead"
+            )
+        self._pending_digest = None
 
     def _base_parts(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
         height = (observations["height_m"].reshape(-1, 1) - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M
@@ -151,6 +206,21 @@ class ReqibaExtractor(BaseFeaturesExtractor):
                 observations["interferer_mask"].flatten(1),
             ]
         return torch.cat(parts, dim=1)
+
+
+def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
+    """An IPNN of the recorded architecture (tensors still to be loaded) and the digest they must have."""
+    try:
+        architecture = record["architecture"]
+        ipnn = IPNN(architecture["hidden_sizes"], architecture["activations"])
+        digest = str(record["sha256"])
+        ipnn.metadata = dict(record.get("metadata") or {})
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(
+            f"saved_ipnn={record!r} is invalid ({exc!r}): expected the 'architecture', 'metadata' and "
+            "'sha256' of ReqibaExtractor.ipnn_record"
+        ) from None
+    return ipnn.freeze(), digest
 
 
 def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:
