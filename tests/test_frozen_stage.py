@@ -207,3 +207,27 @@ def test_a_saved_replay_buffer_is_handed_the_stage_again(tmp_path) -> None:
         other.replay_buffer.reduce(raw)[PRECOMPUTED_KEY],
         reduce_observations(model.policy.frozen_stage, raw)[PRECOMPUTED_KEY],
     )
+
+
+class Reduced(gym.ObservationWrapper):
+    """Observations that carry i_zeta already, without the interferer matrices."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.stage = ReqibaExtractor(env.observation_space)
+        self.observation_space = reduced_space(env.observation_space)
+
+    def observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        reduced = reduce_observations(self.stage, {k: v[None] for k, v in observation.items()})
+        return {k: v[0] for k, v in reduced.items()}
+
+
+def test_an_extractor_fed_reduced_observations_has_no_stage_to_run() -> None:
+    env = Reduced(make_env())
+    extractor = ReqibaExtractor(env.observation_space)
+    assert extractor.ipnn is not None and not extractor.has_frozen_stage and extractor.frozen_keys == ()
+    assert PRECOMPUTED_KEY in extractor.used_keys and not set(FROZEN_KEYS) & set(extractor.used_keys)
+    model = DoubleDQN("ReqibaPolicy", env, **SMALL)
+    assert model.policy.frozen_stage is None and not isinstance(model.replay_buffer, FrozenFeatureReplayBuffer)
+    assert set(model.replay_buffer.observations) == set(extractor.used_keys)
+    model.learn(60)

@@ -11,7 +11,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import DictReplayBuffer
 
 from reqiba_sb3 import DoubleDQN
-from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer
+from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY, ReqibaExtractor
 
@@ -113,7 +113,9 @@ def test_ablation_variants_store_raw_observations(variant: str) -> None:
     model = DoubleDQN(
         "ReqibaPolicy", make_env(), policy_kwargs={"features_extractor_kwargs": {"interference": variant}}, **SMALL
     )
-    assert type(model.replay_buffer) is DictReplayBuffer
+    # raw observations (no frozen stage), only the keys the extractor reads, the padding trimmed
+    assert isinstance(model.replay_buffer, TrimmedReplayBuffer)
+    assert set(model.replay_buffer.observations) == set(model.q_net.features_extractor.used_keys)
     assert model.q_net.features_extractor.ipnn is None
     model.learn(60)
 

@@ -1,15 +1,19 @@
-"""Replay buffer that stores the frozen features stage's output instead of its raw inputs.
+"""Replay buffers for ``Reqiba-v0`` observations, which are mostly zero padding (~30 KB each).
 
-The REQIBA extractor's first stage (the frozen IPNN summing per-interferer powers into the
-interference vector i_zeta) never changes during training, so its output per observation is
-fixed. Storing it instead of the zeta x xi interferer matrices cuts the memory per transition from
-~30 KB to a few hundred bytes and removes the IPNN from every gradient step (see
-:mod:`reqiba_sb3.policies.frozen_stage` for who does what).
+- :class:`FrozenFeatureReplayBuffer` (REQIBA): the REQIBA extractor's first stage (the frozen IPNN
+  summing per-interferer powers into the interference vector i_zeta) never changes during
+  training, so its output per observation is fixed. Storing it instead of the zeta x xi interferer
+  matrices cuts the memory per transition from ~30 KB to a few hundred bytes and removes the IPNN
+  from every gradient step (see :mod:`reqiba_sb3.policies.frozen_stage` for who does what).
+- :class:`TrimmedReplayBuffer` (the ablations): keeps only the observation keys the extractor
+  reads, and samples the interferer matrices trimmed to the slots some stored observation uses
+  (about a third of the xi = 125 slots at the default scenario), so a replay batch copies a
+  fraction of the padding. Samples are exactly the stored observations, minus all-zero slots.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -17,7 +21,13 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer
 
-from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations, reduced_space
+from reqiba_sb3.policies.frozen_stage import (
+    FROZEN_KEYS,
+    FrozenStage,
+    is_reduced,
+    reduce_observations,
+    reduced_space,
+)
 
 #: A frozen stage, or what builds one from the env's observation space (e.g. ``ReqibaExtractor``).
 StageOrFactory = FrozenStage | Callable[[spaces.Dict], FrozenStage]
@@ -124,17 +134,123 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
-        arrays = [
-            *self.observations.values(),
-            *self.next_observations.values(),
-            self.actions,
-            self.rewards,
-            self.dones,
-            self.timeouts,
-        ]
-        return sum(a.nbytes for a in arrays) / (self.buffer_size * self.n_envs)
+        return _bytes_per_transition(self)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["frozen_stage"] = None  # the stage belongs to the policy: set_frozen_stage after loading
         return state
+
+
+def _bytes_per_transition(buffer: DictReplayBuffer) -> float:
+    arrays = [*buffer.observations.values(), *buffer.next_observations.values()]
+    arrays += [buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
+    return sum(a.nbytes for a in arrays) / (buffer.buffer_size * buffer.n_envs)
+
+
+class TrimmedReplayBuffer(DictReplayBuffer):
+    """``DictReplayBuffer`` that stores only the observation keys the policy reads, and the
+    interferer matrices (F, L, mask) trimmed to the slots in use.
+
+    The interferer matrices are (zeta, xi) with the real entries first in each row and zeros after
+    (the env's padding). The buffer stores each one's first :attr:`width` slots, where ``width``
+    covers the last slot that is nonzero in any observation added so far (rounded up to a multiple
+    of 8; the stores grow when a later observation needs more, and never drop a nonzero entry).
+    Samples hold (B, zeta, width) matrices, width <= xi, equal to the observations' with the all-zero
+    trailing slots cut; :class:`ReqibaExtractor` accepts them and gives the same features. Samples go
+    to torch without a second copy.
+
+    :class:`~reqiba_sb3.DoubleDQN` uses it for the ablations (``interference="none"`` or
+    ``"raw"``), with ``keys`` = the extractor's ``used_keys``.
+
+    :param buffer_size: transitions kept (per all envs).
+    :param observation_space: the env's Dict observation space.
+    :param action_space: action space.
+    :param device: torch device of the samples.
+    :param n_envs: parallel environments.
+    :param optimize_memory_usage: unsupported for Dict observations (as in SB3).
+    :param handle_timeout_termination: as in SB3.
+    :param keys: the observation keys to store (others are dropped); ``None``: all of them.
+    """
+
+    #: The stored width grows in steps of this many slots.
+    WIDTH_STEP = 8
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        keys: Sequence[str] | None = None,
+    ) -> None:
+        if keys is not None:
+            unknown = [k for k in keys if k not in observation_space.spaces]
+            if unknown:
+                raise ValueError(f"keys={list(keys)!r} is invalid: {unknown} not in the observation space")
+            observation_space = spaces.Dict({k: s for k, s in observation_space.spaces.items() if k in keys})
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=optimize_memory_usage,
+            handle_timeout_termination=handle_timeout_termination,
+        )
+        #: The stored interferer keys (trimmed to ``width`` slots).
+        self.trimmed_keys = tuple(k for k in FROZEN_KEYS if k in self.observations)
+        self.width = 0
+        for stored in (self.observations, self.next_observations):
+            for key in self.trimmed_keys:
+                stored[key] = np.zeros((*stored[key].shape[:-1], 0), dtype=stored[key].dtype)
+
+    def _needed_width(self, obs: dict[str, np.ndarray]) -> int:
+        """Slots up to the last nonzero one of the observations' interferer matrices."""
+        width = 0
+        for key in self.trimmed_keys:
+            array = np.asarray(obs[key])
+            used = np.flatnonzero(np.any(array != 0, axis=tuple(range(array.ndim - 1))))
+            if used.size:
+                width = max(width, int(used[-1]) + 1)
+        return width
+
+    def _grow(self, needed: int) -> None:
+        xi = self.observation_space[self.trimmed_keys[0]].shape[-1]
+        width = min(xi, -(-needed // self.WIDTH_STEP) * self.WIDTH_STEP)
+        filled = self.buffer_size if self.full else self.pos
+        for stored in (self.observations, self.next_observations):
+            for key in self.trimmed_keys:
+                old = stored[key]
+                new = np.zeros((*old.shape[:-1], width), dtype=old.dtype)
+                new[:filled, ..., : self.width] = old[:filled]
+                stored[key] = new
+        self.width = width
+
+    def add(  # type: ignore[override]
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        if self.trimmed_keys:
+            needed = max(self._needed_width(obs), self._needed_width(next_obs))
+            if needed > self.width:
+                self._grow(needed)
+            obs = {**obs, **{k: np.asarray(obs[k])[..., : self.width] for k in self.trimmed_keys}}
+            next_obs = {**next_obs, **{k: np.asarray(next_obs[k])[..., : self.width] for k in self.trimmed_keys}}
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def to_torch(self, array: np.ndarray, copy: bool = False) -> th.Tensor:
+        """As SB3's, but without copying by default: every array ``_get_samples`` converts is a fresh gather."""
+        return super().to_torch(array, copy=copy)
+
+    def bytes_per_transition(self) -> float:
+        """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
+        return _bytes_per_transition(self)

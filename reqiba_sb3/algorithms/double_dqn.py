@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import pathlib
 from collections.abc import Iterable
+from functools import partial
 from typing import Any, ClassVar
 
 import numpy as np
@@ -18,10 +19,11 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
-from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer
+from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
+from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
 #: Stands for the replay buffer while SB3's _setup_model builds the policy (see DoubleDQN._setup_model).
@@ -45,6 +47,9 @@ class DoubleDQN(DQN):
     and the buffer stores it, so the IPNN runs once per env step and never on replayed samples.
     Set ``cache_frozen_features=False`` to store the raw observations instead (same training
     results to float rounding, much more memory and time: the IPNN then runs in every gradient step).
+    Without a frozen stage (the ablations ``interference="none"`` and ``"raw"``) and no
+    ``replay_buffer_class`` given, transitions go to a :class:`TrimmedReplayBuffer` holding only the
+    keys the extractor reads, sampled without the all-zero interferer slots (the same samples).
 
     Save/load: use ``DoubleDQN.load``; ``stable_baselines3.DQN.load`` on the same file would
     rebuild a plain DQN, silently dropping the double targets and the episode schedules. A saved
@@ -112,18 +117,22 @@ class DoubleDQN(DQN):
             self.replay_buffer = _BUFFER_AFTER_POLICY  # type: ignore[assignment]
         super()._setup_model()
         stage: FrozenStage | None = getattr(self.policy, "frozen_stage", None)
+        keys: tuple[str, ...] | None = getattr(self.policy, "observation_keys", None)
         if chosen_class is None and stage is not None and self.cache_frozen_features:
             self.replay_buffer_class = FrozenFeatureReplayBuffer
+        elif chosen_class is None and stage is None and keys is not None:
+            self.replay_buffer_class = TrimmedReplayBuffer
         if build_buffer:
-            self.replay_buffer = self._make_replay_buffer(stage)
+            self.replay_buffer = self._make_replay_buffer(stage, keys)
         self._epsilon = ExponentialEpsilon(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_decay
         )
         if self.exploration_schedule_name == "exponential":
             self.exploration_rate = self._epsilon(self._episodes_finished)
 
-    def _make_replay_buffer(self, stage: FrozenStage | None) -> ReplayBuffer:
-        """The replay buffer, built as SB3's ``OffPolicyAlgorithm._setup_model`` builds it, plus the stage."""
+    def _make_replay_buffer(self, stage: FrozenStage | None, keys: tuple[str, ...] | None) -> ReplayBuffer:
+        """The replay buffer, built as SB3's ``OffPolicyAlgorithm._setup_model`` builds it, plus the
+        policy's frozen stage (:class:`FrozenFeatureReplayBuffer`) or read keys (:class:`TrimmedReplayBuffer`)."""
         assert self.replay_buffer_class is not None  # set by SB3's _setup_model
         kwargs = self.replay_buffer_kwargs.copy()  # a local copy: neither the env nor the stage is saved
         if issubclass(self.replay_buffer_class, HerReplayBuffer):
@@ -135,6 +144,8 @@ class DoubleDQN(DQN):
                     f"(ReqibaPolicy with interference='ipnn'); {type(self.policy).__name__} has none"
                 )
             kwargs["frozen_stage"] = stage
+        if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and "keys" not in kwargs:
+            kwargs["keys"] = keys
         return self.replay_buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -215,9 +226,15 @@ class DoubleDQN(DQN):
         """TD targets (batch, 1) of a replay batch (Double-DQN unless ``double_q=False``)."""
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         with th.no_grad():
-            next_q_target = self.q_net_target(replay_data.next_observations)
+            if shares_features(self.q_net, self.q_net_target):  # extract the batch's features once
+                features = self.q_net.features(replay_data.next_observations)
+                next_q_target = self.q_net_target.q_values(features)
+                next_q_online = partial(self.q_net.q_values, features)
+            else:
+                next_q_target = self.q_net_target(replay_data.next_observations)
+                next_q_online = partial(self.q_net, replay_data.next_observations)
             if self.double_q:
-                next_actions = self.q_net(replay_data.next_observations).argmax(dim=1, keepdim=True)
+                next_actions = next_q_online().argmax(dim=1, keepdim=True)
                 next_q = th.gather(next_q_target, dim=1, index=next_actions)
             else:
                 next_q = next_q_target.max(dim=1, keepdim=True).values

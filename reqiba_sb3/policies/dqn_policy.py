@@ -13,7 +13,7 @@ from torch import nn
 
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FrozenStage, with_precomputed_key
-from reqiba_sb3.policies.q_networks import DuelingQNetwork
+from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork
 
 
 class ReqibaPolicy(DQNPolicy):
@@ -81,7 +81,7 @@ class ReqibaPolicy(DQNPolicy):
             # observations may carry the frozen stage's output instead of its inputs (replayed ones do)
             self.observation_space = net_args["observation_space"] = with_precomputed_key(self.observation_space)
         if not self.dueling:
-            return QNetwork(**net_args).to(self.device)
+            return PlainQNetwork(**net_args).to(self.device)
         return DuelingQNetwork(**net_args, stream_arch=self.stream_arch).to(self.device)
 
     def _build(self, lr_schedule: Schedule) -> None:
@@ -99,6 +99,12 @@ class ReqibaPolicy(DQNPolicy):
         """
         extractor = self.q_net.features_extractor
         return extractor if getattr(extractor, "has_frozen_stage", False) else None
+
+    @property
+    def observation_keys(self) -> tuple[str, ...] | None:
+        """The observation keys the features extractor reads (its ``used_keys``), None if it does not say."""
+        keys = getattr(self.q_net.features_extractor, "used_keys", None)
+        return None if keys is None else tuple(keys)
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         """Parameters of the online Q-network that training updates."""

@@ -15,7 +15,9 @@ row, summed, then converted to dBm. The feature vector is, in this order::
 
 Ablations (the paper's Section VI): ``"none"`` drops i_zeta ("DDQN (No Int.)"); ``"raw"`` drops
 i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened, with no IPNN
-("DDQN (With Int.)").
+("DDQN (With Int.)"). Most of those 3 x zeta x xi entries are empty (zero): :meth:`compact_features`
+gives the same vector without the columns that are zero in the whole batch, and the Q-networks of
+:mod:`reqiba_sb3.policies.q_networks` feed only those to their first dense layer.
 
 The IPNN is a frozen stage (see :mod:`reqiba_sb3.policies.frozen_stage`): :meth:`frozen_stage`
 returns i_zeta in dBm, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the
@@ -38,6 +40,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
+from torch.nn import functional as F
 
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN
@@ -121,19 +124,26 @@ class ReqibaExtractor(BaseFeaturesExtractor):
                 self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
             else:
                 self.ipnn, self._pending_digest = _ipnn_from_record(saved_ipnn)
+        # the IPNN runs on observations that carry its inputs (a space may hold only its output, i_zeta)
+        self._stage_inputs = self.ipnn is not None and all(k in observation_space.spaces for k in FROZEN_KEYS)
         #: Observation keys read only by the frozen stage (a reduced observation carries its output instead).
-        self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if interference == "ipnn" else ()
-        #: Every observation key :meth:`forward` reads when no precomputed i_zeta is given.
-        self.used_keys: tuple[str, ...] = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
+        self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if self._stage_inputs else ()
+        #: Every observation key :meth:`forward` reads from an observation of ``observation_space``.
+        self.used_keys: tuple[str, ...] = _BASE_KEYS
+        if interference == "raw" or self._stage_inputs:
+            self.used_keys += FROZEN_KEYS
+        elif interference == "ipnn":
+            self.used_keys += (PRECOMPUTED_KEY,)
 
     @property
     def has_frozen_stage(self) -> bool:
-        """Whether the features start with the frozen IPNN stage (``interference="ipnn"``).
+        """Whether the features start with the frozen IPNN stage run on the observations' interferer
+        matrices (``interference="ipnn"`` and a space with those matrices).
 
         The one answer to "may observations carry i_zeta instead of the interferer matrices?":
         :class:`ReqibaPolicy` and :class:`~reqiba_sb3.DoubleDQN` ask it once the extractor is built.
         """
-        return self.ipnn is not None
+        return self._stage_inputs
 
     @property
     def ipnn_record(self) -> dict[str, Any] | None:
@@ -200,12 +210,70 @@ class ReqibaExtractor(BaseFeaturesExtractor):
             parts.append((i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB)
         parts += rest
         if self.interference == "raw":
-            parts += [
-                observations["interferer_distance_m"].flatten(1) / DISTANCE_SCALE_M,
-                observations["interferer_los"].flatten(1),
-                observations["interferer_mask"].flatten(1),
-            ]
+            distance, los, mask = (self._full_width(observations[k]) for k in FROZEN_KEYS)
+            parts += [distance.flatten(1) / DISTANCE_SCALE_M, los.flatten(1), mask.flatten(1)]
         return torch.cat(parts, dim=1)
+
+    def _full_width(self, matrix: torch.Tensor) -> torch.Tensor:
+        """A (B, zeta, width) interferer matrix padded with zeros to (B, zeta, xi) (trimmed samples)."""
+        width = matrix.shape[-1]
+        if width > self.n_interferers:
+            raise ValueError(f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}")
+        return matrix if width == self.n_interferers else F.pad(matrix, (0, self.n_interferers - width))
+
+    def compact_features(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The features without the columns that are zero for the whole batch (``"raw"`` only, else None).
+
+        Returns ``(values, columns)``: ``forward(obs)[:, columns] == values`` and every other
+        column of ``forward(obs)`` is exactly 0. The interferer entries of a column (candidate
+        row, interferer slot) are kept, all three (distance, LoS, mask), when any of them is
+        nonzero in any observation of the batch; empty entries (distance, LoS and mask 0) are
+        dropped. With the default scenario about 12% of the entries are real and a replay batch of
+        2048 keeps about a quarter of the 3 x zeta x xi columns. The interferer matrices may be
+        trimmed to their first ``width <= xi`` slots (:class:`~reqiba_sb3.algorithms.TrimmedReplayBuffer`
+        samples them so), the missing slots being 0.
+        """
+        if self.interference != "raw":
+            return None
+        height, rest = self._base_parts(observations)
+        width = observations["interferer_distance_m"].shape[-1]
+        if width > self.n_interferers:
+            raise ValueError(f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}")
+        distance, los, mask = (observations[k].flatten(1) for k in FROZEN_KEYS)
+        used = _nonzero_columns(distance, los, mask)  # in the (zeta, width) grid
+        slots = used // width * self.n_interferers + used % width  # in the full (zeta, xi) grid
+        n_base = 2 * self.n_candidates + 2
+        n_slots = self.n_candidates * self.n_interferers
+        values = torch.cat(
+            [
+                height,
+                *rest,
+                distance.index_select(1, used) / DISTANCE_SCALE_M,
+                los.index_select(1, used),
+                mask.index_select(1, used),
+            ],
+            dim=1,
+        )
+        base = torch.arange(n_base, device=slots.device)
+        columns = torch.cat([base, n_base + slots, n_base + n_slots + slots, n_base + 2 * n_slots + slots])
+        return values, columns
+
+
+def _nonzero_columns(distance: torch.Tensor, los: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Indices of the columns of (B, n) interferer matrices that are nonzero in some row of some matrix.
+
+    A column is dropped only if it is exactly 0 in all three (NaN and infinity count as nonzero).
+    Fast path: the columns where a nonnegative mask is nonzero somewhere (a sum of nonnegative
+    numbers is 0 only if each is), checked to hold every nonzero distance and LoS entry (the env
+    zeroes both on empty entries). Otherwise the sums of absolute values decide.
+    """
+    if bool(mask.min() >= 0):
+        used = mask.sum(dim=0).ne(0)
+        unused = used.logical_not().nonzero().squeeze(1)
+        if not (bool(distance.index_select(1, unused).any()) or bool(los.index_select(1, unused).any())):
+            return used.nonzero().squeeze(1)
+    total = distance.abs().sum(dim=0) + los.abs().sum(dim=0) + mask.abs().sum(dim=0)
+    return total.ne(0).nonzero().squeeze(1)
 
 
 def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
