@@ -31,6 +31,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3.common.buffers import DictReplayBuffer
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3 import DoubleDQN
@@ -40,6 +41,18 @@ from reqiba_sb3.training.presets import preset
 SETUPS = ("ipnn", "precomputed", "none", "raw")
 #: (numerator, denominator) setups of the reported ratios
 RATIOS = (("ipnn", "precomputed"), ("raw", "ipnn"), ("none", "ipnn"))
+
+
+def episode_interferers(env: gym.Env) -> dict[str, np.ndarray]:
+    """The current episode's interferer matrices, (T, zeta, xi) per key, as the env holds them."""
+    episode = getattr(env, "_episode", None)  # EpisodeObservations: the env's one observation builder
+    if episode is not None:
+        return {k: episode.arrays[k] for k in FROZEN_KEYS}
+    return {  # older env layout
+        "interferer_distance_m": env._int_dist,
+        "interferer_los": env._int_los,
+        "interferer_mask": env._int_mask,
+    }
 
 
 class PrecomputedInterference(gym.Wrapper):
@@ -62,12 +75,8 @@ class PrecomputedInterference(gym.Wrapper):
     def reset(self, **kwargs: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         base = self.env.unwrapped
-        batch = {
-            "height_m": th.full((base.config.episode_steps, 1), base.config.uav_height_m),
-            "interferer_distance_m": th.as_tensor(base._int_dist),
-            "interferer_los": th.as_tensor(base._int_los),
-            "interferer_mask": th.as_tensor(base._int_mask),
-        }
+        batch = {k: th.as_tensor(v) for k, v in episode_interferers(base).items()}
+        batch["height_m"] = th.full((base.config.episode_steps, 1), base.config.uav_height_m)
         self._episode_i = self.extractor.frozen_stage(batch).numpy()
         return self._convert(obs, 0), info
 
@@ -83,6 +92,8 @@ def make(setup: str, kwargs: dict[str, Any]) -> DoubleDQN:
         env = PrecomputedInterference(env)
     interference = setup if setup in ("none", "raw") else "ipnn"
     policy_kwargs = {"features_extractor_kwargs": {"interference": interference}}
+    if setup == "precomputed":  # the plain SB3 buffer, as REQIBA's is but for the frozen stage
+        kwargs = {**kwargs, "replay_buffer_class": DictReplayBuffer}
     return DoubleDQN("ReqibaPolicy", env, seed=0, policy_kwargs=policy_kwargs, **kwargs)
 
 
