@@ -1,38 +1,59 @@
-"""Replay buffer that stores the frozen features stage's output instead of its raw inputs.
+"""Replay buffers for ``Reqiba-v0`` observations, which are mostly zero padding (~30 KB each).
 
-The REQIBA extractor's first stage (the frozen IPNN summing per-interferer powers into the
-interference vector i_zeta) never changes during training, so its output per transition is fixed.
-Storing it once, at ``add`` time, instead of the zeta x xi interferer matrices cuts the memory per
-transition from ~30 KB to a few hundred bytes and removes the IPNN from every gradient step.
+- :class:`FrozenFeatureReplayBuffer` (REQIBA): the REQIBA extractor's first stage (the frozen IPNN
+  summing per-interferer powers into the interference vector i_zeta) never changes during
+  training, so its output per observation is fixed. Storing it instead of the zeta x xi interferer
+  matrices cuts the memory per transition from ~30 KB to a few hundred bytes and removes the IPNN
+  from every gradient step (see :mod:`reqiba_sb3.policies.frozen_stage` for who does what).
+- :class:`TrimmedReplayBuffer` (the ablations): keeps only the observation keys the extractor
+  reads, and samples the interferer matrices trimmed to the slots some stored observation uses
+  (about a third of the xi = 125 slots at the default scenario), so a replay batch copies a
+  fraction of the padding. Samples are exactly the stored observations, minus all-zero slots.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer
 
+from reqiba_sb3.policies.frozen_stage import (
+    FROZEN_KEYS,
+    FrozenStage,
+    is_reduced,
+    reduce_observations,
+    reduced_space,
+)
 
-class FrozenStage(Protocol):
-    """What the buffer needs from a features extractor with a frozen first stage."""
-
-    frozen_keys: tuple[str, ...]
-
-    def frozen_stage(self, obs: dict[str, th.Tensor]) -> th.Tensor | None: ...
+#: A frozen stage, or what builds one from the env's observation space (e.g. ``ReqibaExtractor``).
+StageOrFactory = FrozenStage | Callable[[spaces.Dict], FrozenStage]
 
 
 class FrozenFeatureReplayBuffer(DictReplayBuffer):
-    """``DictReplayBuffer`` keeping ``precomputed_key`` (the frozen stage's output) in place of
-    the observation keys ``frozen_keys`` that only the frozen stage reads.
+    """``DictReplayBuffer`` of *reduced* observations: the frozen stage's output under
+    ``PRECOMPUTED_KEY`` in place of the keys only that stage reads (``frozen_stage.frozen_keys``).
 
-    The frozen stage comes from :meth:`attach` (``DoubleDQN`` attaches its policy's extractor);
-    if nothing was attached when the first transition arrives, a :class:`ReqibaExtractor` with the
-    shipped IPNN weights (or ``ipnn_weights``) is built, so the buffer also works with stock
-    ``stable_baselines3.DQN`` and rl-zoo3 (``replay_buffer_class``). Samples contain
-    ``precomputed_key`` and no frozen keys; the REQIBA extractor accepts that form.
+    ``add`` takes observations in either form. Reduced ones are stored as they are:
+    :class:`~reqiba_sb3.DoubleDQN` reduces each observation once when it arrives from the env, so
+    with it the IPNN runs once per env step. Raw ones are reduced here, with ``frozen_stage``.
+
+    With :class:`~reqiba_sb3.DoubleDQN` and the REQIBA policy this buffer is the default, and
+    ``DoubleDQN`` hands it the policy's stage. With stock ``stable_baselines3.DQN``, which builds
+    the buffer before the policy, pass a stage or its factory, and ``ReqibaPolicy`` (whose space
+    accepts reduced observations)::
+
+        DQN(ReqibaPolicy, env, replay_buffer_class=FrozenFeatureReplayBuffer,
+            replay_buffer_kwargs={"frozen_stage": ReqibaExtractor})
+        # custom weights: {"frozen_stage": functools.partial(ReqibaExtractor, ipnn_weights="w.safetensors")}
+
+    The buffer then holds its own extractor built from the same weights, i.e. the same function
+    as the policy's (built with torch's RNG forked, so the policy's initial weights do not change),
+    and the IPNN runs on both observations of every stored transition. Samples contain
+    ``PRECOMPUTED_KEY`` and no frozen keys.
 
     :param buffer_size: transitions kept (per all envs).
     :param observation_space: the env's full Dict observation space.
@@ -41,7 +62,9 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     :param n_envs: parallel environments.
     :param optimize_memory_usage: unsupported for Dict observations (as in SB3).
     :param handle_timeout_termination: as in SB3.
-    :param ipnn_weights: IPNN weights of the fallback frozen stage (None: the shipped ones).
+    :param frozen_stage: what reduces raw observations: an object with ``frozen_keys`` and
+        ``frozen_stage(obs)`` (e.g. the policy's :class:`ReqibaExtractor`), or a callable that
+        builds one from ``observation_space`` (e.g. the class ``ReqibaExtractor``).
     """
 
     def __init__(
@@ -53,24 +76,29 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         n_envs: int = 1,
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
-        ipnn_weights: str | None = None,
+        *,
+        frozen_stage: StageOrFactory,
     ) -> None:
-        from reqiba_sb3.policies.extractors import FROZEN_KEYS, PRECOMPUTED_KEY
-
-        missing = [k for k in FROZEN_KEYS if k not in observation_space.spaces]
-        if missing:
-            raise ValueError(f"observation_space lacks the frozen-stage keys {missing}: expected a Reqiba-v0 space")
+        if not isinstance(frozen_stage, FrozenStage):
+            if not callable(frozen_stage):
+                raise ValueError(
+                    f"frozen_stage={frozen_stage!r} is invalid: expected a frozen stage (e.g. a ReqibaExtractor) "
+                    "or a callable building one from the observation space (e.g. ReqibaExtractor)"
+                )
+            with th.random.fork_rng(devices=[]):
+                frozen_stage = frozen_stage(observation_space)
+            if not isinstance(frozen_stage, FrozenStage):
+                raise ValueError(f"frozen_stage built {type(frozen_stage).__name__}, which is not a frozen stage")
+        if not frozen_stage.frozen_keys:
+            raise ValueError(
+                f"frozen_stage {type(frozen_stage).__name__} has no frozen stage (frozen_keys is empty, "
+                "e.g. interference != 'ipnn'): store raw observations in a DictReplayBuffer instead"
+            )
         self.full_observation_space = observation_space
-        self.frozen_keys = tuple(FROZEN_KEYS)
-        self.precomputed_key = PRECOMPUTED_KEY
-        self.ipnn_weights = ipnn_weights
-        n_candidates = observation_space["serving"].shape[0]
-        kept = {k: s for k, s in observation_space.spaces.items() if k not in self.frozen_keys}
-        kept[self.precomputed_key] = spaces.Box(-np.inf, np.inf, shape=(n_candidates,), dtype=np.float32)
-        self._stage: FrozenStage | None = None
+        self.frozen_stage: FrozenStage | None = frozen_stage
         super().__init__(
             buffer_size,
-            spaces.Dict(kept),
+            reduced_space(observation_space, tuple(frozen_stage.frozen_keys)),
             action_space,
             device=device,
             n_envs=n_envs,
@@ -78,32 +106,20 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             handle_timeout_termination=handle_timeout_termination,
         )
 
-    def attach(self, extractor: FrozenStage) -> None:
-        """Use ``extractor.frozen_stage`` to compute the stored features."""
-        self._stage = extractor
-
-    def _frozen_stage(self) -> FrozenStage:
-        if self._stage is None:
-            from reqiba_sb3.policies.extractors import ReqibaExtractor
-
-            self._stage = ReqibaExtractor(self.full_observation_space, ipnn_weights=self.ipnn_weights)
-        return self._stage
+    def set_frozen_stage(self, frozen_stage: FrozenStage) -> None:
+        """Hand the stage again after unpickling (a saved buffer does not keep it; cf. HER's ``set_env``)."""
+        self.frozen_stage = frozen_stage
 
     def reduce(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The stored form of a batch of observations (leading dim = envs)."""
-        out = {k: v for k, v in obs.items() if k not in self.frozen_keys}
-        out[self.precomputed_key] = self._features(obs)
-        return out
-
-    def _features(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        # The extractor memoises its last small batch: a transition's observation is the previous
-        # transition's next observation, and the policy acts on it too, so the IPNN runs once per step.
-        stage = self._frozen_stage()
-        tensors = {k: th.as_tensor(np.asarray(v), dtype=th.float32) for k, v in obs.items()}
-        features = stage.frozen_stage(tensors)
-        if features is None:
-            raise ValueError("the attached features extractor has no frozen stage (interference != 'ipnn')")
-        return features.cpu().numpy().astype(np.float32)
+        """The stored form of a batch of observations (leading dim = envs); reduced ones are kept."""
+        if is_reduced(obs):
+            return obs
+        if self.frozen_stage is None:
+            raise ValueError(
+                "FrozenFeatureReplayBuffer got raw observations but has no frozen stage (an unpickled buffer): "
+                "call set_frozen_stage(policy.frozen_stage) first"
+            )
+        return reduce_observations(self.frozen_stage, obs)
 
     def add(  # type: ignore[override]
         self,
@@ -118,17 +134,123 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
-        arrays = [
-            *self.observations.values(),
-            *self.next_observations.values(),
-            self.actions,
-            self.rewards,
-            self.dones,
-            self.timeouts,
-        ]
-        return sum(a.nbytes for a in arrays) / (self.buffer_size * self.n_envs)
+        return _bytes_per_transition(self)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_stage"] = None  # the extractor belongs to the policy; re-attached after loading
+        state["frozen_stage"] = None  # the stage belongs to the policy: set_frozen_stage after loading
         return state
+
+
+def _bytes_per_transition(buffer: DictReplayBuffer) -> float:
+    arrays = [*buffer.observations.values(), *buffer.next_observations.values()]
+    arrays += [buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
+    return sum(a.nbytes for a in arrays) / (buffer.buffer_size * buffer.n_envs)
+
+
+class TrimmedReplayBuffer(DictReplayBuffer):
+    """``DictReplayBuffer`` that stores only the observation keys the policy reads, and the
+    interferer matrices (F, L, mask) trimmed to the slots in use.
+
+    The interferer matrices are (zeta, xi) with the real entries first in each row and zeros after
+    (the env's padding). The buffer stores each one's first :attr:`width` slots, where ``width``
+    covers the last slot that is nonzero in any observation added so far (rounded up to a multiple
+    of 8; the stores grow when a later observation needs more, and never drop a nonzero entry).
+    Samples hold (B, zeta, width) matrices, width <= xi, equal to the observations' with the all-zero
+    trailing slots cut; :class:`ReqibaExtractor` accepts them and gives the same features. Samples go
+    to torch without a second copy.
+
+    :class:`~reqiba_sb3.DoubleDQN` uses it for the ablations (``interference="none"`` or
+    ``"raw"``), with ``keys`` = the extractor's ``used_keys``.
+
+    :param buffer_size: transitions kept (per all envs).
+    :param observation_space: the env's Dict observation space.
+    :param action_space: action space.
+    :param device: torch device of the samples.
+    :param n_envs: parallel environments.
+    :param optimize_memory_usage: unsupported for Dict observations (as in SB3).
+    :param handle_timeout_termination: as in SB3.
+    :param keys: the observation keys to store (others are dropped); ``None``: all of them.
+    """
+
+    #: The stored width grows in steps of this many slots.
+    WIDTH_STEP = 8
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        keys: Sequence[str] | None = None,
+    ) -> None:
+        if keys is not None:
+            unknown = [k for k in keys if k not in observation_space.spaces]
+            if unknown:
+                raise ValueError(f"keys={list(keys)!r} is invalid: {unknown} not in the observation space")
+            observation_space = spaces.Dict({k: s for k, s in observation_space.spaces.items() if k in keys})
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=optimize_memory_usage,
+            handle_timeout_termination=handle_timeout_termination,
+        )
+        #: The stored interferer keys (trimmed to ``width`` slots).
+        self.trimmed_keys = tuple(k for k in FROZEN_KEYS if k in self.observations)
+        self.width = 0
+        for stored in (self.observations, self.next_observations):
+            for key in self.trimmed_keys:
+                stored[key] = np.zeros((*stored[key].shape[:-1], 0), dtype=stored[key].dtype)
+
+    def _needed_width(self, obs: dict[str, np.ndarray]) -> int:
+        """Slots up to the last nonzero one of the observations' interferer matrices."""
+        width = 0
+        for key in self.trimmed_keys:
+            array = np.asarray(obs[key])
+            used = np.flatnonzero(np.any(array != 0, axis=tuple(range(array.ndim - 1))))
+            if used.size:
+                width = max(width, int(used[-1]) + 1)
+        return width
+
+    def _grow(self, needed: int) -> None:
+        xi = self.observation_space[self.trimmed_keys[0]].shape[-1]
+        width = min(xi, -(-needed // self.WIDTH_STEP) * self.WIDTH_STEP)
+        filled = self.buffer_size if self.full else self.pos
+        for stored in (self.observations, self.next_observations):
+            for key in self.trimmed_keys:
+                old = stored[key]
+                new = np.zeros((*old.shape[:-1], width), dtype=old.dtype)
+                new[:filled, ..., : self.width] = old[:filled]
+                stored[key] = new
+        self.width = width
+
+    def add(  # type: ignore[override]
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        if self.trimmed_keys:
+            needed = max(self._needed_width(obs), self._needed_width(next_obs))
+            if needed > self.width:
+                self._grow(needed)
+            obs = {**obs, **{k: np.asarray(obs[k])[..., : self.width] for k in self.trimmed_keys}}
+            next_obs = {**next_obs, **{k: np.asarray(next_obs[k])[..., : self.width] for k in self.trimmed_keys}}
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def to_torch(self, array: np.ndarray, copy: bool = False) -> th.Tensor:
+        """As SB3's, but without copying by default: every array ``_get_samples`` converts is a fresh gather."""
+        return super().to_torch(array, copy=copy)
+
+    def bytes_per_transition(self) -> float:
+        """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
+        return _bytes_per_transition(self)

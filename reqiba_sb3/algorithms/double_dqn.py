@@ -2,22 +2,32 @@
 
 from __future__ import annotations
 
-import inspect
+import io
+import pathlib
+from collections.abc import Iterable
+from functools import partial
 from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3 import DQN
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
-from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer
+from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
+from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
+from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
+#: Stands for the replay buffer while SB3's _setup_model builds the policy (see DoubleDQN._setup_model).
+_BUFFER_AFTER_POLICY = object()
 
 
 class DoubleDQN(DQN):
@@ -29,14 +39,22 @@ class DoubleDQN(DQN):
     when the buffer provides it (n-step returns), else ``gamma``. ``double_q=False`` gives SB3's
     vanilla max target.
 
-    With the REQIBA policy (the default extractor has a frozen IPNN stage) and no
-    ``replay_buffer_class`` given, transitions are stored in a :class:`FrozenFeatureReplayBuffer`
-    that keeps the frozen stage's output, so the IPNN runs once per transition instead of at every
-    gradient step. Set ``cache_frozen_features=False`` to store the raw observations instead
-    (same training results, much more memory and time).
+    The frozen stage: the policy is built before the replay buffer and says whether its extractor
+    has a frozen stage (``policy.frozen_stage``, the REQIBA policy with ``interference="ipnn"``).
+    If it has one and no ``replay_buffer_class`` is given, transitions are stored in a
+    :class:`FrozenFeatureReplayBuffer` (handed the stage through its keyword arguments), and every
+    observation is reduced once, when it arrives from the env: the policy acts on the reduced form
+    and the buffer stores it, so the IPNN runs once per env step and never on replayed samples.
+    Set ``cache_frozen_features=False`` to store the raw observations instead (same training
+    results to float rounding, much more memory and time: the IPNN then runs in every gradient step).
+    Without a frozen stage (the ablations ``interference="none"`` and ``"raw"``) and no
+    ``replay_buffer_class`` given, transitions go to a :class:`TrimmedReplayBuffer` holding only the
+    keys the extractor reads, sampled without the all-zero interferer slots (the same samples).
 
     Save/load: use ``DoubleDQN.load``; ``stable_baselines3.DQN.load`` on the same file would
-    rebuild a plain DQN, silently dropping the double targets and the episode schedules.
+    rebuild a plain DQN, silently dropping the double targets and the episode schedules. A saved
+    model carries its IPNN (tensors in the state dict, architecture and metadata in
+    ``policy_kwargs``): it loads without the IPNN weights file.
 
     :param policy: policy class or alias ("ReqibaPolicy", or SB3's DQN aliases).
     :param env: environment.
@@ -89,33 +107,97 @@ class DoubleDQN(DQN):
 
     # ------------------------------------------------------------------ setup
     def _setup_model(self) -> None:
-        if self.replay_buffer_class is None and self._policy_has_frozen_stage():
-            self.replay_buffer_class = FrozenFeatureReplayBuffer
+        # SB3 builds the replay buffer before the policy; the frozen stage belongs to the policy, so
+        # the buffer is built here, after it. A placeholder makes SB3 skip its own buffer; SB3 still
+        # picks the default class, and nothing it does before the policy draws random numbers, so
+        # the policy's initial weights are those of plain SB3.
+        chosen_class = self.replay_buffer_class
+        build_buffer = self.replay_buffer is None
+        if build_buffer:
+            self.replay_buffer = _BUFFER_AFTER_POLICY  # type: ignore[assignment]
         super()._setup_model()
-        if isinstance(self.replay_buffer, FrozenFeatureReplayBuffer):
-            self.replay_buffer.attach(self.q_net.features_extractor)
+        stage: FrozenStage | None = getattr(self.policy, "frozen_stage", None)
+        keys: tuple[str, ...] | None = getattr(self.policy, "observation_keys", None)
+        if chosen_class is None and stage is not None and self.cache_frozen_features:
+            self.replay_buffer_class = FrozenFeatureReplayBuffer
+        elif chosen_class is None and stage is None and keys is not None:
+            self.replay_buffer_class = TrimmedReplayBuffer
+        if build_buffer:
+            self.replay_buffer = self._make_replay_buffer(stage, keys)
         self._epsilon = ExponentialEpsilon(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_decay
         )
         if self.exploration_schedule_name == "exponential":
             self.exploration_rate = self._epsilon(self._episodes_finished)
 
-    def _policy_has_frozen_stage(self) -> bool:
-        """Whether the policy's features extractor will be a REQIBA extractor with a frozen IPNN."""
-        from reqiba_sb3.policies.extractors import FROZEN_KEYS, ReqibaExtractor
-
-        spaces_ = getattr(self.observation_space, "spaces", {})
-        if not self.cache_frozen_features or not all(k in spaces_ for k in FROZEN_KEYS):
-            return False
-
-        default = inspect.signature(self.policy_class.__init__).parameters.get("features_extractor_class")
-        extractor_class = self.policy_kwargs.get(
-            "features_extractor_class", default.default if default is not None else None
+    def _make_replay_buffer(self, stage: FrozenStage | None, keys: tuple[str, ...] | None) -> ReplayBuffer:
+        """The replay buffer, built as SB3's ``OffPolicyAlgorithm._setup_model`` builds it, plus the
+        policy's frozen stage (:class:`FrozenFeatureReplayBuffer`) or read keys (:class:`TrimmedReplayBuffer`)."""
+        assert self.replay_buffer_class is not None  # set by SB3's _setup_model
+        kwargs = self.replay_buffer_kwargs.copy()  # a local copy: neither the env nor the stage is saved
+        if issubclass(self.replay_buffer_class, HerReplayBuffer):
+            kwargs["env"] = self.env
+        if issubclass(self.replay_buffer_class, FrozenFeatureReplayBuffer) and "frozen_stage" not in kwargs:
+            if stage is None:
+                raise ValueError(
+                    "replay_buffer_class=FrozenFeatureReplayBuffer needs a policy with a frozen stage "
+                    f"(ReqibaPolicy with interference='ipnn'); {type(self.policy).__name__} has none"
+                )
+            kwargs["frozen_stage"] = stage
+        if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and "keys" not in kwargs:
+            kwargs["keys"] = keys
+        return self.replay_buffer_class(
+            self.buffer_size,
+            self.observation_space,
+            self.action_space,
+            device=self.device,
+            n_envs=self.n_envs,
+            optimize_memory_usage=self.optimize_memory_usage,
+            **kwargs,
         )
-        if not (isinstance(extractor_class, type) and issubclass(extractor_class, ReqibaExtractor)):
-            return False
-        kwargs = self.policy_kwargs.get("features_extractor_kwargs") or {}
-        return kwargs.get("interference", "ipnn") == "ipnn"
+
+    @property
+    def _rollout_stage(self) -> FrozenStage | None:
+        """The stage observations are reduced with as they arrive from the env, if they are (else None).
+
+        They are when the buffer stores reduced observations and no ``VecNormalize`` sits in between
+        (SB3 then stores the un-normalised observations, which the buffer reduces itself).
+        """
+        if not isinstance(self.replay_buffer, FrozenFeatureReplayBuffer) or self._vec_normalize_env is not None:
+            return None
+        return getattr(self.policy, "frozen_stage", None)
+
+    # ------------------------------------------------------------------ rollouts
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
+        result = super()._setup_learn(*args, **kwargs)
+        stage = self._rollout_stage
+        if stage is not None and self._last_obs is not None and not is_reduced(self._last_obs):
+            self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
+        return result
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        # Reduce the new observations once: the policy acts on them at the next step and they are
+        # the next transition's observations. Terminal observations (replacing the reset ones as
+        # next observations of finished episodes) are reduced together.
+        stage = self._rollout_stage
+        if stage is not None and isinstance(new_obs, dict):
+            new_obs = reduce_observations(stage, new_obs)
+            finished = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
+            if finished:
+                ends = [infos[i]["terminal_observation"] for i in finished]
+                terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
+                infos = list(infos)
+                for row, i in enumerate(finished):
+                    infos[i] = {**infos[i], "terminal_observation": {k: v[row] for k, v in terminal.items()}}
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     # ------------------------------------------------------------------ schedules
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
@@ -144,9 +226,15 @@ class DoubleDQN(DQN):
         """TD targets (batch, 1) of a replay batch (Double-DQN unless ``double_q=False``)."""
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         with th.no_grad():
-            next_q_target = self.q_net_target(replay_data.next_observations)
+            if shares_features(self.q_net, self.q_net_target):  # extract the batch's features once
+                features = self.q_net.features(replay_data.next_observations)
+                next_q_target = self.q_net_target.q_values(features)
+                next_q_online = partial(self.q_net.q_values, features)
+            else:
+                next_q_target = self.q_net_target(replay_data.next_observations)
+                next_q_online = partial(self.q_net, replay_data.next_observations)
             if self.double_q:
-                next_actions = self.q_net(replay_data.next_observations).argmax(dim=1, keepdim=True)
+                next_actions = next_q_online().argmax(dim=1, keepdim=True)
                 next_q = th.gather(next_q_target, dim=1, index=next_actions)
             else:
                 next_q = next_q_target.max(dim=1, keepdim=True).values
@@ -171,10 +259,27 @@ class DoubleDQN(DQN):
         self.logger.record("train/loss", np.mean(losses))
 
     # ------------------------------------------------------------------ persistence
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """SB3's ``save``; with the REQIBA policy the saved ``policy_kwargs`` carry the IPNN's record.
+
+        ``features_extractor_kwargs["saved_ipnn"]`` (architecture, metadata, SHA-256 of the tensors;
+        see :meth:`ReqibaPolicy.saved_extractor_kwargs`) lets ``load`` rebuild the IPNN from the
+        zip's state dict, without the weights file the model was trained with.
+        """
+        if isinstance(self.policy, ReqibaPolicy):
+            extractor_kwargs = self.policy.saved_extractor_kwargs()
+            self.policy_kwargs = {**self.policy_kwargs, "features_extractor_kwargs": extractor_kwargs}
+        super().save(path, exclude=exclude, include=include)
+
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         super().load_replay_buffer(path, truncate_last_traj)
         if isinstance(self.replay_buffer, FrozenFeatureReplayBuffer):
-            self.replay_buffer.attach(self.q_net.features_extractor)
+            self.replay_buffer.set_frozen_stage(self.policy.frozen_stage)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_epsilon"]
@@ -183,4 +288,3 @@ class DoubleDQN(DQN):
     def episodes_finished(self) -> int:
         """Episodes finished during training (all envs)."""
         return self._episodes_finished
-

@@ -15,28 +15,46 @@ row, summed, then converted to dBm. The feature vector is, in this order::
 
 Ablations (the paper's Section VI): ``"none"`` drops i_zeta ("DDQN (No Int.)"); ``"raw"`` drops
 i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened, with no IPNN
-("DDQN (With Int.)").
+("DDQN (With Int.)"). Most of those 3 x zeta x xi entries are empty (zero): :meth:`compact_features`
+gives the same vector without the columns that are zero in the whole batch, and the Q-networks of
+:mod:`reqiba_sb3.policies.q_networks` feed only those to their first dense layer.
 
-The IPNN is a frozen stage: :meth:`ReqibaExtractor.frozen_stage` returns i_zeta in dBm for a batch
-of observations, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the IPNN
-(and needs none of the :attr:`ReqibaExtractor.frozen_keys`), with bit-identical features. The
-extractor also accepts an observation space that has :data:`PRECOMPUTED_KEY` instead of the
-interferer matrices (observations that always carry i_zeta).
+The IPNN is a frozen stage (see :mod:`reqiba_sb3.policies.frozen_stage`): :meth:`frozen_stage`
+returns i_zeta in dBm, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the
+IPNN (and needs none of the :attr:`frozen_keys`), with bit-identical features.
+
+A saved policy rebuilds its extractor without the weights file: :attr:`ipnn_record` (architecture,
+metadata and a SHA-256 of the IPNN's tensors, JSON) goes into the saved keyword arguments as
+``saved_ipnn``; the extractor then builds an IPNN of that architecture, the policy's state dict
+fills it, and the digest is checked before the IPNN first runs.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Mapping
 from typing import Any, Literal
 
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+from torch.nn import functional as F
 
+from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN
+from reqiba_sb3.variants import INTERFERENCE_MODES, check_interference
 
-#: Observation key under which a precomputed interference vector i_zeta (dBm, shape (B, zeta)) is used.
-PRECOMPUTED_KEY = "interference_dbm"
+__all__ = [
+    "FROZEN_KEYS",
+    "INTERFERENCE_FLOOR_DBM",
+    "INTERFERENCE_MODES",
+    "PRECOMPUTED_KEY",
+    "ReqibaExtractor",
+    "ipnn_digest",
+]
+
 #: i_zeta value of a row whose interference is below 1e-18 W (in particular an empty row), dBm.
 INTERFERENCE_FLOOR_DBM = -150.0
 #: Log-domain normalisation of powers (dBm): feature = (dBm - POWER_SHIFT_DBM) / POWER_SCALE_DB.
@@ -47,13 +65,7 @@ HEIGHT_SHIFT_M = 150.0
 HEIGHT_SCALE_M = 150.0
 #: Distance normalisation of the "raw" variant: feature = distance_m / DISTANCE_SCALE_M.
 DISTANCE_SCALE_M = 1000.0
-INTERFERENCE_MODES = ("ipnn", "none", "raw")
 
-#: Observation keys read only by the IPNN stage (F, L and the mask).
-FROZEN_KEYS = ("interferer_distance_m", "interferer_los", "interferer_mask")
-_FROZEN_KEYS = FROZEN_KEYS  # older private name, kept for callers
-#: Largest batch whose frozen-stage result is memoised (rollout batches, not replay batches).
-_MEMO_MAX_BATCH = 64
 _BASE_KEYS = ("height_m", "signal_power_dbm", "serving", "final_step")
 
 
@@ -63,19 +75,30 @@ def _log_power_w(power_w: torch.Tensor) -> torch.Tensor:
     return 10.0 * torch.log10(power_w.clamp_min(floor_w)) + 30.0
 
 
-def _same(a: torch.Tensor, b: torch.Tensor) -> bool:
-    return a.shape == b.shape and a.dtype == b.dtype and a.device == b.device and torch.equal(a, b)
+def ipnn_digest(ipnn: nn.Module) -> str:
+    """SHA-256 (hex) of a module's state dict: names, dtypes, shapes and bytes, in name order."""
+    digest = hashlib.sha256()
+    for name, tensor in sorted(ipnn.state_dict().items()):
+        t = tensor.detach().cpu().contiguous()
+        digest.update(f"{name}:{t.dtype}:{tuple(t.shape)};".encode())
+        digest.update(t.numpy().tobytes())
+    return digest.hexdigest()
 
 
 class ReqibaExtractor(BaseFeaturesExtractor):
     """Features extractor of REQIBA and its two ablations.
 
-    :param observation_space: the ``Reqiba-v0`` Dict observation space.
+    :param observation_space: the ``Reqiba-v0`` Dict observation space (or one that also has, or
+        has instead of the interferer matrices, :data:`PRECOMPUTED_KEY`).
     :param interference: ``"ipnn"`` (frozen IPNN -> i_zeta), ``"none"`` (no interference input) or
-        ``"raw"`` (F, L and mask flattened, no IPNN).
+        ``"raw"`` (F, L and mask flattened, no IPNN): one of ``INTERFERENCE_MODES``.
     :param ipnn_weights: path of IPNN weights; ``None`` = the weights shipped with the package.
     :param config: optional ``ReqibaConfig.to_dict()`` of the environment; when given, the IPNN
         weights must have been trained for the same channel (see :meth:`IPNN.load`).
+    :param saved_ipnn: the :attr:`ipnn_record` of a saved policy's extractor. Given, no weights
+        file is read (``ipnn_weights`` and ``config`` are not used): the IPNN is built with the
+        recorded architecture and metadata, and its tensors must then come from the saved policy's
+        state dict (SB3's ``load`` does this); the recorded SHA-256 is checked before it first runs.
     """
 
     def __init__(
@@ -84,9 +107,9 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         interference: Literal["ipnn", "none", "raw"] = "ipnn",
         ipnn_weights: str | None = None,
         config: Mapping[str, Any] | None = None,
+        saved_ipnn: Mapping[str, Any] | None = None,
     ) -> None:
-        if interference not in INTERFERENCE_MODES:
-            raise ValueError(f"interference={interference!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
+        check_interference(interference)
         zeta, xi = _check_space(observation_space, interference)
         dims = {"ipnn": 3 * zeta + 2, "none": 2 * zeta + 2, "raw": 2 * zeta + 2 + 3 * zeta * xi}
         super().__init__(observation_space, features_dim=dims[interference])
@@ -94,17 +117,46 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self.n_candidates = zeta
         self.n_interferers = xi
         self.ipnn: IPNN | None = None
+        #: SHA-256 the IPNN's tensors must have before it runs (rebuilt from ``saved_ipnn``), else None.
+        self._pending_digest: str | None = None
         if interference == "ipnn":
-            self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
-        #: Observation keys read only by the frozen stage (a cache of :meth:`frozen_stage` replaces them).
-        self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if interference == "ipnn" else ()
-        #: Every observation key :meth:`forward` reads when no precomputed i_zeta is given.
-        self.used_keys: tuple[str, ...] = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
-        # The last small batch's frozen-stage inputs and output: during rollouts the same observation
-        # is seen twice (stored as a transition's next observation, then acted on), so the IPNN runs
-        # once per env step. Cleared when weights are loaded.
-        self._memo: tuple[tuple[torch.Tensor, ...], torch.Tensor] | None = None
-        self._register_load_state_dict_pre_hook(self._clear_memo)
+            if saved_ipnn is None:
+                self.ipnn = IPNN.pretrained(ipnn_weights, config=config)
+            else:
+                self.ipnn, self._pending_digest = _ipnn_from_record(saved_ipnn)
+        # the IPNN runs on observations that carry its inputs (a space may hold only its output, i_zeta)
+        self._stage_inputs = self.ipnn is not None and all(k in observation_space.spaces for k in FROZEN_KEYS)
+        #: Observation keys read only by the frozen stage (a reduced observation carries its output instead).
+        self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if self._stage_inputs else ()
+        #: Every observation key :meth:`forward` reads from an observation of ``observation_space``.
+        self.used_keys: tuple[str, ...] = _BASE_KEYS
+        if interference == "raw" or self._stage_inputs:
+            self.used_keys += FROZEN_KEYS
+        elif interference == "ipnn":
+            self.used_keys += (PRECOMPUTED_KEY,)
+
+    @property
+    def has_frozen_stage(self) -> bool:
+        """Whether the features start with the frozen IPNN stage run on the observations' interferer
+        matrices (``interference="ipnn"`` and a space with those matrices).
+
+        The one answer to "may observations carry i_zeta instead of the interferer matrices?":
+        :class:`ReqibaPolicy` and :class:`~reqiba_sb3.DoubleDQN` ask it once the extractor is built.
+        """
+        return self._stage_inputs
+
+    @property
+    def ipnn_record(self) -> dict[str, Any] | None:
+        """What rebuilds this IPNN without its weights file (JSON): ``{"architecture", "metadata", "sha256"}``.
+
+        Pass it back as ``saved_ipnn`` together with a state dict that holds the tensors
+        (:class:`ReqibaPolicy` and :class:`~reqiba_sb3.DoubleDQN` save it with the model).
+        ``None`` without an IPNN.
+        """
+        if self.ipnn is None:
+            return None
+        metadata = json.loads(json.dumps(self.ipnn.metadata, default=str))
+        return {"architecture": self.ipnn.architecture, "metadata": metadata, "sha256": ipnn_digest(self.ipnn)}
 
     def train(self, mode: bool = True) -> ReqibaExtractor:
         """Set training mode; the embedded IPNN always stays in eval mode."""
@@ -117,44 +169,126 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         """i_zeta (dBm, shape (B, zeta)) exactly as :meth:`forward` computes it; ``None`` without an IPNN.
 
         :param observations: a batch with ``height_m`` and the :attr:`frozen_keys`.
+        :raises ValueError: the IPNN was rebuilt from ``saved_ipnn`` but its tensors were never loaded.
         """
         if self.ipnn is None:
             return None
-        inputs = (observations["height_m"], *(observations[k] for k in FROZEN_KEYS))
-        memo = self._memo
-        if memo is not None and all(_same(a, b) for a, b in zip(inputs, memo[0], strict=True)):
-            return memo[1]
+        if self._pending_digest is not None:
+            self._check_loaded()
         with torch.no_grad():
-            height = inputs[0].reshape(-1, 1, 1)
-            result = _log_power_w(self.ipnn.interference_w(*inputs[1:], height))
-        if inputs[0].shape[0] <= _MEMO_MAX_BATCH:
-            self._memo = (tuple(t.clone() for t in inputs), result)
-        return result
+            height = observations["height_m"].reshape(-1, 1, 1)
+            power_w = self.ipnn.interference_w(*(observations[k] for k in FROZEN_KEYS), height)
+            return _log_power_w(power_w)
 
-    def _clear_memo(self, *args: Any, **kwargs: Any) -> None:
-        self._memo = None
+    def _check_loaded(self) -> None:
+        found = ipnn_digest(self.ipnn)
+        if found != self._pending_digest:
+            raise ValueError(
+                f"ReqibaExtractor: the IPNN was rebuilt from saved_ipnn (sha256 {self._pending_digest[:12]}...) "
+                f"but holds other tensors (sha256 {found[:12]}...): saved_ipnn only rebuilds a saved policy, "
+                "whose state dict must then be loaded; to build a new policy pass ipnn_weights instead"
+            )
+        self._pending_digest = None
+
+    def _base_parts(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        height = (observations["height_m"].reshape(-1, 1) - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M
+        rest = [
+            observations["final_step"].reshape(-1, 1),
+            (observations["signal_power_dbm"] - POWER_SHIFT_DBM) / POWER_SCALE_DB,
+            observations["serving"],
+        ]
+        return height, rest
 
     def forward(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Normalised features, shape (B, features_dim)."""
-        height = observations["height_m"].reshape(-1, 1)
-        parts = [(height - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M]
+        height, rest = self._base_parts(observations)
+        parts = [height]
         if self.interference == "ipnn":
             i_dbm = observations.get(PRECOMPUTED_KEY)
             if i_dbm is None:
                 i_dbm = self.frozen_stage(observations)
             parts.append((i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB)
-        parts += [
-            observations["final_step"].reshape(-1, 1),
-            (observations["signal_power_dbm"] - POWER_SHIFT_DBM) / POWER_SCALE_DB,
-            observations["serving"],
-        ]
+        parts += rest
         if self.interference == "raw":
-            parts += [
-                observations["interferer_distance_m"].flatten(1) / DISTANCE_SCALE_M,
-                observations["interferer_los"].flatten(1),
-                observations["interferer_mask"].flatten(1),
-            ]
+            distance, los, mask = (self._full_width(observations[k]) for k in FROZEN_KEYS)
+            parts += [distance.flatten(1) / DISTANCE_SCALE_M, los.flatten(1), mask.flatten(1)]
         return torch.cat(parts, dim=1)
+
+    def _full_width(self, matrix: torch.Tensor) -> torch.Tensor:
+        """A (B, zeta, width) interferer matrix padded with zeros to (B, zeta, xi) (trimmed samples)."""
+        width = matrix.shape[-1]
+        if width > self.n_interferers:
+            raise ValueError(f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}")
+        return matrix if width == self.n_interferers else F.pad(matrix, (0, self.n_interferers - width))
+
+    def compact_features(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The features without the columns that are zero for the whole batch (``"raw"`` only, else None).
+
+        Returns ``(values, columns)``: ``forward(obs)[:, columns] == values`` and every other
+        column of ``forward(obs)`` is exactly 0. The interferer entries of a column (candidate
+        row, interferer slot) are kept, all three (distance, LoS, mask), when any of them is
+        nonzero in any observation of the batch; empty entries (distance, LoS and mask 0) are
+        dropped. With the default scenario about 12% of the entries are real and a replay batch of
+        2048 keeps about a quarter of the 3 x zeta x xi columns. The interferer matrices may be
+        trimmed to their first ``width <= xi`` slots (:class:`~reqiba_sb3.algorithms.TrimmedReplayBuffer`
+        samples them so), the missing slots being 0.
+        """
+        if self.interference != "raw":
+            return None
+        height, rest = self._base_parts(observations)
+        width = observations["interferer_distance_m"].shape[-1]
+        if width > self.n_interferers:
+            raise ValueError(f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}")
+        distance, los, mask = (observations[k].flatten(1) for k in FROZEN_KEYS)
+        used = _nonzero_columns(distance, los, mask)  # in the (zeta, width) grid
+        slots = used // width * self.n_interferers + used % width  # in the full (zeta, xi) grid
+        n_base = 2 * self.n_candidates + 2
+        n_slots = self.n_candidates * self.n_interferers
+        values = torch.cat(
+            [
+                height,
+                *rest,
+                distance.index_select(1, used) / DISTANCE_SCALE_M,
+                los.index_select(1, used),
+                mask.index_select(1, used),
+            ],
+            dim=1,
+        )
+        base = torch.arange(n_base, device=slots.device)
+        columns = torch.cat([base, n_base + slots, n_base + n_slots + slots, n_base + 2 * n_slots + slots])
+        return values, columns
+
+
+def _nonzero_columns(distance: torch.Tensor, los: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Indices of the columns of (B, n) interferer matrices that are nonzero in some row of some matrix.
+
+    A column is dropped only if it is exactly 0 in all three (NaN and infinity count as nonzero).
+    Fast path: the columns where a nonnegative mask is nonzero somewhere (a sum of nonnegative
+    numbers is 0 only if each is), checked to hold every nonzero distance and LoS entry (the env
+    zeroes both on empty entries). Otherwise the sums of absolute values decide.
+    """
+    if bool(mask.min() >= 0):
+        used = mask.sum(dim=0).ne(0)
+        unused = used.logical_not().nonzero().squeeze(1)
+        if not (bool(distance.index_select(1, unused).any()) or bool(los.index_select(1, unused).any())):
+            return used.nonzero().squeeze(1)
+    total = distance.abs().sum(dim=0) + los.abs().sum(dim=0) + mask.abs().sum(dim=0)
+    return total.ne(0).nonzero().squeeze(1)
+
+
+def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
+    """An IPNN of the recorded architecture (tensors still to be loaded) and the digest they must have."""
+    try:
+        architecture = record["architecture"]
+        ipnn = IPNN(architecture["hidden_sizes"], architecture["activations"])
+        digest = str(record["sha256"])
+        ipnn.metadata = dict(record.get("metadata") or {})
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(
+            f"saved_ipnn={record!r} is invalid ({exc!r}): expected the 'architecture', 'metadata' and "
+            "'sha256' of ReqibaExtractor.ipnn_record"
+        ) from None
+    return ipnn.freeze(), digest
 
 
 def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:
