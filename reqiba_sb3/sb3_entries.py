@@ -83,7 +83,7 @@ def allowed_classes() -> dict[str, type]:
     from stable_baselines3.common import buffers, torch_layers
     from stable_baselines3.dqn import policies as dqn_policies
 
-    from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer
+    from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
     from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
     from reqiba_sb3.policies.extractors import ReqibaExtractor
 
@@ -95,6 +95,7 @@ def allowed_classes() -> dict[str, type]:
         buffers.ReplayBuffer,
         buffers.DictReplayBuffer,
         FrozenFeatureReplayBuffer,
+        TrimmedReplayBuffer,
         ReqibaExtractor,
         torch_layers.FlattenExtractor,
         torch_layers.CombinedExtractor,

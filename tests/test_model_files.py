@@ -166,6 +166,17 @@ def test_entries_that_cannot_be_rebuilt_are_refused(trained: DoubleDQN, tmp_path
     assert not marker.exists()
 
 
+@pytest.mark.parametrize("interference", ["none", "raw"])
+def test_ablation_models_load_with_the_safe_loader(interference: str, tmp_path: Path) -> None:
+    """The ablations keep a TrimmedReplayBuffer (its class is named in the file): allowed, same Q-values."""
+    model = make_model(CFG, preset_name="fast", overrides=TINY, seed=0, interference=interference)
+    model.learn(2 * CFG.episode_steps)
+    loaded = load_model(save_model(model, tmp_path / f"{interference}.zip"))
+    obs = observations(CFG)
+    np.testing.assert_array_equal(q_values(loaded, obs), q_values(model, obs))
+    assert loaded.reqiba_interference == interference
+
+
 def test_train_freq_of_an_old_file_is_read_without_unpickling(trained: DoubleDQN, tmp_path: Path) -> None:
     old = tmp_path / "old.zip"
     trained.save(old)  # no reqiba.json: train_freq comes from the pickle's opcodes
