@@ -80,6 +80,43 @@ _DISTANCE_FIELDS = ("area_m", "uav_speed_mps", "step_s", "episode_steps")
 
 
 # ---------------------------------------------------------------------- memory
+# ---------------------------------------------------------------------- replay buffers
+def transition_bytes(stored_space: Any) -> int:
+    """Bytes of one transition of an SB3 replay buffer that stores observations of ``stored_space``:
+    the observation and the next observation, the action (int64), the reward, the done and the
+    timeout flags (float32 each).
+
+    :param stored_space: the space of the stored observations (a ``gymnasium.spaces.Dict`` or Box).
+    """
+    import numpy as np
+
+    parts = stored_space.spaces.values() if hasattr(stored_space, "spaces") else [stored_space]
+    obs = sum(int(np.prod(s.shape)) * np.dtype(s.dtype).itemsize for s in parts)
+    return 2 * obs + 8 + 3 * 4
+
+
+def check_replay_memory(
+    buffer_size: int, per_transition: int, n_envs: int = 1, budget: int = MEMORY_BUDGET_BYTES
+) -> None:
+    """``ValueError`` if the replay buffer would exceed ``budget``.
+
+    :param buffer_size: the ``buffer_size`` hyperparameter (transitions over all envs).
+    :param per_transition: bytes per stored transition (:func:`transition_bytes`).
+    :param n_envs: parallel envs (SB3 keeps ``max(buffer_size // n_envs, 1)`` rows of ``n_envs``).
+    :param budget: bytes allowed (default :data:`MEMORY_BUDGET_BYTES`).
+    """
+    stored = max(buffer_size // n_envs, 1) * n_envs
+    total = stored * per_transition
+    if total > budget:
+        limit = budget // per_transition
+        where = " (reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES)" if budget == MEMORY_BUDGET_BYTES else ""
+        raise ValueError(
+            f"hyperparameter buffer_size={buffer_size} is too large: {stored} transitions of {per_transition} bytes "
+            f"need {total / 2**30:.3g} GiB, above the {budget / 2**30:g} GiB budget{where}: "
+            f"allowed buffer_size <= {limit}"
+        )
+
+
 def bs_count_bound(bs_density_per_km2: float, area_m: float, n_candidates: int) -> float:
     """High quantile of the BS count: ``mean + 6 sqrt(mean) + 6`` with ``mean = lambda * area_km2``
     (above the 1 - 1e-9 quantile of the Poisson law for every mean >= 1), at least zeta."""

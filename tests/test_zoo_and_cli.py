@@ -17,15 +17,15 @@ from reqiba_sb3 import DoubleDQN, ReqibaConfig
 from reqiba_sb3.cli import build_parser
 from reqiba_sb3.cli import main as reqiba_main
 from reqiba_sb3.cli_args import load_config_file, parse_assignments
-from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES, check_replay_memory, transition_bytes
 from reqiba_sb3.envs import ReqibaEnv
 from reqiba_sb3.ipnn.dataset_cli import parse_overrides
 from reqiba_sb3.policies import IPNNWeightsError, default_weights_path
-from reqiba_sb3.policies.extractors import FROZEN_KEYS
+from reqiba_sb3.policies.frozen_stage import reduced_space
 from reqiba_sb3.training import PRESETS, make_model, save_model, train
 from reqiba_sb3.training import cli as training_cli
 from reqiba_sb3.training.cli import load_settings_file, resolve
-from reqiba_sb3.training.hyperparams import NoTrainingWarning, check_replay_memory, transition_bytes
+from reqiba_sb3.training.hyperparams import NoTrainingWarning
 from reqiba_sb3.variants import INTERFERENCE_MODES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -213,7 +213,7 @@ def _allocated_bytes(buffer: object) -> int:
 @pytest.mark.parametrize(("cache", "per_transition"), [(True, 436), (False, 30_356)])
 def test_replay_memory_is_bounded_by_the_per_transition_size(cache: bool, per_transition: int) -> None:
     space = ReqibaEnv(ReqibaConfig()).observation_space
-    estimate = transition_bytes(space, FROZEN_KEYS, 10) if cache else transition_bytes(space)
+    estimate = transition_bytes(reduced_space(space) if cache else space)
     assert estimate == per_transition  # cached frozen stage: i_zeta instead of 3 x 10 x 125 floats, twice
     hyper = {"buffer_size": 1000, "cache_frozen_features": cache}
     model = make_model(ReqibaConfig(episode_steps=20), preset_name="fast", overrides=hyper)

@@ -10,6 +10,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
@@ -21,8 +22,9 @@ from torch.nn import functional as F
 
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
+from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
-from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
+from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations, reduced_space
 from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
@@ -65,6 +67,10 @@ class DoubleDQN(DQN):
     :param target_update_episodes: if set, copy the online net into the target net every that many
         finished episodes (counted over all envs) instead of every ``target_update_interval`` steps.
     :param cache_frozen_features: store the frozen features stage's output in the replay buffer.
+    :param replay_memory_budget: if set (bytes), refuse with a ``ValueError`` a replay buffer whose
+        transitions would need more, before allocating it (``reqiba train`` and
+        :func:`reqiba_sb3.training.make_model` pass :data:`reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`);
+        None: no bound, as in SB3.
     :param kwargs: every other ``stable_baselines3.DQN`` argument.
     """
 
@@ -81,6 +87,7 @@ class DoubleDQN(DQN):
         exploration_decay: float = 0.995,
         target_update_episodes: int | None = None,
         cache_frozen_features: bool = True,
+        replay_memory_budget: int | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -99,6 +106,7 @@ class DoubleDQN(DQN):
         self.exploration_decay = exploration_decay
         self.target_update_episodes = target_update_episodes
         self.cache_frozen_features = cache_frozen_features
+        self.replay_memory_budget = replay_memory_budget
         self._episodes_finished = 0
         self._episodes_at_last_target_update = 0
         super().__init__(policy, env, learning_rate, _init_setup_model=False, **kwargs)
@@ -146,6 +154,9 @@ class DoubleDQN(DQN):
             kwargs["frozen_stage"] = stage
         if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and "keys" not in kwargs:
             kwargs["keys"] = keys
+        if self.replay_memory_budget is not None:
+            per_transition = transition_bytes(self._stored_space(kwargs))
+            check_replay_memory(self.buffer_size, per_transition, self.n_envs, self.replay_memory_budget)
         return self.replay_buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -155,6 +166,17 @@ class DoubleDQN(DQN):
             optimize_memory_usage=self.optimize_memory_usage,
             **kwargs,
         )
+
+    def _stored_space(self, buffer_kwargs: dict[str, Any]) -> spaces.Space:
+        """The space of what the replay buffer about to be built stores per observation (its largest:
+        a :class:`TrimmedReplayBuffer` trims the interferer padding as it fills, up to these widths)."""
+        assert self.replay_buffer_class is not None
+        if issubclass(self.replay_buffer_class, FrozenFeatureReplayBuffer):
+            return reduced_space(self.observation_space)
+        keys = buffer_kwargs.get("keys")
+        if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and keys is not None:
+            return spaces.Dict({k: self.observation_space[k] for k in keys})
+        return self.observation_space
 
     @property
     def _rollout_stage(self) -> FrozenStage | None:

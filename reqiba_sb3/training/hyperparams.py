@@ -1,10 +1,10 @@
 """Checks of the DoubleDQN keyword arguments and policy kwargs before a model is built.
 
 :func:`check_hyperparams` refuses an unknown name (listing the allowed ones) and a value of the
-wrong type or range (naming it and what is allowed); :func:`check_replay_memory` refuses a replay
-buffer larger than the memory budget (:data:`reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`, the
-same 2 GiB as an episode); :func:`warn_if_untrained` warns (:class:`NoTrainingWarning`) when a run
-would end before its first gradient step.
+wrong type or range (naming it and what is allowed); :func:`warn_if_untrained` warns
+(:class:`NoTrainingWarning`) when a run would end before its first gradient step. The replay
+buffer's size is checked by :class:`reqiba_sb3.DoubleDQN`, which decides what the buffer stores
+(:func:`reqiba_sb3.config_bounds.check_replay_memory`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,6 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
-
-from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
 
 #: Keyword arguments that ``make_model``/``train`` set themselves, and where to set them instead.
 RESERVED: dict[str, str] = {
@@ -28,6 +25,7 @@ RESERVED: dict[str, str] = {
     "tensorboard_log": "use --tensorboard-log (train(tensorboard_log=...))",
     "policy_kwargs": "use the settings file's policy_kwargs (train(policy_kwargs=...))",
     "verbose": "train(verbose=...)",
+    "replay_memory_budget": "the replay buffer is bounded by reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES",
 }
 _IGNORED_PARAMETERS = {"self", "kwargs", "_init_setup_model"}
 
@@ -252,41 +250,6 @@ def check_policy_kwargs(policy_kwargs: Mapping[str, Any] | None) -> dict[str, An
         if name in out and not isinstance(out[name], type):
             raise _invalid(f"policy_kwargs {name}", out[name], "a class (from Python)")
     return out
-
-
-# ---------------------------------------------------------------------- memory and budget
-def transition_bytes(observation_space: spaces.Dict, cached_keys: tuple[str, ...] = (), cache_size: int = 0) -> int:
-    """Bytes of one stored transition of SB3's ``DictReplayBuffer``: the observation and the next
-    observation, the action (int64), the reward, the done and the timeout flags (float32 each).
-
-    :param observation_space: the env's observation space.
-    :param cached_keys: observation keys replaced by a cached frozen-stage output.
-    :param cache_size: float32 elements of that output (0 if nothing is cached).
-    """
-    obs = 0
-    for key, space in observation_space.spaces.items():
-        if key not in cached_keys:
-            obs += int(np.prod(space.shape)) * np.dtype(space.dtype).itemsize
-    obs += 4 * cache_size
-    return 2 * obs + 8 + 3 * 4
-
-
-def check_replay_memory(buffer_size: int, per_transition: int, n_envs: int = 1) -> None:
-    """``ValueError`` if the replay buffer would exceed :data:`MEMORY_BUDGET_BYTES`.
-
-    :param buffer_size: the ``buffer_size`` hyperparameter (transitions over all envs).
-    :param per_transition: bytes per stored transition (:func:`transition_bytes`).
-    :param n_envs: parallel envs (SB3 keeps ``max(buffer_size // n_envs, 1)`` rows of ``n_envs``).
-    """
-    stored = max(buffer_size // n_envs, 1) * n_envs
-    total = stored * per_transition
-    if total > MEMORY_BUDGET_BYTES:
-        limit = MEMORY_BUDGET_BYTES // per_transition
-        raise ValueError(
-            f"hyperparameter buffer_size={buffer_size} is too large: {stored} transitions of {per_transition} bytes "
-            f"need {total / 2**30:.3g} GiB, above the {MEMORY_BUDGET_BYTES / 2**30:g} GiB budget "
-            f"(reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES): allowed buffer_size <= {limit}"
-        )
 
 
 def warn_if_untrained(kwargs: Mapping[str, Any], episodes: int, episode_steps: int, n_envs: int) -> bool:

@@ -22,13 +22,12 @@ from stable_baselines3.common.env_util import make_vec_env
 from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.policies.extractors import FROZEN_KEYS, ReqibaExtractor
+from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 from reqiba_sb3.training.hyperparams import (
     check_hyperparams,
     check_policy_kwargs,
-    check_replay_memory,
-    transition_bytes,
     warn_if_untrained,
 )
 from reqiba_sb3.training.presets import preset
@@ -84,24 +83,14 @@ def make_model(
     _, kwargs = preset(preset_name)
     kwargs = check_hyperparams({**kwargs, **(overrides or {})})
     pk = check_policy_kwargs(policy_kwargs)
-    reqiba_extractor = _is_reqiba_extractor(pk)
-    if reqiba_extractor:
+    if _is_reqiba_extractor(pk):
         pk = _reqiba_extractor_kwargs(pk, interference, config)
     env = make_vec_env("reqiba_sb3:Reqiba-v0", n_envs=n_envs, seed=seed, env_kwargs=config.to_dict())
-    # As DoubleDQN decides: the frozen IPNN stage's output is cached in the replay buffer.
-    cached = (
-        reqiba_extractor
-        and interference == "ipnn"
-        and kwargs.get("cache_frozen_features", True)
-        and kwargs.get("replay_buffer_class") is None
-    )
-    per_transition = transition_bytes(
-        env.observation_space, FROZEN_KEYS if cached else (), config.n_candidates if cached else 0
-    )
-    check_replay_memory(kwargs["buffer_size"], per_transition, n_envs)
+    # DoubleDQN decides what its replay buffer stores, and refuses one above the budget before allocating it.
     model = DoubleDQN(
         "ReqibaPolicy",
         env,
+        replay_memory_budget=MEMORY_BUDGET_BYTES,
         policy_kwargs=pk,
         seed=seed,
         tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
