@@ -58,6 +58,25 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8", newline=""))
 
 
+def writable_dir(path: str | os.PathLike[str], what: str) -> Path:
+    """Create the directory ``path`` (and its parents) if needed, or raise naming ``what`` (e.g. a
+    command-line flag) when it cannot be written: checked before a long run, not after it.
+
+    :param path: the directory.
+    :param what: how the user gave it, for the message (e.g. ``"--out-dir"``).
+    """
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"{what} {out} is a file: allowed a directory (it is created if missing)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OSError(f"{what} {out}: cannot create the directory: {err.strerror or err}") from None
+    if not os.access(out, os.W_OK):
+        raise PermissionError(f"{what} {out}: the directory is not writable")
+    return out
+
+
 def remove_stale_temporaries(directory: str | os.PathLike[str], recursive: bool = True) -> list[Path]:
     """Remove the temporary files of :func:`atomic_path` in ``directory`` whose writing process no longer
     runs, i.e. those a killed run left behind.

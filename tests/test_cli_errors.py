@@ -123,7 +123,35 @@ def test_output_that_cannot_be_written_is_refused_before_training(
     blocker = tmp_path / "file"
     blocker.write_text("")
     line = one_error_line(capsys, ["train", "--episodes", "1", "--output", str(blocker / "m.zip")])
-    assert f"cannot create the directory {blocker}" in line
+    assert f"its directory {blocker} is a file" in line
+
+
+def test_evaluate_and_demo_refuse_an_unwritable_out_dir_before_running(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for command in (["evaluate", "--schemes", "closest", "--episodes", "1"], ["demo", "--episodes", "1"]):
+        line = one_error_line(capsys, [*command, "--out-dir", str(blocker)])
+        assert f"--out-dir {blocker} is a file: allowed a directory" in line
+    assert "[1/4]" not in capsys.readouterr().out  # nothing ran
+    line = one_error_line(capsys, ["demo", "--episodes", "0"])
+    assert "--episodes=0 is invalid" in line
+
+
+def test_pickled_dataset_files_are_refused_without_a_hint_to_unpickle(tmp_path: Path) -> None:
+    import numpy as np
+
+    from reqiba_sb3.baselines.prior.dataset import PriorDataset
+    from reqiba_sb3.ipnn.dataset import load_dataset
+
+    bad = tmp_path / "pickled.npz"
+    np.savez(bad, metadata=np.array([{"format": "x"}], dtype=object), features=np.array([object()]))
+    with pytest.raises(ValueError, match="holds pickled objects, which are never loaded") as ipnn_err:
+        load_dataset(bad)
+    with pytest.raises(ValueError, match="holds pickled objects, which are never loaded") as prior_err:
+        PriorDataset.load(bad)
+    assert "allow_pickle" not in str(ipnn_err.value) + str(prior_err.value)
 
 
 def test_too_short_a_run_warns_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,4 +1,5 @@
-"""Double DQN (van Hasselt et al. 2016) for SB3, with the paper's exploration and target schedule."""
+"""Double DQN (van Hasselt et al. 2016) for SB3, with the exploration and target schedules of the
+paper authors' published code (per-episode epsilon decay, target update every k episodes)."""
 
 from __future__ import annotations
 
@@ -34,7 +35,13 @@ _BUFFER_AFTER_POLICY = object()
 
 class DoubleDQN(DQN):
     """DQN with Double-DQN targets, an optional per-episode exponential epsilon decay and an
-    optional target update every k episodes (paper Algorithm 1, Table II).
+    optional target update every k episodes.
+
+    Whose choices: the decay factor 0.995 and the final epsilon 0.001 are the paper's (Table II), but
+    its Algorithm 1 decays epsilon at every step and copies the target net after every episode; the
+    per-episode decay and the 5-episode target update are the authors' published code's. The
+    Double-DQN roles are van Hasselt's (the paper's Algorithm 1 has the target net pick the next
+    action and the online net score it).
 
     Targets: ``r + discount * (1 - done) * Q_target(s', argmax_a Q_online(s', a))`` (the online net
     selects the next action, the target net scores it); ``discount`` is ``replay_data.discounts``

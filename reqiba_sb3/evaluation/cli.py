@@ -14,6 +14,7 @@ from pathlib import Path
 from reqiba_sb3.baselines import BASELINES
 from reqiba_sb3.cli_args import add_config_arguments, config_values
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
+from reqiba_sb3.files import writable_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.evaluation.schemes import make_schemes
 
     values = config_values(args)
+    writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it
     if args.episodes < 1:
         raise ValueError(f"--episodes={args.episodes} is invalid: expected an integer >= 1")
     if args.seed < 0:

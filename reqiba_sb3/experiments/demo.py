@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.files import atomic_write
+from reqiba_sb3.files import atomic_write, writable_dir
 from reqiba_sb3.training.presets import PRESETS
 from reqiba_sb3.variants import learned_label
 
@@ -53,7 +53,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.eval_episodes < 1:
         raise ValueError(f"--eval-episodes={args.eval_episodes} is invalid: allowed >= 1")
+    if args.episodes is not None and args.episodes < 1:
+        raise ValueError(f"--episodes={args.episodes} is invalid: allowed >= 1 (or leave it out: the preset's)")
     out = Path(args.out_dir)
+    writable_dir(out, "--out-dir")
     config = ReqibaConfig.paper()
     predicted = config.replace(candidate_rule=PREDICTED)
     start = time.perf_counter()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -91,7 +90,7 @@ class SweepSettings:
         if bad or len(set(schemes)) != len(schemes):
             raise ValueError(f"schemes={list(schemes)!r} is invalid: allowed distinct names of {list(BASELINES)}")
         object.__setattr__(self, "schemes", schemes)
-        object.__setattr__(self, "overrides", _checked_overrides(self.overrides))
+        object.__setattr__(self, "overrides", _checked_overrides(self.preset, self.overrides))
         if self.prior_weights is not None:
             object.__setattr__(self, "prior_weights", str(self.prior_weights))
 
@@ -146,19 +145,15 @@ def _checked_learned(
     return tuple(pairs)
 
 
-def _checked_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """DoubleDQN keyword arguments (names checked against DoubleDQN/DQN; values must be JSON scalars)."""
-    from stable_baselines3 import DQN
+def _checked_overrides(preset_name: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """DoubleDQN keyword arguments, checked as ``reqiba train`` checks them (names and values, with the
+    preset's), before any point runs; the values must also be JSON scalars (they are hashed into points)."""
+    from reqiba_sb3.training.hyperparams import check_hyperparams
+    from reqiba_sb3.training.presets import preset
 
-    from reqiba_sb3.algorithms import DoubleDQN
-
-    allowed = set(inspect.signature(DoubleDQN.__init__).parameters) | set(inspect.signature(DQN.__init__).parameters)
-    allowed -= {"self", "policy", "env", "kwargs", "_init_setup_model", "seed", "tensorboard_log", "verbose"}
     out = dict(overrides or {})
-    bad = sorted(set(out) - allowed)
-    if bad:
-        raise ValueError(f"overrides has unknown DoubleDQN argument(s) {bad}: allowed {sorted(allowed)}")
     for k, v in out.items():
         if not isinstance(v, bool | int | float | str | type(None)):
             raise ValueError(f"overrides[{k!r}]={v!r} is invalid: allowed a number, string, bool or None")
+    check_hyperparams({**preset(preset_name)[1], **out})
     return out

@@ -374,6 +374,11 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
     except KeyError as exc:
         raise ValueError(f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version") from None
     except Exception as exc:  # zipfile / numpy format errors
+        if "allow_pickle" in str(exc):  # numpy's hint would be to unpickle: never
+            raise ValueError(
+                f"IPNN dataset file '{path}' holds pickled objects, which are never loaded: allowed a file "
+                "written by `reqiba ipnn-dataset`"
+            ) from None
         raise ValueError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
         raise ValueError(

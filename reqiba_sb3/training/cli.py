@@ -26,6 +26,7 @@ import numpy as np
 
 from reqiba_sb3.cli_args import add_field_arguments, field_values, parse_assignments
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.files import writable_dir
 from reqiba_sb3.training.presets import PRESETS
 from reqiba_sb3.variants import INTERFERENCE_MODES, learned_label
 from reqiba_sb3.yaml_loader import read_mapping_file
@@ -137,13 +138,7 @@ def check_output(path: str | os.PathLike[str]) -> None:
     out = Path(path)
     if out.is_dir():
         raise IsADirectoryError(f"--output {out} is a directory: give the model file's path, e.g. {out / 'model.zip'}")
-    parent = out.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OSError(f"--output {out}: cannot create the directory {parent}: {err.strerror or err}") from None
-    if not os.access(parent, os.W_OK):
-        raise PermissionError(f"--output {out}: the directory {parent} is not writable")
+    writable_dir(out.parent, f"--output {out}: its directory")
 
 
 def run(args: argparse.Namespace) -> int:

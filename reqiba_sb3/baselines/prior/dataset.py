@@ -66,6 +66,11 @@ class PriorDataset:
         except KeyError as err:
             raise ValueError(f"{p} is not a prior dataset: missing array {err}") from None
         except (OSError, ValueError) as err:
+            if "allow_pickle" in str(err):  # numpy's hint would be to unpickle: never
+                raise ValueError(
+                    f"{p} holds pickled objects, which are never loaded: allowed a prior dataset written by "
+                    "`reqiba prior-train`"
+                ) from None
             raise ValueError(f"{p} is not a readable .npz prior dataset: {err}") from None
         n = arrays["labels"].shape[0]
         if any(a.shape[0] != n for a in arrays.values()):
