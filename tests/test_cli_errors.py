@@ -147,9 +147,9 @@ def test_pickled_dataset_files_are_refused_without_a_hint_to_unpickle(tmp_path: 
 
     bad = tmp_path / "pickled.npz"
     np.savez(bad, metadata=np.array([{"format": "x"}], dtype=object), features=np.array([object()]))
-    with pytest.raises(ValueError, match="holds pickled objects, which are never loaded") as ipnn_err:
+    with pytest.raises(ValueError, match=r"not a file of plain arrays \(pickled data is never loaded\)") as ipnn_err:
         load_dataset(bad)
-    with pytest.raises(ValueError, match="holds pickled objects, which are never loaded") as prior_err:
+    with pytest.raises(ValueError, match=r"not a file of plain arrays \(pickled data is never loaded\)") as prior_err:
         PriorDataset.load(bad)
     assert "allow_pickle" not in str(ipnn_err.value) + str(prior_err.value)
 

@@ -189,7 +189,7 @@ def test_bad_inputs(tmp_path, kwargs, match) -> None:
         ({"interference": ("ipnn", "cnn")}, r"interference=\['ipnn', 'cnn'\] is invalid"),
         ({"schemes": ("closest", "oracle")}, r"schemes=\['closest', 'oracle'\] is invalid"),
         ({"seeds": (0, 0)}, r"seeds=\[0, 0\] is invalid"),
-        ({"overrides": {"batchsize": 16}}, r"unknown DoubleDQN argument\(s\) \['batchsize'\]"),
+        ({"overrides": {"batchsize": 16}}, r"unknown DoubleDQN hyperparameter\(s\) \['batchsize'\]"),
         ({"eval_episodes": -1}, r"eval_episodes=-1 is invalid"),
     ],
 )

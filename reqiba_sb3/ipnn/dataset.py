@@ -376,8 +376,8 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
     except Exception as exc:  # zipfile / numpy format errors
         if "allow_pickle" in str(exc):  # numpy's hint would be to unpickle: never
             raise ValueError(
-                f"IPNN dataset file '{path}' holds pickled objects, which are never loaded: allowed a file "
-                "written by `reqiba ipnn-dataset`"
+                f"IPNN dataset file '{path}' is unreadable: not a file of plain arrays (pickled data is never "
+                "loaded): allowed a file written by `reqiba ipnn-dataset`"
             ) from None
         raise ValueError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:

@@ -68,8 +68,8 @@ class PriorDataset:
         except (OSError, ValueError) as err:
             if "allow_pickle" in str(err):  # numpy's hint would be to unpickle: never
                 raise ValueError(
-                    f"{p} holds pickled objects, which are never loaded: allowed a prior dataset written by "
-                    "`reqiba prior-train`"
+                    f"{p} is not a readable .npz prior dataset: not a file of plain arrays (pickled data is "
+                    "never loaded): allowed a prior dataset written by `reqiba prior-train`"
                 ) from None
             raise ValueError(f"{p} is not a readable .npz prior dataset: {err}") from None
         n = arrays["labels"].shape[0]
