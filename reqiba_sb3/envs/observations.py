@@ -35,6 +35,18 @@ BATCH_KEYS = (
     "interferer_mask",
     "final_step",
 )
+#: Keys of one observation, in the order the env returns them (its docstring's table; the Dict space sorts them).
+OBSERVATION_KEYS = (
+    "height_m",
+    "signal_power_dbm",
+    "serving",
+    "candidate_distance_m",
+    "candidate_los",
+    "interferer_distance_m",
+    "interferer_los",
+    "interferer_mask",
+    "final_step",
+)
 #: Keys of the ``(T, zeta)`` per-candidate arrays reported in ``info`` (float64).
 INFO_KEYS = ("candidate_sinr", "candidate_distance_m", "candidate_omni_sinr")
 
@@ -131,7 +143,7 @@ class EpisodeObservations:
             self._put_serving_last(t, serving_bs, ids, obs, info)
         obs["serving"] = (ids == serving_bs).astype(np.float32)
         info["candidate_bs"] = ids
-        return StepCandidates(ids, obs, info)
+        return StepCandidates(ids, {k: obs[k] for k in OBSERVATION_KEYS}, info)
 
     def _put_serving_last(
         self, t: int, bs: int, ids: np.ndarray, obs: dict[str, np.ndarray], info: dict[str, np.ndarray]
