@@ -137,20 +137,20 @@ def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dic
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(13, 4.5), dpi=110)
+    fig = Figure(figsize=(15, 5.5), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
-    ax1, ax2, ax3 = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.2, 1, 1]})
+    ax1, ax2, ax3 = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.3, 1, 0.7]})
     first = next(iter(episodes.values()))
     window = max(1, min(50, len(first) // 5))
     for label, eps in episodes.items():
         thr = np.array([e["throughput"] for e in eps])
-        ax1.plot(np.arange(window, len(eps) + 1), _rolling(thr, window), label=f"{label} (training, online)")
+        ax1.plot(np.arange(window, len(eps) + 1), _rolling(thr, window), label=label)
     closest = np.array([e["closest_throughput"] for e in first])
     ax1.plot(np.arange(window, len(first) + 1), _rolling(closest, window), label="closest BS, same episodes")
     ax1.set_xlabel("episode")
     ax1.set_ylabel(f"episode throughput (bit/s/Hz), mean of {window}")
-    ax1.legend(loc="lower right")
-    ax1.set_title("Training")
+    ax1.legend(loc="lower right", fontsize=8)
+    ax1.set_title("Training (online, exploring)")
     labels = [str(r["scheme"]) for r in rows]
     ypos = np.arange(len(labels))
     ax2.barh(ypos, [r["throughput_ratio_of_means"] for r in rows], color="tab:blue")
