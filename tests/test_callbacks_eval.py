@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob
 import os
 import pathlib
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -66,24 +67,7 @@ class Probe(BaseCallback):
         return True
 
 
-def tiny_dqn(env: Any, tensorboard_log: str | None) -> DQN:
-    return DQN(
-        "MultiInputPolicy",
-        env,
-        learning_starts=10,
-        buffer_size=400,
-        batch_size=16,
-        train_freq=2,
-        learning_rate=1e-2,
-        target_update_interval=20,
-        policy_kwargs={"net_arch": [32]},
-        tensorboard_log=tensorboard_log,
-        seed=0,
-        verbose=0,
-    )
-
-
-def test_eval_deterministic_logged_and_best_model_kept(tmp_path: Any) -> None:
+def test_eval_deterministic_logged_and_best_model_kept(tmp_path: Any, tiny_dqn: Callable[..., DQN]) -> None:
     probe = Probe()
     best_dir, log_dir = tmp_path / "best", tmp_path / "evals"
     callback = ReqibaEvalCallback(
@@ -96,7 +80,7 @@ def test_eval_deterministic_logged_and_best_model_kept(tmp_path: Any) -> None:
         verbose=0,
     )
     train_env = DummyVecEnv([lambda: gym.make("Reqiba-v0", **ENV_KWARGS)])
-    model = tiny_dqn(train_env, str(tmp_path / "tb"))
+    model = tiny_dqn(train_env, str(tmp_path / "tb"), train_freq=2, learning_rate=1e-2)
     model.learn(total_timesteps=6 * T, callback=[ReqibaMetricsCallback(eval_charts=True), callback])
     assert [p["step"] for p in probe.log] == [T * k for k in range(1, 7)]
 
@@ -146,8 +130,8 @@ def test_eval_deterministic_logged_and_best_model_kept(tmp_path: Any) -> None:
     assert leftovers == []
 
 
-def test_other_seeds_give_other_numbers() -> None:
-    model = tiny_dqn(gym.make("Reqiba-v0", **ENV_KWARGS), None)
+def test_other_seeds_give_other_numbers(tiny_dqn: Callable[..., DQN]) -> None:
+    model = tiny_dqn(gym.make("Reqiba-v0", **ENV_KWARGS), None, train_freq=2, learning_rate=1e-2)
     a = ReqibaEvalCallback(eval_seeds=SEEDS, env_kwargs=ENV_KWARGS, verbose=0)
     b = ReqibaEvalCallback(eval_seeds=[21, 22, 23], env_kwargs=ENV_KWARGS, verbose=0)
     for cb in (a, b):

@@ -6,6 +6,7 @@ import csv
 import glob
 import math
 import os
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -94,22 +95,6 @@ def make_recorded_env() -> gym.Env:
     return Monitor(EpisodeRecorder(gym.make("Reqiba-v0", **ENV_KWARGS)))
 
 
-def tiny_dqn(env: Any, tensorboard_log: str | None, seed: int = 0) -> DQN:
-    return DQN(
-        "MultiInputPolicy",
-        env,
-        learning_starts=10,
-        buffer_size=400,
-        batch_size=16,
-        train_freq=4,
-        target_update_interval=20,
-        policy_kwargs={"net_arch": [32]},
-        tensorboard_log=tensorboard_log,
-        seed=seed,
-        verbose=0,
-    )
-
-
 def read_run(root: str) -> EventAccumulator:
     (run,) = glob.glob(os.path.join(root, "*_1"))
     acc = EventAccumulator(run, size_guidance={"scalars": 0, "tensors": 0})
@@ -173,7 +158,9 @@ def layout_proto_to_dict(layout: layout_pb2.Layout) -> dict[str, dict[str, list[
 
 
 @pytest.mark.parametrize("vec_cls", [DummyVecEnv, SubprocVecEnv])
-def test_two_envs_every_episode_logged_once_with_env_values(tmp_path: Any, vec_cls: type) -> None:
+def test_two_envs_every_episode_logged_once_with_env_values(
+    tmp_path: Any, vec_cls: type, tiny_dqn: Callable[..., DQN]
+) -> None:
     n_envs, window = 2, 3
     venv = vec_cls([make_recorded_env for _ in range(n_envs)])
     try:
@@ -190,7 +177,7 @@ def test_two_envs_every_episode_logged_once_with_env_values(tmp_path: Any, vec_c
     assert callback.rolling_means["throughput"] == pytest.approx(np.mean([s["throughput"] for s in last]))
 
 
-def test_dashboard_layout_in_run_names_existing_tags(tmp_path: Any) -> None:
+def test_dashboard_layout_in_run_names_existing_tags(tmp_path: Any, tiny_dqn: Callable[..., DQN]) -> None:
     venv = DummyVecEnv([make_recorded_env])
     model = tiny_dqn(venv, str(tmp_path))
     model.learn(total_timesteps=T * 4, callback=ReqibaMetricsCallback(rolling_window=5), log_interval=1)
@@ -212,7 +199,7 @@ def test_dashboard_layout_in_run_names_existing_tags(tmp_path: Any) -> None:
     assert missing_tags({"X": {"c": ["Multiline", ["reqiba/through$"]]}}, scalars) == ["reqiba/through$"]
 
 
-def test_layout_follows_algorithm() -> None:
+def test_layout_follows_algorithm(tiny_dqn: Callable[..., DQN]) -> None:
     env = gym.make("Reqiba-v0", **ENV_KWARGS)
     ppo = PPO("MultiInputPolicy", env, n_steps=T, batch_size=T, device="cpu")
     dqn = tiny_dqn(env, None)
@@ -227,7 +214,7 @@ def test_layout_follows_algorithm() -> None:
         train_tag("reward")
 
 
-def test_without_tensorboard_records_through_logger(tmp_path: Any) -> None:
+def test_without_tensorboard_records_through_logger(tmp_path: Any, tiny_dqn: Callable[..., DQN]) -> None:
     """CSV-only logger: at each dump the last episode's values and the rolling means are in the row."""
     venv = DummyVecEnv([make_recorded_env])
     model = tiny_dqn(venv, None)
@@ -247,7 +234,7 @@ def test_without_tensorboard_records_through_logger(tmp_path: Any) -> None:
         assert float(row[EPISODES_TAG]) == n + 1
 
 
-def test_truncated_episode_is_skipped_and_bad_summary_rejected(tmp_path: Any) -> None:
+def test_truncated_episode_is_skipped_and_bad_summary_rejected(tmp_path: Any, tiny_dqn: Callable[..., DQN]) -> None:
     env = gym.make("Reqiba-v0", **ENV_KWARGS)
     model = tiny_dqn(env, None)
     model.set_logger(configure(str(tmp_path), ["csv"]))

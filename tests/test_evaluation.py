@@ -4,12 +4,14 @@ statistics, determinism, confidence intervals, aggregation and the trained-model
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
-from reqiba_sb3 import ReqibaConfig
+from reqiba_sb3 import DoubleDQN, ReqibaConfig
 from reqiba_sb3.baselines import Closest, Episode, PolicyScheme, make_baseline, make_env, rollout_slots
 from reqiba_sb3.envs import Scenario
 from reqiba_sb3.evaluation import (
@@ -214,16 +216,9 @@ def test_policy_rollout_is_checked_against_the_env() -> None:
             "throughput"])
 
 
-def test_trained_model_scheme(tmp_path) -> None:
-    import importlib.util
-
+def test_trained_model_scheme(tmp_path, untrained_dqn: Callable[[gym.Env], DoubleDQN]) -> None:
     cfg = SMALL.replace(n_interferers=8)
-    if importlib.util.find_spec("reqiba_sb3.algorithms") is not None:
-        from reqiba_sb3 import DoubleDQN as Algo
-    else:
-        from stable_baselines3 import DQN as Algo
-    model = Algo("MultiInputPolicy", make_env(cfg), learning_starts=10**6, buffer_size=64, seed=0,
-                 policy_kwargs={"net_arch": [16]})
+    model = untrained_dqn(make_env(cfg))
     path = tmp_path / "tiny.zip"
     model.save(path)
     scheme = ModelScheme.from_file(path)

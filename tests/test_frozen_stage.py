@@ -4,6 +4,7 @@ DoubleDQN hands it to the buffer and reduces each observation once; stock SB3 DQ
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -19,12 +20,6 @@ from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer
 from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor, ReqibaPolicy, reduce_observations
 from reqiba_sb3.policies.frozen_stage import is_reduced, reduced_space
-
-SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2000, "train_freq": 1, "gradient_steps": 1}
-
-
-def make_env() -> gym.Env:
-    return gym.make("Reqiba-v0", episode_steps=20)
 
 
 class DelegatingExtractor(BaseFeaturesExtractor):
@@ -54,8 +49,10 @@ def count_ipnn_runs(extractor: ReqibaExtractor) -> list[int]:
 
 
 @pytest.mark.parametrize(("interference", "has_stage"), [("ipnn", True), ("none", False), ("raw", False)])
-def test_the_policy_asks_its_built_extractor(interference: str, has_stage: bool) -> None:
-    env = make_env()
+def test_the_policy_asks_its_built_extractor(
+    interference: str, has_stage: bool, make_small_env: Callable[[], gym.Env]
+) -> None:
+    env = make_small_env()
     policy = ReqibaPolicy(
         env.observation_space,
         env.action_space,
@@ -68,42 +65,53 @@ def test_the_policy_asks_its_built_extractor(interference: str, has_stage: bool)
         assert (PRECOMPUTED_KEY in space.spaces) is has_stage
 
 
-def test_a_duck_typed_extractor_gets_the_cache_and_a_plain_one_does_not() -> None:
+def test_a_duck_typed_extractor_gets_the_cache_and_a_plain_one_does_not(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
     duck = DoubleDQN(
-        "ReqibaPolicy", make_env(), policy_kwargs={"features_extractor_class": DelegatingExtractor}, **SMALL
+        "ReqibaPolicy",
+        make_small_env(),
+        policy_kwargs={"features_extractor_class": DelegatingExtractor},
+        **small_dqn_kwargs,
     )
     assert isinstance(duck.replay_buffer, FrozenFeatureReplayBuffer)
     assert duck.replay_buffer.frozen_stage is duck.policy.frozen_stage is duck.q_net.features_extractor
     duck.learn(60)
     assert is_reduced(duck._last_obs)
-    plain = DoubleDQN("MultiInputPolicy", make_env(), policy_kwargs={"features_extractor_class": ReqibaExtractor})
+    plain = DoubleDQN("MultiInputPolicy", make_small_env(), policy_kwargs={"features_extractor_class": ReqibaExtractor})
     assert type(plain.replay_buffer) is DictReplayBuffer  # SB3's own policy exposes no frozen stage
 
 
-def test_double_dqn_hands_the_stage_without_saving_it() -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+def test_double_dqn_hands_the_stage_without_saving_it(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), **small_dqn_kwargs)
     assert model.replay_buffer.frozen_stage is model.policy.frozen_stage
     assert "frozen_stage" not in model.replay_buffer_kwargs  # a local copy, as SB3 does with HER's env
 
 
-def test_ipnn_runs_once_per_env_step_and_never_on_replayed_samples() -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), seed=0, **SMALL)
+def test_ipnn_runs_once_per_env_step_and_never_on_replayed_samples(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=0, **small_dqn_kwargs)
     model.exploration_initial_eps = model.exploration_final_eps = 0.0  # act greedily: the policy runs every step
     model._setup_model()
     online = count_ipnn_runs(model.q_net.features_extractor)
     target = count_ipnn_runs(model.q_net_target.features_extractor)
     model.learn(100)
-    assert model._n_updates == 100 - SMALL["learning_starts"]
+    assert model._n_updates == 100 - small_dqn_kwargs["learning_starts"]
     # the first observation, one new observation per step, one terminal observation per episode (5)
     assert online[0] == 1 + 100 + 5
     assert target[0] == 0
 
 
-def test_cached_and_raw_buffers_hold_the_same_transitions_with_several_envs() -> None:
+def test_cached_and_raw_buffers_hold_the_same_transitions_with_several_envs(
+    small_env_kwargs: dict[str, Any], small_dqn_kwargs: dict[str, int]
+) -> None:
     models = []
     for cache in (True, False):
-        env = make_vec_env("reqiba_sb3:Reqiba-v0", n_envs=2, seed=5, env_kwargs={"episode_steps": 20})
-        kwargs = {**SMALL, "learning_starts": 1000}  # no training: the same actions in both
+        env = make_vec_env("reqiba_sb3:Reqiba-v0", n_envs=2, seed=5, env_kwargs=small_env_kwargs)
+        kwargs = {**small_dqn_kwargs, "learning_starts": 1000}  # no training: the same actions in both
         model = DoubleDQN("ReqibaPolicy", env, seed=5, cache_frozen_features=cache, **kwargs)
         model.learn(45 * 2)  # 45 steps of each env, two episode ends
         models.append(model)
@@ -134,8 +142,8 @@ class RefusingStage:
         raise AssertionError("reduced observations must not be reduced again")
 
 
-def test_reduced_observations_are_stored_as_given() -> None:
-    env = make_env()
+def test_reduced_observations_are_stored_as_given(make_small_env: Callable[[], gym.Env]) -> None:
+    env = make_small_env()
     buffer = FrozenFeatureReplayBuffer(10, env.observation_space, env.action_space, frozen_stage=RefusingStage())
     obs, _ = env.reset(seed=0)
     reduced = {k: v[None] for k, v in obs.items() if k not in FROZEN_KEYS}
@@ -145,8 +153,8 @@ def test_reduced_observations_are_stored_as_given() -> None:
     assert set(buffer.observations) == set(reduced_space(env.observation_space).spaces) == set(reduced)
 
 
-def test_buffer_needs_a_frozen_stage() -> None:
-    env = make_env()
+def test_buffer_needs_a_frozen_stage(make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]) -> None:
+    env = make_small_env()
     args = (10, env.observation_space, env.action_space)
     with pytest.raises(TypeError, match="frozen_stage"):
         FrozenFeatureReplayBuffer(*args)  # type: ignore[call-arg]
@@ -157,15 +165,15 @@ def test_buffer_needs_a_frozen_stage() -> None:
     with pytest.raises(ValueError, match="needs a policy with a frozen stage"):
         DoubleDQN(
             "ReqibaPolicy",
-            make_env(),
+            make_small_env(),
             replay_buffer_class=FrozenFeatureReplayBuffer,
             policy_kwargs={"features_extractor_kwargs": {"interference": "none"}},
-            **SMALL,
+            **small_dqn_kwargs,
         )
 
 
-def test_a_stage_factory_leaves_torch_rng_alone() -> None:
-    env = make_env()
+def test_a_stage_factory_leaves_torch_rng_alone(make_small_env: Callable[[], gym.Env]) -> None:
+    env = make_small_env()
     th.manual_seed(0)
     before = th.random.get_rng_state()
     buffer = FrozenFeatureReplayBuffer(10, env.observation_space, env.action_space, frozen_stage=ReqibaExtractor)
@@ -173,9 +181,11 @@ def test_a_stage_factory_leaves_torch_rng_alone() -> None:
     assert th.equal(th.random.get_rng_state(), before)
 
 
-def test_stock_dqn_with_the_buffer_trains_like_stock_dqn_without_it() -> None:
+def test_stock_dqn_with_the_buffer_trains_like_stock_dqn_without_it(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
     def run(**kwargs: Any) -> DQN:
-        model = DQN(ReqibaPolicy, make_env(), seed=3, **SMALL, **kwargs)
+        model = DQN(ReqibaPolicy, make_small_env(), seed=3, **small_dqn_kwargs, **kwargs)
         initial = [p.detach().clone() for p in model.q_net.parameters()]
         model.learn(120)
         return model, initial
@@ -191,17 +201,19 @@ def test_stock_dqn_with_the_buffer_trains_like_stock_dqn_without_it() -> None:
         th.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
 
 
-def test_a_saved_replay_buffer_is_handed_the_stage_again(tmp_path) -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), seed=0, **SMALL)
+def test_a_saved_replay_buffer_is_handed_the_stage_again(
+    tmp_path, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=0, **small_dqn_kwargs)
     model.learn(50)
     model.save_replay_buffer(tmp_path / "buffer.pkl")
-    other = DoubleDQN("ReqibaPolicy", make_env(), seed=1, **SMALL)
+    other = DoubleDQN("ReqibaPolicy", make_small_env(), seed=1, **small_dqn_kwargs)
     other.load_replay_buffer(tmp_path / "buffer.pkl")
     assert other.replay_buffer.frozen_stage is other.policy.frozen_stage
     np.testing.assert_array_equal(
         other.replay_buffer.observations[PRECOMPUTED_KEY][:50], model.replay_buffer.observations[PRECOMPUTED_KEY][:50]
     )
-    obs, _ = make_env().reset(seed=2)
+    obs, _ = make_small_env().reset(seed=2)
     raw = {k: v[None] for k, v in obs.items()}
     np.testing.assert_array_equal(
         other.replay_buffer.reduce(raw)[PRECOMPUTED_KEY],
@@ -222,12 +234,14 @@ class Reduced(gym.ObservationWrapper):
         return {k: v[0] for k, v in reduced.items()}
 
 
-def test_an_extractor_fed_reduced_observations_has_no_stage_to_run() -> None:
-    env = Reduced(make_env())
+def test_an_extractor_fed_reduced_observations_has_no_stage_to_run(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    env = Reduced(make_small_env())
     extractor = ReqibaExtractor(env.observation_space)
     assert extractor.ipnn is not None and not extractor.has_frozen_stage and extractor.frozen_keys == ()
     assert PRECOMPUTED_KEY in extractor.used_keys and not set(FROZEN_KEYS) & set(extractor.used_keys)
-    model = DoubleDQN("ReqibaPolicy", env, **SMALL)
+    model = DoubleDQN("ReqibaPolicy", env, **small_dqn_kwargs)
     assert model.policy.frozen_stage is None and not isinstance(model.replay_buffer, FrozenFeatureReplayBuffer)
     assert set(model.replay_buffer.observations) == set(extractor.used_keys)
     model.learn(60)

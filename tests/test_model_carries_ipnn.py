@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 import zipfile
+from collections.abc import Callable
 
 import gymnasium as gym
 import pytest
@@ -14,14 +15,9 @@ from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.policies import ReqibaExtractor, ReqibaPolicy, default_weights_path
 from reqiba_sb3.policies.extractors import ipnn_digest
 
-SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2000, "train_freq": 1, "gradient_steps": 1}
 
-
-def make_env() -> gym.Env:
-    return gym.make("Reqiba-v0", episode_steps=20)
-
-
-def q_values(model: DoubleDQN, seeds: range) -> list[th.Tensor]:
+def q_values(model: DoubleDQN, seeds: range, make_env: Callable[[], gym.Env]) -> list[th.Tensor]:
+    """The online Q-values of ``model`` on the first observation of each seed's episode of ``make_env()``."""
     env = make_env()
     out = []
     for seed in seeds:
@@ -32,11 +28,11 @@ def q_values(model: DoubleDQN, seeds: range) -> list[th.Tensor]:
 
 
 @pytest.fixture
-def trained(tmp_path) -> tuple[DoubleDQN, str]:
+def trained(tmp_path, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]) -> tuple[DoubleDQN, str]:
     weights = tmp_path / "custom_ipnn.safetensors"
     shutil.copy(default_weights_path(), weights)
     kwargs = {"features_extractor_kwargs": {"ipnn_weights": str(weights)}}
-    model = DoubleDQN("ReqibaPolicy", make_env(), seed=0, policy_kwargs=kwargs, **SMALL)
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=0, policy_kwargs=kwargs, **small_dqn_kwargs)
     # make this IPNN unlike the shipped one, so that a load falling back to the shipped file would show
     for net in (model.q_net, model.q_net_target):
         with th.no_grad():
@@ -48,18 +44,21 @@ def trained(tmp_path) -> tuple[DoubleDQN, str]:
     return model, str(path)
 
 
-def test_a_saved_model_loads_and_predicts_the_same_without_its_weights_file(trained) -> None:
+def test_a_saved_model_loads_and_predicts_the_same_without_its_weights_file(
+    trained, make_small_env: Callable[[], gym.Env]
+) -> None:
     model, path = trained
-    loaded = DoubleDQN.load(path, env=make_env())
+    loaded = DoubleDQN.load(path, env=make_small_env())
     ipnn, loaded_ipnn = model.q_net.features_extractor.ipnn, loaded.q_net.features_extractor.ipnn
     assert ipnn_digest(loaded_ipnn) == ipnn_digest(ipnn)
-    shipped = ReqibaExtractor(make_env().observation_space).ipnn
+    shipped = ReqibaExtractor(make_small_env().observation_space).ipnn
     assert ipnn_digest(loaded_ipnn) != ipnn_digest(shipped)
     assert loaded_ipnn.metadata == json.loads(json.dumps(ipnn.metadata))
     assert not loaded_ipnn.training and not any(p.requires_grad for p in loaded_ipnn.parameters())
-    for a, b in zip(q_values(model, range(100, 106)), q_values(loaded, range(100, 106)), strict=True):
+    seeds = range(100, 106)
+    for a, b in zip(q_values(model, seeds, make_small_env), q_values(loaded, seeds, make_small_env), strict=True):
         th.testing.assert_close(a, b, rtol=0, atol=0)
-    env = make_env()
+    env = make_small_env()
     for seed in range(200, 205):
         obs, _ = env.reset(seed=seed)
         assert model.predict(obs, deterministic=True)[0] == loaded.predict(obs, deterministic=True)[0]
@@ -78,19 +77,21 @@ def test_the_record_is_plain_json_in_the_zip(trained) -> None:
     assert record["architecture"] == model.q_net.features_extractor.ipnn.architecture
 
 
-def test_a_record_without_its_state_dict_is_refused(trained) -> None:
+def test_a_record_without_its_state_dict_is_refused(
+    trained, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
     _, path = trained
-    loaded = DoubleDQN.load(path, env=make_env())
-    fresh = DoubleDQN("ReqibaPolicy", make_env(), policy_kwargs=loaded.policy_kwargs, **SMALL)
-    obs, _ = make_env().reset(seed=0)
+    loaded = DoubleDQN.load(path, env=make_small_env())
+    fresh = DoubleDQN("ReqibaPolicy", make_small_env(), policy_kwargs=loaded.policy_kwargs, **small_dqn_kwargs)
+    obs, _ = make_small_env().reset(seed=0)
     with pytest.raises(ValueError, match="rebuilt from saved_ipnn .* holds other tensors"):
         fresh.predict(obs, deterministic=True)
 
 
-def test_a_saved_policy_loads_without_its_weights_file(tmp_path) -> None:
+def test_a_saved_policy_loads_without_its_weights_file(tmp_path, make_small_env: Callable[[], gym.Env]) -> None:
     weights = tmp_path / "w.safetensors"
     shutil.copy(default_weights_path(), weights)
-    env = make_env()
+    env = make_small_env()
     policy = ReqibaPolicy(
         env.observation_space,
         env.action_space,
@@ -107,6 +108,6 @@ def test_a_saved_policy_loads_without_its_weights_file(tmp_path) -> None:
 
 
 @pytest.mark.parametrize("record", [{}, {"architecture": {"hidden_sizes": [10]}, "sha256": "x"}, {"sha256": "x"}])
-def test_an_invalid_record_is_refused(record: dict) -> None:
+def test_an_invalid_record_is_refused(record: dict, make_small_env: Callable[[], gym.Env]) -> None:
     with pytest.raises(ValueError, match="saved_ipnn="):
-        ReqibaExtractor(make_env().observation_space, saved_ipnn=record)
+        ReqibaExtractor(make_small_env().observation_space, saved_ipnn=record)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import cloudpickle
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -274,7 +275,9 @@ def test_conflicting_scenario_is_refused_naming_the_fields(trained: DoubleDQN, t
     assert list(result.values("m50", "throughput")) == list(direct.values("m50", "throughput"))
 
 
-def test_models_of_different_or_unknown_scenarios(trained: DoubleDQN, tmp_path: Path) -> None:
+def test_models_of_different_or_unknown_scenarios(
+    trained: DoubleDQN, tmp_path: Path, untrained_dqn: Callable[[gym.Env], DoubleDQN]
+) -> None:
     a = ModelScheme.from_file(save_model(trained, tmp_path / "a.zip"))
     trained.reqiba_config = CFG.replace(beamwidth_deg=60.0).to_dict()
     try:
@@ -285,8 +288,7 @@ def test_models_of_different_or_unknown_scenarios(trained: DoubleDQN, tmp_path: 
         evaluation_config([a, b])
     assert evaluation_config([a, b], CFG, allow_config_change=True) == CFG
     # A file saved by plain model.save of a model without a scenario: loads, but cannot be checked.
-    plain = DoubleDQN("MultiInputPolicy", make_env(CFG), learning_starts=10**6, buffer_size=64, seed=0,
-                      policy_kwargs={"net_arch": [16]})
+    plain = untrained_dqn(make_env(CFG))
     plain.save(tmp_path / "plain.zip")
     unknown = ModelScheme.from_file(tmp_path / "plain.zip")
     assert unknown.config is None and read_model_info(tmp_path / "plain.zip").origin == "none"

@@ -3,6 +3,8 @@ feature columns only; its replay buffer stores the read keys and samples trimmed
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -15,15 +17,12 @@ from reqiba_sb3.algorithms import TrimmedReplayBuffer
 from reqiba_sb3.policies import FROZEN_KEYS, ReqibaExtractor, ReqibaPolicy
 from reqiba_sb3.policies.q_networks import first_layer_on_columns, shares_features
 
-SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2000, "train_freq": 1, "gradient_steps": 1}
 RAW = {"features_extractor_kwargs": {"interference": "raw"}}
 
 
-def make_env() -> gym.Env:
-    return gym.make("Reqiba-v0", episode_steps=20)
-
-
-def observations(n: int, seed: int = 0) -> dict[str, np.ndarray]:
+def observations(make_env: Callable[[], gym.Env], n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """The first ``n`` observations of ``make_env()`` reset with ``seed`` (episodes chained), under uniformly
+    random actions drawn from ``seed``, stacked per key."""
     env = make_env()
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
@@ -40,9 +39,9 @@ def tensors(batch: dict[str, np.ndarray]) -> dict[str, th.Tensor]:
     return {k: th.as_tensor(v) for k, v in batch.items()}
 
 
-def test_compact_features_are_the_nonzero_columns_exactly() -> None:
-    extractor = ReqibaExtractor(make_env().observation_space, interference="raw")
-    batch = observations(64)
+def test_compact_features_are_the_nonzero_columns_exactly(make_small_env: Callable[[], gym.Env]) -> None:
+    extractor = ReqibaExtractor(make_small_env().observation_space, interference="raw")
+    batch = observations(make_small_env, 64)
     # an input that breaks the env's convention (LoS and a negative distance on an empty entry) is still exact
     odd = {k: v[:2].copy() for k, v in batch.items()}
     odd["interferer_los"][0, 3, 120] = 1.0
@@ -62,9 +61,9 @@ def test_compact_features_are_the_nonzero_columns_exactly() -> None:
     assert 22 + 9 * 125 + 124 in odd_columns  # the negative distance of (row 9, slot 124)
 
 
-def test_trimmed_interferer_matrices_give_the_same_features() -> None:
-    extractor = ReqibaExtractor(make_env().observation_space, interference="raw")
-    obs = tensors(observations(32))
+def test_trimmed_interferer_matrices_give_the_same_features(make_small_env: Callable[[], gym.Env]) -> None:
+    extractor = ReqibaExtractor(make_small_env().observation_space, interference="raw")
+    obs = tensors(observations(make_small_env, 32))
     used = max(int(np.flatnonzero(obs[k].numpy().any(axis=(0, 1)))[-1]) for k in FROZEN_KEYS) + 1
     trimmed = {k: v[..., :used] if k in FROZEN_KEYS else v for k, v in obs.items()}
     assert used < 125
@@ -76,14 +75,14 @@ def test_trimmed_interferer_matrices_give_the_same_features() -> None:
 
 
 @pytest.mark.parametrize("dueling", [True, False])
-def test_the_first_layer_on_columns_is_the_dense_layer(dueling: bool) -> None:
-    env = make_env()
+def test_the_first_layer_on_columns_is_the_dense_layer(dueling: bool, make_small_env: Callable[[], gym.Env]) -> None:
+    env = make_small_env()
     th.manual_seed(0)
     policy = ReqibaPolicy(env.observation_space, env.action_space, lambda _: 1e-3, dueling=dueling, **RAW)
     net = policy.q_net
     first = net.first_mlp[0]
     assert isinstance(first, th.nn.Linear) and first.in_features == 2 * 10 + 2 + 3 * 10 * 125
-    obs = tensors(observations(256))
+    obs = tensors(observations(make_small_env, 256))
     preprocessed = preprocess_obs(obs, net.observation_space)
     assert isinstance(net.features(obs), tuple)  # the compact path is the one used
 
@@ -105,13 +104,15 @@ def test_the_first_layer_on_columns_is_the_dense_layer(dueling: bool) -> None:
     th.testing.assert_close(first_layer_on_columns(first, values, columns), first(net.features_extractor(preprocessed)))
 
 
-def test_the_target_shares_the_ablations_features_only() -> None:
+def test_the_target_shares_the_ablations_features_only(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
     for interference, shared in (("raw", True), ("none", True), ("ipnn", False)):
         kwargs = {"features_extractor_kwargs": {"interference": interference}}
-        model = DoubleDQN("ReqibaPolicy", make_env(), policy_kwargs=kwargs, **SMALL)
+        model = DoubleDQN("ReqibaPolicy", make_small_env(), policy_kwargs=kwargs, **small_dqn_kwargs)
         assert shares_features(model.q_net, model.q_net_target) is shared
     # the shared path gives exactly the targets of two separate forward passes
-    raw_model = DoubleDQN("ReqibaPolicy", make_env(), policy_kwargs=RAW, seed=1, **SMALL)
+    raw_model = DoubleDQN("ReqibaPolicy", make_small_env(), policy_kwargs=RAW, seed=1, **small_dqn_kwargs)
     raw_model.learn(60)
     batch = raw_model.replay_buffer.sample(64)
     with th.no_grad():
@@ -130,12 +131,12 @@ def fill(buffer: DictReplayBuffer, batch: dict[str, np.ndarray]) -> None:
         buffer.add(obs, nxt, np.array([i % 10]), np.array([float(i)]), np.array([i % 20 == 19]), [{}])
 
 
-def test_trimmed_buffer_samples_the_stored_observations() -> None:
-    env = make_env()
+def test_trimmed_buffer_samples_the_stored_observations(make_small_env: Callable[[], gym.Env]) -> None:
+    env = make_small_env()
     keys = ReqibaExtractor(env.observation_space, interference="raw").used_keys
     trimmed = TrimmedReplayBuffer(200, env.observation_space, env.action_space, keys=keys)
     plain = DictReplayBuffer(200, env.observation_space, env.action_space)
-    batch = observations(100)
+    batch = observations(make_small_env, 100)
     fill(trimmed, batch)
     fill(plain, batch)
     used = max(int(np.flatnonzero(batch[k].any(axis=(0, 1)))[-1]) for k in FROZEN_KEYS) + 1
@@ -165,12 +166,19 @@ def test_trimmed_buffer_samples_the_stored_observations() -> None:
 
 
 @pytest.mark.parametrize("interference", ["none", "raw"])
-def test_the_ablations_train_exactly_as_with_sb3s_buffer(interference: str) -> None:
+def test_the_ablations_train_exactly_as_with_sb3s_buffer(
+    interference: str, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
     kwargs = {"features_extractor_kwargs": {"interference": interference}}
     models = []
     for buffer_class in (None, DictReplayBuffer):  # each built and trained in turn: the global RNGs are seeded
         model = DoubleDQN(
-            "ReqibaPolicy", make_env(), seed=2, policy_kwargs=kwargs, replay_buffer_class=buffer_class, **SMALL
+            "ReqibaPolicy",
+            make_small_env(),
+            seed=2,
+            policy_kwargs=kwargs,
+            replay_buffer_class=buffer_class,
+            **small_dqn_kwargs,
         )
         model.learn(100)
         models.append(model)

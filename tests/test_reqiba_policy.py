@@ -3,6 +3,8 @@ save/load round trip, plain SB3 DQN compatibility."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -15,39 +17,38 @@ from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.extractors import PRECOMPUTED_KEY, ReqibaExtractor
 
-ENV_KWARGS = {"episode_steps": 20}
-SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2000, "train_freq": 1, "gradient_steps": 1}
-
-
-def make_env() -> gym.Env:
-    return gym.make("Reqiba-v0", **ENV_KWARGS)
-
 
 def ipnn_state(model) -> dict[str, th.Tensor]:
     ipnn = model.q_net.features_extractor.ipnn
     return {k: v.clone() for k, v in ipnn.state_dict().items()}
 
 
-def test_default_uses_the_frozen_feature_cache_and_small_transitions() -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+def test_default_uses_the_frozen_feature_cache_and_small_transitions(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), **small_dqn_kwargs)
     buffer = model.replay_buffer
     assert isinstance(buffer, FrozenFeatureReplayBuffer)
     assert PRECOMPUTED_KEY in buffer.observations and "interferer_distance_m" not in buffer.observations
     assert buffer.bytes_per_transition() < 1024
-    raw = DoubleDQN("ReqibaPolicy", make_env(), cache_frozen_features=False, **SMALL).replay_buffer
+    raw = DoubleDQN("ReqibaPolicy", make_small_env(), cache_frozen_features=False, **small_dqn_kwargs).replay_buffer
     assert type(raw) is DictReplayBuffer and "interferer_distance_m" in raw.observations
 
 
-def test_optimizer_holds_only_trainable_parameters() -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
+def test_optimizer_holds_only_trainable_parameters(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), **small_dqn_kwargs)
     in_optimizer = {id(p) for group in model.policy.optimizer.param_groups for p in group["params"]}
     ipnn_params = {id(p) for p in model.q_net.features_extractor.ipnn.parameters()}
     assert ipnn_params and not (in_optimizer & ipnn_params)
     assert in_optimizer == {id(p) for p in model.q_net.parameters() if p.requires_grad}
 
 
-def test_ipnn_frozen_through_training_and_save_load(tmp_path) -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), seed=0, **SMALL)
+def test_ipnn_frozen_through_training_and_save_load(
+    tmp_path, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=0, **small_dqn_kwargs)
     before = ipnn_state(model)
     head_before = [p.clone() for p in model.q_net.parameters() if p.requires_grad]
     model.learn(200)
@@ -63,14 +64,14 @@ def test_ipnn_frozen_through_training_and_save_load(tmp_path) -> None:
 
     path = tmp_path / "model.zip"
     model.save(path)
-    loaded = DoubleDQN.load(path, env=make_env())
+    loaded = DoubleDQN.load(path, env=make_small_env())
     assert isinstance(loaded.policy, ReqibaPolicy)
     assert loaded.double_q and loaded.replay_buffer_class is FrozenFeatureReplayBuffer
     for p in loaded.q_net.features_extractor.ipnn.parameters():
         assert not p.requires_grad
     for key, value in ipnn_state(loaded).items():
         assert th.equal(value, before[key])
-    env = make_env()
+    env = make_small_env()
     obs, _ = env.reset(seed=123)
     q1 = model.q_net(model.policy.obs_to_tensor(obs)[0])
     q2 = loaded.q_net(loaded.policy.obs_to_tensor(obs)[0])
@@ -82,24 +83,28 @@ def test_ipnn_frozen_through_training_and_save_load(tmp_path) -> None:
         assert a1 == a2
 
 
-def test_cached_and_raw_buffers_train_the_same() -> None:
+def test_cached_and_raw_buffers_train_the_same(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
     models = []
     for cache in (True, False):
-        model = DoubleDQN("ReqibaPolicy", make_env(), seed=3, cache_frozen_features=cache, **SMALL)
+        model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=3, cache_frozen_features=cache, **small_dqn_kwargs)
         model.learn(160)
         models.append(model)
     cached, raw = models
     for a, b in zip(cached.q_net.parameters(), raw.q_net.parameters(), strict=True):
         th.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
-    env = make_env()
+    env = make_small_env()
     for seed in range(10):
         obs, _ = env.reset(seed=500 + seed)
         assert cached.predict(obs, deterministic=True)[0] == raw.predict(obs, deterministic=True)[0]
 
 
-def test_precomputed_key_gives_the_same_q_values() -> None:
-    model = DoubleDQN("ReqibaPolicy", make_env(), **SMALL)
-    env = make_env()
+def test_precomputed_key_gives_the_same_q_values(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DoubleDQN("ReqibaPolicy", make_small_env(), **small_dqn_kwargs)
+    env = make_small_env()
     obs, _ = env.reset(seed=9)
     tensors, _ = model.policy.obs_to_tensor(obs)
     extractor = model.q_net.features_extractor
@@ -109,9 +114,14 @@ def test_precomputed_key_gives_the_same_q_values() -> None:
 
 
 @pytest.mark.parametrize("variant", ["none", "raw"])
-def test_ablation_variants_store_raw_observations(variant: str) -> None:
+def test_ablation_variants_store_raw_observations(
+    variant: str, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
     model = DoubleDQN(
-        "ReqibaPolicy", make_env(), policy_kwargs={"features_extractor_kwargs": {"interference": variant}}, **SMALL
+        "ReqibaPolicy",
+        make_small_env(),
+        policy_kwargs={"features_extractor_kwargs": {"interference": variant}},
+        **small_dqn_kwargs,
     )
     # raw observations (no frozen stage), only the keys the extractor reads, the padding trimmed
     assert isinstance(model.replay_buffer, TrimmedReplayBuffer)
@@ -120,24 +130,28 @@ def test_ablation_variants_store_raw_observations(variant: str) -> None:
     model.learn(60)
 
 
-def test_plain_sb3_dqn_accepts_the_policy_class() -> None:
-    model = DQN(ReqibaPolicy, make_env(), seed=0, **SMALL)
+def test_plain_sb3_dqn_accepts_the_policy_class(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    model = DQN(ReqibaPolicy, make_small_env(), seed=0, **small_dqn_kwargs)
     model.learn(60)
-    obs, _ = make_env().reset(seed=0)
+    obs, _ = make_small_env().reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert 0 <= int(action) < 10
 
 
-def test_buffer_rejects_a_foreign_space() -> None:
-    stage = ReqibaExtractor(make_env().observation_space)
+def test_buffer_rejects_a_foreign_space(make_small_env: Callable[[], gym.Env]) -> None:
+    stage = ReqibaExtractor(make_small_env().observation_space)
     space = gym.spaces.Dict({"x": gym.spaces.Box(0, 1, (3,))})
     with pytest.raises(ValueError, match="lacks the frozen-stage keys"):
         FrozenFeatureReplayBuffer(10, space, gym.spaces.Discrete(2), frozen_stage=stage)
 
 
-def test_buffer_stores_the_frozen_stage_of_every_observation() -> None:
-    env = make_env()
-    extractor = DoubleDQN("ReqibaPolicy", env, **SMALL).q_net.features_extractor
+def test_buffer_stores_the_frozen_stage_of_every_observation(
+    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+) -> None:
+    env = make_small_env()
+    extractor = DoubleDQN("ReqibaPolicy", env, **small_dqn_kwargs).q_net.features_extractor
     buffer = FrozenFeatureReplayBuffer(100, env.observation_space, env.action_space, frozen_stage=extractor)
     raw_obs, raw_next = [], []
     rng = np.random.default_rng(0)
