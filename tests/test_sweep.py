@@ -73,7 +73,22 @@ def test_tiny_sweep_outputs(tiny_sweep) -> None:
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     md = (out / "height.md").read_text()
     assert "IPNN+DDQN" in md and "| Optimum" in md and "held-out" in md
+    assert "Budget: preset fast, 6 training episodes per point (online: the last 4), held-out: 3 episodes, 1 seed" in md
     assert not [p for p in out.rglob(".*")]  # no temporary files left behind
+
+
+def test_held_out_plots_and_other_references_are_written_beside(tiny_sweep) -> None:
+    out, _, _ = tiny_sweep
+    settings = tiny_settings()
+    held = run_sweeps(["height"], values={"height": [50, 150]}, settings=settings, out_dir=out, workers=1,
+                      plot_protocol="heldout", log=lambda _: None)
+    assert not held.ran and held.results[0].paths["throughput_png"] == out / "height_heldout_throughput.png"
+    prior = run_sweeps(["height"], values={"height": [50, 150]}, settings=settings, out_dir=out, workers=1,
+                       reference="omni_sinr", plot=False, log=lambda _: None)
+    assert not prior.ran and prior.results[0].paths["csv"] == out / "height_vs_omni_sinr.csv"
+    rows = read_csv(out / "height_vs_omni_sinr.csv")
+    assert {float(r["throughput_ratio_of_means"]) for r in rows if r["scheme"] == "omni_sinr"} == {1.0}
+    assert (out / "height.csv").is_file() and (out / "height_throughput.png").is_file()  # the closest-BS ones stay
 
 
 def test_learned_rows_are_the_last_k_training_episodes(tiny_sweep) -> None:

@@ -72,8 +72,11 @@ def plot_sweep(
     protocol: str = "online",
     schemes: Sequence[str] | None = None,
     dpi: int = 120,
+    stem: str | None = None,
+    budget: str | None = None,
 ) -> dict[str, Path]:
-    """Write ``<sweep>_throughput.png`` and ``<sweep>_handovers.png``.
+    """Write ``<stem>_throughput.png`` and ``<stem>_handovers.png`` (``<stem>_heldout_...`` for the
+    held-out protocol).
 
     :param definition: the sweep (axis label, name).
     :param rows: the sweep's :data:`~reqiba_sb3.experiments.aggregation.SWEEP_COLUMNS` rows.
@@ -83,6 +86,8 @@ def plot_sweep(
     :param protocol: "online" (training episodes, the paper's) or "heldout".
     :param schemes: schemes to draw, in legend order (default :data:`DEFAULT_PLOT_SCHEMES` that have rows).
     :param dpi: resolution (dots per inch).
+    :param stem: file stem (default: the sweep's name).
+    :param budget: the training/evaluation budget, added to the titles.
     :return: {"throughput_png": path, "handovers_png": path}.
     """
     if metric not in NORMALISED_METRICS:
@@ -112,12 +117,16 @@ def plot_sweep(
         ),
         ("handovers_png", "handover_rate_per_min_mean", "handover rate (1/min)", "handover_rate_per_min_ci95", False),
     )
+    prefix = (stem or definition.name) + ("" if protocol == "online" else f"_{protocol}")
+    title = f"{definition.name} sweep (paper {definition.figures.split(' (')[0]}), {where}"
+    if budget:
+        title += f"\n{budget}"
     paths = {}
     for kind, col, ylabel, err_col, reference_line in specs:
-        fig = _figure(definition, mine, names, col, err_col, ylabel, where, reference_line)
+        fig = _figure(definition, mine, names, col, err_col, ylabel, title, reference_line)
         suffix = "throughput" if kind == "throughput_png" else "handovers"
         paths[kind] = atomic_write(
-            out / f"{definition.name}_{suffix}.png", lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi)
+            out / f"{prefix}_{suffix}.png", lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi)
         )
     return paths
 
@@ -129,12 +138,12 @@ def _figure(
     column: str,
     err_column: str | None,
     ylabel: str,
-    where: str,
+    title: str,
     reference_line: bool,
 ) -> Any:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.5, 4.6), layout="constrained")
+    fig = Figure(figsize=(8.0, 4.8), layout="constrained")
     ax = fig.add_subplot()
     for scheme in names:
         pts = sorted((float(r["value"]), r) for r in rows if r["scheme"] == scheme)
@@ -153,7 +162,7 @@ def _figure(
         ax.axhline(1.0, color="lightgray", linewidth=0.8, zorder=0)
     ax.set_xlabel(definition.label)
     ax.set_ylabel(ylabel)
-    ax.set_title(f"{definition.name} sweep (paper {definition.figures.split(' (')[0]}), {where}", fontsize=10)
+    fig.suptitle(title, fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     return fig

@@ -104,6 +104,16 @@ class SweepSettings:
         """The held-out reset seeds."""
         return range(self.eval_seed, self.eval_seed + self.eval_episodes)
 
+    def budget_text(self) -> str:
+        """One line for tables and plot titles, e.g. ``preset fast, 500 training episodes per point (online: the
+        last 375), held-out: 100 episodes, 1 seed``."""
+        seeds = len(self.seeds)
+        held = f"held-out: {self.eval_episodes} episodes" if self.eval_episodes else "no held-out episodes"
+        return (
+            f"preset {self.preset}, {self.episodes} training episodes per point (online: the last {self.last_k}), "
+            f"{held}, {seeds} seed{'s' if seeds > 1 else ''}"
+        )
+
     @property
     def online_episodes(self) -> range:
         """Indices of the training episodes the online protocol averages over (the last ``last_k``)."""

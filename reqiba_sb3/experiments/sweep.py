@@ -207,7 +207,16 @@ def run_sweeps(
                 rows.append({"sweep": d.name, "parameter": d.field, "value": v, **row})
         results.append(
             write_sweep_outputs(
-                d, [v for v, _ in plan[d.name]], rows, out_dir, plot_metric, plot_protocol, plot_schemes, plot
+                d,
+                [v for v, _ in plan[d.name]],
+                rows,
+                out_dir,
+                plot_metric,
+                plot_protocol,
+                plot_schemes,
+                plot,
+                reference=reference,
+                budget=settings.budget_text(),
             )
         )
     return RunReport(results, ran, sorted(n for n in finished if n not in ran))
@@ -222,21 +231,41 @@ def write_sweep_outputs(
     protocol: str = "online",
     schemes: Sequence[str] | None = None,
     plot: bool = True,
+    *,
+    reference: str = "closest",
+    budget: str | None = None,
 ) -> SweepResult:
-    """Write ``<sweep>.csv``, ``<sweep>.md`` and (if ``plot``) ``<sweep>_throughput.png`` and
-    ``<sweep>_handovers.png`` into ``out_dir``."""
+    """Write ``<stem>.csv``, ``<stem>.md`` and (if ``plot``) ``<stem>[_heldout]_throughput.png`` and
+    ``<stem>[_heldout]_handovers.png`` into ``out_dir``; the stem is the sweep's name, or
+    ``<sweep>_vs_<reference>`` for another reference than closest BS (e.g. the prior solution of
+    Figs. 3-4), so that both live side by side.
+
+    :param budget: the training/evaluation budget, printed in the Markdown header and the plot titles.
+    """
     out = Path(out_dir)
-    paths = {"csv": write_csv_atomic(out / f"{definition.name}.csv", rows, SWEEP_COLUMNS)}
+    stem = output_stem(definition.name, reference)
+    paths = {"csv": write_csv_atomic(out / f"{stem}.csv", rows, SWEEP_COLUMNS)}
     text = [f"# Sweep {definition.name}: {definition.label} ({definition.figures})\n"]
+    if budget:
+        text.append(f"Budget: {budget}.\n")
     for prot in PROTOCOLS:
         if any(r["protocol"] == prot for r in rows):
             text.append(sweep_markdown(definition, values, rows, prot, metric))
-    paths["markdown"] = write_text_atomic(out / f"{definition.name}.md", "\n".join(text))
+    paths["markdown"] = write_text_atomic(out / f"{stem}.md", "\n".join(text))
     if plot:
         from reqiba_sb3.experiments.plots import plot_sweep
 
-        paths.update(plot_sweep(definition, rows, out, metric=metric, protocol=protocol, schemes=schemes))
+        paths.update(
+            plot_sweep(
+                definition, rows, out, metric=metric, protocol=protocol, schemes=schemes, stem=stem, budget=budget
+            )
+        )
     return SweepResult(definition, list(values), [dict(r) for r in rows], paths)
+
+
+def output_stem(sweep: str, reference: str = "closest") -> str:
+    """File stem of a sweep's tables and plots: ``height``, or ``height_vs_prior_supervised``."""
+    return sweep if reference == "closest" else f"{sweep}_vs_{reference}"
 
 
 def sweep_markdown(
