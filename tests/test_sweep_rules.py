@@ -182,3 +182,22 @@ def test_predicted_rule_episodes_differ_and_stay_matched(two_rule_sweep) -> None
         paper = Episode.from_seed(config, seed).scenario.candidate_ids
         predicted = Episode.from_seed(config.replace(candidate_rule=PRED), seed).scenario.candidate_ids
         assert not np.array_equal(paper, predicted)
+
+
+def test_candidate_table_divides_by_the_optimum_of_the_same_episodes(two_rule_sweep) -> None:
+    from reqiba_sb3.experiments.candidate_table import Row, candidate_table
+
+    out, settings, _ = two_rule_sweep
+    rows = (Row("learned", PRED, "ddqn_none_predicted_sinr"), Row("bound", PRED, "optimum_candidates"))
+    table = candidate_table(out, "height", settings, values=[50], rows=rows, ratios=False)
+    store = PointStore(out)
+    recs = [r for s in plan_points(TINY.replace(uav_height_m=50.0), settings) if s.config["candidate_rule"] == PRED
+            for r in store.load(s).records if r["protocol"] == "heldout"]
+    def mean(scheme, key="throughput"):
+        return np.mean([r[key] for r in recs if r["scheme"] == scheme])
+    learned = mean("ddqn_none_predicted_sinr") / mean("optimum")
+    lines = table.splitlines()
+    handovers = mean("ddqn_none_predicted_sinr", "handover_rate_per_min")
+    assert lines[2] == f"| learned | {learned:.3f} | {handovers:.1f} |"
+    assert lines[3].startswith(f"| bound | {mean('optimum_candidates') / mean('optimum'):.3f} |")
+    assert 0.0 < learned <= 1.0 + 1e-12
