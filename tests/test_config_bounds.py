@@ -13,8 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from reqiba_sb3 import ReqibaConfig
+from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES, episode_memory_bytes
 from reqiba_sb3.envs import ReqibaEnv
+from reqiba_sb3.experiments.definitions import SWEEPS
 
 # (fields, the field the message must name, a fragment of the reason)
 REFUSED = [
@@ -96,13 +98,8 @@ def test_the_budget_is_two_gib_and_the_defaults_fit_it() -> None:
 
 @settings(max_examples=200, deadline=None)
 @given(
-    uav_height_m=st.floats(20.0, 200.0),
-    bs_density_per_km2=st.floats(1.0, 10.0),
-    building_density_per_km2=st.floats(100.0, 1000.0),
-    beamwidth_deg=st.floats(30.0, 90.0),
-    handover_penalty=st.floats(0.0, 1.0),
-    turn_probability=st.floats(0.0, 1.0),
-    candidate_rule=st.sampled_from(["paper", "predicted_sinr"]),
+    **{d.field: st.floats(*d.paper_range) for d in SWEEPS.values()},  # the paper's test ranges (Table I)
+    candidate_rule=st.sampled_from(CANDIDATE_RULES),
 )
 def test_every_config_of_the_paper_test_ranges_is_valid(**fields: object) -> None:
     cfg = ReqibaConfig(**fields)  # paper Table I ranges, T = 100

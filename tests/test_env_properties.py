@@ -7,17 +7,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from reqiba_sb3 import ReqibaConfig
+from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.envs import ReqibaEnv
+from reqiba_sb3.experiments.definitions import SWEEPS
 
 configs = st.builds(
     ReqibaConfig,
-    uav_height_m=st.floats(20.0, 200.0),
-    bs_density_per_km2=st.floats(1.0, 10.0),
-    building_density_per_km2=st.floats(100.0, 1000.0),
-    beamwidth_deg=st.floats(30.0, 90.0),
-    handover_penalty=st.floats(0.0, 1.0),
-    turn_probability=st.floats(0.0, 1.0),
+    **{d.field: st.floats(*d.paper_range) for d in SWEEPS.values()},  # the paper's test ranges (Table I)
     episode_steps=st.integers(1, 12),
+    candidate_rule=st.sampled_from(CANDIDATE_RULES),
 )
 
 

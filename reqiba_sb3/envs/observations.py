@@ -24,17 +24,6 @@ from reqiba_sb3.envs.scenario import Scenario
 
 #: Powers are reported in dBm with this floor: the BS array pattern has exact nulls (0 W).
 POWER_FLOOR_DBM = -250.0
-#: Observation keys that do not depend on the association (all but ``serving``), per step.
-BATCH_KEYS = (
-    "height_m",
-    "signal_power_dbm",
-    "candidate_distance_m",
-    "candidate_los",
-    "interferer_distance_m",
-    "interferer_los",
-    "interferer_mask",
-    "final_step",
-)
 #: Keys of one observation, in the order the env returns them (its docstring's table; the Dict space sorts them).
 OBSERVATION_KEYS = (
     "height_m",
@@ -47,6 +36,8 @@ OBSERVATION_KEYS = (
     "interferer_mask",
     "final_step",
 )
+#: Observation keys that do not depend on the association (all but ``serving``), per step.
+BATCH_KEYS = tuple(k for k in OBSERVATION_KEYS if k != "serving")
 #: Keys of the ``(T, zeta)`` per-candidate arrays reported in ``info`` (float64).
 INFO_KEYS = ("candidate_sinr", "candidate_distance_m", "candidate_omni_sinr")
 
