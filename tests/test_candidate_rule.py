@@ -275,3 +275,20 @@ def test_bad_rule_and_weights_files_are_refused_naming_the_field(tmp_path: Path)
     ReqibaConfig(alpha_los=3.0)  # the paper's rule does not use the IPNN
     with pytest.raises(ValueError, match="at least n_candidates = 10"):
         Scenario.from_arrays(PREDICTED, np.zeros((6, 2)), np.zeros((71, 71)), np.zeros((100, 2)))
+
+
+def test_train_and_evaluate_commands_take_the_rule(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from reqiba_sb3.cli import main
+
+    model = tmp_path / "m.zip"
+    env = ["--env", "candidate_rule=predicted_sinr", "episode_steps=10", "n_interferers=20"]
+    hyper = ["--hyperparams", "learning_starts=10", "batch_size=8", "buffer_size=100"]
+    assert main(["train", "--preset", "fast", "--episodes", "2", *env, *hyper, "--output", str(model),
+                 "--tensorboard-log", str(tmp_path / "tb"), "--no-progress-bar"]) == 0
+    capsys.readouterr()
+    # the model carries its scenario: evaluated on it without scenario flags, next to ipnn_sinr
+    assert main(["evaluate", "--model", f"m={model}", "--schemes", "ipnn_sinr", "optimum_candidates",
+                 "--episodes", "2", "--no-progress", "--out-dir", str(tmp_path / "ev")]) == 0
+    out = capsys.readouterr().out
+    assert "scenario: episode_steps=10, n_interferers=20, candidate_rule='predicted_sinr'" in out
+    assert "| m " in out and "| ipnn_sinr " in out
