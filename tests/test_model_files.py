@@ -374,3 +374,18 @@ def test_older_files_load(trained: DoubleDQN, tmp_path: Path) -> None:
     assert loaded.policy_kwargs["activation_fn"] is torch.nn.Tanh
     assert isinstance(loaded.q_net.features_extractor, ReqibaExtractor)
     np.testing.assert_array_equal(q_values(loaded, obs), q_values(plain, obs))
+
+
+def test_a_model_is_not_played_on_a_channel_its_ipnn_was_not_trained_for(trained: DoubleDQN, tmp_path: Path) -> None:
+    """Even with allow_config_change: the frozen IPNN's estimates would be those of another channel."""
+    scheme = ModelScheme.from_file(save_model(trained, tmp_path / "m.zip"), "m", allow_config_change=True)
+    other = CFG.replace(alpha_los=3.0)
+    with pytest.raises(ValueError, match=r"model 'm' .* cannot be evaluated on this scenario: its frozen IPNN was "
+                       r"trained for another config: trained for alpha_los=2\.1, the scenario has alpha_los=3\.0: "
+                       r'train matching weights with "reqiba ipnn-train --set alpha_los=3\.0'):
+        evaluate_schemes(other, [scheme], SEEDS, optimum=False)
+    # another height is fine: the IPNN takes the height as an input
+    evaluate_schemes(CFG.replace(uav_height_m=80.0), [scheme], SEEDS, optimum=False)
+    # an ablation without IPNN has nothing to mismatch
+    none = make_model(CFG, preset_name="fast", overrides=TINY, seed=0, interference="none")
+    ModelScheme(none, "none", allow_config_change=True).check_ipnn_channel(other)

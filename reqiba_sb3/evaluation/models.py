@@ -18,6 +18,8 @@ import numpy as np
 
 from reqiba_sb3.baselines.base import Episode, PolicyScheme
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.ipnn.weights import IPNNWeightsError
+from reqiba_sb3.ipnn.weights import check_config as check_ipnn_config
 from reqiba_sb3.model_files import load_model, load_model_file, model_scenario, scenario_differences
 
 __all__ = ["ModelScheme", "describe_scenario", "evaluation_config", "load_model"]
@@ -67,6 +69,7 @@ class ModelScheme(PolicyScheme):
         self.allow_config_change = bool(allow_config_change)
         self.source = None if source is None else Path(source)
         self._checked: set[ReqibaConfig] = set()
+        self._checked_channel: set[ReqibaConfig] = set()
 
     @classmethod
     def from_file(
@@ -104,6 +107,28 @@ class ModelScheme(PolicyScheme):
             )
         self._checked.add(config)
 
+    def check_ipnn_channel(self, config: ReqibaConfig) -> None:
+        """Refuse ``config`` if the model's frozen IPNN was trained for another channel (even with
+        ``allow_config_change``: its interference estimates would be wrong), naming the fields and
+        the commands that train matching weights and a matching model.
+
+        :raises ValueError: (an ``IPNNWeightsError``) on a channel mismatch.
+        """
+        extractor = getattr(getattr(getattr(self.model, "policy", None), "q_net", None), "features_extractor", None)
+        ipnn = getattr(extractor, "ipnn", None)
+        trained_for = getattr(ipnn, "metadata", {}).get("config") if ipnn is not None else None
+        if trained_for is None:
+            return
+        try:
+            check_ipnn_config(getattr(ipnn, "metadata", {}).get("path", "?"), trained_for, config)
+        except IPNNWeightsError as err:
+            raise IPNNWeightsError(
+                f"{self.what} cannot be evaluated on this scenario: its frozen IPNN {err.problem}; then train a "
+                "model on this scenario with them (reqiba train --env ipnn_weights=...)",
+                path=err.path,
+                problem=err.problem,
+            ) from None
+
     def start_episode(self, episode: Episode) -> None:
         env_shapes = _shapes(episode.env.observation_space)
         model_space = getattr(self.model, "observation_space", None)
@@ -113,6 +138,9 @@ class ModelScheme(PolicyScheme):
                 f"{env_shapes}: evaluate it with the n_candidates and n_interferers it was trained with"
             )
         self.check_config(episode.config)
+        if episode.config not in self._checked_channel:
+            self.check_ipnn_channel(episode.config)
+            self._checked_channel.add(episode.config)
 
     def predict(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
         action, _ = self.model.predict(observation, deterministic=self.deterministic)
