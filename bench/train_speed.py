@@ -18,7 +18,10 @@ Ratios are medians over rounds of the per-round ratio (each round times every se
 back, which cancels most of a shared machine's noise). Also reports the replay memory per stored
 transition of each setup.
 
-    python bench/train_speed.py [--presets paper fast] [--steps 300] [--rounds 5]
+    python bench/train_speed.py [--presets paper fast] [--steps 300] [--rounds 5] [--env KEY=VALUE ...]
+
+``--env`` times another scenario (e.g. ``--env bs_density_per_km2=1``: the paper's Fig. 7 says the
+run time does not depend on the BS density).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3 import DoubleDQN
+from reqiba_sb3.cli_args import parse_assignments
 from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor
 from reqiba_sb3.training.presets import preset
 
@@ -86,8 +90,8 @@ class PrecomputedInterference(gym.Wrapper):
         return self._convert(obs, t), reward, terminated, truncated, info
 
 
-def make(setup: str, kwargs: dict[str, Any]) -> DoubleDQN:
-    env = gym.make("Reqiba-v0")
+def make(setup: str, kwargs: dict[str, Any], env_kwargs: dict[str, Any]) -> DoubleDQN:
+    env = gym.make("Reqiba-v0", **env_kwargs)
     if setup == "precomputed":
         env = PrecomputedInterference(env)
     interference = setup if setup in ("none", "raw") else "ipnn"
@@ -110,9 +114,9 @@ def bytes_per_transition(model: DoubleDQN) -> float:
     return sum(a.nbytes for a in arrays) / (buffer.buffer_size * buffer.n_envs)
 
 
-def bench_preset(name: str, setups: list[str], steps: int, rounds: int) -> dict[str, Any]:
+def bench_preset(name: str, setups: list[str], steps: int, rounds: int, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     _, kwargs = preset(name)
-    models = {setup: make(setup, kwargs) for setup in setups}
+    models = {setup: make(setup, kwargs, env_kwargs) for setup in setups}
     for model in models.values():  # fill the buffer past learning_starts, then some training
         model.learn(kwargs["learning_starts"] + 100)
     times: dict[str, list[float]] = {setup: [] for setup in models}
@@ -140,9 +144,11 @@ def main() -> None:
     parser.add_argument("--setups", nargs="+", default=list(SETUPS), choices=SETUPS, help="setups to time")
     parser.add_argument("--steps", type=int, default=300, help="timed env steps per round and setup")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--env", nargs="*", metavar="KEY=VALUE", help="scenario fields (default: Table I)")
     args = parser.parse_args()
+    env_kwargs = parse_assignments(args.env, "--env")
     th.set_num_threads(1)
-    results = [bench_preset(name, args.setups, args.steps, args.rounds) for name in args.presets]
+    results = [bench_preset(name, args.setups, args.steps, args.rounds, env_kwargs) for name in args.presets]
     print(
         json.dumps(
             {
@@ -150,6 +156,7 @@ def main() -> None:
                 "torch_threads": 1,
                 "timed_steps_per_round": args.steps,
                 "rounds": args.rounds,
+                "env": env_kwargs,
                 "presets": results,
                 "paper_reported_ms_per_step": 420,
             },
