@@ -38,6 +38,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3 import DoubleDQN
+from reqiba_sb3.algorithms import replay_bytes_per_transition
 from reqiba_sb3.cli_args import parse_assignments
 from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor
 from reqiba_sb3.training.presets import preset
@@ -107,13 +108,6 @@ def ms_per_step(model: DoubleDQN, steps: int) -> float:
     return 1e3 * (time.perf_counter() - start) / steps
 
 
-def bytes_per_transition(model: DoubleDQN) -> float:
-    buffer = model.replay_buffer
-    arrays = [*buffer.observations.values(), *buffer.next_observations.values()]
-    arrays += [buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
-    return sum(a.nbytes for a in arrays) / (buffer.buffer_size * buffer.n_envs)
-
-
 def bench_preset(name: str, setups: list[str], steps: int, rounds: int, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     _, kwargs = preset(name)
     models = {setup: make(setup, kwargs, env_kwargs) for setup in setups}
@@ -134,7 +128,9 @@ def bench_preset(name: str, setups: list[str], steps: int, rounds: int, env_kwar
             ratio = np.array(times[num]) / np.array(times[den])
             result[f"ratio_{num}_over_{den}"] = round(float(np.median(ratio)), 3)
     result["runs_ms"] = {s: [round(x, 2) for x in v] for s, v in times.items()}
-    result["replay_bytes_per_transition"] = {s: round(bytes_per_transition(m), 1) for s, m in models.items()}
+    result["replay_bytes_per_transition"] = {
+        s: round(replay_bytes_per_transition(m.replay_buffer), 1) for s, m in models.items()
+    }
     return result
 
 

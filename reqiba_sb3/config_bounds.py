@@ -79,7 +79,6 @@ _SIZE_FIELDS = (
 _DISTANCE_FIELDS = ("area_m", "uav_speed_mps", "step_s", "episode_steps")
 
 
-# ---------------------------------------------------------------------- memory
 # ---------------------------------------------------------------------- replay buffers
 def transition_bytes(stored_space: Any) -> int:
     """Bytes of one transition of an SB3 replay buffer that stores observations of ``stored_space``:
@@ -117,6 +116,7 @@ def check_replay_memory(
         )
 
 
+# ---------------------------------------------------------------------- memory
 def bs_count_bound(bs_density_per_km2: float, area_m: float, n_candidates: int) -> float:
     """High quantile of the BS count: ``mean + 6 sqrt(mean) + 6`` with ``mean = lambda * area_km2``
     (above the 1 - 1e-9 quantile of the Poisson law for every mean >= 1), at least zeta."""

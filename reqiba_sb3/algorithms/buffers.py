@@ -134,7 +134,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
-        return _bytes_per_transition(self)
+        return replay_bytes_per_transition(self)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -142,7 +142,12 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         return state
 
 
-def _bytes_per_transition(buffer: DictReplayBuffer) -> float:
+def replay_bytes_per_transition(buffer: DictReplayBuffer) -> float:
+    """Memory of one stored transition of any SB3 ``DictReplayBuffer`` as allocated now (observation,
+    next observation, action, reward, flags), in bytes.
+
+    :param buffer: the replay buffer.
+    """
     arrays = [*buffer.observations.values(), *buffer.next_observations.values()]
     arrays += [buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
     return sum(a.nbytes for a in arrays) / (buffer.buffer_size * buffer.n_envs)
@@ -253,4 +258,4 @@ class TrimmedReplayBuffer(DictReplayBuffer):
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
-        return _bytes_per_transition(self)
+        return replay_bytes_per_transition(self)
