@@ -216,10 +216,15 @@ class ReqibaExtractor(BaseFeaturesExtractor):
 
     def _full_width(self, matrix: torch.Tensor) -> torch.Tensor:
         """A (B, zeta, width) interferer matrix padded with zeros to (B, zeta, xi) (trimmed samples)."""
+        width = self._checked_width(matrix)
+        return matrix if width == self.n_interferers else F.pad(matrix, (0, self.n_interferers - width))
+
+    def _checked_width(self, matrix: torch.Tensor) -> int:
+        """The number of interferer slots of a (possibly trimmed) matrix; ``ValueError`` above xi."""
         width = matrix.shape[-1]
         if width > self.n_interferers:
             raise ValueError(f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}")
-        return matrix if width == self.n_interferers else F.pad(matrix, (0, self.n_interferers - width))
+        return width
 
     def compact_features(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor] | None:
         """The features without the columns that are zero for the whole batch (``"raw"`` only, else None).
@@ -236,9 +241,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         if self.interference != "raw":
             return None
         height, rest = self._base_parts(observations)
-        width = observations["interferer_distance_m"].shape[-1]
-        if width > self.n_interferers:
-            raise ValueError(f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}")
+        width = self._checked_width(observations["interferer_distance_m"])
         distance, los, mask = (observations[k].flatten(1) for k in FROZEN_KEYS)
         used = _nonzero_columns(distance, los, mask)  # in the (zeta, width) grid
         slots = used // width * self.n_interferers + used % width  # in the full (zeta, xi) grid
