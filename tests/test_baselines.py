@@ -29,8 +29,13 @@ from reqiba_sb3.envs import Scenario
 
 # A 2 km world with no building height (every link LoS); UAV at 100 m, BSs at 30 m (dgamma = 70 m).
 FLAT = dict(
-    area_m=2000.0, building_density_per_km2=1.0, building_coverage=0.01, uav_height_m=100.0, bs_height_m=30.0,
-    beamwidth_deg=45.0, initial_association="closest",
+    area_m=2000.0,
+    building_density_per_km2=1.0,
+    building_coverage=0.01,
+    uav_height_m=100.0,
+    bs_height_m=30.0,
+    beamwidth_deg=45.0,
+    initial_association="closest",
 )
 NO_BUILDINGS = np.zeros((2, 2))  # round(2000 / 1000) = 2 cells per side
 
@@ -197,8 +202,17 @@ def test_episode_reset_reproduces_the_world() -> None:
 
 def test_registry() -> None:
     assert list(BASELINES) == [
-        "closest", "omni_sinr", "mean_distance", "angle", "ipnn_only", "ipnn_sinr", "prior_supervised", "random",
-        "genie_greedy", "optimum_candidates", "optimum",
+        "closest",
+        "omni_sinr",
+        "mean_distance",
+        "angle",
+        "ipnn_only",
+        "ipnn_sinr",
+        "prior_supervised",
+        "random",
+        "genie_greedy",
+        "optimum_candidates",
+        "optimum",
     ]
     for name, cls in BASELINES.items():
         assert cls.name == name
@@ -207,9 +221,7 @@ def test_registry() -> None:
     with pytest.raises(ValueError, match="unknown baseline 'nearest'"):
         make_baseline("nearest")
     slot_based = {n for n, c in BASELINES.items() if c.uses_candidates}
-    assert slot_based == {
-        "ipnn_only", "prior_supervised", "random", "genie_greedy", "optimum_candidates"
-    }
+    assert slot_based == {"ipnn_only", "prior_supervised", "random", "genie_greedy", "optimum_candidates"}
     assert all(issubclass(BASELINES[n], SlotScheme) for n in slot_based - {"optimum_candidates"})
     assert set(available_baselines()) <= set(BASELINES)
 

@@ -114,8 +114,9 @@ def test_save_load_round_trip_and_bad_files(tmp_path) -> None:
     with pytest.raises(ValueError, match="format='something-else'"):
         PriorClassifier.load(tmp_path / "other.safetensors")
     good_meta = {"reqiba": json.dumps(loaded.metadata)}
-    save_file({k: v for k, v in tensors.items() if k != "feature_std"}, str(tmp_path / "miss.safetensors"),
-              metadata=good_meta)
+    save_file(
+        {k: v for k, v in tensors.items() if k != "feature_std"}, str(tmp_path / "miss.safetensors"), metadata=good_meta
+    )
     with pytest.raises(ValueError, match=r"missing tensors \['feature_std'\]"):
         PriorClassifier.load(tmp_path / "miss.safetensors")
     bad = dict(tensors, **{"net.0.weight": torch.zeros(3, 3)})
@@ -161,8 +162,22 @@ def test_prior_scheme_batched_equals_per_observation() -> None:
 
 def test_prior_train_command(tmp_path, capsys) -> None:
     out = tmp_path / "prior.safetensors"
-    args = ["prior-train", "--scenarios", "40", "--positions", "5", "--epochs", "2", "--no-progress",
-            "--uav-speed-mps", "5", "--out", str(out), "--save-dataset", str(tmp_path / "ds.npz")]
+    args = [
+        "prior-train",
+        "--scenarios",
+        "40",
+        "--positions",
+        "5",
+        "--epochs",
+        "2",
+        "--no-progress",
+        "--uav-speed-mps",
+        "5",
+        "--out",
+        str(out),
+        "--save-dataset",
+        str(tmp_path / "ds.npz"),
+    ]
     assert main(args) == 0
     text = capsys.readouterr().out
     assert "held-out accuracy" in text and str(out) in text
@@ -171,12 +186,45 @@ def test_prior_train_command(tmp_path, capsys) -> None:
     assert model.metadata["dataset"]["samples"] == 200 and model.metadata["report"]["n_test"] == 20
     # retraining from the saved dataset reproduces the weights exactly
     out2 = tmp_path / "prior2.safetensors"
-    assert main(["prior-train", "--dataset", str(tmp_path / "ds.npz"), "--epochs", "2", "--uav-speed-mps", "5",
-                 "--out", str(out2)]) == 0
+    assert (
+        main(
+            [
+                "prior-train",
+                "--dataset",
+                str(tmp_path / "ds.npz"),
+                "--epochs",
+                "2",
+                "--uav-speed-mps",
+                "5",
+                "--out",
+                str(out2),
+            ]
+        )
+        == 0
+    )
     again = PriorClassifier.load(out2)
     for k, v in model.state_dict().items():
         assert torch.equal(v, again.state_dict()[k]), k
     ev = tmp_path / "ev"
-    assert main(["evaluate", "--schemes", "prior_supervised", "closest", "--prior-weights", str(out), "--episodes", "2",
-                 "--no-optimum", "--no-progress", "--out-dir", str(ev), "--uav-speed-mps", "5"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--schemes",
+                "prior_supervised",
+                "closest",
+                "--prior-weights",
+                str(out),
+                "--episodes",
+                "2",
+                "--no-optimum",
+                "--no-progress",
+                "--out-dir",
+                str(ev),
+                "--uav-speed-mps",
+                "5",
+            ]
+        )
+        == 0
+    )
     assert "prior_supervised" in (ev / "summary.md").read_text()

@@ -46,8 +46,11 @@ def omni_w(x: float, y: float, cfg: ReqibaConfig) -> float:
     """p * mu * c * d^-alpha_LoS of a BS at (x, y) seen from a UAV at the origin (every link is LoS here)."""
     r = math.hypot(x, y)
     dg = cfg.uav_height_m - cfg.bs_height_m
-    return cfg.bs_power_w * mu(math.atan2(dg, r)) * 10 ** (cfg.near_field_loss_db / 10) * (r * r + dg * dg) ** (
-        -cfg.alpha_los / 2
+    return (
+        cfg.bs_power_w
+        * mu(math.atan2(dg, r))
+        * 10 ** (cfg.near_field_loss_db / 10)
+        * (r * r + dg * dg) ** (-cfg.alpha_los / 2)
     )
 
 
@@ -283,12 +286,45 @@ def test_train_and_evaluate_commands_take_the_rule(tmp_path: Path, capsys: pytes
     model = tmp_path / "m.zip"
     env = ["--env", "candidate_rule=predicted_sinr", "episode_steps=10", "n_interferers=20"]
     hyper = ["--hyperparams", "learning_starts=10", "batch_size=8", "buffer_size=100"]
-    assert main(["train", "--preset", "fast", "--episodes", "2", *env, *hyper, "--output", str(model),
-                 "--tensorboard-log", str(tmp_path / "tb"), "--no-progress-bar"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--preset",
+                "fast",
+                "--episodes",
+                "2",
+                *env,
+                *hyper,
+                "--output",
+                str(model),
+                "--tensorboard-log",
+                str(tmp_path / "tb"),
+                "--no-progress-bar",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     # the model carries its scenario: evaluated on it without scenario flags, next to ipnn_sinr
-    assert main(["evaluate", "--model", f"m={model}", "--schemes", "ipnn_sinr", "optimum_candidates",
-                 "--episodes", "2", "--no-progress", "--out-dir", str(tmp_path / "ev")]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--model",
+                f"m={model}",
+                "--schemes",
+                "ipnn_sinr",
+                "optimum_candidates",
+                "--episodes",
+                "2",
+                "--no-progress",
+                "--out-dir",
+                str(tmp_path / "ev"),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "scenario: episode_steps=10, n_interferers=20, candidate_rule='predicted_sinr'" in out
     assert "| m " in out and "| ipnn_sinr " in out

@@ -191,7 +191,11 @@ def test_the_console_script_prints_one_line_and_exits_2(tmp_path: Path) -> None:
     bad.write_text("uav_height_m: [1\n")
     out = subprocess.run(
         [*command, "evaluate", "--config", str(bad), "--schemes", "closest", "--out-dir", str(tmp_path)],
-        capture_output=True, text=True, env=env, timeout=300, check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        check=False,
     )
     assert out.returncode == 2, out.stderr
     assert out.stderr.count("\n") == 1 and out.stderr.startswith("reqiba evaluate: error: config file "), out.stderr

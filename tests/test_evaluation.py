@@ -90,8 +90,16 @@ def test_hand_computed_metrics() -> None:
     # UAV at the origin (dgamma = 70 m, all LoS); A at 60 m with an empty sector, B at 170 m with C
     # (400 m, straight behind B) in its sector. Two steps hovering; step_s = 2 s.
     cfg = ReqibaConfig(
-        area_m=2000.0, building_density_per_km2=1.0, building_coverage=0.01, episode_steps=2, step_s=2.0,
-        uav_speed_mps=0.0, n_candidates=2, n_interferers=2, handover_penalty=0.25, initial_association="closest",
+        area_m=2000.0,
+        building_density_per_km2=1.0,
+        building_coverage=0.01,
+        episode_steps=2,
+        step_s=2.0,
+        uav_speed_mps=0.0,
+        n_candidates=2,
+        n_interferers=2,
+        handover_penalty=0.25,
+        initial_association="closest",
     )
     bs = np.array([[60.0, 0.0], [0.0, 170.0], [0.0, 400.0]])
     sc = Scenario.from_arrays(cfg, bs, np.zeros((2, 2)), np.zeros((2, 2)))
@@ -146,12 +154,33 @@ def test_student_t_quantiles_and_mean_ci() -> None:
 def test_aggregate_records_by_hand() -> None:
     base = dict(rate=1.0, handovers=1, mean_sinr_db=0.0, steps=10, closest_throughput=1.0, optimum_throughput=2.0)
     records = [
-        dict(base, scheme="a", seed=0, throughput=2.0, handover_rate_per_min=6.0, normalised_throughput=2.0,
-             fraction_of_optimum=0.5),
-        dict(base, scheme="a", seed=1, throughput=4.0, handover_rate_per_min=12.0, normalised_throughput=1.0,
-             fraction_of_optimum=1.0),
-        dict(base, scheme="b", seed=0, throughput=1.0, handover_rate_per_min=0.0, normalised_throughput=1.0,
-             fraction_of_optimum=math.nan),
+        dict(
+            base,
+            scheme="a",
+            seed=0,
+            throughput=2.0,
+            handover_rate_per_min=6.0,
+            normalised_throughput=2.0,
+            fraction_of_optimum=0.5,
+        ),
+        dict(
+            base,
+            scheme="a",
+            seed=1,
+            throughput=4.0,
+            handover_rate_per_min=12.0,
+            normalised_throughput=1.0,
+            fraction_of_optimum=1.0,
+        ),
+        dict(
+            base,
+            scheme="b",
+            seed=0,
+            throughput=1.0,
+            handover_rate_per_min=0.0,
+            normalised_throughput=1.0,
+            fraction_of_optimum=math.nan,
+        ),
     ]
     rows = aggregate_records(records)
     assert [r["scheme"] for r in rows] == ["a", "b"]
@@ -212,8 +241,9 @@ def test_policy_rollout_is_checked_against_the_env() -> None:
     result = evaluate_schemes(SMALL, [StrongestUnlessServing(), "closest"], range(3), optimum=False)
     env = make_env(SMALL)
     for seed, value in zip(range(3), result.values("sticky_strongest", "throughput"), strict=True):
-        assert value == pytest.approx(StrongestUnlessServing().rollout(Episode.from_seed(SMALL, seed, env)).summary[
-            "throughput"])
+        assert value == pytest.approx(
+            StrongestUnlessServing().rollout(Episode.from_seed(SMALL, seed, env)).summary["throughput"]
+        )
 
 
 def test_trained_model_scheme(tmp_path, untrained_dqn: Callable[[gym.Env], DoubleDQN]) -> None:

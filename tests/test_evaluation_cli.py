@@ -20,8 +20,20 @@ def read_csv(path) -> list[dict[str, str]]:
 
 def test_evaluate_writes_tables(tmp_path, capsys) -> None:
     out = tmp_path / "res"
-    args = ["evaluate", "--schemes", "closest", "random", "optimum", "--episodes", "3", "--seed", "40",
-            "--out-dir", str(out), *FAST]
+    args = [
+        "evaluate",
+        "--schemes",
+        "closest",
+        "random",
+        "optimum",
+        "--episodes",
+        "3",
+        "--seed",
+        "40",
+        "--out-dir",
+        str(out),
+        *FAST,
+    ]
     assert main(args) == 0
     printed = capsys.readouterr().out
     summary = read_csv(out / "summary.csv")
@@ -49,22 +61,44 @@ def test_evaluate_config_file_and_flag_override(tmp_path) -> None:
     cfg_file = tmp_path / "scenario.yaml"
     cfg_file.write_text("uav_height_m: 50\nhandover_penalty: 0.2\nepisode_steps: 20\nn_interferers: 30\n")
     json_file = tmp_path / "scenario.json"
-    json_file.write_text(json.dumps({"uav_height_m": 50, "handover_penalty": 0.2, "episode_steps": 20,
-                                     "n_interferers": 30}))
+    json_file.write_text(
+        json.dumps({"uav_height_m": 50, "handover_penalty": 0.2, "episode_steps": 20, "n_interferers": 30})
+    )
     train_file = tmp_path / "train.yml"  # a `reqiba train` settings file: its env mapping applies
-    train_file.write_text("env:\n  uav_height_m: 50\n  handover_penalty: 0.2\n  episode_steps: 20\n"
-                          "  n_interferers: 30\nepisodes: 300\nseed: 4\n")
+    train_file.write_text(
+        "env:\n  uav_height_m: 50\n  handover_penalty: 0.2\n  episode_steps: 20\n"
+        "  n_interferers: 30\nepisodes: 300\nseed: 4\n"
+    )
     runs = {}
-    for name, extra in (("yaml", ["--config", str(cfg_file)]), ("json", ["--config", str(json_file)]),
-                        ("train", ["--config", str(train_file)]),
-                        ("env", ["--env", "uav_height_m=50", "handover_penalty=0.2", "episode_steps=20",
-                                 "n_interferers=30"]),
-                        ("flags", ["--uav-height-m", "50", "--handover-penalty", "0.2", "--episode-steps", "20",
-                                   "--n-interferers", "30"]),
-                        ("override", ["--config", str(cfg_file), "--handover-penalty", "1.0"])):
+    for name, extra in (
+        ("yaml", ["--config", str(cfg_file)]),
+        ("json", ["--config", str(json_file)]),
+        ("train", ["--config", str(train_file)]),
+        ("env", ["--env", "uav_height_m=50", "handover_penalty=0.2", "episode_steps=20", "n_interferers=30"]),
+        (
+            "flags",
+            ["--uav-height-m", "50", "--handover-penalty", "0.2", "--episode-steps", "20", "--n-interferers", "30"],
+        ),
+        ("override", ["--config", str(cfg_file), "--handover-penalty", "1.0"]),
+    ):
         out = tmp_path / name
-        assert main(["evaluate", "--schemes", "omni_sinr", "--episodes", "2", "--no-optimum", "--no-progress",
-                     "--out-dir", str(out), *extra]) == 0
+        assert (
+            main(
+                [
+                    "evaluate",
+                    "--schemes",
+                    "omni_sinr",
+                    "--episodes",
+                    "2",
+                    "--no-optimum",
+                    "--no-progress",
+                    "--out-dir",
+                    str(out),
+                    *extra,
+                ]
+            )
+            == 0
+        )
         runs[name] = read_csv(out / "summary.csv")[0]["throughput_mean"]
     assert runs["yaml"] == runs["json"] == runs["train"] == runs["env"] == runs["flags"]
     assert float(runs["override"]) > float(runs["yaml"])  # tau = 1 removes the handover penalty
@@ -90,8 +124,9 @@ def test_evaluate_errors(tmp_path, capsys) -> None:
     assert re.search("unknown ReqibaConfig field", capsys.readouterr().err)
     assert main([*base, "--schemes", "closest", "--env", "uav_height_m"]) == 2
     assert re.search("--env entry 'uav_height_m' is invalid", capsys.readouterr().err)
-    assert main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir",
-                 str(tmp_path)]) == 2
+    assert (
+        main(["evaluate", "--episodes", "0", "--schemes", "closest", "--no-progress", "--out-dir", str(tmp_path)]) == 2
+    )
     assert re.search("--episodes=0", capsys.readouterr().err)
 
 
@@ -113,6 +148,7 @@ def test_evaluate_removes_what_a_killed_run_left(tmp_path) -> None:
     killed = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(out / "summary.csv")], check=False)
     assert killed.returncode == -signal.SIGKILL
     assert len([p for p in out.iterdir() if p.name.startswith(".summary.csv.")]) == 1  # the kill's leftover
-    assert main(["evaluate", "--schemes", "closest", "--episodes", "1", "--no-optimum", "--out-dir", str(out),
-                 *FAST]) == 0
+    assert (
+        main(["evaluate", "--schemes", "closest", "--episodes", "1", "--no-optimum", "--out-dir", str(out), *FAST]) == 0
+    )
     assert sorted(p.name for p in out.iterdir()) == ["episodes.csv", "summary.csv", "summary.md"]

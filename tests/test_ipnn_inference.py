@@ -89,8 +89,13 @@ def test_broadcasting_like_the_torch_module() -> None:
 
 @pytest.mark.parametrize(
     ("distance", "height", "field"),
-    [(-5.0, 100.0, "distance_m"), (float("nan"), 100.0, "distance_m"), (np.inf, 1.0, "distance_m"),
-     (10.0, float("inf"), "height_m"), (10.0, float("nan"), "height_m")],
+    [
+        (-5.0, 100.0, "distance_m"),
+        (float("nan"), 100.0, "distance_m"),
+        (np.inf, 1.0, "distance_m"),
+        (10.0, float("inf"), "height_m"),
+        (10.0, float("nan"), "height_m"),
+    ],
 )
 def test_bad_inputs_raise_like_the_torch_module(distance, height, field) -> None:
     with pytest.raises(ValueError, match=field):

@@ -29,7 +29,9 @@ def test_paper_architecture_is_selectable_and_ours_is_the_default() -> None:
     assert IPNN(**ARCHITECTURE_PRESETS["paper"]).architecture == paper  # the --architecture paper preset
     ours = IPNN()
     assert [(m.in_features, m.out_features) for m in ours.net if isinstance(m, torch.nn.Linear)] == [
-        (3, 32), (32, 32), (32, 1)
+        (3, 32),
+        (32, 32),
+        (32, 1),
     ]
     assert ours.features == "elevation" and ours.bs_height_m == 30.0
     custom = IPNN((32, 16), ("relu", "tanh"))
@@ -123,7 +125,10 @@ def test_pretrained_is_frozen_with_metadata(shipped: IPNN) -> None:
     assert all(not p.requires_grad for p in shipped.parameters())
     meta = shipped.metadata
     assert meta["architecture"] == {
-        "features": "elevation", "bs_height_m": 30.0, "hidden_sizes": [32, 32], "activations": ["tanh", "tanh"]
+        "features": "elevation",
+        "bs_height_m": 30.0,
+        "hidden_sizes": [32, 32],
+        "activations": ["tanh", "tanh"],
     }
     assert meta["config"]["alpha_los"] == 2.1 and meta["config"]["bs_height_m"] == 30.0
     assert meta["seed"] == 0 and meta["dataset_size"] >= 100_000

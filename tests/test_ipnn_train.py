@@ -44,12 +44,20 @@ def test_training_learns_and_is_deterministic(small_dataset) -> None:
     assert a.record["split"] == {"train": 7200, "validation": 800}
     # The held-out set is its own draw: BS distance uniform in [5, 3500] m, another seed.
     assert a.record["held_out_set"] == {
-        "n_samples": 800, "seed": 1_000_007, "distance_range_m": [5.0, 3500.0], "height_range_m": [0.0, 300.0]
+        "n_samples": 800,
+        "seed": 1_000_007,
+        "distance_range_m": [5.0, 3500.0],
+        "height_range_m": [0.0, 300.0],
     }
     rows = held["by_distance_band"]
     assert sum(r["n"] for r in rows) == 800 and {r["los"] for r in rows} == {True, False}
     assert [r["distance_m"] for r in rows if r["los"]] == [
-        [5.0, 50.0], [50.0, 100.0], [100.0, 200.0], [200.0, 300.0], [300.0, 1000.0], [1000.0, 3500.0]
+        [5.0, 50.0],
+        [50.0, 100.0],
+        [100.0, 200.0],
+        [200.0, 300.0],
+        [300.0, 1000.0],
+        [1000.0, 3500.0],
     ]
     table = band_table(held).splitlines()
     assert table[0].split() == ["distance", "(m)", "LoS", "n", "RMSE", "MAE", "p95", "max"] and len(table) == 13

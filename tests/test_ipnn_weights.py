@@ -35,7 +35,10 @@ def test_save_load_roundtrip_is_exact(tmp_path) -> None:
     path = net.save(tmp_path / "w" / "net.safetensors", ReqibaConfig(), {"seed": 5, "note": "x"})
     back = IPNN.load(path)
     assert back.architecture == {
-        "features": "elevation", "bs_height_m": 30.0, "hidden_sizes": [7, 5], "activations": ["relu", "tanh"]
+        "features": "elevation",
+        "bs_height_m": 30.0,
+        "hidden_sizes": [7, 5],
+        "activations": ["relu", "tanh"],
     }
     for (k, a), (k2, b) in zip(net.state_dict().items(), back.state_dict().items(), strict=True):
         assert k == k2 and torch.equal(a, b)
@@ -258,8 +261,11 @@ def test_old_version_and_inconsistent_files_are_refused(tmp_path) -> None:
     elevation features use another BS height than their config are refused with a clear message."""
     old = {"hidden_sizes": [10, 20, 20], "activations": list(PAPER_ACTIVATIONS)}  # a version-1 architecture
     path = _with_metadata(tmp_path, "old.safetensors", version="1", architecture=json.dumps(old))
-    with pytest.raises(IPNNWeightsError, match=r"old\.safetensors' has version '1', this code reads version '2' "
-                       r"\(retrain it with \"reqiba ipnn-train\"\)"):
+    with pytest.raises(
+        IPNNWeightsError,
+        match=r"old\.safetensors' has version '1', this code reads version '2' "
+        r"\(retrain it with \"reqiba ipnn-train\"\)",
+    ):
         IPNN.load(path)
     odd = _with_metadata(tmp_path, "odd.safetensors", config=json.dumps(ReqibaConfig(bs_height_m=20.0).to_dict()))
     with pytest.raises(IPNNWeightsError, match=r"odd\.safetensors' is inconsistent: .*bs_height_m=30\.0.*20\.0"):
@@ -271,5 +277,8 @@ def test_old_version_and_inconsistent_files_are_refused(tmp_path) -> None:
         tmp_path / "p.safetensors", ReqibaConfig(bs_height_m=20.0), {}
     )
     assert IPNN.load(paper).architecture == {
-        "features": "paper", "bs_height_m": None, "hidden_sizes": [10, 20, 20], "activations": list(PAPER_ACTIVATIONS)
+        "features": "paper",
+        "bs_height_m": None,
+        "hidden_sizes": [10, 20, 20],
+        "activations": list(PAPER_ACTIVATIONS),
     }

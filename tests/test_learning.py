@@ -57,7 +57,10 @@ CLOSEST_MARGIN = 1.2
 def test_short_training_beats_closest_bs_and_random_on_held_out_seeds() -> None:
     config = ReqibaConfig()
     result = train(
-        config, episodes=25, preset_name="fast", seed=0,
+        config,
+        episodes=25,
+        preset_name="fast",
+        seed=0,
         overrides={"learning_starts": 500, "batch_size": 64, "train_freq": 2, "exploration_decay": 0.85},
     )
     trained = greedy_summaries(result.model, config, HELD_OUT)
@@ -95,7 +98,10 @@ def test_short_training_over_predicted_candidates_beats_closest_twice_over() -> 
     gave 2.407, 2.413, 2.415 with 10.7, 6.7, 6.7 handovers/min."""
     config = ReqibaConfig(candidate_rule="predicted_sinr")
     result = train(
-        config, episodes=25, preset_name="fast", seed=0,
+        config,
+        episodes=25,
+        preset_name="fast",
+        seed=0,
         overrides={"learning_starts": 500, "batch_size": 64, "train_freq": 2, "exploration_decay": 0.85},
     )
     trained = greedy_summaries(result.model, config, HELD_OUT)

@@ -81,8 +81,13 @@ def q_values(model: Any, obs: list[dict[str, np.ndarray]]) -> np.ndarray:
         return np.concatenate([model.q_net(t).numpy() for t in tensors])
 
 
-def rewrite(path: Path, out: Path, *, data: Callable[[dict[str, Any]], None] | None = None,
-            entries: dict[str, bytes | None] | None = None) -> Path:
+def rewrite(
+    path: Path,
+    out: Path,
+    *,
+    data: Callable[[dict[str, Any]], None] | None = None,
+    entries: dict[str, bytes | None] | None = None,
+) -> Path:
     """Copy a model zip, editing its ``data`` JSON and replacing (bytes) or dropping (None) entries."""
     with zipfile.ZipFile(path) as src, zipfile.ZipFile(out, "w") as dst:
         for name in src.namelist():
@@ -117,8 +122,17 @@ def serialized_keys(path: Path) -> list[str]:
 def test_payload_in_every_serialized_entry_runs_nothing(trained: DoubleDQN, tmp_path: Path) -> None:
     path = save_model(trained, tmp_path / "m.zip")
     keys = serialized_keys(path)
-    assert {"observation_space", "action_space", "policy_class", "lr_schedule", "exploration_schedule",
-            "train_freq", "replay_buffer_class", "_last_obs", "ep_info_buffer"} <= set(keys)
+    assert {
+        "observation_space",
+        "action_space",
+        "policy_class",
+        "lr_schedule",
+        "exploration_schedule",
+        "train_freq",
+        "replay_buffer_class",
+        "_last_obs",
+        "ep_info_buffer",
+    } <= set(keys)
     marker = tmp_path / "pwned"
     # The payload is real: SB3's trusting loader runs it.
     DoubleDQN.load(rewrite(path, tmp_path / "one.zip", data=lambda d: d.update(lr_schedule=poisoned(marker))))
@@ -128,8 +142,11 @@ def test_payload_in_every_serialized_entry_runs_nothing(trained: DoubleDQN, tmp_
     want = q_values(trained, obs)
     for key in [*keys, "all"]:
         # The attacker keeps SB3's JSON description of the entry and swaps its pickle: it is rebuilt.
-        crafted = rewrite(path, tmp_path / f"{key}.zip", data=lambda d, k=key: d.update(
-            {kk: poisoned(marker, d[kk]) for kk in (keys if k == "all" else [k])}))
+        crafted = rewrite(
+            path,
+            tmp_path / f"{key}.zip",
+            data=lambda d, k=key: d.update({kk: poisoned(marker, d[kk]) for kk in (keys if k == "all" else [k])}),
+        )
         model = load_model(crafted)
         assert not marker.exists(), key
         np.testing.assert_array_equal(q_values(model, obs), want, err_msg=key)
@@ -154,8 +171,10 @@ def test_payload_in_every_serialized_entry_runs_nothing(trained: DoubleDQN, tmp_
         (lambda d, m: d.update(learning_rate=poisoned(m)), r"data entry 'learning_rate' is a pickled schedule"),
         (lambda d, m: d.update(env="CartPole-v1"), r"data entry 'env' is not written by SB3"),
         (lambda d, m: d["policy_class"].update({"__module__": "evil"}), r"names class 'evil.ReqibaPolicy', which"),
-        (lambda d, m: d.update(policy_kwargs={**poisoned(m), "activation_fn": "<class 'os.system'>"}),
-         r"names class 'os.system', which is not one reqiba-sb3 loads"),
+        (
+            lambda d, m: d.update(policy_kwargs={**poisoned(m), "activation_fn": "<class 'os.system'>"}),
+            r"names class 'os.system', which is not one reqiba-sb3 loads",
+        ),
     ],
 )
 def test_entries_that_cannot_be_rebuilt_are_refused(trained: DoubleDQN, tmp_path: Path, edit: Any, match: str) -> None:
@@ -192,8 +211,9 @@ def test_train_freq_of_an_old_file_is_read_without_unpickling(trained: DoubleDQN
     assert not marker.exists()
 
 
-def test_torch_entries_with_a_payload_are_refused(trained: DoubleDQN, tmp_path: Path,
-                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+def test_torch_entries_with_a_payload_are_refused(
+    trained: DoubleDQN, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     path = save_model(trained, tmp_path / "m.zip")
     marker = tmp_path / "pwned"
     buf = io.BytesIO()
@@ -301,8 +321,13 @@ def test_model_with_custom_weights_evaluates_after_the_file_is_deleted(tmp_path:
     weights = tmp_path / "custom.safetensors"
     shutil.copyfile(default_weights_path(), weights)
     config = CFG.replace(ipnn_weights=str(weights))
-    model = make_model(config, preset_name="fast", overrides=TINY, seed=1,
-                       policy_kwargs={"features_extractor_kwargs": {"ipnn_weights": str(weights)}})
+    model = make_model(
+        config,
+        preset_name="fast",
+        overrides=TINY,
+        seed=1,
+        policy_kwargs={"features_extractor_kwargs": {"ipnn_weights": str(weights)}},
+    )
     model.learn(2 * CFG.episode_steps)
     path = save_model(model, tmp_path / "custom.zip")
     before = evaluate_schemes(config, [ModelScheme(model, "m")], SEEDS, optimum=False).values("m", "throughput")
@@ -364,9 +389,15 @@ def test_older_files_load(trained: DoubleDQN, tmp_path: Path) -> None:
 
     from reqiba_sb3.policies import ReqibaExtractor
 
-    plain = DQN("MultiInputPolicy", make_env(CFG), learning_starts=5, buffer_size=64, seed=0, batch_size=4,
-                policy_kwargs={"net_arch": [16], "activation_fn": torch.nn.Tanh,
-                               "features_extractor_class": ReqibaExtractor})
+    plain = DQN(
+        "MultiInputPolicy",
+        make_env(CFG),
+        learning_starts=5,
+        buffer_size=64,
+        seed=0,
+        batch_size=4,
+        policy_kwargs={"net_arch": [16], "activation_fn": torch.nn.Tanh, "features_extractor_class": ReqibaExtractor},
+    )
     plain.learn(20)
     plain.save(tmp_path / "dqn.zip")
     loaded = load_model(tmp_path / "dqn.zip")
@@ -380,9 +411,12 @@ def test_a_model_is_not_played_on_a_channel_its_ipnn_was_not_trained_for(trained
     """Even with allow_config_change: the frozen IPNN's estimates would be those of another channel."""
     scheme = ModelScheme.from_file(save_model(trained, tmp_path / "m.zip"), "m", allow_config_change=True)
     other = CFG.replace(alpha_los=3.0)
-    with pytest.raises(ValueError, match=r"model 'm' .* cannot be evaluated on this scenario: its frozen IPNN was "
-                       r"trained for another config: trained for alpha_los=2\.1, the scenario has alpha_los=3\.0: "
-                       r'train matching weights with "reqiba ipnn-train --set alpha_los=3\.0'):
+    with pytest.raises(
+        ValueError,
+        match=r"model 'm' .* cannot be evaluated on this scenario: its frozen IPNN was "
+        r"trained for another config: trained for alpha_los=2\.1, the scenario has alpha_los=3\.0: "
+        r'train matching weights with "reqiba ipnn-train --set alpha_los=3\.0',
+    ):
         evaluate_schemes(other, [scheme], SEEDS, optimum=False)
     # another height is fine: the IPNN takes the height as an input
     evaluate_schemes(CFG.replace(uav_height_m=80.0), [scheme], SEEDS, optimum=False)

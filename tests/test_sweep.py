@@ -30,8 +30,15 @@ SCHEMES = ("closest", "omni_sinr", "ipnn_only", "random", "optimum")
 
 def tiny_settings(**changes) -> SweepSettings:
     kwargs = dict(
-        base=TINY_CONFIG, preset="fast", episodes=6, last_k=4, eval_episodes=3, seeds=(0,),
-        interference=("ipnn", "none"), schemes=SCHEMES, overrides=TINY_HYPER,
+        base=TINY_CONFIG,
+        preset="fast",
+        episodes=6,
+        last_k=4,
+        eval_episodes=3,
+        seeds=(0,),
+        interference=("ipnn", "none"),
+        schemes=SCHEMES,
+        overrides=TINY_HYPER,
     )
     kwargs.update(changes)
     return SweepSettings(**kwargs)
@@ -46,8 +53,9 @@ def read_csv(path) -> list[dict[str, str]]:
 def tiny_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     logs: list[str] = []
-    report = run_sweeps(["height"], values={"height": [50, 150]}, settings=tiny_settings(), out_dir=out, workers=1,
-                        log=logs.append)
+    report = run_sweeps(
+        ["height"], values={"height": [50, 150]}, settings=tiny_settings(), out_dir=out, workers=1, log=logs.append
+    )
     return out, report, logs
 
 
@@ -80,11 +88,26 @@ def test_tiny_sweep_outputs(tiny_sweep) -> None:
 def test_held_out_plots_and_other_references_are_written_beside(tiny_sweep) -> None:
     out, _, _ = tiny_sweep
     settings = tiny_settings()
-    held = run_sweeps(["height"], values={"height": [50, 150]}, settings=settings, out_dir=out, workers=1,
-                      plot_protocol="heldout", log=lambda _: None)
+    held = run_sweeps(
+        ["height"],
+        values={"height": [50, 150]},
+        settings=settings,
+        out_dir=out,
+        workers=1,
+        plot_protocol="heldout",
+        log=lambda _: None,
+    )
     assert not held.ran and held.results[0].paths["throughput_png"] == out / "height_heldout_throughput.png"
-    prior = run_sweeps(["height"], values={"height": [50, 150]}, settings=settings, out_dir=out, workers=1,
-                       reference="omni_sinr", plot=False, log=lambda _: None)
+    prior = run_sweeps(
+        ["height"],
+        values={"height": [50, 150]},
+        settings=settings,
+        out_dir=out,
+        workers=1,
+        reference="omni_sinr",
+        plot=False,
+        log=lambda _: None,
+    )
     assert not prior.ran and prior.results[0].paths["csv"] == out / "height_vs_omni_sinr.csv"
     rows = read_csv(out / "height_vs_omni_sinr.csv")
     assert {float(r["throughput_ratio_of_means"]) for r in rows if r["scheme"] == "omni_sinr"} == {1.0}
@@ -99,8 +122,11 @@ def test_learned_rows_are_the_last_k_training_episodes(tiny_sweep) -> None:
     online = [r for r in data["records"] if r["protocol"] == "online"]
     assert [r["episode"] for r in online] == list(range(6))  # every training episode is kept
     last = online[2:]
-    row = next(r for r in report.results[0].rows
-               if r["value"] == 50.0 and r["scheme"] == "ddqn_ipnn" and r["protocol"] == "online")
+    row = next(
+        r
+        for r in report.results[0].rows
+        if r["value"] == 50.0 and r["scheme"] == "ddqn_ipnn" and r["protocol"] == "online"
+    )
     thr = np.array([r["throughput"] for r in last])
     closest = np.array([r["closest_throughput"] for r in last])
     assert row["throughput_mean"] == pytest.approx(thr.mean(), rel=1e-12)
@@ -130,29 +156,53 @@ def test_tensorboard_hparams_session(tiny_sweep) -> None:
 def test_rerun_reuses_every_point(tiny_sweep) -> None:
     out, first, _ = tiny_sweep
     logs: list[str] = []
-    again = run_sweeps(["height"], values={"height": [50, 150]}, settings=tiny_settings(), out_dir=out, workers=1,
-                       log=logs.append)
+    again = run_sweeps(
+        ["height"], values={"height": [50, 150]}, settings=tiny_settings(), out_dir=out, workers=1, log=logs.append
+    )
     assert again.ran == {} and len(again.skipped) == len(first.ran) == 2 * (2 + 2)
     assert logs[0].startswith(f"skipping {len(first.ran)} finished point(s)")
     assert again.results[0].rows == first.results[0].rows
     # another reference (Figs. 3-4 normalise by the prior solution) reuses the same points
-    by_random = run_sweeps(["height"], values={"height": [50, 150]}, settings=tiny_settings(), out_dir=out,
-                           workers=1, reference="random", plot=False, log=logs.append)
+    by_random = run_sweeps(
+        ["height"],
+        values={"height": [50, 150]},
+        settings=tiny_settings(),
+        out_dir=out,
+        workers=1,
+        reference="random",
+        plot=False,
+        log=logs.append,
+    )
     row = next(r for r in by_random.results[0].rows if r["scheme"] == "random" and r["protocol"] == "online")
     assert by_random.ran == {} and row["normalised_throughput_mean"] == 1.0 and row["reference"] == "random"
 
 
 def record(scheme, episode, thr, closest, optimum=math.nan, protocol="online", train_seed=0, ho=3.0, rule="paper"):
-    return {"scheme": scheme, "protocol": protocol, "candidate_rule": rule, "train_seed": train_seed,
-            "episode": episode, "throughput": thr, "rate": thr, "handovers": 1.0, "handover_rate_per_min": ho,
-            "mean_sinr_db": 0.0, "steps": 10.0, "closest_throughput": closest, "optimum_throughput": optimum}
+    return {
+        "scheme": scheme,
+        "protocol": protocol,
+        "candidate_rule": rule,
+        "train_seed": train_seed,
+        "episode": episode,
+        "throughput": thr,
+        "rate": thr,
+        "handovers": 1.0,
+        "handover_rate_per_min": ho,
+        "mean_sinr_db": 0.0,
+        "steps": 10.0,
+        "closest_throughput": closest,
+        "optimum_throughput": optimum,
+    }
 
 
 def test_aggregation_hand_computed() -> None:
     recs = [
-        record("ddqn_ipnn", 7, 20.0, 10.0, ho=6.0), record("ddqn_ipnn", 8, 20.0, 20.0, ho=0.0),
-        record("closest", 7, 10.0, 10.0, 40.0), record("closest", 8, 20.0, 20.0, 40.0),
-        record("optimum", 7, 40.0, 10.0, 40.0), record("optimum", 8, 40.0, 20.0, 40.0),
+        record("ddqn_ipnn", 7, 20.0, 10.0, ho=6.0),
+        record("ddqn_ipnn", 8, 20.0, 20.0, ho=0.0),
+        record("closest", 7, 10.0, 10.0, 40.0),
+        record("closest", 8, 20.0, 20.0, 40.0),
+        record("optimum", 7, 40.0, 10.0, 40.0),
+        record("optimum", 8, 40.0, 20.0, 40.0),
         record("ddqn_ipnn", 6, 99.0, 1.0),  # outside the last K: ignored
     ]
     rows = {r["scheme"]: r for r in aggregate_value(recs, online_episodes=[7, 8])}
@@ -218,8 +268,9 @@ def test_swept_field_in_base_config_is_refused(tmp_path) -> None:
     with pytest.raises(ValueError, match=r"varies uav_height_m, which the base config also sets \(uav_height_m=60.0\)"):
         run_sweeps(["height"], settings=settings, out_dir=tmp_path, log=lambda _: None)
     with pytest.raises(ValueError, match=r"nothing to run: interference and schemes are both empty"):
-        run_sweeps(["height"], settings=tiny_settings(interference=(), schemes=()), out_dir=tmp_path,
-                   log=lambda _: None)
+        run_sweeps(
+            ["height"], settings=tiny_settings(interference=(), schemes=()), out_dir=tmp_path, log=lambda _: None
+        )
 
 
 def test_cli_errors_and_list(capsys, tmp_path) -> None:
@@ -235,9 +286,31 @@ def test_cli_errors_and_list(capsys, tmp_path) -> None:
 
 
 def test_plan_lists_points(capsys, tmp_path) -> None:
-    args = ["sweep", "height", "--values", "50", "100", "--preset", "fast", "--episodes", "6", "--last-k", "4",
-            "--eval-episodes", "3", "--interference", "ipnn", "--schemes", "closest", "optimum", "--out-dir",
-            str(tmp_path), "--plan", "--env", "episode_steps=10"]
+    args = [
+        "sweep",
+        "height",
+        "--values",
+        "50",
+        "100",
+        "--preset",
+        "fast",
+        "--episodes",
+        "6",
+        "--last-k",
+        "4",
+        "--eval-episodes",
+        "3",
+        "--interference",
+        "ipnn",
+        "--schemes",
+        "closest",
+        "optimum",
+        "--out-dir",
+        str(tmp_path),
+        "--plan",
+        "--env",
+        "episode_steps=10",
+    ]
     assert main(args) == 0
     lines = capsys.readouterr().out.splitlines()
     # 2 values x (1 training + 1 online-baselines + 1 held-out-baselines); Table I height 100 -> "episode_steps=10"

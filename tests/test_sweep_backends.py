@@ -13,17 +13,24 @@ from reqiba_sb3.experiments.backends import ProcessPoolBackend, RayBackend, Seri
 
 SETTINGS = SweepSettings(
     base=ReqibaConfig(episode_steps=10, n_interferers=20),
-    preset="fast", episodes=8, last_k=4, eval_episodes=2, seeds=(0, 3), interference=("ipnn", "raw"),
+    preset="fast",
+    episodes=8,
+    last_k=4,
+    eval_episodes=2,
+    seeds=(0, 3),
+    interference=("ipnn", "raw"),
     schemes=("closest", "random", "prior_supervised", "optimum"),
     overrides={"batch_size": 16, "learning_starts": 20, "buffer_size": 500},
-    save_models=False, tensorboard=False,
+    save_models=False,
+    tensorboard=False,
 )
 VALUES = {"height": [40.0, 120.0]}
 
 
 def sweep(out: Path, **kwargs):
-    return run_sweeps(["height"], values=VALUES, settings=SETTINGS, out_dir=out, plot=False, log=lambda _: None,
-                      **kwargs)
+    return run_sweeps(
+        ["height"], values=VALUES, settings=SETTINGS, out_dir=out, plot=False, log=lambda _: None, **kwargs
+    )
 
 
 def point_records(out: Path) -> dict[str, list]:

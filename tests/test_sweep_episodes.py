@@ -32,8 +32,13 @@ class EpisodeRecorder(BaseCallback):
     def _on_step(self) -> bool:
         env = self.training_env.envs[0].unwrapped
         if not self._bs:  # first step of an episode: the env still holds its world (auto-reset comes at the end)
-            self.episodes.append({"bs_xy": env.scenario.bs_xy.copy(), "trajectory": env.scenario.trajectory.copy(),
-                                  "initial_bs": env.initial_bs})
+            self.episodes.append(
+                {
+                    "bs_xy": env.scenario.bs_xy.copy(),
+                    "trajectory": env.scenario.trajectory.copy(),
+                    "initial_bs": env.initial_bs,
+                }
+            )
         self._bs.append(int(self.locals["infos"][0]["bs_id"]))
         if self.locals["dones"][0]:
             self.episodes[-1]["bs_ids"] = np.array(self._bs)
@@ -44,8 +49,15 @@ class EpisodeRecorder(BaseCallback):
 @pytest.mark.parametrize("interference", ["ipnn", "none"])
 def test_training_episodes_replay_the_training_run(interference) -> None:
     recorder = EpisodeRecorder()
-    result = train(CONFIG, episodes=6, preset_name="fast", interference=interference, seed=11, callbacks=[recorder],
-                   overrides={"batch_size": 8, "learning_starts": 10, "buffer_size": 200})
+    result = train(
+        CONFIG,
+        episodes=6,
+        preset_name="fast",
+        interference=interference,
+        seed=11,
+        callbacks=[recorder],
+        overrides={"batch_size": 8, "learning_starts": 10, "buffer_size": 200},
+    )
     assert len(recorder.episodes) == len(result.episodes) == 6
     replayed = list(training_episodes(CONFIG, 11, range(6)))
     assert [e.seed for e in replayed] == list(range(6))

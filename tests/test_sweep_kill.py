@@ -19,10 +19,35 @@ from reqiba_sb3.files import atomic_path, remove_stale_temporaries, write_text_a
 linux_only = pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads the process table from /proc")
 
 SWEEP = [
-    "sweep", "height", "--values", "50", "150", "--preset", "fast", "--episodes", "400", "--last-k", "10",
-    "--eval-episodes", "2", "--interference", "ipnn", "none", "--schemes", "closest",
-    "--hyperparams", "batch_size=16", "learning_starts=20", "buffer_size=500",
-    "--env", "episode_steps=10", "n_interferers=20", "--workers", "2", "--no-tensorboard", "--no-plots",
+    "sweep",
+    "height",
+    "--values",
+    "50",
+    "150",
+    "--preset",
+    "fast",
+    "--episodes",
+    "400",
+    "--last-k",
+    "10",
+    "--eval-episodes",
+    "2",
+    "--interference",
+    "ipnn",
+    "none",
+    "--schemes",
+    "closest",
+    "--hyperparams",
+    "batch_size=16",
+    "learning_starts=20",
+    "buffer_size=500",
+    "--env",
+    "episode_steps=10",
+    "n_interferers=20",
+    "--workers",
+    "2",
+    "--no-tensorboard",
+    "--no-plots",
 ]
 
 
@@ -100,8 +125,16 @@ def test_a_kill_during_table_writing_leaves_nothing_after_the_next_run(tmp_path)
     leftovers = [p for p in out.iterdir() if p.name.startswith(".")]
     assert len(leftovers) == 1 and leftovers[0].name.startswith(".height.csv.") and not table.exists()
 
-    settings = SweepSettings(base=ReqibaConfig(episode_steps=6, n_interferers=10), preset="fast", episodes=2,
-                             last_k=1, eval_episodes=1, interference=(), schemes=("closest",), tensorboard=False)
+    settings = SweepSettings(
+        base=ReqibaConfig(episode_steps=6, n_interferers=10),
+        preset="fast",
+        episodes=2,
+        last_k=1,
+        eval_episodes=1,
+        interference=(),
+        schemes=("closest",),
+        tensorboard=False,
+    )
     logs: list[str] = []
     run_sweeps(["height"], values={"height": [50]}, settings=settings, out_dir=out, workers=1, log=logs.append)
     assert not [p for p in out.rglob(".*")]  # the stale temporary is gone, and the run left none
@@ -140,8 +173,9 @@ def test_atomic_files_get_the_permissions_of_open(tmp_path) -> None:
     after = os.umask(before)
     os.umask(after)
     assert after == before  # the process umask is never changed
-    run = subprocess.run([sys.executable, "-c", textwrap.dedent(UMASK_CHECK), str(tmp_path)], capture_output=True,
-                         text=True, check=True)
+    run = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(UMASK_CHECK), str(tmp_path)], capture_output=True, text=True, check=True
+    )
     assert run.stdout.strip() == "0o27"
     modes = {name: (tmp_path / name).stat().st_mode & 0o777 for name in ("atomic.txt", "plain.txt")}
     assert modes == {"atomic.txt": 0o640, "plain.txt": 0o640}

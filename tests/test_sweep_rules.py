@@ -41,17 +41,33 @@ def test_default_learned_variants_and_interference_settings() -> None:
 
 
 def test_points_of_each_rule_run_on_their_own_config() -> None:
-    settings = SweepSettings(base=TINY, preset="fast", episodes=4, last_k=2, eval_episodes=2, seeds=(0, 1),
-                             interference=("ipnn", ("ipnn", PRED)), schemes=("closest", "optimum"), overrides=HYPER)
+    settings = SweepSettings(
+        base=TINY,
+        preset="fast",
+        episodes=4,
+        last_k=2,
+        eval_episodes=2,
+        seeds=(0, 1),
+        interference=("ipnn", ("ipnn", PRED)),
+        schemes=("closest", "optimum"),
+        overrides=HYPER,
+    )
     specs = plan_points(TINY.replace(uav_height_m=50.0), settings)
     train = [s for s in specs if s.kind == "train"]
     assert [(s.params["interference"], s.config["candidate_rule"], s.params["seed"]) for s in train] == [
-        ("ipnn", "paper", 0), ("ipnn", "paper", 1), ("ipnn", PRED, 0), ("ipnn", PRED, 1)
+        ("ipnn", "paper", 0),
+        ("ipnn", "paper", 1),
+        ("ipnn", PRED, 0),
+        ("ipnn", PRED, 1),
     ]
     baselines = [s for s in specs if s.kind != "train"]
     assert [(s.kind, s.config["candidate_rule"]) for s in baselines] == [
-        ("baselines_online", "paper"), ("baselines_online", "paper"), ("baselines_heldout", "paper"),
-        ("baselines_online", PRED), ("baselines_online", PRED), ("baselines_heldout", PRED),
+        ("baselines_online", "paper"),
+        ("baselines_online", "paper"),
+        ("baselines_heldout", "paper"),
+        ("baselines_online", PRED),
+        ("baselines_online", PRED),
+        ("baselines_heldout", PRED),
     ]
     for paper, pred in zip(baselines[:3], baselines[3:], strict=True):
         assert paper.params == pred.params and paper.digest != pred.digest  # same schemes, other config
@@ -60,26 +76,49 @@ def test_points_of_each_rule_run_on_their_own_config() -> None:
 
 
 def rec(scheme, thr, closest, optimum=math.nan, rule="paper", episode=7, protocol="online"):
-    return {"scheme": scheme, "protocol": protocol, "candidate_rule": rule, "train_seed": 0, "episode": episode,
-            "throughput": thr, "rate": thr, "handovers": 1.0, "handover_rate_per_min": 6.0, "mean_sinr_db": 1.0,
-            "steps": 6.0, "closest_throughput": closest, "optimum_throughput": optimum}
+    return {
+        "scheme": scheme,
+        "protocol": protocol,
+        "candidate_rule": rule,
+        "train_seed": 0,
+        "episode": episode,
+        "throughput": thr,
+        "rate": thr,
+        "handovers": 1.0,
+        "handover_rate_per_min": 6.0,
+        "mean_sinr_db": 1.0,
+        "steps": 6.0,
+        "closest_throughput": closest,
+        "optimum_throughput": optimum,
+    }
 
 
 # One training episode (seed 0, episode 7) played under both rules: the same world, but another initial
 # association under the predicted-SINR rule, so closest BS and the optimum score differently there.
 RECORDS = [
     rec("ddqn_ipnn", 20.0, 10.0),
-    rec("closest", 10.0, 10.0, 40.0), rec("genie_greedy", 20.0, 10.0, 40.0), rec("optimum", 40.0, 10.0, 40.0),
+    rec("closest", 10.0, 10.0, 40.0),
+    rec("genie_greedy", 20.0, 10.0, 40.0),
+    rec("optimum", 40.0, 10.0, 40.0),
     rec("ddqn_ipnn_predicted_sinr", 24.0, 8.0, rule=PRED),
-    rec("closest", 8.0, 8.0, 32.0, PRED), rec("genie_greedy", 30.0, 8.0, 32.0, PRED),
-    rec("optimum_candidates", 30.0, 8.0, 32.0, PRED), rec("optimum", 32.0, 8.0, 32.0, PRED),
+    rec("closest", 8.0, 8.0, 32.0, PRED),
+    rec("genie_greedy", 30.0, 8.0, 32.0, PRED),
+    rec("optimum_candidates", 30.0, 8.0, 32.0, PRED),
+    rec("optimum", 32.0, 8.0, 32.0, PRED),
 ]
 
 
 def test_aggregation_compares_each_rule_with_its_own_episodes() -> None:
     rows = {r["scheme"]: r for r in aggregate_value(RECORDS)}
-    assert list(rows) == ["ddqn_ipnn", "ddqn_ipnn_predicted_sinr", "closest", "genie_greedy",
-                          "genie_greedy_predicted_sinr", "optimum_candidates_predicted_sinr", "optimum"]
+    assert list(rows) == [
+        "ddqn_ipnn",
+        "ddqn_ipnn_predicted_sinr",
+        "closest",
+        "genie_greedy",
+        "genie_greedy_predicted_sinr",
+        "optimum_candidates_predicted_sinr",
+        "optimum",
+    ]
     assert list(rows) == [s for s in scheme_ids() if s in rows]  # the one table order
     paper, pred = rows["ddqn_ipnn"], rows["ddqn_ipnn_predicted_sinr"]
     assert paper["normalised_throughput_mean"] == 2.0 and paper["fraction_of_optimum_mean"] == 0.5
@@ -114,12 +153,21 @@ def test_labels_of_every_scheme_id() -> None:
 @pytest.fixture(scope="module")
 def two_rule_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("rules")
-    settings = SweepSettings(base=TINY, preset="fast", episodes=4, last_k=2, eval_episodes=2,
-                             interference=("none", ("none", PRED)),
-                             schemes=("closest", "genie_greedy", "optimum_candidates", "optimum"), overrides=HYPER,
-                             tensorboard=False, save_models=False)
-    report = run_sweeps(["height"], values={"height": [50]}, settings=settings, out_dir=out, workers=1, plot=False,
-                        log=lambda _: None)
+    settings = SweepSettings(
+        base=TINY,
+        preset="fast",
+        episodes=4,
+        last_k=2,
+        eval_episodes=2,
+        interference=("none", ("none", PRED)),
+        schemes=("closest", "genie_greedy", "optimum_candidates", "optimum"),
+        overrides=HYPER,
+        tensorboard=False,
+        save_models=False,
+    )
+    report = run_sweeps(
+        ["height"], values={"height": [50]}, settings=settings, out_dir=out, workers=1, plot=False, log=lambda _: None
+    )
     return out, settings, report
 
 
@@ -128,8 +176,16 @@ def test_tiny_sweep_with_both_rules(two_rule_sweep) -> None:
     assert len(report.ran) == 2 + 2 * 2  # two trainings, online + held-out baselines per rule
     with open(out / "height.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    expected = ["ddqn_none", "ddqn_none_predicted_sinr", "closest", "genie_greedy", "genie_greedy_predicted_sinr",
-                "optimum_candidates", "optimum_candidates_predicted_sinr", "optimum"]
+    expected = [
+        "ddqn_none",
+        "ddqn_none_predicted_sinr",
+        "closest",
+        "genie_greedy",
+        "genie_greedy_predicted_sinr",
+        "optimum_candidates",
+        "optimum_candidates_predicted_sinr",
+        "optimum",
+    ]
     assert [(r["protocol"], r["scheme"]) for r in rows] == [(p, s) for p in ("online", "heldout") for s in expected]
     assert {r["scheme"] for r in rows if r["candidate_rule"] == PRED} == {s for s in expected if s.endswith(PRED)}
     assert all(float(r["fraction_of_optimum_mean"]) <= 1.0 + 1e-12 for r in rows)
@@ -149,14 +205,40 @@ def test_tiny_sweep_with_both_rules(two_rule_sweep) -> None:
 
 
 def test_cli_interference_pairs_plan(capsys, tmp_path) -> None:
-    args = ["sweep", "height", "--values", "50", "--preset", "fast", "--episodes", "4", "--last-k", "2",
-            "--eval-episodes", "2", "--interference", "ipnn", f"ipnn:{PRED}", "--schemes", "closest",
-            "--env", "episode_steps=6", "--out-dir", str(tmp_path), "--plan"]
+    args = [
+        "sweep",
+        "height",
+        "--values",
+        "50",
+        "--preset",
+        "fast",
+        "--episodes",
+        "4",
+        "--last-k",
+        "2",
+        "--eval-episodes",
+        "2",
+        "--interference",
+        "ipnn",
+        f"ipnn:{PRED}",
+        "--schemes",
+        "closest",
+        "--env",
+        "episode_steps=6",
+        "--out-dir",
+        str(tmp_path),
+        "--plan",
+    ]
     assert main(args) == 0
     lines = [line.split()[-1] for line in capsys.readouterr().out.splitlines()]
     assert len(lines) == 2 + 2 * 2
-    assert sum(line.startswith(f"candidate_rule={PRED},episode_steps=6,uav_height_m=50/train_ipnn_seed0_")
-               for line in lines) == 1
+    assert (
+        sum(
+            line.startswith(f"candidate_rule={PRED},episode_steps=6,uav_height_m=50/train_ipnn_seed0_")
+            for line in lines
+        )
+        == 1
+    )
     with pytest.raises(SystemExit):
         main([*args[:-1], "--interference", "ipnn:best", "--plan"])
 
@@ -191,10 +273,17 @@ def test_candidate_table_divides_by_the_optimum_of_the_same_episodes(two_rule_sw
     rows = (Row("learned", PRED, "ddqn_none_predicted_sinr"), Row("bound", PRED, "optimum_candidates"))
     table = candidate_table(out, "height", settings, values=[50], rows=rows, ratios=False)
     store = PointStore(out)
-    recs = [r for s in plan_points(TINY.replace(uav_height_m=50.0), settings) if s.config["candidate_rule"] == PRED
-            for r in store.load(s).records if r["protocol"] == "heldout"]
+    recs = [
+        r
+        for s in plan_points(TINY.replace(uav_height_m=50.0), settings)
+        if s.config["candidate_rule"] == PRED
+        for r in store.load(s).records
+        if r["protocol"] == "heldout"
+    ]
+
     def mean(scheme, key="throughput"):
         return np.mean([r[key] for r in recs if r["scheme"] == scheme])
+
     learned = mean("ddqn_none_predicted_sinr") / mean("optimum")
     lines = table.splitlines()
     handovers = mean("ddqn_none_predicted_sinr", "handover_rate_per_min")

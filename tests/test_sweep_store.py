@@ -16,10 +16,34 @@ from reqiba_sb3.cli import main
 from reqiba_sb3.experiments import DamagedPointError, PointSpec, PointStore, SweepSettings, plan_points, run_sweeps
 
 ARGS = [
-    "sweep", "height", "--values", "50", "--preset", "fast", "--episodes", "4", "--last-k", "2",
-    "--eval-episodes", "2", "--interference", "none", "--schemes", "closest", "optimum",
-    "--hyperparams", "batch_size=8", "learning_starts=10", "buffer_size=100",
-    "--env", "episode_steps=6", "n_interferers=10", "--workers", "1", "--no-tensorboard", "--no-plots",
+    "sweep",
+    "height",
+    "--values",
+    "50",
+    "--preset",
+    "fast",
+    "--episodes",
+    "4",
+    "--last-k",
+    "2",
+    "--eval-episodes",
+    "2",
+    "--interference",
+    "none",
+    "--schemes",
+    "closest",
+    "optimum",
+    "--hyperparams",
+    "batch_size=8",
+    "learning_starts=10",
+    "buffer_size=100",
+    "--env",
+    "episode_steps=6",
+    "n_interferers=10",
+    "--workers",
+    "1",
+    "--no-tensorboard",
+    "--no-plots",
 ]
 
 
@@ -28,9 +52,15 @@ BASE = ReqibaConfig(episode_steps=6, n_interferers=10)  # the --env of ARGS
 
 def settings() -> SweepSettings:
     return SweepSettings(
-        base=BASE, preset="fast", episodes=4, last_k=2, eval_episodes=2,
-        interference=("none",), schemes=("closest", "optimum"),
-        overrides={"batch_size": 8, "learning_starts": 10, "buffer_size": 100}, tensorboard=False,
+        base=BASE,
+        preset="fast",
+        episodes=4,
+        last_k=2,
+        eval_episodes=2,
+        interference=("none",),
+        schemes=("closest", "optimum"),
+        overrides={"batch_size": 8, "learning_starts": 10, "buffer_size": 100},
+        tensorboard=False,
     )
 
 
@@ -64,11 +94,15 @@ DAMAGE: dict[str, tuple[str, Callable[[Path], None], str]] = {
     "records empty": ("baselines_heldout", edit_json(lambda d: d.update(records=[])), "expected {'online': 0, "),
     "a record missing": ("train", edit_json(lambda d: d["records"].pop()), "records per protocol"),
     "a record garbled": (
-        "baselines_online", edit_json(lambda d: d["records"][0].update(throughput="12.5")), "record 0: throughput="
+        "baselines_online",
+        edit_json(lambda d: d["records"][0].update(throughput="12.5")),
+        "record 0: throughput=",
     ),
     "a field missing": ("train", edit_json(lambda d: d["records"][3].pop("episode")), "record 3: fields"),
     "spec edited": (
-        "baselines_online", edit_json(lambda d: d["spec"]["params"].update(seed=9)), "does not hold the point"
+        "baselines_online",
+        edit_json(lambda d: d["spec"]["params"].update(seed=9)),
+        "does not hold the point",
     ),
 }
 
@@ -123,8 +157,9 @@ def test_run_sweeps_logs_one_warning_per_damaged_point(finished, tmp_path) -> No
     for kind in ("train", "baselines_online"):
         PointStore(out).path(specs()[kind]).write_text("{")
     logs: list[str] = []
-    report = run_sweeps(["height"], values={"height": [50]}, settings=settings(), out_dir=out, workers=1, plot=False,
-                        log=logs.append)
+    report = run_sweeps(
+        ["height"], values={"height": [50]}, settings=settings(), out_dir=out, workers=1, plot=False, log=logs.append
+    )
     warned = [line for line in logs if line.startswith("warning:")]
     assert len(warned) == 2 and len(report.ran) == 2 and len(report.skipped) == 1
     assert (out / "height.csv").read_text() == (finished / "height.csv").read_text()

@@ -119,7 +119,10 @@ def test_reqiba_train_rejects_bad_settings(tmp_path: Path, capsys: pytest.Captur
 
 def test_scientific_notation_is_a_number_everywhere(tmp_path: Path) -> None:
     assert parse_assignments(["noise_w=8e-13", "learning_rate=1e-4", "n=1E+3", "name=abc"], "--env") == {
-        "noise_w": 8e-13, "learning_rate": 1e-4, "n": 1000.0, "name": "abc",
+        "noise_w": 8e-13,
+        "learning_rate": 1e-4,
+        "n": 1000.0,
+        "name": "abc",
     }
     scenario = tmp_path / "scenario.yml"
     scenario.write_text("noise_w: 8e-13\nbs_power_w: 4e1\n")
@@ -141,8 +144,22 @@ def test_reqiba_train_field_flags_override_env_and_settings(tmp_path: Path) -> N
     settings = tmp_path / "train.yml"
     settings.write_text("env: {uav_height_m: 60, episode_steps: 20, noise_w: 1e-12}\npreset: fast\n")
     args = build_parser(["train"]).parse_args(
-        ["train", "--config", str(settings), "--env", "uav_height_m=70", "bs_height_m=25",
-         "--bs-height-m", "35", "--noise-w", "8e-13", "--interference", "none", "--hyperparams", "learning_rate=1e-4"]
+        [
+            "train",
+            "--config",
+            str(settings),
+            "--env",
+            "uav_height_m=70",
+            "bs_height_m=25",
+            "--bs-height-m",
+            "35",
+            "--noise-w",
+            "8e-13",
+            "--interference",
+            "none",
+            "--hyperparams",
+            "learning_rate=1e-4",
+        ]
     )
     resolved = resolve(args)
     cfg = resolved["config"]

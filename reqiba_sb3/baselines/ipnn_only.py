@@ -51,7 +51,9 @@ class IpnnOnly(SlotScheme):
 
         with torch.no_grad():
             out = self.ipnn.interference_w(
-                tensor("interferer_distance_m"), tensor("interferer_los"), tensor("interferer_mask"),
+                tensor("interferer_distance_m"),
+                tensor("interferer_los"),
+                tensor("interferer_mask"),
                 tensor("height_m")[..., None],  # L+(1,) -> L+(1, 1): one height for every (slot, interferer)
             )
         return np.asarray(out.detach().cpu().numpy() if isinstance(out, torch.Tensor) else out, dtype=np.float64)

@@ -43,22 +43,36 @@ def run(args: argparse.Namespace) -> int:
         dataset = PriorDataset.load(args.dataset)
     else:
         dataset = generate_prior_dataset(
-            config, args.scenarios, args.positions, seed=args.seed, height_min_m=args.height_min_m,
-            height_max_m=args.height_max_m, n_nearest=args.n_nearest, progress=not args.no_progress,
+            config,
+            args.scenarios,
+            args.positions,
+            seed=args.seed,
+            height_min_m=args.height_min_m,
+            height_max_m=args.height_max_m,
+            n_nearest=args.n_nearest,
+            progress=not args.no_progress,
         )
         if args.save_dataset is not None:
             print(f"dataset: {dataset.save(args.save_dataset)}")
     dataset_seconds = time.perf_counter() - start
     model, report = train_prior(
-        dataset, config.n_candidates, args.n_nearest, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+        dataset,
+        config.n_candidates,
+        args.n_nearest,
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        lr=args.lr,
         seed=args.seed,
     )
     metadata = {
         "config": config.to_dict(),
         "dataset": {
             "source": str(args.dataset) if args.dataset is not None else "generated",
-            "scenarios": args.scenarios, "positions_per_scenario": args.positions, "seed": args.seed,
-            "height_range_m": [args.height_min_m, args.height_max_m], "samples": len(dataset),
+            "scenarios": args.scenarios,
+            "positions_per_scenario": args.positions,
+            "seed": args.seed,
+            "height_range_m": [args.height_min_m, args.height_max_m],
+            "samples": len(dataset),
             "seconds": round(dataset_seconds, 3),
         },
         "training": {"epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr, "seed": args.seed},

@@ -229,5 +229,3 @@ def _checked_seeds(eval_seeds: Sequence[int]) -> tuple[int, ...]:
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"eval_seeds={list(seeds)!r} repeats seeds: allowed distinct integers")
     return seeds
-
-

@@ -211,9 +211,7 @@ def sector_sums(
     return sums, hit.sum(axis=2)
 
 
-def directional_sinr(
-    serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig
-) -> FloatArray:
+def directional_sinr(serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig) -> FloatArray:
     """SINR through the UAV's directional antenna, ``eta*p_s / (eta*I + sigma^2)`` (linear).
 
     :param serving_power_w: omni-equivalent received power of the serving BS, p_s (W).

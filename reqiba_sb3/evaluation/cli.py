@@ -19,11 +19,17 @@ from reqiba_sb3.files import writable_dir
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--schemes", nargs="*", default=None, metavar="NAME",
+        "--schemes",
+        nargs="*",
+        default=None,
+        metavar="NAME",
         help=f"baselines to evaluate (default: all available of {', '.join(BASELINES)}); 'none' for models only",
     )
     parser.add_argument(
-        "--model", action="append", default=[], metavar="[LABEL=]PATH",
+        "--model",
+        action="append",
+        default=[],
+        metavar="[LABEL=]PATH",
         help="a trained SB3 model .zip to evaluate (repeatable); the label defaults to the file stem",
     )
     parser.add_argument("--episodes", type=int, default=100, help="held-out episodes (default 100)")
@@ -36,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--random-seed", type=int, default=0, help="seed of the random scheme (default 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
-        "--allow-config-change", action="store_true",
+        "--allow-config-change",
+        action="store_true",
         help="evaluate --model files on a scenario other than the one they were trained on (the scenario flags)",
     )
     add_config_arguments(parser)

@@ -97,5 +97,3 @@ def episode_metrics(
         mean_sinr_db=float(np.mean(sinr_db)),
         steps=int(s.shape[0]),
     )
-
-

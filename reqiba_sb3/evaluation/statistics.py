@@ -73,9 +73,7 @@ def ratios(numerator: ArrayLike, denominator: ArrayLike) -> np.ndarray:
     return np.divide(num, den, out=np.full(np.broadcast(num, den).shape, math.nan), where=ok)
 
 
-def with_ratios(
-    records: Sequence[Mapping[str, Any]], reference: ArrayLike, optimum: ArrayLike
-) -> list[dict[str, Any]]:
+def with_ratios(records: Sequence[Mapping[str, Any]], reference: ArrayLike, optimum: ArrayLike) -> list[dict[str, Any]]:
     """Copies of per-episode records with their ``normalised_throughput`` (``throughput`` / the reference's)
     and ``fraction_of_optimum`` (``throughput`` / the optimum's), the inputs of :func:`summarise`.
 

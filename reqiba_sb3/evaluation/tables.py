@@ -39,9 +39,11 @@ def markdown_table(header: Sequence[str], body: Sequence[Sequence[str]], align_r
         ]
         return "| " + " | ".join(parts) + " |"
 
-    rule = "|" + "|".join(
-        ("-" * (w + 1) + ":") if i >= align_right_from else ("-" * (w + 2)) for i, w in enumerate(widths)
-    ) + "|"
+    rule = (
+        "|"
+        + "|".join(("-" * (w + 1) + ":") if i >= align_right_from else ("-" * (w + 2)) for i, w in enumerate(widths))
+        + "|"
+    )
     return "\n".join([line(header), rule, *(line(r) for r in body)]) + "\n"
 
 

@@ -54,9 +54,7 @@ ROWS: tuple[Row, ...] = (
 )
 
 
-def held_out_means(
-    store: PointStore, config: ReqibaConfig, settings: SweepSettings, scheme: str, column: str
-) -> float:
+def held_out_means(store: PointStore, config: ReqibaConfig, settings: SweepSettings, scheme: str, column: str) -> float:
     """Mean of ``column`` over the held-out episodes of ``scheme`` in the finished points of ``config``
     (those of its candidate rule).
 

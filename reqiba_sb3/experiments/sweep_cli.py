@@ -36,9 +36,7 @@ INTERFERENCE_CHOICES: tuple[str, ...] = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "sweeps", nargs="*", metavar="SWEEP", help=f"sweep(s) to run: {', '.join(SWEEPS)}, or 'all'"
-    )
+    parser.add_argument("sweeps", nargs="*", metavar="SWEEP", help=f"sweep(s) to run: {', '.join(SWEEPS)}, or 'all'")
     parser.add_argument("--list", action="store_true", help="list the sweeps and their default values, then exit")
     parser.add_argument("--values", type=float, nargs="+", default=None, help="values of the swept field (one sweep)")
     budget = parser.add_argument_group("budget")
@@ -52,7 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     budget.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
     default = " ".join(mode if rule == "paper" else f"{mode}:{rule}" for mode, rule in default_learned())
     budget.add_argument(
-        "--interference", nargs="*", choices=INTERFERENCE_CHOICES, default=None, metavar="MODE[:RULE]",
+        "--interference",
+        nargs="*",
+        choices=INTERFERENCE_CHOICES,
+        default=None,
+        metavar="MODE[:RULE]",
         help=f"learned variants: an interference mode ({', '.join(INTERFERENCE_MODES)}) trained under the scenario's "
         f"candidate_rule, or MODE:RULE to train under another rule ({', '.join(CANDIDATE_RULES)}) (default: {default}, "
         "the scenario's rule for the bare modes; none given: baselines only)",
@@ -74,12 +76,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     out = parser.add_argument_group("tables and plots")
     out.add_argument("--reference", default="closest", help="scheme throughput is normalised by (default closest)")
     out.add_argument(
-        "--plot-metric", choices=list(NORMALISED_METRICS), default="ratio_of_means",
+        "--plot-metric",
+        choices=list(NORMALISED_METRICS),
+        default="ratio_of_means",
         help="normalised-throughput statistic of the plots and tables (default ratio_of_means)",
     )
     out.add_argument("--plot-protocol", choices=PROTOCOLS, default="online", help="protocol plotted (default online)")
     out.add_argument(
-        "--plot-schemes", nargs="+", default=None, choices=scheme_ids(), metavar="NAME",
+        "--plot-schemes",
+        nargs="+",
+        default=None,
+        choices=scheme_ids(),
+        metavar="NAME",
         help=f"schemes drawn in the plots, of {', '.join(scheme_ids())} (default: the paper's schemes, REQIBA over "
         "predicted-SINR candidates, ipnn_sinr, genie_greedy and optimum)",
     )

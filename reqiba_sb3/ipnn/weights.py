@@ -158,8 +158,10 @@ def check_architecture(
     if features not in FEATURE_SETS:
         raise ValueError(f"features={features!r} is invalid: allowed values are {list(FEATURE_SETS)}")
     if features in USES_BS_HEIGHT:
-        if isinstance(bs_height_m, bool) or not isinstance(bs_height_m, int | float) or not (
-            math.isfinite(bs_height_m) and bs_height_m >= 0.0
+        if (
+            isinstance(bs_height_m, bool)
+            or not isinstance(bs_height_m, int | float)
+            or not (math.isfinite(bs_height_m) and bs_height_m >= 0.0)
         ):
             raise ValueError(
                 f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features need the BS height, "

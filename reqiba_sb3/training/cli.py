@@ -57,9 +57,7 @@ def load_settings_file(path: str | os.PathLike[str] | None) -> dict[str, Any]:
     data = read_mapping_file(path, "settings file")
     renamed = sorted(set(data) & set(RENAMED_KEYS))
     if renamed:
-        raise ValueError(
-            f"settings file {path}: key(s) {renamed} renamed: use {[RENAMED_KEYS[k] for k in renamed]}"
-        )
+        raise ValueError(f"settings file {path}: key(s) {renamed} renamed: use {[RENAMED_KEYS[k] for k in renamed]}")
     unknown = sorted(set(data) - set(FILE_KEYS))
     if unknown:
         raise ValueError(f"settings file {path}: unknown key(s) {unknown}: allowed {list(FILE_KEYS)}")

@@ -281,8 +281,9 @@ def warn_if_untrained(kwargs: Mapping[str, Any], episodes: int, episode_steps: i
         )
     else:
         return False
-    warnings.warn(f"no gradient step will happen ({reason}): the saved model is untrained", NoTrainingWarning,
-                  stacklevel=3)
+    warnings.warn(
+        f"no gradient step will happen ({reason}): the saved model is untrained", NoTrainingWarning, stacklevel=3
+    )
     return True
 
 

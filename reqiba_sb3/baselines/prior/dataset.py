@@ -43,15 +43,22 @@ class PriorDataset:
 
     def subset(self, mask: np.ndarray) -> PriorDataset:
         """The samples where ``mask`` is True."""
-        return PriorDataset(*(a[mask] for a in (self.features, self.labels, self.candidate_sinr, self.trial,
-                                                 self.height_m)))
+        return PriorDataset(
+            *(a[mask] for a in (self.features, self.labels, self.candidate_sinr, self.trial, self.height_m))
+        )
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write as ``.npz`` (temporary file, then ``os.replace``)."""
         out = Path(path)
         with atomic_path(out) as tmp:
-            np.savez_compressed(tmp, features=self.features, labels=self.labels, candidate_sinr=self.candidate_sinr,
-                                trial=self.trial, height_m=self.height_m)
+            np.savez_compressed(
+                tmp,
+                features=self.features,
+                labels=self.labels,
+                candidate_sinr=self.candidate_sinr,
+                trial=self.trial,
+                height_m=self.height_m,
+            )
         return out
 
     @classmethod

@@ -117,15 +117,28 @@ def train_prior(
     c_acc, c_ratio = slot_quality(test.candidate_sinr, np.zeros(len(test), dtype=np.intp))
     s_acc, s_ratio = slot_quality(test.candidate_sinr, np.full(len(test), n_candidates // 2, dtype=np.intp))
     report = PriorReport(
-        n_train=len(train), n_test=len(test), epochs=epochs, train_seconds=round(seconds, 3),
-        final_train_loss=epoch_loss, test_accuracy=acc, test_rate_ratio=ratio,
-        closest_accuracy=c_acc, closest_rate_ratio=c_ratio, strongest_accuracy=s_acc, strongest_rate_ratio=s_ratio,
+        n_train=len(train),
+        n_test=len(test),
+        epochs=epochs,
+        train_seconds=round(seconds, 3),
+        final_train_loss=epoch_loss,
+        test_accuracy=acc,
+        test_rate_ratio=ratio,
+        closest_accuracy=c_acc,
+        closest_rate_ratio=c_ratio,
+        strongest_accuracy=s_acc,
+        strongest_rate_ratio=s_ratio,
     )
     return model, report
 
 
 def _fit(
-    model: PriorClassifier, x: torch.Tensor, y: torch.Tensor, epochs: int, batch_size: int, lr: float,
+    model: PriorClassifier,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    epochs: int,
+    batch_size: int,
+    lr: float,
     generator: torch.Generator,
 ) -> float:
     """Adam on cross-entropy over shuffled minibatches; returns the last epoch's mean loss."""
