@@ -39,10 +39,10 @@ def extractor_cost(batch: int = 2048, repeats: int = 5) -> None:
             "interferer_los": (torch.rand(batch, z, xi, generator=g) < 0.3).float() * mask,
             "interferer_mask": mask,
         }
-        ext.frozen_stage(obs)
+        ext.interference_dbm(obs)
         start = time.perf_counter()
         for _ in range(repeats):
-            ext.frozen_stage(obs)
+            ext.interference_dbm(obs)
         ms = 1000 * (time.perf_counter() - start) / repeats
         print(f"{fraction:14.2f} {int(mask.sum()):13d} {ms:11.1f}")
 

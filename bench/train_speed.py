@@ -82,7 +82,7 @@ class PrecomputedInterference(gym.Wrapper):
         base = self.env.unwrapped
         batch = {k: th.as_tensor(v) for k, v in episode_interferers(base).items()}
         batch["height_m"] = th.full((base.config.episode_steps, 1), base.config.uav_height_m)
-        self._episode_i = self.extractor.frozen_stage(batch).numpy()
+        self._episode_i = self.extractor.interference_dbm(batch).numpy()
         return self._convert(obs, 0), info
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:

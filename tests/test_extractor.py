@@ -86,14 +86,14 @@ def test_feature_layout_is_the_documented_normalisation(extractor: ReqibaExtract
 
 def test_frozen_stage_and_precomputed_key_are_bit_identical(extractor: ReqibaExtractor) -> None:
     obs = _hand_obs()
-    stage = extractor.frozen_stage(obs)
+    stage = extractor.interference_dbm(obs)
     assert stage.shape == (2, 4) and stage.dtype == torch.float32 and not stage.requires_grad
     reduced = {k: v for k, v in obs.items() if k not in extractor.frozen_keys}
     reduced[PRECOMPUTED_KEY] = stage
     assert torch.equal(extractor(obs), extractor(reduced))
     assert extractor.frozen_keys == FROZEN_KEYS
     # Per observation, another batch composition changes at most the last float32 bits (GEMM blocking).
-    alone = extractor.frozen_stage({k: v[1:] for k, v in obs.items()})
+    alone = extractor.interference_dbm({k: v[1:] for k, v in obs.items()})
     torch.testing.assert_close(alone, stage[1:], rtol=1e-6, atol=1e-4)
 
 
@@ -103,7 +103,7 @@ def test_ablation_variants() -> None:
     none = ReqibaExtractor(space, interference="none")
     raw = ReqibaExtractor(space, interference="raw")
     assert none.ipnn is None and raw.ipnn is None
-    assert none.frozen_stage(obs) is None and raw.frozen_stage(obs) is None
+    assert none.interference_dbm(obs) is None and raw.interference_dbm(obs) is None
     assert none.frozen_keys == () == raw.frozen_keys
     assert none.features_dim == 2 * 4 + 2 and raw.features_dim == 2 * 4 + 2 + 3 * 4 * 6
     full = ReqibaExtractor(space)(obs)
@@ -210,7 +210,7 @@ def test_empty_rows_in_a_real_episode_give_the_floor_not_nan() -> None:
         batch.append(obs)
         obs, *_ = env.step(0)
     tensors = {k: torch.as_tensor(np.stack([o[k] for o in batch])) for k in batch[0]}
-    i_dbm = ext.frozen_stage(tensors)
+    i_dbm = ext.interference_dbm(tensors)
     empty = tensors["interferer_mask"].sum(-1) == 0
     assert bool(empty.any()) and bool((~empty).any())
     assert torch.all(i_dbm[empty] == INTERFERENCE_FLOOR_DBM)

@@ -42,7 +42,7 @@ def test_aggregate_interference_matches_the_true_sum() -> None:
         per_height = []
         for k in range(EPISODES_PER_HEIGHT):
             batch, listed_w, full_w = _episode(env, seed=1000 * k + int(h))
-            pred_dbm = ext.frozen_stage({key: torch.as_tensor(v) for key, v in batch.items()}).double().numpy()
+            pred_dbm = ext.interference_dbm({key: torch.as_tensor(v) for key, v in batch.items()}).double().numpy()
             real = listed_w > 0
             empty_checked += int(np.sum(~real))
             assert np.all(pred_dbm[~real] == -150.0)

@@ -35,8 +35,8 @@ class DelegatingExtractor(BaseFeaturesExtractor):
     def has_frozen_stage(self) -> bool:
         return True
 
-    def frozen_stage(self, observations: dict[str, th.Tensor]) -> th.Tensor | None:
-        return self.inner.frozen_stage(observations)
+    def interference_dbm(self, observations: dict[str, th.Tensor]) -> th.Tensor | None:
+        return self.inner.interference_dbm(observations)
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         return self.inner(observations)
@@ -127,7 +127,7 @@ def test_cached_and_raw_buffers_hold_the_same_transitions_with_several_envs(
             if key != PRECOMPUTED_KEY:
                 np.testing.assert_array_equal(stored[key][:n], raw_stored[key][:n])
         flat = {k: th.as_tensor(v[:n].reshape(2 * n, *v.shape[2:])) for k, v in raw_stored.items()}
-        expected = extractor.frozen_stage(flat).numpy().reshape(n, 2, -1)
+        expected = extractor.interference_dbm(flat).numpy().reshape(n, 2, -1)
         np.testing.assert_allclose(stored[PRECOMPUTED_KEY][:n], expected, rtol=1e-6, atol=1e-5)
     # the next observation of a finished episode is its last one, not the next episode's first
     assert cached.dones[19].all() and not np.array_equal(
@@ -138,7 +138,7 @@ def test_cached_and_raw_buffers_hold_the_same_transitions_with_several_envs(
 class RefusingStage:
     frozen_keys = FROZEN_KEYS
 
-    def frozen_stage(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+    def interference_dbm(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         raise AssertionError("reduced observations must not be reduced again")
 
 

@@ -109,7 +109,7 @@ def test_precomputed_key_gives_the_same_q_values(
     tensors, _ = model.policy.obs_to_tensor(obs)
     extractor = model.q_net.features_extractor
     cached = {k: v for k, v in tensors.items() if k not in extractor.frozen_keys}
-    cached[PRECOMPUTED_KEY] = extractor.frozen_stage(tensors)
+    cached[PRECOMPUTED_KEY] = extractor.interference_dbm(tensors)
     th.testing.assert_close(model.q_net(tensors), model.q_net(cached), rtol=0, atol=0)
 
 
@@ -166,7 +166,7 @@ def test_buffer_stores_the_frozen_stage_of_every_observation(
         obs = env.reset()[0] if terminated else nxt
 
     def stage(batch: dict[str, np.ndarray]) -> np.ndarray:
-        return extractor.frozen_stage({k: th.as_tensor(v) for k, v in batch.items()}).numpy()
+        return extractor.interference_dbm({k: th.as_tensor(v) for k, v in batch.items()}).numpy()
 
     for i in range(45):
         np.testing.assert_array_equal(buffer.observations[PRECOMPUTED_KEY][i], stage(raw_obs[i]))

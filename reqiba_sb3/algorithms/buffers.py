@@ -63,7 +63,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     :param optimize_memory_usage: unsupported for Dict observations (as in SB3).
     :param handle_timeout_termination: as in SB3.
     :param frozen_stage: what reduces raw observations: an object with ``frozen_keys`` and
-        ``frozen_stage(obs)`` (e.g. the policy's :class:`ReqibaExtractor`), or a callable that
+        ``interference_dbm(obs)`` (e.g. the policy's :class:`ReqibaExtractor`), or a callable that
         builds one from ``observation_space`` (e.g. the class ``ReqibaExtractor``).
     """
 

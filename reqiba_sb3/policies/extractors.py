@@ -19,7 +19,7 @@ i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened,
 gives the same vector without the columns that are zero in the whole batch, and the Q-networks of
 :mod:`reqiba_sb3.policies.q_networks` feed only those to their first dense layer.
 
-The IPNN is a frozen stage (see :mod:`reqiba_sb3.policies.frozen_stage`): :meth:`frozen_stage`
+The IPNN is a frozen stage (see :mod:`reqiba_sb3.policies.frozen_stage`): :meth:`interference_dbm`
 returns i_zeta in dBm, and an observation that carries it under :data:`PRECOMPUTED_KEY` skips the
 IPNN (and needs none of the :attr:`frozen_keys`), with bit-identical features.
 
@@ -165,7 +165,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
             self.ipnn.eval()
         return self
 
-    def frozen_stage(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor | None:
+    def interference_dbm(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor | None:
         """i_zeta (dBm, shape (B, zeta)) exactly as :meth:`forward` computes it; ``None`` without an IPNN.
 
         :param observations: a batch with ``height_m`` and the :attr:`frozen_keys`.
@@ -206,7 +206,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         if self.interference == "ipnn":
             i_dbm = observations.get(PRECOMPUTED_KEY)
             if i_dbm is None:
-                i_dbm = self.frozen_stage(observations)
+                i_dbm = self.interference_dbm(observations)
             parts.append((i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB)
         parts += rest
         if self.interference == "raw":

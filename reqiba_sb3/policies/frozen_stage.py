@@ -9,7 +9,7 @@ An observation in that form is *reduced*: it has :data:`PRECOMPUTED_KEY` and non
 
 Who does what (one owner each):
 
-- :class:`~reqiba_sb3.policies.ReqibaExtractor` computes the stage (``frozen_stage(obs)``) and
+- :class:`~reqiba_sb3.policies.ReqibaExtractor` computes the stage (``interference_dbm(obs)``) and
   says whether it has one (``has_frozen_stage``: True with ``interference="ipnn"``); it accepts
   raw and reduced observations and gives bit-identical features for both;
 - :class:`~reqiba_sb3.policies.ReqibaPolicy` asks its extractor once it is built, then accepts
@@ -20,6 +20,10 @@ Who does what (one owner each):
   form and stores it: the IPNN runs once per env step and never on replayed samples;
 - :class:`~reqiba_sb3.algorithms.FrozenFeatureReplayBuffer` stores reduced observations
   (:func:`reduced_space`) and reduces raw ones with the stage it was handed.
+
+Names: ``frozen_stage`` always names the object that *is* the stage (a :class:`FrozenStage`: the
+policy's property, the buffer's attribute and keyword); its output, i_zeta in dBm, is
+``interference_dbm`` (the method, and :data:`PRECOMPUTED_KEY` in a reduced observation).
 
 This split (and the names) are ours; the paper only states that the IPNN is frozen.
 """
@@ -46,7 +50,7 @@ class FrozenStage(Protocol):
     #: Observation keys only the stage reads: dropped from reduced observations.
     frozen_keys: tuple[str, ...]
 
-    def frozen_stage(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor | None:
+    def interference_dbm(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor | None:
         """The stage's output (dBm, shape (B, zeta)) for a batch of raw observations."""
         ...
 
@@ -107,7 +111,7 @@ def reduce_observations(stage: FrozenStage, observations: Mapping[str, np.ndarra
         return dict(observations)
     tensors = {k: torch.as_tensor(np.asarray(v), dtype=torch.float32) for k, v in observations.items()}
     with torch.no_grad():
-        features = stage.frozen_stage(tensors)
+        features = stage.interference_dbm(tensors)
     if features is None:
         raise ValueError("the frozen stage returned no output: its extractor has no IPNN (interference != 'ipnn')")
     out = {k: v for k, v in observations.items() if k not in stage.frozen_keys}
