@@ -155,8 +155,9 @@ def model_scenario(model: Any) -> tuple[ReqibaConfig | None, str | None]:
         config = _env_config(model)
     interference = getattr(model, "reqiba_interference", None) or getattr(model, "reqiba_variant", None)
     if interference is None:
-        policy = getattr(model, "policy", None)
-        extractor = getattr(getattr(policy, "q_net", None), "features_extractor", None)
+        from reqiba_sb3.policies.dqn_policy import features_extractor_of
+
+        extractor = features_extractor_of(model)
         interference = getattr(extractor, "interference", None)
     return config, interference if interference in INTERFERENCE_MODES else None
 

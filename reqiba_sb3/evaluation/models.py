@@ -114,7 +114,9 @@ class ModelScheme(PolicyScheme):
 
         :raises ValueError: (an ``IPNNWeightsError``) on a channel mismatch.
         """
-        extractor = getattr(getattr(getattr(self.model, "policy", None), "q_net", None), "features_extractor", None)
+        from reqiba_sb3.policies.dqn_policy import features_extractor_of
+
+        extractor = features_extractor_of(self.model)
         ipnn = getattr(extractor, "ipnn", None)
         trained_for = getattr(ipnn, "metadata", {}).get("config") if ipnn is not None else None
         if trained_for is None:

@@ -1,7 +1,7 @@
 """Torch parts of REQIBA: the interference prediction network, the features extractor and its frozen
 stage, the dueling Q-network and the SB3 DQN policy."""
 
-from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
+from reqiba_sb3.policies.dqn_policy import ReqibaPolicy, features_extractor_of
 from reqiba_sb3.policies.extractors import INTERFERENCE_FLOOR_DBM, INTERFERENCE_MODES, ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY, FrozenStage, reduce_observations
 from reqiba_sb3.policies.ipnn import IPNN, IPNNWeightsError, default_weights_path
@@ -19,5 +19,6 @@ __all__ = [
     "ReqibaExtractor",
     "ReqibaPolicy",
     "default_weights_path",
+    "features_extractor_of",
     "reduce_observations",
 ]

@@ -129,3 +129,14 @@ class ReqibaPolicy(DQNPolicy):
             stream_arch=self.stream_arch, dueling=self.dueling, features_extractor_kwargs=self.saved_extractor_kwargs()
         )
         return data
+
+
+def features_extractor_of(model: Any) -> BaseFeaturesExtractor | None:
+    """The features extractor of an SB3 DQN-family model's online Q-network (``model.policy.q_net``),
+    or None when the model has none (another algorithm, or no policy yet).
+
+    :param model: an SB3 algorithm (e.g. :class:`~reqiba_sb3.DoubleDQN`) or anything else.
+    """
+    q_net = getattr(getattr(model, "policy", None), "q_net", None)
+    extractor = getattr(q_net, "features_extractor", None)
+    return extractor if isinstance(extractor, BaseFeaturesExtractor) else None
