@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from reqiba_sb3.config import FIELD_CHOICES, ReqibaConfig
+from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.yaml_loader import read_mapping_file, scalar
 
 _DEST_PREFIX = "cfg_"
@@ -103,8 +104,12 @@ def config_values(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def config_from_args(args: argparse.Namespace) -> ReqibaConfig:
-    """The configuration of :func:`config_values` (defaults: the paper's Table I/II)."""
-    return ReqibaConfig.from_dict(config_values(args))
+    """The configuration of :func:`config_values` (defaults: the paper's Table I/II), with its IPNN
+    weights file checked before anything runs
+    (:func:`~reqiba_sb3.ipnn.inference.check_scenario_weights`)."""
+    config = ReqibaConfig.from_dict(config_values(args))
+    check_scenario_weights(config)
+    return config
 
 
 def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:

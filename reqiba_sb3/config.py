@@ -16,10 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from reqiba_sb3.config_bounds import check_memory, check_numbers
+from reqiba_sb3.checks import check_number
+from reqiba_sb3.config_bounds import check_memory
+from reqiba_sb3.errors import ReqibaValueError
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
-#: How the zeta candidate slots are chosen at each step (SPEC sections 4 and 8).
+#: How the zeta candidate slots are chosen at each step: the paper's (Section IV.A) or the
+#: predicted-SINR stage (ours; docs/model.md, "Candidates").
 CANDIDATE_RULES = ("paper", "predicted_sinr")
 
 
@@ -27,12 +30,17 @@ CANDIDATE_RULES = ("paper", "predicted_sinr")
 class ReqibaConfig:
     """Scenario of the paper (Section III, Table I) plus the REQIBA sizes of Table II.
 
-    Every field is validated at construction; an invalid value raises ``ValueError`` naming the
-    field, the value and the allowed range. So is the whole: a config whose episode would need more
-    memory than :data:`~reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES` (2 GiB, estimated from the
-    array sizes), or whose channel numbers overflow float64 or underflow the observation's power
-    floor, is refused in microseconds, naming the field most responsible
-    (:mod:`reqiba_sb3.config_bounds`).
+    A pure value object: it reads no file. Every field is validated at construction; an invalid
+    value raises :class:`~reqiba_sb3.errors.ReqibaValueError` (a ``ValueError``) naming the field,
+    the value and the allowed range. So is the whole, by arithmetic on the fields: a config whose
+    episode would need more memory than :data:`~reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`
+    (2 GiB, estimated from the array sizes) is refused in microseconds, naming the field most
+    responsible (:mod:`reqiba_sb3.config_bounds`).
+
+    What needs the channel's formulas or a file is checked where it is used, when the env is built:
+    channel numbers that overflow float64 or underflow the observation's power floor
+    (:func:`reqiba_sb3.envs.limits.check_channel_limits`) and the IPNN weights file
+    (:func:`reqiba_sb3.ipnn.inference.check_scenario_weights`).
 
     :param area_m: side of the square simulation area centred on the origin (m).
     :param carrier_hz: carrier frequency (Hz); informative, the path loss uses ``near_field_loss_db``.
@@ -100,37 +108,25 @@ class ReqibaConfig:
             # validated and normalised (ints stored as int, floats as float)
             object.__setattr__(self, f.name, _validate(f.name, getattr(self, f.name)))
         if self.n_candidates % 2:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"n_candidates={self.n_candidates!r} is invalid: it must be even "
                 "(zeta/2 closest + zeta/2 strongest candidates)"
             )
-        defaults = _defaults()
         # First the sizes (arithmetic only), so that the checks below never see absurd numbers.
-        check_memory(self.to_dict(), defaults)
+        check_memory(self, _defaults())
         expected_bs = self.bs_density_per_km2 * self.area_km2
         if expected_bs < self.n_candidates:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"bs_density_per_km2={self.bs_density_per_km2!r} gives {expected_bs:g} base stations on average in "
                 f"area_m={self.area_m!r}: allowed bs_density_per_km2 * area_km2 >= n_candidates={self.n_candidates}"
             )
         half_path = 0.5 * (self.episode_steps - 1) * self.uav_speed_mps * self.step_s
         if half_path > self.area_m / 2:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"uav_speed_mps={self.uav_speed_mps!r} with episode_steps={self.episode_steps!r} and "
                 f"step_s={self.step_s!r} gives a {2 * half_path:g} m straight path, which does not fit in "
                 f"area_m={self.area_m!r}: allowed (episode_steps-1)*uav_speed_mps*step_s <= area_m"
             )
-        check_numbers(self.to_dict(), defaults)
-        self._check_ipnn_weights()
-
-    def _check_ipnn_weights(self) -> None:
-        """The IPNN weights file must be readable (and, when the env uses it for the predicted-SINR
-        candidates, trained for this channel); memoised per file, so cheap after the first config."""
-        if self.candidate_rule == "paper" and self.ipnn_weights is None:
-            return  # nothing of this config needs the IPNN (the shipped file is checked by the tests)
-        from reqiba_sb3.ipnn.inference import load_numpy_ipnn
-
-        load_numpy_ipnn(self.ipnn_weights, config=self if self.candidate_rule == "predicted_sinr" else None)
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -155,6 +151,11 @@ class ReqibaConfig:
         return side_km * side_km
 
     @property
+    def building_pitch_m(self) -> float:
+        """Pitch P = 1000 / sqrt(beta) of the ITU-R P.1410 building grid (m; docs/model.md, "Buildings")."""
+        return 1000.0 / math.sqrt(self.building_density_per_km2)
+
+    @property
     def max_uav_radius_m(self) -> float:
         """Upper bound of the UAV's horizontal distance from the origin over any episode (m)."""
         length = (self.episode_steps - 1) * self.uav_speed_mps * self.step_s
@@ -177,11 +178,11 @@ class ReqibaConfig:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ReqibaConfig:
-        """Build from a mapping; unknown keys raise ``ValueError`` naming them."""
+        """Build from a mapping; unknown keys raise ``ReqibaValueError`` naming them."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
         if unknown:
-            raise ValueError(f"unknown ReqibaConfig field(s) {unknown}: allowed fields are {sorted(names)}")
+            raise ReqibaValueError(f"unknown ReqibaConfig field(s) {unknown}: allowed fields are {sorted(names)}")
         return cls(**dict(values))
 
     def replace(self, **changes: Any) -> ReqibaConfig:
@@ -232,22 +233,16 @@ def _defaults() -> dict[str, Any]:
     return {f.name: f.default for f in dataclasses.fields(ReqibaConfig)}
 
 
-def _range_text(low: float, high: float, low_inc: bool, high_inc: bool) -> str:
-    left = "[" if low_inc else "("
-    right = "]" if high_inc else ")"
-    return f"{left}{low:g}, {high:g}{right}"
-
-
 def _validate(name: str, value: Any) -> Any:
-    """Check one field; return it normalised to its kind (raise ``ValueError`` otherwise)."""
+    """Check one field; return it normalised to its kind (raise ``ReqibaValueError`` otherwise)."""
     kind, low, high, low_inc, high_inc = _RULES[name]
     if kind == "bool":
         if not isinstance(value, bool | np.bool_):
-            raise ValueError(f"{name}={value!r} is invalid: allowed values are True or False")
+            raise ReqibaValueError(f"{name}={value!r} is invalid: allowed values are True or False")
         return bool(value)
     if kind == "str":
         if value not in FIELD_CHOICES[name]:
-            raise ValueError(f"{name}={value!r} is invalid: allowed values are {list(FIELD_CHOICES[name])}")
+            raise ReqibaValueError(f"{name}={value!r} is invalid: allowed values are {list(FIELD_CHOICES[name])}")
         return str(value)
     if kind == "path":
         if value is None:
@@ -255,36 +250,8 @@ def _validate(name: str, value: Any) -> Any:
         if isinstance(value, os.PathLike):
             value = os.fspath(value)
         if not isinstance(value, str) or not value:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"{name}={value!r} is invalid: allowed None (the shipped file) or the path of a weights file"
             )
         return value
-    allowed = _range_text(low, high, low_inc, high_inc)
-    what = "an integer" if kind == "int" else "a number"
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"{name}={value!r} is invalid: expected {what} in {allowed}")
-    if isinstance(value, float | np.floating):
-        if math.isnan(value):
-            raise ValueError(f"{name}={value!r} is invalid: NaN is not allowed, expected {what} in {allowed}")
-        if kind == "int" and not float(value).is_integer():
-            raise ValueError(f"{name}={value!r} is invalid: expected an integer in {allowed}")
-    shown = _show_number(value)
-    # Python compares ints and floats exactly, so huge ints (10**400) are range-checked without overflow.
-    ok_low = value >= low if low_inc else value > low
-    ok_high = value <= high if high_inc else value < high
-    if not (ok_low and ok_high):
-        raise ValueError(f"{name}={shown} is out of range: allowed {allowed}")
-    if kind == "int":
-        return int(value)
-    try:
-        return float(value)
-    except OverflowError:
-        raise ValueError(f"{name}={shown} is out of range: too large for a float64 (allowed {allowed})") from None
-
-
-def _show_number(value: Any) -> str:
-    """``repr`` of a value, except ints of more than 16 digits: ``1.00e+400``."""
-    if isinstance(value, int | np.integer) and abs(int(value)) >= 10**16:
-        digits = str(abs(int(value)))
-        return f"{'-' if value < 0 else ''}{digits[0]}.{digits[1:3]}e+{len(digits) - 1}"
-    return repr(value)
+    return check_number(name, value, kind, low, high, low_inc, high_inc)

@@ -1,11 +1,15 @@
-"""Resource and numeric bounds of a scenario configuration, checked by ``ReqibaConfig`` at construction.
+"""The memory budget of a scenario configuration, checked by ``ReqibaConfig`` at construction.
 
-Two checks, both pure arithmetic on the field values (microseconds; no array is allocated):
+Pure arithmetic on the field values (microseconds; no array is allocated). The numeric limits of
+the channel (float64 overflow, the observation's power floor, float32 lengths) need the env's
+formulas and are checked when the env is built (:mod:`reqiba_sb3.envs.limits`); both report the
+field most responsible and its allowed limit through :func:`refuse`.
 
 **Memory.** :func:`episode_memory_bytes` is an upper estimate of the peak memory the environment
 allocates for one episode; a config above :data:`MEMORY_BUDGET_BYTES` (2 GiB, ours) is refused.
 With T = ``episode_steps``, zeta = ``n_candidates``, xi = ``n_interferers``, n = building cells per
-side and N = a high quantile of the Poisson BS count (:func:`bs_count_bound`), the estimate sums
+side (area / ``building_pitch_m``) and N = a high quantile of the Poisson BS count
+(:func:`bs_count_bound`), the estimate sums
 
 =========================  =====================================  ==================================
 array(s)                   elements                               bytes per element (measured peak)
@@ -16,7 +20,7 @@ line-of-sight traversal    T x N rays x (n + 3) grid columns      :data:`LOS_COL
 candidate illumination     T x zeta x N                           :data:`CANDIDATE_BYTES` (~21)
 observation arrays         T x zeta x xi (interferer lists)       :data:`OBSERVATION_BYTES` (~29)
 building grid              n x n                                  :data:`GRID_BYTES` (~16)
-directional SINR blocks    8 steps x N x N                        :data:`BLOCK_BYTES` (~25)
+directional SINR blocks    :data:`SINR_BLOCK_STEPS` steps x N x N :data:`BLOCK_BYTES` (~25)
 =========================  =====================================  ==================================
 
 The coefficients are the measured peaks (``tracemalloc``, the worst case of each term over varied
@@ -24,24 +28,25 @@ configs) with a margin; ``tests/test_config_bounds.py`` checks that the estimate
 measured peak of an episode. The line-of-sight term is the worst case (rays that stay unblocked
 across the grid); typical scenarios use ~1 KB per ray.
 
-**Numbers.** The channel must stay inside float64 and the float32 observation: the strongest
-possible received power ``p * N_t * c * d_min^-alpha_min`` (``d_min = max(|dgamma|, 1 m)``, the BS
-right below the UAV) times the UAV gain eta and N BSs must stay below :data:`MAX_POWER_W`
-(1e300 W), and its SINR against the noise too; it must stay above :data:`MIN_POWER_W`
-(1e-28 W = -250 dBm, the observation's power floor), else every power underflows to the floor;
-distances (up to the area's diagonal plus the UAV's excursion) and the UAV height must fit a
-float32 (:data:`MAX_LENGTH_M`).
+**Replay buffers.** :func:`check_replay_memory` holds a replay buffer to the same budget.
 
-Each refusal is a ``ValueError`` naming the field most responsible (the one whose change from its
-default moves the quantity most), its value, and the largest (or smallest) value of that field
-allowed with the other fields as given.
+Each refusal is a :class:`~reqiba_sb3.errors.ReqibaValueError` naming the field most responsible
+(the one whose change from its default moves the quantity most), its value, and the largest (or
+smallest) value of that field allowed with the other fields as given.
+
+This module imports nothing from the package but :mod:`reqiba_sb3.checks` and
+:mod:`reqiba_sb3.errors` (the config imports it).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
+
+from reqiba_sb3.checks import show_number
+from reqiba_sb3.errors import ReqibaValueError
 
 #: Peak memory allowed for one episode of the environment (bytes): 2 GiB (ours).
 MEMORY_BUDGET_BYTES: int = 2 * 1024**3
@@ -55,17 +60,12 @@ CANDIDATE_BYTES = 32
 OBSERVATION_BYTES = 40
 #: Bytes per building cell (measured ~16).
 GRID_BYTES = 24
-#: Bytes per (step, BS, BS) element of an 8-step block of the directional SINR (measured ~25; the
+#: Bytes per (step, BS, BS) element of a block of the directional SINR (measured ~25; the
 #: predicted-SINR candidate rule sorts each block too).
 BLOCK_BYTES = 64
-#: Steps per block of the directional SINR of every BS (as ``envs/scenario.py`` computes it).
-BLOCK_STEPS = 8
-#: Largest channel quantity allowed (W, or linear SINR): far from float64's 1.8e308, sums stay finite.
-MAX_POWER_W = 1e300
-#: Smallest "strongest received power" allowed (W): -250 dBm, the observation's power floor.
-MIN_POWER_W = 1e-28
-#: Largest distance or height allowed (m): observations are float32 (max 3.4e38).
-MAX_LENGTH_M = 1e38
+#: Steps per block in which the env computes (T, N, N) illuminations (``envs/scenario.py``), so that
+#: their memory is bounded by this many steps (ours).
+SINR_BLOCK_STEPS = 8
 #: Standard deviations above the mean of the bound on the Poisson BS count (plus 6 BSs).
 _BS_COUNT_SIGMAS = 6.0
 _SIZE_FIELDS = (
@@ -76,7 +76,9 @@ _SIZE_FIELDS = (
     "n_candidates",
     "n_interferers",
 )
-_DISTANCE_FIELDS = ("area_m", "uav_speed_mps", "step_s", "episode_steps")
+
+#: A scenario configuration (``ReqibaConfig``; this module does not import it).
+Config = Any
 
 
 # ---------------------------------------------------------------------- replay buffers
@@ -97,7 +99,7 @@ def transition_bytes(stored_space: Any) -> int:
 def check_replay_memory(
     buffer_size: int, per_transition: int, n_envs: int = 1, budget: int = MEMORY_BUDGET_BYTES
 ) -> None:
-    """``ValueError`` if the replay buffer would exceed ``budget``.
+    """``ReqibaValueError`` if the replay buffer would exceed ``budget``.
 
     :param buffer_size: the ``buffer_size`` hyperparameter (transitions over all envs).
     :param per_transition: bytes per stored transition (:func:`transition_bytes`).
@@ -109,197 +111,116 @@ def check_replay_memory(
     if total > budget:
         limit = budget // per_transition
         where = " (reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES)" if budget == MEMORY_BUDGET_BYTES else ""
-        raise ValueError(
+        raise ReqibaValueError(
             f"hyperparameter buffer_size={buffer_size} is too large: {stored} transitions of {per_transition} bytes "
             f"need {total / 2**30:.3g} GiB, above the {budget / 2**30:g} GiB budget{where}: "
             f"allowed buffer_size <= {limit}"
         )
 
 
-# ---------------------------------------------------------------------- memory
-def bs_count_bound(bs_density_per_km2: float, area_m: float, n_candidates: int) -> float:
+# ---------------------------------------------------------------------- memory of one episode
+def bs_count_bound(config: Config) -> float:
     """High quantile of the BS count: ``mean + 6 sqrt(mean) + 6`` with ``mean = lambda * area_km2``
-    (above the 1 - 1e-9 quantile of the Poisson law for every mean >= 1), at least zeta."""
-    side_km = area_m / 1000.0
-    mean = bs_density_per_km2 * side_km * side_km  # float products overflow to inf, never raise
-    return max(mean + _BS_COUNT_SIGMAS * math.sqrt(mean) + 6.0, float(n_candidates))
+    (above the 1 - 1e-9 quantile of the Poisson law for every mean >= 1), at least zeta (ours)."""
+    mean = config.bs_density_per_km2 * config.area_km2  # float products overflow to inf, never raise
+    return max(mean + _BS_COUNT_SIGMAS * math.sqrt(mean) + 6.0, as_float(config.n_candidates))
 
 
-def building_cells(building_density_per_km2: float, area_m: float) -> float:
-    """Building cells per side n = area / pitch, pitch = 1000 / sqrt(beta) m (not rounded here)."""
-    return area_m * math.sqrt(building_density_per_km2) / 1000.0 + 0.5
+def building_cells(config: Config) -> float:
+    """Building cells per side, area / pitch (not rounded here, so that it never overflows)."""
+    return config.area_m / config.building_pitch_m + 0.5
 
 
-def episode_memory_bytes(values: Mapping[str, Any]) -> float:
+def episode_memory_bytes(config: Config) -> float:
     """Upper estimate of the peak memory of one episode (bytes; see the module docstring).
 
-    :param values: the config's fields (a ``ReqibaConfig`` or its ``to_dict()``).
+    :param config: the scenario (a ``ReqibaConfig``).
     """
-    v = _get(values)
-    steps = _as_float(v["episode_steps"])
-    n_bs = bs_count_bound(v["bs_density_per_km2"], v["area_m"], v["n_candidates"])
-    cells = building_cells(v["building_density_per_km2"], v["area_m"])
-    zeta = _as_float(v["n_candidates"])
-    xi = _as_float(v["n_interferers"])
+    steps = as_float(config.episode_steps)
+    n_bs = bs_count_bound(config)
+    cells = building_cells(config)
+    zeta = as_float(config.n_candidates)
+    xi = as_float(config.n_interferers)
     return (
         steps * n_bs * (STEP_BS_BYTES + LOS_COLUMN_BYTES * (cells + 3.0))
         + steps * zeta * n_bs * CANDIDATE_BYTES
         + steps * zeta * xi * OBSERVATION_BYTES
         + cells * cells * GRID_BYTES
-        + min(steps, BLOCK_STEPS) * n_bs * n_bs * BLOCK_BYTES
+        + min(steps, SINR_BLOCK_STEPS) * n_bs * n_bs * BLOCK_BYTES
     )
 
 
-def check_memory(values: Mapping[str, Any], defaults: Mapping[str, Any]) -> None:
-    """``ValueError`` if :func:`episode_memory_bytes` exceeds :data:`MEMORY_BUDGET_BYTES`.
+def check_memory(config: Config, defaults: Mapping[str, Any]) -> None:
+    """``ReqibaValueError`` if :func:`episode_memory_bytes` exceeds :data:`MEMORY_BUDGET_BYTES`.
 
-    :param values: the config's fields.
-    :param defaults: the default fields (to find the field most responsible).
+    :param config: the scenario (its fields validated one by one).
+    :param defaults: the default value of every field (to find the field most responsible).
     """
-    estimate = episode_memory_bytes(values)
+    estimate = episode_memory_bytes(config)
     if estimate <= MEMORY_BUDGET_BYTES:
         return
 
-    def fits(changed: Mapping[str, Any]) -> bool:
-        return episode_memory_bytes(changed) <= MEMORY_BUDGET_BYTES
+    def fits(trial: Config) -> bool:
+        return episode_memory_bytes(trial) <= MEMORY_BUDGET_BYTES
 
     # The field whose return to its default shrinks the estimate most.
-    culprit = min(_SIZE_FIELDS, key=lambda name: episode_memory_bytes({**_get(values), name: defaults[name]}))
-    limit = _limit(values, defaults, culprit, fits)
-    raise ValueError(
-        f"{culprit}={_show(values[culprit])} is too large: one episode of this config would need "
-        f"{_size_text(estimate)} of memory (T={_show(values['episode_steps'])} steps x up to "
-        f"{_count(bs_count_bound(values['bs_density_per_km2'], values['area_m'], values['n_candidates']))} BSs, "
-        f"n_candidates={_show(values['n_candidates'])}, n_interferers={_show(values['n_interferers'])}, "
-        f"{_count(building_cells(values['building_density_per_km2'], values['area_m']))} building cells per side), "
-        f"above the {MEMORY_BUDGET_BYTES / 2**30:g} GiB budget (reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES): "
-        f"allowed {culprit} {limit} with the other fields as given"
+    culprit = min(_SIZE_FIELDS, key=lambda name: episode_memory_bytes(with_field(config, name, defaults[name])))
+    limit = field_limit(config, defaults, culprit, fits)
+    raise ReqibaValueError(
+        f"{culprit}={show_number(getattr(config, culprit))} is too large: one episode of this config would need "
+        f"{_size_text(estimate)} of memory (T={show_number(config.episode_steps)} steps x up to "
+        f"{_count(bs_count_bound(config))} BSs, n_candidates={show_number(config.n_candidates)}, "
+        f"n_interferers={show_number(config.n_interferers)}, {_count(building_cells(config))} building cells "
+        f"per side), above the {MEMORY_BUDGET_BYTES / 2**30:g} GiB budget "
+        f"(reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES): allowed {culprit} {limit} with the other fields as given"
     )
 
 
-# ---------------------------------------------------------------------- numbers
-def log10_strongest_power_w(values: Mapping[str, Any]) -> float:
-    """log10 of the strongest received power ``p * N_t * c * d_min^-alpha_min`` (W), d_min = max(|dgamma|, 1 m)."""
-    v = _get(values)
-    d_min = max(abs(v["uav_height_m"] - v["bs_height_m"]), 1.0)
-    alpha = min(v["alpha_los"], v["alpha_nlos"])
-    return (
-        math.log10(v["bs_power_w"])
-        + math.log10(_as_float(v["bs_antenna_elements"]))
-        + v["near_field_loss_db"] / 10.0
-        - alpha * math.log10(d_min)
-    )
-
-
-def log10_uav_gain(values: Mapping[str, Any]) -> float:
-    """log10 of the UAV's main-lobe gain eta = 16 pi / omega^2 (omega in rad)."""
-    return math.log10(16.0 * math.pi) - 2.0 * math.log10(math.radians(_get(values)["beamwidth_deg"]))
-
-
-def max_distance_m(values: Mapping[str, Any]) -> float:
-    """Largest BS-UAV horizontal distance the observation can hold (m), as the env's space bounds it."""
-    v = _get(values)
-    length = (_as_float(v["episode_steps"]) - 1.0) * v["uav_speed_mps"] * v["step_s"]
-    radius = 1.5 * length if v["turn_probability"] > 0 else 0.5 * length
-    half_diagonal = v["area_m"] / math.sqrt(2.0)
-    return half_diagonal + max(half_diagonal, radius)
-
-
-_POWER_FIELDS = (
-    "bs_power_w",
-    "bs_antenna_elements",
-    "near_field_loss_db",
-    "alpha_los",
-    "alpha_nlos",
-    "uav_height_m",
-    "bs_height_m",
-)
-
-
-def _log10_power_sum(v: Mapping[str, Any]) -> float:
-    """log10 of eta * N * (strongest received power): the largest sum of received powers (W)."""
-    n_bs = bs_count_bound(v["bs_density_per_km2"], v["area_m"], v["n_candidates"])
-    return log10_uav_gain(v) + log10_strongest_power_w(v) + math.log10(n_bs)
-
-
-def _log10_sinr(v: Mapping[str, Any]) -> float:
-    """log10 of the largest SINR eta * (strongest received power) / noise_w."""
-    return log10_uav_gain(v) + log10_strongest_power_w(v) - math.log10(v["noise_w"])
-
-
-def _number_problem(v: Mapping[str, Any]) -> tuple[tuple[str, ...], str] | None:
-    """The first numeric problem of the fields ``v``: (fields involved, what), or None."""
-    log_max = math.log10(MAX_POWER_W)
-    if max_distance_m(v) > MAX_LENGTH_M:
-        return _DISTANCE_FIELDS, (
-            f"the largest BS-UAV distance {max_distance_m(v):.3g} m does not fit the float32 observation "
-            f"(allowed <= {MAX_LENGTH_M:g} m)"
-        )
-    if _log10_power_sum(v) >= log_max:
-        return (*_POWER_FIELDS, "beamwidth_deg"), (
-            f"eta * N * p * N_t * c * d_min^-alpha, the largest sum of received powers, is 1e{_log10_power_sum(v):.1f} "
-            f"W and overflows the channel's float64 arithmetic (allowed < {MAX_POWER_W:g} W)"
-        )
-    strongest = log10_strongest_power_w(v)
-    if strongest < math.log10(MIN_POWER_W):
-        return _POWER_FIELDS, (
-            f"the strongest received power p * N_t * c * d_min^-alpha is 1e{strongest:.1f} W, below the "
-            f"observation's floor of {MIN_POWER_W:g} W (-250 dBm): every power would underflow to it"
-        )
-    if _log10_sinr(v) >= log_max:
-        return (*_POWER_FIELDS, "beamwidth_deg", "noise_w"), (
-            f"the largest SINR eta * p * N_t * c * d_min^-alpha / noise_w is 1e{_log10_sinr(v):.1f} and overflows "
-            f"float64 (allowed < {MAX_POWER_W:g})"
-        )
-    return None
-
-
-def check_numbers(values: Mapping[str, Any], defaults: Mapping[str, Any]) -> None:
-    """``ValueError`` if a channel quantity overflows float64, underflows to the power floor, or a
-    length does not fit the float32 observation (see the module docstring).
-
-    :param values: the config's fields.
-    :param defaults: the default fields (to find the field most responsible).
-    """
-    v = _get(values)
-    if v["uav_height_m"] > MAX_LENGTH_M:
-        raise ValueError(
-            f"uav_height_m={_show(v['uav_height_m'])} is too large: the observation holds it as a float32: "
-            f"allowed uav_height_m <= {MAX_LENGTH_M:g}"
-        )
-    problem = _number_problem(v)
-    if problem is not None:
-        fields, what = problem
-        _refuse(v, defaults, fields, lambda c: _number_problem(c) is None, what)
-
-
-# ---------------------------------------------------------------------- helpers
-def _refuse(
-    values: Mapping[str, Any],
+# ---------------------------------------------------------------------- the field responsible
+def refuse(
+    config: Config,
     defaults: Mapping[str, Any],
     fields: tuple[str, ...],
-    ok: Callable[[Mapping[str, Any]], bool],
+    ok: Callable[[Config], bool],
     what: str,
 ) -> None:
-    """Raise naming the field of ``fields`` most responsible for ``ok(values)`` being False."""
-    changed = [f for f in fields if values[f] != defaults[f] and ok({**_get(values), f: defaults[f]})]
-    candidates = changed or [f for f in fields if values[f] != defaults[f]] or list(fields)
-    culprit = max(candidates, key=lambda f: abs(_log_ratio(values[f], defaults[f])))
-    limit = _limit(values, defaults, culprit, ok)
-    raise ValueError(
-        f"{culprit}={_show(values[culprit])} is out of range for this channel: {what}; allowed {culprit} "
-        f"{limit} with the other fields as given"
+    """Raise ``ReqibaValueError`` naming the field of ``fields`` most responsible for ``ok(config)``
+    being False (among those changed from their default, the one whose return to its default makes
+    it True, else the one changed most), with its allowed limit (:func:`field_limit`).
+
+    :param config: the refused scenario.
+    :param defaults: the default value of every field.
+    :param fields: the fields the quantity depends on.
+    :param ok: the check, evaluated on copies of ``config`` with one field changed.
+    :param what: what is wrong, for the message.
+    """
+
+    def changed(name: str) -> bool:
+        return getattr(config, name) != defaults[name]
+
+    fixes = [f for f in fields if changed(f) and ok(with_field(config, f, defaults[f]))]
+    candidates = fixes or [f for f in fields if changed(f)] or list(fields)
+    culprit = max(candidates, key=lambda f: abs(_log_ratio(getattr(config, f), defaults[f])))
+    limit = field_limit(config, defaults, culprit, ok)
+    raise ReqibaValueError(
+        f"{culprit}={show_number(getattr(config, culprit))} is out of range for this channel: {what}; allowed "
+        f"{culprit} {limit} with the other fields as given"
     )
 
 
-def _limit(
-    values: Mapping[str, Any], defaults: Mapping[str, Any], name: str, ok: Callable[[Mapping[str, Any]], bool]
-) -> str:
+def field_limit(config: Config, defaults: Mapping[str, Any], name: str, ok: Callable[[Config], bool]) -> str:
     """``"<= x"`` or ``">= x"``: the boundary of ``ok`` for field ``name`` between its default (ok)
-    and its current value (not ok), by bisection (geometric for positive values)."""
-    good, bad = float(defaults[name]), _as_float(values[name])
-    if not ok({**_get(values), name: defaults[name]}):
-        return f"{'<' if bad > good else '>'} {_show(values[name])}, and other fields must change too"
+    and its value in ``config`` (not ok), by bisection (geometric for positive values).
+
+    :param config: the refused scenario.
+    :param defaults: the default value of every field.
+    :param name: the field.
+    :param ok: the check, evaluated on copies of ``config`` with ``name`` changed.
+    """
+    value = getattr(config, name)
+    good, bad = float(defaults[name]), as_float(value)
+    if not ok(with_field(config, name, defaults[name])):
+        return f"{'<' if bad > good else '>'} {show_number(value)}, and other fields must change too"
     integer = isinstance(defaults[name], int) and not isinstance(defaults[name], bool)
     geometric = good > 0 and bad > 0
     for _ in range(200):
@@ -308,16 +229,31 @@ def _limit(
             mid = float(math.floor(mid) if bad > good else math.ceil(mid))
         if mid in (good, bad):
             break
-        trial = {**_get(values), name: int(mid) if integer else mid}
-        if ok(trial):
+        if ok(with_field(config, name, int(mid) if integer else mid)):
             good = mid
         else:
             bad = mid
-    sign = "<=" if _as_float(values[name]) > float(defaults[name]) else ">="
+    sign = "<=" if as_float(value) > float(defaults[name]) else ">="
     if integer:
-        return f"{sign} {int(good)}"
+        return f"{sign} {show_number(int(good))}"
     shown = _round_toward_default(good, sign)
-    return f"{sign} {shown:.4g}" if ok({**_get(values), name: shown}) else f"{sign} {good!r}"
+    return f"{sign} {shown:.4g}" if ok(with_field(config, name, shown)) else f"{sign} {good!r}"
+
+
+def with_field(config: Config, name: str, value: Any) -> Config:
+    """A copy of the frozen ``config`` with one field set, without validation (the trial values of
+    :func:`field_limit`, whose derived properties are those of the real config)."""
+    trial = copy.copy(config)
+    object.__setattr__(trial, name, value)
+    return trial
+
+
+def as_float(x: Any) -> float:
+    """A field value as a float; integers too large for a float become +-1e308 (they fail every bound)."""
+    try:
+        return float(x)
+    except OverflowError:
+        return 1e308 if x > 0 else -1e308
 
 
 def _round_toward_default(x: float, sign: str) -> float:
@@ -329,34 +265,10 @@ def _round_toward_default(x: float, sign: str) -> float:
 
 
 def _log_ratio(value: Any, default: Any) -> float:
-    a, b = _as_float(value), float(default)
+    a, b = as_float(value), float(default)
     if a > 0 and b > 0:
         return math.log10(a) - math.log10(b)
     return (a - b) / 10.0  # near_field_loss_db: decibels -> decades
-
-
-def _as_float(x: Any) -> float:
-    """A field value as a float; integers too large for a float become 1e308 (they fail every bound)."""
-    try:
-        return float(x)
-    except OverflowError:
-        return 1e308 if x > 0 else -1e308
-
-
-def _get(values: Mapping[str, Any]) -> dict[str, Any]:
-    if hasattr(values, "to_dict"):
-        return values.to_dict()  # type: ignore[no-any-return]
-    return dict(values)
-
-
-def _show(x: Any) -> str:
-    """A value for a message: repr of floats and small ints, ``1.00e+400`` for huge ints."""
-    if isinstance(x, int) and not isinstance(x, bool) and abs(x) >= 10**16:
-        digits = str(abs(x))
-        return f"{'-' if x < 0 else ''}{digits[0]}.{digits[1:3]}e+{len(digits) - 1}"
-    if isinstance(x, float):
-        return f"{x:.4g}" if (x != 0 and (abs(x) >= 1e6 or abs(x) < 1e-3)) else repr(round(x, 6))
-    return repr(x)
 
 
 def _size_text(n_bytes: float) -> str:

@@ -264,18 +264,20 @@ def test_stepping_the_rule_does_not_import_torch() -> None:
 def test_bad_rule_and_weights_files_are_refused_naming_the_field(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"candidate_rule='best' is invalid: allowed .*\['paper', 'predicted_sinr'\]"):
         ReqibaConfig(candidate_rule="best")
+    # The config is a value object: the weights file is checked where it is used, when the env is built.
     missing = tmp_path / "missing.safetensors"
+    config = ReqibaConfig(candidate_rule="predicted_sinr", ipnn_weights=str(missing))
     with pytest.raises(ValueError, match=r"ipnn_weights='.*missing.safetensors': .*does not exist"):
-        ReqibaConfig(candidate_rule="predicted_sinr", ipnn_weights=str(missing))
+        ReqibaEnv(config)
     corrupt = tmp_path / "corrupt.safetensors"
     corrupt.write_bytes(b"\x00" * 40)
     for rule in ("paper", "predicted_sinr"):  # a given file must be readable under either rule
         with pytest.raises(ValueError, match=r"ipnn_weights='.*corrupt.safetensors': "):
-            ReqibaConfig(candidate_rule=rule, ipnn_weights=str(corrupt))
+            ReqibaEnv(ReqibaConfig(candidate_rule=rule, ipnn_weights=str(corrupt)))
     # the shipped weights were trained for alpha_los=2.1: the env would predict with the wrong channel
     with pytest.raises(ValueError, match=r"ipnn_weights=None .*alpha_los.*reqiba ipnn-train --set alpha_los=3"):
-        ReqibaConfig(candidate_rule="predicted_sinr", alpha_los=3.0)
-    ReqibaConfig(alpha_los=3.0)  # the paper's rule does not use the IPNN
+        ReqibaEnv(ReqibaConfig(candidate_rule="predicted_sinr", alpha_los=3.0))
+    ReqibaEnv(ReqibaConfig(alpha_los=3.0))  # the paper's rule does not use the IPNN
     with pytest.raises(ValueError, match="at least n_candidates = 10"):
         Scenario.from_arrays(PREDICTED, np.zeros((6, 2)), np.zeros((71, 71)), np.zeros((100, 2)))
 

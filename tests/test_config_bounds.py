@@ -1,4 +1,8 @@
-"""Resource and numeric bounds of ReqibaConfig: absurd configs are refused at once, naming the field."""
+"""Resource and numeric bounds of a scenario: absurd configs are refused at once, naming the field.
+
+The memory of an episode is checked by ``ReqibaConfig`` itself (arithmetic on the fields); the
+channel's numbers, which need the env's formulas, when the env is built (``envs/limits.py``).
+"""
 
 from __future__ import annotations
 
@@ -16,16 +20,20 @@ from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES, episode_memory_bytes
 from reqiba_sb3.envs import ReqibaEnv
+from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.experiments.definitions import SWEEPS
 
-# (fields, the field the message must name, a fragment of the reason)
-REFUSED = [
+# (fields, the field the message must name, a fragment of the reason): refused by ReqibaConfig
+MEMORY_REFUSED = [
     ({"n_interferers": 10**9}, "n_interferers", "memory"),
     ({"bs_density_per_km2": 1e6}, "bs_density_per_km2", "memory"),
     ({"area_m": 1e7}, "area_m", "memory"),
     ({"episode_steps": 10**6, "uav_speed_mps": 0.0}, "episode_steps", "memory"),
     ({"episode_steps": 10**400}, "episode_steps", "memory"),
     ({"n_candidates": 10**6}, "n_candidates", "memory"),
+]
+# the same, refused when the env is built (ReqibaConfig accepts them: they need the channel's formulas)
+CHANNEL_REFUSED = [
     ({"uav_height_m": 1e300}, "uav_height_m", "float32"),
     ({"uav_height_m": 1e30}, "uav_height_m", "underflow"),
     ({"near_field_loss_db": -1e6}, "near_field_loss_db", "underflow"),
@@ -42,11 +50,18 @@ def _shown(value: object) -> str:
     return f"{value:.4g}" if isinstance(value, float) and (value >= 1e6 or value < 1e-3) else repr(value)
 
 
-@pytest.mark.parametrize(("fields", "culprit", "reason"), REFUSED, ids=lambda x: str(x)[:40])
+def build(fields: dict) -> ReqibaEnv:
+    """The config of ``fields`` and the env built on it: where each refusal happens."""
+    return ReqibaEnv(ReqibaConfig(**fields))
+
+
+@pytest.mark.parametrize(("fields", "culprit", "reason"), MEMORY_REFUSED + CHANNEL_REFUSED, ids=lambda x: str(x)[:40])
 def test_absurd_configs_are_refused_at_once_naming_the_field(fields: dict, culprit: str, reason: str) -> None:
+    if (fields, culprit, reason) in CHANNEL_REFUSED:
+        ReqibaConfig(**fields)  # a value object: the channel is checked where it is used
     start = time.perf_counter()
     with pytest.raises(ValueError) as err:
-        ReqibaConfig(**fields)
+        build(fields)
     seconds = time.perf_counter() - start
     msg = str(err.value)
     assert seconds < 1.0, seconds  # before: MemoryError after seconds to minutes, or a late error
@@ -67,21 +82,22 @@ def test_absurd_configs_are_refused_at_once_naming_the_field(fields: dict, culpr
 )
 def test_the_allowed_limit_in_the_message_is_the_boundary(fields: dict, culprit: str) -> None:
     with pytest.raises(ValueError) as err:
-        ReqibaConfig(**fields)
+        build(fields)
     sign, limit_text = re.search(rf"allowed {culprit} (<=|>=) (\S+) with", str(err.value)).groups()
     limit = int(limit_text) if isinstance(ReqibaConfig().to_dict()[culprit], int) else float(limit_text)
     at_limit = ReqibaConfig(**{**fields, culprit: limit})  # the limit itself is accepted
+    check_channel_limits(at_limit)
     assert getattr(at_limit, culprit) == limit
     beyond = limit * 1.01 + 1 if sign == "<=" else (limit * 1.01 if limit > 0 else limit - 1.0)
     if isinstance(limit, int):
         beyond = int(beyond)
     with pytest.raises(ValueError, match=culprit):
-        ReqibaConfig(**{**fields, culprit: beyond})
+        build({**fields, culprit: beyond})
 
 
 def test_a_channel_at_the_power_limit_gives_finite_rewards() -> None:
     with pytest.raises(ValueError) as err:
-        ReqibaConfig(bs_power_w=1e308, bs_antenna_elements=100, episode_steps=5)
+        build({"bs_power_w": 1e308, "bs_antenna_elements": 100, "episode_steps": 5})
     limit = float(re.search(r"allowed bs_power_w <= (\S+) with", str(err.value)).group(1))
     env = ReqibaEnv(ReqibaConfig(bs_power_w=limit, bs_antenna_elements=100, episode_steps=5))
     obs, _ = env.reset(seed=3)
@@ -103,6 +119,7 @@ def test_the_budget_is_two_gib_and_the_defaults_fit_it() -> None:
 )
 def test_every_config_of_the_paper_test_ranges_is_valid(**fields: object) -> None:
     cfg = ReqibaConfig(**fields)  # paper Table I ranges, T = 100
+    check_channel_limits(cfg)
     assert episode_memory_bytes(cfg) < MEMORY_BUDGET_BYTES / 2
 
 

@@ -51,6 +51,22 @@ def uav_antenna_gain(beamwidth_rad: float) -> float:
     return 16.0 * np.pi / beamwidth_rad**2
 
 
+def max_omni_power_w(config: ReqibaConfig) -> float:
+    """``p * N_t * c * d^-alpha_min`` with ``d = max(|dgamma|, 1 m)`` (W): when |dgamma| >= 1 m, an
+    upper bound of every omni received power (mu <= N_t; every BS is at a 3-D distance >= |dgamma|,
+    and beyond 1 m the smaller path-loss exponent gives the larger power).
+
+    :param config: the scenario configuration (channel parameters and heights).
+    """
+    d = max(abs(config.height_difference_m), 1.0)
+    return (
+        config.bs_power_w
+        * config.bs_antenna_elements
+        * config.near_field_loss
+        * d ** (-min(config.alpha_los, config.alpha_nlos))
+    )
+
+
 def omni_power_w(
     horizontal_m: ArrayLike,
     los: ArrayLike,

@@ -13,14 +13,18 @@ depends on the association; :meth:`EpisodeObservations.step` builds the replaced
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
-from reqiba_sb3.envs.scenario import Scenario
+
+if TYPE_CHECKING:  # the bounds below are used by envs/limits.py, which envs/scenario.py imports
+    from reqiba_sb3.envs.scenario import Scenario
 
 #: Powers are reported in dBm with this floor: the BS array pattern has exact nulls (0 W).
 POWER_FLOOR_DBM = -250.0
@@ -40,6 +44,28 @@ OBSERVATION_KEYS = (
 BATCH_KEYS = tuple(k for k in OBSERVATION_KEYS if k != "serving")
 #: Keys of the ``(T, zeta)`` per-candidate arrays reported in ``info`` (float64).
 INFO_KEYS = ("candidate_sinr", "candidate_distance_m", "candidate_omni_sinr")
+
+
+def distance_bound_m(config: ReqibaConfig) -> float:
+    """Largest horizontal BS-UAV distance of an episode (m), the bound of the observation's distances:
+    the area's half diagonal (the farthest BS from the centre) plus the larger of the half diagonal
+    and the UAV's farthest excursion from the centre (``config.max_uav_radius_m``).
+
+    :param config: the scenario configuration.
+    """
+    half_diagonal = config.area_m / math.sqrt(2.0)
+    return half_diagonal + max(half_diagonal, config.max_uav_radius_m)
+
+
+def power_bound_dbm(config: ReqibaConfig) -> float:
+    """Upper bound of ``signal_power_dbm`` (dBm): :func:`~reqiba_sb3.envs.channel.max_omni_power_w`
+    when |dgamma| >= 1 m (plus 1e-3 dB of rounding), unbounded otherwise.
+
+    :param config: the scenario configuration.
+    """
+    if abs(config.height_difference_m) >= 1.0:
+        return float(channel.to_dbm(channel.max_omni_power_w(config))) + 1e-3
+    return math.inf
 
 
 def power_dbm(power_w: NDArray[np.float64]) -> NDArray[np.float32]:

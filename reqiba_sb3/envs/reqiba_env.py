@@ -12,8 +12,16 @@ from gymnasium import spaces
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
-from reqiba_sb3.envs.observations import POWER_FLOOR_DBM, EpisodeObservations, StepCandidates
+from reqiba_sb3.envs.limits import check_channel_limits
+from reqiba_sb3.envs.observations import (
+    POWER_FLOOR_DBM,
+    EpisodeObservations,
+    StepCandidates,
+    distance_bound_m,
+    power_bound_dbm,
+)
 from reqiba_sb3.envs.scenario import Scenario
+from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 #: ``info`` key holding the episode summary on the last step.
 EPISODE_INFO_KEY = "reqiba_episode"
@@ -91,6 +99,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
             raise ValueError(
                 f"render_mode={render_mode!r} is not supported: allowed {self.metadata['render_modes']} or None"
             )
+        check_channel_limits(config)
+        check_scenario_weights(config)
         self.config = config
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(config.n_candidates)
@@ -260,15 +270,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
 def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
     z, xi = cfg.n_candidates, cfg.n_interferers
-    max_dist = cfg.area_m / math.sqrt(2.0) + max(cfg.area_m / math.sqrt(2.0), cfg.max_uav_radius_m)
-    dg = abs(cfg.height_difference_m)
-    if dg >= 1.0:  # p * N_t * c * d^-alpha with d >= |dgamma| >= 1 m: alpha_min gives the maximum
-        p_max = (
-            cfg.bs_power_w * cfg.bs_antenna_elements * cfg.near_field_loss * dg ** (-min(cfg.alpha_los, cfg.alpha_nlos))
-        )
-        power_high = float(channel.to_dbm(p_max)) + 1e-3
-    else:
-        power_high = np.inf
+    max_dist = distance_bound_m(cfg)
 
     def box(low: float, high: float, shape: tuple[int, ...]) -> spaces.Box:
         return spaces.Box(low=low, high=high, shape=shape, dtype=np.float32)
@@ -276,7 +278,7 @@ def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
     return spaces.Dict(
         {
             "height_m": box(0.0, max(1e4, cfg.uav_height_m), (1,)),
-            "signal_power_dbm": box(POWER_FLOOR_DBM, power_high, (z,)),
+            "signal_power_dbm": box(POWER_FLOOR_DBM, power_bound_dbm(cfg), (z,)),
             "serving": box(0.0, 1.0, (z,)),
             "candidate_distance_m": box(0.0, max_dist, (z,)),
             "candidate_los": box(0.0, 1.0, (z,)),

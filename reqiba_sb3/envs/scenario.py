@@ -13,9 +13,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config_bounds import SINR_BLOCK_STEPS
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.envs.trajectory import sample_trajectory
+from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -23,8 +26,6 @@ BoolArray = NDArray[np.bool_]
 
 #: Redraws of the BS process before giving up (the config guarantees a mean of at least zeta BSs).
 _MAX_REDRAWS = 1000
-#: Steps per block when computing the (T, N, N) illumination of every BS.
-_SINR_BLOCK_STEPS = 8
 
 
 class Scenario:
@@ -60,7 +61,12 @@ class Scenario:
     @classmethod
     def generate(cls, config: ReqibaConfig, rng: np.random.Generator) -> Scenario:
         """A random scenario: PPP base stations (redrawn while fewer than zeta), Rayleigh
-        building heights and a random trajectory, all drawn from ``rng`` in that order."""
+        building heights and a random trajectory, all drawn from ``rng`` in that order.
+
+        :raises ReqibaValueError: a config whose channel numbers the env cannot represent
+            (:func:`~reqiba_sb3.envs.limits.check_channel_limits`).
+        """
+        check_channel_limits(config)
         half = config.area_m / 2.0
         mean = config.bs_density_per_km2 * config.area_km2
         for _ in range(_MAX_REDRAWS):
@@ -291,8 +297,6 @@ class Scenario:
     def predicted_power_w(self) -> FloatArray:
         """IPNN-predicted omni-equivalent received power of every BS, shape (T, N) (W): the network of
         ``config.ipnn_weights`` evaluated (with NumPy) on (horizontal distance, LoS, UAV height)."""
-        from reqiba_sb3.ipnn.inference import load_numpy_ipnn
-
         ipnn = load_numpy_ipnn(self.config.ipnn_weights, config=self.config)
         return _frozen(ipnn.power_w(self.horizontal_m, self.los, self.config.uav_height_m))
 
@@ -331,9 +335,9 @@ class Scenario:
         BSs (dense maps), in blocks of steps (T, N) (W)."""
         t_all, n, xi = self.n_steps, self.n_bs, self.config.n_interferers
         out = np.empty((t_all, n))
-        ids = np.broadcast_to(np.arange(n), (min(_SINR_BLOCK_STEPS, t_all), n))
-        for t0 in range(0, t_all, _SINR_BLOCK_STEPS):
-            sl = slice(t0, min(t0 + _SINR_BLOCK_STEPS, t_all))
+        ids = np.broadcast_to(np.arange(n), (min(SINR_BLOCK_STEPS, t_all), n))
+        for t0 in range(0, t_all, SINR_BLOCK_STEPS):
+            sl = slice(t0, min(t0 + SINR_BLOCK_STEPS, t_all))
             mask = channel.illuminated_mask(
                 ids[: sl.stop - sl.start],
                 self.horizontal_m[sl, None, :],

@@ -54,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
     from reqiba_sb3.evaluation.runner import evaluate_schemes
     from reqiba_sb3.evaluation.schemes import make_schemes
+    from reqiba_sb3.ipnn.inference import check_scenario_weights
 
     values = config_values(args)
     writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it
@@ -77,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     # A model plays the scenario it was trained on; the scenario flags may change it only with
     # --allow-config-change (refused otherwise, naming the differing fields).
     config = evaluation_config(models, values, allow_config_change=args.allow_config_change)
+    check_scenario_weights(config)
     print(f"scenario: {describe_scenario(config)}")
     schemes = [*schemes, *models]
     seeds = range(args.seed, args.seed + args.episodes)

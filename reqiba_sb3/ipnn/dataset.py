@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.files import atomic_write
 
 FloatArray = NDArray[np.float64]
@@ -307,6 +308,7 @@ def generate_dataset(
         e.g. the held-out evaluation set; ``log_fraction`` is then unused.
     """
     cfg = config if config is not None else ReqibaConfig()
+    check_channel_limits(cfg)
     _check_args(n_trials, height_range_m, gain_floor_db, log_fraction, distance_range_m, cfg)
     if distance_range_m is not None:
         distance_range_m = (float(distance_range_m[0]), float(distance_range_m[1]))

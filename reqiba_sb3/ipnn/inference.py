@@ -191,3 +191,17 @@ def load_numpy_ipnn(
     except IPNNWeightsError as err:
         raise as_field_error(err, path) from None
     return net
+
+
+def check_scenario_weights(config: ReqibaConfig) -> None:
+    """The IPNN weights file a scenario names must be readable, and, where the env predicts with it
+    (``candidate_rule="predicted_sinr"``), trained for the scenario's channel. Run where the file is
+    used: when the env is built, by ``make_model`` and by the command line before anything runs;
+    memoised per file (:func:`load_numpy_ipnn`), so cheap after the first call.
+
+    :param config: the scenario configuration (its ``ipnn_weights`` and ``candidate_rule``).
+    :raises IPNNWeightsError: as :func:`load_numpy_ipnn` (a ``ValueError`` naming ``ipnn_weights``).
+    """
+    if config.candidate_rule == "paper" and config.ipnn_weights is None:
+        return  # nothing of this scenario needs the IPNN (the shipped file is checked by the tests)
+    load_numpy_ipnn(config.ipnn_weights, config=config if config.candidate_rule == "predicted_sinr" else None)

@@ -23,6 +23,7 @@ from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 from reqiba_sb3.training.hyperparams import (
@@ -80,6 +81,7 @@ def make_model(
     interference = check_interference(interference)
     _check_int("n_envs", n_envs, 1)
     _check_int("seed", seed, 0)
+    check_scenario_weights(config)  # the scenario's file (the extractor checks its own against the channel)
     _, kwargs = preset(preset_name)
     kwargs = check_hyperparams({**kwargs, **(overrides or {})})
     pk = check_policy_kwargs(policy_kwargs)
