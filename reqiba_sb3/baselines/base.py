@@ -4,7 +4,7 @@ Every scheme produces the serving BS of each of the T steps, shape (T,). Some sc
 among the zeta candidate slots of each step (:class:`SlotScheme`), some pick any BS (the
 optimum, mean distance, angle alignment), and observation-driven policies (trained SB3 models)
 step the environment (:class:`PolicyScheme`). All of them are scored by the same metric function
-(:func:`reqiba_sb3.evaluation.metrics.episode_metrics`).
+(:func:`reqiba_sb3.envs.metrics.episode_metrics`).
 """
 
 from __future__ import annotations

@@ -59,7 +59,7 @@ class BuildingGrid:
     def dimensions(config: ReqibaConfig) -> tuple[float, float, int]:
         """(pitch P, width W, cells per side n) of the grid for a configuration."""
         beta = config.building_density_per_km2
-        pitch = 1000.0 / math.sqrt(beta)
+        pitch = config.building_pitch_m
         width = 1000.0 * math.sqrt(config.building_coverage / beta)
         n = round(config.area_m / pitch)
         return pitch, width, n

@@ -11,8 +11,8 @@ import numpy as np
 from gymnasium import spaces
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.limits import check_channel_limits
+from reqiba_sb3.envs.metrics import episode_summary
 from reqiba_sb3.envs.observations import (
     POWER_FLOOR_DBM,
     EpisodeObservations,
@@ -76,7 +76,9 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     observation: ``candidate_bs``, ``candidate_sinr`` (true directional SINR, linear),
     ``candidate_distance_m`` and ``candidate_omni_sinr`` (linear), and under
     ``candidate_rule="predicted_sinr"`` ``candidate_predicted_sinr`` (linear). On the last step
-    ``info["reqiba_episode"]`` holds the episode summary (see :meth:`_episode_summary`).
+    ``info["reqiba_episode"]`` holds the episode summary
+    (:func:`reqiba_sb3.envs.metrics.episode_summary`: throughput, rate, handovers, handover rate per
+    minute, mean SINR in dB, steps, the same for closest-BS association, normalised throughput).
 
     ``reset(options={"scenario": scenario})`` runs an episode on a given :class:`Scenario` (its
     config must equal the env's). ``env.unwrapped.scenario`` is the current episode's world.
@@ -113,7 +115,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._renderer: Any = None
         self._episode: EpisodeObservations | None = None
         self._current: StepCandidates | None = None  # candidates of the next decision (or the last one)
-        self._totals = np.zeros(4)  # reward, penalty-free rate, handovers, sum of SINR dB
+        self._sinr = np.zeros(0)  # SINR of the link chosen at each step of the episode (linear)
+        self._handover = np.zeros(0, dtype=bool)  # handover flag of each step
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -140,7 +143,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._serving = self._initial_bs
         self._t = 0
         self._done = False
-        self._totals[:] = 0.0
+        self._sinr = np.zeros(self.config.episode_steps)
+        self._handover = np.zeros(self.config.episode_steps, dtype=bool)
         self._current = self._episode.step(0, self._serving)
         if self.render_mode == "human":
             self.render()
@@ -159,7 +163,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         sinr_db = 10.0 * math.log10(sinr) if sinr > 0 else -math.inf
         reward = rate * (self.config.handover_penalty if handover else 1.0)
         self._serving = bs
-        self._totals += (reward, rate, float(handover), sinr_db)
+        self._sinr[t], self._handover[t] = sinr, handover
         self._t = t + 1
         terminated = self._t >= self.config.episode_steps
         self._current = self._episode.step(t if terminated else self._t, self._serving)
@@ -173,7 +177,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         )
         if terminated:
             self._done = True
-            info[EPISODE_INFO_KEY] = self._episode_summary()
+            info[EPISODE_INFO_KEY] = episode_summary(self.scenario, self._sinr, self._handover, self._initial_bs)
         if self.render_mode == "human":
             self.render()
         return self._current.observation, float(reward), terminated, False, info
@@ -231,41 +235,6 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         if not 0 <= slot < self.config.n_candidates:
             raise ValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
         return slot
-
-    def _episode_summary(self) -> dict[str, float]:
-        """Totals of the finished episode, and the same for closest-BS association.
-
-        Keys: ``throughput`` (sum of rewards), ``rate`` (sum of log2(1+SINR), no penalty),
-        ``handovers``, ``handover_rate_per_min``, ``mean_sinr_db``, ``steps``, the same with the
-        prefix ``closest_`` for closest-BS association from the same initial association, and
-        ``normalised_throughput`` = throughput / closest_throughput.
-        """
-        cfg = self.config
-        minutes = cfg.episode_duration_s / 60.0
-        reward, rate, handovers, sinr_db = self._totals
-        closest = self.scenario.closest_ids
-        prev = np.concatenate([[self._initial_bs], closest[:-1]])
-        c_ho = closest != prev
-        c_sinr = self.scenario.closest_sinr
-        c_rate = channel.rate(c_sinr)
-        c_reward = float(np.sum(c_rate * np.where(c_ho, cfg.handover_penalty, 1.0)))
-        with np.errstate(divide="ignore"):
-            c_sinr_db = float(np.mean(10.0 * np.log10(c_sinr)))
-        steps = cfg.episode_steps
-        return {
-            "throughput": float(reward),
-            "rate": float(rate),
-            "handovers": float(handovers),
-            "handover_rate_per_min": float(handovers) / minutes,
-            "mean_sinr_db": float(sinr_db) / steps,
-            "steps": float(steps),
-            "closest_throughput": c_reward,
-            "closest_rate": float(np.sum(c_rate)),
-            "closest_handovers": float(np.sum(c_ho)),
-            "closest_handover_rate_per_min": float(np.sum(c_ho)) / minutes,
-            "closest_mean_sinr_db": c_sinr_db,
-            "normalised_throughput": float(reward) / c_reward if c_reward > 0 else math.nan,
-        }
 
 
 def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:

@@ -1,6 +1,7 @@
 """Evaluation of association schemes and trained models on held-out episodes (``reqiba evaluate``).
 
-- :func:`episode_metrics`: the one metric function (scenario, BS sequence, initial association, tau).
+- :func:`episode_metrics`: the one metric function (scenario, BS sequence, initial association, tau),
+  owned by :mod:`reqiba_sb3.envs.metrics` (the env's episode summary is the same function).
 - :func:`summarise`: the one summary of a scheme's per-episode records (:data:`STAT_COLUMNS`), used
   by evaluation, sweeps, their HParams sessions and the demo; :func:`mean_ci` (Student-t intervals).
 - :func:`make_schemes`: the one factory of baselines from names and options; :func:`scheme_label`:
@@ -11,7 +12,7 @@
 - :class:`ModelScheme`, :func:`load_model`: trained SB3 models as schemes.
 """
 
-from reqiba_sb3.evaluation.metrics import EpisodeMetrics, episode_metrics, served_sinr
+from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics, served_sinr
 from reqiba_sb3.evaluation.models import ModelScheme, load_model
 from reqiba_sb3.evaluation.runner import (
     DEFAULT_SEED,

@@ -1,7 +1,7 @@
 """Evaluate association schemes and trained models on the same held-out episodes.
 
 :func:`evaluate_schemes` plays every scheme on the episodes ``env.reset(seed=s)`` draws for the
-given seeds and scores all of them with :func:`~reqiba_sb3.evaluation.metrics.episode_metrics`.
+given seeds and scores all of them with :func:`~reqiba_sb3.envs.metrics.episode_metrics`.
 Each episode also gets the closest-BS reference (for the normalised throughput) and, unless
 disabled, the exact optimum (for the fraction of the optimum). It returns per-episode
 ``records`` and per-scheme aggregated ``rows`` (:data:`EPISODE_COLUMNS`, :data:`SUMMARY_COLUMNS`),
@@ -26,21 +26,20 @@ from reqiba_sb3.baselines import (
     Closest,
     Episode,
     Optimum,
-    PolicyScheme,
     make_env,
 )
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.evaluation.metrics import EpisodeMetrics, episode_metrics
+from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
 from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
 from reqiba_sb3.files import remove_stale_temporaries, write_text_atomic
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
 
-#: The fields of :class:`~reqiba_sb3.evaluation.metrics.EpisodeMetrics` (one episode's totals).
+#: The fields of :class:`~reqiba_sb3.envs.metrics.EpisodeMetrics` (one episode's totals).
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(EpisodeMetrics))
 #: Columns of a per-episode record of :func:`evaluate_schemes` (``episodes.csv``): the scheme's label, the
-#: episode's reset seed, its :class:`~reqiba_sb3.evaluation.metrics.EpisodeMetrics`, and the closest-BS and
+#: episode's reset seed, its :class:`~reqiba_sb3.envs.metrics.EpisodeMetrics`, and the closest-BS and
 #: optimum throughputs on the same episode with the scheme's ratios to them.
 EPISODE_COLUMNS: tuple[str, ...] = (
     "scheme",
@@ -201,9 +200,9 @@ def evaluate_episode(
 ) -> list[dict[str, Any]]:
     """Score every scheme on one episode, with the reference and the optimum played on that same episode.
 
-    A :class:`~reqiba_sb3.baselines.PolicyScheme` is rolled out in the episode's env (its summary is
-    checked against :func:`~reqiba_sb3.evaluation.metrics.episode_metrics`); any other scheme gives its
-    association sequence directly.
+    Each scheme's association sequence (a :class:`~reqiba_sb3.baselines.PolicyScheme` steps the
+    episode's env to get it) is scored by :func:`~reqiba_sb3.envs.metrics.episode_metrics`, the
+    function of the env's own episode summary.
 
     :param episode: the episode (scenario, initial association, seed, env).
     :param schemes: the schemes scored, one record each, in this order.
@@ -213,13 +212,7 @@ def evaluate_episode(
     """
 
     def score(scheme: AssociationScheme) -> dict[str, Any]:
-        if isinstance(scheme, PolicyScheme):
-            rollout = scheme.rollout(episode)
-            m = episode_metrics(episode.scenario, rollout.bs_ids, episode.initial_bs)
-            _check_against_env(scheme.label, m.to_dict(), rollout.summary)
-        else:
-            m = episode_metrics(episode.scenario, scheme.associate(episode), episode.initial_bs)
-        return m.to_dict()
+        return episode_metrics(episode.scenario, scheme.associate(episode), episode.initial_bs).to_dict()
 
     closest = score(reference)["throughput"]
     opt = score(best)["throughput"] if best is not None else math.nan
@@ -284,11 +277,3 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
         for r in rows
     ]
     return markdown_table(header, body)
-
-
-def _check_against_env(label: str, mine: Mapping[str, float], env: Mapping[str, float]) -> None:
-    """Raise if the metric function and the env's episode summary disagree (they must not)."""
-    for key in ("throughput", "rate", "handovers"):
-        a, b = float(mine[key]), float(env[key])
-        if not math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9):
-            raise RuntimeError(f"{label}: {key} from the metric function ({a}) differs from the env's summary ({b})")
