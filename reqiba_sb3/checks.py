@@ -97,7 +97,13 @@ def check_number(
 
 
 def check_int(
-    name: str, value: Any, low: int = 0, high: int | None = None, *, allow_none: bool = False, note: str = ""
+    name: str,
+    value: Any,
+    low: int | None = 0,
+    high: int | None = None,
+    *,
+    allow_none: bool = False,
+    note: str = "",
 ) -> Any:
     """``value`` as an ``int`` if it is an integer (Python or NumPy, not a bool, not a float) in
     ``low..high``; ``None`` passes when ``allow_none``.
@@ -106,20 +112,27 @@ def check_int(
 
     :param name: the argument, for the message (e.g. ``"seed"``).
     :param value: the value given.
-    :param low: smallest value allowed.
+    :param low: smallest value allowed (None: no lower end).
     :param high: largest value allowed (None: no upper end).
     :param allow_none: whether None is allowed (it is returned as is).
-    :param note: text appended to the allowed range in the message, e.g. ``"(episodes)"``.
+    :param note: text appended to the allowed values in the message, e.g. ``"(episodes)"``.
     :raises ReqibaValueError: ``<name>=<value> is invalid: allowed an integer >= <low>`` (or
-        ``in <low>..<high>``, preceded by ``None or`` when ``allow_none``).
+        ``in <low>..<high>``, ``<= <high>``, preceded by ``None or`` when ``allow_none``).
     """
     if value is None and allow_none:
         return None
-    ok = isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= low
+    ok = isinstance(value, int | np.integer) and not isinstance(value, bool)
+    if ok and low is not None:
+        ok = value >= low
     if ok and high is not None:
         ok = value <= high
     if not ok:
-        allowed = f"an integer >= {low}" if high is None else f"an integer in {low}..{high}"
+        if low is not None and high is not None:
+            allowed = f"an integer in {low}..{high}"
+        elif low is not None:
+            allowed = f"an integer >= {low}"
+        else:
+            allowed = "an integer" if high is None else f"an integer <= {high}"
         allowed = f"None or {allowed}" if allow_none else allowed
         raise ReqibaValueError(f"{name}={show_number(value)} is invalid: allowed {allowed}{' ' + note if note else ''}")
     return int(value)

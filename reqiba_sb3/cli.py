@@ -15,10 +15,11 @@ import argparse
 import importlib
 import sys
 import warnings
-import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, TextIO
+
+from reqiba_sb3.errors import ReqibaError
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -34,9 +35,11 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 USAGE_ERROR = 2
 #: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
 INTERRUPTED = 130
-#: Exceptions that report bad input (values, files, sizes): one line, no traceback. Other exceptions
-#: are bugs and keep their traceback. ``IPNNWeightsError`` and ``json.JSONDecodeError`` are ValueErrors.
-USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, MemoryError, zipfile.BadZipFile)
+#: Exceptions that report bad input: one line, no traceback. A bad value or file raises a
+#: :class:`~reqiba_sb3.errors.ReqibaError`; a file that cannot be opened or written an ``OSError``;
+#: a scenario or buffer too large for the machine a ``MemoryError``. Other exceptions (a plain
+#: ``ValueError`` or ``KeyError`` included) are bugs and keep their traceback.
+USER_ERRORS: tuple[type[BaseException], ...] = (ReqibaError, OSError, MemoryError)
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from reqiba_sb3.config import FIELD_CHOICES, ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.yaml_loader import read_mapping_file, scalar
 
@@ -43,7 +44,7 @@ def parse_assignments(items: list[str] | None, flag: str) -> dict[str, Any]:
     for item in items or []:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise ValueError(f"{flag} entry {item!r} is invalid: expected KEY=VALUE, e.g. {flag} uav_height_m=50")
+            raise ReqibaValueError(f"{flag} entry {item!r} is invalid: expected KEY=VALUE, e.g. {flag} uav_height_m=50")
         out[key.strip()] = scalar(value)
     return out
 
@@ -119,7 +120,7 @@ def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:
     if "env" in data:
         env = data["env"] or {}
         if not isinstance(env, dict):
-            raise ValueError(
+            raise ReqibaFileError(
                 f"config file {path}: 'env' must map ReqibaConfig fields to values, not {type(env).__name__}"
             )
         return env

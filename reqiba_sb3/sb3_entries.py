@@ -50,6 +50,8 @@ from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 
+from reqiba_sb3.errors import ReqibaFileError
+
 #: Marker key of a cloudpickled entry in SB3's ``data`` JSON.
 SERIALIZED_KEY = ":serialized:"
 #: Entries reset to None: SB3 state that a loaded model does not need (it is rebuilt before training).
@@ -70,7 +72,7 @@ _BOX_REPR = re.compile(
 )
 
 
-class ModelFileError(ValueError):
+class ModelFileError(ReqibaFileError):
     """A model file that cannot be loaded safely (the message names the file and the entry)."""
 
 

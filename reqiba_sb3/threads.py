@@ -9,17 +9,17 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 
+from reqiba_sb3.checks import check_int
+
 
 @contextlib.contextmanager
 def torch_threads(n: int | None) -> Iterator[None]:
     """Run the body with ``torch.set_num_threads(n)`` (``None``: leave it alone), then restore it."""
-    if n is None:
+    if check_int("torch_threads", n, 1, allow_none=True) is None:
         yield
         return
     import torch
 
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"torch_threads={n!r} is invalid: allowed None or an integer >= 1")
     previous = torch.get_num_threads()
     torch.set_num_threads(n)
     try:

@@ -18,6 +18,7 @@ raw       the interferer matrices F, L and the mask, no IPNN   "DDQN (With Int.)
 from __future__ import annotations
 
 from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.errors import ReqibaValueError
 
 #: Interference inputs of the features extractor: the one name of each learned variant.
 INTERFERENCE_MODES: tuple[str, ...] = ("ipnn", "none", "raw")
@@ -37,7 +38,7 @@ CANDIDATE_RULE_LABELS: dict[str, str] = {
 def check_interference(interference: str) -> str:
     """``interference`` if it is one of :data:`INTERFERENCE_MODES`, else ``ValueError`` naming it."""
     if interference not in INTERFERENCE_MODES:
-        raise ValueError(f"interference={interference!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
+        raise ReqibaValueError(f"interference={interference!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
     return interference
 
 
@@ -49,7 +50,7 @@ def learned_scheme(interference: str, candidate_rule: str = "paper") -> str:
     """
     check_interference(interference)
     if candidate_rule not in CANDIDATE_RULES:
-        raise ValueError(f"candidate_rule={candidate_rule!r} is invalid: allowed {list(CANDIDATE_RULES)}")
+        raise ReqibaValueError(f"candidate_rule={candidate_rule!r} is invalid: allowed {list(CANDIDATE_RULES)}")
     return f"ddqn_{interference}" if candidate_rule == "paper" else f"ddqn_{interference}_{candidate_rule}"
 
 

@@ -7,7 +7,7 @@ and ``-2.5e-3`` are floats as well as YAML 1.1's ``1.0e-3``, ``.5``, ``.inf`` an
 Everything else resolves as in ``yaml.safe_load`` (``10_000`` is an int, ``yes`` a boolean, ``10**10``
 a string: nothing is evaluated).
 
-This module imports neither torch nor the rest of the package.
+This module imports neither torch nor the rest of the package (but :mod:`reqiba_sb3.errors`).
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
+from reqiba_sb3.errors import ReqibaFileError
 
 __all__ = ["ReqibaSafeLoader", "read_mapping_file", "safe_load", "scalar"]
 
@@ -76,7 +78,7 @@ def read_mapping_file(path: str | os.PathLike[str], what: str) -> dict[str, Any]
     :param path: the file.
     :param what: how the error messages call it, e.g. ``"settings file"``.
     :raises FileNotFoundError: the file does not exist (the message names it).
-    :raises ValueError: the file cannot be read as text, is not valid YAML/JSON, or does not hold a
+    :raises ReqibaFileError: the file cannot be read as text, is not valid YAML/JSON, or does not hold a
         mapping (the message names the file, and the line of a syntax error).
     """
     p = Path(path)
@@ -85,17 +87,19 @@ def read_mapping_file(path: str | os.PathLike[str], what: str) -> dict[str, Any]
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError as err:
-        raise ValueError(f"{what} {p} is not UTF-8 text ({err.reason} at byte {err.start})") from None
+        raise ReqibaFileError(f"{what} {p} is not UTF-8 text ({err.reason} at byte {err.start})") from None
     try:
         data = json.loads(text) if p.suffix.lower() == ".json" else safe_load(text)
     except json.JSONDecodeError as err:
-        raise ValueError(f"{what} {p} is not valid JSON: {err.msg} at line {err.lineno}, column {err.colno}") from None
+        raise ReqibaFileError(
+            f"{what} {p} is not valid JSON: {err.msg} at line {err.lineno}, column {err.colno}"
+        ) from None
     except yaml.YAMLError as err:
-        raise ValueError(f"{what} {p} is not valid YAML: {_yaml_problem(err)}") from None
+        raise ReqibaFileError(f"{what} {p} is not valid YAML: {_yaml_problem(err)}") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise ValueError(f"{what} {p} must hold a mapping (KEY: VALUE lines), got a {type(data).__name__}")
+        raise ReqibaFileError(f"{what} {p} must hold a mapping (KEY: VALUE lines), got a {type(data).__name__}")
     return data
 
 

@@ -178,6 +178,24 @@ def test_argparse_errors_keep_their_format(capsys: pytest.CaptureFixture[str]) -
     assert "(choose from 'ipnn', 'none', 'raw')" in capsys.readouterr().err  # INTERFERENCE_MODES
 
 
+@pytest.mark.parametrize("bug", [ValueError("a bug"), KeyError("a bug")])
+def test_an_internal_bug_keeps_its_traceback(
+    bug: Exception, monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Only the project's user errors (and OSError, MemoryError) become one line: a plain ValueError
+    or KeyError raised inside the code is a bug, and propagates with its traceback."""
+    from reqiba_sb3.evaluation import runner
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise bug
+
+    monkeypatch.setattr(runner, "evaluate_schemes", broken)
+    argv = ["evaluate", "--schemes", "closest", "--episodes", "1", "--no-progress", "--out-dir", str(tmp_path)]
+    with pytest.raises(type(bug), match="a bug"):
+        main(argv)
+    assert "error:" not in capsys.readouterr().err
+
+
 def test_debug_shows_the_traceback(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(ValueError, match="handover_penalty=3 is out of range"):
         main(["--debug", "train", "--env", "handover_penalty=3"])

@@ -44,6 +44,7 @@ from reqiba_sb3.baselines.ipnn_only import IpnnOnly
 from reqiba_sb3.baselines.ipnn_sinr import IpnnSinr
 from reqiba_sb3.baselines.optimal import CandidateOptimum, Optimum, optimal_association, sequence_value
 from reqiba_sb3.baselines.prior_supervised import PriorSupervised
+from reqiba_sb3.errors import ReqibaValueError
 
 #: Registry name -> scheme class (instantiate with no arguments for the default scheme).
 BASELINES: dict[str, type[AssociationScheme]] = {
@@ -79,7 +80,7 @@ def make_baseline(name: str, **kwargs: Any) -> AssociationScheme:
     try:
         cls = BASELINES[name]
     except KeyError:
-        raise ValueError(f"unknown baseline {name!r}: allowed {sorted(BASELINES)}") from None
+        raise ReqibaValueError(f"unknown baseline {name!r}: allowed {sorted(BASELINES)}") from None
     return cls(**kwargs)
 
 

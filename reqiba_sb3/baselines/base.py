@@ -18,8 +18,10 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY, EpisodeObservations, ReqibaEnv, Scenario, channel
+from reqiba_sb3.errors import ReqibaValueError
 
 IntArray = NDArray[np.intp]
 FloatArray = NDArray[np.float64]
@@ -64,7 +66,7 @@ class Episode:
         :param env: the environment to use; a new :func:`make_env` if None.
         """
         env = _checked_env(config, env)
-        seed = _checked_seed(seed)
+        seed = check_int("seed", seed, 0)
         env.reset(seed=seed)
         inner = env.unwrapped
         return cls(inner.scenario, int(inner.initial_bs), seed, env, given_scenario=False)
@@ -79,9 +81,9 @@ class Episode:
         :param env: the environment to use; a new :func:`make_env` of the scenario's config if None.
         """
         if not isinstance(scenario, Scenario):
-            raise ValueError(f"scenario must be a reqiba_sb3.envs.Scenario, got {type(scenario).__name__}")
+            raise ReqibaValueError(f"scenario must be a reqiba_sb3.envs.Scenario, got {type(scenario).__name__}")
         env = _checked_env(scenario.config, env)
-        seed = _checked_seed(seed)
+        seed = check_int("seed", seed, 0)
         env.reset(seed=seed, options={"scenario": scenario})
         return cls(scenario, int(env.unwrapped.initial_bs), seed, env, given_scenario=True)
 
@@ -161,7 +163,7 @@ class AssociationScheme(ABC):
     @label.setter
     def label(self, value: str) -> None:
         if not isinstance(value, str) or not value:
-            raise ValueError(f"label={value!r} is invalid: expected a non-empty string")
+            raise ReqibaValueError(f"label={value!r} is invalid: expected a non-empty string")
         self._label = value
 
     def __repr__(self) -> str:
@@ -225,7 +227,7 @@ def rollout_slots(episode: Episode, slots: IntArray) -> Rollout:
     """
     actions = np.asarray(slots)
     if actions.shape != (episode.n_steps,):
-        raise ValueError(f"slots must have shape ({episode.n_steps},), got {actions.shape}")
+        raise ReqibaValueError(f"slots must have shape ({episode.n_steps},), got {actions.shape}")
 
     class _Fixed(PolicyScheme):
         name = "fixed_slots"
@@ -242,15 +244,9 @@ def rollout_slots(episode: Episode, slots: IntArray) -> Rollout:
 
 def _checked_env(config: ReqibaConfig, env: gym.Env | None) -> gym.Env:
     if not isinstance(config, ReqibaConfig):
-        raise ValueError(f"config must be a ReqibaConfig, got {type(config).__name__}")
+        raise ReqibaValueError(f"config must be a ReqibaConfig, got {type(config).__name__}")
     if env is None:
         return make_env(config)
     if getattr(env.unwrapped, "config", None) != config:
-        raise ValueError("env was built with a different ReqibaConfig than the episode's config")
+        raise ReqibaValueError("env was built with a different ReqibaConfig than the episode's config")
     return env
-
-
-def _checked_seed(seed: int) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed={seed!r} is invalid: expected an integer >= 0")
-    return int(seed)

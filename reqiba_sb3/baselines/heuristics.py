@@ -20,7 +20,9 @@ from typing import ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray, SlotScheme
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.envs import channel
+from reqiba_sb3.errors import ReqibaValueError
 
 ANGLE_POOLS = ("initial_candidates", "all")
 
@@ -66,7 +68,7 @@ class AngleAlignment(AssociationScheme):
 
     def __init__(self, pool: str = "initial_candidates") -> None:
         if pool not in ANGLE_POOLS:
-            raise ValueError(f"pool={pool!r} is invalid: allowed {list(ANGLE_POOLS)}")
+            raise ReqibaValueError(f"pool={pool!r} is invalid: allowed {list(ANGLE_POOLS)}")
         self.pool = pool
 
     def misalignment_rad(self, episode: Episode) -> np.ndarray:
@@ -96,9 +98,7 @@ class RandomAssociation(SlotScheme):
     name: ClassVar[str] = "random"
 
     def __init__(self, seed: int = 0) -> None:
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"seed={seed!r} is invalid: expected an integer >= 0")
-        self.seed = int(seed)
+        self.seed = check_int("seed", seed, 0)
 
     def select_slots(self, episode: Episode) -> IntArray:
         rng = np.random.default_rng([self.seed, episode.seed])

@@ -20,7 +20,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.envs import channel
+from reqiba_sb3.errors import ReqibaValueError
 
 IntArray = NDArray[np.intp]
 
@@ -46,25 +48,24 @@ def optimal_association(
     """
     r = np.asarray(rates, dtype=np.float64)
     if r.ndim != 2 or r.shape[0] < 1 or r.shape[1] < 1:
-        raise ValueError(f"rates must be a (T, N) array with T, N >= 1, got shape {r.shape}")
+        raise ReqibaValueError(f"rates must be a (T, N) array with T, N >= 1, got shape {r.shape}")
     if not np.all(np.isfinite(r)):
-        raise ValueError("rates must be finite (bit/s/Hz); exclude BSs with the allowed mask instead")
+        raise ReqibaValueError("rates must be finite (bit/s/Hz); exclude BSs with the allowed mask instead")
     tau_f = float(tau)
     if not 0.0 <= tau_f <= 1.0:
-        raise ValueError(f"tau={tau!r} is out of range: allowed [0, 1]")
+        raise ReqibaValueError(f"tau={tau!r} is out of range: allowed [0, 1]")
     steps, n = r.shape
     if initial is not None:
-        if isinstance(initial, bool) or not isinstance(initial, int | np.integer) or not 0 <= initial < n:
-            raise ValueError(f"initial={initial!r} is invalid: allowed None or a BS id in 0..{n - 1}")
+        check_int("initial", initial, 0, n - 1, note="(a BS id)")
     if allowed is None:
         ok = np.ones_like(r, dtype=bool)
     else:
         ok = np.asarray(allowed)
         if ok.shape != r.shape or ok.dtype != np.bool_:
-            raise ValueError(f"allowed must be a boolean array of shape {r.shape}, got {ok.dtype} {ok.shape}")
+            raise ReqibaValueError(f"allowed must be a boolean array of shape {r.shape}, got {ok.dtype} {ok.shape}")
         empty = np.flatnonzero(~ok.any(axis=1))
         if empty.size:
-            raise ValueError(f"allowed has no BS at step(s) {empty[:5].tolist()}: every step needs one")
+            raise ReqibaValueError(f"allowed has no BS at step(s) {empty[:5].tolist()}: every step needs one")
 
     ids = np.arange(n)
     first = r[0] if initial is None else np.where(ids == initial, r[0], tau_f * r[0])

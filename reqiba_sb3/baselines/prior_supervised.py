@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import Episode, IntArray, SlotScheme
+from reqiba_sb3.errors import ReqibaValueError
 
 if TYPE_CHECKING:
     from reqiba_sb3.baselines.prior.model import PriorClassifier
@@ -30,7 +31,7 @@ class PriorSupervised(SlotScheme):
         self, weights: str | os.PathLike[str] | None = None, classifier: PriorClassifier | None = None
     ) -> None:
         if weights is not None and classifier is not None:
-            raise ValueError("pass weights or classifier, not both")
+            raise ReqibaValueError("pass weights or classifier, not both")
         self.weights = weights
         self._classifier = classifier
 
@@ -49,7 +50,7 @@ class PriorSupervised(SlotScheme):
         xi = np.shape(observation["interferer_distance_m"])[-1]
         zeta = np.shape(observation["signal_power_dbm"])[-1]
         if zeta != clf.n_candidates or xi < clf.n_nearest:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"the prior classifier needs n_candidates={clf.n_candidates} and n_interferers >= "
                 f"{clf.n_nearest}, the scenario has n_candidates={zeta}, n_interferers={xi}: retrain it with "
                 "`reqiba prior-train` for this configuration"

@@ -15,6 +15,8 @@ from typing import Any
 
 from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 
+from reqiba_sb3.errors import ReqibaValueError
+
 #: Episode-summary keys (of ``info["reqiba_episode"]``) logged by the callbacks, in logging order.
 #: ``steps`` (constant for a configuration) is not logged.
 METRIC_KEYS: tuple[str, ...] = (
@@ -70,7 +72,7 @@ def eval_tag(key: str) -> str:
 
 def _checked(key: str) -> str:
     if key not in METRIC_KEYS:
-        raise ValueError(f"metric key={key!r} is unknown: allowed {list(METRIC_KEYS)}")
+        raise ReqibaValueError(f"metric key={key!r} is unknown: allowed {list(METRIC_KEYS)}")
     return key
 
 

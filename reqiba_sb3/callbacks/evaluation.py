@@ -15,7 +15,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, sync_envs_norm
 
 from reqiba_sb3.callbacks.dashboard import METRIC_KEYS, eval_tag
 from reqiba_sb3.callbacks.metrics import summary_vector
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.envs.reqiba_env import EPISODE_INFO_KEY
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.files import atomic_write
 from reqiba_sb3.model_files import save_model
 from reqiba_sb3.registration import ENV_ID
@@ -85,16 +87,15 @@ class ReqibaEvalCallback(EvalCallback):
     ) -> None:
         seeds = _checked_seeds(eval_seeds)
         if best_metric not in BEST_METRICS:
-            raise ValueError(f"best_metric={best_metric!r} is invalid: allowed {list(BEST_METRICS)}")
-        if isinstance(eval_freq, bool) or not isinstance(eval_freq, int | np.integer):
-            raise ValueError(f"eval_freq={eval_freq!r} is invalid: allowed an integer (callback calls; <= 0 never)")
+            raise ReqibaValueError(f"best_metric={best_metric!r} is invalid: allowed {list(BEST_METRICS)}")
+        eval_freq = check_int("eval_freq", eval_freq, None, note="(callback calls; <= 0 never)")
         if eval_env is None:
             kwargs = dict(env_kwargs or {})
             eval_env = DummyVecEnv([lambda: Monitor(gym.make(env_id, **kwargs))])
         elif env_kwargs:
-            raise ValueError(f"env_kwargs={env_kwargs!r} given with eval_env: pass one or the other")
+            raise ReqibaValueError(f"env_kwargs={env_kwargs!r} given with eval_env: pass one or the other")
         if isinstance(eval_env, VecEnv) and eval_env.num_envs != 1:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"eval_env has num_envs={eval_env.num_envs}: allowed 1 (each seed is one episode of one env)"
             )
         super().__init__(
@@ -132,7 +133,7 @@ class ReqibaEvalCallback(EvalCallback):
             if locals_["done"]:
                 summary = locals_["info"].get(EPISODE_INFO_KEY)
                 if summary is None:
-                    raise ValueError(
+                    raise ReqibaValueError(
                         f"an evaluation episode ended without info[{EPISODE_INFO_KEY!r}]: eval_env must be a "
                         "Reqiba-v0 env whose episodes are not truncated"
                     )
@@ -221,11 +222,11 @@ class ReqibaEvalCallback(EvalCallback):
 
 def _checked_seeds(eval_seeds: Sequence[int]) -> tuple[int, ...]:
     if isinstance(eval_seeds, str | bytes) or not isinstance(eval_seeds, Sequence) or len(eval_seeds) == 0:
-        raise ValueError(f"eval_seeds={eval_seeds!r} is invalid: allowed a non-empty list of integers >= 0")
+        raise ReqibaValueError(f"eval_seeds={eval_seeds!r} is invalid: allowed a non-empty list of integers >= 0")
     bad = [s for s in eval_seeds if isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 0]
     if bad:
-        raise ValueError(f"eval_seeds={list(eval_seeds)!r} has invalid seed(s) {bad}: allowed integers >= 0")
+        raise ReqibaValueError(f"eval_seeds={list(eval_seeds)!r} has invalid seed(s) {bad}: allowed integers >= 0")
     seeds = tuple(int(s) for s in eval_seeds)
     if len(set(seeds)) != len(seeds):
-        raise ValueError(f"eval_seeds={list(seeds)!r} repeats seeds: allowed distinct integers")
+        raise ReqibaValueError(f"eval_seeds={list(seeds)!r} repeats seeds: allowed distinct integers")
     return seeds

@@ -20,7 +20,9 @@ from reqiba_sb3.callbacks.dashboard import (
     tensorboard_writer,
     train_tag,
 )
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.envs.reqiba_env import EPISODE_INFO_KEY
+from reqiba_sb3.errors import ReqibaValueError
 
 
 def summary_vector(summary: Mapping[str, Any]) -> np.ndarray:
@@ -31,14 +33,16 @@ def summary_vector(summary: Mapping[str, Any]) -> np.ndarray:
     """
     missing = [k for k in METRIC_KEYS if k not in summary]
     if missing:
-        raise ValueError(
+        raise ReqibaValueError(
             f"info[{EPISODE_INFO_KEY!r}] lacks key(s) {missing}: a REQIBA episode summary has {list(METRIC_KEYS)}"
         )
     try:
         return np.array([float(summary[k]) for k in METRIC_KEYS], dtype=np.float64)
     except (TypeError, ValueError):
         bad = {k: summary[k] for k in METRIC_KEYS if not isinstance(summary[k], int | float | np.number)}
-        raise ValueError(f"info[{EPISODE_INFO_KEY!r}] has non-numeric value(s) {bad}: allowed real numbers") from None
+        raise ReqibaValueError(
+            f"info[{EPISODE_INFO_KEY!r}] has non-numeric value(s) {bad}: allowed real numbers"
+        ) from None
 
 
 class ReqibaMetricsCallback(BaseCallback):
@@ -86,9 +90,7 @@ class ReqibaMetricsCallback(BaseCallback):
         self, rolling_window: int = 100, write_dashboard: bool = True, eval_charts: bool = False, verbose: int = 0
     ) -> None:
         super().__init__(verbose=verbose)
-        if isinstance(rolling_window, bool) or not isinstance(rolling_window, int | np.integer) or rolling_window < 1:
-            raise ValueError(f"rolling_window={rolling_window!r} is invalid: allowed an integer >= 1 (episodes)")
-        self.rolling_window = int(rolling_window)
+        self.rolling_window = check_int("rolling_window", rolling_window, 1, note="(episodes)")
         self.write_dashboard = bool(write_dashboard)
         self.eval_charts = bool(eval_charts)
         self.episodes = 0

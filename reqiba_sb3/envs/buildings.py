@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 
 #: Columns in the first pass of the vectorised traversal; each later pass doubles it, and rays
 #: already blocked stop early (most rays are blocked next to their low end).
@@ -47,9 +48,9 @@ class BuildingGrid:
     def __post_init__(self) -> None:
         h = np.asarray(self.heights_m, dtype=np.float64)
         if h.ndim != 2 or h.shape[0] != h.shape[1]:
-            raise ValueError(f"building heights must be a square (n, n) array, got shape {h.shape}")
+            raise ReqibaValueError(f"building heights must be a square (n, n) array, got shape {h.shape}")
         if not np.all(np.isfinite(h)) or np.any(h < 0):
-            raise ValueError("building heights must be finite and >= 0 m")
+            raise ReqibaValueError("building heights must be finite and >= 0 m")
         h = h.copy()
         h.setflags(write=False)
         object.__setattr__(self, "heights_m", h)
@@ -70,7 +71,7 @@ class BuildingGrid:
         pitch, width, n = cls.dimensions(config)
         h = np.asarray(heights_m, dtype=np.float64)
         if h.shape != (n, n):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"building_heights has shape {h.shape}, expected ({n}, {n}) for area_m={config.area_m:g} "
                 f"and building_density_per_km2={config.building_density_per_km2:g}"
             )

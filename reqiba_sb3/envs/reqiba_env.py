@@ -21,6 +21,7 @@ from reqiba_sb3.envs.observations import (
     power_bound_dbm,
 )
 from reqiba_sb3.envs.scenario import Scenario
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 #: ``info`` key holding the episode summary on the last step.
@@ -92,13 +93,13 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     def __init__(self, config: ReqibaConfig | None = None, render_mode: str | None = None, **kwargs: Any) -> None:
         if config is not None and kwargs:
-            raise ValueError(f"pass either config or config fields, not both (got fields {sorted(kwargs)})")
+            raise ReqibaValueError(f"pass either config or config fields, not both (got fields {sorted(kwargs)})")
         if config is None:
             config = ReqibaConfig.from_dict(kwargs)
         elif not isinstance(config, ReqibaConfig):
             config = ReqibaConfig.from_dict(dict(config))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"render_mode={render_mode!r} is not supported: allowed {self.metadata['render_modes']} or None"
             )
         check_channel_limits(config)
@@ -126,11 +127,11 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         options = dict(options or {})
         scenario = options.pop("scenario", None)
         if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}: allowed ['scenario']")
+            raise ReqibaValueError(f"unknown reset option(s) {sorted(options)}: allowed ['scenario']")
         if scenario is None:
             scenario = Scenario.generate(self.config, self.np_random)
         elif not isinstance(scenario, Scenario) or scenario.config != self.config:
-            raise ValueError("options['scenario'] must be a Scenario built with this env's config")
+            raise ReqibaValueError("options['scenario'] must be a Scenario built with this env's config")
         self.scenario = scenario
         self._episode = EpisodeObservations.build(scenario)
         mode = self.config.initial_association
@@ -223,17 +224,17 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
             a = a.reshape(()).item()
         if isinstance(a, bool | np.bool_):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
             )
         try:
             slot = operator.index(a)
         except TypeError:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
             ) from None
         if not 0 <= slot < self.config.n_candidates:
-            raise ValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
+            raise ReqibaValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
         return slot
 
 

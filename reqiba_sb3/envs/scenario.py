@@ -18,6 +18,7 @@ from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.envs.trajectory import sample_trajectory
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
 FloatArray = NDArray[np.float64]
@@ -98,30 +99,32 @@ class Scenario:
         """
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
-            raise ValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
+            raise ReqibaValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
         needed = config.n_candidates if config.candidate_rule == "predicted_sinr" else config.n_candidates // 2
         if bs.shape[0] < needed:
             what = "n_candidates" if config.candidate_rule == "predicted_sinr" else "n_candidates/2"
-            raise ValueError(
+            raise ReqibaValueError(
                 f"bs_xy has {bs.shape[0]} base stations: at least {what} = {needed} are needed to fill the "
                 f"candidate slots of candidate_rule={config.candidate_rule!r}"
             )
         half = config.area_m / 2.0
         if np.any(np.abs(bs) > half):
-            raise ValueError(f"bs_xy has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m")
+            raise ReqibaValueError(
+                f"bs_xy has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m"
+            )
         traj = np.asarray(trajectory, dtype=np.float64)
         if traj.shape != (config.episode_steps, 2) or not np.all(np.isfinite(traj)):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"trajectory must be a finite ({config.episode_steps}, 2) array (episode_steps rows of x, y "
                 f"in m), got shape {traj.shape}"
             )
         if np.any(np.abs(traj) > half):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"trajectory has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m"
             )
         heights = np.asarray(building_heights, dtype=np.float64)
         if heights.ndim != 2 or not np.all(np.isfinite(heights)) or np.any(heights < 0):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"building_heights must be a finite (n, n) array of heights >= 0 m, got shape {heights.shape}"
             )
         return cls(config, bs, BuildingGrid.from_config(config, heights), traj)
@@ -393,23 +396,23 @@ class Scenario:
         """``bs_ids`` as an (T,) intp array of BS ids, or ``ValueError`` naming the problem."""
         s = np.asarray(bs_ids)
         if s.shape != (self.n_steps,):
-            raise ValueError(f"bs_ids must have shape ({self.n_steps},) (one BS per step), got {s.shape}")
+            raise ReqibaValueError(f"bs_ids must have shape ({self.n_steps},) (one BS per step), got {s.shape}")
         if not np.issubdtype(s.dtype, np.integer):
-            raise ValueError(f"bs_ids must be integer BS ids, got dtype {s.dtype}")
+            raise ReqibaValueError(f"bs_ids must be integer BS ids, got dtype {s.dtype}")
         if np.any(s < 0) or np.any(s >= self.n_bs):
             bad = np.unique(s[(s < 0) | (s >= self.n_bs)])
-            raise ValueError(f"bs_ids has ids {bad.tolist()} outside the allowed 0..{self.n_bs - 1}")
+            raise ReqibaValueError(f"bs_ids has ids {bad.tolist()} outside the allowed 0..{self.n_bs - 1}")
         return s.astype(np.intp)
 
     # ------------------------------------------------------------------ helpers
     def _step(self, t: int) -> int:
         if not 0 <= t < self.n_steps:
-            raise ValueError(f"step t={t!r} is out of range: allowed 0..{self.n_steps - 1}")
+            raise ReqibaValueError(f"step t={t!r} is out of range: allowed 0..{self.n_steps - 1}")
         return int(t)
 
     def _bs(self, s: int) -> int:
         if not 0 <= s < self.n_bs:
-            raise ValueError(f"BS id s={s!r} is out of range: allowed 0..{self.n_bs - 1}")
+            raise ReqibaValueError(f"BS id s={s!r} is out of range: allowed 0..{self.n_bs - 1}")
         return int(s)
 
 

@@ -12,7 +12,9 @@ import time
 from pathlib import Path
 
 from reqiba_sb3.baselines import BASELINES
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.cli_args import add_config_arguments, config_values
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.files import writable_dir
 
@@ -58,14 +60,12 @@ def run(args: argparse.Namespace) -> int:
 
     values = config_values(args)
     writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it
-    if args.episodes < 1:
-        raise ValueError(f"--episodes={args.episodes} is invalid: expected an integer >= 1")
-    if args.seed < 0:
-        raise ValueError(f"--seed={args.seed} is invalid: expected an integer >= 0")
+    check_int("--episodes", args.episodes, 1)
+    check_int("--seed", args.seed, 0)
     names = available_baselines() if args.schemes is None else [n for n in args.schemes if n != "none"]
     unknown = sorted(set(names) - set(BASELINES))
     if unknown:
-        raise ValueError(f"unknown scheme(s) {unknown}: allowed {sorted(BASELINES)}")
+        raise ReqibaValueError(f"unknown scheme(s) {unknown}: allowed {sorted(BASELINES)}")
     schemes = make_schemes(names, prior_weights=args.prior_weights, random_seed=args.random_seed)
     models = []
     for spec in args.model:
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
             label, path = "", spec
         models.append(ModelScheme.from_file(path, label or None))
     if not schemes and not models:
-        raise ValueError("nothing to evaluate: give --schemes and/or --model")
+        raise ReqibaValueError("nothing to evaluate: give --schemes and/or --model")
     # A model plays the scenario it was trained on; the scenario flags may change it only with
     # --allow-config-change (refused otherwise, naming the differing fields).
     config = evaluation_config(models, values, allow_config_change=args.allow_config_change)

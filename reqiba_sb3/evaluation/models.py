@@ -18,6 +18,7 @@ import numpy as np
 
 from reqiba_sb3.baselines.base import Episode, PolicyScheme
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.weights import IPNNWeightsError
 from reqiba_sb3.ipnn.weights import check_config as check_ipnn_config
 from reqiba_sb3.model_files import load_model, load_model_file, model_scenario, scenario_differences
@@ -59,9 +60,11 @@ class ModelScheme(PolicyScheme):
         source: str | os.PathLike[str] | None = None,
     ) -> None:
         if not hasattr(model, "predict"):
-            raise ValueError(f"model must have a predict(observation, deterministic=...) method, got {type(model)}")
+            raise ReqibaValueError(
+                f"model must have a predict(observation, deterministic=...) method, got {type(model)}"
+            )
         if config is not None and not isinstance(config, ReqibaConfig):
-            raise ValueError(f"config must be a ReqibaConfig or None, got {type(config).__name__}")
+            raise ReqibaValueError(f"config must be a ReqibaConfig or None, got {type(config).__name__}")
         self.model = model
         self.label = label
         self.deterministic = deterministic
@@ -101,7 +104,7 @@ class ModelScheme(PolicyScheme):
             return
         diffs = scenario_differences(self.config, config)
         if diffs:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"{self.what} was trained on another scenario than the evaluation's: {_diff_text(diffs)}; "
                 + _HOW_TO_PROCEED
             )
@@ -135,7 +138,7 @@ class ModelScheme(PolicyScheme):
         env_shapes = _shapes(episode.env.observation_space)
         model_space = getattr(self.model, "observation_space", None)
         if model_space is not None and _shapes(model_space) != env_shapes:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"model {self.label!r} was trained on observations {_shapes(model_space)}, the evaluation env has "
                 f"{env_shapes}: evaluate it with the n_candidates and n_interferers it was trained with"
             )
@@ -177,7 +180,7 @@ def evaluation_config(
     if isinstance(requested, ReqibaConfig):
         target, asked = requested, "the given scenario"
     elif requested is not None and not isinstance(requested, Mapping):
-        raise ValueError(
+        raise ReqibaValueError(
             f"requested must be None, a mapping of ReqibaConfig fields or a ReqibaConfig, got {requested!r}"
         )
     else:
@@ -188,7 +191,7 @@ def evaluation_config(
     if not allow_config_change:
         for m in models:
             if m.config is None:
-                raise ValueError(
+                raise ReqibaValueError(
                     f"{m.what} carries no scenario (saved by plain model.save, an SB3 tool or an older version), so "
                     f"it cannot be checked against {asked}: to evaluate it there, allow_config_change=True (reqiba "
                     "evaluate --allow-config-change); to store its scenario, save it with "
@@ -218,7 +221,7 @@ def _common_config(models: Sequence[ModelScheme]) -> ReqibaConfig:
         diffs = scenario_differences(first.config, other.config)
         if diffs:
             text = "; ".join(f"{k}: {first.label!r} {a!r}, {other.label!r} {b!r}" for k, (a, b) in diffs.items())
-            raise ValueError(
+            raise ReqibaValueError(
                 f"{first.what} and {other.what} were trained on different scenarios ({text}): evaluate them in "
                 "separate runs, or give one full scenario (a ReqibaConfig; reqiba evaluate --config FILE) with "
                 "allow_config_change=True (--allow-config-change)"

@@ -30,6 +30,7 @@ from reqiba_sb3.baselines import (
 )
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
@@ -87,7 +88,7 @@ class EvaluationResult:
     def values(self, scheme: str, column: str) -> np.ndarray:
         """Per-episode values of one record column for one scheme, in seed order."""
         if column not in EPISODE_COLUMNS:
-            raise ValueError(f"unknown record column {column!r}: allowed {list(EPISODE_COLUMNS)}")
+            raise ReqibaValueError(f"unknown record column {column!r}: allowed {list(EPISODE_COLUMNS)}")
         return np.array([r[column] for r in self.records if r["scheme"] == scheme], dtype=np.float64)
 
     def to_markdown(self) -> str:
@@ -115,7 +116,7 @@ def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) ->
     Labels must be unique.
     """
     if isinstance(schemes, str):
-        raise ValueError(f"schemes must be a list of names or schemes, got the string {schemes!r}")
+        raise ReqibaValueError(f"schemes must be a list of names or schemes, got the string {schemes!r}")
     items: list[tuple[str | None, SchemeSpec]]
     if isinstance(schemes, Mapping):
         items = [(str(k), v) for k, v in schemes.items()]
@@ -125,16 +126,16 @@ def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) ->
     for label, spec in items:
         scheme = make_scheme(spec) if isinstance(spec, str) else spec
         if not isinstance(scheme, AssociationScheme):
-            raise ValueError(f"scheme {spec!r} is neither a registered name nor an AssociationScheme")
+            raise ReqibaValueError(f"scheme {spec!r} is neither a registered name nor an AssociationScheme")
         if label is not None:
             scheme.label = label
         out.append(scheme)
     labels = [s.label for s in out]
     dupes = sorted({x for x in labels if labels.count(x) > 1})
     if dupes:
-        raise ValueError(f"scheme labels must be unique, repeated: {dupes}")
+        raise ReqibaValueError(f"scheme labels must be unique, repeated: {dupes}")
     if not out:
-        raise ValueError("no schemes to evaluate")
+        raise ReqibaValueError("no schemes to evaluate")
     return out
 
 
@@ -164,13 +165,13 @@ def evaluate_schemes(
         machine. None keeps torch's setting.
     """
     if not isinstance(config, ReqibaConfig):
-        raise ValueError(f"config must be a ReqibaConfig, got {type(config).__name__}")
+        raise ReqibaValueError(f"config must be a ReqibaConfig, got {type(config).__name__}")
     resolved = resolve_schemes(schemes)
     seed_list = [int(s) for s in seeds]
     if not seed_list:
-        raise ValueError("seeds is empty: evaluate at least one episode")
+        raise ReqibaValueError("seeds is empty: evaluate at least one episode")
     if len(set(seed_list)) != len(seed_list):
-        raise ValueError("seeds must be distinct (each seed is one held-out episode)")
+        raise ReqibaValueError("seeds must be distinct (each seed is one held-out episode)")
     env = (env_factory or make_env)(config)
     reference = Closest()
     best = next((s for s in resolved if isinstance(s, Optimum)), None) or (Optimum() if optimum else None)
@@ -246,7 +247,7 @@ def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[st
     for name in order:
         mine = [r for r in records if r["scheme"] == name]
         if not mine:
-            raise ValueError(f"no records for scheme {name!r}")
+            raise ReqibaValueError(f"no records for scheme {name!r}")
         rows.append({"scheme": name, **summarise(mine)})
     return rows
 

@@ -20,6 +20,7 @@ from collections.abc import Iterable
 
 from reqiba_sb3.baselines import BASELINES, AssociationScheme, make_baseline
 from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.variants import (
     CANDIDATE_RULE_LABELS,
     INTERFERENCE_MODES,
@@ -78,7 +79,7 @@ def baseline_scheme(name: str, candidate_rule: str = "paper") -> str:
     (``optimum_candidates_predicted_sinr``); every other baseline keeps its name.
     """
     if candidate_rule not in CANDIDATE_RULES:
-        raise ValueError(f"candidate_rule={candidate_rule!r} is invalid: allowed {list(CANDIDATE_RULES)}")
+        raise ReqibaValueError(f"candidate_rule={candidate_rule!r} is invalid: allowed {list(CANDIDATE_RULES)}")
     if name in CANDIDATE_BOUNDS and candidate_rule != "paper":
         return f"{name}_{candidate_rule}"
     return name

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from reqiba_sb3.errors import ReqibaValueError
+
 #: Columns of :func:`summarise` (units: throughputs and rates in bit/s/Hz summed over an episode,
 #: handover rates in 1/min, SINR in dB; ratios are dimensionless).
 STAT_COLUMNS: tuple[str, ...] = (
@@ -52,7 +54,7 @@ def mean_ci(values: ArrayLike, level: float = 0.95) -> tuple[float, float]:
     :param level: confidence level in (0, 1).
     """
     if not 0.0 < level < 1.0:
-        raise ValueError(f"level={level!r} is out of range: allowed (0, 1)")
+        raise ReqibaValueError(f"level={level!r} is out of range: allowed (0, 1)")
     x = np.asarray(values, dtype=np.float64)
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -99,14 +101,14 @@ def summarise(records: Sequence[Mapping[str, Any]], reference: ArrayLike | None 
         for the ratio of means; default: each record's ``closest_throughput``.
     """
     if not records:
-        raise ValueError("records is empty: summarise at least one episode")
+        raise ReqibaValueError("records is empty: summarise at least one episode")
 
     def col(key: str) -> np.ndarray:
         return np.array([r[key] for r in records], dtype=np.float64)
 
     ref = col("closest_throughput") if reference is None else np.asarray(reference, dtype=np.float64)
     if ref.shape != (len(records),):
-        raise ValueError(f"reference needs one throughput per record ({len(records)}), got shape {ref.shape}")
+        raise ReqibaValueError(f"reference needs one throughput per record ({len(records)}), got shape {ref.shape}")
     normalised = col("normalised_throughput")
     finite = normalised[np.isfinite(normalised)]
     t_mean, t_ci = mean_ci(col("throughput"))

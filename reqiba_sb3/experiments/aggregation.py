@@ -11,6 +11,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from reqiba_sb3.baselines import BASELINES
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.schemes import CANDIDATE_BOUNDS, baseline_scheme, scheme_ids, scheme_label
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, summarise, with_ratios
 from reqiba_sb3.experiments.definitions import PROTOCOLS
@@ -108,7 +109,7 @@ def aggregate_value(
                 elif reference in e["schemes"]:
                     refs.append(e["schemes"][reference])
                 else:
-                    raise ValueError(
+                    raise ReqibaValueError(
                         f"reference={reference!r} was not scored on episode {episode_key(r)}: add it to the schemes"
                     )
                 optima.append(e["optimum"])

@@ -29,6 +29,9 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
+from reqiba_sb3.checks import check_int
+from reqiba_sb3.errors import ReqibaValueError
+
 T = TypeVar("T")
 R = TypeVar("R")
 
@@ -230,9 +233,9 @@ def make_backend(name: str = "local", workers: int | None = None, address: str |
     :param address: Ray cluster address (only with "ray").
     """
     if name not in BACKENDS:
-        raise ValueError(f"backend={name!r} is unknown: allowed {list(BACKENDS)}")
+        raise ReqibaValueError(f"backend={name!r} is unknown: allowed {list(BACKENDS)}")
     if address is not None and name != "ray":
-        raise ValueError(f"address={address!r} is only used by backend='ray', not backend={name!r}")
+        raise ReqibaValueError(f"address={address!r} is only used by backend='ray', not backend={name!r}")
     if name == "ray":
         return RayBackend(address=address, num_cpus=workers)
     n = default_workers() if workers is None else _checked_workers(workers)
@@ -248,6 +251,4 @@ def default_workers() -> int:
 
 
 def _checked_workers(workers: int) -> int:
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers={workers!r} is invalid: allowed an integer >= 1")
-    return workers
+    return check_int("workers", workers, 1)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.experiments.definitions import format_value, get_sweep, sweep_values
 from reqiba_sb3.experiments.points import plan_points
 from reqiba_sb3.experiments.settings import SweepSettings
@@ -66,10 +67,10 @@ def held_out_means(store: PointStore, config: ReqibaConfig, settings: SweepSetti
             continue
         out = store.load(spec)
         if out is None:
-            raise ValueError(f"point {spec.name} is not finished: run the sweep first")
+            raise ReqibaValueError(f"point {spec.name} is not finished: run the sweep first")
         values += [r[column] for r in out.records if r["protocol"] == "heldout" and r["scheme"] == scheme]
     if not values:
-        raise ValueError(f"no held-out records of {scheme!r} in the points of {config.to_dict()}")
+        raise ReqibaValueError(f"no held-out records of {scheme!r} in the points of {config.to_dict()}")
     return float(np.mean(values))
 
 

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ def get_sweep(name: str) -> SweepDefinition:
     try:
         return SWEEPS[name]
     except KeyError:
-        raise ValueError(f"sweep={name!r} is unknown: allowed {sorted(SWEEPS)}") from None
+        raise ReqibaValueError(f"sweep={name!r} is unknown: allowed {sorted(SWEEPS)}") from None
 
 
 def sweep_values(definition: SweepDefinition, values: Sequence[float] | None, base: ReqibaConfig) -> list[float]:
@@ -89,21 +90,21 @@ def sweep_values(definition: SweepDefinition, values: Sequence[float] | None, ba
     """
     vals = list(definition.values if values is None else values)
     if not vals:
-        raise ValueError(f"sweep {definition.name!r}: no values given for {definition.field}")
+        raise ReqibaValueError(f"sweep {definition.name!r}: no values given for {definition.field}")
     out = []
     for v in vals:
         if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-            raise ValueError(f"sweep {definition.name!r}: value {v!r} for {definition.field} is not a number")
+            raise ReqibaValueError(f"sweep {definition.name!r}: value {v!r} for {definition.field} is not a number")
         try:
             base.replace(**{definition.field: float(v)})
         except ValueError as err:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"sweep {definition.name!r}: value {v!r} is invalid for {definition.field}: {err}"
             ) from None
         out.append(float(v))
     dupes = sorted({v for v in out if out.count(v) > 1})
     if dupes:
-        raise ValueError(f"sweep {definition.name!r}: repeated value(s) {dupes} for {definition.field}")
+        raise ReqibaValueError(f"sweep {definition.name!r}: repeated value(s) {dupes} for {definition.field}")
     return out
 
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.files import atomic_write, writable_dir
 from reqiba_sb3.training.presets import PRESETS
 from reqiba_sb3.variants import learned_label
@@ -52,9 +53,9 @@ def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.training import train
 
     if args.eval_episodes < 1:
-        raise ValueError(f"--eval-episodes={args.eval_episodes} is invalid: allowed >= 1")
+        raise ReqibaValueError(f"--eval-episodes={args.eval_episodes} is invalid: allowed >= 1")
     if args.episodes is not None and args.episodes < 1:
-        raise ValueError(f"--episodes={args.episodes} is invalid: allowed >= 1 (or leave it out: the preset's)")
+        raise ReqibaValueError(f"--episodes={args.episodes} is invalid: allowed >= 1 (or leave it out: the preset's)")
     out = Path(args.out_dir)
     writable_dir(out, "--out-dir")
     config = ReqibaConfig.paper()

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.evaluation.statistics import mean_ci
 
 #: The optimum over all BSs, as ``reqiba evaluate`` stores it beside every episode.
@@ -54,10 +55,10 @@ def read_episodes(path: str) -> dict[str, dict[int, dict[str, float]]]:
         with open(path, newline="") as f:
             rows = list(csv.DictReader(f))
     except FileNotFoundError:
-        raise ValueError(f"episodes file not found: {path}") from None
+        raise ReqibaFileError(f"episodes file not found: {path}") from None
     needed = {"scheme", "seed", "throughput", "handover_rate_per_min", OPTIMUM_COLUMN}
     if not rows or not needed <= set(rows[0]):
-        raise ValueError(f"{path} is not an episodes.csv of reqiba evaluate: needs columns {sorted(needed)}")
+        raise ReqibaFileError(f"{path} is not an episodes.csv of reqiba evaluate: needs columns {sorted(needed)}")
     out: dict[str, dict[int, dict[str, float]]] = {}
     for row in rows:
         values = {k: float(v) for k, v in row.items() if k not in ("scheme", "seed")}
@@ -72,7 +73,7 @@ def paired_rows(episodes: dict[str, dict[int, dict[str, float]]], reference: str
     :param reference: the scheme every other is compared with.
     """
     if reference not in episodes:
-        raise ValueError(f"reference={reference!r} is not in the episodes: allowed {sorted(episodes)}")
+        raise ReqibaValueError(f"reference={reference!r} is not in the episodes: allowed {sorted(episodes)}")
     ref = episodes[reference]
     rows = []
     for scheme, by_seed in episodes.items():

@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.schemes import scheme_label
 from reqiba_sb3.experiments.definitions import NORMALISED_METRICS, SweepDefinition
 from reqiba_sb3.files import atomic_write
@@ -91,17 +92,19 @@ def plot_sweep(
     :return: {"throughput_png": path, "handovers_png": path}.
     """
     if metric not in NORMALISED_METRICS:
-        raise ValueError(f"metric={metric!r} is unknown: allowed {list(NORMALISED_METRICS)}")
+        raise ReqibaValueError(f"metric={metric!r} is unknown: allowed {list(NORMALISED_METRICS)}")
     mine = [r for r in rows if r["protocol"] == protocol]
     if not mine:
-        raise ValueError(f"no rows with protocol={protocol!r} to plot for sweep {definition.name!r}")
+        raise ReqibaValueError(f"no rows with protocol={protocol!r} to plot for sweep {definition.name!r}")
     present = list(dict.fromkeys(r["scheme"] for r in mine))
     if schemes is None:
         names = [s for s in DEFAULT_PLOT_SCHEMES if s in present]
     else:
         missing = [s for s in schemes if s not in present]
         if missing:
-            raise ValueError(f"plot schemes {missing} have no {protocol} results in this sweep: available {present}")
+            raise ReqibaValueError(
+                f"plot schemes {missing} have no {protocol} results in this sweep: available {present}"
+            )
         names = list(schemes)
     reference = scheme_label(str(mine[0]["reference"]))
     where = "training episodes (online)" if protocol == "online" else "held-out episodes (greedy)"

@@ -6,10 +6,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from reqiba_sb3.baselines import BASELINES, available_baselines
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import CANDIDATE_RULES, ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.training.presets import PRESETS, preset
 from reqiba_sb3.variants import INTERFERENCE_MODES
@@ -68,27 +68,27 @@ class SweepSettings:
 
     def __post_init__(self) -> None:
         if not isinstance(self.base, ReqibaConfig):
-            raise ValueError(f"base={self.base!r} is invalid: expected a ReqibaConfig")
+            raise ReqibaValueError(f"base={self.base!r} is invalid: expected a ReqibaConfig")
         if self.preset not in PRESETS:
-            raise ValueError(f"preset={self.preset!r} is unknown: allowed {sorted(PRESETS)}")
-        episodes = preset(self.preset)[0] if self.episodes is None else _int("episodes", self.episodes, 1)
-        last_k = max(1, (3 * episodes) // 4) if self.last_k is None else _int("last_k", self.last_k, 1)
+            raise ReqibaValueError(f"preset={self.preset!r} is unknown: allowed {sorted(PRESETS)}")
+        episodes = preset(self.preset)[0] if self.episodes is None else check_int("episodes", self.episodes, 1)
+        last_k = max(1, (3 * episodes) // 4) if self.last_k is None else check_int("last_k", self.last_k, 1)
         if last_k > episodes:
-            raise ValueError(f"last_k={last_k} is out of range: allowed 1..episodes={episodes}")
+            raise ReqibaValueError(f"last_k={last_k} is out of range: allowed 1..episodes={episodes}")
         object.__setattr__(self, "episodes", episodes)
         object.__setattr__(self, "last_k", last_k)
-        _int("eval_episodes", self.eval_episodes, 0)
-        _int("eval_seed", self.eval_seed, 0)
-        _int("random_seed", self.random_seed, 0)
-        seeds = tuple(_int("seeds", s, 0) for s in self.seeds)
+        check_int("eval_episodes", self.eval_episodes, 0)
+        check_int("eval_seed", self.eval_seed, 0)
+        check_int("random_seed", self.random_seed, 0)
+        seeds = tuple(check_int("seeds", s, 0) for s in self.seeds)
         if not seeds or len(set(seeds)) != len(seeds):
-            raise ValueError(f"seeds={list(self.seeds)!r} is invalid: expected at least one seed, all distinct")
+            raise ReqibaValueError(f"seeds={list(self.seeds)!r} is invalid: expected at least one seed, all distinct")
         object.__setattr__(self, "seeds", seeds)
         object.__setattr__(self, "interference", _checked_learned(self.interference, self.base.candidate_rule))
         schemes = tuple(available_baselines() if self.schemes is None else self.schemes)
         bad = [s for s in schemes if s not in BASELINES]
         if bad or len(set(schemes)) != len(schemes):
-            raise ValueError(f"schemes={list(schemes)!r} is invalid: allowed distinct names of {list(BASELINES)}")
+            raise ReqibaValueError(f"schemes={list(schemes)!r} is invalid: allowed distinct names of {list(BASELINES)}")
         object.__setattr__(self, "schemes", schemes)
         object.__setattr__(self, "overrides", _checked_overrides(self.preset, self.overrides))
         if self.prior_weights is not None:
@@ -121,12 +121,6 @@ class SweepSettings:
         return range(self.episodes - self.last_k, self.episodes)
 
 
-def _int(name: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
-        raise ValueError(f"{name}={value!r} is invalid: allowed an integer >= {low}")
-    return int(value)
-
-
 def _checked_learned(
     interference: tuple[str | LearnedVariant, ...] | None, candidate_rule: str
 ) -> tuple[LearnedVariant, ...]:
@@ -135,7 +129,9 @@ def _checked_learned(
     if interference is None:
         return default_learned(candidate_rule)
     if isinstance(interference, str):
-        raise ValueError(f"interference={interference!r} is invalid: expected a list of modes or (mode, rule) pairs")
+        raise ReqibaValueError(
+            f"interference={interference!r} is invalid: expected a list of modes or (mode, rule) pairs"
+        )
     pairs = []
     for item in interference:
         if isinstance(item, str):
@@ -145,13 +141,13 @@ def _checked_learned(
         else:
             mode, rule = None, None
         if mode not in INTERFERENCE_MODES or rule not in CANDIDATE_RULES:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"interference={list(interference)!r} is invalid: {item!r} is not a mode of {list(INTERFERENCE_MODES)} "
                 f"or an (interference, candidate_rule) pair with a rule of {list(CANDIDATE_RULES)}"
             )
         pairs.append((str(mode), str(rule)))
     if len(set(pairs)) != len(pairs):
-        raise ValueError(f"interference={list(interference)!r} is invalid: repeated variant(s)")
+        raise ReqibaValueError(f"interference={list(interference)!r} is invalid: repeated variant(s)")
     return tuple(pairs)
 
 
@@ -164,6 +160,6 @@ def _checked_overrides(preset_name: str, overrides: Mapping[str, Any]) -> dict[s
     out = dict(overrides or {})
     for k, v in out.items():
         if not isinstance(v, bool | int | float | str | type(None)):
-            raise ValueError(f"overrides[{k!r}]={v!r} is invalid: allowed a number, string, bool or None")
+            raise ReqibaValueError(f"overrides[{k!r}]={v!r} is invalid: allowed a number, string, bool or None")
     check_hyperparams({**preset(preset_name)[1], **out})
     return out

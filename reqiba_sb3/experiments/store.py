@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from reqiba_sb3.errors import ReqibaFileError
 from reqiba_sb3.experiments.definitions import PROTOCOLS
 from reqiba_sb3.experiments.points import POINT_RECORD_FIELDS, PointOutput, PointSpec
 from reqiba_sb3.files import atomic_write, write_text_atomic
@@ -24,7 +25,7 @@ _INT_FIELDS = ("episode",)
 _TEXT_FIELDS = ("scheme", "protocol", "candidate_rule")
 
 
-class DamagedPointError(ValueError):
+class DamagedPointError(ReqibaFileError):
     """A point file exists but cannot be used (the message names the file and the problem)."""
 
 

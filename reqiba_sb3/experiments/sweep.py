@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.schemes import scheme_label
 from reqiba_sb3.evaluation.tables import fmt, markdown_table, write_csv_atomic
 from reqiba_sb3.experiments.aggregation import SWEEP_COLUMNS, aggregate_value
@@ -118,26 +119,26 @@ def run_sweeps(
     """
     settings = settings or SweepSettings()
     if not names:
-        raise ValueError(f"no sweep given: allowed {sorted(SWEEPS)}")
+        raise ReqibaValueError(f"no sweep given: allowed {sorted(SWEEPS)}")
     if plot_metric not in NORMALISED_METRICS:
-        raise ValueError(f"plot_metric={plot_metric!r} is unknown: allowed {list(NORMALISED_METRICS)}")
+        raise ReqibaValueError(f"plot_metric={plot_metric!r} is unknown: allowed {list(NORMALISED_METRICS)}")
     if plot_protocol not in PROTOCOLS:
-        raise ValueError(f"plot_protocol={plot_protocol!r} is unknown: allowed {list(PROTOCOLS)}")
+        raise ReqibaValueError(f"plot_protocol={plot_protocol!r} is unknown: allowed {list(PROTOCOLS)}")
     if reference != "closest" and reference not in (settings.schemes or ()):
-        raise ValueError(
+        raise ReqibaValueError(
             f"reference={reference!r} is invalid: allowed 'closest' or a scheme of {list(settings.schemes or ())}"
         )
     if not settings.learned and not settings.schemes:
-        raise ValueError("nothing to run: interference and schemes are both empty (give at least one of them)")
+        raise ReqibaValueError("nothing to run: interference and schemes are both empty (give at least one of them)")
     if plot_protocol == "heldout" and settings.eval_episodes == 0:
-        raise ValueError("plot_protocol='heldout' needs eval_episodes >= 1")
+        raise ReqibaValueError("plot_protocol='heldout' needs eval_episodes >= 1")
     unknown = sorted(set(values or {}) - set(names))
     if unknown:
-        raise ValueError(f"values given for sweep(s) {unknown} that are not run: {list(names)}")
+        raise ReqibaValueError(f"values given for sweep(s) {unknown} that are not run: {list(names)}")
     defs = [get_sweep(n) for n in dict.fromkeys(names)]
     for d in defs:
         if getattr(settings.base, d.field) != getattr(ReqibaConfig(), d.field):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"sweep {d.name!r} varies {d.field}, which the base config also sets "
                 f"({d.field}={getattr(settings.base, d.field)!r}): drop it from the base config"
             )

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from reqiba_sb3.cli_args import add_config_arguments, config_from_args
 from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.evaluation.schemes import scheme_ids
 from reqiba_sb3.experiments.backends import BACKENDS
@@ -110,12 +111,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     names = list(SWEEPS) if args.sweeps == ["all"] else list(args.sweeps)
     if not names:
-        raise ValueError(f"no sweep given: allowed {', '.join(SWEEPS)} or 'all' (see --list)")
+        raise ReqibaValueError(f"no sweep given: allowed {', '.join(SWEEPS)} or 'all' (see --list)")
     unknown = [n for n in names if n not in SWEEPS]
     if unknown:
-        raise ValueError(f"sweep(s) {unknown} unknown: allowed {list(SWEEPS)} or 'all'")
+        raise ReqibaValueError(f"sweep(s) {unknown} unknown: allowed {list(SWEEPS)} or 'all'")
     if args.values is not None and len(names) != 1:
-        raise ValueError(f"--values applies to one sweep, {len(names)} given: {names}")
+        raise ReqibaValueError(f"--values applies to one sweep, {len(names)} given: {names}")
     settings = SweepSettings(
         base=config_from_args(args),
         preset=args.preset,

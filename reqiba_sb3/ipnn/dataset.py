@@ -44,10 +44,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.limits import check_channel_limits
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_write
 
 FloatArray = NDArray[np.float64]
@@ -108,7 +110,7 @@ class IPNNDataset:
         for name in _ARRAYS:
             a = getattr(self, name)
             if a.shape != (n,):
-                raise ValueError(f"dataset array {name!r} has shape {a.shape}, expected ({n},)")
+                raise ReqibaValueError(f"dataset array {name!r} has shape {a.shape}, expected ({n},)")
 
     def __len__(self) -> int:
         return int(self.distance_m.shape[0])
@@ -182,20 +184,19 @@ def _check_args(
     distance_range_m: tuple[float, float] | None,
     config: ReqibaConfig,
 ) -> None:
-    if isinstance(n_trials, bool) or not isinstance(n_trials, int | np.integer) or n_trials < 1:
-        raise ValueError(f"n_trials={n_trials!r} is invalid: expected an integer >= 1")
+    check_int("n_trials", n_trials, 1)
     lo, hi = (float(v) for v in height_range_m)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
-        raise ValueError(f"height_range_m={height_range_m!r} is invalid: expected finite 0 <= min < max (m)")
+        raise ReqibaValueError(f"height_range_m={height_range_m!r} is invalid: expected finite 0 <= min < max (m)")
     if not (math.isfinite(gain_floor_db) and gain_floor_db < 0.0):
-        raise ValueError(f"gain_floor_db={gain_floor_db!r} is invalid: expected a finite value < 0 (dB)")
+        raise ReqibaValueError(f"gain_floor_db={gain_floor_db!r} is invalid: expected a finite value < 0 (dB)")
     if isinstance(log_fraction, bool) or not (isinstance(log_fraction, int | float) and 0.0 <= log_fraction <= 1.0):
-        raise ValueError(f"log_fraction={log_fraction!r} is invalid: expected a fraction in [0, 1]")
+        raise ReqibaValueError(f"log_fraction={log_fraction!r} is invalid: expected a fraction in [0, 1]")
     if distance_range_m is not None:
         top = max_distance_m(config)
         lo, hi = (float(v) for v in distance_range_m)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi <= top):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"distance_range_m={distance_range_m!r} is invalid: expected 0 <= min < max <= {top:.1f} m "
                 f"(area_m/sqrt(2), the farthest point of the area)"
             )
@@ -368,22 +369,24 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
     """Read a dataset written by :func:`save_dataset`; errors name the file and the problem."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"IPNN dataset file '{path}' does not exist")
+        raise ReqibaFileError(f"IPNN dataset file '{path}' does not exist")
     try:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["metadata"]))
             arrays = {name: np.asarray(data[name]) for name in _ARRAYS}
     except KeyError as exc:
-        raise ValueError(f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version") from None
+        raise ReqibaFileError(
+            f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version"
+        ) from None
     except Exception as exc:  # zipfile / numpy format errors
         if "allow_pickle" in str(exc):  # numpy's hint would be to unpickle: never
-            raise ValueError(
+            raise ReqibaFileError(
                 f"IPNN dataset file '{path}' is unreadable: not a file of plain arrays (pickled data is never "
                 "loaded): allowed a file written by `reqiba ipnn-dataset`"
             ) from None
-        raise ValueError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
+        raise ReqibaFileError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
-        raise ValueError(
+        raise ReqibaFileError(
             f"IPNN dataset file '{path}' has format {meta.get('format')!r} version {meta.get('version')!r}, "
             f"expected {DATASET_FORMAT!r} version {' or '.join(map(str, READABLE_DATASET_VERSIONS))}"
         )

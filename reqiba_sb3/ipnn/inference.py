@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.ipnn.weights import (
     DISTANCE_REF_M,
     N_FEATURES,
@@ -89,7 +90,7 @@ class NumpyIPNN:
         self._scale = weights.tensors["input_scale"]
         self._bs_height_m: float | None = weights.architecture["bs_height_m"]
         if weights.architecture["features"] not in ("paper", "elevation"):
-            raise ValueError(f"features={weights.architecture['features']!r} has no NumPy implementation")
+            raise ReqibaFileError(f"features={weights.architecture['features']!r} has no NumPy implementation")
 
     @property
     def architecture(self) -> dict[str, Any]:
@@ -125,9 +126,9 @@ class NumpyIPNN:
             np.asarray(height_m, dtype=np.float64),
         )
         if not bool(np.all(np.isfinite(r) & (r >= 0.0))):
-            raise ValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
+            raise ReqibaValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
         if not bool(np.all(np.isfinite(h))):
-            raise ValueError("height_m must be finite (found NaN or infinity)")
+            raise ReqibaValueError("height_m must be finite (found NaN or infinity)")
         shape = r.shape
         # float32 from here on, in the torch module's order of operations
         r, flag, h = (v.reshape(-1).astype(_F32) for v in (r, flag, h))

@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from reqiba_sb3.checks import check_int
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.dataset import (
     DEFAULT_GAIN_FLOOR_DB,
     DEFAULT_LOG_FRACTION,
@@ -89,24 +91,23 @@ class TrainSettings:
 
     def __post_init__(self) -> None:
         checks = {
-            "n_trials": (self.n_trials, 10, math.inf),
-            "held_out_trials": (self.held_out_trials, 10, math.inf),
-            "batch_size": (self.batch_size, 1, math.inf),
-            "max_epochs": (self.max_epochs, 1, math.inf),
-            "patience": (self.patience, 1, math.inf),
-            "lr_patience": (self.lr_patience, 1, math.inf),
+            "n_trials": (self.n_trials, 10),
+            "held_out_trials": (self.held_out_trials, 10),
+            "batch_size": (self.batch_size, 1),
+            "max_epochs": (self.max_epochs, 1),
+            "patience": (self.patience, 1),
+            "lr_patience": (self.lr_patience, 1),
         }
-        for name, (value, low, high) in checks.items():
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-                raise ValueError(f"{name}={value!r} is invalid: expected an integer >= {low}")
+        for name, (value, low) in checks.items():
+            check_int(name, value, low)
         if not (isinstance(self.val_fraction, float | int) and 0.0 < self.val_fraction < 0.5):
-            raise ValueError(f"val_fraction={self.val_fraction!r} is invalid: expected a fraction in (0, 0.5)")
+            raise ReqibaValueError(f"val_fraction={self.val_fraction!r} is invalid: expected a fraction in (0, 0.5)")
         if not (isinstance(self.log_fraction, float | int) and 0.0 <= self.log_fraction <= 1.0):
-            raise ValueError(f"log_fraction={self.log_fraction!r} is invalid: expected a fraction in [0, 1]")
+            raise ReqibaValueError(f"log_fraction={self.log_fraction!r} is invalid: expected a fraction in [0, 1]")
         if not (math.isfinite(self.lr) and self.lr > 0):
-            raise ValueError(f"lr={self.lr!r} is invalid: expected a finite value > 0")
+            raise ReqibaValueError(f"lr={self.lr!r} is invalid: expected a finite value > 0")
         if not (math.isfinite(self.min_delta_db) and self.min_delta_db >= 0):
-            raise ValueError(f"min_delta_db={self.min_delta_db!r} is invalid: expected a finite value >= 0 (dB)")
+            raise ReqibaValueError(f"min_delta_db={self.min_delta_db!r} is invalid: expected a finite value >= 0 (dB)")
         object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         object.__setattr__(self, "activations", tuple(self.activations))
         IPNN(self.hidden_sizes, self.activations, self.features)  # validates the architecture

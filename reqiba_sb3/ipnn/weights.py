@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_write
 
 #: Format tag and version of the metadata (a file of another version is refused).
@@ -112,7 +113,7 @@ SCALING_SHAPES: dict[str, tuple[int, ...]] = {
 FloatArray = NDArray[np.float32]
 
 
-class IPNNWeightsError(ValueError):
+class IPNNWeightsError(ReqibaFileError):
     """A weights file that is missing, unreadable, or does not match what is asked of it.
 
     :param message: the full message (names the file, the problem and what is allowed).
@@ -156,33 +157,33 @@ def check_architecture(
     :raises ValueError: naming the argument and what is allowed.
     """
     if features not in FEATURE_SETS:
-        raise ValueError(f"features={features!r} is invalid: allowed values are {list(FEATURE_SETS)}")
+        raise ReqibaValueError(f"features={features!r} is invalid: allowed values are {list(FEATURE_SETS)}")
     if features in USES_BS_HEIGHT:
         if (
             isinstance(bs_height_m, bool)
             or not isinstance(bs_height_m, int | float)
             or not (math.isfinite(bs_height_m) and bs_height_m >= 0.0)
         ):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features need the BS height, "
                 "a finite number >= 0 (m)"
             )
         height: float | None = float(bs_height_m)
     elif bs_height_m is not None:
-        raise ValueError(f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features use none (None)")
+        raise ReqibaValueError(f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features use none (None)")
     else:
         height = None
     try:
         sizes = list(hidden_sizes)
         acts = list(activations)
     except TypeError:
-        raise ValueError(
+        raise ReqibaValueError(
             f"hidden_sizes={hidden_sizes!r}, activations={activations!r} are invalid: expected two sequences"
         ) from None
     if not sizes or any(isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 1 for s in sizes):
-        raise ValueError(f"hidden_sizes={hidden_sizes!r} is invalid: expected one or more integers >= 1")
+        raise ReqibaValueError(f"hidden_sizes={hidden_sizes!r} is invalid: expected one or more integers >= 1")
     if len(acts) != len(sizes) or any(a not in ACTIVATION_NAMES for a in acts):
-        raise ValueError(
+        raise ReqibaValueError(
             f"activations={activations!r} is invalid: expected {len(sizes)} names from {list(ACTIVATION_NAMES)}"
         )
     return {
@@ -482,7 +483,7 @@ def write_weights(
 
     arch = architecture_from(architecture)
     if arch["bs_height_m"] is not None and arch["bs_height_m"] != config.bs_height_m:
-        raise ValueError(
+        raise ReqibaValueError(
             f"the network's {arch['features']!r} features use bs_height_m={arch['bs_height_m']!r} but the "
             f"config has bs_height_m={config.bs_height_m!r}: build the network with the config's BS height"
         )
@@ -490,7 +491,7 @@ def write_weights(
     expected = expected_shapes(arch)
     found = {k: tuple(v.shape) for k, v in arrays.items()}
     if found != expected:
-        raise ValueError(f"tensors {found} do not match the architecture {arch}: expected {expected}")
+        raise ReqibaValueError(f"tensors {found} do not match the architecture {arch}: expected {expected}")
     metadata = {
         "format": WEIGHTS_FORMAT,
         "version": WEIGHTS_VERSION,

@@ -42,6 +42,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 from torch.nn import functional as F
 
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN
 from reqiba_sb3.variants import INTERFERENCE_MODES, check_interference
@@ -183,7 +184,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
     def _check_loaded(self) -> None:
         found = ipnn_digest(self.ipnn)
         if found != self._pending_digest:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"ReqibaExtractor: the IPNN was rebuilt from saved_ipnn (sha256 {self._pending_digest[:12]}...) "
                 f"but holds other tensors (sha256 {found[:12]}...): saved_ipnn only rebuilds a saved policy, "
                 "whose state dict must then be loaded; to build a new policy pass ipnn_weights instead"
@@ -223,7 +224,9 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         """The number of interferer slots of a (possibly trimmed) matrix; ``ValueError`` above xi."""
         width = matrix.shape[-1]
         if width > self.n_interferers:
-            raise ValueError(f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}")
+            raise ReqibaValueError(
+                f"interferer matrices have {width} slots, more than the space's xi={self.n_interferers}"
+            )
         return width
 
     def compact_features(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -287,7 +290,7 @@ def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
         digest = str(record["sha256"])
         ipnn.metadata = dict(record.get("metadata") or {})
     except (KeyError, TypeError, AttributeError) as exc:
-        raise ValueError(
+        raise ReqibaValueError(
             f"saved_ipnn={record!r} is invalid ({exc!r}): expected the 'architecture', 'metadata' and "
             "'sha256' of ReqibaExtractor.ipnn_record"
         ) from None
@@ -297,18 +300,18 @@ def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
 def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:
     """(zeta, xi) of a Reqiba-v0 observation space; ``ValueError`` naming the problem otherwise."""
     if not isinstance(space, spaces.Dict):
-        raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
+        raise ReqibaValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
     needed = _BASE_KEYS + (FROZEN_KEYS if interference != "none" else ())
     if interference == "ipnn" and PRECOMPUTED_KEY in space.spaces and not set(FROZEN_KEYS) & set(space.spaces):
         needed = _BASE_KEYS  # observations carry i_zeta already (e.g. a wrapper computed it)
     missing = [k for k in needed if k not in space.spaces]
     if missing:
-        raise ValueError(f"observation_space lacks the key(s) {missing} needed by interference={interference!r}")
+        raise ReqibaValueError(f"observation_space lacks the key(s) {missing} needed by interference={interference!r}")
     zeta = space["signal_power_dbm"].shape[0]
     xi = space["interferer_distance_m"].shape[-1] if "interferer_distance_m" in space.spaces else 0
     shapes = {"height_m": (1,), "final_step": (1,), "signal_power_dbm": (zeta,), "serving": (zeta,)}
     shapes.update({k: (zeta, xi) for k in FROZEN_KEYS if k in needed})
     for key, shape in shapes.items():
         if tuple(space[key].shape) != shape:
-            raise ValueError(f"observation_space[{key!r}] has shape {space[key].shape}, expected {shape}")
+            raise ReqibaValueError(f"observation_space[{key!r}] has shape {space[key].shape}, expected {shape}")
     return zeta, xi

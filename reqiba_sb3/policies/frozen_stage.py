@@ -37,6 +37,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from reqiba_sb3.errors import ReqibaValueError
+
 #: Observation keys read only by the frozen stage (F, L and the mask); a reduced observation lacks them.
 FROZEN_KEYS: tuple[str, ...] = ("interferer_distance_m", "interferer_los", "interferer_mask")
 #: Key of the frozen stage's output, i_zeta (dBm, shape (zeta,) per observation), in a reduced observation.
@@ -57,7 +59,7 @@ class FrozenStage(Protocol):
 
 def _dict_space(space: spaces.Space) -> spaces.Dict:
     if not isinstance(space, spaces.Dict):
-        raise ValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
+        raise ReqibaValueError(f"observation_space must be a gymnasium.spaces.Dict, got {type(space).__name__}")
     return space
 
 
@@ -86,7 +88,7 @@ def reduced_space(observation_space: spaces.Space, frozen_keys: tuple[str, ...] 
     space = _dict_space(observation_space)
     missing = [k for k in frozen_keys if k not in space.spaces]
     if missing:
-        raise ValueError(f"observation_space lacks the frozen-stage keys {missing}: expected a Reqiba-v0 space")
+        raise ReqibaValueError(f"observation_space lacks the frozen-stage keys {missing}: expected a Reqiba-v0 space")
     kept = {k: s for k, s in space.spaces.items() if k not in frozen_keys and k != PRECOMPUTED_KEY}
     kept[PRECOMPUTED_KEY] = _precomputed_box(space)
     return spaces.Dict(kept)
@@ -113,7 +115,9 @@ def reduce_observations(stage: FrozenStage, observations: Mapping[str, np.ndarra
     with torch.no_grad():
         features = stage.interference_dbm(tensors)
     if features is None:
-        raise ValueError("the frozen stage returned no output: its extractor has no IPNN (interference != 'ipnn')")
+        raise ReqibaValueError(
+            "the frozen stage returned no output: its extractor has no IPNN (interference != 'ipnn')"
+        )
     out = {k: v for k, v in observations.items() if k not in stage.frozen_keys}
     out[PRECOMPUTED_KEY] = features.cpu().numpy().astype(np.float32)
     return out

@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.weights import (  # noqa: F401  (PAPER_*, CHANNEL_FIELDS, IPNNWeightsError re-exported)
     CHANNEL_FIELDS,
     DEFAULT_ACTIVATIONS,
@@ -127,9 +128,9 @@ class IPNN(nn.Module):
             torch.as_tensor(height_m, dtype=dtype, device=device),
         )
         if not bool(torch.all(torch.isfinite(r) & (r >= 0))):
-            raise ValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
+            raise ReqibaValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
         if not bool(torch.all(torch.isfinite(h))):
-            raise ValueError("height_m must be finite (found NaN or infinity)")
+            raise ReqibaValueError("height_m must be finite (found NaN or infinity)")
         if self.features == "paper":
             return torch.stack([torch.log10(1.0 + r / DISTANCE_REF_M), flag, h], dim=-1)
         dg = (h - self.bs_height_m).abs()
@@ -172,12 +173,12 @@ class IPNN(nn.Module):
         try:
             shape = torch.broadcast_shapes(d.shape, flag.shape, real.shape, h.shape)
         except RuntimeError:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"interference_w: distance_m {tuple(d.shape)}, los {tuple(flag.shape)}, mask {tuple(real.shape)} "
                 f"and height_m {tuple(h.shape)} do not broadcast together"
             ) from None
         if shape != d.shape:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"interference_w: distance_m has shape {tuple(d.shape)} but the inputs broadcast to {tuple(shape)}; "
                 "los and mask must have the shape of distance_m and height_m must broadcast to it"
             )

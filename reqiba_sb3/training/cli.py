@@ -24,8 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.cli_args import add_field_arguments, field_values, parse_assignments
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError
 from reqiba_sb3.files import writable_dir
 from reqiba_sb3.training.presets import PRESETS
 from reqiba_sb3.variants import INTERFERENCE_MODES, learned_label
@@ -57,20 +59,22 @@ def load_settings_file(path: str | os.PathLike[str] | None) -> dict[str, Any]:
     data = read_mapping_file(path, "settings file")
     renamed = sorted(set(data) & set(RENAMED_KEYS))
     if renamed:
-        raise ValueError(f"settings file {path}: key(s) {renamed} renamed: use {[RENAMED_KEYS[k] for k in renamed]}")
+        raise ReqibaFileError(
+            f"settings file {path}: key(s) {renamed} renamed: use {[RENAMED_KEYS[k] for k in renamed]}"
+        )
     unknown = sorted(set(data) - set(FILE_KEYS))
     if unknown:
-        raise ValueError(f"settings file {path}: unknown key(s) {unknown}: allowed {list(FILE_KEYS)}")
+        raise ReqibaFileError(f"settings file {path}: unknown key(s) {unknown}: allowed {list(FILE_KEYS)}")
     for key in _MAPPING_KEYS:
         if data.get(key) is not None and not isinstance(data[key], Mapping):
-            raise ValueError(
+            raise ReqibaFileError(
                 f"settings file {path}: {key!r} must be a mapping (KEY: VALUE lines), not {type(data[key]).__name__}"
             )
     seeds = data.get("eval_seeds")
     if seeds is not None and not (
         isinstance(seeds, list) and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds)
     ):
-        raise ValueError(f"settings file {path}: eval_seeds={seeds!r} is invalid: allowed a list of integers >= 0")
+        raise ReqibaFileError(f"settings file {path}: eval_seeds={seeds!r} is invalid: allowed a list of integers >= 0")
     return data
 
 
@@ -112,8 +116,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
     interference = "ipnn" if merged["interference"] is None else merged["interference"]
     seed = 0 if merged["seed"] is None else merged["seed"]
     eval_freq = 0 if merged["eval_freq"] is None else merged["eval_freq"]
-    if isinstance(eval_freq, bool) or not isinstance(eval_freq, int) or eval_freq < 0:
-        raise ValueError(f"eval_freq={eval_freq!r} is invalid: allowed an integer >= 0 (0: never)")
+    check_int("eval_freq", eval_freq, 0, note="(0: never)")
     output = merged["output"] or f"models/reqiba_{interference}_seed{seed}.zip"
     return {
         "config": ReqibaConfig.from_dict(env),

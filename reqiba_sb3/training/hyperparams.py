@@ -17,6 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from reqiba_sb3.checks import check_number, range_text
+from reqiba_sb3.errors import ReqibaValueError, shorten
+
 #: Keyword arguments that ``make_model``/``train`` set themselves, and where to set them instead.
 RESERVED: dict[str, str] = {
     "policy": "the policy is ReqibaPolicy",
@@ -50,21 +53,15 @@ def allowed_hyperparams() -> list[str]:
 def _number(
     kind: str, low: float, high: float, low_inc: bool = True, high_inc: bool = True
 ) -> Callable[[str, Any], Any]:
-    """Checker of an int or float in a range (integral floats, as YAML may give, are accepted as ints)."""
-    left, right = "[" if low_inc else "(", "]" if high_inc and math.isfinite(high) else ")"
-    allowed = f"{'an integer' if kind == 'int' else 'a number'} in {left}{low:g}, {high:g}{right}"
+    """Checker of an int or float in a range (:func:`reqiba_sb3.checks.check_number`; integral floats,
+    as YAML may give, are accepted as ints)."""
+    allowed = f"{'an integer' if kind == 'int' else 'a number'} in {range_text(low, high, low_inc, high_inc)}"
 
     def check(name: str, value: Any) -> Any:
-        ok_type = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool | np.bool_)
-        if not ok_type or (isinstance(value, float | np.floating) and not math.isfinite(value)):
-            raise _invalid(name, value, allowed)
-        if kind == "int" and not float(value).is_integer():
-            raise _invalid(name, value, allowed)
-        ok_low = value >= low if low_inc else value > low
-        ok_high = value <= high if high_inc else value < high
-        if not (ok_low and ok_high):
-            raise _invalid(name, value, allowed)
-        return int(value) if kind == "int" else float(value)
+        try:
+            return check_number(name, value, kind, low, high, low_inc, high_inc)
+        except ReqibaValueError:
+            raise _invalid(name, value, allowed) from None
 
     return check
 
@@ -88,12 +85,12 @@ def _train_freq(name: str, value: Any) -> Any:
             raise _invalid(name, value, allowed)
         try:
             n = _number("int", 1, math.inf)(name, value[0])
-        except ValueError:
+        except ReqibaValueError:
             raise _invalid(name, value, allowed) from None
         return (n, str(value[1]))
     try:
         return _number("int", 1, math.inf)(name, value)
-    except ValueError:
+    except ReqibaValueError:
         raise _invalid(name, value, allowed) from None
 
 
@@ -101,7 +98,7 @@ def _gradient_steps(name: str, value: Any) -> int:
     allowed = "an integer >= 0, or -1 (as many gradient steps as env steps)"
     try:
         steps = _number("int", -1, math.inf)(name, value)
-    except ValueError:
+    except ReqibaValueError:
         raise _invalid(name, value, allowed) from None
     return int(steps)
 
@@ -111,7 +108,7 @@ def _optional_episodes(name: str, value: Any) -> int | None:
         return None
     try:
         return int(_number("int", 1, math.inf)(name, value))
-    except ValueError:
+    except ReqibaValueError:
         raise _invalid(name, value, "null (update every target_update_interval steps) or an integer >= 1") from None
 
 
@@ -184,18 +181,18 @@ def check_hyperparams(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """Validated and normalised DoubleDQN keyword arguments (ints as int, ``train_freq`` lists as tuples).
 
     :param kwargs: a preset's keyword arguments with the user's overrides.
-    :raises ValueError: an unknown or reserved name (listing the allowed ones), or a value of the
+    :raises ReqibaValueError: an unknown or reserved name (listing the allowed ones), or a value of the
         wrong type or range (naming the name, the value and what is allowed).
     """
     reserved = sorted(set(kwargs) & set(RESERVED))
     if reserved:
-        raise ValueError(
+        raise ReqibaValueError(
             "; ".join(f"hyperparameter {name!r} cannot be overridden: {RESERVED[name]}" for name in reserved)
         )
     allowed = allowed_hyperparams()
     unknown = sorted(set(kwargs) - set(allowed))
     if unknown:
-        raise ValueError(f"unknown DoubleDQN hyperparameter(s) {unknown}: allowed {allowed}")
+        raise ReqibaValueError(f"unknown DoubleDQN hyperparameter(s) {unknown}: allowed {allowed}")
     out = {}
     for name, value in kwargs.items():
         check = CHECKS.get(name)
@@ -203,7 +200,7 @@ def check_hyperparams(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     initial = out.get("exploration_initial_eps", 1.0)
     final = out.get("exploration_final_eps", 0.05)
     if final > initial:
-        raise ValueError(
+        raise ReqibaValueError(
             f"hyperparameters exploration_final_eps={final!r} and exploration_initial_eps={initial!r} are invalid: "
             "allowed exploration_final_eps <= exploration_initial_eps"
         )
@@ -231,7 +228,9 @@ def check_policy_kwargs(policy_kwargs: Mapping[str, Any] | None) -> dict[str, An
     allowed = allowed_policy_kwargs()
     unknown = sorted(set(policy_kwargs) - set(allowed))
     if unknown:
-        raise ValueError(f"unknown ReqibaPolicy keyword argument(s) {unknown} in policy_kwargs: allowed {allowed}")
+        raise ReqibaValueError(
+            f"unknown ReqibaPolicy keyword argument(s) {unknown} in policy_kwargs: allowed {allowed}"
+        )
     out = dict(policy_kwargs)
     for name in ("net_arch", "stream_arch"):
         value = out.get(name)
@@ -287,6 +286,6 @@ def warn_if_untrained(kwargs: Mapping[str, Any], episodes: int, episode_steps: i
     return True
 
 
-def _invalid(name: str, value: Any, allowed: str) -> ValueError:
+def _invalid(name: str, value: Any, allowed: str) -> ReqibaValueError:
     where = name if name.startswith("policy_kwargs") else f"hyperparameter {name}"
-    return ValueError(f"{where}={value!r} is invalid: allowed {allowed}")
+    return ReqibaValueError(f"{where}={shorten(value)} is invalid: allowed {allowed}")

@@ -36,6 +36,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from reqiba_sb3.errors import ReqibaValueError
+
 #: preset name -> (episodes, DoubleDQN keyword arguments)
 PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
     # Whose each value is: see the module docstring's table.
@@ -81,6 +83,6 @@ PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
 def preset(name: str) -> tuple[int, dict[str, Any]]:
     """(episodes, DoubleDQN kwargs) of a preset (a copy)."""
     if name not in PRESETS:
-        raise ValueError(f"preset={name!r} is unknown: allowed {sorted(PRESETS)}")
+        raise ReqibaValueError(f"preset={name!r} is unknown: allowed {sorted(PRESETS)}")
     episodes, kwargs = PRESETS[name]
     return episodes, dict(kwargs)

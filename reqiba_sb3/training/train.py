@@ -21,8 +21,10 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.threads import torch_threads as limit_torch_threads
@@ -79,8 +81,8 @@ def make_model(
     :raises IPNNWeightsError: the IPNN weights were trained for another channel than ``config``'s.
     """
     interference = check_interference(interference)
-    _check_int("n_envs", n_envs, 1)
-    _check_int("seed", seed, 0)
+    check_int("n_envs", n_envs, 1)
+    check_int("seed", seed, 0)
     check_scenario_weights(config)  # the scenario's file (the extractor checks its own against the channel)
     _, kwargs = preset(preset_name)
     kwargs = check_hyperparams({**kwargs, **(overrides or {})})
@@ -144,8 +146,8 @@ def train(
     interference = check_interference(interference)
     default_episodes, preset_kwargs = preset(preset_name)
     episodes = default_episodes if episodes is None else episodes
-    _check_int("episodes", episodes, 1)
-    _check_int("n_envs", n_envs, 1)
+    check_int("episodes", episodes, 1)
+    check_int("n_envs", n_envs, 1)
     checked = check_hyperparams({**preset_kwargs, **(overrides or {})})
     warn_if_untrained(checked, episodes, config.episode_steps, n_envs)
     model = make_model(
@@ -173,11 +175,6 @@ def train(
     return result
 
 
-def _check_int(name: str, value: Any, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"{name}={value!r} is invalid: allowed an integer >= {low}")
-
-
 def _is_reqiba_extractor(pk: dict[str, Any]) -> bool:
     extractor_class = pk.get("features_extractor_class", ReqibaExtractor)
     return isinstance(extractor_class, type) and issubclass(extractor_class, ReqibaExtractor)
@@ -188,13 +185,13 @@ def _reqiba_extractor_kwargs(pk: dict[str, Any], interference: str, config: Reqi
     ekw = dict(pk.get("features_extractor_kwargs") or {})
     given = ekw.get("interference", interference)
     if given != interference:
-        raise ValueError(
+        raise ReqibaValueError(
             f"policy_kwargs features_extractor_kwargs interference={given!r} conflicts with "
             f"interference={interference!r}: set it once (--interference)"
         )
     weights = ekw.get("ipnn_weights", config.ipnn_weights)
     if weights != config.ipnn_weights:
-        raise ValueError(
+        raise ReqibaValueError(
             f"policy_kwargs features_extractor_kwargs ipnn_weights={weights!r} conflicts with the scenario's "
             f"ipnn_weights={config.ipnn_weights!r}: set it once (--env ipnn_weights=PATH)"
         )

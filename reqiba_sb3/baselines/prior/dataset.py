@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from reqiba_sb3.baselines.prior.features import prior_features
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_path
 
 
@@ -71,17 +73,17 @@ class PriorDataset:
             with np.load(p, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in ("features", "labels", "candidate_sinr", "trial", "height_m")}
         except KeyError as err:
-            raise ValueError(f"{p} is not a prior dataset: missing array {err}") from None
+            raise ReqibaFileError(f"{p} is not a prior dataset: missing array {err}") from None
         except (OSError, ValueError) as err:
             if "allow_pickle" in str(err):  # numpy's hint would be to unpickle: never
-                raise ValueError(
+                raise ReqibaFileError(
                     f"{p} is not a readable .npz prior dataset: not a file of plain arrays (pickled data is "
                     "never loaded): allowed a prior dataset written by `reqiba prior-train`"
                 ) from None
-            raise ValueError(f"{p} is not a readable .npz prior dataset: {err}") from None
+            raise ReqibaFileError(f"{p} is not a readable .npz prior dataset: {err}") from None
         n = arrays["labels"].shape[0]
         if any(a.shape[0] != n for a in arrays.values()):
-            raise ValueError(f"{p}: arrays have different numbers of samples")
+            raise ReqibaFileError(f"{p}: arrays have different numbers of samples")
         return cls(**arrays)
 
 
@@ -106,12 +108,12 @@ def generate_prior_dataset(
     :param n_nearest: interferers per candidate in the features (<= n_interferers).
     :param progress: show a progress bar.
     """
-    _check_int("n_scenarios", n_scenarios, 1, None)
-    _check_int("positions_per_scenario", positions_per_scenario, 1, config.episode_steps)
-    _check_int("seed", seed, 0, None)
-    _check_int("n_nearest", n_nearest, 1, config.n_interferers)
+    check_int("n_scenarios", n_scenarios, 1)
+    check_int("positions_per_scenario", positions_per_scenario, 1, config.episode_steps)
+    check_int("seed", seed, 0)
+    check_int("n_nearest", n_nearest, 1, config.n_interferers)
     if not (0.0 < height_min_m <= height_max_m) or not np.isfinite(height_max_m):
-        raise ValueError(
+        raise ReqibaValueError(
             f"height_min_m={height_min_m!r}, height_max_m={height_max_m!r} are invalid: "
             "allowed 0 < height_min_m <= height_max_m < inf"
         )
@@ -142,12 +144,3 @@ def generate_prior_dataset(
         trial=np.concatenate(trial_ids).astype(np.int64),
         height_m=np.concatenate(heights),
     )
-
-
-def _check_int(name: str, value: object, low: int, high: int | None) -> None:
-    ok = isinstance(value, int | np.integer) and not isinstance(value, bool)
-    if ok:
-        ok = value >= low and (high is None or value <= high)
-    if not ok:
-        allowed = f">= {low}" if high is None else f"in {low}..{high}"
-        raise ValueError(f"{name}={value!r} is invalid: expected an integer {allowed}")

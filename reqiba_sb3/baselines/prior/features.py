@@ -13,6 +13,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from reqiba_sb3.checks import check_int
+
 #: Distance scale d0 of the proximity transform (m).
 PROXIMITY_SCALE_M = 100.0
 #: Height scale: the height feature is ``height_m / HEIGHT_SCALE_M``.
@@ -46,8 +48,7 @@ def prior_features(observation: Mapping[str, np.ndarray], n_nearest: int) -> np.
     int_mask = np.asarray(observation["interferer_mask"], dtype=np.float32)
     height = np.asarray(observation["height_m"], dtype=np.float32)
     xi = int_dist.shape[-1]
-    if isinstance(n_nearest, bool) or not isinstance(n_nearest, int | np.integer) or not 1 <= n_nearest <= xi:
-        raise ValueError(f"n_nearest={n_nearest!r} is invalid: allowed an integer in 1..{xi} (n_interferers)")
+    check_int("n_nearest", n_nearest, 1, xi, note="(n_interferers)")
     lead = power.shape[:-1]
     near = proximity(int_dist[..., :n_nearest]) * int_mask[..., :n_nearest]
     return np.concatenate(

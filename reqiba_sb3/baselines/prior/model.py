@@ -20,6 +20,8 @@ import torch
 from torch import nn
 
 from reqiba_sb3.baselines.prior.features import n_features, prior_features
+from reqiba_sb3.checks import check_int
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_path
 
 #: Metadata key of the JSON record in the safetensors header, and the record's format tag.
@@ -47,8 +49,7 @@ class PriorClassifier(nn.Module):
     def __init__(self, n_candidates: int = 10, n_nearest: int = 5, hidden: int = 500) -> None:
         super().__init__()
         for name, value, low in (("n_candidates", n_candidates, 2), ("n_nearest", n_nearest, 1), ("hidden", hidden, 1)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{name}={value!r} is invalid: expected an integer >= {low}")
+            check_int(name, value, low)
         self.n_candidates = n_candidates
         self.n_nearest = n_nearest
         self.hidden = hidden
@@ -84,7 +85,7 @@ class PriorClassifier(nn.Module):
         """Softmax over the slots, shape L+(zeta,), from (batched) observation arrays."""
         x = torch.as_tensor(prior_features(observation, self.n_nearest))
         if x.shape[-1] != self.n_inputs:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"observation has {(x.shape[-1] - 1) // (2 + self.n_nearest)} candidate slots, the classifier "
                 f"was built for n_candidates={self.n_candidates}"
             )
@@ -135,30 +136,34 @@ class PriorClassifier(nn.Module):
                 header = f.metadata() or {}
                 tensors = {k: f.get_tensor(k) for k in f.keys()}
         except (SafetensorError, OSError, ValueError) as err:
-            raise ValueError(f"{p} is not a valid safetensors file: {err}") from None
+            raise ReqibaFileError(f"{p} is not a valid safetensors file: {err}") from None
         try:
             record = json.loads(header[METADATA_KEY])
         except (KeyError, json.JSONDecodeError):
-            raise ValueError(f"{p} has no '{METADATA_KEY}' JSON metadata: not a prior-classifier file") from None
+            raise ReqibaFileError(f"{p} has no '{METADATA_KEY}' JSON metadata: not a prior-classifier file") from None
         if record.get("format") != FORMAT or record.get("version") != FORMAT_VERSION:
-            raise ValueError(
+            raise ReqibaFileError(
                 f"{p} holds format={record.get('format')!r} version={record.get('version')!r}: "
                 f"expected format={FORMAT!r} version={FORMAT_VERSION}"
             )
         try:
             model = cls(int(record["n_candidates"]), int(record["n_nearest"]), int(record["hidden"]))
         except KeyError as err:
-            raise ValueError(f"{p} metadata lacks the field {err}") from None
+            raise ReqibaFileError(f"{p} metadata lacks the field {err}") from None
         expected = model.state_dict()
         missing = sorted(set(expected) - set(tensors))
         extra = sorted(set(tensors) - set(expected))
         if missing or extra:
-            raise ValueError(f"{p} does not match the classifier layout: missing tensors {missing}, unexpected {extra}")
+            raise ReqibaFileError(
+                f"{p} does not match the classifier layout: missing tensors {missing}, unexpected {extra}"
+            )
         for k, v in expected.items():
             if tuple(tensors[k].shape) != tuple(v.shape):
-                raise ValueError(f"{p}: tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {tuple(v.shape)}")
+                raise ReqibaFileError(
+                    f"{p}: tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {tuple(v.shape)}"
+                )
             if not torch.all(torch.isfinite(tensors[k])):
-                raise ValueError(f"{p}: tensor {k!r} has non-finite values")
+                raise ReqibaFileError(f"{p}: tensor {k!r} has non-finite values")
         model.load_state_dict(tensors)
         model.metadata = record
         return model.eval()

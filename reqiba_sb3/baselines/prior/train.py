@@ -11,6 +11,8 @@ from torch import nn
 
 from reqiba_sb3.baselines.prior.dataset import PriorDataset
 from reqiba_sb3.baselines.prior.model import PriorClassifier
+from reqiba_sb3.checks import check_int
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.threads import torch_threads
 
 
@@ -82,16 +84,17 @@ def train_prior(
         fastest for this small network on a shared machine; None keeps torch's setting.
     """
     if not 0.0 < test_fraction < 1.0:
-        raise ValueError(f"test_fraction={test_fraction!r} is out of range: allowed (0, 1)")
+        raise ReqibaValueError(f"test_fraction={test_fraction!r} is out of range: allowed (0, 1)")
     for name, value in (("epochs", epochs), ("batch_size", batch_size)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name}={value!r} is invalid: expected an integer >= 1")
+        check_int(name, value, 1)
     if not lr > 0:
-        raise ValueError(f"lr={lr!r} is invalid: expected a learning rate > 0")
+        raise ReqibaValueError(f"lr={lr!r} is invalid: expected a learning rate > 0")
     trials = np.unique(dataset.trial)
     n_test_trials = max(1, round(test_fraction * trials.size))
     if n_test_trials >= trials.size:
-        raise ValueError(f"the dataset has {trials.size} trial(s): too few to hold out {test_fraction:.0%} of them")
+        raise ReqibaValueError(
+            f"the dataset has {trials.size} trial(s): too few to hold out {test_fraction:.0%} of them"
+        )
     test_mask = np.isin(dataset.trial, trials[-n_test_trials:])
     train, test = dataset.subset(~test_mask), dataset.subset(test_mask)
 
@@ -99,7 +102,7 @@ def train_prior(
     generator = torch.Generator().manual_seed(seed)
     model = PriorClassifier(n_candidates, n_nearest, hidden)
     if train.features.shape[1] != model.n_inputs:
-        raise ValueError(
+        raise ReqibaValueError(
             f"dataset features have {train.features.shape[1]} columns, expected {model.n_inputs} for "
             f"n_candidates={n_candidates}, n_nearest={n_nearest}"
         )
