@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.scenario import Scenario
 from reqiba_sb3.errors import ReqibaValueError
@@ -84,11 +85,7 @@ def episode_metrics(
     tau = cfg.handover_penalty if handover_penalty is None else float(handover_penalty)
     if not 0.0 <= tau <= 1.0:
         raise ReqibaValueError(f"handover_penalty={handover_penalty!r} is out of range: allowed [0, 1]")
-    integer = isinstance(initial_bs, int | np.integer) and not isinstance(initial_bs, bool)
-    if initial_bs is not None and not (integer and 0 <= initial_bs < scenario.n_bs):
-        raise ReqibaValueError(
-            f"initial_bs={initial_bs!r} is invalid: allowed None or a BS id in 0..{scenario.n_bs - 1}"
-        )
+    check_int("initial_bs", initial_bs, 0, scenario.n_bs - 1, allow_none=True, note="(a BS id)")
     s = scenario.checked_ids(np.asarray(bs_ids))
     return link_metrics(scenario.served_sinr(s), handover_flags(s, initial_bs), tau, cfg.episode_duration_s)
 

@@ -17,14 +17,16 @@ pieces, one module each:
 
 from __future__ import annotations
 
+import json
 import os
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.schemes import scheme_label
 from reqiba_sb3.evaluation.tables import fmt, markdown_table, write_csv_atomic
@@ -43,6 +45,7 @@ from reqiba_sb3.experiments.points import PointOptions, PointOutput, PointSpec, 
 from reqiba_sb3.experiments.settings import SweepSettings
 from reqiba_sb3.experiments.store import DamagedPointError, PointStore
 from reqiba_sb3.files import remove_stale_temporaries, write_text_atomic
+from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 
 @dataclass
@@ -118,6 +121,47 @@ def run_sweeps(
     :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
     """
     settings = settings or SweepSettings()
+    defs = validate_sweeps(names, values, settings, reference, plot_metric, plot_protocol)
+    plan = plan_sweeps(defs, values, settings)
+    unique = {s.name: s for per in plan.values() for _, specs in per for s in specs}
+    for path in remove_stale_temporaries(out_dir):
+        log(f"removed {path}, left by an interrupted run")
+    store = PointStore(out_dir)
+    finished = load_finished(store, unique.values(), log)
+    pending = [s for n, s in unique.items() if n not in finished]
+    ran = run_points(pending, store, finished, settings, backend, workers, address, log)
+    results = [
+        write_sweep_outputs(
+            d,
+            [v for v, _ in plan[d.name]],
+            sweep_rows(d, plan[d.name], finished, settings, reference),
+            out_dir,
+            plot_metric,
+            plot_protocol,
+            plot_schemes,
+            plot,
+            reference=reference,
+            budget=settings.budget_text(),
+        )
+        for d in defs
+    ]
+    return RunReport(results, ran, sorted(n for n in finished if n not in ran))
+
+
+#: The points of each value of a sweep: sweep name -> [(value, its points)].
+SweepPlan = dict[str, list[tuple[float, list[PointSpec]]]]
+
+
+def validate_sweeps(
+    names: Sequence[str],
+    values: Mapping[str, Sequence[float]] | None,
+    settings: SweepSettings,
+    reference: str,
+    plot_metric: str,
+    plot_protocol: str,
+) -> list[SweepDefinition]:
+    """The definitions of the sweeps ``names`` (in order, without repeats), once the arguments of
+    :func:`run_sweeps` are checked (``ReqibaValueError`` naming the argument otherwise)."""
     if not names:
         raise ReqibaValueError(f"no sweep given: allowed {sorted(SWEEPS)}")
     if plot_metric not in NORMALISED_METRICS:
@@ -142,52 +186,90 @@ def run_sweeps(
                 f"sweep {d.name!r} varies {d.field}, which the base config also sets "
                 f"({d.field}={getattr(settings.base, d.field)!r}): drop it from the base config"
             )
-    plan: dict[str, list[tuple[float, list[PointSpec]]]] = {}
+    return defs
+
+
+def plan_sweeps(
+    defs: Sequence[SweepDefinition], values: Mapping[str, Sequence[float]] | None, settings: SweepSettings
+) -> SweepPlan:
+    """The points of every value of every sweep, each point's scenario checked as the env will check it
+    (channel limits, IPNN weights) before any point runs.
+
+    :param defs: the sweeps.
+    :param values: sweep name -> values (default: each definition's).
+    :param settings: budgets and scheme choices.
+    """
+    plan: SweepPlan = {}
     for d in defs:
         vals = sweep_values(d, (values or {}).get(d.name), settings.base)
         plan[d.name] = [(v, plan_points(settings.base.replace(**{d.field: v}), settings)) for v in vals]
-    unique = {s.name: s for per in plan.values() for _, specs in per for s in specs}
-    for path in remove_stale_temporaries(out_dir):
-        log(f"removed {path}, left by an interrupted run")
-    store = PointStore(out_dir)
+    scenarios = {json.dumps(s.config, sort_keys=True) for per in plan.values() for _, specs in per for s in specs}
+    for text in sorted(scenarios):
+        config = ReqibaConfig.from_dict(json.loads(text))
+        check_channel_limits(config)
+        check_scenario_weights(config)
+    return plan
+
+
+def load_finished(store: PointStore, specs: Iterable[PointSpec], log: Callable[[str], None]) -> dict[str, PointOutput]:
+    """The points of ``specs`` already saved in ``store``, by name; a damaged point file is logged in
+    one line and left to be recomputed."""
     finished: dict[str, PointOutput] = {}
-    for name, spec in unique.items():
+    for spec in specs:
         try:
             out = store.load(spec)
         except DamagedPointError as err:
             log(f"warning: {err}: recomputing it")
             continue
         if out is not None:
-            finished[name] = out
-    pending = [s for n, s in unique.items() if n not in finished]
+            finished[spec.name] = out
     if finished:
         log(f"skipping {len(finished)} finished point(s):\n" + "\n".join(f"  {n}" for n in sorted(finished)))
+    return finished
+
+
+def run_points(
+    pending: Sequence[PointSpec],
+    store: PointStore,
+    finished: dict[str, PointOutput],
+    settings: SweepSettings,
+    backend: str | Backend,
+    workers: int | None,
+    address: str | None,
+    log: Callable[[str], None],
+) -> dict[str, float]:
+    """Compute the ``pending`` points on the backend, saving each (and adding it to ``finished``) as
+    soon as it finishes.
+
+    :return: name -> run time (s) of the points computed.
+    :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
+    """
     ran: dict[str, float] = {}
+    if not pending:
+        return ran
     failures: dict[str, BaseException] = {}
-    if pending:
-        owned = isinstance(backend, str)
-        runner = make_backend(backend, workers, address) if isinstance(backend, str) else backend
-        try:
-            log(f"running {len(pending)} point(s) on {runner.describe()}")
-            options = PointOptions(settings.tensorboard, settings.save_models, int(settings.last_k or 1))
-            tasks = [(s, options) for s in pending]
-            start = time.perf_counter()
-            for count, (i, out) in enumerate(runner.run(run_point_task, tasks), start=1):
-                name = pending[i].name
-                if isinstance(out, BaseException):
-                    failures[name] = out
-                    log(f"[{count}/{len(pending)}] FAILED {name}: {type(out).__name__}: {out}")
-                    continue
-                store.save(out)
-                finished[name] = out
-                ran[name] = out.seconds
-                log(
-                    f"[{count}/{len(pending)}] finished {name} in {out.seconds:.1f} s "
-                    f"({time.perf_counter() - start:.0f} s elapsed)"
-                )
-        finally:
-            if owned:
-                runner.close()
+    owned = isinstance(backend, str)
+    runner = make_backend(backend, workers, address) if isinstance(backend, str) else backend
+    try:
+        log(f"running {len(pending)} point(s) on {runner.describe()}")
+        options = PointOptions(settings.tensorboard, settings.save_models, int(settings.last_k or 1))
+        start = time.perf_counter()
+        for count, (i, out) in enumerate(runner.run(run_point_task, [(s, options) for s in pending]), start=1):
+            name = pending[i].name
+            if isinstance(out, BaseException):
+                failures[name] = out
+                log(f"[{count}/{len(pending)}] FAILED {name}: {type(out).__name__}: {out}")
+                continue
+            store.save(out)
+            finished[name] = out
+            ran[name] = out.seconds
+            log(
+                f"[{count}/{len(pending)}] finished {name} in {out.seconds:.1f} s "
+                f"({time.perf_counter() - start:.0f} s elapsed)"
+            )
+    finally:
+        if owned:
+            runner.close()
     if failures:
         hint = ""
         if any(type(e).__name__ == "BrokenProcessPool" for e in failures.values()):
@@ -199,28 +281,23 @@ def run_sweeps(
             f"{len(failures)} point(s) failed{hint} (the {len(ran)} others are saved; rerun to retry): "
             + "; ".join(f"{n}: {type(e).__name__}: {e}" for n, e in failures.items())
         )
-    results = []
-    for d in defs:
-        rows = []
-        for v, specs in plan[d.name]:
-            recs = [r for s in specs for r in finished[s.name].records]
-            for row in aggregate_value(recs, reference, settings.online_episodes, settings.base.candidate_rule):
-                rows.append({"sweep": d.name, "parameter": d.field, "value": v, **row})
-        results.append(
-            write_sweep_outputs(
-                d,
-                [v for v, _ in plan[d.name]],
-                rows,
-                out_dir,
-                plot_metric,
-                plot_protocol,
-                plot_schemes,
-                plot,
-                reference=reference,
-                budget=settings.budget_text(),
-            )
-        )
-    return RunReport(results, ran, sorted(n for n in finished if n not in ran))
+    return ran
+
+
+def sweep_rows(
+    definition: SweepDefinition,
+    plan: Sequence[tuple[float, Sequence[PointSpec]]],
+    finished: Mapping[str, PointOutput],
+    settings: SweepSettings,
+    reference: str,
+) -> list[dict[str, Any]]:
+    """The :data:`SWEEP_COLUMNS` rows of one sweep (value x protocol x scheme) from its finished points."""
+    rows = []
+    for v, specs in plan:
+        recs = [r for s in specs for r in finished[s.name].records]
+        for row in aggregate_value(recs, reference, settings.online_episodes, settings.base.candidate_rule):
+            rows.append({"sweep": definition.name, "parameter": definition.field, "value": v, **row})
+    return rows
 
 
 def write_sweep_outputs(
