@@ -262,60 +262,9 @@ def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: A
     bs_height = dataset.config.bs_height_m if s.features in USES_BS_HEIGHT else None
     model = IPNN(s.hidden_sizes, s.activations, s.features, bs_height)
     _fit_scaling(model, dataset, train_idx)
-    with torch.no_grad():
-        x_all = (
-            model.raw_features(
-                torch.as_tensor(dataset.distance_m),
-                torch.as_tensor(dataset.los.astype(np.float64)),
-                torch.as_tensor(dataset.height_m),
-            )
-            - model.input_shift
-        ) / model.input_scale
-        y_all = (torch.as_tensor(dataset.target_dbm, dtype=torch.float32) - model.output_shift) / model.output_scale
-    x_train, y_train = x_all[train_idx], y_all[train_idx]
-    x_val, y_val = x_all[val_idx], y_all[val_idx]
-    out_scale = float(model.output_scale)
-
-    optimiser = torch.optim.Adam(model.net.parameters(), lr=s.lr)
-    scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=s.lr_patience)
-    shuffle = torch.Generator().manual_seed(s.seed)
-    best_rmse, best_state, best_epoch, stale = math.inf, copy.deepcopy(model.state_dict()), 0, 0
-    history: list[float] = []
-    epochs = range(s.max_epochs)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=s.max_epochs, desc="IPNN epochs", unit="epoch")
-    train_start = time.perf_counter()
-    for epoch in epochs:
-        model.train()
-        perm = torch.randperm(x_train.shape[0], generator=shuffle)
-        for i in range(0, perm.numel(), s.batch_size):
-            batch = perm[i : i + s.batch_size]
-            optimiser.zero_grad(set_to_none=True)
-            loss = torch.mean((model.net(x_train[batch]).squeeze(-1) - y_train[batch]) ** 2)
-            loss.backward()
-            optimiser.step()
-        model.eval()
-        with torch.no_grad():
-            val_rmse = out_scale * float(torch.sqrt(torch.mean((model.net(x_val).squeeze(-1) - y_val) ** 2)))
-        history.append(val_rmse)
-        scheduler.step(val_rmse)
-        if val_rmse < best_rmse - s.min_delta_db:
-            best_rmse, best_state, best_epoch, stale = val_rmse, copy.deepcopy(model.state_dict()), epoch, 0
-        else:
-            stale += 1
-        if log is not None:
-            log(f"epoch {epoch:3d}  val RMSE {val_rmse:.4f} dB  lr {optimiser.param_groups[0]['lr']:.2e}")
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(val_rmse_db=f"{val_rmse:.3f}")
-        if stale >= s.patience:
-            break
-    if bar is not None:
-        bar.close()
-    train_s = time.perf_counter() - train_start
+    x_all, y_all = _scaled_samples(model, dataset)
+    fit = _fit(model, (x_all[train_idx], y_all[train_idx]), (x_all[val_idx], y_all[val_idx]), s, progress, log)
+    best_rmse, best_state, best_epoch, history, train_s = fit
     model.load_state_dict(best_state)
     model.eval()
     start = time.perf_counter()
@@ -344,6 +293,80 @@ def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: A
     }
     record["dataset"].pop("config")  # the config is stored once, at the top level of the file metadata
     return IPNNTrainResult(model, record, history)
+
+
+def _scaled_samples(model: IPNN, dataset: IPNNDataset) -> tuple[torch.Tensor, torch.Tensor]:
+    """The dataset's features and targets as the network sees them: shifted and scaled by the
+    model's fitted input and output scaling."""
+    with torch.no_grad():
+        x = (
+            model.raw_features(
+                torch.as_tensor(dataset.distance_m),
+                torch.as_tensor(dataset.los.astype(np.float64)),
+                torch.as_tensor(dataset.height_m),
+            )
+            - model.input_shift
+        ) / model.input_scale
+        y = (torch.as_tensor(dataset.target_dbm, dtype=torch.float32) - model.output_shift) / model.output_scale
+    return x, y
+
+
+def _fit(
+    model: IPNN,
+    train: tuple[torch.Tensor, torch.Tensor],
+    validation: tuple[torch.Tensor, torch.Tensor],
+    s: TrainSettings,
+    progress: bool,
+    log: Any,
+) -> tuple[float, dict[str, torch.Tensor], int, list[float], float]:
+    """Adam on the mean squared error of mini-batches (reshuffled every epoch, seeded by ``s.seed``),
+    the learning rate halved on validation plateaus, early stopping after ``s.patience`` epochs
+    without an improvement of ``s.min_delta_db``.
+
+    :return: (best validation RMSE in dB, the state dict of that epoch, that epoch, the validation
+        RMSE of every epoch in dB, the training time in s).
+    """
+    (x_train, y_train), (x_val, y_val) = train, validation
+    out_scale = float(model.output_scale)
+    optimiser = torch.optim.Adam(model.net.parameters(), lr=s.lr)
+    scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=s.lr_patience)
+    shuffle = torch.Generator().manual_seed(s.seed)
+    best_rmse, best_state, best_epoch, stale = math.inf, copy.deepcopy(model.state_dict()), 0, 0
+    history: list[float] = []
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=s.max_epochs, desc="IPNN epochs", unit="epoch")
+    start = time.perf_counter()
+    for epoch in range(s.max_epochs):
+        model.train()
+        perm = torch.randperm(x_train.shape[0], generator=shuffle)
+        for i in range(0, perm.numel(), s.batch_size):
+            batch = perm[i : i + s.batch_size]
+            optimiser.zero_grad(set_to_none=True)
+            loss = torch.mean((model.net(x_train[batch]).squeeze(-1) - y_train[batch]) ** 2)
+            loss.backward()
+            optimiser.step()
+        model.eval()
+        with torch.no_grad():
+            val_rmse = out_scale * float(torch.sqrt(torch.mean((model.net(x_val).squeeze(-1) - y_val) ** 2)))
+        history.append(val_rmse)
+        scheduler.step(val_rmse)
+        if val_rmse < best_rmse - s.min_delta_db:
+            best_rmse, best_state, best_epoch, stale = val_rmse, copy.deepcopy(model.state_dict()), epoch, 0
+        else:
+            stale += 1
+        if log is not None:
+            log(f"epoch {epoch:3d}  val RMSE {val_rmse:.4f} dB  lr {optimiser.param_groups[0]['lr']:.2e}")
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(val_rmse_db=f"{val_rmse:.3f}")
+        if stale >= s.patience:
+            break
+    if bar is not None:
+        bar.close()
+    return best_rmse, best_state, best_epoch, history, time.perf_counter() - start
 
 
 def band_table(stats: dict[str, Any]) -> str:
