@@ -68,8 +68,41 @@ def aggregate_value(
     """
     keep = None if online_episodes is None else set(online_episodes)
     recs = [r for r in records if r["protocol"] != "online" or keep is None or r["episode"] in keep]
+    episodes = index_episodes(recs)
+    order = scheme_ids()
+    rows = []
+    for protocol in PROTOCOLS:
+        groups: dict[str, list[Mapping[str, Any]]] = {}
+        for r in recs:
+            scheme = _row_scheme(r, candidate_rule)
+            if r["protocol"] == protocol and scheme is not None:
+                groups.setdefault(scheme, []).append(r)
+        for scheme in sorted(groups, key=lambda s: order.index(s) if s in order else len(order)):
+            rs = groups[scheme]
+            refs = [_reference(episodes[episode_key(r)], reference, r) for r in rs]
+            optima = [episodes[episode_key(r)]["optimum"] for r in rs]
+            rows.append(
+                {
+                    "protocol": protocol,
+                    "scheme": scheme,
+                    "label": scheme_label(scheme),
+                    "candidate_rule": rs[0]["candidate_rule"],
+                    "reference": reference,
+                    **summarise(with_ratios(rs, refs, optima), refs),
+                }
+            )
+    return rows
+
+
+def index_episodes(records: Iterable[Mapping[str, Any]]) -> dict[EpisodeKey, dict[str, Any]]:
+    """Per episode (:func:`episode_key`): its closest-BS throughput, the optimum's (NaN if no record
+    has it) and every baseline's throughput (``"schemes"``).
+
+    :raises RuntimeError: two records of one episode with different closest-BS throughputs (the
+        training env's and the baselines' recomputation must agree: they are the same episode).
+    """
     by_episode: dict[EpisodeKey, dict[str, Any]] = {}
-    for r in recs:
+    for r in records:
         key = episode_key(r)
         e = by_episode.setdefault(key, {"closest": r["closest_throughput"], "optimum": math.nan, "schemes": {}})
         if not math.isclose(e["closest"], r["closest_throughput"], rel_tol=1e-9, abs_tol=1e-9):
@@ -82,45 +115,24 @@ def aggregate_value(
             e["optimum"] = r["optimum_throughput"]
         if r["scheme"] in BASELINES:
             e["schemes"][r["scheme"]] = r["throughput"]
+    return by_episode
 
-    def row_scheme(r: Mapping[str, Any]) -> str | None:
-        """The record's row id, or None if it only serves as a reference."""
-        if r["scheme"] not in BASELINES:
-            return r["scheme"]
-        if r["candidate_rule"] == candidate_rule or r["scheme"] in CANDIDATE_BOUNDS:
-            return baseline_scheme(r["scheme"], r["candidate_rule"])
-        return None
 
-    order = scheme_ids()
-    rows = []
-    for protocol in PROTOCOLS:
-        groups: dict[str, list[Mapping[str, Any]]] = {}
-        for r in recs:
-            scheme = row_scheme(r)
-            if r["protocol"] == protocol and scheme is not None:
-                groups.setdefault(scheme, []).append(r)
-        for scheme in sorted(groups, key=lambda s: order.index(s) if s in order else len(order)):
-            rs = groups[scheme]
-            refs, optima = [], []
-            for r in rs:
-                e = by_episode[episode_key(r)]
-                if reference == "closest":
-                    refs.append(e["closest"])
-                elif reference in e["schemes"]:
-                    refs.append(e["schemes"][reference])
-                else:
-                    raise ReqibaValueError(
-                        f"reference={reference!r} was not scored on episode {episode_key(r)}: add it to the schemes"
-                    )
-                optima.append(e["optimum"])
-            rows.append(
-                {
-                    "protocol": protocol,
-                    "scheme": scheme,
-                    "label": scheme_label(scheme),
-                    "candidate_rule": rs[0]["candidate_rule"],
-                    "reference": reference,
-                    **summarise(with_ratios(rs, refs, optima), refs),
-                }
-            )
-    return rows
+def _row_scheme(record: Mapping[str, Any], candidate_rule: str) -> str | None:
+    """The record's row id, or None if it only serves as a reference."""
+    if record["scheme"] not in BASELINES:
+        return record["scheme"]
+    if record["candidate_rule"] == candidate_rule or record["scheme"] in CANDIDATE_BOUNDS:
+        return baseline_scheme(record["scheme"], record["candidate_rule"])
+    return None
+
+
+def _reference(episode: Mapping[str, Any], reference: str, record: Mapping[str, Any]) -> float:
+    """The reference throughput of ``record``'s episode (the closest BS's or a scored baseline's)."""
+    if reference == "closest":
+        return float(episode["closest"])
+    if reference not in episode["schemes"]:
+        raise ReqibaValueError(
+            f"reference={reference!r} was not scored on episode {episode_key(record)}: add it to the schemes"
+        )
+    return float(episode["schemes"][reference])

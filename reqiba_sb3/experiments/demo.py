@@ -1,7 +1,7 @@
 """``reqiba demo``: the main job, end to end on the default scenario.
 
 Trains REQIBA (frozen IPNN + dueling Double DQN, the ``fast`` preset by default) twice: over the
-paper's candidates and over the predicted-SINR candidates (ours, SPEC section 8); evaluates both on
+paper's candidates and over the predicted-SINR candidates (ours; docs/model.md, "Candidates"); evaluates both on
 the same held-out worlds against every baseline, the candidate-set bounds of both rules and the exact
 optimum; prints the table, and writes the models, TensorBoard logs, the tables and a plot::
 
@@ -14,15 +14,19 @@ import argparse
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.files import atomic_write, writable_dir
 from reqiba_sb3.training.presets import PRESETS
 from reqiba_sb3.variants import learned_label
+
+if TYPE_CHECKING:  # both import torch: imported when the demo runs
+    from reqiba_sb3.evaluation import EvaluationResult
+    from reqiba_sb3.training import TrainResult
 
 REQIBA_LABEL = learned_label("ipnn")
 PREDICTED = "predicted_sinr"
@@ -40,27 +44,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.baselines import BASELINES
-    from reqiba_sb3.evaluation import (
-        DEFAULT_SEED,
-        EvaluationResult,
-        ModelScheme,
-        baseline_scheme,
-        evaluate_schemes,
-        make_schemes,
-        scheme_label,
-    )
-    from reqiba_sb3.training import train
-
-    if args.eval_episodes < 1:
-        raise ReqibaValueError(f"--eval-episodes={args.eval_episodes} is invalid: allowed >= 1")
-    if args.episodes is not None and args.episodes < 1:
-        raise ReqibaValueError(f"--episodes={args.episodes} is invalid: allowed >= 1 (or leave it out: the preset's)")
+    check_int("--eval-episodes", args.eval_episodes, 1)
+    check_int("--episodes", args.episodes, 1, allow_none=True, note="(or leave it out: the preset's)")
     out = Path(args.out_dir)
     writable_dir(out, "--out-dir")
     config = ReqibaConfig.paper()
     predicted = config.replace(candidate_rule=PREDICTED)
     start = time.perf_counter()
+    results = train_both(config, predicted, args, out)
+    print(f"[3/4] Evaluating both, every baseline and the optimum on {args.eval_episodes} held-out episodes")
+    evaluation = evaluate_both(config, predicted, results, args.eval_episodes)
+    paths = evaluation.write(out / "evaluation")
+    print()
+    print(evaluation.to_markdown())
+    print()
+
+    print("[4/4] Plotting")
+    episodes = {
+        REQIBA_LABEL: results["reqiba"].episodes,
+        REQIBA_PREDICTED_LABEL: results["reqiba_predicted_sinr"].episodes,
+    }
+    plot_path = atomic_write(out / "demo.png", lambda tmp: _plot(episodes, evaluation.rows, tmp))
+    print(f"Done in {time.perf_counter() - start:.0f} s. Outputs:")
+    print(f"  models:       {results['reqiba'].model_path}, {results['reqiba_predicted_sinr'].model_path}")
+    print(f"  tables:       {paths['summary_md']} (also {paths['summary_csv'].name}, {paths['episodes_csv'].name})")
+    print(f"  plot:         {plot_path}")
+    print(f"  TensorBoard:  tensorboard --logdir {out / 'tensorboard'}   (Custom Scalars tab: the REQIBA board)")
+    return 0
+
+
+def train_both(
+    config: ReqibaConfig, predicted: ReqibaConfig, args: argparse.Namespace, out: Path
+) -> dict[str, TrainResult]:
+    """Steps 1-2: REQIBA over the paper's candidates (``config``) and over the predicted-SINR ones
+    (``predicted``), each saved to ``<out>/<name>.zip`` with its TensorBoard logs.
+
+    :return: ``"reqiba"`` and ``"reqiba_predicted_sinr"`` -> the training result.
+    """
+    from reqiba_sb3.training import train
+
     results = {}
     for step, (cfg, label, name) in enumerate(
         ((config, REQIBA_LABEL, "reqiba"), (predicted, REQIBA_PREDICTED_LABEL, "reqiba_predicted_sinr")), start=1
@@ -80,9 +102,30 @@ def run(args: argparse.Namespace) -> int:
             progress_bar=True,
         )
         print(f"      {len(results[name].episodes)} episodes in {time.perf_counter() - t0:.0f} s -> {out / name}.zip")
+    return results
 
-    print(f"[3/4] Evaluating both, every baseline and the optimum on {args.eval_episodes} held-out episodes")
-    seeds = range(DEFAULT_SEED, DEFAULT_SEED + args.eval_episodes)
+
+def evaluate_both(
+    config: ReqibaConfig, predicted: ReqibaConfig, results: Mapping[str, TrainResult], eval_episodes: int
+) -> EvaluationResult:
+    """Step 3: both saved models, every baseline and the optimum on the same held-out seeds
+    (``DEFAULT_SEED`` onwards), in one table: REQIBA, the predicted-SINR rows, then the baselines.
+
+    :param results: :func:`train_both`'s results.
+    :param eval_episodes: held-out episodes.
+    """
+    from reqiba_sb3.baselines import BASELINES
+    from reqiba_sb3.evaluation import (
+        DEFAULT_SEED,
+        EvaluationResult,
+        ModelScheme,
+        baseline_scheme,
+        evaluate_schemes,
+        make_schemes,
+        scheme_label,
+    )
+
+    seeds = range(DEFAULT_SEED, DEFAULT_SEED + eval_episodes)
     baselines = [name for name in BASELINES if name != "optimum"] + ["optimum"]
     # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
     models = {
@@ -102,30 +145,13 @@ def run(args: argparse.Namespace) -> int:
         seeds,
         progress=True,
     )
-    evaluation = EvaluationResult(
+    return EvaluationResult(
         config,
         paper_eval.seeds,
         (*paper_eval.schemes[:1], *predicted_eval.schemes, *paper_eval.schemes[1:]),
         [*paper_eval.records, *predicted_eval.records],
         [*paper_eval.rows[:1], *predicted_eval.rows, *paper_eval.rows[1:]],
     )
-    paths = evaluation.write(out / "evaluation")
-    print()
-    print(evaluation.to_markdown())
-    print()
-
-    print("[4/4] Plotting")
-    episodes = {
-        REQIBA_LABEL: results["reqiba"].episodes,
-        REQIBA_PREDICTED_LABEL: results["reqiba_predicted_sinr"].episodes,
-    }
-    plot_path = atomic_write(out / "demo.png", lambda tmp: _plot(episodes, evaluation.rows, tmp))
-    print(f"Done in {time.perf_counter() - start:.0f} s. Outputs:")
-    print(f"  models:       {results['reqiba'].model_path}, {results['reqiba_predicted_sinr'].model_path}")
-    print(f"  tables:       {paths['summary_md']} (also {paths['summary_csv'].name}, {paths['episodes_csv'].name})")
-    print(f"  plot:         {plot_path}")
-    print(f"  TensorBoard:  tensorboard --logdir {out / 'tensorboard'}   (Custom Scalars tab: the REQIBA board)")
-    return 0
 
 
 def _rolling(values: np.ndarray, window: int) -> np.ndarray:
