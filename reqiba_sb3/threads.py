@@ -13,7 +13,7 @@ from reqiba_sb3.checks import check_int
 
 
 @contextlib.contextmanager
-def torch_threads(n: int | None) -> Iterator[None]:
+def limit_torch_threads(n: int | None) -> Iterator[None]:
     """Run the body with ``torch.set_num_threads(n)`` (``None``: leave it alone), then restore it."""
     if check_int("torch_threads", n, 1, allow_none=True) is None:
         yield

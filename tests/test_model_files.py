@@ -332,8 +332,9 @@ def test_model_with_custom_weights_evaluates_after_the_file_is_deleted(tmp_path:
     path = save_model(model, tmp_path / "custom.zip")
     before = evaluate_schemes(config, [ModelScheme(model, "m")], SEEDS, optimum=False).values("m", "throughput")
     weights.unlink()
-    with pytest.raises(ValueError, match="ipnn_weights=.*custom.safetensors.*does not exist"):
-        save_model(model, tmp_path / "again.zip")  # saving needs the file (it is copied into the zip)
+    # saving needs the file (it is copied into the zip); the config is a value object, so saving names it
+    with pytest.raises(FileNotFoundError, match="ipnn_weights=.*custom.safetensors.*not found"):
+        save_model(model, tmp_path / "again.zip")
     scheme = ModelScheme.from_file(path, "m")
     cached = Path(scheme.config.ipnn_weights)
     assert cached.parent == _cache / "ipnn_weights" and cached.read_bytes() == default_weights_path().read_bytes()

@@ -91,7 +91,7 @@ class ModelScheme(PolicyScheme):
         return scheme
 
     @property
-    def what(self) -> str:
+    def description(self) -> str:
         """``model 'label' (file)`` for messages."""
         return f"model {self.label!r}" + (f" ({self.source})" if self.source is not None else "")
 
@@ -105,7 +105,7 @@ class ModelScheme(PolicyScheme):
         diffs = scenario_differences(self.config, config)
         if diffs:
             raise ReqibaValueError(
-                f"{self.what} was trained on another scenario than the evaluation's: {_diff_text(diffs)}; "
+                f"{self.description} was trained on another scenario than the evaluation's: {_diff_text(diffs)}; "
                 + _HOW_TO_PROCEED
             )
         self._checked.add(config)
@@ -128,8 +128,8 @@ class ModelScheme(PolicyScheme):
             check_ipnn_config(getattr(ipnn, "metadata", {}).get("path", "?"), trained_for, config)
         except IPNNWeightsError as err:
             raise IPNNWeightsError(
-                f"{self.what} cannot be evaluated on this scenario: its frozen IPNN {err.problem}; then train a "
-                "model on this scenario with them (reqiba train --env ipnn_weights=...)",
+                f"{self.description} cannot be evaluated on this scenario: its frozen IPNN {err.problem}; then "
+                "train a model on this scenario with them (reqiba train --env ipnn_weights=...)",
                 path=err.path,
                 problem=err.problem,
             ) from None
@@ -192,10 +192,10 @@ def evaluation_config(
         for m in models:
             if m.config is None:
                 raise ReqibaValueError(
-                    f"{m.what} carries no scenario (saved by plain model.save, an SB3 tool or an older version), so "
-                    f"it cannot be checked against {asked}: to evaluate it there, allow_config_change=True (reqiba "
-                    "evaluate --allow-config-change); to store its scenario, save it with "
-                    "reqiba_sb3.model_files.save_model after setting attach_scenario(model, config, interference)"
+                    f"{m.description} carries no scenario (saved by plain model.save, an SB3 tool or an older "
+                    f"version), so it cannot be checked against {asked}: to evaluate it there, "
+                    "allow_config_change=True (reqiba evaluate --allow-config-change); to store its scenario, save "
+                    "it with reqiba_sb3.model_files.save_model after setting attach_scenario(model, config, interference)"
                 )
             m.check_config(target)
     else:
@@ -222,9 +222,9 @@ def _common_config(models: Sequence[ModelScheme]) -> ReqibaConfig:
         if diffs:
             text = "; ".join(f"{k}: {first.label!r} {a!r}, {other.label!r} {b!r}" for k, (a, b) in diffs.items())
             raise ReqibaValueError(
-                f"{first.what} and {other.what} were trained on different scenarios ({text}): evaluate them in "
-                "separate runs, or give one full scenario (a ReqibaConfig; reqiba evaluate --config FILE) with "
-                "allow_config_change=True (--allow-config-change)"
+                f"{first.description} and {other.description} were trained on different scenarios ({text}): "
+                "evaluate them in separate runs, or give one full scenario (a ReqibaConfig; reqiba evaluate "
+                "--config FILE) with allow_config_change=True (--allow-config-change)"
             )
     return first.config
 

@@ -35,7 +35,7 @@ from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
 from reqiba_sb3.files import remove_stale_temporaries, write_text_atomic
-from reqiba_sb3.threads import torch_threads as limit_torch_threads
+from reqiba_sb3.threads import limit_torch_threads
 
 #: The fields of :class:`~reqiba_sb3.envs.metrics.EpisodeMetrics` (one episode's totals).
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(EpisodeMetrics))

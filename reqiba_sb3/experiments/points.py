@@ -46,7 +46,7 @@ from reqiba_sb3.evaluation.schemes import make_schemes
 from reqiba_sb3.evaluation.statistics import summarise, with_ratios
 from reqiba_sb3.experiments.definitions import SWEEPS, format_value
 from reqiba_sb3.experiments.settings import SweepSettings
-from reqiba_sb3.threads import torch_threads
+from reqiba_sb3.threads import limit_torch_threads
 from reqiba_sb3.training.presets import preset
 from reqiba_sb3.variants import learned_scheme
 
@@ -322,7 +322,7 @@ def _run_baselines_online(spec: PointSpec, config: ReqibaConfig) -> PointOutput:
     best = next((s for s in schemes if isinstance(s, Optimum)), None) or Optimum()
     indices = range(p["episodes"] - p["last_k"], p["episodes"])
     records = []
-    with torch_threads(1):
+    with limit_torch_threads(1):
         for episode in training_episodes(config, p["seed"], indices):
             for r in evaluate_episode(episode, schemes, Closest(), best):
                 records.append(_record(r, "online", config.candidate_rule, p["seed"], episode.seed, r["scheme"]))

@@ -31,7 +31,7 @@ from reqiba_sb3.ipnn.dataset import (
 )
 from reqiba_sb3.ipnn.weights import DEFAULT_ACTIVATIONS, DEFAULT_FEATURES, DEFAULT_HIDDEN_SIZES, USES_BS_HEIGHT
 from reqiba_sb3.policies.ipnn import IPNN
-from reqiba_sb3.threads import torch_threads
+from reqiba_sb3.threads import limit_torch_threads
 
 #: UAV height bands (m) over which the held-out RMSE is also reported.
 HEIGHT_BANDS_M: tuple[tuple[float, float], ...] = ((0.0, 50.0), (50.0, 100.0), (100.0, 200.0), (200.0, 300.0))
@@ -245,7 +245,7 @@ def train_ipnn(
     :param log: optional callable receiving one line of text per epoch.
     """
     s = settings or TrainSettings()
-    with torch_threads(1):  # the network is tiny: one thread is fastest and run-to-run stable
+    with limit_torch_threads(1):  # the network is tiny: one thread is fastest and run-to-run stable
         return _train(s, dataset, progress, log)
 
 

@@ -27,7 +27,7 @@ from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.policies.extractors import ReqibaExtractor
-from reqiba_sb3.threads import torch_threads as limit_torch_threads
+from reqiba_sb3.threads import limit_torch_threads
 from reqiba_sb3.training.hyperparams import (
     check_hyperparams,
     check_policy_kwargs,

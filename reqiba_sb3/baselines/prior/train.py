@@ -13,7 +13,7 @@ from reqiba_sb3.baselines.prior.dataset import PriorDataset
 from reqiba_sb3.baselines.prior.model import PriorClassifier
 from reqiba_sb3.checks import check_int
 from reqiba_sb3.errors import ReqibaValueError
-from reqiba_sb3.threads import torch_threads
+from reqiba_sb3.threads import limit_torch_threads
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,7 @@ def train_prior(
     x = torch.as_tensor(train.features)
     y = torch.as_tensor(train.labels)
     start = time.perf_counter()
-    with torch_threads(num_threads):
+    with limit_torch_threads(num_threads):
         epoch_loss = _fit(model, x, y, epochs, batch_size, lr, generator)
     seconds = time.perf_counter() - start
     model.eval()
