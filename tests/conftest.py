@@ -1,6 +1,9 @@
 """Shared pytest configuration and fixtures.
 
-- ``--runslow`` enables tests marked ``slow``.
+- ``--runslow`` enables tests marked ``slow``; ``-m "not integration"`` skips the long end-to-end
+  tests (training runs, sweeps, subprocess kills), which run by default.
+- ``kill_while_writing``: a process killed (SIGKILL) while it writes a file through
+  ``reqiba_sb3.files.atomic_path`` (the crash-safety tests).
 - The small-training fixtures used by the policy, replay-buffer and callback tests: ``small_env_kwargs``,
   ``make_small_env``, ``small_dqn_kwargs``, ``tiny_dqn`` and ``untrained_dqn``. Their numbers are this
   project's test choices (small enough to train in seconds), not the paper's.
@@ -12,7 +15,11 @@ names its tests spell out) stay in that module.
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import pytest
@@ -38,6 +45,30 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+# ------------------------------------------------------------------------------ crash safety
+#: A process that writes ``argv[2]`` into a temporary of ``argv[1]`` (``atomic_path``) and kills itself
+#: with SIGKILL before the temporary is renamed into place.
+KILLED_WRITER = """
+import os, signal, sys
+from reqiba_sb3.files import atomic_path
+with atomic_path(sys.argv[1]) as tmp:
+    tmp.write_text(sys.argv[2])
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+@pytest.fixture
+def kill_while_writing() -> Callable[[Path, str], None]:
+    """``kill(path, text)``: run :data:`KILLED_WRITER` on ``path`` and check that it died of SIGKILL,
+    leaving its temporary (``.<name>.<pid>-...``) next to ``path`` and ``path`` itself untouched."""
+
+    def kill(path: Path, text: str) -> None:
+        out = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(path), text], capture_output=True, check=False)
+        assert out.returncode == -signal.SIGKILL, out.stderr
+
+    return kill
 
 
 # ------------------------------------------------------------------------------ small training setups

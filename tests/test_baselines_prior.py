@@ -68,6 +68,7 @@ def test_dataset_is_seeded_and_labelled_by_the_best_slot(small_dataset: PriorDat
         generate_prior_dataset(CFG, 2, 5, height_min_m=0.0)
 
 
+@pytest.mark.integration
 def test_training_beats_the_fixed_slot_rules(small_dataset: PriorDataset) -> None:
     model, report = train_prior(small_dataset, 10, 5, epochs=6, seed=1)
     assert report.n_test == 300 and report.n_train == 2700

@@ -67,6 +67,7 @@ class Probe(BaseCallback):
         return True
 
 
+@pytest.mark.integration
 def test_eval_deterministic_logged_and_best_model_kept(tmp_path: Any, tiny_dqn: Callable[..., DQN]) -> None:
     probe = Probe()
     best_dir, log_dir = tmp_path / "best", tmp_path / "evals"
@@ -177,7 +178,7 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path: Any) -> None:
 
 
 def test_rl_zoo_callback_entries_build_both_callbacks() -> None:
-    from rl_zoo3.utils import get_callback_list
+    get_callback_list = pytest.importorskip("rl_zoo3.utils").get_callback_list
 
     hyperparams = yaml.safe_load(
         """

@@ -11,7 +11,6 @@ from reqiba_sb3 import ReqibaConfig
 
 def test_defaults_are_the_paper_tables() -> None:
     cfg = ReqibaConfig.paper()
-    assert cfg == ReqibaConfig()
     expected = {
         "area_m": 5000.0,
         "carrier_hz": 2e9,

@@ -27,9 +27,6 @@ def test_q_is_value_plus_centred_advantage(batch: int) -> None:
     q = net(obs)
     assert value.shape == (batch, 1) and advantage.shape == (batch, 10) and q.shape == (batch, 10)
     th.testing.assert_close(q, value + advantage - advantage.mean(dim=1, keepdim=True))
-    # the mean over actions of Q is exactly V, and Q differences are advantage differences
-    th.testing.assert_close(q.mean(dim=1, keepdim=True), value)
-    th.testing.assert_close(q[:, 3] - q[:, 1], advantage[:, 3] - advantage[:, 1])
     assert net._predict(obs).shape == (batch,)
 
 

@@ -130,23 +130,9 @@ def test_evaluate_errors(tmp_path, capsys) -> None:
     assert re.search("--episodes=0", capsys.readouterr().err)
 
 
-KILLED_WRITER = """
-import os, signal, sys
-from reqiba_sb3.files import atomic_path
-with atomic_path(sys.argv[1]) as tmp:
-    tmp.write_text("scheme,episodes\\nclos")
-    os.kill(os.getpid(), signal.SIGKILL)
-"""
-
-
-def test_evaluate_removes_what_a_killed_run_left(tmp_path) -> None:
-    import signal
-    import subprocess
-    import sys
-
+def test_evaluate_removes_what_a_killed_run_left(tmp_path, kill_while_writing) -> None:
     out = tmp_path / "res"
-    killed = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(out / "summary.csv")], check=False)
-    assert killed.returncode == -signal.SIGKILL
+    kill_while_writing(out / "summary.csv", "scheme,episodes\nclos")
     assert len([p for p in out.iterdir() if p.name.startswith(".summary.csv.")]) == 1  # the kill's leftover
     assert (
         main(["evaluate", "--schemes", "closest", "--episodes", "1", "--no-optimum", "--out-dir", str(out), *FAST]) == 0

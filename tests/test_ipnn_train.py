@@ -30,6 +30,7 @@ def test_split_is_a_seeded_partition() -> None:
     assert not np.array_equal(split_indices(1000, 0.2, seed=4)[1], va)
 
 
+@pytest.mark.integration
 def test_training_learns_and_is_deterministic(small_dataset) -> None:
     s = TrainSettings(n_trials=len(small_dataset), max_epochs=20, batch_size=128, seed=4, held_out_trials=800)
     a = train_ipnn(s, small_dataset)

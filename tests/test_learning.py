@@ -54,6 +54,7 @@ def random_summaries(config: ReqibaConfig, seeds) -> list[dict[str, float]]:
 CLOSEST_MARGIN = 1.2
 
 
+@pytest.mark.integration
 def test_short_training_beats_closest_bs_and_random_on_held_out_seeds() -> None:
     config = ReqibaConfig()
     result = train(
@@ -91,6 +92,7 @@ def best_slot_summaries(config: ReqibaConfig, seeds) -> list[dict[str, float]]:
     return out
 
 
+@pytest.mark.integration
 def test_short_training_over_predicted_candidates_beats_closest_twice_over() -> None:
     """REQIBA over the predicted-SINR candidates, same CI-sized training: held-out throughput at least 2x
     closest BS (the paper's rule caps REQIBA near 1.7x, closest scores 1.0, random 0.33), at least the

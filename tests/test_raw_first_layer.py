@@ -165,6 +165,7 @@ def test_trimmed_buffer_samples_the_stored_observations(make_small_env: Callable
     assert trimmed.next_observations["interferer_distance_m"][99, 0, 0, 100] == 2500.0
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("interference", ["none", "raw"])
 def test_the_ablations_train_exactly_as_with_sb3s_buffer(
     interference: str, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]

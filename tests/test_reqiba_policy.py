@@ -83,6 +83,7 @@ def test_ipnn_frozen_through_training_and_save_load(
         assert a1 == a2
 
 
+@pytest.mark.integration
 def test_cached_and_raw_buffers_train_the_same(
     make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
 ) -> None:

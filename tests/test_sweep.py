@@ -59,6 +59,7 @@ def tiny_sweep(tmp_path_factory):
     return out, report, logs
 
 
+@pytest.mark.integration
 def test_tiny_sweep_outputs(tiny_sweep) -> None:
     out, report, _ = tiny_sweep
     rows = read_csv(out / "height.csv")

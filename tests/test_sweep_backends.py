@@ -53,11 +53,13 @@ def _same_as_serial(serial, out: Path, report) -> None:
     assert (out / "height.csv").read_text() == (ref_out / "height.csv").read_text()
 
 
+@pytest.mark.integration
 def test_process_pool_matches_serial(serial, tmp_path) -> None:
     out = tmp_path / "pool"
     _same_as_serial(serial, out, sweep(out, workers=2))
 
 
+@pytest.mark.integration
 def test_ray_matches_serial(serial, tmp_path) -> None:
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, logging_level="error")

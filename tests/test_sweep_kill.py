@@ -76,6 +76,7 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.integration
 @linux_only
 def test_sigkill_of_the_sweep_leaves_no_worker(tmp_path) -> None:
     cmd = [sys.executable, "-m", "reqiba_sb3.cli", *SWEEP, "--out-dir", str(tmp_path / "sweep")]
@@ -105,23 +106,13 @@ def test_sigkill_of_the_sweep_leaves_no_worker(tmp_path) -> None:
     assert not survivors, f"processes survived the sweep's SIGKILL: {survivors}"
 
 
-KILLED_WRITER = """
-import os, signal, sys
-from reqiba_sb3.files import atomic_path
-with atomic_path(sys.argv[1]) as tmp:
-    tmp.write_text("scheme,value\\nhalf a ta")
-    os.kill(os.getpid(), signal.SIGKILL)
-"""
-
-
-def test_a_kill_during_table_writing_leaves_nothing_after_the_next_run(tmp_path) -> None:
+def test_a_kill_during_table_writing_leaves_nothing_after_the_next_run(tmp_path, kill_while_writing) -> None:
     from reqiba_sb3 import ReqibaConfig
     from reqiba_sb3.experiments import SweepSettings, run_sweeps
 
     out = tmp_path / "sweep"
     table = out / "height.csv"
-    killed = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(table)], capture_output=True, check=False)
-    assert killed.returncode == -signal.SIGKILL
+    kill_while_writing(table, "scheme,value\nhalf a ta")
     leftovers = [p for p in out.iterdir() if p.name.startswith(".")]
     assert len(leftovers) == 1 and leftovers[0].name.startswith(".height.csv.") and not table.exists()
 

@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 ARGS = [
     "sweep",
     "height",
@@ -50,6 +52,7 @@ def point_files(out: Path) -> dict[str, Path]:
     return {str(p.relative_to(root).with_suffix("")): p for p in root.rglob("*.json") if not p.name.startswith(".")}
 
 
+@pytest.mark.integration
 def test_killed_sweep_resumes(tmp_path) -> None:
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "reqiba_sb3.cli", *ARGS, "--out-dir", str(out)]

@@ -38,6 +38,7 @@ def run(args: list[str], cwd: Path) -> str:
     return out.stdout
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(
     ("entry", "algo", "conf"),
     [(["-m", "rl_zoo3.train"], "dqn", "dqn.yml"), (["-m", "reqiba_sb3.zoo", "train"], "double_dqn", "double_dqn.yml")],
