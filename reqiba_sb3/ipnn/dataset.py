@@ -51,6 +51,7 @@ from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_write
+from reqiba_sb3.npz import read_npz
 
 FloatArray = NDArray[np.float64]
 
@@ -370,21 +371,11 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
     path = Path(path)
     if not path.is_file():
         raise ReqibaFileError(f"IPNN dataset file '{path}' does not exist")
+    arrays = read_npz(path, ("metadata", *_ARRAYS), "IPNN dataset file", "reqiba ipnn-dataset")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["metadata"]))
-            arrays = {name: np.asarray(data[name]) for name in _ARRAYS}
-    except KeyError as exc:
-        raise ReqibaFileError(
-            f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version"
-        ) from None
-    except Exception as exc:  # zipfile / numpy format errors
-        if "allow_pickle" in str(exc):  # numpy's hint would be to unpickle: never
-            raise ReqibaFileError(
-                f"IPNN dataset file '{path}' is unreadable: not a file of plain arrays (pickled data is never "
-                "loaded): allowed a file written by `reqiba ipnn-dataset`"
-            ) from None
-        raise ReqibaFileError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
+        meta = json.loads(str(arrays.pop("metadata")))
+    except json.JSONDecodeError as err:
+        raise ReqibaFileError(f"IPNN dataset file '{path}' has unreadable metadata: {err}") from None
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
         raise ReqibaFileError(
             f"IPNN dataset file '{path}' has format {meta.get('format')!r} version {meta.get('version')!r}, "

@@ -21,6 +21,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
 from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_path
+from reqiba_sb3.npz import read_npz
 
 
 @dataclass(frozen=True)
@@ -69,18 +70,8 @@ class PriorDataset:
         p = Path(path)
         if not p.is_file():
             raise FileNotFoundError(f"prior dataset not found: {p}")
-        try:
-            with np.load(p, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in ("features", "labels", "candidate_sinr", "trial", "height_m")}
-        except KeyError as err:
-            raise ReqibaFileError(f"{p} is not a prior dataset: missing array {err}") from None
-        except (OSError, ValueError) as err:
-            if "allow_pickle" in str(err):  # numpy's hint would be to unpickle: never
-                raise ReqibaFileError(
-                    f"{p} is not a readable .npz prior dataset: not a file of plain arrays (pickled data is "
-                    "never loaded): allowed a prior dataset written by `reqiba prior-train`"
-                ) from None
-            raise ReqibaFileError(f"{p} is not a readable .npz prior dataset: {err}") from None
+        names = ("features", "labels", "candidate_sinr", "trial", "height_m")
+        arrays = read_npz(p, names, "prior dataset file", "reqiba prior-train --save-dataset")
         n = arrays["labels"].shape[0]
         if any(a.shape[0] != n for a in arrays.values()):
             raise ReqibaFileError(f"{p}: arrays have different numbers of samples")
