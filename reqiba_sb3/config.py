@@ -70,7 +70,7 @@ class ReqibaConfig:
         candidate of step 0), "closest" or "strongest".
     :param candidate_rule: "paper" (zeta/2 closest + zeta/2 strongest, duplicates kept; the
         paper's) or "predicted_sinr" (the zeta BSs with the highest IPNN-predicted directional
-        SINR, no duplicates, the serving BS always keeps a slot; ours, SPEC section 8).
+        SINR, no duplicates, the serving BS always keeps a slot; ours, docs/model.md §11).
     :param ipnn_weights: IPNN weights file (safetensors) used wherever this scenario needs the
         IPNN (the predicted-SINR candidate rule, the REQIBA extractor); None = the file shipped in
         the package.

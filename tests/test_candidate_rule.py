@@ -1,4 +1,4 @@
-"""The predicted-SINR candidate stage (SPEC section 8): ranking, serving slot, observations, determinism."""
+"""The predicted-SINR candidate stage (docs/model.md §11): ranking, serving slot, observations, determinism."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def constant_ipnn_file(path: Path, config: ReqibaConfig) -> Path:
 
 
 def mu(phi: float, n: int = 8) -> float:
-    """The BS array gain, written out (SPEC section 3)."""
+    """The BS array gain, written out (docs/model.md §5)."""
     s = math.sin(phi)
     return math.sin(n * math.pi / 2 * s) ** 2 / (n * math.sin(math.pi / 2 * s) ** 2)
 

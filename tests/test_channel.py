@@ -1,4 +1,4 @@
-"""Channel formulas against hand-computed values (SPEC section 3)."""
+"""Channel formulas against hand-computed values (docs/model.md §5-7)."""
 
 from __future__ import annotations
 

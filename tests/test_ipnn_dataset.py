@@ -98,7 +98,7 @@ def test_los_becomes_more_likely_with_height() -> None:
 
 
 def test_floor_fraction_is_small_and_counts_changed_samples() -> None:
-    """On the SPEC's trials (BS uniform over the area) the floor changes few targets; with half the
+    """On the paper's trials (BS uniform over the area) the floor changes few targets; with half the
     trials near the UAV, many more BSs sit close to the overhead null (sin phi -> 1), all floored."""
     ds = generate_dataset(3000, seed=5, log_fraction=0.0)
     frac = floor_fraction(ds)
@@ -142,14 +142,14 @@ def test_bad_arguments_raise(kwargs, field) -> None:
 
 
 # ---------------------------------------------------------------------- where the BS is (ours)
-def test_log_fraction_zero_is_the_spec_dataset() -> None:
+def test_log_fraction_zero_is_the_paper_dataset() -> None:
     """log_fraction=0: every BS uniform over the area, so P(r < 300 m) = pi 300^2 / 25 km^2 = 1.1 %."""
     ds = generate_dataset(20_000, seed=21, log_fraction=0.0)
     assert ds.log_fraction == 0.0 and ds.metadata()["log_fraction"] == 0.0
     near = np.mean(ds.distance_m < 300.0)
     assert abs(near - math.pi * 300.0**2 / 25e6) < 0.003
     # The first batch makes the same draws as the default dataset up to the distances (the log-uniform
-    # ones come after the SPEC's, so log_fraction=0 draws exactly what the SPEC's generator drew).
+    # ones come after the paper's, so log_fraction=0 draws exactly what the paper's generator drew).
     mixed = generate_dataset(20_000, seed=21)
     first = slice(0, TILES_PER_SIDE**2)
     np.testing.assert_array_equal(ds.height_m[first], mixed.height_m[first])
@@ -168,7 +168,7 @@ def test_log_uniform_distances_and_bearings_inside_the_area() -> None:
     # log r uniform on [0, log(area/sqrt 2)]: each fifth of the range holds a fifth of the samples
     counts = np.histogram(log_r, bins=5, range=(0.0, top))[0] / log_r.size
     np.testing.assert_allclose(counts, 0.2, atol=0.01)
-    # Half of the default trials are log-uniform: ~36 % of them below 300 m (vs 1 % for the SPEC's).
+    # Half of the default trials are log-uniform: ~36 % of them below 300 m (vs 1 % for the paper's).
     mixed = generate_dataset(20_000, seed=3)
     frac = np.mean(mixed.distance_m < 300.0)
     expected = 0.5 * math.log(300.0) / top + 0.5 * math.pi * 300.0**2 / 25e6

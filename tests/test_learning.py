@@ -126,6 +126,6 @@ def test_trained_reqiba_beats_closest_bs_by_30_percent_at_100_m() -> None:
     ratios = np.array([s["normalised_throughput"] for s in trained])
     t = np.array([s["throughput"] for s in trained])
     c = np.array([s["closest_throughput"] for s in trained])
-    # the SPEC's normalised throughput (mean of per-episode ratios) and the robust ratio of means
+    # the normalised throughput (mean of per-episode ratios, docs/model.md §8) and the robust ratio of means
     assert ratios.mean() >= 1.3, ratios.mean()
     assert t.mean() / c.mean() >= 1.3, t.mean() / c.mean()

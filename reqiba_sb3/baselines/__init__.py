@@ -1,4 +1,4 @@
-"""Baseline association schemes and reference bounds (paper Sections V-VII, SPEC section 7).
+"""Baseline association schemes and reference bounds (paper Sections V-VII; docs/baselines.md).
 
 Every scheme maps an :class:`Episode` to the serving BS of each step, shape (T,)
 (:meth:`AssociationScheme.associate`); :func:`reqiba_sb3.evaluation.episode_metrics` scores any

@@ -1,4 +1,4 @@
-"""IPNN SINR (ours, SPEC section 8): at every step, the BS of the whole map with the highest directional
+"""IPNN SINR (ours; docs/model.md §11): at every step, the BS of the whole map with the highest directional
 SINR *predicted* from what the UAV knows: the omni received power of every BS, and the IPNN's
 estimate of the interference each BS's illuminated sector would bring (the extractor's i_zeta
 computed for every BS). Myopic (it ignores handovers), no learning, no candidate set; NumPy only."""

@@ -1,7 +1,7 @@
 """ITU-R P.1410 building grid and exact line-of-sight tests through it.
 
 Units: metres. The grid has pitch ``P = 1000/sqrt(beta)``, building width ``W = 1000*sqrt(delta/beta)``,
-``n = round(area/P)`` cells per side and origin ``x0 = -n*P/2`` (SPEC section 2). Building (i, j)
+``n = round(area/P)`` cells per side and origin ``x0 = -n*P/2`` (docs/model.md §3). Building (i, j)
 (i along x, j along y) is the open box
 ``(x0+i*P+(P-W)/2, x0+i*P+(P+W)/2) x (same with j) x (0, heights[i, j])``.
 

@@ -1,4 +1,4 @@
-"""Channel model of the paper (Section III, SPEC section 3), vectorised over NumPy arrays.
+"""Channel model of the paper (Section III; docs/model.md §5-7), vectorised over NumPy arrays.
 
 Units: metres, radians, watts. Every function broadcasts over its array arguments.
 """

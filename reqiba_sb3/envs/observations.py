@@ -1,4 +1,4 @@
-"""The observation arrays of an episode (SPEC section 4): the one builder used by the env and the baselines.
+"""The observation arrays of an episode (paper Sec. IV.B-C; docs/model.md §9): the one builder of the env and baselines.
 
 :func:`EpisodeObservations.build` precomputes, with vectorised NumPy, every step's candidates and
 their observation arrays (float32, powers floored at :data:`POWER_FLOOR_DBM`). Everything but the
@@ -7,7 +7,7 @@ episode at once (:meth:`EpisodeObservations.batch`), and the env reads one step
 (:meth:`EpisodeObservations.step`) given its current association.
 
 Under ``candidate_rule="predicted_sinr"`` the serving BS always keeps a slot: when it is not among
-the step's zeta best predicted BSs, it takes the last slot (ours, SPEC section 8). Only that case
+the step's zeta best predicted BSs, it takes the last slot (ours; docs/model.md §11). Only that case
 depends on the association; :meth:`EpisodeObservations.step` builds the replaced slot on the fly.
 """
 

@@ -1,4 +1,4 @@
-"""The ``Reqiba-v0`` Gymnasium environment (SPEC section 4)."""
+"""The ``Reqiba-v0`` Gymnasium environment (paper Sections III-IV; docs/model.md)."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     - ``"paper"`` (default): slots ``0..zeta/2-1`` are the zeta/2 closest BSs (by horizontal
       distance, closest first), slots ``zeta/2..zeta-1`` the zeta/2 strongest by omni received
       power (strongest first). A BS can fill a slot in both halves (duplicates kept, as in the paper).
-    - ``"predicted_sinr"`` (ours, SPEC section 8): the zeta BSs with the highest directional SINR
+    - ``"predicted_sinr"`` (ours; docs/model.md §11): the zeta BSs with the highest directional SINR
       predicted with the IPNN (``ipnn_weights``), best first, no duplicates; the serving BS always
       keeps a slot: when it is not among them it takes the last one.
 

@@ -30,7 +30,7 @@ _MAX_REDRAWS = 1000
 
 
 class Scenario:
-    """The world of one episode (SPEC sections 2-3).
+    """The world of one episode (paper Section III; docs/model.md §2-7).
 
     Build it with :meth:`generate` (random, from a config and a NumPy generator) or
     :meth:`from_arrays` (explicit BSs, building heights and trajectory).
@@ -207,7 +207,7 @@ class Scenario:
         - ``"paper"``: slots 0..zeta/2-1 the closest BSs by distance, slots zeta/2.. the strongest
           by omni power, both in order (duplicates kept, as in the paper and the authors' code).
         - ``"predicted_sinr"``: the zeta BSs with the highest :attr:`predicted_sinr`, best first
-          (ties: lower id first), no duplicates (ours, SPEC section 8). The env additionally keeps
+          (ties: lower id first), no duplicates (ours; docs/model.md §11). The env additionally keeps
           the serving BS in the last slot when it is not among them (not part of this array).
         """
         zeta = self.config.n_candidates
@@ -295,7 +295,7 @@ class Scenario:
         interference = np.einsum("tn,tn->t", mask, self.omni_power_w)
         return channel.directional_sinr(self.omni_power_w[np.arange(s.shape[0]), s], interference, cfg)
 
-    # ------------------------------------------------------------------ predicted SINR (SPEC section 8)
+    # ------------------------------------------------------------------ predicted SINR (docs/model.md §11)
     @cached_property
     def predicted_power_w(self) -> FloatArray:
         """IPNN-predicted omni-equivalent received power of every BS, shape (T, N) (W): the network of

@@ -7,8 +7,8 @@ and the demo all summarise a scheme's episodes with :func:`summarise`, into the
 reference scheme and to the optimum played on the same episode (:func:`ratios`).
 
 Definitions (the paper normalises by the closest BS; these statistics are this project's):
-``normalised_throughput_*`` summarise the per-episode ratios scheme / reference (the SPEC's normalised
-throughput is their mean; it is sensitive to the few episodes where the reference is near 0, hence
+``normalised_throughput_*`` summarise the per-episode ratios scheme / reference (their mean is the
+normalised throughput of docs/model.md §8; it is sensitive to the few episodes where the reference is near 0, hence
 the median); ``throughput_ratio_of_means`` is the mean scheme throughput over the mean reference
 throughput; ``fraction_of_optimum_*`` summarise the per-episode ratios to the optimum; ``*_ci95`` are
 half-widths of two-sided 95% Student-t confidence intervals of the mean (:func:`mean_ci`).

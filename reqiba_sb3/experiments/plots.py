@@ -18,7 +18,7 @@ from reqiba_sb3.experiments.definitions import NORMALISED_METRICS, SweepDefiniti
 from reqiba_sb3.files import atomic_write
 
 #: Schemes drawn by default: the paper's (learned variants, IPNN, the prior solution, the four
-#: heuristics), REQIBA over predicted-SINR candidates and ``ipnn_sinr`` (SPEC section 8), and two
+#: heuristics), REQIBA over predicted-SINR candidates and ``ipnn_sinr`` (ours; docs/model.md §11), and two
 #: reference bounds; ``random`` and the candidate-set optima only on request.
 DEFAULT_PLOT_SCHEMES: tuple[str, ...] = (
     "ddqn_ipnn",

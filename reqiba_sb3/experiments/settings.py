@@ -16,13 +16,13 @@ from reqiba_sb3.variants import INTERFERENCE_MODES
 
 #: A learned variant of a sweep: (interference mode, ``candidate_rule`` of the scenario it trains on).
 LearnedVariant = tuple[str, str]
-#: The candidate rule REQIBA is also trained under by default (SPEC section 8: beyond the paper).
+#: The candidate rule REQIBA is also trained under by default (ours, beyond the paper: docs/model.md §11).
 EXTRA_RULE = "predicted_sinr"
 
 
 def default_learned(candidate_rule: str = "paper") -> tuple[LearnedVariant, ...]:
     """The learned variants of a sweep by default: REQIBA and both ablations under the scenario's
-    ``candidate_rule``, plus REQIBA under ``"predicted_sinr"`` (ours, SPEC section 8)."""
+    ``candidate_rule``, plus REQIBA under ``"predicted_sinr"`` (ours; docs/model.md §11)."""
     pairs = [(mode, candidate_rule) for mode in INTERFERENCE_MODES] + [("ipnn", EXTRA_RULE)]
     return tuple(dict.fromkeys(pairs))
 

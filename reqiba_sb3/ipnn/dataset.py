@@ -1,4 +1,4 @@
-"""Monte-Carlo dataset for the interference prediction network (paper Section V, SPEC section 5).
+"""Monte-Carlo dataset for the interference prediction network (paper Section V; docs/model.md §10).
 
 Each trial is a fresh scenario (new building grid) with the UAV hovering at the centre of the
 area at a height drawn from U[h_min, h_max] and one base station. A sample records the BS's
@@ -6,13 +6,13 @@ horizontal distance (m), the exact line of sight of the link through the buildin
 height (m), the true omni-equivalent received power (dBm) and the regression target (dBm, see
 below).
 
-**Where the BS is (ours).** In the SPEC's trials the BS is a random point of the Poisson field,
+**Where the BS is (ours).** In the paper's trials (Sec. V) the BS is a random BS of the Poisson field,
 i.e. uniform over the area; then only ~1 % of the samples are within 300 m of the UAV, where the
 interferers that dominate the interference sum are and where the BS array's side lobes make the
 power oscillate with the elevation. So a fraction ``log_fraction`` of the trials (default 1/2)
 puts the BS at a horizontal distance log-uniform in [``LOG_DISTANCE_MIN_M``, area/sqrt(2)] instead,
 with a bearing uniform over the part of that circle inside the area (every bearing below area/2);
-the other trials are the SPEC's (``log_fraction=0`` gives exactly the SPEC's dataset). For the
+the other trials are the paper's (``log_fraction=0`` gives exactly the paper's dataset). For the
 held-out evaluation, ``distance_range_m=(lo, hi)`` draws every distance uniform in [lo, hi].
 
 **Target and the array nulls.** The BS pattern ``mu(phi)`` of the 8-element ULA has exact nulls
@@ -62,9 +62,9 @@ DATASET_VERSION = 2
 READABLE_DATASET_VERSIONS = (1, 2)
 #: Default side-lobe floor of the BS array gain in the target, dB below the peak gain N_t.
 DEFAULT_GAIN_FLOOR_DB = -30.0
-#: Default UAV height range of the trials (m), SPEC section 5.
+#: Default UAV height range of the trials (m; ours: the paper gives none).
 DEFAULT_HEIGHT_RANGE_M = (0.0, 300.0)
-#: Default fraction of trials whose BS is at a log-uniform distance (ours; the rest are the SPEC's).
+#: Default fraction of trials whose BS is at a log-uniform distance (ours; the rest are the paper's).
 DEFAULT_LOG_FRACTION = 0.5
 #: Lower end of the log-uniform BS distance (m).
 LOG_DISTANCE_MIN_M = 1.0
@@ -305,7 +305,7 @@ def generate_dataset(
     :param progress: show a tqdm progress bar.
     :param log_fraction: fraction of trials whose BS is at a log-uniform distance in
         [``LOG_DISTANCE_MIN_M``, area/sqrt(2)] (ours, default 1/2); the others put it uniformly
-        over the area (the SPEC's trials; ``0`` gives exactly the SPEC's dataset).
+        over the area (the paper's trials; ``0`` gives exactly the paper's dataset).
     :param distance_range_m: if given, every trial's BS distance is uniform in this range (m),
         e.g. the held-out evaluation set; ``log_fraction`` is then unused.
     """

@@ -43,7 +43,7 @@ def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=DEFAULT_LOG_FRACTION,
         help="fraction of trials whose BS is at a log-uniform distance (the rest: uniform over the area, "
-        "the SPEC's trials; 0 = exactly the SPEC's dataset)",
+        "the paper's trials; 0 = exactly the paper's dataset)",
     )
     parser.add_argument(
         "--set", action="append", metavar="FIELD=VALUE", help="override a ReqibaConfig field (repeatable)"

@@ -1,4 +1,4 @@
-"""SB3 features extractor for the ``Reqiba-v0`` observation (paper Section IV.C, SPEC section 6).
+"""SB3 features extractor for the ``Reqiba-v0`` observation (paper Section IV.C; docs/model.md §12).
 
 ``ReqibaExtractor`` turns the Dict observation into the flat, normalised state vector the
 Q-network sees. With ``interference="ipnn"`` (REQIBA) it embeds the frozen IPNN and computes the

@@ -1,4 +1,4 @@
-"""The interference prediction network (IPNN, paper Section IV.C.1, SPEC section 5).
+"""The interference prediction network (IPNN, paper Section IV.C.1; docs/model.md §10).
 
 A small regression MLP mapping one interferer's (horizontal distance, LoS flag, UAV height) to
 its omni-equivalent received power in dBm (the UAV antenna gain eta is applied by the caller).
