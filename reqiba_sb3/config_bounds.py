@@ -12,21 +12,21 @@ side (area / ``building_pitch_m``) and N = a high quantile of the Poisson BS cou
 (:func:`bs_count_bound`), the estimate sums
 
 =========================  =====================================  ==================================
-array(s)                   elements                               bytes per element (measured peak)
+array(s)                   elements                               bytes per element
 =========================  =====================================  ==================================
-per-step BS arrays         T x N (distances, bearings, LoS,       :data:`STEP_BS_BYTES` (~270)
+per-step BS arrays         T x N (distances, bearings, LoS,       :data:`STEP_BS_BYTES`
                            powers, SINRs, orders, temporaries)
-line-of-sight traversal    T x N rays x (n + 3) grid columns      :data:`LOS_COLUMN_BYTES` (<= 105)
-candidate illumination     T x zeta x N                           :data:`CANDIDATE_BYTES` (~21)
-observation arrays         T x zeta x xi (interferer lists)       :data:`OBSERVATION_BYTES` (~29)
-building grid              n x n                                  :data:`GRID_BYTES` (~16)
-directional SINR blocks    :data:`SINR_BLOCK_STEPS` steps x N x N :data:`BLOCK_BYTES` (~25)
+line-of-sight traversal    T x N rays x (n + 3) grid columns      :data:`LOS_COLUMN_BYTES`
+candidate illumination     T x zeta x N                           :data:`CANDIDATE_BYTES`
+observation arrays         T x zeta x xi (interferer lists)       :data:`OBSERVATION_BYTES`
+building grid              n x n                                  :data:`GRID_BYTES`
+directional SINR blocks    :data:`SINR_BLOCK_STEPS` steps x N x N :data:`BLOCK_BYTES`
 =========================  =====================================  ==================================
 
 The coefficients are the measured peaks (``tracemalloc``, the worst case of each term over varied
-configs) with a margin; ``tests/test_config_bounds.py`` checks that the estimate stays above the
-measured peak of an episode. The line-of-sight term is the worst case (rays that stay unblocked
-across the grid); typical scenarios use ~1 KB per ray.
+configs; the measurements: docs/benchmarks.md) with a margin; ``tests/test_config_bounds.py``
+checks that the estimate stays above the measured peak of an episode. The line-of-sight term is
+the worst case (rays that stay unblocked across the grid).
 
 **Replay buffers.** :func:`check_replay_memory` holds a replay buffer to the same budget.
 
@@ -50,18 +50,18 @@ from reqiba_sb3.errors import ReqibaValueError
 
 #: Peak memory allowed for one episode of the environment (bytes): 2 GiB (ours).
 MEMORY_BUDGET_BYTES: int = 2 * 1024**3
-#: Bytes per (step, BS) pair: the T x N float64/int64 arrays and their temporaries (measured ~270).
+#: Bytes per (step, BS) pair: the T x N float64/int64 arrays and their temporaries.
 STEP_BS_BYTES = 320
-#: Bytes per (step, BS) ray and building column of the line-of-sight traversal (measured <= 105).
+#: Bytes per (step, BS) ray and building column of the line-of-sight traversal.
 LOS_COLUMN_BYTES = 128
-#: Bytes per (step, candidate, BS) element of the candidate illumination (measured ~21).
+#: Bytes per (step, candidate, BS) element of the candidate illumination.
 CANDIDATE_BYTES = 32
-#: Bytes per (step, candidate, interferer) element of the observation arrays (measured ~29).
+#: Bytes per (step, candidate, interferer) element of the observation arrays.
 OBSERVATION_BYTES = 40
-#: Bytes per building cell (measured ~16).
+#: Bytes per building cell.
 GRID_BYTES = 24
-#: Bytes per (step, BS, BS) element of a block of the directional SINR (measured ~25; the
-#: predicted-SINR candidate rule sorts each block too).
+#: Bytes per (step, BS, BS) element of a block of the directional SINR (the predicted-SINR
+#: candidate rule sorts each block too).
 BLOCK_BYTES = 64
 #: Steps per block in which the env computes (T, N, N) illuminations (``envs/scenario.py``), so that
 #: their memory is bounded by this many steps (ours).

@@ -1,7 +1,8 @@
 """Torch thread count for small networks.
 
 The networks here are tiny (a few thousand parameters): one thread is fastest and run-to-run
-reproducible, and on a shared machine more threads can be 10-100x slower (oversubscription).
+reproducible, and on a shared machine more threads than free cores are much slower
+(oversubscription; measured in docs/benchmarks.md).
 """
 
 from __future__ import annotations

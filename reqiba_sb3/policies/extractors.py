@@ -236,8 +236,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         column of ``forward(obs)`` is exactly 0. The interferer entries of a column (candidate
         row, interferer slot) are kept, all three (distance, LoS, mask), when any of them is
         nonzero in any observation of the batch; empty entries (distance, LoS and mask 0) are
-        dropped. With the default scenario about 12% of the entries are real and a replay batch of
-        2048 keeps about a quarter of the 3 x zeta x xi columns. The interferer matrices may be
+        dropped. With the default scenario most entries are empty, and a replay batch keeps a fraction
+        of the 3 x zeta x xi columns (measured in docs/benchmarks.md). The interferer matrices may be
         trimmed to their first ``width <= xi`` slots (:class:`~reqiba_sb3.algorithms.TrimmedReplayBuffer`
         samples them so), the missing slots being 0.
         """

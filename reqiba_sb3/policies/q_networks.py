@@ -44,8 +44,8 @@ def features_for(mlp: nn.Sequential, extractor: BaseFeaturesExtractor, obs: PyTo
 
     When the extractor has ``compact_features`` (:class:`ReqibaExtractor` with ``interference="raw"``,
     whose 3 x zeta x xi interferer entries are mostly empty) and ``mlp`` starts with a dense layer,
-    that layer gets the nonzero columns only (:func:`first_layer_on_columns`): about 4x fewer
-    multiply-adds at the paper's batch of 2048, the same function and parameters.
+    that layer gets the nonzero columns only (:func:`first_layer_on_columns`): fewer multiply-adds
+    (docs/benchmarks.md), the same function and parameters.
 
     :param mlp: the layers after the extractor.
     :param extractor: the features extractor.
