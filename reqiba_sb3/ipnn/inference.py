@@ -57,7 +57,7 @@ def _compose(weights: IPNNWeights) -> list[tuple[NDArray[np.float32], NDArray[np
 
     Runs of linear layers are multiplied out (in float64, then stored as float32) and the output
     scaling is folded into the last map. (The input scaling is not folded in: ``raw @ diag(1/scale)
-    - shift/scale`` cancels large terms in float32; docs/benchmarks.md.)
+    - shift/scale`` can cancel large terms in float32; measured in docs/benchmarks.md.)
     """
     a = np.eye(N_FEATURES)
     c = np.zeros(N_FEATURES)
