@@ -19,7 +19,8 @@ configuration and, to find the allowed limit, on copies of it with one field cha
 
 Each refusal is a :class:`~reqiba_sb3.errors.ReqibaValueError` naming the field most responsible,
 its value and its allowed limit with the other fields as given
-(:func:`reqiba_sb3.config_bounds.refuse`), in well under a second. The memory of an episode is
+(:func:`reqiba_sb3.config_bounds.refuse`), in well under a second. The env checks at construction;
+so do the dataset generators, which build scenarios without an env. The memory of an episode is
 checked by the config itself (:mod:`reqiba_sb3.config_bounds`).
 """
 
@@ -60,7 +61,7 @@ _POWER_FIELDS = (
 def check_channel_limits(config: ReqibaConfig) -> None:
     """``ReqibaValueError`` if a channel quantity of ``config`` overflows float64, underflows to the
     power floor, or a length does not fit the float32 observation (see the module docstring).
-    Memoised per config (the env checks at construction and at every generated scenario).
+    Memoised per config.
 
     :param config: the scenario configuration.
     """

@@ -15,16 +15,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
-
-if TYPE_CHECKING:  # the bounds below are used by envs/limits.py, which envs/scenario.py imports
-    from reqiba_sb3.envs.scenario import Scenario
+from reqiba_sb3.envs.scenario import Scenario
 
 #: Powers are reported in dBm with this floor: the BS array pattern has exact nulls (0 W).
 POWER_FLOOR_DBM = -250.0

@@ -16,7 +16,6 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import SINR_BLOCK_STEPS
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
-from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.envs.trajectory import sample_trajectory
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import load_numpy_ipnn
@@ -62,12 +61,7 @@ class Scenario:
     @classmethod
     def generate(cls, config: ReqibaConfig, rng: np.random.Generator) -> Scenario:
         """A random scenario: PPP base stations (redrawn while fewer than zeta), Rayleigh
-        building heights and a random trajectory, all drawn from ``rng`` in that order.
-
-        :raises ReqibaValueError: a config whose channel numbers the env cannot represent
-            (:func:`~reqiba_sb3.envs.limits.check_channel_limits`).
-        """
-        check_channel_limits(config)
+        building heights and a random trajectory, all drawn from ``rng`` in that order."""
         half = config.area_m / 2.0
         mean = config.bs_density_per_km2 * config.area_km2
         for _ in range(_MAX_REDRAWS):

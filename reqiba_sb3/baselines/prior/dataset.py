@@ -19,6 +19,7 @@ from reqiba_sb3.baselines.prior.features import prior_features
 from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
+from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_path
 from reqiba_sb3.npz import read_npz
@@ -118,6 +119,7 @@ def generate_prior_dataset(
         rng = np.random.default_rng([seed, i])
         height = float(rng.uniform(height_min_m, height_max_m))
         cfg = config.replace(uav_height_m=height)
+        check_channel_limits(cfg)  # the env would check it: this dataset builds scenarios without one
         full = Scenario.generate(cfg, rng)
         steps = np.sort(rng.choice(cfg.episode_steps, size=positions_per_scenario, replace=False))
         # only the sampled positions: a scenario whose trajectory is those positions
