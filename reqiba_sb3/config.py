@@ -22,7 +22,7 @@ from reqiba_sb3.errors import ReqibaValueError
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
 #: How the zeta candidate slots are chosen at each step: the paper's (Section IV.A) or the
-#: predicted-SINR stage (ours; docs/model.md, "Candidates").
+#: predicted-SINR stage (ours; docs/model.md §9, §11).
 CANDIDATE_RULES = ("paper", "predicted_sinr")
 
 
@@ -113,7 +113,7 @@ class ReqibaConfig:
                 "(zeta/2 closest + zeta/2 strongest candidates)"
             )
         # First the sizes (arithmetic only), so that the checks below never see absurd numbers.
-        check_memory(self, _defaults())
+        check_memory(self, field_defaults())
         expected_bs = self.bs_density_per_km2 * self.area_km2
         if expected_bs < self.n_candidates:
             raise ReqibaValueError(
@@ -152,7 +152,7 @@ class ReqibaConfig:
 
     @property
     def building_pitch_m(self) -> float:
-        """Pitch P = 1000 / sqrt(beta) of the ITU-R P.1410 building grid (m; docs/model.md, "Buildings")."""
+        """Pitch P = 1000 / sqrt(beta) of the ITU-R P.1410 building grid (m; docs/model.md §3)."""
         return 1000.0 / math.sqrt(self.building_density_per_km2)
 
     @property
@@ -228,8 +228,8 @@ FIELD_CHOICES: dict[str, tuple[str, ...]] = {
 
 
 @functools.cache
-def _defaults() -> dict[str, Any]:
-    """The default value of every field."""
+def field_defaults() -> dict[str, Any]:
+    """The default value of every field (the paper's Tables I and II); do not modify the dict."""
     return {f.name: f.default for f in dataclasses.fields(ReqibaConfig)}
 
 

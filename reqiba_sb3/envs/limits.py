@@ -26,13 +26,12 @@ checked by the config itself (:mod:`reqiba_sb3.config_bounds`).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 
 import numpy as np
 
 from reqiba_sb3.checks import show_number
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config import ReqibaConfig, field_defaults
 from reqiba_sb3.config_bounds import bs_count_bound, refuse
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.observations import POWER_FLOOR_DBM, distance_bound_m
@@ -73,8 +72,7 @@ def check_channel_limits(config: ReqibaConfig) -> None:
     problem = _channel_problem(config)
     if problem is not None:
         fields, what = problem
-        defaults = {f.name: f.default for f in dataclasses.fields(ReqibaConfig)}
-        refuse(config, defaults, fields, lambda trial: _channel_problem(trial) is None, what)
+        refuse(config, field_defaults(), fields, lambda trial: _channel_problem(trial) is None, what)
 
 
 def _channel_problem(config: ReqibaConfig) -> tuple[tuple[str, ...], str] | None:

@@ -4,7 +4,7 @@
 serving BS of each step, the initial association and the handover penalty), and the environment's
 ``info["reqiba_episode"]`` is :func:`episode_summary`: the same function applied to the BSs the
 env played and to closest-BS association on the same episode. The totals follow the paper's
-reward (Section IV.A; docs/model.md, "Reward and handovers"). Their statistics over episodes are
+reward (Section IV.A; docs/model.md §8). Their statistics over episodes are
 :mod:`reqiba_sb3.evaluation.statistics`.
 """
 

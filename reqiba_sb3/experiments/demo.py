@@ -1,7 +1,7 @@
 """``reqiba demo``: the main job, end to end on the default scenario.
 
 Trains REQIBA (frozen IPNN + dueling Double DQN, the ``fast`` preset by default) twice: over the
-paper's candidates and over the predicted-SINR candidates (ours; docs/model.md, "Candidates"); evaluates both on
+paper's candidates and over the predicted-SINR candidates (ours; docs/model.md §11); evaluates both on
 the same held-out worlds against every baseline, the candidate-set bounds of both rules and the exact
 optimum; prints the table, and writes the models, TensorBoard logs, the tables and a plot::
 
