@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.checks import check_int, check_number
 from reqiba_sb3.envs import channel
 from reqiba_sb3.errors import ReqibaValueError
 
@@ -51,9 +51,7 @@ def optimal_association(
         raise ReqibaValueError(f"rates must be a (T, N) array with T, N >= 1, got shape {r.shape}")
     if not np.all(np.isfinite(r)):
         raise ReqibaValueError("rates must be finite (bit/s/Hz); exclude BSs with the allowed mask instead")
-    tau_f = float(tau)
-    if not 0.0 <= tau_f <= 1.0:
-        raise ReqibaValueError(f"tau={tau!r} is out of range: allowed [0, 1]")
+    tau_f = check_number("tau", tau, "float", 0.0, 1.0)
     steps, n = r.shape
     if initial is not None:
         check_int("initial", initial, 0, n - 1, note="(a BS id)")

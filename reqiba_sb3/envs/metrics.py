@@ -16,10 +16,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.checks import check_int, check_number
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.scenario import Scenario
-from reqiba_sb3.errors import ReqibaValueError
 
 FloatArray = NDArray[np.float64]
 
@@ -82,9 +81,11 @@ def episode_metrics(
     :param handover_penalty: tau in [0, 1]; the scenario config's value if None.
     """
     cfg = scenario.config
-    tau = cfg.handover_penalty if handover_penalty is None else float(handover_penalty)
-    if not 0.0 <= tau <= 1.0:
-        raise ReqibaValueError(f"handover_penalty={handover_penalty!r} is out of range: allowed [0, 1]")
+    tau = (
+        cfg.handover_penalty
+        if handover_penalty is None
+        else check_number("handover_penalty", handover_penalty, "float", 0.0, 1.0)
+    )
     check_int("initial_bs", initial_bs, 0, scenario.n_bs - 1, allow_none=True, note="(a BS id)")
     s = scenario.checked_ids(np.asarray(bs_ids))
     return link_metrics(scenario.served_sinr(s), handover_flags(s, initial_bs), tau, cfg.episode_duration_s)

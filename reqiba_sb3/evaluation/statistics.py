@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from reqiba_sb3.checks import check_number
 from reqiba_sb3.errors import ReqibaValueError
 
 #: Columns of :func:`summarise` (units: throughputs and rates in bit/s/Hz summed over an episode,
@@ -53,8 +54,7 @@ def mean_ci(values: ArrayLike, level: float = 0.95) -> tuple[float, float]:
     :param values: per-episode values.
     :param level: confidence level in (0, 1).
     """
-    if not 0.0 < level < 1.0:
-        raise ReqibaValueError(f"level={level!r} is out of range: allowed (0, 1)")
+    check_number("level", level, "float", 0.0, 1.0, False, False)
     x = np.asarray(values, dtype=np.float64)
     x = x[np.isfinite(x)]
     if x.size == 0:

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.checks import check_int, check_number
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
@@ -189,10 +189,8 @@ def _check_args(
     lo, hi = (float(v) for v in height_range_m)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
         raise ReqibaValueError(f"height_range_m={height_range_m!r} is invalid: expected finite 0 <= min < max (m)")
-    if not (math.isfinite(gain_floor_db) and gain_floor_db < 0.0):
-        raise ReqibaValueError(f"gain_floor_db={gain_floor_db!r} is invalid: expected a finite value < 0 (dB)")
-    if isinstance(log_fraction, bool) or not (isinstance(log_fraction, int | float) and 0.0 <= log_fraction <= 1.0):
-        raise ReqibaValueError(f"log_fraction={log_fraction!r} is invalid: expected a fraction in [0, 1]")
+    check_number("gain_floor_db", gain_floor_db, "float", -math.inf, 0.0, False, False)
+    check_number("log_fraction", log_fraction, "float", 0.0, 1.0)
     if distance_range_m is not None:
         top = max_distance_m(config)
         lo, hi = (float(v) for v in distance_range_m)

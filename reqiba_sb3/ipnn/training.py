@@ -20,8 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from reqiba_sb3.checks import check_int
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.checks import check_int, check_number
 from reqiba_sb3.ipnn.dataset import (
     DEFAULT_GAIN_FLOOR_DB,
     DEFAULT_LOG_FRACTION,
@@ -100,14 +99,10 @@ class TrainSettings:
         }
         for name, (value, low) in checks.items():
             check_int(name, value, low)
-        if not (isinstance(self.val_fraction, float | int) and 0.0 < self.val_fraction < 0.5):
-            raise ReqibaValueError(f"val_fraction={self.val_fraction!r} is invalid: expected a fraction in (0, 0.5)")
-        if not (isinstance(self.log_fraction, float | int) and 0.0 <= self.log_fraction <= 1.0):
-            raise ReqibaValueError(f"log_fraction={self.log_fraction!r} is invalid: expected a fraction in [0, 1]")
-        if not (math.isfinite(self.lr) and self.lr > 0):
-            raise ReqibaValueError(f"lr={self.lr!r} is invalid: expected a finite value > 0")
-        if not (math.isfinite(self.min_delta_db) and self.min_delta_db >= 0):
-            raise ReqibaValueError(f"min_delta_db={self.min_delta_db!r} is invalid: expected a finite value >= 0 (dB)")
+        check_number("val_fraction", self.val_fraction, "float", 0.0, 0.5, False, False)
+        check_number("log_fraction", self.log_fraction, "float", 0.0, 1.0)
+        check_number("lr", self.lr, "float", 0.0, math.inf, False, False)
+        check_number("min_delta_db", self.min_delta_db, "float", 0.0, math.inf)
         object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         object.__setattr__(self, "activations", tuple(self.activations))
         IPNN(self.hidden_sizes, self.activations, self.features)  # validates the architecture

@@ -11,7 +11,7 @@ from torch import nn
 
 from reqiba_sb3.baselines.prior.dataset import PriorDataset
 from reqiba_sb3.baselines.prior.model import PriorClassifier
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.checks import check_int, check_number
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.threads import limit_torch_threads
 
@@ -83,12 +83,10 @@ def train_prior(
     :param num_threads: torch intra-op threads during training (restored afterwards); one thread is
         fastest for this small network on a shared machine; None keeps torch's setting.
     """
-    if not 0.0 < test_fraction < 1.0:
-        raise ReqibaValueError(f"test_fraction={test_fraction!r} is out of range: allowed (0, 1)")
+    check_number("test_fraction", test_fraction, "float", 0.0, 1.0, False, False)
     for name, value in (("epochs", epochs), ("batch_size", batch_size)):
         check_int(name, value, 1)
-    if not lr > 0:
-        raise ReqibaValueError(f"lr={lr!r} is invalid: expected a learning rate > 0")
+    check_number("lr", lr, "float", 0.0, np.inf, False, False)
     trials = np.unique(dataset.trial)
     n_test_trials = max(1, round(test_fraction * trials.size))
     if n_test_trials >= trials.size:
