@@ -119,27 +119,13 @@ def link_metrics(
     )
 
 
-#: Keys of :func:`episode_summary` (``info["reqiba_episode"]``), in order.
-SUMMARY_KEYS: tuple[str, ...] = (
-    "throughput",
-    "rate",
-    "handovers",
-    "handover_rate_per_min",
-    "mean_sinr_db",
-    "steps",
-    "closest_throughput",
-    "closest_rate",
-    "closest_handovers",
-    "closest_handover_rate_per_min",
-    "closest_mean_sinr_db",
-    "normalised_throughput",
-)
 _CLOSEST_KEYS = ("throughput", "rate", "handovers", "handover_rate_per_min", "mean_sinr_db")
 
 
 def episode_summary(scenario: Scenario, sinr: ArrayLike, handover: ArrayLike, initial_bs: int) -> dict[str, float]:
-    """The env's episode summary (:data:`SUMMARY_KEYS`, floats): the :func:`link_metrics` of the links
-    played, the same with the prefix ``closest_`` for closest-BS association from the same initial
+    """The env's episode summary (floats): the :func:`link_metrics` of the links played (``throughput``,
+    ``rate``, ``handovers``, ``handover_rate_per_min``, ``mean_sinr_db``, ``steps``), the same but
+    ``steps`` with the prefix ``closest_`` for closest-BS association from the same initial
     association, and ``normalised_throughput`` = throughput / closest_throughput (NaN if the latter is 0).
 
     :param scenario: the episode's world (its config gives tau and the duration).
