@@ -1,4 +1,4 @@
-"""The predicted-SINR candidate stage (SPEC section 8): ranking, serving slot, observations, determinism."""
+"""The predicted-SINR candidate stage (docs/model.md §11): ranking, serving slot, observations, determinism."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def constant_ipnn_file(path: Path, config: ReqibaConfig) -> Path:
 
 
 def mu(phi: float, n: int = 8) -> float:
-    """The BS array gain, written out (SPEC section 3)."""
+    """The BS array gain, written out (docs/model.md §5)."""
     s = math.sin(phi)
     return math.sin(n * math.pi / 2 * s) ** 2 / (n * math.sin(math.pi / 2 * s) ** 2)
 
@@ -264,18 +264,20 @@ def test_stepping_the_rule_does_not_import_torch() -> None:
 def test_bad_rule_and_weights_files_are_refused_naming_the_field(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"candidate_rule='best' is invalid: allowed .*\['paper', 'predicted_sinr'\]"):
         ReqibaConfig(candidate_rule="best")
+    # The config is a value object: the weights file is checked where it is used, when the env is built.
     missing = tmp_path / "missing.safetensors"
+    config = ReqibaConfig(candidate_rule="predicted_sinr", ipnn_weights=str(missing))
     with pytest.raises(ValueError, match=r"ipnn_weights='.*missing.safetensors': .*does not exist"):
-        ReqibaConfig(candidate_rule="predicted_sinr", ipnn_weights=str(missing))
+        ReqibaEnv(config)
     corrupt = tmp_path / "corrupt.safetensors"
     corrupt.write_bytes(b"\x00" * 40)
     for rule in ("paper", "predicted_sinr"):  # a given file must be readable under either rule
         with pytest.raises(ValueError, match=r"ipnn_weights='.*corrupt.safetensors': "):
-            ReqibaConfig(candidate_rule=rule, ipnn_weights=str(corrupt))
+            ReqibaEnv(ReqibaConfig(candidate_rule=rule, ipnn_weights=str(corrupt)))
     # the shipped weights were trained for alpha_los=2.1: the env would predict with the wrong channel
     with pytest.raises(ValueError, match=r"ipnn_weights=None .*alpha_los.*reqiba ipnn-train --set alpha_los=3"):
-        ReqibaConfig(candidate_rule="predicted_sinr", alpha_los=3.0)
-    ReqibaConfig(alpha_los=3.0)  # the paper's rule does not use the IPNN
+        ReqibaEnv(ReqibaConfig(candidate_rule="predicted_sinr", alpha_los=3.0))
+    ReqibaEnv(ReqibaConfig(alpha_los=3.0))  # the paper's rule does not use the IPNN
     with pytest.raises(ValueError, match="at least n_candidates = 10"):
         Scenario.from_arrays(PREDICTED, np.zeros((6, 2)), np.zeros((71, 71)), np.zeros((100, 2)))
 

@@ -54,6 +54,7 @@ def random_summaries(config: ReqibaConfig, seeds) -> list[dict[str, float]]:
 CLOSEST_MARGIN = 1.2
 
 
+@pytest.mark.integration
 def test_short_training_beats_closest_bs_and_random_on_held_out_seeds() -> None:
     config = ReqibaConfig()
     result = train(
@@ -91,6 +92,7 @@ def best_slot_summaries(config: ReqibaConfig, seeds) -> list[dict[str, float]]:
     return out
 
 
+@pytest.mark.integration
 def test_short_training_over_predicted_candidates_beats_closest_twice_over() -> None:
     """REQIBA over the predicted-SINR candidates, same CI-sized training: held-out throughput at least 2x
     closest BS (the paper's rule caps REQIBA near 1.7x, closest scores 1.0, random 0.33), at least the
@@ -124,6 +126,6 @@ def test_trained_reqiba_beats_closest_bs_by_30_percent_at_100_m() -> None:
     ratios = np.array([s["normalised_throughput"] for s in trained])
     t = np.array([s["throughput"] for s in trained])
     c = np.array([s["closest_throughput"] for s in trained])
-    # the SPEC's normalised throughput (mean of per-episode ratios) and the robust ratio of means
+    # the normalised throughput (mean of per-episode ratios, docs/model.md §8) and the robust ratio of means
     assert ratios.mean() >= 1.3, ratios.mean()
     assert t.mean() / c.mean() >= 1.3, t.mean() / c.mean()

@@ -1,7 +1,7 @@
 """ITU-R P.1410 building grid and exact line-of-sight tests through it.
 
 Units: metres. The grid has pitch ``P = 1000/sqrt(beta)``, building width ``W = 1000*sqrt(delta/beta)``,
-``n = round(area/P)`` cells per side and origin ``x0 = -n*P/2`` (SPEC section 2). Building (i, j)
+``n = round(area/P)`` cells per side and origin ``x0 = -n*P/2`` (docs/model.md §3). Building (i, j)
 (i along x, j along y) is the open box
 ``(x0+i*P+(P-W)/2, x0+i*P+(P+W)/2) x (same with j) x (0, heights[i, j])``.
 
@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
 
 #: Columns in the first pass of the vectorised traversal; each later pass doubles it, and rays
 #: already blocked stop early (most rays are blocked next to their low end).
@@ -47,9 +48,9 @@ class BuildingGrid:
     def __post_init__(self) -> None:
         h = np.asarray(self.heights_m, dtype=np.float64)
         if h.ndim != 2 or h.shape[0] != h.shape[1]:
-            raise ValueError(f"building heights must be a square (n, n) array, got shape {h.shape}")
+            raise ReqibaValueError(f"building heights must be a square (n, n) array, got shape {h.shape}")
         if not np.all(np.isfinite(h)) or np.any(h < 0):
-            raise ValueError("building heights must be finite and >= 0 m")
+            raise ReqibaValueError("building heights must be finite and >= 0 m")
         h = h.copy()
         h.setflags(write=False)
         object.__setattr__(self, "heights_m", h)
@@ -59,7 +60,7 @@ class BuildingGrid:
     def dimensions(config: ReqibaConfig) -> tuple[float, float, int]:
         """(pitch P, width W, cells per side n) of the grid for a configuration."""
         beta = config.building_density_per_km2
-        pitch = 1000.0 / math.sqrt(beta)
+        pitch = config.building_pitch_m
         width = 1000.0 * math.sqrt(config.building_coverage / beta)
         n = round(config.area_m / pitch)
         return pitch, width, n
@@ -70,7 +71,7 @@ class BuildingGrid:
         pitch, width, n = cls.dimensions(config)
         h = np.asarray(heights_m, dtype=np.float64)
         if h.shape != (n, n):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"building_heights has shape {h.shape}, expected ({n}, {n}) for area_m={config.area_m:g} "
                 f"and building_density_per_km2={config.building_density_per_km2:g}"
             )

@@ -1,4 +1,4 @@
-"""The observation arrays of an episode (SPEC section 4): the one builder used by the env and the baselines.
+"""The observation arrays of an episode (paper Sec. IV.B-C; docs/model.md §9): the one builder of the env and baselines.
 
 :func:`EpisodeObservations.build` precomputes, with vectorised NumPy, every step's candidates and
 their observation arrays (float32, powers floored at :data:`POWER_FLOOR_DBM`). Everything but the
@@ -7,18 +7,20 @@ episode at once (:meth:`EpisodeObservations.batch`), and the env reads one step
 (:meth:`EpisodeObservations.step`) given its current association.
 
 Under ``candidate_rule="predicted_sinr"`` the serving BS always keeps a slot: when it is not among
-the step's zeta best predicted BSs, it takes the last slot (ours, SPEC section 8). Only that case
+the step's zeta best predicted BSs, it takes the last slot (ours; docs/model.md §11). Only that case
 depends on the association; :meth:`EpisodeObservations.step` builds the replaced slot on the fly.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.scenario import Scenario
 
@@ -40,6 +42,28 @@ OBSERVATION_KEYS = (
 BATCH_KEYS = tuple(k for k in OBSERVATION_KEYS if k != "serving")
 #: Keys of the ``(T, zeta)`` per-candidate arrays reported in ``info`` (float64).
 INFO_KEYS = ("candidate_sinr", "candidate_distance_m", "candidate_omni_sinr")
+
+
+def distance_bound_m(config: ReqibaConfig) -> float:
+    """Largest horizontal BS-UAV distance of an episode (m), the bound of the observation's distances:
+    the area's half diagonal (the farthest BS from the centre) plus the larger of the half diagonal
+    and the UAV's farthest excursion from the centre (``config.max_uav_radius_m``).
+
+    :param config: the scenario configuration.
+    """
+    half_diagonal = config.area_m / math.sqrt(2.0)
+    return half_diagonal + max(half_diagonal, config.max_uav_radius_m)
+
+
+def power_bound_dbm(config: ReqibaConfig) -> float:
+    """Upper bound of ``signal_power_dbm`` (dBm): :func:`~reqiba_sb3.envs.channel.max_omni_power_w`
+    when |dgamma| >= 1 m (plus 1e-3 dB of rounding), unbounded otherwise.
+
+    :param config: the scenario configuration.
+    """
+    if abs(config.height_difference_m) >= 1.0:
+        return float(channel.to_dbm(channel.max_omni_power_w(config))) + 1e-3
+    return math.inf
 
 
 def power_dbm(power_w: NDArray[np.float64]) -> NDArray[np.float32]:

@@ -1,4 +1,4 @@
-"""The ``Reqiba-v0`` Gymnasium environment (SPEC section 4)."""
+"""The ``Reqiba-v0`` Gymnasium environment (paper Sections III-IV; docs/model.md)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,18 @@ import numpy as np
 from gymnasium import spaces
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.envs import channel
-from reqiba_sb3.envs.observations import POWER_FLOOR_DBM, EpisodeObservations, StepCandidates
+from reqiba_sb3.envs.limits import check_channel_limits
+from reqiba_sb3.envs.metrics import episode_summary
+from reqiba_sb3.envs.observations import (
+    POWER_FLOOR_DBM,
+    EpisodeObservations,
+    StepCandidates,
+    distance_bound_m,
+    power_bound_dbm,
+)
 from reqiba_sb3.envs.scenario import Scenario
+from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 #: ``info`` key holding the episode summary on the last step.
 EPISODE_INFO_KEY = "reqiba_episode"
@@ -34,7 +43,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     - ``"paper"`` (default): slots ``0..zeta/2-1`` are the zeta/2 closest BSs (by horizontal
       distance, closest first), slots ``zeta/2..zeta-1`` the zeta/2 strongest by omni received
       power (strongest first). A BS can fill a slot in both halves (duplicates kept, as in the paper).
-    - ``"predicted_sinr"`` (ours, SPEC section 8): the zeta BSs with the highest directional SINR
+    - ``"predicted_sinr"`` (ours; docs/model.md §11): the zeta BSs with the highest directional SINR
       predicted with the IPNN (``ipnn_weights``), best first, no duplicates; the serving BS always
       keeps a slot: when it is not among them it takes the last one.
 
@@ -68,7 +77,9 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     observation: ``candidate_bs``, ``candidate_sinr`` (true directional SINR, linear),
     ``candidate_distance_m`` and ``candidate_omni_sinr`` (linear), and under
     ``candidate_rule="predicted_sinr"`` ``candidate_predicted_sinr`` (linear). On the last step
-    ``info["reqiba_episode"]`` holds the episode summary (see :meth:`_episode_summary`).
+    ``info["reqiba_episode"]`` holds the episode summary
+    (:func:`reqiba_sb3.envs.metrics.episode_summary`: throughput, rate, handovers, handover rate per
+    minute, mean SINR in dB, steps, the same for closest-BS association, normalised throughput).
 
     ``reset(options={"scenario": scenario})`` runs an episode on a given :class:`Scenario` (its
     config must equal the env's). ``env.unwrapped.scenario`` is the current episode's world.
@@ -82,15 +93,17 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     def __init__(self, config: ReqibaConfig | None = None, render_mode: str | None = None, **kwargs: Any) -> None:
         if config is not None and kwargs:
-            raise ValueError(f"pass either config or config fields, not both (got fields {sorted(kwargs)})")
+            raise ReqibaValueError(f"pass either config or config fields, not both (got fields {sorted(kwargs)})")
         if config is None:
             config = ReqibaConfig.from_dict(kwargs)
         elif not isinstance(config, ReqibaConfig):
             config = ReqibaConfig.from_dict(dict(config))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"render_mode={render_mode!r} is not supported: allowed {self.metadata['render_modes']} or None"
             )
+        check_channel_limits(config)
+        check_scenario_weights(config)
         self.config = config
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(config.n_candidates)
@@ -103,7 +116,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._renderer: Any = None
         self._episode: EpisodeObservations | None = None
         self._current: StepCandidates | None = None  # candidates of the next decision (or the last one)
-        self._totals = np.zeros(4)  # reward, penalty-free rate, handovers, sum of SINR dB
+        self._sinr = np.zeros(0)  # SINR of the link chosen at each step of the episode (linear)
+        self._handover = np.zeros(0, dtype=bool)  # handover flag of each step
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -113,11 +127,11 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         options = dict(options or {})
         scenario = options.pop("scenario", None)
         if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}: allowed ['scenario']")
+            raise ReqibaValueError(f"unknown reset option(s) {sorted(options)}: allowed ['scenario']")
         if scenario is None:
             scenario = Scenario.generate(self.config, self.np_random)
         elif not isinstance(scenario, Scenario) or scenario.config != self.config:
-            raise ValueError("options['scenario'] must be a Scenario built with this env's config")
+            raise ReqibaValueError("options['scenario'] must be a Scenario built with this env's config")
         self.scenario = scenario
         self._episode = EpisodeObservations.build(scenario)
         mode = self.config.initial_association
@@ -130,7 +144,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._serving = self._initial_bs
         self._t = 0
         self._done = False
-        self._totals[:] = 0.0
+        self._sinr = np.zeros(self.config.episode_steps)
+        self._handover = np.zeros(self.config.episode_steps, dtype=bool)
         self._current = self._episode.step(0, self._serving)
         if self.render_mode == "human":
             self.render()
@@ -149,7 +164,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         sinr_db = 10.0 * math.log10(sinr) if sinr > 0 else -math.inf
         reward = rate * (self.config.handover_penalty if handover else 1.0)
         self._serving = bs
-        self._totals += (reward, rate, float(handover), sinr_db)
+        self._sinr[t], self._handover[t] = sinr, handover
         self._t = t + 1
         terminated = self._t >= self.config.episode_steps
         self._current = self._episode.step(t if terminated else self._t, self._serving)
@@ -163,7 +178,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         )
         if terminated:
             self._done = True
-            info[EPISODE_INFO_KEY] = self._episode_summary()
+            info[EPISODE_INFO_KEY] = episode_summary(self.scenario, self._sinr, self._handover, self._initial_bs)
         if self.render_mode == "human":
             self.render()
         return self._current.observation, float(reward), terminated, False, info
@@ -209,66 +224,23 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
             a = a.reshape(()).item()
         if isinstance(a, bool | np.bool_):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
             )
         try:
             slot = operator.index(a)
         except TypeError:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
             ) from None
         if not 0 <= slot < self.config.n_candidates:
-            raise ValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
+            raise ReqibaValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
         return slot
-
-    def _episode_summary(self) -> dict[str, float]:
-        """Totals of the finished episode, and the same for closest-BS association.
-
-        Keys: ``throughput`` (sum of rewards), ``rate`` (sum of log2(1+SINR), no penalty),
-        ``handovers``, ``handover_rate_per_min``, ``mean_sinr_db``, ``steps``, the same with the
-        prefix ``closest_`` for closest-BS association from the same initial association, and
-        ``normalised_throughput`` = throughput / closest_throughput.
-        """
-        cfg = self.config
-        minutes = cfg.episode_duration_s / 60.0
-        reward, rate, handovers, sinr_db = self._totals
-        closest = self.scenario.closest_ids
-        prev = np.concatenate([[self._initial_bs], closest[:-1]])
-        c_ho = closest != prev
-        c_sinr = self.scenario.closest_sinr
-        c_rate = channel.rate(c_sinr)
-        c_reward = float(np.sum(c_rate * np.where(c_ho, cfg.handover_penalty, 1.0)))
-        with np.errstate(divide="ignore"):
-            c_sinr_db = float(np.mean(10.0 * np.log10(c_sinr)))
-        steps = cfg.episode_steps
-        return {
-            "throughput": float(reward),
-            "rate": float(rate),
-            "handovers": float(handovers),
-            "handover_rate_per_min": float(handovers) / minutes,
-            "mean_sinr_db": float(sinr_db) / steps,
-            "steps": float(steps),
-            "closest_throughput": c_reward,
-            "closest_rate": float(np.sum(c_rate)),
-            "closest_handovers": float(np.sum(c_ho)),
-            "closest_handover_rate_per_min": float(np.sum(c_ho)) / minutes,
-            "closest_mean_sinr_db": c_sinr_db,
-            "normalised_throughput": float(reward) / c_reward if c_reward > 0 else math.nan,
-        }
 
 
 def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
     z, xi = cfg.n_candidates, cfg.n_interferers
-    max_dist = cfg.area_m / math.sqrt(2.0) + max(cfg.area_m / math.sqrt(2.0), cfg.max_uav_radius_m)
-    dg = abs(cfg.height_difference_m)
-    if dg >= 1.0:  # p * N_t * c * d^-alpha with d >= |dgamma| >= 1 m: alpha_min gives the maximum
-        p_max = (
-            cfg.bs_power_w * cfg.bs_antenna_elements * cfg.near_field_loss * dg ** (-min(cfg.alpha_los, cfg.alpha_nlos))
-        )
-        power_high = float(channel.to_dbm(p_max)) + 1e-3
-    else:
-        power_high = np.inf
+    max_dist = distance_bound_m(cfg)
 
     def box(low: float, high: float, shape: tuple[int, ...]) -> spaces.Box:
         return spaces.Box(low=low, high=high, shape=shape, dtype=np.float32)
@@ -276,7 +248,7 @@ def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
     return spaces.Dict(
         {
             "height_m": box(0.0, max(1e4, cfg.uav_height_m), (1,)),
-            "signal_power_dbm": box(POWER_FLOOR_DBM, power_high, (z,)),
+            "signal_power_dbm": box(POWER_FLOOR_DBM, power_bound_dbm(cfg), (z,)),
             "serving": box(0.0, 1.0, (z,)),
             "candidate_distance_m": box(0.0, max_dist, (z,)),
             "candidate_los": box(0.0, 1.0, (z,)),

@@ -13,9 +13,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config_bounds import SINR_BLOCK_STEPS
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.trajectory import sample_trajectory
+from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -23,12 +26,10 @@ BoolArray = NDArray[np.bool_]
 
 #: Redraws of the BS process before giving up (the config guarantees a mean of at least zeta BSs).
 _MAX_REDRAWS = 1000
-#: Steps per block when computing the (T, N, N) illumination of every BS.
-_SINR_BLOCK_STEPS = 8
 
 
 class Scenario:
-    """The world of one episode (SPEC sections 2-3).
+    """The world of one episode (paper Section III; docs/model.md §2-7).
 
     Build it with :meth:`generate` (random, from a config and a NumPy generator) or
     :meth:`from_arrays` (explicit BSs, building heights and trajectory).
@@ -92,30 +93,32 @@ class Scenario:
         """
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
-            raise ValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
+            raise ReqibaValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
         needed = config.n_candidates if config.candidate_rule == "predicted_sinr" else config.n_candidates // 2
         if bs.shape[0] < needed:
             what = "n_candidates" if config.candidate_rule == "predicted_sinr" else "n_candidates/2"
-            raise ValueError(
+            raise ReqibaValueError(
                 f"bs_xy has {bs.shape[0]} base stations: at least {what} = {needed} are needed to fill the "
                 f"candidate slots of candidate_rule={config.candidate_rule!r}"
             )
         half = config.area_m / 2.0
         if np.any(np.abs(bs) > half):
-            raise ValueError(f"bs_xy has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m")
+            raise ReqibaValueError(
+                f"bs_xy has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m"
+            )
         traj = np.asarray(trajectory, dtype=np.float64)
         if traj.shape != (config.episode_steps, 2) or not np.all(np.isfinite(traj)):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"trajectory must be a finite ({config.episode_steps}, 2) array (episode_steps rows of x, y "
                 f"in m), got shape {traj.shape}"
             )
         if np.any(np.abs(traj) > half):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"trajectory has positions outside the area: allowed coordinates in [-{half:g}, {half:g}] m"
             )
         heights = np.asarray(building_heights, dtype=np.float64)
         if heights.ndim != 2 or not np.all(np.isfinite(heights)) or np.any(heights < 0):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"building_heights must be a finite (n, n) array of heights >= 0 m, got shape {heights.shape}"
             )
         return cls(config, bs, BuildingGrid.from_config(config, heights), traj)
@@ -198,7 +201,7 @@ class Scenario:
         - ``"paper"``: slots 0..zeta/2-1 the closest BSs by distance, slots zeta/2.. the strongest
           by omni power, both in order (duplicates kept, as in the paper and the authors' code).
         - ``"predicted_sinr"``: the zeta BSs with the highest :attr:`predicted_sinr`, best first
-          (ties: lower id first), no duplicates (ours, SPEC section 8). The env additionally keeps
+          (ties: lower id first), no duplicates (ours; docs/model.md §11). The env additionally keeps
           the serving BS in the last slot when it is not among them (not part of this array).
         """
         zeta = self.config.n_candidates
@@ -286,13 +289,11 @@ class Scenario:
         interference = np.einsum("tn,tn->t", mask, self.omni_power_w)
         return channel.directional_sinr(self.omni_power_w[np.arange(s.shape[0]), s], interference, cfg)
 
-    # ------------------------------------------------------------------ predicted SINR (SPEC section 8)
+    # ------------------------------------------------------------------ predicted SINR (docs/model.md §11)
     @cached_property
     def predicted_power_w(self) -> FloatArray:
         """IPNN-predicted omni-equivalent received power of every BS, shape (T, N) (W): the network of
         ``config.ipnn_weights`` evaluated (with NumPy) on (horizontal distance, LoS, UAV height)."""
-        from reqiba_sb3.ipnn.inference import load_numpy_ipnn
-
         ipnn = load_numpy_ipnn(self.config.ipnn_weights, config=self.config)
         return _frozen(ipnn.power_w(self.horizontal_m, self.los, self.config.uav_height_m))
 
@@ -331,9 +332,9 @@ class Scenario:
         BSs (dense maps), in blocks of steps (T, N) (W)."""
         t_all, n, xi = self.n_steps, self.n_bs, self.config.n_interferers
         out = np.empty((t_all, n))
-        ids = np.broadcast_to(np.arange(n), (min(_SINR_BLOCK_STEPS, t_all), n))
-        for t0 in range(0, t_all, _SINR_BLOCK_STEPS):
-            sl = slice(t0, min(t0 + _SINR_BLOCK_STEPS, t_all))
+        ids = np.broadcast_to(np.arange(n), (min(SINR_BLOCK_STEPS, t_all), n))
+        for t0 in range(0, t_all, SINR_BLOCK_STEPS):
+            sl = slice(t0, min(t0 + SINR_BLOCK_STEPS, t_all))
             mask = channel.illuminated_mask(
                 ids[: sl.stop - sl.start],
                 self.horizontal_m[sl, None, :],
@@ -389,23 +390,23 @@ class Scenario:
         """``bs_ids`` as an (T,) intp array of BS ids, or ``ValueError`` naming the problem."""
         s = np.asarray(bs_ids)
         if s.shape != (self.n_steps,):
-            raise ValueError(f"bs_ids must have shape ({self.n_steps},) (one BS per step), got {s.shape}")
+            raise ReqibaValueError(f"bs_ids must have shape ({self.n_steps},) (one BS per step), got {s.shape}")
         if not np.issubdtype(s.dtype, np.integer):
-            raise ValueError(f"bs_ids must be integer BS ids, got dtype {s.dtype}")
+            raise ReqibaValueError(f"bs_ids must be integer BS ids, got dtype {s.dtype}")
         if np.any(s < 0) or np.any(s >= self.n_bs):
             bad = np.unique(s[(s < 0) | (s >= self.n_bs)])
-            raise ValueError(f"bs_ids has ids {bad.tolist()} outside the allowed 0..{self.n_bs - 1}")
+            raise ReqibaValueError(f"bs_ids has ids {bad.tolist()} outside the allowed 0..{self.n_bs - 1}")
         return s.astype(np.intp)
 
     # ------------------------------------------------------------------ helpers
     def _step(self, t: int) -> int:
         if not 0 <= t < self.n_steps:
-            raise ValueError(f"step t={t!r} is out of range: allowed 0..{self.n_steps - 1}")
+            raise ReqibaValueError(f"step t={t!r} is out of range: allowed 0..{self.n_steps - 1}")
         return int(t)
 
     def _bs(self, s: int) -> int:
         if not 0 <= s < self.n_bs:
-            raise ValueError(f"BS id s={s!r} is out of range: allowed 0..{self.n_bs - 1}")
+            raise ReqibaValueError(f"BS id s={s!r} is out of range: allowed 0..{self.n_bs - 1}")
         return int(s)
 
 

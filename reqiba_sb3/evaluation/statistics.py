@@ -7,8 +7,8 @@ and the demo all summarise a scheme's episodes with :func:`summarise`, into the
 reference scheme and to the optimum played on the same episode (:func:`ratios`).
 
 Definitions (the paper normalises by the closest BS; these statistics are this project's):
-``normalised_throughput_*`` summarise the per-episode ratios scheme / reference (the SPEC's normalised
-throughput is their mean; it is sensitive to the few episodes where the reference is near 0, hence
+``normalised_throughput_*`` summarise the per-episode ratios scheme / reference (their mean is the
+normalised throughput of docs/model.md §8; it is sensitive to the few episodes where the reference is near 0, hence
 the median); ``throughput_ratio_of_means`` is the mean scheme throughput over the mean reference
 throughput; ``fraction_of_optimum_*`` summarise the per-episode ratios to the optimum; ``*_ci95`` are
 half-widths of two-sided 95% Student-t confidence intervals of the mean (:func:`mean_ci`).
@@ -22,6 +22,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from reqiba_sb3.checks import check_number
+from reqiba_sb3.errors import ReqibaValueError
 
 #: Columns of :func:`summarise` (units: throughputs and rates in bit/s/Hz summed over an episode,
 #: handover rates in 1/min, SINR in dB; ratios are dimensionless).
@@ -51,8 +54,7 @@ def mean_ci(values: ArrayLike, level: float = 0.95) -> tuple[float, float]:
     :param values: per-episode values.
     :param level: confidence level in (0, 1).
     """
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level={level!r} is out of range: allowed (0, 1)")
+    check_number("level", level, "float", 0.0, 1.0, False, False)
     x = np.asarray(values, dtype=np.float64)
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -99,14 +101,14 @@ def summarise(records: Sequence[Mapping[str, Any]], reference: ArrayLike | None 
         for the ratio of means; default: each record's ``closest_throughput``.
     """
     if not records:
-        raise ValueError("records is empty: summarise at least one episode")
+        raise ReqibaValueError("records is empty: summarise at least one episode")
 
     def col(key: str) -> np.ndarray:
         return np.array([r[key] for r in records], dtype=np.float64)
 
     ref = col("closest_throughput") if reference is None else np.asarray(reference, dtype=np.float64)
     if ref.shape != (len(records),):
-        raise ValueError(f"reference needs one throughput per record ({len(records)}), got shape {ref.shape}")
+        raise ReqibaValueError(f"reference needs one throughput per record ({len(records)}), got shape {ref.shape}")
     normalised = col("normalised_throughput")
     finite = normalised[np.isfinite(normalised)]
     t_mean, t_ci = mean_ci(col("throughput"))

@@ -1,4 +1,4 @@
-"""Monte-Carlo dataset for the interference prediction network (paper Section V, SPEC section 5).
+"""Monte-Carlo dataset for the interference prediction network (paper Section V; docs/model.md §10).
 
 Each trial is a fresh scenario (new building grid) with the UAV hovering at the centre of the
 area at a height drawn from U[h_min, h_max] and one base station. A sample records the BS's
@@ -6,13 +6,13 @@ horizontal distance (m), the exact line of sight of the link through the buildin
 height (m), the true omni-equivalent received power (dBm) and the regression target (dBm, see
 below).
 
-**Where the BS is (ours).** In the SPEC's trials the BS is a random point of the Poisson field,
+**Where the BS is (ours).** In the paper's trials (Sec. V) the BS is a random BS of the Poisson field,
 i.e. uniform over the area; then only ~1 % of the samples are within 300 m of the UAV, where the
 interferers that dominate the interference sum are and where the BS array's side lobes make the
 power oscillate with the elevation. So a fraction ``log_fraction`` of the trials (default 1/2)
 puts the BS at a horizontal distance log-uniform in [``LOG_DISTANCE_MIN_M``, area/sqrt(2)] instead,
 with a bearing uniform over the part of that circle inside the area (every bearing below area/2);
-the other trials are the SPEC's (``log_fraction=0`` gives exactly the SPEC's dataset). For the
+the other trials are the paper's (``log_fraction=0`` gives exactly the paper's dataset). For the
 held-out evaluation, ``distance_range_m=(lo, hi)`` draws every distance uniform in [lo, hi].
 
 **Target and the array nulls.** The BS pattern ``mu(phi)`` of the 8-element ULA has exact nulls
@@ -44,10 +44,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.checks import check_int, check_number
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.envs.limits import check_channel_limits
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.files import atomic_write
+from reqiba_sb3.npz import read_npz
 
 FloatArray = NDArray[np.float64]
 
@@ -58,9 +62,9 @@ DATASET_VERSION = 2
 READABLE_DATASET_VERSIONS = (1, 2)
 #: Default side-lobe floor of the BS array gain in the target, dB below the peak gain N_t.
 DEFAULT_GAIN_FLOOR_DB = -30.0
-#: Default UAV height range of the trials (m), SPEC section 5.
+#: Default UAV height range of the trials (m; ours: the paper gives none).
 DEFAULT_HEIGHT_RANGE_M = (0.0, 300.0)
-#: Default fraction of trials whose BS is at a log-uniform distance (ours; the rest are the SPEC's).
+#: Default fraction of trials whose BS is at a log-uniform distance (ours; the rest are the paper's).
 DEFAULT_LOG_FRACTION = 0.5
 #: Lower end of the log-uniform BS distance (m).
 LOG_DISTANCE_MIN_M = 1.0
@@ -107,7 +111,7 @@ class IPNNDataset:
         for name in _ARRAYS:
             a = getattr(self, name)
             if a.shape != (n,):
-                raise ValueError(f"dataset array {name!r} has shape {a.shape}, expected ({n},)")
+                raise ReqibaValueError(f"dataset array {name!r} has shape {a.shape}, expected ({n},)")
 
     def __len__(self) -> int:
         return int(self.distance_m.shape[0])
@@ -181,20 +185,17 @@ def _check_args(
     distance_range_m: tuple[float, float] | None,
     config: ReqibaConfig,
 ) -> None:
-    if isinstance(n_trials, bool) or not isinstance(n_trials, int | np.integer) or n_trials < 1:
-        raise ValueError(f"n_trials={n_trials!r} is invalid: expected an integer >= 1")
+    check_int("n_trials", n_trials, 1)
     lo, hi = (float(v) for v in height_range_m)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
-        raise ValueError(f"height_range_m={height_range_m!r} is invalid: expected finite 0 <= min < max (m)")
-    if not (math.isfinite(gain_floor_db) and gain_floor_db < 0.0):
-        raise ValueError(f"gain_floor_db={gain_floor_db!r} is invalid: expected a finite value < 0 (dB)")
-    if isinstance(log_fraction, bool) or not (isinstance(log_fraction, int | float) and 0.0 <= log_fraction <= 1.0):
-        raise ValueError(f"log_fraction={log_fraction!r} is invalid: expected a fraction in [0, 1]")
+        raise ReqibaValueError(f"height_range_m={height_range_m!r} is invalid: expected finite 0 <= min < max (m)")
+    check_number("gain_floor_db", gain_floor_db, "float", -math.inf, 0.0, False, False)
+    check_number("log_fraction", log_fraction, "float", 0.0, 1.0)
     if distance_range_m is not None:
         top = max_distance_m(config)
         lo, hi = (float(v) for v in distance_range_m)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi <= top):
-            raise ValueError(
+            raise ReqibaValueError(
                 f"distance_range_m={distance_range_m!r} is invalid: expected 0 <= min < max <= {top:.1f} m "
                 f"(area_m/sqrt(2), the farthest point of the area)"
             )
@@ -302,11 +303,12 @@ def generate_dataset(
     :param progress: show a tqdm progress bar.
     :param log_fraction: fraction of trials whose BS is at a log-uniform distance in
         [``LOG_DISTANCE_MIN_M``, area/sqrt(2)] (ours, default 1/2); the others put it uniformly
-        over the area (the SPEC's trials; ``0`` gives exactly the SPEC's dataset).
+        over the area (the paper's trials; ``0`` gives exactly the paper's dataset).
     :param distance_range_m: if given, every trial's BS distance is uniform in this range (m),
         e.g. the held-out evaluation set; ``log_fraction`` is then unused.
     """
     cfg = config if config is not None else ReqibaConfig()
+    check_channel_limits(cfg)
     _check_args(n_trials, height_range_m, gain_floor_db, log_fraction, distance_range_m, cfg)
     if distance_range_m is not None:
         distance_range_m = (float(distance_range_m[0]), float(distance_range_m[1]))
@@ -366,22 +368,14 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
     """Read a dataset written by :func:`save_dataset`; errors name the file and the problem."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"IPNN dataset file '{path}' does not exist")
+        raise ReqibaFileError(f"IPNN dataset file '{path}' does not exist")
+    arrays = read_npz(path, ("metadata", *_ARRAYS), "IPNN dataset file", "reqiba ipnn-dataset")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["metadata"]))
-            arrays = {name: np.asarray(data[name]) for name in _ARRAYS}
-    except KeyError as exc:
-        raise ValueError(f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version") from None
-    except Exception as exc:  # zipfile / numpy format errors
-        if "allow_pickle" in str(exc):  # numpy's hint would be to unpickle: never
-            raise ValueError(
-                f"IPNN dataset file '{path}' is unreadable: not a file of plain arrays (pickled data is never "
-                "loaded): allowed a file written by `reqiba ipnn-dataset`"
-            ) from None
-        raise ValueError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
+        meta = json.loads(str(arrays.pop("metadata")))
+    except json.JSONDecodeError as err:
+        raise ReqibaFileError(f"IPNN dataset file '{path}' has unreadable metadata: {err}") from None
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
-        raise ValueError(
+        raise ReqibaFileError(
             f"IPNN dataset file '{path}' has format {meta.get('format')!r} version {meta.get('version')!r}, "
             f"expected {DATASET_FORMAT!r} version {' or '.join(map(str, READABLE_DATASET_VERSIONS))}"
         )

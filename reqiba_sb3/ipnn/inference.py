@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.ipnn.weights import (
     DISTANCE_REF_M,
     N_FEATURES,
@@ -56,7 +57,7 @@ def _compose(weights: IPNNWeights) -> list[tuple[NDArray[np.float32], NDArray[np
 
     Runs of linear layers are multiplied out (in float64, then stored as float32) and the output
     scaling is folded into the last map. (The input scaling is not folded in: ``raw @ diag(1/scale)
-    - shift/scale`` cancels large terms in float32, ~10x the rounding of the torch module's order.)
+    - shift/scale`` can cancel large terms in float32; measured in docs/benchmarks.md.)
     """
     a = np.eye(N_FEATURES)
     c = np.zeros(N_FEATURES)
@@ -89,7 +90,7 @@ class NumpyIPNN:
         self._scale = weights.tensors["input_scale"]
         self._bs_height_m: float | None = weights.architecture["bs_height_m"]
         if weights.architecture["features"] not in ("paper", "elevation"):
-            raise ValueError(f"features={weights.architecture['features']!r} has no NumPy implementation")
+            raise ReqibaFileError(f"features={weights.architecture['features']!r} has no NumPy implementation")
 
     @property
     def architecture(self) -> dict[str, Any]:
@@ -125,9 +126,9 @@ class NumpyIPNN:
             np.asarray(height_m, dtype=np.float64),
         )
         if not bool(np.all(np.isfinite(r) & (r >= 0.0))):
-            raise ValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
+            raise ReqibaValueError("distance_m must be finite and >= 0 m (found a negative, NaN or infinite distance)")
         if not bool(np.all(np.isfinite(h))):
-            raise ValueError("height_m must be finite (found NaN or infinity)")
+            raise ReqibaValueError("height_m must be finite (found NaN or infinity)")
         shape = r.shape
         # float32 from here on, in the torch module's order of operations
         r, flag, h = (v.reshape(-1).astype(_F32) for v in (r, flag, h))
@@ -191,3 +192,17 @@ def load_numpy_ipnn(
     except IPNNWeightsError as err:
         raise as_field_error(err, path) from None
     return net
+
+
+def check_scenario_weights(config: ReqibaConfig) -> None:
+    """The IPNN weights file a scenario names must be readable, and, where the env predicts with it
+    (``candidate_rule="predicted_sinr"``), trained for the scenario's channel. Run where the file is
+    used: when the env is built, by ``make_model`` and by the command line before anything runs;
+    memoised per file (:func:`load_numpy_ipnn`), so cheap after the first call.
+
+    :param config: the scenario configuration (its ``ipnn_weights`` and ``candidate_rule``).
+    :raises IPNNWeightsError: as :func:`load_numpy_ipnn` (a ``ValueError`` naming ``ipnn_weights``).
+    """
+    if config.candidate_rule == "paper" and config.ipnn_weights is None:
+        return  # nothing of this scenario needs the IPNN (the shipped file is checked by the tests)
+    load_numpy_ipnn(config.ipnn_weights, config=config if config.candidate_rule == "predicted_sinr" else None)

@@ -11,7 +11,9 @@ from torch import nn
 
 from reqiba_sb3.baselines.prior.dataset import PriorDataset
 from reqiba_sb3.baselines.prior.model import PriorClassifier
-from reqiba_sb3.threads import torch_threads
+from reqiba_sb3.checks import check_int, check_number
+from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.threads import limit_torch_threads
 
 
 @dataclass(frozen=True)
@@ -81,17 +83,16 @@ def train_prior(
     :param num_threads: torch intra-op threads during training (restored afterwards); one thread is
         fastest for this small network on a shared machine; None keeps torch's setting.
     """
-    if not 0.0 < test_fraction < 1.0:
-        raise ValueError(f"test_fraction={test_fraction!r} is out of range: allowed (0, 1)")
+    check_number("test_fraction", test_fraction, "float", 0.0, 1.0, False, False)
     for name, value in (("epochs", epochs), ("batch_size", batch_size)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name}={value!r} is invalid: expected an integer >= 1")
-    if not lr > 0:
-        raise ValueError(f"lr={lr!r} is invalid: expected a learning rate > 0")
+        check_int(name, value, 1)
+    check_number("lr", lr, "float", 0.0, np.inf, False, False)
     trials = np.unique(dataset.trial)
     n_test_trials = max(1, round(test_fraction * trials.size))
     if n_test_trials >= trials.size:
-        raise ValueError(f"the dataset has {trials.size} trial(s): too few to hold out {test_fraction:.0%} of them")
+        raise ReqibaValueError(
+            f"the dataset has {trials.size} trial(s): too few to hold out {test_fraction:.0%} of them"
+        )
     test_mask = np.isin(dataset.trial, trials[-n_test_trials:])
     train, test = dataset.subset(~test_mask), dataset.subset(test_mask)
 
@@ -99,7 +100,7 @@ def train_prior(
     generator = torch.Generator().manual_seed(seed)
     model = PriorClassifier(n_candidates, n_nearest, hidden)
     if train.features.shape[1] != model.n_inputs:
-        raise ValueError(
+        raise ReqibaValueError(
             f"dataset features have {train.features.shape[1]} columns, expected {model.n_inputs} for "
             f"n_candidates={n_candidates}, n_nearest={n_nearest}"
         )
@@ -107,7 +108,7 @@ def train_prior(
     x = torch.as_tensor(train.features)
     y = torch.as_tensor(train.labels)
     start = time.perf_counter()
-    with torch_threads(num_threads):
+    with limit_torch_threads(num_threads):
         epoch_loss = _fit(model, x, y, epochs, batch_size, lr, generator)
     seconds = time.perf_counter() - start
     model.eval()
