@@ -1,0 +1,224 @@
+"""MkDocs hooks of the documentation site (listed under ``hooks:`` in mkdocs.yml).
+
+- The API reference: one generated page per entry of :data:`API_PAGES` (``::: module`` blocks rendered by
+  mkdocstrings from the docstrings), put under the nav's "API reference" section. An entry marked optional is
+  left out while its package does not exist.
+- Pages written elsewhere (:data:`OPTIONAL_PAGES`): their nav entry is dropped while the file is absent.
+- Links from a page to a repository file outside ``docs/`` (``../zoo_configs/dqn.yml``): the file is copied
+  into the site under ``repository/`` and the link rewritten to the copy, so it resolves and is checked like
+  any other link. A link to a Markdown file outside ``docs/`` (README.md, ...) is refused: link a page.
+- ``<!-- reqiba: config-table -->`` in a page is replaced by the table of every ``ReqibaConfig`` field
+  (``config_table.py``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import logging
+import posixpath
+import re
+from pathlib import Path
+from typing import Any
+
+from config_table import config_table_markdown
+from mkdocs.config.defaults import MkDocsConfig
+from mkdocs.exceptions import PluginError
+from mkdocs.structure.files import File, Files
+from mkdocs.structure.pages import Page
+
+log = logging.getLogger("mkdocs.hooks.reqiba")
+
+#: (title, page name, modules, optional). Add a line to add a page; ``optional=True`` leaves the page out
+#: while its first module cannot be found (a package another branch is adding).
+API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
+    ("Environment", "env", ("reqiba_sb3.envs.reqiba_env", "reqiba_sb3.registration"), False),
+    ("Scenario config", "config", ("reqiba_sb3.config", "reqiba_sb3.config_bounds"), False),
+    (
+        "Scenario and channel",
+        "scenario",
+        (
+            "reqiba_sb3.envs.scenario",
+            "reqiba_sb3.envs.channel",
+            "reqiba_sb3.envs.buildings",
+            "reqiba_sb3.envs.trajectory",
+            "reqiba_sb3.envs.observations",
+        ),
+        False,
+    ),
+    ("Policy", "policy", ("reqiba_sb3.policies.dqn_policy", "reqiba_sb3.policies.frozen_stage"), False),
+    ("Extractor and IPNN", "extractor", ("reqiba_sb3.policies.extractors", "reqiba_sb3.policies.ipnn"), False),
+    ("Q-network", "q_network", ("reqiba_sb3.policies.q_networks",), False),
+    ("DoubleDQN", "double_dqn", ("reqiba_sb3.algorithms.double_dqn", "reqiba_sb3.algorithms.exploration"), False),
+    ("Replay buffers", "buffers", ("reqiba_sb3.algorithms.buffers",), False),
+    (
+        "Callbacks",
+        "callbacks",
+        ("reqiba_sb3.callbacks.metrics", "reqiba_sb3.callbacks.dashboard", "reqiba_sb3.callbacks.evaluation"),
+        False,
+    ),
+    ("Baselines", "baselines", ("reqiba_sb3.baselines",), False),
+    (
+        "Evaluation",
+        "evaluation",
+        (
+            "reqiba_sb3.evaluation.runner",
+            "reqiba_sb3.evaluation.metrics",
+            "reqiba_sb3.evaluation.statistics",
+            "reqiba_sb3.evaluation.schemes",
+            "reqiba_sb3.evaluation.tables",
+            "reqiba_sb3.evaluation.models",
+        ),
+        False,
+    ),
+    ("Training", "training", ("reqiba_sb3.training.presets", "reqiba_sb3.training.train"), False),
+    (
+        "Sweeps",
+        "sweeps",
+        (
+            "reqiba_sb3.experiments.settings",
+            "reqiba_sb3.experiments.sweep",
+            "reqiba_sb3.experiments.definitions",
+            "reqiba_sb3.experiments.store",
+            "reqiba_sb3.experiments.aggregation",
+            "reqiba_sb3.experiments.backends",
+        ),
+        False,
+    ),
+    ("Analysis", "analysis", ("reqiba_sb3.analysis",), True),
+    (
+        "IPNN weights and inference",
+        "ipnn",
+        ("reqiba_sb3.ipnn.weights", "reqiba_sb3.ipnn.inference", "reqiba_sb3.ipnn.dataset"),
+        False,
+    ),
+    ("Model files", "model_files", ("reqiba_sb3.model_files",), False),
+    ("Errors and files", "errors", ("reqiba_sb3.errors", "reqiba_sb3.files"), False),
+    ("Progress bars", "progress", ("reqiba_sb3.progress",), False),
+]
+API_SECTION = "API reference"
+API_DIR = "api"
+#: Pages another part of the project writes; their nav entry is dropped while the file does not exist.
+OPTIONAL_PAGES = ("model_files.md", "benchmarks.md")
+#: Where links to repository files outside docs/ point in the site.
+REPOSITORY_DIR = "repository"
+CONFIG_TABLE_MARKER = "<!-- reqiba: config-table -->"
+
+_FENCE = re.compile(r"^\s*(```|~~~)")
+_LINK = re.compile(r"(\]\()([^)\s#]+)(#[^)\s]*)?(\s+\"[^\"]*\")?\)")
+
+
+def _api_pages() -> list[tuple[str, str, tuple[str, ...]]]:
+    """The API pages to build: the optional ones only when their module exists."""
+    pages = []
+    for title, name, modules, optional in API_PAGES:
+        if optional and importlib.util.find_spec(modules[0]) is None:
+            log.info("API reference: %s left out (%s does not exist)", title, modules[0])
+            continue
+        pages.append((title, name, modules))
+    return pages
+
+
+def _drop_absent(nav: list[Any], docs_dir: Path) -> list[Any]:
+    """The nav without the entries of :data:`OPTIONAL_PAGES` whose file is absent."""
+    kept = []
+    for item in nav:
+        if isinstance(item, dict):
+            ((title, value),) = item.items()
+            if isinstance(value, list):
+                item = {title: _drop_absent(value, docs_dir)}
+            elif value in OPTIONAL_PAGES and not (docs_dir / value).is_file():
+                log.info("nav: %s (%s) left out: the file does not exist yet", title, value)
+                continue
+        kept.append(item)
+    return kept
+
+
+def on_config(config: MkDocsConfig) -> MkDocsConfig:
+    config.nav = _drop_absent(config.nav, Path(config.docs_dir))
+    for item in config.nav:
+        if isinstance(item, dict) and API_SECTION in item:
+            item[API_SECTION] = [{title: f"{API_DIR}/{name}.md"} for title, name, _ in _api_pages()]
+            break
+    else:
+        raise PluginError(f"mkdocs.yml: the nav has no {API_SECTION!r} section to fill")
+    return config
+
+
+def _api_page_markdown(title: str, modules: tuple[str, ...]) -> str:
+    blocks = "\n\n".join(f"::: {module}" for module in modules)
+    return f"# {title}\n\nGenerated from the docstrings.\n\n{blocks}\n"
+
+
+def _outside_prose(markdown: str) -> list[tuple[bool, str]]:
+    """``markdown`` cut into (is_prose, text) pieces: fenced code blocks are not prose."""
+    pieces: list[tuple[bool, str]] = []
+    fence = None
+    for line in markdown.splitlines(keepends=True):
+        match = _FENCE.match(line)
+        if fence is None and match:
+            fence = match.group(1)
+        elif fence is not None and match and match.group(1) == fence and not line.strip().strip(fence):
+            fence = None
+            pieces.append((False, line))
+            continue
+        prose = fence is None
+        if pieces and pieces[-1][0] == prose:
+            pieces[-1] = (prose, pieces[-1][1] + line)
+        else:
+            pieces.append((prose, line))
+    return pieces
+
+
+def _repository_target(page_src: str, target: str, docs_dir: Path) -> Path | None:
+    """The repository file outside docs/ that a relative link of ``page_src`` points to, else None."""
+    if "://" in target or target.startswith(("/", "mailto:")):
+        return None
+    path = (docs_dir / posixpath.dirname(page_src) / target).resolve()
+    root = docs_dir.resolve().parent
+    if path.is_relative_to(docs_dir.resolve()) or not path.is_relative_to(root):
+        return None
+    if not path.is_file():
+        raise PluginError(f"{page_src}: the link {target!r} points to {path}, which is not a file")
+    if path.suffix == ".md":
+        raise PluginError(f"{page_src}: the link {target!r} leaves docs/ for a Markdown file: link a page instead")
+    return path
+
+
+def on_files(files: Files, config: MkDocsConfig) -> Files:
+    for title, name, modules in _api_pages():
+        files.append(File.generated(config, f"{API_DIR}/{name}.md", content=_api_page_markdown(title, modules)))
+    docs_dir = Path(config.docs_dir)
+    root = docs_dir.resolve().parent
+    copied: set[str] = set()
+    for file in list(files.documentation_pages()):
+        if file.abs_src_path is None:
+            continue
+        for prose, text in _outside_prose(Path(file.abs_src_path).read_text(encoding="utf-8")):
+            for match in _LINK.finditer(text) if prose else ():
+                path = _repository_target(file.src_uri, match.group(2), docs_dir)
+                rel = path and path.relative_to(root).as_posix()
+                if rel and rel not in copied:
+                    copied.add(rel)
+                    files.append(File.generated(config, f"{REPOSITORY_DIR}/{rel}", abs_src_path=str(path)))
+    return files
+
+
+def on_page_markdown(markdown: str, page: Page, config: MkDocsConfig, files: Files) -> str:
+    docs_dir = Path(config.docs_dir)
+    root = docs_dir.resolve().parent
+    up = "../" * page.file.src_uri.count("/")
+
+    def rewrite(match: re.Match[str]) -> str:
+        path = _repository_target(page.file.src_uri, match.group(2), docs_dir)
+        if path is None:
+            return match.group(0)
+        if match.group(3):
+            raise PluginError(f"{page.file.src_uri}: {match.group(0)}: an anchor into a file outside docs/")
+        new = f"{up}{REPOSITORY_DIR}/{path.relative_to(root).as_posix()}"
+        return f"{match.group(1)}{new}{match.group(4) or ''})"
+
+    pieces = [_LINK.sub(rewrite, text) if prose else text for prose, text in _outside_prose(markdown)]
+    markdown = "".join(pieces)
+    if CONFIG_TABLE_MARKER in markdown:
+        markdown = markdown.replace(CONFIG_TABLE_MARKER, config_table_markdown())
+    return markdown
