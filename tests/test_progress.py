@@ -1,0 +1,108 @@
+"""Progress bars: a line every 10 % where there is no terminal, a live bar where there is one."""
+
+from __future__ import annotations
+
+import io
+import re
+
+import pytest
+
+from reqiba_sb3.progress import LogProgress, is_interactive, progress_bar
+
+
+class FakeTerminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def _percentages(text: str) -> list[int]:
+    return [int(m) for m in re.findall(r"(\d+)% \(", text)]
+
+
+def test_hundred_updates_write_ten_lines_at_each_tenth() -> None:
+    out = io.StringIO()
+    bar = progress_bar(total=100, desc="evaluate", unit="episode", file=out)
+    assert isinstance(bar, LogProgress)
+    for _ in range(100):
+        bar.update(1)
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 10
+    assert _percentages(out.getvalue()) == [10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
+    assert lines[0].startswith("evaluate: 10% (10/100 episodes), ")
+    assert "left" in lines[0] and "left" not in lines[-1]  # an estimate until the end
+    assert "\r" not in out.getvalue()
+
+
+def test_iterating_yields_every_item_and_reports_tenths() -> None:
+    out = io.StringIO()
+    seen = list(progress_bar(range(50), desc="seeds", file=out))
+    assert seen == list(range(50))
+    assert _percentages(out.getvalue()) == [10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
+
+
+def test_large_updates_write_one_line_per_update_that_crosses_a_tenth() -> None:
+    out = io.StringIO()
+    bar = LogProgress(total=100, file=out)
+    for n in (35, 3, 35, 30):  # 35, 38 (no new tenth), 73, 103
+        bar.update(n)
+    bar.close()
+    assert _percentages(out.getvalue()) == [35, 73, 103]
+
+
+def test_a_run_stopped_early_ends_with_where_it_stopped() -> None:
+    out = io.StringIO()
+    with LogProgress(total=200, unit="step", file=out) as bar:
+        bar.update(110)
+        bar.set_postfix(val_rmse_db="0.213")
+    lines = out.getvalue().splitlines()
+    assert _percentages(out.getvalue()) == [55, 55]
+    assert lines[-1].endswith(", val_rmse_db=0.213")
+
+
+def test_without_a_total_one_line_when_closed() -> None:
+    out = io.StringIO()
+    items = list(LogProgress(iter("abcdefg"), unit="trial", desc="trials", file=out))
+    assert items == list("abcdefg")
+    assert re.fullmatch(r"trials: 7 trials in \d+\.\d s\n", out.getvalue())
+
+
+def test_disabled_writes_nothing() -> None:
+    out = io.StringIO()
+    bar = LogProgress(total=10, file=out, disable=True)
+    bar.update(10)
+    bar.close()
+    assert out.getvalue() == ""
+
+
+def test_a_terminal_gets_a_live_tqdm_bar() -> None:
+    from tqdm.auto import tqdm
+
+    term = FakeTerminal()
+    assert is_interactive(term) and not is_interactive(io.StringIO())
+    bar = progress_bar(total=5, file=term)
+    assert isinstance(bar, tqdm)
+    bar.update(5)
+    bar.close()
+    assert "\r" in term.getvalue()  # redrawn in place
+
+
+def test_every_outside_zero_one_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"every=0 is invalid"):
+        LogProgress(total=10, every=0)
+
+
+def test_learn_reports_every_tenth_of_the_steps_in_a_log(make_small_env, tiny_dqn) -> None:
+    from stable_baselines3.common.callbacks import ProgressBarCallback
+
+    from reqiba_sb3.callbacks.progress import LogProgressCallback, learn_progress_callback
+
+    assert isinstance(learn_progress_callback(FakeTerminal()), ProgressBarCallback)
+    out = io.StringIO()
+    callback = learn_progress_callback(out)
+    assert isinstance(callback, LogProgressCallback)
+    model = tiny_dqn(make_small_env())
+    model.learn(total_timesteps=200, callback=callback, progress_bar=False)
+    lines = out.getvalue().splitlines()
+    assert _percentages(out.getvalue()) == [10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
+    assert lines[0].startswith("training: 10% (20/200 steps), ")
