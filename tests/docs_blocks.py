@@ -1,0 +1,239 @@
+"""The code blocks of the README and the docs, read and run by tests/test_docs_examples.py.
+
+The convention (what a page's author writes; also in docs/contributing_docs.md):
+
+- `````python`` blocks run, those of one page in order in one namespace (``__name__ == "__main__"``), in a
+  fresh working directory.
+- `````bash`` / ``sh`` / ``shell`` blocks: every line is a command (``\\`` continues it, ``#`` starts a comment);
+  `````console`` blocks: the lines after ``$ `` are commands, the others are output. Each command must be a
+  ``reqiba ...`` or ``python ...`` command (leading ``NAME=value`` assignments allowed), and runs in the same
+  working directory as the page's Python blocks, with the repository's ``zoo_configs/`` and ``bench/``
+  linked into it.
+- Other blocks (``text``, ``yaml``, untagged, ...) do not run; an untagged block that starts like a command
+  or like Python (``$ ``, ``reqiba ``, ``python ``, ``import ``, ``from ``) is refused: tag it.
+- An HTML comment on the line before a block changes how it runs, one or more directives separated by ``;``::
+
+    <!-- docs-test: skip needs a Ray cluster and hours -->   not run; the reason is required and listed
+    <!-- docs-test: slow -->                                 run only with --runslow
+    <!-- docs-test: args --episodes 2 --eval-episodes 2 -->  appended to every command of the block
+    <!-- docs-test: env REQIBA_X=1 -->                       environment of the block
+    <!-- docs-test: sub 'total_timesteps=3000' 'total_timesteps=300' -->
+                                                             replace text before running (it must occur)
+    <!-- docs-test: before reqiba train --episodes 2 --output models/m.zip -->
+                                                             a command run first (a file the block needs)
+
+  ``args`` comes last on the command line, so it overrides the documented flag (argparse keeps the last).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import shlex
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: fence language -> how it runs
+RUNNERS = {"python": "python", "py": "python", "bash": "shell", "sh": "shell", "shell": "shell", "console": "console"}
+#: Repository folders linked into the working directory of a page's commands (inputs, never written).
+INPUTS = ("zoo_configs", "bench")
+#: The programs a documented command may start.
+PROGRAMS = ("reqiba", "python", "python3")
+DIRECTIVE = re.compile(r"^\s*<!--\s*docs-test:(.*?)-->\s*$")
+FENCE = re.compile(r"^(?P<indent>\s*)(?P<fence>`{3,}|~{3,})\s*(?P<lang>[\w+-]*)")
+LOOKS_RUNNABLE = ("$ ", "reqiba ", "python ", "import ", "from ")
+
+
+class DocsBlockError(ValueError):
+    """A block the runner cannot read or run, with its file and line."""
+
+
+@dataclasses.dataclass
+class Block:
+    """One fenced code block and its ``docs-test`` directives."""
+
+    path: Path
+    line: int  #: line of the opening fence (1-based)
+    lang: str
+    code: str
+    skip: str | None = None
+    slow: bool = False
+    args: tuple[str, ...] = ()
+    env: dict[str, str] = dataclasses.field(default_factory=dict)
+    subs: tuple[tuple[str, str], ...] = ()
+    before: tuple[str, ...] = ()  #: commands run before the block
+
+    @property
+    def where(self) -> str:
+        return f"{self.path.relative_to(ROOT).as_posix() if self.path.is_relative_to(ROOT) else self.path}:{self.line}"
+
+    @property
+    def runner(self) -> str | None:
+        return RUNNERS.get(self.lang)
+
+    def source(self) -> str:
+        """The code with the ``sub`` directives applied."""
+        code = self.code
+        for old, new in self.subs:
+            if old not in code:
+                raise DocsBlockError(f"{self.where}: docs-test sub {old!r}: not in the block")
+            code = code.replace(old, new)
+        return code
+
+
+@dataclasses.dataclass
+class Command:
+    """One command of a shell or console block."""
+
+    line: int
+    argv: list[str]
+    env: dict[str, str]
+    text: str
+
+
+def _apply_directives(block: Block, text: str) -> None:
+    for directive in filter(None, (d.strip() for d in text.split(";"))):
+        name, _, rest = directive.partition(" ")
+        words = shlex.split(rest)
+        if name == "skip":
+            if not rest.strip():
+                raise DocsBlockError(f"{block.where}: docs-test skip needs a reason")
+            block.skip = rest.strip()
+        elif name == "slow" and not words:
+            block.slow = True
+        elif name == "args" and words:
+            block.args += tuple(words)
+        elif name == "env" and words and all("=" in w for w in words):
+            block.env.update(w.split("=", 1) for w in words)
+        elif name == "sub" and len(words) == 2:
+            block.subs += ((words[0], words[1]),)
+        elif name == "before" and words:
+            block.before += (rest.strip(),)
+        else:
+            raise DocsBlockError(
+                f"{block.where}: docs-test directive {directive!r} is invalid: allowed skip REASON, slow, "
+                "args ARG..., env NAME=VALUE..., sub OLD NEW, before COMMAND"
+            )
+    if block.args and block.runner == "python":
+        raise DocsBlockError(f"{block.where}: docs-test args applies to commands, not to a python block: use sub")
+
+
+def read_blocks(path: Path) -> tuple[list[Block], list[str]]:
+    """The fenced code blocks of a Markdown file, and the errors found reading them."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    blocks: list[Block] = []
+    errors: list[str] = []
+    i = 0
+    while i < len(lines):
+        match = FENCE.match(lines[i])
+        if not match:
+            i += 1
+            continue
+        indent, fence, lang = match["indent"], match["fence"], match["lang"].lower()
+        end = i + 1
+        closing = re.compile(rf"^\s*{re.escape(fence[0])}{{{len(fence)},}}\s*$")
+        while end < len(lines) and not closing.match(lines[end]):
+            end += 1
+        body = [line[len(indent) :] if line.startswith(indent) else line.lstrip() for line in lines[i + 1 : end]]
+        block = Block(path=path, line=i + 1, lang=lang, code="\n".join(body) + "\n")
+        j = i - 1
+        while j >= 0 and not lines[j].strip():
+            j -= 1
+        try:
+            directive = DIRECTIVE.match(lines[j]) if j >= 0 else None
+            if directive:
+                _apply_directives(block, directive.group(1))
+            first = next((b.strip() for b in body if b.strip()), "")
+            if not lang and first.startswith(LOOKS_RUNNABLE):
+                raise DocsBlockError(
+                    f"{block.where}: an untagged block that starts with {first[:30]!r}: tag it "
+                    "python, bash or console (it runs) or text (it does not)"
+                )
+            if directive and block.runner is None:
+                raise DocsBlockError(f"{block.where}: a docs-test directive on a {lang or 'untagged'} block")
+        except (DocsBlockError, ValueError) as err:
+            errors.append(str(err) if isinstance(err, DocsBlockError) else f"{block.where}: {err}")
+        blocks.append(block)
+        i = end + 1
+    return blocks, errors
+
+
+def _logical_lines(block: Block, code: str) -> list[tuple[int, str]]:
+    """(line number, command text) of a shell or console block, continuations joined."""
+    commands: list[tuple[int, str]] = []
+    pending: tuple[int, str] | None = None
+    for offset, raw in enumerate(code.splitlines(), start=block.line + 1):
+        line = raw.rstrip()
+        if pending is None:
+            if block.runner == "console":
+                if not line.startswith("$ "):
+                    continue  # output
+                line = line[2:]
+            if not line.strip() or line.lstrip().startswith("#"):
+                continue
+            pending = (offset, "")
+        elif block.runner == "console" and line.startswith("> "):
+            line = line[2:]
+        text = pending[1] + line.rstrip("\\") + " "
+        pending = (pending[0], text)
+        if not line.endswith("\\"):
+            commands.append((pending[0], pending[1].strip()))
+            pending = None
+    if pending is not None:
+        raise DocsBlockError(f"{block.where}: the command of line {pending[0]} ends with a continuation")
+    return commands
+
+
+def _command(block: Block, line: int, text: str, args: tuple[str, ...]) -> Command:
+    where = f"{block.where.rsplit(':', 1)[0]}:{line}"
+    try:
+        words = shlex.split(text, comments=True)
+    except ValueError as err:
+        raise DocsBlockError(f"{where}: {err} in {text!r}") from None
+    env = {}
+    while words and re.match(r"^[A-Za-z_]\w*=", words[0]):
+        name, _, value = words.pop(0).partition("=")
+        env[name] = value
+    if not words or words[0] not in PROGRAMS:
+        raise DocsBlockError(
+            f"{where}: {text!r} is not a reqiba or python command: size it or mark the block "
+            "<!-- docs-test: skip REASON -->"
+        )
+    if any(w in ("|", ">", ">>", "<", "&&", "||", ";", "&") for w in words):
+        raise DocsBlockError(f"{where}: {text!r}: pipes, redirections and command lists do not run here")
+    return Command(line=line, argv=[*words, *args], env=env, text=text)
+
+
+def before_commands(block: Block) -> list[Command]:
+    """The block's ``before`` commands (no ``args`` appended)."""
+    return [_command(block, block.line - 1, text, ()) for text in block.before]
+
+
+def shell_commands(block: Block) -> list[Command]:
+    """The commands of a shell or console block, with the block's ``args`` appended.
+
+    :raises DocsBlockError: a command that is not ``reqiba``/``python`` (mark the block ``skip``), or a
+        pipe/redirection the runner does not run.
+    """
+    return [_command(block, line, text, block.args) for line, text in _logical_lines(block, block.source())]
+
+
+def documented_pages() -> list[Path]:
+    """The Markdown files whose blocks run: the repository's top-level *.md and docs/**/*.md."""
+    docs = [p for p in (ROOT / "docs").rglob("*.md") if "_hooks" not in p.parts]
+    return sorted([*ROOT.glob("*.md"), *docs])
+
+
+def command_argv(command: Command, python: str) -> list[str]:
+    """The argv that runs ``command`` with the interpreter ``python`` (``reqiba`` through its entry point)."""
+    program, *rest = command.argv
+    if program == "reqiba":
+        return [python, "-c", "import sys\nfrom reqiba_sb3.cli import main\nsys.exit(main())", *rest]
+    return [python, *rest]
+
+
+def command_env(block: Block, command: Command) -> dict[str, str]:
+    """The environment of a command: ours, the repository first on the path, the block's and the command's."""
+    path = os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))
+    return {**os.environ, "PYTHONPATH": path, "MPLBACKEND": "Agg", **block.env, **command.env}

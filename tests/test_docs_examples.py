@@ -1,0 +1,219 @@
+"""Every code block of the README and the docs runs, so the docs cannot rot.
+
+One test per page runs its blocks in order (Python blocks in one namespace, commands in one working
+directory); the blocks marked ``slow`` run only in the page's ``slow`` test (``--runslow``, which runs every
+block of the page in order); each block marked ``skip`` is listed as a skipped test with its reason. A
+failure names the file and line. The convention: tests/docs_blocks.py and docs/contributing_docs.md.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import traceback
+from pathlib import Path
+
+import pytest
+from docs_blocks import (
+    INPUTS,
+    ROOT,
+    Block,
+    Command,
+    DocsBlockError,
+    before_commands,
+    command_argv,
+    command_env,
+    documented_pages,
+    read_blocks,
+    shell_commands,
+)
+
+#: Pages not run yet, with the reason (listed as skipped tests).
+PENDING: dict[str, str] = {
+    "README.md": "the README is being rewritten with docs-test markers (issue 22); remove it from PENDING then",
+}
+#: Longest a command may run (s): past it the test fails instead of hanging.
+COMMAND_TIMEOUT_S = 600
+
+PAGES = documented_pages()
+BLOCKS = {page: read_blocks(page) for page in PAGES}
+
+
+def _rel(page: Path) -> str:
+    return page.relative_to(ROOT).as_posix() if page.is_relative_to(ROOT) else str(page)
+
+
+def _run_python(block: Block, namespace: dict[str, object]) -> None:
+    # Leading newlines make the traceback's line numbers those of the Markdown file.
+    code = compile("\n" * block.line + block.source(), str(block.path), "exec")
+    old_env = dict(os.environ)
+    os.environ.update(block.env)
+    try:
+        exec(code, namespace)
+    except Exception:
+        pytest.fail(f"{block.where}: the python block failed:\n{traceback.format_exc(limit=-8)}", pytrace=False)
+    finally:
+        os.environ.clear()
+        os.environ.update(old_env)
+
+
+def _run_commands(block: Block, commands: list[Command], cwd: Path) -> None:
+    for command in commands:
+        where = f"{_rel(block.path)}:{command.line}"
+        try:
+            out = subprocess.run(
+                command_argv(command, sys.executable),
+                cwd=cwd,
+                env=command_env(block, command),
+                capture_output=True,
+                text=True,
+                timeout=COMMAND_TIMEOUT_S,
+                check=False,
+            )
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{where}: {command.text!r} ran over {COMMAND_TIMEOUT_S} s", pytrace=False)
+        if out.returncode != 0:
+            pytest.fail(
+                f"{where}: {' '.join(command.argv)!r} exited with {out.returncode}:\n"
+                f"{out.stdout[-1500:]}\n{out.stderr[-3000:]}",
+                pytrace=False,
+            )
+
+
+def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, with_slow: bool) -> None:
+    if _rel(page) in PENDING:
+        pytest.skip(f"{_rel(page)}: {PENDING[_rel(page)]}")
+    blocks, errors = BLOCKS[page]
+    if errors:
+        pytest.fail("\n".join(errors), pytrace=False)
+    tmp_path.mkdir(exist_ok=True)
+    for name in INPUTS:
+        (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {"__name__": "__main__"}
+    for block in blocks:
+        if block.runner is None or block.skip or (block.slow and not with_slow):
+            continue
+        try:
+            _run_commands(block, before_commands(block), tmp_path)
+            if block.runner == "python":
+                _run_python(block, namespace)
+            else:
+                _run_commands(block, shell_commands(block), tmp_path)
+        except DocsBlockError as err:
+            pytest.fail(str(err), pytrace=False)
+
+
+def _runnable(page: Path, *, slow: bool) -> bool:
+    blocks, errors = BLOCKS[page]
+    runs = [b for b in blocks if b.runner and not b.skip]
+    return bool(errors) or (any(b.slow for b in runs) if slow else any(not b.slow for b in runs))
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if _runnable(p, slow=False) or _rel(p) in PENDING], ids=_rel)
+def test_page_code_runs(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _run_page(page, tmp_path, monkeypatch, with_slow=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", [p for p in PAGES if _runnable(p, slow=True)], ids=_rel)
+def test_page_code_runs_with_slow_blocks(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _run_page(page, tmp_path, monkeypatch, with_slow=True)
+
+
+NOT_RUN = [b for p in PAGES if _rel(p) not in PENDING for b in BLOCKS[p][0] if b.runner and b.skip]
+
+
+@pytest.mark.parametrize("block", NOT_RUN, ids=lambda b: b.where)
+def test_block_marked_not_runnable(block: Block) -> None:
+    pytest.skip(f"{block.where}: not run: {block.skip}")
+
+
+# ------------------------------------------------------------------------------------- the reader itself
+def _blocks(tmp_path: Path, text: str) -> tuple[list[Block], list[str]]:
+    page = tmp_path / "page.md"
+    page.write_text(text)
+    return read_blocks(page)
+
+
+def test_directives_skip_slow_args_env_and_sub_are_read(tmp_path: Path) -> None:
+    text = (
+        "Intro\n\n<!-- docs-test: args --episodes 2; env A=1 B=x; slow -->\n```bash\n"
+        "reqiba train --preset fast \\\n    --episodes 150  # a comment\nX=3 python -m a.b\n```\n\n"
+        "<!-- docs-test: skip needs a Ray cluster -->\n```console\n$ reqiba sweep all\noutput\n```\n"
+        "<!-- docs-test: sub 'n=3000' 'n=30'; before reqiba train --output 'm 1.zip' -->\n"
+        "```python\nprint(n=3000)\n```\n"
+    )
+    (shell, skipped, python), errors = _blocks(tmp_path, text)
+    assert errors == []
+    assert (shell.line, shell.slow, shell.env, shell.args) == (4, True, {"A": "1", "B": "x"}, ("--episodes", "2"))
+    commands = shell_commands(shell)
+    assert [c.line for c in commands] == [5, 7]
+    assert commands[0].argv == ["reqiba", "train", "--preset", "fast", "--episodes", "150", "--episodes", "2"]
+    assert (commands[1].env, commands[1].argv) == ({"X": "3"}, ["python", "-m", "a.b", "--episodes", "2"])
+    assert skipped.skip == "needs a Ray cluster" and [c.argv for c in shell_commands(skipped)] == [
+        ["reqiba", "sweep", "all"]
+    ]
+    assert python.source() == "print(n=30)\n"
+    assert [(c.line, c.argv) for c in before_commands(python)] == [(15, ["reqiba", "train", "--output", "m 1.zip"])]
+
+
+def test_console_blocks_run_only_the_prompted_lines(tmp_path: Path) -> None:
+    (block,), _ = _blocks(
+        tmp_path, "```console\n$ python -c 'print(1)'\n1\n$ reqiba evaluate \\\n> --episodes 3\n```\n"
+    )
+    assert [c.argv for c in shell_commands(block)] == [
+        ["python", "-c", "print(1)"],
+        ["reqiba", "evaluate", "--episodes", "3"],
+    ]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("```bash\nmake demo\n```\n", r"page.md:2: 'make demo' is not a reqiba or python command"),
+        ("```bash\nreqiba train | tee log\n```\n", "pipes, redirections"),
+    ],
+)
+def test_commands_that_cannot_run_must_be_marked(tmp_path: Path, text: str, message: str) -> None:
+    (block,), errors = _blocks(tmp_path, text)
+    assert errors == []
+    with pytest.raises(DocsBlockError, match=message):
+        shell_commands(block)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("```\n$ reqiba evaluate\n```\n", r"page.md:1: an untagged block that starts with '\$ reqiba evaluate'"),
+        ("<!-- docs-test: skip -->\n```bash\nmake\n```\n", "skip needs a reason"),
+        ("<!-- docs-test: fast -->\n```bash\nreqiba\n```\n", "directive 'fast' is invalid"),
+        ("<!-- docs-test: args -n 2 -->\n```python\nx = 1\n```\n", "args applies to commands"),
+        ("<!-- docs-test: slow -->\n```yaml\na: 1\n```\n", "directive on a yaml block"),
+    ],
+)
+def test_malformed_blocks_are_reported_with_their_line(tmp_path: Path, text: str, message: str) -> None:
+    _, errors = _blocks(tmp_path, text)
+    assert len(errors) == 1
+    assert re.search(message, errors[0]), errors
+
+
+def test_a_sub_that_does_not_match_fails(tmp_path: Path) -> None:
+    (block,), _ = _blocks(tmp_path, "<!-- docs-test: sub 'abc' 'x' -->\n```python\nprint(1)\n```\n")
+    with pytest.raises(DocsBlockError, match=r"page.md:2: docs-test sub 'abc': not in the block"):
+        block.source()
+
+
+def test_a_failing_block_names_its_markdown_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    page = tmp_path / "page.md"
+    page.write_text("# T\n\n```python\nx = 1\nraise RuntimeError('boom')\n```\n")
+    BLOCKS[page] = read_blocks(page)
+    try:
+        with pytest.raises(pytest.fail.Exception) as failed:
+            _run_page(page, tmp_path / "w", monkeypatch, with_slow=False)
+    finally:
+        del BLOCKS[page]
+    assert "page.md:3: the python block failed" in str(failed.value)
+    assert f'File "{page}", line 5' in str(failed.value)
