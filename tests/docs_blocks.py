@@ -95,7 +95,7 @@ class Command:
 def _apply_directives(block: Block, text: str) -> None:
     for directive in filter(None, (d.strip() for d in text.split(";"))):
         name, _, rest = directive.partition(" ")
-        words = shlex.split(rest)
+        words = [] if name == "skip" else shlex.split(rest)
         if name == "skip":
             if not rest.strip():
                 raise DocsBlockError(f"{block.where}: docs-test skip needs a reason")

@@ -2,7 +2,8 @@
 
 One test per page runs its blocks in order (Python blocks in one namespace, commands in one working
 directory); the blocks marked ``slow`` run only in the page's ``slow`` test (``--runslow``, which runs every
-block of the page in order); each block marked ``skip`` is listed as a skipped test with its reason. A
+block of the page in order), and the default test only parses their ``reqiba`` commands with the real
+parser; each block marked ``skip`` is listed as a skipped test with its reason. A
 failure names the file and line. The convention: tests/docs_blocks.py and docs/contributing_docs.md.
 """
 
@@ -82,6 +83,20 @@ def _run_commands(block: Block, commands: list[Command], cwd: Path) -> None:
             )
 
 
+def _parse_commands(block: Block) -> None:
+    """The ``reqiba`` commands of a block parsed by the real parser (no run): flags and values still exist."""
+    from reqiba_sb3.cli import build_parser
+
+    for command in shell_commands(block):
+        if command.argv[0] != "reqiba":
+            continue
+        argv = command.argv[1:]
+        try:
+            build_parser(argv).parse_args(argv)
+        except SystemExit:
+            pytest.fail(f"{_rel(block.path)}:{command.line}: {command.text!r}: refused by the reqiba parser")
+
+
 def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, with_slow: bool) -> None:
     if _rel(page) in PENDING:
         pytest.skip(f"{_rel(page)}: {PENDING[_rel(page)]}")
@@ -94,7 +109,11 @@ def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, wi
     monkeypatch.chdir(tmp_path)
     namespace: dict[str, object] = {"__name__": "__main__"}
     for block in blocks:
-        if block.runner is None or block.skip or (block.slow and not with_slow):
+        if block.runner is None or block.skip:
+            continue
+        if block.slow and not with_slow:
+            if block.runner != "python":
+                _parse_commands(block)
             continue
         try:
             _run_commands(block, before_commands(block), tmp_path)
