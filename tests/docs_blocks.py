@@ -8,7 +8,8 @@ The convention (what a page's author writes; also in docs/contributing_docs.md):
   `````console`` blocks: the lines after ``$ `` are commands, the others are output. Each command must be a
   ``reqiba ...`` or ``python ...`` command (leading ``NAME=value`` assignments allowed), and runs in the same
   working directory as the page's Python blocks, with the repository's ``zoo_configs/`` and ``bench/``
-  linked into it.
+  linked into it: ``reqiba`` in the test's process through the console script's entry point
+  (``reqiba_sb3.cli.main``), ``python`` in a new interpreter.
 - Other blocks (``text``, ``yaml``, untagged, ...) do not run; an untagged block that starts like a command
   or like Python (``$ ``, ``reqiba ``, ``python ``, ``import ``, ``from ``) is refused: tag it.
 - An HTML comment on the line before a block changes how it runs, one or more directives separated by ``;``::
@@ -21,6 +22,8 @@ The convention (what a page's author writes; also in docs/contributing_docs.md):
                                                              replace text before running (it must occur)
     <!-- docs-test: before reqiba train --episodes 2 --output models/m.zip -->
                                                              a command run first (a file the block needs)
+    <!-- docs-test: file train.yml -->                       (any block) its text is written to that file
+                                                             in the working directory, for the next blocks
 
   ``args`` comes last on the command line, so it overrides the documented flag (argparse keeps the last).
 """
@@ -63,6 +66,7 @@ class Block:
     env: dict[str, str] = dataclasses.field(default_factory=dict)
     subs: tuple[tuple[str, str], ...] = ()
     before: tuple[str, ...] = ()  #: commands run before the block
+    file: str | None = None  #: the block's text is saved under this name in the working directory
 
     @property
     def where(self) -> str:
@@ -110,10 +114,12 @@ def _apply_directives(block: Block, text: str) -> None:
             block.subs += ((words[0], words[1]),)
         elif name == "before" and words:
             block.before += (rest.strip(),)
+        elif name == "file" and len(words) == 1 and not Path(words[0]).is_absolute() and ".." not in words[0]:
+            block.file = words[0]
         else:
             raise DocsBlockError(
                 f"{block.where}: docs-test directive {directive!r} is invalid: allowed skip REASON, slow, "
-                "args ARG..., env NAME=VALUE..., sub OLD NEW, before COMMAND"
+                "args ARG..., env NAME=VALUE..., sub OLD NEW, before COMMAND, file NAME (relative)"
             )
     if block.args and block.runner == "python":
         raise DocsBlockError(f"{block.where}: docs-test args applies to commands, not to a python block: use sub")
@@ -150,8 +156,11 @@ def read_blocks(path: Path) -> tuple[list[Block], list[str]]:
                     f"{block.where}: an untagged block that starts with {first[:30]!r}: tag it "
                     "python, bash or console (it runs) or text (it does not)"
                 )
-            if directive and block.runner is None:
-                raise DocsBlockError(f"{block.where}: a docs-test directive on a {lang or 'untagged'} block")
+            if directive and block.runner is None and (block.file is None or block.skip or block.slow or block.args):
+                raise DocsBlockError(
+                    f"{block.where}: a {lang or 'untagged'} block does not run: "
+                    "its only docs-test directive can be file"
+                )
         except (DocsBlockError, ValueError) as err:
             errors.append(str(err) if isinstance(err, DocsBlockError) else f"{block.where}: {err}")
         blocks.append(block)
@@ -226,11 +235,10 @@ def documented_pages() -> list[Path]:
 
 
 def command_argv(command: Command, python: str) -> list[str]:
-    """The argv that runs ``command`` with the interpreter ``python`` (``reqiba`` through its entry point)."""
-    program, *rest = command.argv
-    if program == "reqiba":
-        return [python, "-c", "import sys\nfrom reqiba_sb3.cli import main\nsys.exit(main())", *rest]
-    return [python, *rest]
+    """The argv of a ``python ...`` command run with the interpreter ``python``."""
+    if command.argv[0] == "reqiba":
+        raise ValueError("reqiba commands run in the test's process (reqiba_sb3.cli.main), not as a subprocess")
+    return [python, *command.argv[1:]]
 
 
 def command_env(block: Block, command: Command) -> dict[str, str]:

@@ -9,6 +9,8 @@ failure names the file and line. The convention: tests/docs_blocks.py and docs/c
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 import subprocess
@@ -60,27 +62,50 @@ def _run_python(block: Block, namespace: dict[str, object]) -> None:
         os.environ.update(old_env)
 
 
+def _run_reqiba(command: Command, env: dict[str, str]) -> tuple[int, str]:
+    """A ``reqiba`` command run in this process through the console script's entry point (no new
+    interpreter to start): its exit status and output."""
+    from reqiba_sb3.cli import main
+
+    out = io.StringIO()
+    old_env = dict(os.environ)
+    os.environ.update(env)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
+            try:
+                status = main(command.argv[1:])
+            except SystemExit as err:  # argparse's errors
+                status = err.code if isinstance(err.code, int) else 1
+    except Exception:
+        return 1, out.getvalue() + traceback.format_exc(limit=-8)
+    finally:
+        os.environ.clear()
+        os.environ.update(old_env)
+    return status, out.getvalue()
+
+
 def _run_commands(block: Block, commands: list[Command], cwd: Path) -> None:
+    """``reqiba`` commands run in this process, ``python`` ones in a subprocess, all in ``cwd``."""
     for command in commands:
         where = f"{_rel(block.path)}:{command.line}"
-        try:
-            out = subprocess.run(
-                command_argv(command, sys.executable),
-                cwd=cwd,
-                env=command_env(block, command),
-                capture_output=True,
-                text=True,
-                timeout=COMMAND_TIMEOUT_S,
-                check=False,
-            )
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"{where}: {command.text!r} ran over {COMMAND_TIMEOUT_S} s", pytrace=False)
-        if out.returncode != 0:
-            pytest.fail(
-                f"{where}: {' '.join(command.argv)!r} exited with {out.returncode}:\n"
-                f"{out.stdout[-1500:]}\n{out.stderr[-3000:]}",
-                pytrace=False,
-            )
+        if command.argv[0] == "reqiba":
+            status, output = _run_reqiba(command, {**block.env, **command.env})
+        else:
+            try:
+                done = subprocess.run(
+                    command_argv(command, sys.executable),
+                    cwd=cwd,
+                    env=command_env(block, command),
+                    capture_output=True,
+                    text=True,
+                    timeout=COMMAND_TIMEOUT_S,
+                    check=False,
+                )
+            except subprocess.TimeoutExpired:
+                pytest.fail(f"{where}: {command.text!r} ran over {COMMAND_TIMEOUT_S} s", pytrace=False)
+            status, output = done.returncode, done.stdout[-1500:] + "\n" + done.stderr[-3000:]
+        if status != 0:
+            pytest.fail(f"{where}: {' '.join(command.argv)!r} exited with {status}:\n{output[-4000:]}", pytrace=False)
 
 
 def _parse_commands(block: Block) -> None:
@@ -109,6 +134,9 @@ def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, wi
     monkeypatch.chdir(tmp_path)
     namespace: dict[str, object] = {"__name__": "__main__"}
     for block in blocks:
+        if block.file and not block.skip:
+            (tmp_path / block.file).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / block.file).write_text(block.source(), encoding="utf-8")
         if block.runner is None or block.skip:
             continue
         if block.slow and not with_slow:
@@ -210,7 +238,8 @@ def test_commands_that_cannot_run_must_be_marked(tmp_path: Path, text: str, mess
         ("<!-- docs-test: skip -->\n```bash\nmake\n```\n", "skip needs a reason"),
         ("<!-- docs-test: fast -->\n```bash\nreqiba\n```\n", "directive 'fast' is invalid"),
         ("<!-- docs-test: args -n 2 -->\n```python\nx = 1\n```\n", "args applies to commands"),
-        ("<!-- docs-test: slow -->\n```yaml\na: 1\n```\n", "directive on a yaml block"),
+        ("<!-- docs-test: slow -->\n```yaml\na: 1\n```\n", "a yaml block does not run: its only docs-test"),
+        ("<!-- docs-test: file ../x.yml -->\n```yaml\na: 1\n```\n", "directive 'file ../x.yml' is invalid"),
     ],
 )
 def test_malformed_blocks_are_reported_with_their_line(tmp_path: Path, text: str, message: str) -> None:
