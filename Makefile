@@ -1,18 +1,19 @@
 # Quick start:   make demo   (set up, train REQIBA on the default scenario, evaluate, plot)
 #                make test   (set up, run the test suite)
+#                make docs   (set up, build the documentation site into site/, warnings as errors)
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-slow demo lint bench
+.PHONY: install test test-slow demo lint bench docs docs-serve
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	# CPU build of torch first (a plain `torch` requirement would pull a multi-GB CUDA build)
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e ".[dev,zoo,ray]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,zoo,ray,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -32,3 +33,11 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/env_speed.py
+
+# The site of docs/ (mkdocs.yml): strict, so a broken link or anchor, a page missing from the nav or a
+# docstring mkdocstrings cannot render fails the build. NO_MKDOCS_2_WARNING hides Material's banner.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --clean
+
+docs-serve: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve
