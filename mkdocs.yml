@@ -94,7 +94,15 @@ nav:
           - "Predicted-SINR candidates: discount 0.5": results/predicted_gamma.md
       - Benchmarks: benchmarks.md
   - Reproducing the paper:
-      - Overview and protocol: reproduction.md
+      - Overview, protocol and summary: reproduction.md
+      - "Figs. 3-6: UAV height": reproduction/height.md
+      - "Figs. 7-8: BS density": reproduction/bs_density.md
+      - "Figs. 9-10: building density": reproduction/building_density.md
+      - "Figs. 11-12: beamwidth": reproduction/beamwidth.md
+      - "Figs. 13-14: handover penalty": reproduction/handover_penalty.md
+      - "Fig. 15: trajectory changes": reproduction/turn_probability.md
+      - Claims not tied to a figure: reproduction/other_claims.md
+      - Ambiguities in the paper: reproduction/ambiguities.md
   # Filled by docs/_hooks/site.py from its API_PAGES list (one generated page per entry).
   - API reference: []
   - Changelog: changelog.md
