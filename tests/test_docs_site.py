@@ -1,0 +1,125 @@
+"""The generated parts of the documentation site: the ReqibaConfig table and the docstring rewriting."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+from reqiba_sb3 import ReqibaConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "_hooks"))
+from config_table import config_rows, config_table_markdown, param_docs
+
+_INTERVAL = re.compile(r"^an? (?:number|integer) in ([\[(])(\S+), (\S+)([\])])$")
+
+
+def test_the_table_has_one_row_per_field_in_order_with_its_default() -> None:
+    rows = config_rows()
+    fields = dataclasses.fields(ReqibaConfig)
+    assert [r[0] for r in rows] == [f.name for f in fields]
+    defaults = ReqibaConfig().to_dict()
+    for (name, _, default, _, meaning), field in zip(rows, fields, strict=True):
+        shown = f"{defaults[name]:g}" if isinstance(defaults[name], float) else repr(defaults[name])
+        assert default == shown, name
+        assert meaning and str(field.type).startswith(("float", "int", "bool", "str")), name
+    table = config_table_markdown().splitlines()
+    assert len(table) == 2 + len(fields) and table[0].startswith("| field | type | default | allowed |")
+    assert "`ipnn_weights` | str \\| None |" in table[-1]  # the union's bar escaped in the table
+
+
+def test_the_documented_ranges_are_what_the_config_accepts() -> None:
+    """Each numeric field's documented interval: a value on an open finite bound, or just past a closed one,
+    is refused naming the field (the other fields at their defaults)."""
+    checked = 0
+    for name, _, _, allowed, _ in config_rows():
+        match = _INTERVAL.match(allowed)
+        if not match:
+            continue
+        left, low, high, right = match.groups()
+        is_int = allowed.startswith("an integer")
+        for bound, closed, side in ((float(low), left == "[", -1), (float(high), right == "]", +1)):
+            if math.isinf(bound):
+                continue
+            eps = 1 if is_int else 1e-9 * max(1.0, abs(bound))
+            outside = bound + side * (eps if closed else 0)
+            with pytest.raises(ValueError, match=rf"^{name}="):
+                ReqibaConfig(**{name: int(outside) if is_int else outside})
+            checked += 1
+    assert checked >= 10
+
+
+def test_choices_are_listed_and_each_is_accepted() -> None:
+    rows = {r[0]: r[3] for r in config_rows()}
+    assert rows["fixed_heading"] == "True or False"
+    for name in ("initial_association", "candidate_rule"):
+        choices = re.findall(r"'(\w+)'", rows[name])
+        assert choices
+        for choice in choices:
+            assert getattr(ReqibaConfig(**{name: choice}), name) == choice
+
+
+def test_param_docs_joins_continuation_lines() -> None:
+    doc = "Intro.\n\n:param a: first\n    line two.\n:param b: only.\n:return: nothing.\n"
+    assert param_docs(doc) == {"a": "first line two.", "b": "only."}
+
+
+# ------------------------------------------------------------------------------ the reST -> Markdown rewriting
+griffe = pytest.importorskip("griffe")  # the docs extra
+from rst_docstrings import literal_blocks, roles_to_autorefs, simple_tables  # noqa: E402
+
+
+def test_simple_tables_become_markdown_tables_with_continuation_rows_joined() -> None:
+    text = (
+        "Intro.\n\n"
+        "======  ========  =====\n"
+        "key     shape     meaning\n"
+        "======  ========  =====\n"
+        "``a``   (1,)      first\n"
+        "                  and more\n"
+        "b       (2, 3)    x | y\n"
+        "======  ========  =====\n\n"
+        "After."
+    )
+    assert simple_tables(text).split("\n") == [
+        "Intro.",
+        "",
+        "| key | shape | meaning |",
+        "|---|---|---|",
+        "| ``a`` | (1,) | first and more |",
+        "| b | (2, 3) | x \\| y |",
+        "",
+        "After.",
+    ]
+
+
+def test_literal_blocks_become_fenced_code() -> None:
+    text = "Run it::\n\n    reqiba sweep height\n      --preset fast\n\nThen::\n\nno block here."
+    assert literal_blocks(text).split("\n") == [
+        "Run it:",
+        "",
+        "```text",
+        "reqiba sweep height",
+        "  --preset fast",
+        "```",
+        "",
+        "",
+        "Then::",
+        "",
+        "no block here.",
+    ]
+
+
+def test_roles_become_optional_cross_references() -> None:
+    resolved = {"Episode": "reqiba_sb3.baselines.base.Episode"}
+    text = roles_to_autorefs(
+        "See :class:`Episode` and :func:`~reqiba_sb3.variants.learned_label`.", lambda t: resolved.get(t, t)
+    )
+    assert text == (
+        'See <autoref identifier="reqiba_sb3.baselines.base.Episode" optional><code>Episode</code></autoref> and '
+        '<autoref identifier="reqiba_sb3.variants.learned_label" optional><code>learned_label</code></autoref>.'
+    )
