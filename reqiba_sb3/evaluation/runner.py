@@ -177,9 +177,9 @@ def evaluate_schemes(
     best = next((s for s in resolved if isinstance(s, Optimum)), None) or (Optimum() if optimum else None)
     iterator: Iterable[int] = seed_list
     if progress:
-        from tqdm.auto import tqdm
+        from reqiba_sb3.progress import progress_bar
 
-        iterator = tqdm(seed_list, desc="evaluate", unit="episode")
+        iterator = progress_bar(seed_list, desc="evaluate", unit="episode")
     records: list[dict[str, Any]] = []
     threads = torch_threads if any(s.uses_torch for s in resolved) else None
     try:

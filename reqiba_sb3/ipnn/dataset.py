@@ -299,7 +299,7 @@ def generate_dataset(
     :param config: scenario configuration (default: the paper's); ``uav_height_m`` is ignored.
     :param height_range_m: (min, max) of the uniform UAV height (m).
     :param gain_floor_db: array-gain floor of the target, dB below the peak gain (< 0).
-    :param progress: show a tqdm progress bar.
+    :param progress: show a progress bar (:mod:`reqiba_sb3.progress`: a line every 10 % in a log).
     :param log_fraction: fraction of trials whose BS is at a log-uniform distance in
         [``LOG_DISTANCE_MIN_M``, area/sqrt(2)] (ours, default 1/2); the others put it uniformly
         over the area (the SPEC's trials; ``0`` gives exactly the SPEC's dataset).
@@ -316,9 +316,9 @@ def generate_dataset(
     parts: list[tuple[FloatArray, NDArray[np.bool_], FloatArray]] = []
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from reqiba_sb3.progress import progress_bar
 
-        bar = tqdm(total=n_trials, desc="IPNN trials", unit="trial")
+        bar = progress_bar(total=n_trials, desc="IPNN trials", unit="trial")
     done = 0
     while done < n_trials:
         m = min(per_batch, n_trials - done)

@@ -283,9 +283,9 @@ def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: A
     epochs = range(s.max_epochs)
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from reqiba_sb3.progress import progress_bar
 
-        bar = tqdm(total=s.max_epochs, desc="IPNN epochs", unit="epoch")
+        bar = progress_bar(total=s.max_epochs, desc="IPNN epochs", unit="epoch")
     train_start = time.perf_counter()
     for epoch in epochs:
         model.train()

@@ -117,9 +117,9 @@ def generate_prior_dataset(
         )
     trials = range(n_scenarios)
     if progress:
-        from tqdm.auto import tqdm
+        from reqiba_sb3.progress import progress_bar
 
-        trials = tqdm(trials, desc="prior dataset", unit="scenario")
+        trials = progress_bar(trials, desc="prior dataset", unit="scenario")
     feats, labels, sinrs, trial_ids, heights = [], [], [], [], []
     for i in trials:
         rng = np.random.default_rng([seed, i])
