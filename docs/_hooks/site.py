@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import logging
 import posixpath
@@ -93,7 +94,7 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
     ),
     ("Model files", "model_files", ("reqiba_sb3.model_files",), False),
     ("Errors and files", "errors", ("reqiba_sb3.errors", "reqiba_sb3.files"), False),
-    ("Progress bars", "progress", ("reqiba_sb3.progress",), False),
+    ("Progress bars", "progress", ("reqiba_sb3.progress", "reqiba_sb3.callbacks.progress"), False),
 ]
 API_SECTION = "API reference"
 API_DIR = "api"
@@ -107,7 +108,8 @@ _FENCE = re.compile(r"^\s*(```|~~~)")
 _LINK = re.compile(r"(\]\()([^)\s#]+)(#[^)\s]*)?(\s+\"[^\"]*\")?\)")
 
 
-def _api_pages() -> list[tuple[str, str, tuple[str, ...]]]:
+@functools.cache
+def _api_pages() -> tuple[tuple[str, str, tuple[str, ...]], ...]:
     """The API pages to build: the optional ones only when their module exists."""
     pages = []
     for title, name, modules, optional in API_PAGES:
@@ -115,7 +117,7 @@ def _api_pages() -> list[tuple[str, str, tuple[str, ...]]]:
             log.info("API reference: %s left out (%s does not exist)", title, modules[0])
             continue
         pages.append((title, name, modules))
-    return pages
+    return tuple(pages)
 
 
 def _drop_absent(nav: list[Any], docs_dir: Path) -> list[Any]:
