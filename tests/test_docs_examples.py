@@ -119,7 +119,8 @@ def _parse_commands(block: Block) -> None:
         try:
             build_parser(argv).parse_args(argv)
         except SystemExit:
-            pytest.fail(f"{_rel(block.path)}:{command.line}: {command.text!r}: refused by the reqiba parser")
+            where = f"{_rel(block.path)}:{command.line}"
+            pytest.fail(f"{where}: {command.text!r}: refused by the reqiba parser", pytrace=False)
 
 
 def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, with_slow: bool) -> None:
@@ -154,9 +155,14 @@ def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, wi
 
 
 def _runnable(page: Path, *, slow: bool) -> bool:
+    """Whether the page's default (or slow) test has anything to do: blocks to run, ``reqiba`` commands of
+    slow blocks to parse (default test), or errors to report."""
     blocks, errors = BLOCKS[page]
     runs = [b for b in blocks if b.runner and not b.skip]
-    return bool(errors) or (any(b.slow for b in runs) if slow else any(not b.slow for b in runs))
+    if slow:
+        return bool(errors) or any(b.slow for b in runs)
+    parsed = [b for b in runs if b.slow and b.runner != "python" and re.search(r"^\W*reqiba ", b.code, re.M)]
+    return bool(errors) or any(not b.slow for b in runs) or bool(parsed)
 
 
 @pytest.mark.parametrize("page", [p for p in PAGES if _runnable(p, slow=False) or _rel(p) in PENDING], ids=_rel)
@@ -265,3 +271,18 @@ def test_a_failing_block_names_its_markdown_line(tmp_path: Path, monkeypatch: py
         del BLOCKS[page]
     assert "page.md:3: the python block failed" in str(failed.value)
     assert f'File "{page}", line 5' in str(failed.value)
+
+
+def test_slow_commands_are_still_parsed_and_files_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    page = tmp_path / "page.md"
+    page.write_text(
+        "<!-- docs-test: file conf/train.yml -->\n```yaml\nepisodes: 3\n```\n\n"
+        "<!-- docs-test: slow -->\n```bash\nreqiba train --config conf/train.yml --no-such-flag 1\n```\n"
+    )
+    BLOCKS[page] = read_blocks(page)
+    try:
+        with pytest.raises(pytest.fail.Exception, match=r"page.md:8: .*refused by the reqiba parser"):
+            _run_page(page, tmp_path / "w", monkeypatch, with_slow=False)
+    finally:
+        del BLOCKS[page]
+    assert (tmp_path / "w" / "conf" / "train.yml").read_text() == "episodes: 3\n"
