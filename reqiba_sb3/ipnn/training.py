@@ -330,9 +330,9 @@ def _fit(
     history: list[float] = []
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from reqiba_sb3.progress import progress_bar
 
-        bar = tqdm(total=s.max_epochs, desc="IPNN epochs", unit="epoch")
+        bar = progress_bar(total=s.max_epochs, desc="IPNN epochs", unit="epoch")
     start = time.perf_counter()
     for epoch in range(s.max_epochs):
         model.train()
