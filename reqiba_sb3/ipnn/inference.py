@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.ipnn.weights import (
     DISTANCE_REF_M,
+    EMBEDDED_PREFIX,
     N_FEATURES,
     IPNNWeights,
     IPNNWeightsError,
@@ -163,6 +164,12 @@ def _load(path: str, mtime_ns: int, size: int, inode: int) -> NumpyIPNN:
     return NumpyIPNN(read_weights(path))
 
 
+@functools.lru_cache(maxsize=16)
+def _load_embedded(ref: str) -> NumpyIPNN:
+    """The network of weights embedded in a loaded model file (:func:`~reqiba_sb3.ipnn.weights.register_embedded`)."""
+    return NumpyIPNN(read_weights(ref))
+
+
 def load_numpy_ipnn(
     path: str | os.PathLike[str] | None = None, config: ReqibaConfig | Mapping[str, Any] | None = None
 ) -> NumpyIPNN:
@@ -171,7 +178,8 @@ def load_numpy_ipnn(
     Repeated calls for an unchanged file return the same object; a rewritten file is read again.
     The config check (cheap) runs at every call.
 
-    :param path: weights file; ``None`` means the shipped file.
+    :param path: weights file; ``None`` means the shipped file; ``embedded-sha256:...`` the weights
+        embedded in a model file loaded in this process.
     :param config: if given, the file's training config must match it on the channel fields.
     :raises IPNNWeightsError: (a ``ValueError``) starting with ``ipnn_weights='<path>': `` (see
         :func:`~reqiba_sb3.ipnn.weights.check_weights_file`), naming what is wrong (missing,
@@ -179,13 +187,16 @@ def load_numpy_ipnn(
     """
     file = default_weights_path() if path is None else Path(path)
     try:
-        try:
-            resolved = file.resolve()
-            st = resolved.stat()
-        except OSError:
-            read_weights(file)  # raises the documented "does not exist" error
-            raise
-        net = _load(str(resolved), st.st_mtime_ns, st.st_size, st.st_ino)
+        if path is not None and os.fspath(path).startswith(EMBEDDED_PREFIX):
+            net = _load_embedded(os.fspath(path))
+        else:
+            try:
+                resolved = file.resolve()
+                st = resolved.stat()
+            except OSError:
+                read_weights(file)  # raises the documented "does not exist" error
+                raise
+            net = _load(str(resolved), st.st_mtime_ns, st.st_size, st.st_ino)
         if config is not None:
             net.check_config(config)
     except IPNNWeightsError as err:

@@ -17,14 +17,22 @@ scaling ``output_shift``/``output_scale`` (scalars). :func:`read_weights` checks
 the version, the architecture, the tensor names, shapes and dtypes against it and that every
 value is finite; :func:`check_config` compares the training config with a scenario on
 :data:`CHANNEL_FIELDS`. Both the torch module and :class:`reqiba_sb3.ipnn.inference.NumpyIPNN`
-read files through this module. Every error is an :class:`IPNNWeightsError` (a ``ValueError``)
-that names the file, the problem and what is allowed.
+read files through this module. Every error is an :class:`IPNNWeightsError` (a
+:class:`~reqiba_sb3.errors.ReqibaFileError`) that names the file, the problem and what is allowed.
+
+A file is read within :data:`MAX_WEIGHTS_BYTES` and its tensors' names, dtypes and shapes are
+checked against its architecture from the safetensors header, before any tensor is allocated
+(:mod:`reqiba_sb3.file_reading`). Weights embedded in a model file are never written to disk:
+:func:`register_embedded` checks them and keeps them in memory under a reference
+``embedded-sha256:<digest of the bytes>``, which ``ipnn_weights`` may then name like a path.
 
 This module imports neither torch nor the dataset generator.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -38,6 +46,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError, shorten
+from reqiba_sb3.file_reading import parse_json, read_bytes, safetensors_header
 from reqiba_sb3.files import atomic_write
 
 #: Format tag and version of the metadata (a file of another version is refused).
@@ -49,6 +59,12 @@ DEFAULT_WEIGHTS_NAME = "ipnn_default.safetensors"
 TRAIN_COMMAND = "reqiba ipnn-train"
 #: What a weights file may be, for error messages.
 ALLOWED_FILES = f'None (the shipped file) or a file written by "{TRAIN_COMMAND}"'
+#: Largest weights file read (bytes, ours: the default network's file is 6 KB).
+MAX_WEIGHTS_BYTES = 64 * 2**20
+#: Prefix of the ``ipnn_weights`` value naming weights held in memory (:func:`register_embedded`).
+EMBEDDED_PREFIX = "embedded-sha256:"
+#: safetensors dtypes of the tensors a weights file may hold.
+_FLOAT_DTYPES = ("F16", "F32", "F64")
 
 #: Layer sizes and activations of the paper's IPNN (Section IV.C.1): 3 -> 10 -> 20 -> 20 (tanh) -> 1;
 #: the 10- and 20-unit layers before the tanh one are linear (Keras' default activation).
@@ -112,7 +128,7 @@ SCALING_SHAPES: dict[str, tuple[int, ...]] = {
 FloatArray = NDArray[np.float32]
 
 
-class IPNNWeightsError(ValueError):
+class IPNNWeightsError(ReqibaFileError):
     """A weights file that is missing, unreadable, or does not match what is asked of it.
 
     :param message: the full message (names the file, the problem and what is allowed).
@@ -155,21 +171,17 @@ def check_architecture(
     :param bs_height_m: the BS height (m) of the elevation features; must be None for the others.
     :raises ValueError: naming the argument and what is allowed.
     """
-    if features not in FEATURE_SETS:
-        raise ValueError(f"features={features!r} is invalid: allowed values are {list(FEATURE_SETS)}")
+    if not isinstance(features, str) or features not in FEATURE_SETS:
+        raise ValueError(f"features={shorten(features)} is invalid: allowed values are {list(FEATURE_SETS)}")
     if features in USES_BS_HEIGHT:
-        if (
-            isinstance(bs_height_m, bool)
-            or not isinstance(bs_height_m, int | float)
-            or not (math.isfinite(bs_height_m) and bs_height_m >= 0.0)
-        ):
+        if not _finite_nonnegative(bs_height_m):
             raise ValueError(
-                f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features need the BS height, "
+                f"bs_height_m={shorten(bs_height_m)} is invalid: the {features!r} features need the BS height, "
                 "a finite number >= 0 (m)"
             )
         height: float | None = float(bs_height_m)
     elif bs_height_m is not None:
-        raise ValueError(f"bs_height_m={bs_height_m!r} is invalid: the {features!r} features use none (None)")
+        raise ValueError(f"bs_height_m={shorten(bs_height_m)} is invalid: the {features!r} features use none (None)")
     else:
         height = None
     try:
@@ -177,13 +189,14 @@ def check_architecture(
         acts = list(activations)
     except TypeError:
         raise ValueError(
-            f"hidden_sizes={hidden_sizes!r}, activations={activations!r} are invalid: expected two sequences"
+            f"hidden_sizes={shorten(hidden_sizes)}, activations={shorten(activations)} are invalid: expected two "
+            "sequences"
         ) from None
     if not sizes or any(isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 1 for s in sizes):
-        raise ValueError(f"hidden_sizes={hidden_sizes!r} is invalid: expected one or more integers >= 1")
-    if len(acts) != len(sizes) or any(a not in ACTIVATION_NAMES for a in acts):
+        raise ValueError(f"hidden_sizes={shorten(hidden_sizes)} is invalid: expected one or more integers >= 1")
+    if len(acts) != len(sizes) or any(not isinstance(a, str) or a not in ACTIVATION_NAMES for a in acts):
         raise ValueError(
-            f"activations={activations!r} is invalid: expected {len(sizes)} names from {list(ACTIVATION_NAMES)}"
+            f"activations={shorten(activations)} is invalid: expected {len(sizes)} names from {list(ACTIVATION_NAMES)}"
         )
     return {
         "features": features,
@@ -193,8 +206,27 @@ def check_architecture(
     }
 
 
+def _finite_nonnegative(x: Any) -> bool:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return False
+    try:
+        return math.isfinite(x) and x >= 0.0
+    except OverflowError:  # an int too large for a float
+        return False
+
+
 def architecture_from(spec: Mapping[str, Any]) -> dict[str, Any]:
-    """:func:`check_architecture` of a mapping with those keys (``features`` and ``bs_height_m`` optional)."""
+    """:func:`check_architecture` of a mapping with the keys of :attr:`IPNN.architecture
+    <reqiba_sb3.policies.IPNN.architecture>` (``features`` and ``bs_height_m`` optional): the one
+    reading of an architecture record (weights files, the record a saved policy carries).
+
+    :raises ValueError: a missing key or an invalid value, named.
+    """
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"architecture={shorten(spec)} is invalid: expected a mapping")
+    missing = [k for k in ("hidden_sizes", "activations") if k not in spec]
+    if missing:
+        raise ValueError(f"architecture={shorten(dict(spec))} lacks {missing}")
     return check_architecture(
         spec["hidden_sizes"], spec["activations"], spec.get("features", DEFAULT_FEATURES), spec.get("bs_height_m")
     )
@@ -240,8 +272,9 @@ class IPNNWeights:
 
     @property
     def metadata(self) -> dict[str, Any]:
-        """``{"path", "architecture", "config", **training}``: what ``IPNN.metadata`` holds."""
-        return {"path": str(self.path), "architecture": self.architecture, "config": self.config, **self.training}
+        """``{**training, "path", "architecture", "config"}``: what ``IPNN.metadata`` holds (a training
+        record cannot override the file's own keys)."""
+        return {**self.training, "path": str(self.path), "architecture": self.architecture, "config": self.config}
 
     def layers(self) -> list[tuple[FloatArray, FloatArray, str]]:
         """(weight (out, in), bias (out,), activation) of each linear layer; the last is ``"linear"``."""
@@ -250,43 +283,25 @@ class IPNNWeights:
         return [(self.tensors[w], self.tensors[b], a) for (w, b), a in zip(names, acts, strict=True)]
 
 
-def _read_safetensors(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    from safetensors import safe_open
-
-    if not path.is_file():
-        what = "is a directory" if path.is_dir() else "does not exist"
-        raise _error(path, what)
-    size = path.stat().st_size
-    try:
-        with safe_open(str(path), framework="np") as fh:
-            meta = dict(fh.metadata() or {})
-            tensors = {k: fh.get_tensor(k) for k in fh.keys()}
-    except Exception as exc:  # safetensors raises its own error types for bad headers / short files
-        raise _error(path, f"({size} bytes) is truncated or not a safetensors file ({exc})") from None
-    return tensors, meta
-
-
-def _check_tensors(path: Path, architecture: dict[str, Any], tensors: Mapping[str, np.ndarray]) -> None:
+def _check_tensors(path: Path, architecture: dict[str, Any], found: Mapping[str, tuple[str, tuple[int, ...]]]) -> None:
+    """The (dtype, shape) of each tensor of a file's header against its architecture."""
     expected = expected_shapes(architecture)
-    found = {k: tuple(v.shape) for k, v in tensors.items()}
-    if expected != found:
-        missing = sorted(set(expected) - set(found))
-        unexpected = sorted(set(found) - set(expected))
-        wrong = sorted(k for k in set(expected) & set(found) if expected[k] != found[k])
+    shapes = {k: shape for k, (_, shape) in found.items()}
+    if expected != shapes:
+        missing = sorted(set(expected) - set(shapes))
+        unexpected = sorted(set(shapes) - set(expected))
+        wrong = sorted(k for k in set(expected) & set(shapes) if expected[k] != shapes[k])
         details = [f"missing tensors {missing}"] if missing else []
-        details += [f"unexpected tensors {unexpected}"] if unexpected else []
-        details += [f"{k} has shape {found[k]}, expected {expected[k]}" for k in wrong]
+        details += [f"unexpected tensors {shorten(unexpected)}"] if unexpected else []
+        details += [f"{k} has shape {shorten(shapes[k])}, expected {expected[k]}" for k in wrong]
         raise _error(
             path,
             f"does not match its architecture {architecture}: " + ", ".join(details),
             f"the tensors {sorted(expected)} with the shapes of that architecture, {ALLOWED_FILES}",
         )
-    not_float = sorted(f"{k} ({v.dtype})" for k, v in tensors.items() if not np.issubdtype(v.dtype, np.floating))
+    not_float = sorted(f"{k} ({dtype})" for k, (dtype, _) in found.items() if dtype not in _FLOAT_DTYPES)
     if not_float:
         raise _error(path, f"has non-floating tensors {not_float}", "float32 tensors, " + ALLOWED_FILES)
-    bad = sorted(k for k, v in tensors.items() if not bool(np.isfinite(v).all()))
-    if bad:
-        raise _error(path, f"has non-finite values in {bad}", "finite weights only, " + ALLOWED_FILES)
 
 
 def _json_field(path: Path, meta: Mapping[str, str], key: str, default: str | None = None) -> Any:
@@ -294,9 +309,97 @@ def _json_field(path: Path, meta: Mapping[str, str], key: str, default: str | No
     if text is None:
         raise _error(path, f"has no {key!r} metadata")
     try:
-        return json.loads(text)
-    except ValueError as exc:
+        return parse_json(text, "it")
+    except ReqibaFileError as exc:
         raise _error(path, f"has invalid {key!r} metadata ({exc})") from None
+
+
+def _read_file(path: Path) -> bytes:
+    if not path.is_file():
+        raise _error(path, "is a directory" if path.is_dir() else "does not exist")
+    try:
+        return read_bytes(path, MAX_WEIGHTS_BYTES, "IPNN weights file")
+    except ReqibaFileError:
+        raise _error(path, f"is larger than {MAX_WEIGHTS_BYTES} bytes (or unreadable)") from None
+
+
+def _parse(blob: bytes, path: Path, architecture: Mapping[str, Sequence[Any]] | None) -> IPNNWeights:
+    """The checked content of a weights file's bytes (``path`` names it in messages)."""
+    try:
+        header, meta = safetensors_header(blob, "it")
+    except ReqibaFileError as exc:
+        raise _error(path, f"({len(blob)} bytes) is truncated or not a safetensors file ({exc})") from None
+    if meta.get("format") != WEIGHTS_FORMAT:
+        raise _error(
+            path,
+            f"is not an IPNN weights file: metadata format is {shorten(meta.get('format'))}, "
+            f"expected {WEIGHTS_FORMAT!r}",
+        )
+    if meta.get("version") != WEIGHTS_VERSION:
+        raise _error(
+            path,
+            f"has version {shorten(meta.get('version'))}, this code reads version {WEIGHTS_VERSION!r} "
+            f'(retrain it with "{TRAIN_COMMAND}")',
+        )
+    arch_meta = _json_field(path, meta, "architecture")
+    file_config = _json_field(path, meta, "config")
+    training = _json_field(path, meta, "training", "{}")
+    try:
+        arch = architecture_from(arch_meta)
+    except ValueError as exc:
+        raise _error(path, f"has invalid architecture metadata {shorten(arch_meta)}: {exc}") from None
+    if not isinstance(file_config, dict) or not isinstance(training, dict):
+        raise _error(path, "has invalid metadata: 'config' and 'training' must be JSON objects")
+    if arch["bs_height_m"] is not None and file_config.get("bs_height_m") != arch["bs_height_m"]:
+        raise _error(
+            path,
+            f"is inconsistent: its {arch['features']!r} features use bs_height_m={arch['bs_height_m']!r} but it "
+            f"was trained with bs_height_m={shorten(file_config.get('bs_height_m'))}",
+        )
+    _check_wanted(path, arch, architecture)
+    _check_tensors(path, arch, header)
+    from safetensors.numpy import load
+
+    try:
+        tensors = load(blob)
+    except Exception as exc:  # safetensors raises its own error types for what the header check let through
+        raise _error(path, f"({len(blob)} bytes) is truncated or not a safetensors file ({exc})") from None
+    bad = sorted(k for k, v in tensors.items() if not bool(np.isfinite(v).all()))
+    if bad:
+        raise _error(path, f"has non-finite values in {bad}", "finite weights only, " + ALLOWED_FILES)
+    arrays: dict[str, FloatArray] = {}
+    for name, value in tensors.items():
+        array = np.array(value, dtype=np.float32, order="C")  # (ascontiguousarray would make scalars 1-d)
+        array.setflags(write=False)
+        arrays[name] = array
+    return IPNNWeights(path, arch, arrays, file_config, training)
+
+
+def _check_wanted(path: Path, arch: dict[str, Any], architecture: Mapping[str, Sequence[Any]] | None) -> None:
+    if architecture is not None:
+        wanted = {k: (list(v) if isinstance(v, tuple | list) else v) for k, v in architecture.items()}
+        if any(arch.get(k) != v for k, v in wanted.items()):
+            raise _error(path, f"has another architecture: {arch}", f"a file of the architecture {wanted}")
+
+
+#: Weights embedded in model files, checked, by their ``ipnn_weights`` reference (:func:`register_embedded`).
+_EMBEDDED: dict[str, IPNNWeights] = {}
+
+
+def register_embedded(blob: bytes, source: str) -> str:
+    """Check weights embedded in a model file and keep them in memory (never on disk).
+
+    :param blob: the weights file's bytes.
+    :param source: where they come from, for messages (e.g. ``model file m.zip, entry ...``).
+    :return: ``embedded-sha256:<hex digest of blob>``, a value of ``ipnn_weights`` that
+        :func:`read_weights` (and so every reader of weights) resolves to them in this process.
+    :raises IPNNWeightsError: the bytes are not a valid weights file (naming ``source``).
+    """
+    ref = EMBEDDED_PREFIX + hashlib.sha256(blob).hexdigest()
+    if ref not in _EMBEDDED:
+        weights = _parse(blob, Path(source), None)
+        _EMBEDDED[ref] = dataclasses.replace(weights, path=Path(ref))
+    return ref
 
 
 def read_weights(
@@ -304,61 +407,31 @@ def read_weights(
     config: ReqibaConfig | Mapping[str, Any] | None = None,
     architecture: Mapping[str, Sequence[Any]] | None = None,
 ) -> IPNNWeights:
-    """Read and validate a weights file.
+    """Read and validate a weights file (at most :data:`MAX_WEIGHTS_BYTES`).
 
-    :param path: the ``.safetensors`` file; ``None`` means :func:`default_weights_path`.
+    :param path: the ``.safetensors`` file; ``None`` means :func:`default_weights_path`; an
+        ``embedded-sha256:...`` reference names weights of a loaded model (:func:`register_embedded`).
     :param config: if given, the file's training config must match it on :data:`CHANNEL_FIELDS`
         (:func:`check_config`).
     :param architecture: if given (a mapping with some of the keys ``features``, ``bs_height_m``,
         ``hidden_sizes``, ``activations``), the file must have these values (keys not given are not
         compared).
-    :raises IPNNWeightsError: the file is missing, truncated/unreadable, not IPNN weights, of another
-        version or architecture, has tensors that do not match its architecture, non-finite values,
-        or was trained for another config.
+    :raises IPNNWeightsError: the file is missing, too large, truncated/unreadable, not IPNN weights,
+        of another version or architecture, has tensors that do not match its architecture,
+        non-finite values, or was trained for another config.
     """
-    path = default_weights_path() if path is None else Path(path)
-    tensors, meta = _read_safetensors(path)
-    if meta.get("format") != WEIGHTS_FORMAT:
-        raise _error(
-            path,
-            f"is not an IPNN weights file: metadata format is {meta.get('format')!r}, expected {WEIGHTS_FORMAT!r}",
-        )
-    if meta.get("version") != WEIGHTS_VERSION:
-        raise _error(
-            path,
-            f"has version {meta.get('version')!r}, this code reads version {WEIGHTS_VERSION!r} "
-            f'(retrain it with "{TRAIN_COMMAND}")',
-        )
-    arch_meta = _json_field(path, meta, "architecture")
-    file_config = _json_field(path, meta, "config")
-    training = _json_field(path, meta, "training", "{}")
-    try:
-        arch = check_architecture(
-            arch_meta["hidden_sizes"], arch_meta["activations"], arch_meta["features"], arch_meta["bs_height_m"]
-        )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise _error(path, f"has invalid architecture metadata {arch_meta!r}: {exc}") from None
-    if not isinstance(file_config, dict) or not isinstance(training, dict):
-        raise _error(path, "has invalid metadata: 'config' and 'training' must be JSON objects")
-    if arch["bs_height_m"] is not None and file_config.get("bs_height_m") != arch["bs_height_m"]:
-        raise _error(
-            path,
-            f"is inconsistent: its {arch['features']!r} features use bs_height_m={arch['bs_height_m']!r} but it "
-            f"was trained with bs_height_m={file_config.get('bs_height_m')!r}",
-        )
-    if architecture is not None:
-        wanted = {k: (list(v) if isinstance(v, tuple | list) else v) for k, v in architecture.items()}
-        if any(arch.get(k) != v for k, v in wanted.items()):
-            raise _error(path, f"has another architecture: {arch}", f"a file of the architecture {wanted}")
-    _check_tensors(path, arch, tensors)
+    if path is not None and os.fspath(path).startswith(EMBEDDED_PREFIX):
+        ref = os.fspath(path)
+        if ref not in _EMBEDDED:
+            raise _error(Path(ref), "names weights of a model file not loaded in this process", allowed=None)
+        weights = _EMBEDDED[ref]
+        _check_wanted(weights.path, weights.architecture, architecture)
+    else:
+        p = default_weights_path() if path is None else Path(path)
+        weights = _parse(_read_file(p), p, architecture)
     if config is not None:
-        check_config(path, file_config, config)
-    arrays: dict[str, FloatArray] = {}
-    for name, value in tensors.items():
-        array = np.array(value, dtype=np.float32, order="C")  # (ascontiguousarray would make scalars 1-d)
-        array.setflags(write=False)
-        arrays[name] = array
-    return IPNNWeights(path, arch, arrays, file_config, training)
+        check_config(weights.path, weights.config, config)
+    return weights
 
 
 # ---------------------------------------------------------------------- config check

@@ -24,26 +24,28 @@ returns i_zeta in dBm, and an observation that carries it under :data:`PRECOMPUT
 IPNN (and needs none of the :attr:`frozen_keys`), with bit-identical features.
 
 A saved policy rebuilds its extractor without the weights file: :attr:`ipnn_record` (architecture,
-metadata and a SHA-256 of the IPNN's tensors, JSON) goes into the saved keyword arguments as
-``saved_ipnn``; the extractor then builds an IPNN of that architecture, the policy's state dict
-fills it, and the digest is checked before the IPNN first runs.
+metadata and a SHA-256 of the IPNN's architecture and tensors, JSON) goes into the saved keyword
+arguments as ``saved_ipnn``; the extractor then builds an IPNN of that architecture
+(:meth:`IPNN.from_architecture <reqiba_sb3.policies.IPNN.from_architecture>`: layers, features
+and BS height), the policy's state dict fills it, and the digest is checked before the IPNN first
+runs (:meth:`check_ipnn_loaded`).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
+import re
 from collections.abc import Mapping
 from typing import Any, Literal
 
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from torch import nn
 from torch.nn import functional as F
 
+from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
-from reqiba_sb3.policies.ipnn import IPNN
+from reqiba_sb3.policies.ipnn import IPNN, ipnn_digest
 from reqiba_sb3.variants import INTERFERENCE_MODES, check_interference
 
 __all__ = [
@@ -75,14 +77,7 @@ def _log_power_w(power_w: torch.Tensor) -> torch.Tensor:
     return 10.0 * torch.log10(power_w.clamp_min(floor_w)) + 30.0
 
 
-def ipnn_digest(ipnn: nn.Module) -> str:
-    """SHA-256 (hex) of a module's state dict: names, dtypes, shapes and bytes, in name order."""
-    digest = hashlib.sha256()
-    for name, tensor in sorted(ipnn.state_dict().items()):
-        t = tensor.detach().cpu().contiguous()
-        digest.update(f"{name}:{t.dtype}:{tuple(t.shape)};".encode())
-        digest.update(t.numpy().tobytes())
-    return digest.hexdigest()
+_SHA256 = re.compile(r"[0-9a-f]{64}")
 
 
 class ReqibaExtractor(BaseFeaturesExtractor):
@@ -173,17 +168,24 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         """
         if self.ipnn is None:
             return None
-        if self._pending_digest is not None:
-            self._check_loaded()
+        self.check_ipnn_loaded()
         with torch.no_grad():
             height = observations["height_m"].reshape(-1, 1, 1)
             power_w = self.ipnn.interference_w(*(observations[k] for k in FROZEN_KEYS), height)
             return _log_power_w(power_w)
 
-    def _check_loaded(self) -> None:
+    def check_ipnn_loaded(self) -> None:
+        """Check, once, that an IPNN rebuilt from ``saved_ipnn`` holds the recorded tensors (its
+        digest, :func:`~reqiba_sb3.policies.ipnn.ipnn_digest`); :meth:`interference_dbm` calls it
+        before the IPNN first runs.
+
+        :raises ReqibaValueError: the digest differs (the state dict was not loaded, or holds others).
+        """
+        if self.ipnn is None or self._pending_digest is None:
+            return
         found = ipnn_digest(self.ipnn)
         if found != self._pending_digest:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"ReqibaExtractor: the IPNN was rebuilt from saved_ipnn (sha256 {self._pending_digest[:12]}...) "
                 f"but holds other tensors (sha256 {found[:12]}...): saved_ipnn only rebuilds a saved policy, "
                 "whose state dict must then be loaded; to build a new policy pass ipnn_weights instead"
@@ -280,18 +282,21 @@ def _nonzero_columns(distance: torch.Tensor, los: torch.Tensor, mask: torch.Tens
 
 
 def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
-    """An IPNN of the recorded architecture (tensors still to be loaded) and the digest they must have."""
+    """An IPNN of the recorded architecture (tensors still to be loaded) and the digest they must have.
+
+    :raises ReqibaValueError: a record that is not a mapping with an ``architecture`` that
+        :meth:`IPNN.from_architecture` accepts, a ``metadata`` mapping and a hex ``sha256``.
+    """
+    expected = "expected the 'architecture', 'metadata' and 'sha256' of ReqibaExtractor.ipnn_record"
+    ok = isinstance(record, Mapping) and isinstance(record.get("sha256"), str) and _SHA256.fullmatch(record["sha256"])
+    if not ok or not isinstance(record.get("metadata", {}), Mapping):
+        raise ReqibaValueError(f"saved_ipnn={shorten(record)} is invalid: {expected}")
     try:
-        architecture = record["architecture"]
-        ipnn = IPNN(architecture["hidden_sizes"], architecture["activations"])
-        digest = str(record["sha256"])
-        ipnn.metadata = dict(record.get("metadata") or {})
-    except (KeyError, TypeError, AttributeError) as exc:
-        raise ValueError(
-            f"saved_ipnn={record!r} is invalid ({exc!r}): expected the 'architecture', 'metadata' and "
-            "'sha256' of ReqibaExtractor.ipnn_record"
-        ) from None
-    return ipnn.freeze(), digest
+        ipnn = IPNN.from_architecture(record.get("architecture"))
+    except ValueError as exc:
+        raise ReqibaValueError(f"saved_ipnn={shorten(record)} is invalid ({exc}): {expected}") from None
+    ipnn.metadata = dict(record.get("metadata") or {})
+    return ipnn.freeze(), record["sha256"]
 
 
 def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:

@@ -14,10 +14,16 @@ the scenario configuration of the training data and the training record (seed, d
 held-out errors); the format has one owner, :mod:`reqiba_sb3.ipnn.weights`, which
 :meth:`IPNN.load` reads through (it raises :class:`IPNNWeightsError` naming the file, the problem
 and what is allowed). :mod:`reqiba_sb3.ipnn.inference` evaluates the same file without torch.
+
+Every IPNN of an architecture record (a weights file's, the record a saved policy carries) is built
+by :meth:`IPNN.from_architecture`, so the features and BS height travel with the layers, and
+:func:`ipnn_digest` covers the architecture and the tensors.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -38,6 +44,7 @@ from reqiba_sb3.ipnn.weights import (  # noqa: F401  (PAPER_*, CHANNEL_FIELDS, I
     PAPER_HIDDEN_SIZES,
     USES_BS_HEIGHT,
     IPNNWeightsError,
+    architecture_from,
     check_architecture,
     default_weights_path,
     read_weights,
@@ -106,6 +113,18 @@ class IPNN(nn.Module):
             "hidden_sizes": list(self.hidden_sizes),
             "activations": list(self.activations),
         }
+
+    @classmethod
+    def from_architecture(cls, architecture: Mapping[str, Any]) -> IPNN:
+        """A fresh network of an architecture record (:attr:`architecture`; tensors still to be set).
+
+        The one constructor of every IPNN read back (:meth:`load`, a saved policy's extractor).
+
+        :param architecture: ``{"hidden_sizes", "activations", "features", "bs_height_m"}``.
+        :raises ValueError: a missing key or an invalid value (:func:`~reqiba_sb3.ipnn.weights.architecture_from`).
+        """
+        arch = architecture_from(architecture)
+        return cls(arch["hidden_sizes"], arch["activations"], arch["features"], arch["bs_height_m"])
 
     def freeze(self) -> IPNN:
         """Stop gradients to every parameter and switch to eval mode (returns ``self``)."""
@@ -220,8 +239,7 @@ class IPNN(nn.Module):
             another architecture, or of another config; the message names the file and the problem.
         """
         weights = read_weights(path, config=config, architecture=architecture)
-        arch = weights.architecture
-        model = cls(arch["hidden_sizes"], arch["activations"], arch["features"], arch["bs_height_m"])
+        model = cls.from_architecture(weights.architecture)
         model.load_state_dict({k: torch.from_numpy(v.copy()) for k, v in weights.tensors.items()}, strict=True)
         model.metadata = weights.metadata
         return model
@@ -236,3 +254,17 @@ class IPNN(nn.Module):
         :param config: optional config the weights must match (see :meth:`load`).
         """
         return cls.load(default_weights_path() if path is None else path, config=config).freeze()
+
+
+def ipnn_digest(ipnn: IPNN) -> str:
+    """SHA-256 (hex) of an IPNN: its architecture (canonical JSON), then every tensor of its state
+    dict (name, dtype, shape and bytes) in name order.
+
+    :param ipnn: the network.
+    """
+    digest = hashlib.sha256(json.dumps(ipnn.architecture, sort_keys=True).encode())
+    for name, tensor in sorted(ipnn.state_dict().items()):
+        t = tensor.detach().cpu().contiguous()
+        digest.update(f"{name}:{t.dtype}:{tuple(t.shape)};".encode())
+        digest.update(t.numpy().tobytes())
+    return digest.hexdigest()
