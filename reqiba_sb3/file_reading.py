@@ -156,7 +156,7 @@ def open_zip(path: str | os.PathLike[str], what: str, max_members: int) -> zipfi
     """
     p = Path(path)
     if not p.is_file():
-        raise ReqibaFileError(f"{what} {p} {'is a directory' if p.is_dir() else 'does not exist'}")
+        raise ReqibaFileError(f"{what} {p} is a directory" if p.is_dir() else f"{what} not found: {p}")
     fh = open(p, "rb")
     try:
         count = _member_count(fh)

@@ -382,8 +382,8 @@ def _check_wanted(path: Path, arch: dict[str, Any], architecture: Mapping[str, S
             raise _error(path, f"has another architecture: {arch}", f"a file of the architecture {wanted}")
 
 
-#: Weights embedded in model files, checked, by their ``ipnn_weights`` reference (:func:`register_embedded`).
-_EMBEDDED: dict[str, IPNNWeights] = {}
+#: Weights embedded in model files, checked, and their bytes, by ``ipnn_weights`` reference (:func:`register_embedded`).
+_EMBEDDED: dict[str, tuple[IPNNWeights, bytes]] = {}
 
 
 def register_embedded(blob: bytes, source: str) -> str:
@@ -398,8 +398,23 @@ def register_embedded(blob: bytes, source: str) -> str:
     ref = EMBEDDED_PREFIX + hashlib.sha256(blob).hexdigest()
     if ref not in _EMBEDDED:
         weights = _parse(blob, Path(source), None)
-        _EMBEDDED[ref] = dataclasses.replace(weights, path=Path(ref))
+        _EMBEDDED[ref] = (dataclasses.replace(weights, path=Path(ref)), bytes(blob))
     return ref
+
+
+def weights_bytes(path: str | os.PathLike[str] | None) -> bytes:
+    """The bytes of the weights ``ipnn_weights`` names (a file, None for the shipped one, or an
+    ``embedded-sha256:...`` reference), checked as :func:`read_weights` checks them.
+
+    :raises IPNNWeightsError: as :func:`read_weights`.
+    """
+    if path is not None and os.fspath(path).startswith(EMBEDDED_PREFIX):
+        read_weights(path)
+        return _EMBEDDED[os.fspath(path)][1]
+    p = default_weights_path() if path is None else Path(path)
+    blob = _read_file(p)
+    _parse(blob, p, None)
+    return blob
 
 
 def read_weights(
@@ -424,7 +439,7 @@ def read_weights(
         ref = os.fspath(path)
         if ref not in _EMBEDDED:
             raise _error(Path(ref), "names weights of a model file not loaded in this process", allowed=None)
-        weights = _EMBEDDED[ref]
+        weights = _EMBEDDED[ref][0]
         _check_wanted(weights.path, weights.architecture, architecture)
     else:
         p = default_weights_path() if path is None else Path(path)
