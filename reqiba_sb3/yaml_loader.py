@@ -7,12 +7,19 @@ and ``-2.5e-3`` are floats as well as YAML 1.1's ``1.0e-3``, ``.5``, ``.inf`` an
 Everything else resolves as in ``yaml.safe_load`` (``10_000`` is an int, ``yes`` a boolean, ``10**10``
 a string: nothing is evaluated).
 
-This module imports neither torch nor the rest of the package.
+Bounds (ours): a file is read within :data:`MAX_FILE_BYTES`; a document whose aliases expand to
+more than :data:`MAX_EXPANDED_NODES` nodes (a "billion laughs" file: a few hundred bytes of nested
+aliases standing for millions of values) or that refers to itself is refused before any value is
+built, and so is one nested deeper than Python can read. Errors of :func:`read_mapping_file` are
+one :class:`~reqiba_sb3.errors.ReqibaFileError` naming the file, values cut by
+:func:`~reqiba_sb3.errors.shorten`.
+
+This module imports neither torch nor the rest of the package (only :mod:`reqiba_sb3.errors` and
+:mod:`reqiba_sb3.file_reading`).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import re
 from pathlib import Path
@@ -20,7 +27,15 @@ from typing import Any
 
 import yaml
 
-__all__ = ["ReqibaSafeLoader", "read_mapping_file", "safe_load", "scalar"]
+from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.file_reading import parse_json, read_bytes
+
+__all__ = ["MAX_EXPANDED_NODES", "MAX_FILE_BYTES", "ReqibaSafeLoader", "read_mapping_file", "safe_load", "scalar"]
+
+#: Largest settings or config file read (bytes).
+MAX_FILE_BYTES = 2**20
+#: Most nodes a YAML document may stand for once its aliases are expanded.
+MAX_EXPANDED_NODES = 100_000
 
 _FLOAT_TAG = "tag:yaml.org,2002:float"
 #: YAML 1.1 floats (PyYAML's) plus YAML 1.2 core-schema floats (an exponent without a dot or sign).
@@ -48,11 +63,49 @@ ReqibaSafeLoader.add_implicit_resolver(_FLOAT_TAG, _FLOAT_RE, list("-+0123456789
 
 
 def safe_load(text: str) -> Any:
-    """``yaml.safe_load`` with YAML 1.2 floats (:class:`ReqibaSafeLoader`).
+    """``yaml.safe_load`` with YAML 1.2 floats (:class:`ReqibaSafeLoader`), its aliases bounded.
 
     :param text: a YAML (or JSON) document.
+    :raises yaml.YAMLError: invalid YAML, or a document over the bounds of the module docstring.
     """
-    return yaml.load(text, Loader=ReqibaSafeLoader)  # a SafeLoader subclass: constructs plain data only
+    loader = ReqibaSafeLoader(text)  # a SafeLoader subclass: constructs plain data only
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_expansion(node)
+        return loader.construct_document(node)
+    except RecursionError:
+        raise yaml.YAMLError("the document is nested deeper than can be read") from None
+    finally:
+        loader.dispose()
+
+
+def _check_expansion(root: yaml.Node) -> None:
+    """Refuse a node graph standing for more than :data:`MAX_EXPANDED_NODES` nodes, or a cyclic one."""
+    size: dict[int, int] = {}
+    open_nodes: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, closing = stack.pop()
+        children = _children(node)
+        if closing:
+            open_nodes.discard(id(node))
+            size[id(node)] = min(MAX_EXPANDED_NODES + 1, 1 + sum(size[id(c)] for c in children))
+        elif id(node) in open_nodes:
+            raise yaml.YAMLError("the document refers to itself through an alias")
+        elif id(node) not in size:
+            open_nodes.add(id(node))
+            stack.append((node, True))
+            stack.extend((c, False) for c in children)
+    if size[id(root)] > MAX_EXPANDED_NODES:
+        raise yaml.YAMLError(f"the document's aliases expand to more than {MAX_EXPANDED_NODES} values")
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return list(node.value) if isinstance(node, yaml.SequenceNode) else []
 
 
 def scalar(text: str) -> Any:
@@ -75,27 +128,25 @@ def read_mapping_file(path: str | os.PathLike[str], what: str) -> dict[str, Any]
 
     :param path: the file.
     :param what: how the error messages call it, e.g. ``"settings file"``.
-    :raises FileNotFoundError: the file does not exist (the message names it).
-    :raises ValueError: the file cannot be read as text, is not valid YAML/JSON, or does not hold a
-        mapping (the message names the file, and the line of a syntax error).
+    :raises ReqibaFileError: the file does not exist, is over :data:`MAX_FILE_BYTES`, is not UTF-8
+        text, is not valid YAML/JSON (or over the bounds of the module docstring), or does not hold
+        a mapping (the message names the file, and the line of a syntax error).
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"{what} {p} does not exist" if not p.exists() else f"{what} {p} is not a file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise ValueError(f"{what} {p} is not UTF-8 text ({err.reason} at byte {err.start})") from None
-    try:
-        data = json.loads(text) if p.suffix.lower() == ".json" else safe_load(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{what} {p} is not valid JSON: {err.msg} at line {err.lineno}, column {err.colno}") from None
-    except yaml.YAMLError as err:
-        raise ValueError(f"{what} {p} is not valid YAML: {_yaml_problem(err)}") from None
+    blob = read_bytes(p, MAX_FILE_BYTES, what)
+    if p.suffix.lower() == ".json":
+        data = parse_json(blob, f"{what} {p}", allow_nan=True)
+    else:
+        try:
+            data = safe_load(blob.decode("utf-8"))
+        except UnicodeDecodeError as err:
+            raise ReqibaFileError(f"{what} {p} is not UTF-8 text ({err.reason} at byte {err.start})") from None
+        except yaml.YAMLError as err:
+            raise ReqibaFileError(f"{what} {p} is not valid YAML: {_yaml_problem(err)}") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise ValueError(f"{what} {p} must hold a mapping (KEY: VALUE lines), got a {type(data).__name__}")
+        raise ReqibaFileError(f"{what} {p} must hold a mapping (KEY: VALUE lines), got a {type(data).__name__}")
     return data
 
 

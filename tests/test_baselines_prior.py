@@ -16,6 +16,7 @@ from reqiba_sb3.baselines.prior.features import n_features, prior_features, prox
 from reqiba_sb3.baselines.prior.model import PriorClassifier, default_prior_weights_path
 from reqiba_sb3.baselines.prior.train import slot_quality, train_prior
 from reqiba_sb3.cli import main
+from reqiba_sb3.errors import ReqibaFileError
 
 CFG = ReqibaConfig()
 
@@ -100,7 +101,7 @@ def test_save_load_round_trip_and_bad_files(tmp_path) -> None:
     with torch.no_grad():
         assert torch.equal(model.eval()(x), loaded(x))
 
-    with pytest.raises(FileNotFoundError, match="weights not found"):
+    with pytest.raises(ReqibaFileError, match="weights not found"):
         PriorClassifier.load(tmp_path / "missing.safetensors")
     (tmp_path / "junk.safetensors").write_bytes(b"\x00" * 3)
     with pytest.raises(ValueError, match="not a valid safetensors file"):

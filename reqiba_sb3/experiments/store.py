@@ -2,29 +2,36 @@
 ``<out_dir>/points/<config>/<kind>..._<hash>.json``, written atomically after the files it produced,
 so a rerun loads finished points instead of redoing them.
 
-A point file that cannot be trusted (unreadable, not JSON, not the point it is named after, records
-missing, of the wrong count or malformed, or a file it lists gone) raises :class:`DamagedPointError`
-naming the file and the problem; :func:`~reqiba_sb3.experiments.sweep.run_sweeps` reports it in one
-line and recomputes the point.
+A point file that cannot be trusted (unreadable, over :data:`MAX_POINT_BYTES`, not JSON or nested
+deeper than can be read, integers beyond 64 bits, not the point it is named after, records missing,
+of the wrong count or malformed, or a file it lists gone) raises :class:`DamagedPointError` naming
+the file and the problem (values cut by :func:`~reqiba_sb3.errors.shorten`);
+:func:`~reqiba_sb3.experiments.sweep.run_sweeps` reports it in one line and recomputes the point.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from reqiba_sb3.errors import ReqibaFileError, shorten
 from reqiba_sb3.experiments.definitions import PROTOCOLS
 from reqiba_sb3.experiments.points import POINT_RECORD_FIELDS, PointOutput, PointSpec
+from reqiba_sb3.file_reading import parse_json, read_bytes
 from reqiba_sb3.files import atomic_write, write_text_atomic
+
+#: Largest point file read (bytes; ours: a point of 100 held-out episodes x 20 schemes is ~1 MB).
+MAX_POINT_BYTES = 64 * 2**20
 
 _INT_FIELDS = ("episode",)
 _TEXT_FIELDS = ("scheme", "protocol", "candidate_rule")
 
 
-class DamagedPointError(ValueError):
+class DamagedPointError(ReqibaFileError):
     """A point file exists but cannot be used (the message names the file and the problem)."""
 
 
@@ -50,9 +57,13 @@ class PointStore:
         if not path.is_file():
             return None
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-            raise DamagedPointError(f"point file {path} is unreadable ({type(err).__name__}: {err})") from None
+            blob = read_bytes(path, MAX_POINT_BYTES, "point file")
+        except ReqibaFileError as err:
+            raise DamagedPointError(str(err)) from None
+        try:
+            data = parse_json(blob, "it", allow_nan=True)
+        except ReqibaFileError as err:
+            raise DamagedPointError(f"point file {path} is unreadable ({err})") from None
         problem = _problem(spec, data, self.out_dir)
         if problem:
             raise DamagedPointError(f"point file {path} is damaged: {problem}")
@@ -88,11 +99,11 @@ def _problem(spec: PointSpec, data: Any, out_dir: Path) -> str:
         return f"missing key(s) {missing}"
     if data["spec"] != spec.identity():
         return "it does not hold the point it is named after (another point, or edited)"
-    if not _is_number(data["seconds"]):
-        return f"seconds={data['seconds']!r} is not a number"
+    if not _is_number(data["seconds"]) or not math.isfinite(data["seconds"]):
+        return f"seconds={shorten(data['seconds'])} is not a finite number"
     files, records = data["files"], data["records"]
-    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
-        return "files must be a list of paths"
+    if not isinstance(files, list) or not all(_is_inside(f) for f in files):
+        return "files must be a list of relative paths inside the output directory"
     gone = [f for f in files if not (out_dir / f).is_file()]
     if gone:
         return f"{len(gone)} file(s) it produced are missing, e.g. {gone[0]}"
@@ -113,9 +124,9 @@ def _record_problem(record: Any) -> str:
     if not isinstance(record, Mapping):
         return f"expected an object, got {type(record).__name__}"
     if set(record) != set(POINT_RECORD_FIELDS):
-        return f"fields {sorted(record)} differ from {list(POINT_RECORD_FIELDS)}"
+        return f"fields {shorten(sorted(record))} differ from {list(POINT_RECORD_FIELDS)}"
     if record["protocol"] not in PROTOCOLS:
-        return f"protocol={record['protocol']!r} is not one of {list(PROTOCOLS)}"
+        return f"protocol={shorten(record['protocol'])} is not one of {list(PROTOCOLS)}"
     for key in POINT_RECORD_FIELDS:
         value = record[key]
         if key in _TEXT_FIELDS:
@@ -127,8 +138,18 @@ def _record_problem(record: Any) -> str:
         else:
             ok = _is_number(value)
         if not ok:
-            return f"{key}={value!r} has the wrong type"
+            return f"{key}={shorten(value)} has the wrong type"
     return ""
+
+
+def _is_inside(path: Any) -> bool:
+    """A path a point file may list: relative, without ``..``, of a length the file system takes."""
+    return (
+        isinstance(path, str)
+        and 0 < len(path) <= 1024
+        and not Path(path).is_absolute()
+        and ".." not in Path(path).parts
+    )
 
 
 def _is_number(value: Any) -> bool:

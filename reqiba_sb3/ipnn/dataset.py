@@ -47,6 +47,8 @@ from numpy.typing import NDArray
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.errors import ReqibaFileError, shorten
+from reqiba_sb3.file_reading import json_object, read_npz
 from reqiba_sb3.files import atomic_write
 
 FloatArray = NDArray[np.float64]
@@ -68,6 +70,8 @@ LOG_DISTANCE_MIN_M = 1.0
 TILES_PER_SIDE = 12
 
 _ARRAYS = ("distance_m", "los", "height_m", "power_dbm", "target_dbm")
+#: Largest total of a dataset file's arrays read (bytes, decompressed; ours: 10 million samples).
+MAX_DATASET_BYTES = 2**30
 
 
 @dataclass(frozen=True)
@@ -363,39 +367,63 @@ def save_dataset(dataset: IPNNDataset, path: str | os.PathLike[str]) -> Path:
 
 
 def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
-    """Read a dataset written by :func:`save_dataset`; errors name the file and the problem."""
+    """Read a dataset written by :func:`save_dataset` (at most :data:`MAX_DATASET_BYTES` of arrays,
+    none pickled, :func:`reqiba_sb3.file_reading.read_npz`).
+
+    :raises ReqibaFileError: the file is missing, unreadable, over the limit, of another format or
+        version, or its metadata or arrays are invalid; the message names the file and the problem.
+    """
     path = Path(path)
+    where = f"IPNN dataset file '{path}'"
     if not path.is_file():
-        raise ValueError(f"IPNN dataset file '{path}' does not exist")
+        raise ReqibaFileError(f"{where} does not exist")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["metadata"]))
-            arrays = {name: np.asarray(data[name]) for name in _ARRAYS}
-    except KeyError as exc:
-        raise ValueError(f"IPNN dataset file '{path}' lacks the entry {exc}: not a dataset of this version") from None
-    except Exception as exc:  # zipfile / numpy format errors
-        if "allow_pickle" in str(exc):  # numpy's hint would be to unpickle: never
-            raise ValueError(
-                f"IPNN dataset file '{path}' is unreadable: not a file of plain arrays (pickled data is never "
-                "loaded): allowed a file written by `reqiba ipnn-dataset`"
-            ) from None
-        raise ValueError(f"IPNN dataset file '{path}' is unreadable (truncated or not an .npz): {exc}") from None
+        arrays = read_npz(path, ("metadata", *_ARRAYS), MAX_DATASET_BYTES, "IPNN dataset file")
+    except ReqibaFileError as err:
+        raise ReqibaFileError(f"{err} (unreadable: allowed a file written by `reqiba ipnn-dataset`)") from None
+    meta = json_object(str(arrays.pop("metadata").reshape(())), f"{where}: metadata")
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
-        raise ValueError(
-            f"IPNN dataset file '{path}' has format {meta.get('format')!r} version {meta.get('version')!r}, "
+        raise ReqibaFileError(
+            f"{where} has format {shorten(meta.get('format'))} version {shorten(meta.get('version'))}, "
             f"expected {DATASET_FORMAT!r} version {' or '.join(map(str, READABLE_DATASET_VERSIONS))}"
         )
-    span = meta.get("distance_range_m")
-    return IPNNDataset(
-        arrays["distance_m"].astype(np.float64),
-        arrays["los"].astype(bool),
-        arrays["height_m"].astype(np.float64),
-        arrays["power_dbm"].astype(np.float64),
-        arrays["target_dbm"].astype(np.float64),
-        ReqibaConfig.from_dict(meta["config"]),
-        int(meta["seed"]),
-        (float(meta["height_range_m"][0]), float(meta["height_range_m"][1])),
-        float(meta["gain_floor_db"]),
-        float(meta.get("log_fraction", 0.0)),
-        None if span is None else (float(span[0]), float(span[1])),
-    )
+    odd = [k for k, a in arrays.items() if a.dtype.kind not in "biuf"]
+    if odd:
+        raise ReqibaFileError(f"{where}: arrays {odd} are not numbers")
+    try:
+        span = meta.get("distance_range_m")
+        return IPNNDataset(
+            arrays["distance_m"].astype(np.float64),
+            arrays["los"].astype(bool),
+            arrays["height_m"].astype(np.float64),
+            arrays["power_dbm"].astype(np.float64),
+            arrays["target_dbm"].astype(np.float64),
+            ReqibaConfig.from_dict(meta["config"]),
+            _meta_int(meta["seed"]),
+            _pair(meta["height_range_m"]),
+            _meta_float(meta["gain_floor_db"]),
+            _meta_float(meta.get("log_fraction", 0.0)),
+            None if span is None else _pair(span),
+        )
+    except KeyError as err:
+        raise ReqibaFileError(f"{where}: metadata lacks {err}: not a dataset of this version") from None
+    except (TypeError, ValueError) as err:
+        raise ReqibaFileError(f"{where}: invalid metadata or arrays: {shorten(str(err))}") from None
+
+
+def _meta_int(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"expected an integer, got {shorten(value)}")
+    return value
+
+
+def _meta_float(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"expected a number, got {shorten(value)}")
+    return float(value)
+
+
+def _pair(value: Any) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise ValueError(f"expected two numbers, got {shorten(value)}")
+    return _meta_float(value[0]), _meta_float(value[1])

@@ -18,7 +18,13 @@ import numpy as np
 from reqiba_sb3.baselines.prior.features import prior_features
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
+from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.file_reading import read_npz
 from reqiba_sb3.files import atomic_path
+
+_ARRAYS = ("features", "labels", "candidate_sinr", "trial", "height_m")
+#: Largest total of a prior dataset's arrays read (bytes, decompressed; ours).
+MAX_PRIOR_DATASET_BYTES = 2**30
 
 
 @dataclass(frozen=True)
@@ -63,25 +69,23 @@ class PriorDataset:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PriorDataset:
-        """Read a file written by :meth:`save` (no pickle)."""
+        """Read a file written by :meth:`save` (plain arrays only, at most :data:`MAX_PRIOR_DATASET_BYTES`).
+
+        :raises ReqibaFileError: the file is missing, unreadable, over the limit, lacks an array, or
+            its arrays differ in length; one line naming the file.
+        """
         p = Path(path)
         if not p.is_file():
-            raise FileNotFoundError(f"prior dataset not found: {p}")
+            raise ReqibaFileError(f"prior dataset not found: {p}")
         try:
-            with np.load(p, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in ("features", "labels", "candidate_sinr", "trial", "height_m")}
-        except KeyError as err:
-            raise ValueError(f"{p} is not a prior dataset: missing array {err}") from None
-        except (OSError, ValueError) as err:
-            if "allow_pickle" in str(err):  # numpy's hint would be to unpickle: never
-                raise ValueError(
-                    f"{p} is not a readable .npz prior dataset: not a file of plain arrays (pickled data is "
-                    "never loaded): allowed a prior dataset written by `reqiba prior-train`"
-                ) from None
-            raise ValueError(f"{p} is not a readable .npz prior dataset: {err}") from None
-        n = arrays["labels"].shape[0]
-        if any(a.shape[0] != n for a in arrays.values()):
-            raise ValueError(f"{p}: arrays have different numbers of samples")
+            arrays = read_npz(p, _ARRAYS, MAX_PRIOR_DATASET_BYTES, "prior dataset")
+        except ReqibaFileError as err:
+            raise ReqibaFileError(
+                f"{err} (not a readable .npz prior dataset: allowed a prior dataset written by `reqiba prior-train`)"
+            ) from None
+        n = arrays["labels"].shape[0] if arrays["labels"].ndim else -1
+        if any(a.ndim == 0 or a.shape[0] != n or a.dtype.kind not in "biuf" for a in arrays.values()):
+            raise ReqibaFileError(f"{p}: arrays have different numbers of samples (or are not numbers)")
         return cls(**arrays)
 
 

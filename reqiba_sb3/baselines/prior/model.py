@@ -20,6 +20,8 @@ import torch
 from torch import nn
 
 from reqiba_sb3.baselines.prior.features import n_features, prior_features
+from reqiba_sb3.errors import ReqibaFileError, shorten
+from reqiba_sb3.file_reading import json_object, read_bytes, safetensors_header
 from reqiba_sb3.files import atomic_path
 
 #: Metadata key of the JSON record in the safetensors header, and the record's format tag.
@@ -28,6 +30,8 @@ FORMAT = "reqiba-prior-classifier"
 FORMAT_VERSION = 1
 #: File name of the shipped weights inside ``reqiba_sb3/baselines/weights/``.
 DEFAULT_WEIGHTS_NAME = "prior_classifier.safetensors"
+#: Largest weights file read (bytes; ours: the shipped classifier's is ~1.3 MB).
+MAX_PRIOR_WEIGHTS_BYTES = 64 * 2**20
 
 
 def default_prior_weights_path() -> Path:
@@ -122,43 +126,65 @@ class PriorClassifier(nn.Module):
     def load(cls, path: str | os.PathLike[str] | None = None) -> PriorClassifier:
         """Load a classifier written by :meth:`save` (the shipped weights if ``path`` is None).
 
-        Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file that is not a
-        prior-classifier safetensors file (naming the problem).
+        The file is read within :data:`MAX_PRIOR_WEIGHTS_BYTES`; its tensors' names, dtypes and
+        shapes are checked against the layout its metadata gives before the network is built.
+
+        :raises ReqibaFileError: the file is missing, too large, not a safetensors file, without
+            valid metadata, of another format, not of the layout, or holds non-finite values; one
+            line naming the file.
         """
-        from safetensors import SafetensorError, safe_open
+        from safetensors.torch import load
 
         p = default_prior_weights_path() if path is None else Path(path)
         if not p.is_file():
-            raise FileNotFoundError(f"prior classifier weights not found: {p}")
+            raise ReqibaFileError(f"prior classifier weights not found: {p}")
+        blob = read_bytes(p, MAX_PRIOR_WEIGHTS_BYTES, "prior classifier weights")
         try:
-            with safe_open(str(p), framework="pt") as f:
-                header = f.metadata() or {}
-                tensors = {k: f.get_tensor(k) for k in f.keys()}
-        except (SafetensorError, OSError, ValueError) as err:
-            raise ValueError(f"{p} is not a valid safetensors file: {err}") from None
-        try:
-            record = json.loads(header[METADATA_KEY])
-        except (KeyError, json.JSONDecodeError):
-            raise ValueError(f"{p} has no '{METADATA_KEY}' JSON metadata: not a prior-classifier file") from None
+            header, meta = safetensors_header(blob, "it")
+        except ReqibaFileError as err:
+            raise ReqibaFileError(f"{p} is not a valid safetensors file: {err}") from None
+        if METADATA_KEY not in meta:
+            raise ReqibaFileError(f"{p} has no '{METADATA_KEY}' JSON metadata: not a prior-classifier file")
+        record = json_object(meta[METADATA_KEY], f"{p}: '{METADATA_KEY}' metadata", allow_nan=True)
         if record.get("format") != FORMAT or record.get("version") != FORMAT_VERSION:
-            raise ValueError(
-                f"{p} holds format={record.get('format')!r} version={record.get('version')!r}: "
+            raise ReqibaFileError(
+                f"{p} holds format={shorten(record.get('format'))} version={shorten(record.get('version'))}: "
                 f"expected format={FORMAT!r} version={FORMAT_VERSION}"
             )
-        try:
-            model = cls(int(record["n_candidates"]), int(record["n_nearest"]), int(record["hidden"]))
-        except KeyError as err:
-            raise ValueError(f"{p} metadata lacks the field {err}") from None
-        expected = model.state_dict()
-        missing = sorted(set(expected) - set(tensors))
-        extra = sorted(set(tensors) - set(expected))
+        sizes = {k: record.get(k) for k in ("n_candidates", "n_nearest", "hidden")}
+        if (
+            any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in sizes.values())
+            or sizes["n_candidates"] < 2
+        ):
+            raise ReqibaFileError(
+                f"{p} metadata {shorten(sizes)} is invalid: expected integers >= 1 (n_candidates >= 2)"
+            )
+        expected = _layout(**sizes)
+        found = {k: shape for k, (_, shape) in header.items()}
+        missing, extra = sorted(set(expected) - set(found)), sorted(set(found) - set(expected))
         if missing or extra:
-            raise ValueError(f"{p} does not match the classifier layout: missing tensors {missing}, unexpected {extra}")
-        for k, v in expected.items():
-            if tuple(tensors[k].shape) != tuple(v.shape):
-                raise ValueError(f"{p}: tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {tuple(v.shape)}")
-            if not torch.all(torch.isfinite(tensors[k])):
-                raise ValueError(f"{p}: tensor {k!r} has non-finite values")
+            raise ReqibaFileError(
+                f"{p} does not match the classifier layout: missing tensors {missing}, unexpected {shorten(extra)}"
+            )
+        for k, shape in expected.items():
+            if found[k] != shape or header[k][0] != "F32":
+                raise ReqibaFileError(
+                    f"{p}: tensor {k!r} has shape {found[k]} ({header[k][0]}), expected {shape} (F32)"
+                )
+        tensors = load(blob)
+        bad = sorted(k for k, v in tensors.items() if not bool(torch.isfinite(v).all()))
+        if bad:
+            raise ReqibaFileError(f"{p}: tensors {bad} have non-finite values")
+        model = cls(**sizes)
         model.load_state_dict(tensors)
         model.metadata = record
         return model.eval()
+
+
+def _layout(n_candidates: int, n_nearest: int, hidden: int) -> dict[str, tuple[int, ...]]:
+    """Tensor names and shapes of a :class:`PriorClassifier` (its ``state_dict``)."""
+    size = n_features(n_candidates, n_nearest)
+    shapes = {"feature_mean": (size,), "feature_std": (size,)}
+    for i, (a, b) in enumerate([(size, hidden), (hidden, hidden), (hidden, n_candidates)]):
+        shapes[f"net.{2 * i}.weight"], shapes[f"net.{2 * i}.bias"] = (b, a), (b,)
+    return shapes
