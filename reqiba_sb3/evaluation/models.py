@@ -80,11 +80,12 @@ class ModelScheme(PolicyScheme):
         allow_config_change: bool = False,
         device: str = "cpu",
     ) -> ModelScheme:
-        """Load a model file with :func:`load_model` (no code from the file runs); the label defaults to
-        the file's stem, the scenario is the one the file carries (None if it carries none)."""
+        """Load a model file with :func:`load_model` (no code from the file runs; a bad file raises one
+        :class:`~reqiba_sb3.errors.ReqibaFileError` naming it); the label defaults to the file's stem,
+        the scenario is the one the file carries."""
         model, info = load_model_file(path, device=device)
         scheme = cls(model, label or Path(path).stem, allow_config_change=allow_config_change, source=path)
-        scheme.config = info.config  # what the file carries (None: unknown)
+        scheme.config = info.config  # what the file carries
         return scheme
 
     @property
@@ -122,7 +123,7 @@ class ModelScheme(PolicyScheme):
         if trained_for is None:
             return
         try:
-            check_ipnn_config(getattr(ipnn, "metadata", {}).get("path", "?"), trained_for, config)
+            check_ipnn_config(str(getattr(ipnn, "metadata", {}).get("path", "?"))[:200], trained_for, config)
         except IPNNWeightsError as err:
             raise IPNNWeightsError(
                 f"{self.what} cannot be evaluated on this scenario: its frozen IPNN {err.problem}; then train a "
@@ -189,7 +190,7 @@ def evaluation_config(
         for m in models:
             if m.config is None:
                 raise ValueError(
-                    f"{m.what} carries no scenario (saved by plain model.save, an SB3 tool or an older version), so "
+                    f"{m.what} carries no scenario (a model in memory without reqiba_config, nor Reqiba-v0 envs), so "
                     f"it cannot be checked against {asked}: to evaluate it there, allow_config_change=True (reqiba "
                     "evaluate --allow-config-change); to store its scenario, save it with "
                     "reqiba_sb3.model_files.save_model after setting attach_scenario(model, config, interference)"

@@ -285,17 +285,19 @@ def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
     """An IPNN of the recorded architecture (tensors still to be loaded) and the digest they must have.
 
     :raises ReqibaValueError: a record that is not a mapping with an ``architecture`` that
-        :meth:`IPNN.from_architecture` accepts, a ``metadata`` mapping and a hex ``sha256``.
+        :meth:`IPNN.from_architecture` accepts, a ``metadata`` mapping (its ``config``, if any, a
+        mapping) and a hex ``sha256``.
     """
     expected = "expected the 'architecture', 'metadata' and 'sha256' of ReqibaExtractor.ipnn_record"
     ok = isinstance(record, Mapping) and isinstance(record.get("sha256"), str) and _SHA256.fullmatch(record["sha256"])
-    if not ok or not isinstance(record.get("metadata", {}), Mapping):
+    metadata = (record.get("metadata") or {}) if isinstance(record, Mapping) else None
+    if not ok or not isinstance(metadata, Mapping) or not isinstance(metadata.get("config", {}), Mapping):
         raise ReqibaValueError(f"saved_ipnn={shorten(record)} is invalid: {expected}")
     try:
         ipnn = IPNN.from_architecture(record.get("architecture"))
     except ValueError as exc:
         raise ReqibaValueError(f"saved_ipnn={shorten(record)} is invalid ({exc}): {expected}") from None
-    ipnn.metadata = dict(record.get("metadata") or {})
+    ipnn.metadata = dict(metadata)
     return ipnn.freeze(), record["sha256"]
 
 
