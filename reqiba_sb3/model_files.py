@@ -31,6 +31,7 @@ Two loaders (ours; the choice is the user's; docs/model_files.md says more):
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import math
 import os
@@ -292,7 +293,13 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     settings = f"{where}: {INFO_ENTRY}"
     algorithm, algorithm_kwargs = algorithm_from_record(info.algorithm, settings)
     policy, policy_kwargs = policy_from_record(info.policy, settings, info.config)
-    need = policy_bytes(policy_kwargs, info.config.n_candidates, info.config.n_interferers)
+    dueling = inspect.signature(policy.__init__).parameters.get("dueling")  # ReqibaPolicy's head: dueling by default
+    need = policy_bytes(
+        policy_kwargs,
+        info.config.n_candidates,
+        info.config.n_interferers,
+        dueling is not None and dueling.default is True,
+    )
     held = sum(SAFETENSORS_DTYPES[dtype] * math.prod(shape) for dtype, shape in header.values())
     if need > min(held, MEMORY_BUDGET_BYTES):
         raise ModelFileError(

@@ -35,6 +35,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import TrainFreq
+from stable_baselines3.dqn.policies import MultiInputPolicy
 from torch import nn
 
 from reqiba_sb3.algorithms import DoubleDQN
@@ -46,7 +47,7 @@ from reqiba_sb3.policies import ReqibaExtractor, ReqibaPolicy
 #: Algorithms a model file may name.
 ALGORITHMS: dict[str, type[DQN]] = {"DoubleDQN": DoubleDQN}
 #: Policies a model file may name.
-POLICIES: dict[str, type[nn.Module]] = {"ReqibaPolicy": ReqibaPolicy}
+POLICIES: dict[str, type[nn.Module]] = {"ReqibaPolicy": ReqibaPolicy, "MultiInputPolicy": MultiInputPolicy}
 #: Classes a keyword argument may name, by ``__name__``.
 CLASSES: dict[str, type] = {
     c.__name__: c

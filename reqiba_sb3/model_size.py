@@ -22,8 +22,6 @@ from typing import Any
 
 #: Bytes of one float32 parameter.
 _FLOAT_BYTES = 4
-#: Defaults of the Q-head when the settings give none (:mod:`reqiba_sb3.policies.q_networks`).
-_SHARED, _STREAM, _PLAIN = (128,), (64,), (128, 64)
 
 
 def dense_parameters(widths: Sequence[int]) -> int:
@@ -37,26 +35,27 @@ def features_dim(interference: str | None, n_candidates: int, n_interferers: int
     return {"ipnn": 3 * zeta + 2, "none": 2 * zeta + 2, "raw": 2 * zeta + 2 + 3 * zeta * xi}.get(interference or "", 1)
 
 
-def _widths(value: Any, default: Sequence[int]) -> list[int]:
-    return list(default if value is None else value)
-
-
-def policy_bytes(policy_kwargs: Mapping[str, Any], n_candidates: int, n_interferers: int) -> int:
-    """Bytes of the online and target networks (float32) that ``policy_kwargs`` describe, at least.
+def policy_bytes(
+    policy_kwargs: Mapping[str, Any], n_candidates: int, n_interferers: int, dueling_default: bool = True
+) -> int:
+    """Bytes of the online and target networks (float32) that ``policy_kwargs`` describe, at least
+    (a width list not given counts as no layer).
 
     :param policy_kwargs: checked policy keyword arguments (``net_arch``, ``stream_arch``, ``dueling``,
         ``features_extractor_kwargs`` with ``interference`` and ``saved_ipnn``).
     :param n_candidates: zeta, the number of actions.
     :param n_interferers: xi.
+    :param dueling_default: whether the policy's head is dueling when ``dueling`` is not given
+        (ReqibaPolicy's is; SB3's DQN policies have none).
     """
     extractor = policy_kwargs.get("features_extractor_kwargs") or {}
     interference = extractor.get("interference", "ipnn")
     width = features_dim(interference, n_candidates, n_interferers)
-    dueling = bool(policy_kwargs.get("dueling", True))
-    shared = [width, *_widths(policy_kwargs.get("net_arch"), _SHARED if dueling else _PLAIN)]
+    dueling = bool(policy_kwargs.get("dueling", dueling_default))
+    shared = [width, *(policy_kwargs.get("net_arch") or [])]
     count = dense_parameters(shared)
     if dueling:
-        stream = _widths(policy_kwargs.get("stream_arch"), _STREAM)
+        stream = list(policy_kwargs.get("stream_arch") or [])
         count += dense_parameters([shared[-1], *stream, 1]) + dense_parameters([shared[-1], *stream, n_candidates])
     else:
         count += dense_parameters([shared[-1], n_candidates])
