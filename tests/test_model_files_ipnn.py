@@ -59,7 +59,7 @@ def test_every_ipnn_architecture_reloads_bit_identically(name: str, tmp_path: Pa
 
 def test_the_digest_covers_the_architecture(tmp_path: Path) -> None:
     """An architecture record changed under the same tensors (another BS height) is refused, not used."""
-    weights, config = weights_file(tmp_path / "w.safetensors", *ARCHITECTURES["elevation"])
+    _, config = weights_file(tmp_path / "w.safetensors", *ARCHITECTURES["elevation"])
     path = save_model(make_model(config, preset_name="fast", overrides=TINY, seed=0), tmp_path / "m.zip")
 
     def other_height(info: dict) -> None:
