@@ -36,6 +36,7 @@ import json
 import math
 import os
 import re
+import textwrap
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -309,9 +310,13 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
         )
     env = ReqibaEnv(info.config)
     try:
-        model = algorithm(policy, env, policy_kwargs=policy_kwargs, device=device, **algorithm_kwargs)
+        model = algorithm(
+            policy, env, policy_kwargs=policy_kwargs, device=device, replay_memory_budget=MEMORY_BUDGET_BYTES,
+            **algorithm_kwargs,
+        )  # fmt: skip
     except (TypeError, ValueError, AssertionError) as err:
-        raise ModelFileError(f"{settings}: the settings do not build a model: {shorten(str(err))}") from None
+        cut = textwrap.shorten(str(err), 300, placeholder=" ...")
+        raise ModelFileError(f"{settings}: the settings do not build a model: {cut}") from None
     _set_tensors(model.policy, header, blob, f"{where}: entry {TENSORS_ENTRY!r}")
     _probe(model, env, where)
     model.reqiba_config = info.config.to_dict()
@@ -334,7 +339,7 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
     try:
         tensors = load(blob)
     except Exception as err:  # safetensors' own error types
-        raise ModelFileError(f"{where} is damaged ({shorten(str(err))})") from None
+        raise ModelFileError(f"{where} is damaged ({textwrap.shorten(str(err), 300, placeholder=' ...')})") from None
     bad = sorted(k for k, v in tensors.items() if v.is_floating_point() and not bool(th.isfinite(v).all()))
     if bad:
         raise ModelFileError(f"{where} has non-finite values in {shorten(bad)}")

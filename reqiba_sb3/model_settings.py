@@ -10,10 +10,10 @@ A model file (:mod:`reqiba_sb3.model_files`) records how to rebuild its model, g
   and the schedule, which the loader derives.
 
 Values are JSON; a class is ``{"class": "<name>"}``, allowed only as the value of a keyword of
-:data:`CLASS_KEYWORDS`, only a class of :data:`CLASSES`, and only a subclass of what that keyword
-takes. So a new keyword of ``DoubleDQN`` or ``ReqibaPolicy`` whose value is JSON needs no line here;
-one whose attribute has another name needs a line in :data:`ATTRIBUTE_OF`; a class-valued one a
-line in :data:`CLASS_KEYWORDS`; a new class a line in :data:`CLASSES`.
+:data:`CLASSES` and only one of the classes listed there for that keyword. So a new keyword of
+``DoubleDQN`` or ``ReqibaPolicy`` whose value is JSON needs no line here; one whose attribute has
+another name needs a line in :data:`ATTRIBUTE_OF`; a class-valued one a line in :data:`CLASSES`
+(and a new class a name in its line).
 
 Read back, names are checked against the constructors' signatures and values by the checks of
 ``reqiba train`` (:func:`~reqiba_sb3.training.hyperparams.check_hyperparams`,
@@ -33,7 +33,7 @@ import numpy as np
 import torch as th
 from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor
+from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import TrainFreq
 from stable_baselines3.dqn.policies import MultiInputPolicy
 from torch import nn
@@ -48,22 +48,14 @@ from reqiba_sb3.policies import ReqibaExtractor, ReqibaPolicy
 ALGORITHMS: dict[str, type[DQN]] = {"DoubleDQN": DoubleDQN}
 #: Policies a model file may name.
 POLICIES: dict[str, type[nn.Module]] = {"ReqibaPolicy": ReqibaPolicy, "MultiInputPolicy": MultiInputPolicy}
-#: Classes a keyword argument may name, by ``__name__``.
-CLASSES: dict[str, type] = {
-    c.__name__: c
-    for c in (
-        *(nn.ReLU, nn.Tanh, nn.LeakyReLU, nn.ELU, nn.GELU, nn.SiLU, nn.Sigmoid, nn.Identity),
-        *(th.optim.Adam, th.optim.AdamW, th.optim.SGD, th.optim.RMSprop),
-        *(ReqibaExtractor, CombinedExtractor, FlattenExtractor),
+#: Keyword arguments whose value is a class, and the classes each may name (by ``__name__``).
+CLASSES: dict[str, tuple[type, ...]] = {
+    "activation_fn": (nn.ReLU, nn.Tanh, nn.LeakyReLU, nn.ELU, nn.GELU, nn.SiLU, nn.Sigmoid, nn.Identity),
+    "optimizer_class": (th.optim.Adam, th.optim.AdamW, th.optim.SGD, th.optim.RMSprop),
+    "features_extractor_class": (ReqibaExtractor, CombinedExtractor, FlattenExtractor),
+    "replay_buffer_class": (
         *(ReplayBuffer, DictReplayBuffer, NStepReplayBuffer, FrozenFeatureReplayBuffer, TrimmedReplayBuffer),
-    )
-}
-#: Keyword arguments whose value is a class, and the base class it must have.
-CLASS_KEYWORDS: dict[str, type] = {
-    "activation_fn": nn.Module,
-    "optimizer_class": th.optim.Optimizer,
-    "features_extractor_class": BaseFeaturesExtractor,
-    "replay_buffer_class": ReplayBuffer,
+    ),
 }
 #: Algorithm keyword -> the model attribute that holds it, where the names differ.
 ATTRIBUTE_OF: dict[str, str] = {
@@ -86,14 +78,14 @@ SCENARIO_KEYWORDS: dict[str, Callable[[ReqibaConfig], Any]] = {
 
 # ------------------------------------------------------------------------------------------- to JSON
 def to_json(value: Any, name: str) -> Any:
-    """``value`` as plain JSON (a class as ``{"class": name}`` when ``name`` is a :data:`CLASS_KEYWORDS` keyword).
+    """``value`` as plain JSON (a class as ``{"class": name}`` when ``name`` is a keyword of :data:`CLASSES`).
 
     :param value: a keyword argument's value.
     :param name: its keyword (a dotted path inside mappings), for the class rule and messages.
     :raises ReqibaValueError: a value that has no JSON form here.
     """
     keyword = name.rsplit(".", 1)[-1]
-    if isinstance(value, type) and keyword in CLASS_KEYWORDS and CLASSES.get(value.__name__) is value:
+    if isinstance(value, type) and value in CLASSES.get(keyword, ()):
         return {"class": value.__name__}
     if value is None or isinstance(value, bool | int | float | str):
         return value
@@ -107,7 +99,7 @@ def to_json(value: Any, name: str) -> Any:
         return {k: to_json(v, f"{name}.{k}") for k, v in value.items()}
     raise ReqibaValueError(
         f"{name}={shorten(value)} cannot be recorded in a model file: allowed JSON values and, for "
-        f"{sorted(CLASS_KEYWORDS)}, the classes of reqiba_sb3.model_settings.CLASSES (save other models with "
+        f"{sorted(CLASSES)}, the classes reqiba_sb3.model_settings.CLASSES lists (save other models with "
         "model.save and load them with DoubleDQN.load, for files you trust)"
     )
 
@@ -155,13 +147,13 @@ def _registered(table: Mapping[str, type], cls: type, what: str) -> str:
 # ------------------------------------------------------------------------------------------- from JSON
 def _from_json(value: Any, name: str, where: str) -> Any:
     if isinstance(value, dict) and set(value) == {"class"}:
-        keyword, cls = name.rsplit(".", 1)[-1], CLASSES.get(value["class"]) if isinstance(value["class"], str) else None
-        if keyword not in CLASS_KEYWORDS or cls is None or not issubclass(cls, CLASS_KEYWORDS[keyword]):
+        allowed = {c.__name__: c for c in CLASSES.get(name.rsplit(".", 1)[-1], ())}
+        if value["class"] not in allowed:
             raise ReqibaFileError(
                 f"{where}: {name}={shorten(value)} is not allowed: a class may only be the value of "
-                f"{sorted(CLASS_KEYWORDS)}, one of {sorted(CLASSES)} of the kind that keyword takes"
+                f"{sorted(CLASSES)}, one of the classes reqiba_sb3.model_settings.CLASSES lists for it"
             )
-        return cls
+        return allowed[value["class"]]
     if isinstance(value, dict):
         return {k: _from_json(v, f"{name}.{k}", where) for k, v in value.items()}
     if isinstance(value, list):

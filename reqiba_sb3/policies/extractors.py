@@ -296,7 +296,7 @@ def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
     try:
         ipnn = IPNN.from_architecture(record.get("architecture"))
     except ValueError as exc:
-        raise ReqibaValueError(f"saved_ipnn={shorten(record)} is invalid ({exc}): {expected}") from None
+        raise ReqibaValueError(f"saved_ipnn is invalid ({exc}): {expected}, got {shorten(record)}") from None
     ipnn.metadata = dict(metadata)
     return ipnn.freeze(), record["sha256"]
 
