@@ -408,7 +408,7 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
     except KeyError as err:
         raise ReqibaFileError(f"{where}: metadata lacks {err}: not a dataset of this version") from None
     except (TypeError, ValueError) as err:
-        raise ReqibaFileError(f"{where}: invalid metadata or arrays: {shorten(str(err))}") from None
+        raise ReqibaFileError(f"{where}: invalid metadata or arrays: {err}") from None
 
 
 def _meta_int(value: Any) -> int:
