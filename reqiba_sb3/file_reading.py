@@ -274,7 +274,7 @@ def _npy_array(blob: bytes, where: str) -> np.ndarray:
     except (ValueError, SyntaxError, TypeError) as err:
         raise ReqibaFileError(f"{where} is not a plain .npy array ({shorten(str(err))})") from None
     if dtype.hasobject:
-        raise ReqibaFileError(f"{where} holds Python objects (pickled data is never loaded): allowed plain arrays")
+        raise ReqibaFileError(f"{where} is not a file of plain arrays (pickled data is never loaded): it holds objects")
     count, offset = math.prod(shape), fh.tell()
     if (len(blob) - offset) != count * dtype.itemsize:
         raise ReqibaFileError(f"{where} has {len(blob) - offset} bytes of data for its shape {shorten(shape)}")

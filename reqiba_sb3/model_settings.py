@@ -44,8 +44,9 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.policies import ReqibaExtractor, ReqibaPolicy
 
-#: Algorithms a model file may name.
-ALGORITHMS: dict[str, type[DQN]] = {"DoubleDQN": DoubleDQN}
+#: Algorithms a model file may name (a ``DQN`` loads as a ``DoubleDQN`` with ``double_q=False``: the same
+#: algorithm, and the replay buffer bounded by the memory budget).
+ALGORITHMS: dict[str, type[DQN]] = {"DoubleDQN": DoubleDQN, "DQN": DQN}
 #: Policies a model file may name.
 POLICIES: dict[str, type[nn.Module]] = {"ReqibaPolicy": ReqibaPolicy, "MultiInputPolicy": MultiInputPolicy}
 #: Keyword arguments whose value is a class, and the classes each may name (by ``__name__``).
@@ -178,7 +179,7 @@ def _refuse_unknown(names: Any, allowed: Any, what: str, where: str) -> None:
 
 
 def algorithm_from_record(raw: Any, where: str) -> tuple[type[DQN], dict[str, Any]]:
-    """The algorithm class and its checked keyword arguments (``seed`` among them).
+    """The algorithm class to build and its checked keyword arguments (``seed`` among them).
 
     :param raw: the ``algorithm`` value of a model file's JSON.
     :param where: the file, for messages.
@@ -192,9 +193,10 @@ def algorithm_from_record(raw: Any, where: str) -> tuple[type[DQN], dict[str, An
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32):
         raise ReqibaFileError(f"{where}: algorithm seed={shorten(seed)} is invalid: allowed null or 0 <= seed < 2**32")
     try:
-        return cls, {**check_hyperparams(kwargs), "seed": seed}
+        kwargs = {**check_hyperparams(kwargs), "seed": seed}
     except ValueError as err:
         raise ReqibaFileError(f"{where}: algorithm settings: {err}") from None
+    return (DoubleDQN, {**kwargs, "double_q": False}) if cls is DQN else (cls, kwargs)
 
 
 def policy_from_record(raw: Any, where: str, config: ReqibaConfig) -> tuple[type[nn.Module], dict[str, Any]]:

@@ -71,7 +71,11 @@ def test_the_crafted_ipnn_dataset_is_valid(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("name", "changes", "match"),
     [
-        ("pickle", {"distance_m": np.array([object()] * N)}, r"holds Python objects \(pickled data is never loaded\)"),
+        (
+            "pickle",
+            {"distance_m": np.array([object()] * N)},
+            r"not a file of plain arrays \(pickled data is never loaded\)",
+        ),
         ("lying header", {"height_m": lying_header((10**12,))}, r"has 8 bytes of data for its shape"),
         ("garbage npy", {"height_m": b"not an npy"}, r"is not a plain .npy array"),
         ("strings", {"power_dbm": np.array(["a"] * N)}, r"arrays \['power_dbm'\] are not numbers"),
@@ -111,7 +115,9 @@ def test_prior_dataset_attacks(tmp_path: Path) -> None:
     }
     assert len(PriorDataset.load(npz(tmp_path / "ok.npz", **good))) == N
     load = PriorDataset.load
-    refused(npz(tmp_path / "p.npz", **{**good, "labels": np.array([object()] * N)}), r"holds Python objects", load)
+    refused(
+        npz(tmp_path / "p.npz", **{**good, "labels": np.array([object()] * N)}), r"pickled data is never loaded", load
+    )
     refused(npz(tmp_path / "l.npz", **{**good, "trial": lying_header((10**12,))}), r"bytes of data for its shape", load)
     refused(npz(tmp_path / "n.npz", **{**good, "height_m": np.zeros(N + 2)}), r"different numbers of samples", load)
     refused(npz(tmp_path / "s.npz", **{**good, "labels": np.array(5)}), r"different numbers of samples", load)

@@ -14,6 +14,7 @@ import pytest
 from reqiba_sb3 import DoubleDQN, ReqibaConfig
 from reqiba_sb3.baselines import Closest, Episode, PolicyScheme, make_baseline, make_env, rollout_slots
 from reqiba_sb3.envs import Scenario
+from reqiba_sb3.errors import ReqibaFileError
 from reqiba_sb3.evaluation import (
     EPISODE_COLUMNS,
     SUMMARY_COLUMNS,
@@ -25,6 +26,7 @@ from reqiba_sb3.evaluation import (
     mean_ci,
     served_sinr,
 )
+from reqiba_sb3.model_files import save_model
 
 SMALL = ReqibaConfig(area_m=3000.0, episode_steps=30, n_interferers=40)
 
@@ -249,8 +251,7 @@ def test_policy_rollout_is_checked_against_the_env() -> None:
 def test_trained_model_scheme(tmp_path, untrained_dqn: Callable[[gym.Env], DoubleDQN]) -> None:
     cfg = SMALL.replace(n_interferers=8)
     model = untrained_dqn(make_env(cfg))
-    path = tmp_path / "tiny.zip"
-    model.save(path)
+    path = save_model(model, tmp_path / "tiny.zip")
     scheme = ModelScheme.from_file(path)
     assert scheme.label == "tiny"
     env = make_env(cfg)
@@ -264,7 +265,7 @@ def test_trained_model_scheme(tmp_path, untrained_dqn: Callable[[gym.Env], Doubl
         obs, *_ = env.step(action)
     result = evaluate_schemes(cfg, [scheme, "closest"], [3], optimum=False)
     assert result.values("tiny", "throughput")[0] == pytest.approx(rollout.summary["throughput"])
-    with pytest.raises(FileNotFoundError, match="model file not found"):
+    with pytest.raises(ReqibaFileError, match="model file not found"):
         load_model(tmp_path / "missing.zip")
     with pytest.raises(ValueError, match="trained on observations"):
         scheme.rollout(Episode.from_seed(SMALL, 0))  # n_interferers differs

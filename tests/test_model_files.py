@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from model_file_crafting import CFG, TINY, info_of, observations, q_values, rewrite, trained_model
+from stable_baselines3 import DQN
 
 from reqiba_sb3 import DoubleDQN, ReqibaConfig
 from reqiba_sb3.baselines import make_env
@@ -96,12 +97,20 @@ def test_policy_options_reload(tmp_path: Path) -> None:
     assert loaded.policy.dueling is False and loaded.policy_kwargs["net_arch"] == [24, 12]
 
 
-def test_a_model_with_sb3s_policy_reloads(untrained_dqn: Callable[[gym.Env], DoubleDQN], tmp_path: Path) -> None:
+def test_sb3s_policy_and_algorithm_reload(
+    untrained_dqn: Callable[[gym.Env], DoubleDQN], tiny_dqn: Callable[..., DQN], tmp_path: Path
+) -> None:
+    obs = observations()
     model = untrained_dqn(make_env(CFG))
     loaded = load_model(save_model(model, tmp_path / "mlp.zip"))
-    obs = observations()
     np.testing.assert_array_equal(q_values(loaded, obs), q_values(model, obs))
     assert loaded.reqiba_interference is None and loaded.reqiba_config == CFG.to_dict()
+    # a plain SB3 DQN loads as a DoubleDQN without double targets (the same algorithm)
+    plain = tiny_dqn(make_env(CFG))
+    plain.learn(30)
+    loaded = load_model(save_model(plain, tmp_path / "dqn.zip"))
+    np.testing.assert_array_equal(q_values(loaded, obs), q_values(plain, obs))
+    assert isinstance(loaded, DoubleDQN) and loaded.double_q is False and loaded.train_freq == plain.train_freq
 
 
 def test_a_loaded_model_saves_and_reloads_again(trained: DoubleDQN, tmp_path: Path) -> None:

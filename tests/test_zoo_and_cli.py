@@ -176,14 +176,15 @@ def test_cli_choices_come_from_presets_and_interference_modes(monkeypatch: pytes
 
 
 def test_failed_save_leaves_no_file(tmp_path: Path) -> None:
-    class Broken:
-        def save(self, path: str) -> None:
-            Path(path).write_bytes(b"half a zip")
-            raise OSError("disk full")
+    def broken(path: str) -> None:
+        Path(path).write_bytes(b"half a zip")
+        raise OSError("disk full")
 
+    model = make_model(ReqibaConfig(episode_steps=20, n_interferers=20), preset_name="fast")
+    model.save = broken  # type: ignore[method-assign]
     target = tmp_path / "model.zip"
     with pytest.raises(OSError, match="disk full"):
-        save_model(Broken(), target)  # type: ignore[arg-type]
+        save_model(model, target)
     assert not target.exists() and list(tmp_path.iterdir()) == []
 
 
