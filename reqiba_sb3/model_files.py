@@ -352,13 +352,12 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
 
 
 def _probe(model: Any, env: Any, where: str) -> None:
-    """Refuse a model whose Q-values on the env's first observation (seed 0) are not finite."""
+    """Refuse a model whose Q-values on an observation of its space (drawn with seed 0) are not finite."""
     import torch as th
 
-    obs, _ = env.reset(seed=0)
+    space = env.observation_space
+    space.seed(0)
     with th.no_grad():
-        q = model.q_net(model.policy.obs_to_tensor(obs)[0])
+        q = model.q_net(model.policy.obs_to_tensor(space.sample())[0])
     if not bool(th.isfinite(q).all()):
-        raise ModelFileError(
-            f"{where}: its Q-values on the first observation of seed 0 are not finite: damaged weights"
-        )
+        raise ModelFileError(f"{where}: its Q-values on an observation of its space are not finite: damaged weights")

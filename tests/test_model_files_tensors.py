@@ -41,7 +41,7 @@ def test_weights_that_overflow_the_q_values_are_refused(saved, tmp_path: Path) -
     """1e38 is a finite float32, but the Q-values it gives are not: a NaN model would act as closest-BS."""
     _, path = saved
     crafted = rewrite(path, tmp_path / "huge.zip", tensors=lambda t: t[FIRST].fill_(1e38))
-    refused(crafted, r"its Q-values on the first observation of seed 0 are not finite")
+    refused(crafted, r"its Q-values on an observation of its space are not finite")
 
 
 @pytest.mark.parametrize(
