@@ -211,7 +211,7 @@ CASES: dict[str, tuple[str, Callable[[Path, Path], Path]]] = {
         edit(lambda i: _kwargs(i)["features_extractor_kwargs"]["saved_ipnn"]["architecture"].update(
             hidden_sizes=[12000, 12000])),
     ),
-    "observation Box (20000, 20000)": ("model", edit(lambda i: i["config"].update(n_candidates=20000, n_interferers=20000))),
+    "observation Box (20000, 20000)": ("model", edit(lambda i: i["config"].update(n_candidates=20000, n_interferers=20000))),  # noqa: E501
     "config.ipnn_weights /etc/passwd": ("model", edit(lambda i: i["config"].update(ipnn_weights="/etc/passwd"))),
     "200 000-deep reqiba.json": ("model", deep_json),
     "NaN Q-network weights": ("model", tensors(float("nan"))),
