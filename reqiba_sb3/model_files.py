@@ -30,8 +30,8 @@ Two loaders (ours; the choice is the user's; docs/model_files.md says more):
 
 from __future__ import annotations
 
+import functools
 import hashlib
-import inspect
 import json
 import math
 import os
@@ -54,22 +54,8 @@ from reqiba_sb3.ipnn.weights import (
     register_embedded,
     weights_bytes,
 )
-from reqiba_sb3.model_scenario import attach_scenario, model_scenario, scenario_differences, shipped_weights_digest
+from reqiba_sb3.model_scenario import attach_scenario, model_scenario, scenario_differences, shipped_weights_digest  # noqa: F401 (re-exported)
 from reqiba_sb3.variants import INTERFERENCE_MODES
-
-__all__ = [
-    "FORMAT_VERSION",
-    "INFO_ENTRY",
-    "ModelFileError",
-    "ModelFileInfo",
-    "attach_scenario",
-    "load_model",
-    "load_model_file",
-    "model_scenario",
-    "read_model_info",
-    "save_model",
-    "scenario_differences",
-]
 
 #: Zip entries written by :func:`save_model`.
 INFO_ENTRY = "reqiba.json"
@@ -89,6 +75,7 @@ MAX_EMBEDDED_BYTES = MAX_WEIGHTS_BYTES
 #: safetensors name of each torch dtype.
 _DTYPE_NAMES = {"float32": "F32", "float64": "F64", "float16": "F16", "bfloat16": "BF16", "int64": "I64"}
 _SHA256 = re.compile(r"[0-9a-f]{64}")
+_cut = functools.partial(textwrap.shorten, width=300, placeholder=" ...")  # a message's text, cut
 _TRUSTED_HINT = "if you trust the file, load it with reqiba_sb3.DoubleDQN.load(path), which runs code the file holds"
 
 
@@ -283,7 +270,7 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
     from reqiba_sb3.envs.reqiba_env import ReqibaEnv
     from reqiba_sb3.model_settings import algorithm_from_record, policy_from_record
-    from reqiba_sb3.model_size import policy_bytes
+    from reqiba_sb3.model_size import check_policy_size
 
     p = Path(path)
     where = f"model file {p}"
@@ -294,20 +281,8 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     settings = f"{where}: {INFO_ENTRY}"
     algorithm, algorithm_kwargs = algorithm_from_record(info.algorithm, settings)
     policy, policy_kwargs = policy_from_record(info.policy, settings, info.config)
-    dueling = inspect.signature(policy.__init__).parameters.get("dueling")  # ReqibaPolicy's head: dueling by default
-    need = policy_bytes(
-        policy_kwargs,
-        info.config.n_candidates,
-        info.config.n_interferers,
-        dueling is not None and dueling.default is True,
-    )
     held = sum(SAFETENSORS_DTYPES[dtype] * math.prod(shape) for dtype, shape in header.values())
-    if need > min(held, MEMORY_BUDGET_BYTES):
-        raise ModelFileError(
-            f"{settings}: the policy settings describe networks of at least {need} bytes, more than the "
-            f"{held} bytes of tensors the file holds or the {MEMORY_BUDGET_BYTES}-byte memory budget: refused "
-            "before building them"
-        )
+    check_policy_size(policy, policy_kwargs, info.config, held, settings)
     env = ReqibaEnv(info.config)
     try:
         model = algorithm(
@@ -315,8 +290,7 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
             **algorithm_kwargs,
         )  # fmt: skip
     except (TypeError, ValueError, AssertionError) as err:
-        cut = textwrap.shorten(str(err), 300, placeholder=" ...")
-        raise ModelFileError(f"{settings}: the settings do not build a model: {cut}") from None
+        raise ModelFileError(f"{settings}: the settings do not build a model: {_cut(str(err))}") from None
     _set_tensors(model.policy, header, blob, f"{where}: entry {TENSORS_ENTRY!r}")
     _probe(model, env, where)
     model.reqiba_config = info.config.to_dict()
@@ -335,11 +309,11 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
         missing, unexpected = sorted(set(expected) - set(header)), sorted(set(header) - set(expected))
         problems = ([f"missing {missing}"] if missing else []) + ([f"unexpected {unexpected}"] if unexpected else [])
         problems += [f"{k} is {header[k]}, expected {v}" for k, v in expected.items() if header.get(k, v) != v]
-        raise ModelFileError(f"{where} does not match the model its settings build: {shorten('; '.join(problems))}")
+        raise ModelFileError(f"{where} does not match the model its settings build: {_cut('; '.join(problems))}")
     try:
         tensors = load(blob)
     except Exception as err:  # safetensors' own error types
-        raise ModelFileError(f"{where} is damaged ({textwrap.shorten(str(err), 300, placeholder=' ...')})") from None
+        raise ModelFileError(f"{where} is damaged ({_cut(str(err))})") from None
     bad = sorted(k for k, v in tensors.items() if v.is_floating_point() and not bool(th.isfinite(v).all()))
     if bad:
         raise ModelFileError(f"{where} has non-finite values in {shorten(bad)}")

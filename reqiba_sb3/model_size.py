@@ -16,9 +16,13 @@ than ``net_arch``/``stream_arch`` describe has to be counted here (the round-tri
 
 from __future__ import annotations
 
+import inspect
 import itertools
 from collections.abc import Mapping, Sequence
 from typing import Any
+
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError
 
 #: Bytes of one float32 parameter.
 _FLOAT_BYTES = 4
@@ -65,3 +69,28 @@ def policy_bytes(
         if isinstance(hidden, list) and all(isinstance(h, int) and h > 0 for h in hidden):
             count += dense_parameters([3, *hidden, 1])
     return 2 * _FLOAT_BYTES * count
+
+
+def check_policy_size(
+    policy_class: type, policy_kwargs: Mapping[str, Any], config: ReqibaConfig, held_bytes: int, where: str
+) -> None:
+    """Refuse settings whose networks (:func:`policy_bytes`) exceed the tensors a file holds or the memory budget.
+
+    :param policy_class: the policy to build (its ``dueling`` default decides the head when not given).
+    :param policy_kwargs: its checked keyword arguments.
+    :param config: the scenario (zeta, xi).
+    :param held_bytes: bytes of the tensors the file holds.
+    :param where: the file, for the message.
+    :raises ReqibaFileError: naming both sizes.
+    """
+    from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
+
+    dueling = inspect.signature(policy_class.__init__).parameters.get("dueling")
+    default = dueling is not None and dueling.default is True
+    need = policy_bytes(policy_kwargs, config.n_candidates, config.n_interferers, default)
+    if need > min(held_bytes, MEMORY_BUDGET_BYTES):
+        raise ReqibaFileError(
+            f"{where}: the policy settings describe networks of at least {need} bytes, more than the "
+            f"{held_bytes} bytes of tensors the file holds or the {MEMORY_BUDGET_BYTES}-byte memory budget: "
+            "refused before building them"
+        )
