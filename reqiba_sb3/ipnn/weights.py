@@ -59,7 +59,7 @@ DEFAULT_WEIGHTS_NAME = "ipnn_default.safetensors"
 TRAIN_COMMAND = "reqiba ipnn-train"
 #: What a weights file may be, for error messages.
 ALLOWED_FILES = f'None (the shipped file) or a file written by "{TRAIN_COMMAND}"'
-#: Largest weights file read (bytes, ours: the default network's file is 6 KB).
+#: Largest weights file read (bytes, ours: the shipped network's file is 11 KB).
 MAX_WEIGHTS_BYTES = 64 * 2**20
 #: Prefix of the ``ipnn_weights`` value naming weights held in memory (:func:`register_embedded`).
 EMBEDDED_PREFIX = "embedded-sha256:"

@@ -30,7 +30,7 @@ FORMAT = "reqiba-prior-classifier"
 FORMAT_VERSION = 1
 #: File name of the shipped weights inside ``reqiba_sb3/baselines/weights/``.
 DEFAULT_WEIGHTS_NAME = "prior_classifier.safetensors"
-#: Largest weights file read (bytes; ours: the shipped classifier's is ~1.3 MB).
+#: Largest weights file read (bytes; ours: the shipped classifier's is 1.2 MB).
 MAX_PRIOR_WEIGHTS_BYTES = 64 * 2**20
 
 
