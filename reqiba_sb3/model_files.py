@@ -5,9 +5,9 @@ plus, written by :func:`save_model`:
 
 - ``reqiba.json``: plain JSON, ``{"format": "reqiba-sb3 model", "format_version": 2, "config":
   <the training scenario, ReqibaConfig.to_dict()>, "interference": "ipnn" | "none" | "raw" | null,
-  "algorithm": {"class", "kwargs"}, "policy": {"class", "kwargs"}, "tensors": {"entry", "sha256"},
-  "embedded_files": [...]}`` (the settings as :mod:`reqiba_sb3.model_settings` records them; the
-  policy's carry the IPNN's architecture record);
+  "algorithm": {"class", "kwargs"}, "policy": {"class", "kwargs"}, "embedded_files": [...]}`` (the
+  settings as :mod:`reqiba_sb3.model_settings` records them; the policy's carry the IPNN's
+  architecture record);
 - ``reqiba/policy.safetensors``: the policy's state dict (online and target networks, their IPNNs);
 - ``reqiba/ipnn_weights/<sha256>.safetensors``: a copy of the scenario's IPNN weights file, if it
   names one (at most :data:`MAX_EMBEDDED_FILES`).
@@ -161,7 +161,6 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
         "interference": interference,
         "algorithm": algorithm_record(model),
         "policy": policy_record(model.policy),
-        "tensors": {"entry": TENSORS_ENTRY, "sha256": hashlib.sha256(tensors).hexdigest()},
         "embedded_files": embedded,
     }
 
