@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from reqiba_sb3.config import FIELD_CHOICES, ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError
 from reqiba_sb3.yaml_loader import read_mapping_file, scalar
 
 _DEST_PREFIX = "cfg_"
@@ -114,7 +115,7 @@ def load_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:
     if "env" in data:
         env = data["env"] or {}
         if not isinstance(env, dict):
-            raise ValueError(
+            raise ReqibaFileError(
                 f"config file {path}: 'env' must map ReqibaConfig fields to values, not {type(env).__name__}"
             )
         return env

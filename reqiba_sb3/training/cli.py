@@ -26,6 +26,7 @@ import numpy as np
 
 from reqiba_sb3.cli_args import add_field_arguments, field_values, parse_assignments
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError, shorten
 from reqiba_sb3.files import writable_dir
 from reqiba_sb3.training.presets import PRESETS
 from reqiba_sb3.variants import INTERFERENCE_MODES, learned_label
@@ -57,20 +58,24 @@ def load_settings_file(path: str | os.PathLike[str] | None) -> dict[str, Any]:
     data = read_mapping_file(path, "settings file")
     renamed = sorted(set(data) & set(RENAMED_KEYS))
     if renamed:
-        raise ValueError(f"settings file {path}: key(s) {renamed} renamed: use {[RENAMED_KEYS[k] for k in renamed]}")
+        raise ReqibaFileError(
+            f"settings file {path}: key(s) {renamed} renamed: use {[RENAMED_KEYS[k] for k in renamed]}"
+        )
     unknown = sorted(set(data) - set(FILE_KEYS))
     if unknown:
-        raise ValueError(f"settings file {path}: unknown key(s) {unknown}: allowed {list(FILE_KEYS)}")
+        raise ReqibaFileError(f"settings file {path}: unknown key(s) {shorten(unknown)}: allowed {list(FILE_KEYS)}")
     for key in _MAPPING_KEYS:
         if data.get(key) is not None and not isinstance(data[key], Mapping):
-            raise ValueError(
+            raise ReqibaFileError(
                 f"settings file {path}: {key!r} must be a mapping (KEY: VALUE lines), not {type(data[key]).__name__}"
             )
     seeds = data.get("eval_seeds")
     if seeds is not None and not (
         isinstance(seeds, list) and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds)
     ):
-        raise ValueError(f"settings file {path}: eval_seeds={seeds!r} is invalid: allowed a list of integers >= 0")
+        raise ReqibaFileError(
+            f"settings file {path}: eval_seeds={shorten(seeds)} is invalid: allowed a list of integers >= 0"
+        )
     return data
 
 
