@@ -149,7 +149,7 @@ def _registered(table: Mapping[str, type], cls: type, what: str) -> str:
 def _from_json(value: Any, name: str, where: str) -> Any:
     if isinstance(value, dict) and set(value) == {"class"}:
         allowed = {c.__name__: c for c in CLASSES.get(name.rsplit(".", 1)[-1], ())}
-        if value["class"] not in allowed:
+        if not isinstance(value["class"], str) or value["class"] not in allowed:
             raise ReqibaFileError(
                 f"{where}: {name}={shorten(value)} is not allowed: a class may only be the value of "
                 f"{sorted(CLASSES)}, one of the classes reqiba_sb3.model_settings.CLASSES lists for it"
