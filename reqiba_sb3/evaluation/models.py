@@ -83,11 +83,12 @@ class ModelScheme(PolicyScheme):
         allow_config_change: bool = False,
         device: str = "cpu",
     ) -> ModelScheme:
-        """Load a model file with :func:`load_model` (no code from the file runs); the label defaults to
-        the file's stem, the scenario is the one the file carries (None if it carries none)."""
+        """Load a model file with :func:`load_model` (no code from the file runs; a bad file raises one
+        :class:`~reqiba_sb3.errors.ReqibaFileError` naming it); the label defaults to the file's stem,
+        the scenario is the one the file carries."""
         model, info = load_model_file(path, device=device)
         scheme = cls(model, label or Path(path).stem, allow_config_change=allow_config_change, source=path)
-        scheme.config = info.config  # what the file carries (None: unknown)
+        scheme.config = info.config  # what the file carries
         return scheme
 
     @property
@@ -125,7 +126,7 @@ class ModelScheme(PolicyScheme):
         if trained_for is None:
             return
         try:
-            check_ipnn_config(getattr(ipnn, "metadata", {}).get("path", "?"), trained_for, config)
+            check_ipnn_config(str(getattr(ipnn, "metadata", {}).get("path", "?"))[:200], trained_for, config)
         except IPNNWeightsError as err:
             raise IPNNWeightsError(
                 f"{self.description} cannot be evaluated on this scenario: its frozen IPNN {err.problem}; then "
@@ -192,11 +193,10 @@ def evaluation_config(
         for m in models:
             if m.config is None:
                 raise ReqibaValueError(
-                    f"{m.description} carries no scenario (saved by plain model.save, an SB3 tool or an older "
-                    f"version), so it cannot be checked against {asked}: to evaluate it there, "
-                    "allow_config_change=True (reqiba evaluate --allow-config-change); to store its scenario, "
-                    "save it with reqiba_sb3.model_files.save_model after setting "
-                    "attach_scenario(model, config, interference)"
+                    f"{m.description} carries no scenario (a model in memory without reqiba_config, nor "
+                    f"Reqiba-v0 envs), so it cannot be checked against {asked}: to evaluate it there, allow_config_change=True (reqiba "
+                    "evaluate --allow-config-change); to store its scenario, save it with "
+                    "reqiba_sb3.model_files.save_model after setting attach_scenario(model, config, interference)"
                 )
             m.check_config(target)
     else:

@@ -21,8 +21,12 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
+from reqiba_sb3.file_reading import read_npz
 from reqiba_sb3.files import atomic_path
-from reqiba_sb3.npz import read_npz
+
+_ARRAYS = ("features", "labels", "candidate_sinr", "trial", "height_m")
+#: Largest total of a prior dataset's arrays read (bytes, decompressed; ours).
+MAX_PRIOR_DATASET_BYTES = 2**30
 
 
 @dataclass(frozen=True)
@@ -67,15 +71,23 @@ class PriorDataset:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PriorDataset:
-        """Read a file written by :meth:`save` (no pickle)."""
+        """Read a file written by :meth:`save` (plain arrays only, at most :data:`MAX_PRIOR_DATASET_BYTES`).
+
+        :raises ReqibaFileError: the file is missing, unreadable, over the limit, lacks an array, or
+            its arrays differ in length; one line naming the file.
+        """
         p = Path(path)
         if not p.is_file():
-            raise FileNotFoundError(f"prior dataset not found: {p}")
-        names = ("features", "labels", "candidate_sinr", "trial", "height_m")
-        arrays = read_npz(p, names, "prior dataset file", "reqiba prior-train --save-dataset")
-        n = arrays["labels"].shape[0]
-        if any(a.shape[0] != n for a in arrays.values()):
-            raise ReqibaFileError(f"{p}: arrays have different numbers of samples")
+            raise ReqibaFileError(f"prior dataset not found: {p}")
+        try:
+            arrays = read_npz(p, _ARRAYS, MAX_PRIOR_DATASET_BYTES, "prior dataset")
+        except ReqibaFileError as err:
+            raise ReqibaFileError(
+                f"{err} (not a readable .npz prior dataset: allowed a prior dataset written by `reqiba prior-train`)"
+            ) from None
+        n = arrays["labels"].shape[0] if arrays["labels"].ndim else -1
+        if any(a.ndim == 0 or a.shape[0] != n or a.dtype.kind not in "biuf" for a in arrays.values()):
+            raise ReqibaFileError(f"{p}: arrays have different numbers of samples (or are not numbers)")
         return cls(**arrays)
 
 
