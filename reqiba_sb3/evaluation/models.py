@@ -195,8 +195,9 @@ def evaluation_config(
                 raise ReqibaValueError(
                     f"{m.description} carries no scenario (a model in memory without reqiba_config, nor "
                     f"Reqiba-v0 envs), so it cannot be checked against {asked}: to evaluate it there, "
-                    "allow_config_change=True (reqiba evaluate --allow-config-change); to store its scenario, save it with "
-                    "reqiba_sb3.model_files.save_model after setting attach_scenario(model, config, interference)"
+                    "allow_config_change=True (reqiba evaluate --allow-config-change); to store its scenario, "
+                    "save it with reqiba_sb3.model_files.save_model after setting "
+                    "attach_scenario(model, config, interference)"
                 )
             m.check_config(target)
     else:
