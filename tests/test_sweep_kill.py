@@ -97,7 +97,8 @@ def test_sigkill_of_the_sweep_leaves_no_worker(tmp_path) -> None:
         proc.send_signal(signal.SIGKILL)  # no clean-up handler runs in the parent
         proc.wait()
         proc.stderr.close()
-    deadline = time.monotonic() + 10
+    # The workers notice the parent's death by polling; on a loaded 2-core machine that took ~16 s.
+    deadline = time.monotonic() + 60
     while any(alive(p) for p in family) and time.monotonic() < deadline:
         time.sleep(0.1)
     survivors = {p: c for p, c in family.items() if alive(p)}
