@@ -1,7 +1,7 @@
 """Checks of the values a user gives: numbers in a range and integer arguments.
 
 The one place for the type and range checks of the config fields (:mod:`reqiba_sb3.config`), the
-hyperparameters (:mod:`reqiba_sb3.training.hyperparams`) and the integer arguments of the Python
+hyperparameters (:mod:`reqiba_sb3.hyperparams`) and the integer arguments of the Python
 API (seeds, counts, sizes). Each refusal is a :class:`~reqiba_sb3.errors.ReqibaValueError` naming
 the field, the value and what is allowed.
 

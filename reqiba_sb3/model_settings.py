@@ -16,8 +16,8 @@ another name needs a line in :data:`ATTRIBUTE_OF`; a class-valued one a line in 
 (and a new class a name in its line).
 
 Read back, names are checked against the constructors' signatures and values by the checks of
-``reqiba train`` (:func:`~reqiba_sb3.training.hyperparams.check_hyperparams`,
-:func:`~reqiba_sb3.training.hyperparams.check_policy_kwargs`); the extractor keywords of
+``reqiba train`` (:func:`~reqiba_sb3.hyperparams.check_hyperparams`,
+:func:`~reqiba_sb3.hyperparams.check_policy_kwargs`); the extractor keywords of
 :data:`SCENARIO_KEYWORDS` (which may name a weights file) are replaced by the loaded scenario's
 values, so no path from a file is ever opened. The choices of this module are ours.
 """
@@ -185,7 +185,7 @@ def algorithm_from_record(raw: Any, where: str) -> tuple[type[DQN], dict[str, An
     :param where: the file, for messages.
     :raises ReqibaFileError: an unknown class or keyword, a class where none may be, a bad value.
     """
-    from reqiba_sb3.training.hyperparams import check_hyperparams
+    from reqiba_sb3.hyperparams import check_hyperparams
 
     cls, kwargs = _record(raw, ALGORITHMS, "algorithm", where)
     _refuse_unknown(kwargs, algorithm_keywords(cls), "algorithm", where)
@@ -207,7 +207,7 @@ def policy_from_record(raw: Any, where: str, config: ReqibaConfig) -> tuple[type
     :param config: the loaded scenario (:data:`SCENARIO_KEYWORDS` take its values).
     :raises ReqibaFileError: an unknown class or keyword, a class where none may be, a bad value.
     """
-    from reqiba_sb3.training.hyperparams import check_policy_kwargs
+    from reqiba_sb3.hyperparams import check_policy_kwargs
 
     cls, kwargs = _record(raw, POLICIES, "policy", where)
     _refuse_unknown(kwargs, set(inspect.signature(cls.__init__).parameters) - POLICY_DERIVED, "policy", where)

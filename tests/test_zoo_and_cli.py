@@ -19,13 +19,13 @@ from reqiba_sb3.cli import main as reqiba_main
 from reqiba_sb3.cli_args import load_config_file, parse_assignments
 from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES, check_replay_memory, transition_bytes
 from reqiba_sb3.envs import ReqibaEnv
+from reqiba_sb3.hyperparams import NoTrainingWarning
 from reqiba_sb3.ipnn.dataset_cli import parse_overrides
 from reqiba_sb3.policies import IPNNWeightsError, default_weights_path
 from reqiba_sb3.policies.frozen_stage import reduced_space
 from reqiba_sb3.training import PRESETS, make_model, save_model, train
 from reqiba_sb3.training import cli as training_cli
 from reqiba_sb3.training.cli import load_settings_file, resolve
-from reqiba_sb3.training.hyperparams import NoTrainingWarning
 from reqiba_sb3.variants import INTERFERENCE_MODES
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -154,7 +154,7 @@ def _checked_learned(
 def _checked_overrides(preset_name: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
     """DoubleDQN keyword arguments, checked as ``reqiba train`` checks them (names and values, with the
     preset's), before any point runs; the values must also be JSON scalars (they are hashed into points)."""
-    from reqiba_sb3.training.hyperparams import check_hyperparams
+    from reqiba_sb3.hyperparams import check_hyperparams
     from reqiba_sb3.training.presets import preset
 
     out = dict(overrides or {})

@@ -146,7 +146,7 @@ def check_output(path: str | os.PathLike[str]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.callbacks import ReqibaEvalCallback
-    from reqiba_sb3.training.hyperparams import check_hyperparams, check_policy_kwargs
+    from reqiba_sb3.hyperparams import check_hyperparams, check_policy_kwargs
     from reqiba_sb3.training.presets import preset
     from reqiba_sb3.training.train import train
 

@@ -2,7 +2,7 @@
 
 A learned variant is named by its interference input, ``interference`` ("ipnn" = REQIBA, "none",
 "raw"; :mod:`reqiba_sb3.variants`). Before anything is built, the DoubleDQN keywords and policy
-kwargs are checked (:mod:`reqiba_sb3.training.hyperparams`), the REQIBA extractor is given the
+kwargs are checked (:mod:`reqiba_sb3.hyperparams`), the REQIBA extractor is given the
 scenario config so that IPNN weights trained for another channel are refused
 (:class:`~reqiba_sb3.policies.IPNNWeightsError`), the replay buffer must fit the memory budget,
 and a run too short for a single gradient step warns (:class:`NoTrainingWarning`).
@@ -25,14 +25,14 @@ from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
 from reqiba_sb3.errors import ReqibaValueError
-from reqiba_sb3.ipnn.inference import check_scenario_weights
-from reqiba_sb3.policies.extractors import ReqibaExtractor
-from reqiba_sb3.threads import limit_torch_threads
-from reqiba_sb3.training.hyperparams import (
+from reqiba_sb3.hyperparams import (
     check_hyperparams,
     check_policy_kwargs,
     warn_if_untrained,
 )
+from reqiba_sb3.ipnn.inference import check_scenario_weights
+from reqiba_sb3.policies.extractors import ReqibaExtractor
+from reqiba_sb3.threads import limit_torch_threads
 from reqiba_sb3.training.presets import preset
 from reqiba_sb3.variants import check_interference
 
@@ -130,7 +130,7 @@ def train(
     ``tensorboard_log`` is set) by a :class:`ReqibaMetricsCallback`. The model is saved atomically
     to ``output`` (a temporary file renamed into place), so a failed run leaves no partial file.
     A run that ends before its first gradient step (``episodes * episode_steps`` not past
-    ``learning_starts``) warns with :class:`~reqiba_sb3.training.hyperparams.NoTrainingWarning`.
+    ``learning_starts``) warns with :class:`~reqiba_sb3.hyperparams.NoTrainingWarning`.
 
     :param config: scenario configuration.
     :param episodes: training episodes (summed over envs), >= 1; None for the preset's number.

@@ -1,4 +1,5 @@
-"""Checks of the DoubleDQN keyword arguments and policy kwargs before a model is built.
+"""Checks of the DoubleDQN keyword arguments and ReqibaPolicy kwargs before a model is built (by
+``reqiba train``, the sweeps, and the model-file loader, which checks the settings a file records).
 
 :func:`check_hyperparams` refuses an unknown name (listing the allowed ones) and a value of the
 wrong type or range (naming it and what is allowed); :func:`warn_if_untrained` warns
