@@ -90,18 +90,24 @@ def test_double_dqn_hands_the_stage_without_saving_it(
     assert "frozen_stage" not in model.replay_buffer_kwargs  # a local copy, as SB3 does with HER's env
 
 
-def test_ipnn_runs_once_per_env_step_and_never_on_replayed_samples(
-    make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
+@pytest.mark.parametrize("per_episode", [True, False])
+def test_ipnn_runs_once_per_episode_or_env_step_and_never_on_replayed_samples(
+    per_episode: bool, make_small_env: Callable[[], gym.Env], small_dqn_kwargs: dict[str, int]
 ) -> None:
-    model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=0, **small_dqn_kwargs)
+    model = DoubleDQN(
+        "ReqibaPolicy", make_small_env(), seed=0, frozen_stage_per_episode=per_episode, **small_dqn_kwargs
+    )
     model.exploration_initial_eps = model.exploration_final_eps = 0.0  # act greedily: the policy runs every step
     model._setup_model()
     online = count_ipnn_runs(model.q_net.features_extractor)
     target = count_ipnn_runs(model.q_net_target.features_extractor)
     model.learn(100)
     assert model._n_updates == 100 - small_dqn_kwargs["learning_starts"]
-    # the first observation, one new observation per step, one terminal observation per episode (5)
-    assert online[0] == 1 + 100 + 5
+    if per_episode:  # once per episode begun: the 5 episodes of 20 steps and the one begun by the last reset
+        assert online[0] == 5 + 1
+        assert model._stage_cache.hits == 1 + 100 + 5 and model._stage_cache.misses == 0
+    else:  # the first observation, one new observation per step, one terminal observation per episode (5)
+        assert online[0] == 1 + 100 + 5
     assert target[0] == 0
 
 

@@ -22,6 +22,7 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
+from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
@@ -56,6 +57,9 @@ class DoubleDQN(DQN):
     and the buffer stores it, so the IPNN runs once per env step and never on replayed samples.
     Set ``cache_frozen_features=False`` to store the raw observations instead (same training
     results to float rounding, much more memory and time: the IPNN then runs in every gradient step).
+    With ``Reqiba-v0`` envs the stage runs once per episode on all its observations
+    (:class:`~reqiba_sb3.algorithms.episode_stage.EpisodeStageCache`, ours; values equal to the
+    per-step ones up to float32 rounding); ``frozen_stage_per_episode=False`` runs it once per step.
     Without a frozen stage (the ablations ``interference="none"`` and ``"raw"``) and no
     ``replay_buffer_class`` given, transitions go to a :class:`TrimmedReplayBuffer` holding only the
     keys the extractor reads, sampled without the all-zero interferer slots (the same samples).
@@ -74,6 +78,8 @@ class DoubleDQN(DQN):
     :param target_update_episodes: if set, copy the online net into the target net every that many
         finished episodes (counted over all envs) instead of every ``target_update_interval`` steps.
     :param cache_frozen_features: store the frozen features stage's output in the replay buffer.
+    :param frozen_stage_per_episode: with ``cache_frozen_features``, run the stage once per episode
+        (True) or once per env step (False).
     :param replay_memory_budget: if set (bytes), refuse with a ``ValueError`` a replay buffer whose
         transitions would need more, before allocating it (``reqiba train`` and
         :func:`reqiba_sb3.training.make_model` pass :data:`reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`);
@@ -94,6 +100,7 @@ class DoubleDQN(DQN):
         exploration_decay: float = 0.995,
         target_update_episodes: int | None = None,
         cache_frozen_features: bool = True,
+        frozen_stage_per_episode: bool = True,
         replay_memory_budget: int | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -113,6 +120,8 @@ class DoubleDQN(DQN):
         self.exploration_decay = exploration_decay
         self.target_update_episodes = target_update_episodes
         self.cache_frozen_features = cache_frozen_features
+        self.frozen_stage_per_episode = frozen_stage_per_episode
+        self._stage_cache: EpisodeStageCache | None = None
         self.replay_memory_budget = replay_memory_budget
         self._episodes_finished = 0
         self._episodes_at_last_target_update = 0
@@ -196,13 +205,44 @@ class DoubleDQN(DQN):
             return None
         return getattr(self.policy, "frozen_stage", None)
 
+    def _episode_stage(self, stage: FrozenStage) -> EpisodeStageCache | None:
+        """The per-episode cache of ``stage``'s outputs (None with ``frozen_stage_per_episode=False``)."""
+        if not self.frozen_stage_per_episode:
+            return None
+        cache = self._stage_cache
+        if cache is None or cache.stage is not stage or cache.n_envs != self.n_envs:
+            cache = self._stage_cache = EpisodeStageCache(stage, self.n_envs)
+        return cache
+
     # ------------------------------------------------------------------ rollouts
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
         result = super()._setup_learn(*args, **kwargs)
         stage = self._rollout_stage
         if stage is not None and self._last_obs is not None and not is_reduced(self._last_obs):
-            self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
+            cache = self._episode_stage(stage)
+            if cache is None:
+                self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
+            else:  # observations of a reset: every env begins an episode
+                self._last_obs = cache.begin(self.env, self._last_obs)  # type: ignore[arg-type]
         return result
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's DQN ``predict`` (epsilon-greedy unless ``deterministic``), drawing the same random
+        numbers; a batch of Dict observations (every array with a leading batch axis) goes through
+        :meth:`ReqibaPolicy.greedy_actions` instead of SB3's generic observation handling."""
+        greedy = getattr(self.policy, "greedy_actions", None)
+        batch = _batch_size(observation, self.policy.observation_space) if greedy is not None else None
+        if batch is None:
+            return super().predict(observation, state, episode_start, deterministic)
+        if not deterministic and np.random.rand() < self.exploration_rate:
+            return np.array([self.action_space.sample() for _ in range(batch)]), state
+        return greedy(observation), state
 
     def _store_transition(
         self,
@@ -218,14 +258,22 @@ class DoubleDQN(DQN):
         # next observations of finished episodes) are reduced together.
         stage = self._rollout_stage
         if stage is not None and isinstance(new_obs, dict):
-            new_obs = reduce_observations(stage, new_obs)
             finished = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
-            if finished:
-                ends = [infos[i]["terminal_observation"] for i in finished]
-                terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
+            cache = self._episode_stage(stage)
+            if cache is None:
+                new_obs = reduce_observations(stage, new_obs)
+                reduced_ends: dict[int, dict[str, np.ndarray]] = {}
+                if finished:
+                    ends = [infos[i]["terminal_observation"] for i in finished]
+                    terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
+                    reduced_ends = {i: {k: v[row] for k, v in terminal.items()} for row, i in enumerate(finished)}
+            else:
+                ends = {i: infos[i]["terminal_observation"] for i in finished}
+                new_obs, reduced_ends = cache.arrivals(self.env, new_obs, dones, ends)  # type: ignore[arg-type]
+            if reduced_ends:
                 infos = list(infos)
-                for row, i in enumerate(finished):
-                    infos[i] = {**infos[i], "terminal_observation": {k: v[row] for k, v in terminal.items()}}
+                for i, terminal_obs in reduced_ends.items():
+                    infos[i] = {**infos[i], "terminal_observation": terminal_obs}
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     # ------------------------------------------------------------------ schedules
@@ -272,6 +320,9 @@ class DoubleDQN(DQN):
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
+        # the gradient norm is clipped over the parameters that get gradients (SB3 passes all of the
+        # policy's; the others have none, so the norm and the clipping are the same)
+        trainable = getattr(self.policy, "trainable_parameters", self.policy.parameters)
         losses = []
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
@@ -281,7 +332,7 @@ class DoubleDQN(DQN):
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
-            th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+            th.nn.utils.clip_grad_norm_(trainable(), self.max_grad_norm)
             self.policy.optimizer.step()
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -311,9 +362,21 @@ class DoubleDQN(DQN):
             self.replay_buffer.set_frozen_stage(self.policy.frozen_stage)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_epsilon"]
+        return [*super()._excluded_save_params(), "_epsilon", "_stage_cache"]
 
     @property
     def episodes_finished(self) -> int:
         """Episodes finished during training (all envs)."""
         return self._episodes_finished
+
+
+def _batch_size(observation: Any, space: spaces.Space) -> int | None:
+    """B when ``observation`` is a dict of arrays of shape (B, *shape) for keys of the Dict ``space``, else None."""
+    if not isinstance(observation, dict) or not isinstance(space, spaces.Dict) or not observation:
+        return None
+    sizes = set()
+    for key, value in observation.items():
+        if key not in space.spaces or not isinstance(value, np.ndarray) or value.shape[1:] != space[key].shape:
+            return None
+        sizes.add(value.shape[0] if value.ndim else -1)
+    return sizes.pop() if len(sizes) == 1 and -1 not in sizes else None

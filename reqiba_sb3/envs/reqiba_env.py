@@ -198,6 +198,24 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         """Id of the current association (the initial one before the first step)."""
         return self._serving
 
+    def episode_batch(self) -> dict[str, np.ndarray]:
+        """The association-independent observation arrays of every decision of the current episode:
+        every observation key but ``serving``, float32 with a leading axis T
+        (:meth:`~reqiba_sb3.envs.observations.EpisodeObservations.batch`; not copies, do not modify).
+
+        Row t equals the observation of decision t (without ``serving``) whenever its candidates include
+        the current association (always under the paper rule; under ``"predicted_sinr"`` the serving
+        slot may differ). It is for computing functions of the observations one episode at a time
+        (:class:`~reqiba_sb3.DoubleDQN` runs its frozen IPNN stage on it once per episode and uses a row
+        only when an equal observation arrives); an agent reading rows ahead of its decision would
+        see the future.
+
+        :raises RuntimeError: before the first ``reset()``.
+        """
+        if self._episode is None:
+            raise RuntimeError("episode_batch() called before reset()")
+        return self._episode.batch()
+
     @property
     def initial_bs(self) -> int:
         """Id of the association before the first decision of this episode."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -39,7 +40,15 @@ class ReqibaPolicy(DQNPolicy):
     :param features_extractor_kwargs: its keyword arguments, e.g. ``{"interference": "none"}``.
     :param normalize_images: unused (vector observations).
     :param optimizer_class: optimizer (Adam).
-    :param optimizer_kwargs: optimizer keyword arguments besides the learning rate.
+    :param optimizer_kwargs: optimizer keyword arguments besides the learning rate. With Adam or AdamW
+        and neither ``foreach`` nor ``fused`` given, ``foreach=True`` is used: on CPU torch's foreach
+        ops run the per-tensor kernels of the default loop, so the updates are bit-identical to it,
+        with less Python per step (ours).
+
+    Speed (ours, same results): :meth:`set_training_mode`, which SB3 calls around every rollout and
+    gradient step, flips the flags of a flat list of modules instead of recursing through
+    ``nn.Module.train``; :meth:`greedy_actions` is SB3's greedy ``predict`` without its generic
+    observation handling.
     """
 
     def __init__(
@@ -87,9 +96,66 @@ class ReqibaPolicy(DQNPolicy):
     def _build(self, lr_schedule: Schedule) -> None:
         super()._build(lr_schedule)
         # Rebuild the optimizer over the trainable parameters only (the IPNN is frozen).
+        kwargs = dict(self.optimizer_kwargs)
+        if issubclass(self.optimizer_class, th.optim.Adam | th.optim.AdamW) and not {"foreach", "fused"} & set(kwargs):
+            kwargs["foreach"] = True
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
-            self.trainable_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+            self.trainable_parameters(), lr=lr_schedule(1), **kwargs
         )
+        self._mode_switch: tuple[nn.Module, list[nn.Module], list[nn.Module]] | None = None
+
+    def set_training_mode(self, mode: bool) -> None:
+        """SB3's ``set_training_mode`` (the online Q-network's modules take ``mode``, its IPNN stays in
+        eval mode, the target network is left alone), by setting each module's ``training`` flag.
+
+        Falls back to SB3's recursion when a module of the Q-network overrides ``train`` (other than
+        :class:`ReqibaExtractor`, whose override is the IPNN rule above).
+        """
+        switch = self._flat_mode_switch()
+        if switch is None or not isinstance(mode, bool):  # nn.Module.train refuses a non-bool mode
+            super().set_training_mode(mode)
+            return
+        trained, frozen = switch
+        for module in trained:
+            module.__dict__["training"] = mode  # what nn.Module.train sets, without its __setattr__
+        for module in frozen:
+            module.__dict__["training"] = False
+        self.__dict__["training"] = mode
+
+    def _flat_mode_switch(self) -> tuple[list[nn.Module], list[nn.Module]] | None:
+        """(modules that take the mode, modules kept in eval mode) of the online Q-network, or None
+        when SB3's recursion must run (a module with its own ``train``). Cached per Q-network object.
+
+        A module added to the Q-network after the first call is not seen: rebuild the policy instead.
+        """
+        cached = getattr(self, "_mode_switch", None)
+        if cached is not None and cached[0] is self.q_net:
+            return cached[1], cached[2]
+        frozen: list[nn.Module] = []
+        for module in self.q_net.modules():
+            if isinstance(module, ReqibaExtractor) and module.ipnn is not None:
+                frozen += list(module.ipnn.modules())
+        frozen_ids = {id(m) for m in frozen}
+        trained = [m for m in self.q_net.modules() if id(m) not in frozen_ids]
+        for module in trained:
+            own = type(module).train
+            if own is not nn.Module.train and not isinstance(module, ReqibaExtractor):
+                return None
+        self._mode_switch = (self.q_net, trained, frozen)
+        return trained, frozen
+
+    def greedy_actions(self, observations: dict[str, np.ndarray]) -> np.ndarray:
+        """Greedy actions, shape (B,), of a batch of observations (key -> array with a leading batch
+        dimension, raw or reduced): what SB3's ``predict(observations, deterministic=True)`` returns for
+        them, computed the same way (the online Q-network in eval mode, under ``no_grad``).
+
+        :param observations: key -> array of shape (B, *space shape) for keys of :attr:`observation_space`.
+        """
+        self.set_training_mode(False)
+        tensors = {key: th.as_tensor(value, device=self.device) for key, value in observations.items()}
+        with th.no_grad():
+            q_values = self.q_net(tensors)
+        return q_values.argmax(dim=1).reshape(-1).cpu().numpy()
 
     @property
     def frozen_stage(self) -> FrozenStage | None:

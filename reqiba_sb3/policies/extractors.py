@@ -128,6 +128,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self._stage_inputs = self.ipnn is not None and all(k in observation_space.spaces for k in FROZEN_KEYS)
         #: Observation keys read only by the frozen stage (a reduced observation carries its output instead).
         self.frozen_keys: tuple[str, ...] = FROZEN_KEYS if self._stage_inputs else ()
+        #: Every observation key :meth:`interference_dbm` reads (what its output is a function of).
+        self.stage_input_keys: tuple[str, ...] = ("height_m", *self.frozen_keys) if self._stage_inputs else ()
         #: Every observation key :meth:`forward` reads from an observation of ``observation_space``.
         self.used_keys: tuple[str, ...] = _BASE_KEYS
         if interference == "raw" or self._stage_inputs:
