@@ -20,6 +20,8 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.type_aliases import DictReplayBufferSamples
+from stable_baselines3.common.vec_env import VecNormalize
 
 from reqiba_sb3.policies.frozen_stage import (
     FROZEN_KEYS,
@@ -106,6 +108,15 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             handle_timeout_termination=handle_timeout_termination,
         )
 
+    @classmethod
+    def stored_space(cls, observation_space: spaces.Dict, **kwargs: Any) -> spaces.Dict:
+        """The space of what a buffer built with ``observation_space`` and the keyword arguments
+        ``kwargs`` stores per observation: :func:`reduced_space` (the stage's frozen keys, or
+        :data:`FROZEN_KEYS` when ``frozen_stage`` is a factory or missing)."""
+        stage = kwargs.get("frozen_stage")
+        keys = tuple(stage.frozen_keys) if isinstance(stage, FrozenStage) and stage.frozen_keys else FROZEN_KEYS
+        return reduced_space(observation_space, keys)
+
     def set_frozen_stage(self, frozen_stage: FrozenStage) -> None:
         """Hand the stage again after unpickling (a saved buffer does not keep it; cf. HER's ``set_env``)."""
         self.frozen_stage = frozen_stage
@@ -132,6 +143,9 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     ) -> None:
         super().add(self.reduce(obs), self.reduce(next_obs), action, reward, done, infos)
 
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
+        return gather_samples(self, batch_inds, env)
+
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
         return replay_bytes_per_transition(self)
@@ -140,6 +154,36 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         state = self.__dict__.copy()
         state["frozen_stage"] = None  # the stage belongs to the policy: set_frozen_stage after loading
         return state
+
+
+def gather_samples(
+    buffer: DictReplayBuffer, batch_inds: np.ndarray, env: VecNormalize | None = None
+) -> DictReplayBufferSamples:
+    """SB3's ``DictReplayBuffer._get_samples``: the same random draw (the env of each sample), the
+    same values, each stored array gathered with one ``take`` on its flattened (slot, env) axis
+    (instead of two-array fancy indexing) and handed to torch without a second copy.
+
+    :param buffer: the replay buffer.
+    :param batch_inds: sampled slots, shape (B,).
+    :param env: the ``VecNormalize`` to normalise with, as in SB3.
+    """
+    env_indices = np.random.randint(0, high=buffer.n_envs, size=(len(batch_inds),))
+    flat = batch_inds * buffer.n_envs + env_indices
+
+    def take(stored: np.ndarray) -> np.ndarray:
+        return stored.reshape(-1, *stored.shape[2:]).take(flat, axis=0)
+
+    obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.observations.items()}, env)
+    next_obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.next_observations.items()}, env)
+    assert isinstance(obs, dict) and isinstance(next_obs, dict)
+    dones = take(buffer.dones) * (1 - take(buffer.timeouts))
+    return DictReplayBufferSamples(
+        observations={key: buffer.to_torch(value, copy=False) for key, value in obs.items()},
+        actions=buffer.to_torch(take(buffer.actions), copy=False),
+        next_observations={key: buffer.to_torch(value, copy=False) for key, value in next_obs.items()},
+        dones=buffer.to_torch(dones.reshape(-1, 1), copy=False),
+        rewards=buffer.to_torch(buffer._normalize_reward(take(buffer.rewards).reshape(-1, 1), env), copy=False),
+    )
 
 
 def replay_bytes_per_transition(buffer: DictReplayBuffer) -> float:
@@ -213,6 +257,16 @@ class TrimmedReplayBuffer(DictReplayBuffer):
             for key in self.trimmed_keys:
                 stored[key] = np.zeros((*stored[key].shape[:-1], 0), dtype=stored[key].dtype)
 
+    @classmethod
+    def stored_space(cls, observation_space: spaces.Dict, **kwargs: Any) -> spaces.Dict:
+        """The space of what a buffer built with ``observation_space`` and the keyword arguments
+        ``kwargs`` stores per observation at most: the ``keys`` (all when None or missing) at full
+        width (the interferer matrices are trimmed to the slots in use as the buffer fills, up to xi)."""
+        keys = kwargs.get("keys")
+        if keys is None:
+            return observation_space
+        return spaces.Dict({k: s for k, s in observation_space.spaces.items() if k in keys})
+
     def _needed_width(self, obs: dict[str, np.ndarray]) -> int:
         """Slots up to the last nonzero one of the observations' interferer matrices."""
         width = 0
@@ -252,9 +306,8 @@ class TrimmedReplayBuffer(DictReplayBuffer):
             next_obs = {**next_obs, **{k: np.asarray(next_obs[k])[..., : self.width] for k in self.trimmed_keys}}
         super().add(obs, next_obs, action, reward, done, infos)
 
-    def to_torch(self, array: np.ndarray, copy: bool = False) -> th.Tensor:
-        """As SB3's, but without copying by default: every array ``_get_samples`` converts is a fresh gather."""
-        return super().to_torch(array, copy=copy)
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
+        return gather_samples(self, batch_inds, env)
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""

@@ -171,8 +171,9 @@ class DoubleDQN(DQN):
         if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and "keys" not in kwargs:
             kwargs["keys"] = keys
         if self.replay_memory_budget is not None:
-            per_transition = transition_bytes(self._stored_space(kwargs))
-            check_replay_memory(self.buffer_size, per_transition, self.n_envs, self.replay_memory_budget)
+            stored_space = getattr(self.replay_buffer_class, "stored_space", None)  # ours; SB3's store the env's space
+            space = self.observation_space if stored_space is None else stored_space(self.observation_space, **kwargs)
+            check_replay_memory(self.buffer_size, transition_bytes(space), self.n_envs, self.replay_memory_budget)
         return self.replay_buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -182,17 +183,6 @@ class DoubleDQN(DQN):
             optimize_memory_usage=self.optimize_memory_usage,
             **kwargs,
         )
-
-    def _stored_space(self, buffer_kwargs: dict[str, Any]) -> spaces.Space:
-        """The space of what the replay buffer about to be built stores per observation (its largest:
-        a :class:`TrimmedReplayBuffer` trims the interferer padding as it fills, up to these widths)."""
-        assert self.replay_buffer_class is not None
-        if issubclass(self.replay_buffer_class, FrozenFeatureReplayBuffer):
-            return reduced_space(self.observation_space)
-        keys = buffer_kwargs.get("keys")
-        if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and keys is not None:
-            return spaces.Dict({k: self.observation_space[k] for k in keys})
-        return self.observation_space
 
     @property
     def _rollout_stage(self) -> FrozenStage | None:

@@ -177,6 +177,7 @@ CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "exploration_decay": _number("float", 0.0, 1.0, False, True),
     "target_update_episodes": _optional_episodes,
     "cache_frozen_features": _boolean,
+    "frozen_stage_per_episode": _boolean,
 }
 
 

@@ -19,7 +19,8 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-from reqiba_sb3.algorithms import DoubleDQN
+from reqiba_sb3 import model_files
+from reqiba_sb3.algorithms import DoubleDQN, ReqibaVecEnv
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
@@ -68,7 +69,8 @@ def make_model(
     :param interference: the learned variant: "ipnn" (REQIBA), "none" or "raw" (the paper's
         ablations), see :mod:`reqiba_sb3.variants`.
     :param seed: seed of the model and of the envs (env i is seeded ``seed + i``), >= 0.
-    :param n_envs: parallel envs (in-process ``DummyVecEnv``), >= 1.
+    :param n_envs: parallel envs (in-process :class:`~reqiba_sb3.algorithms.ReqibaVecEnv`, SB3's
+        ``DummyVecEnv`` without its per-step copy of the infos), >= 1.
     :param tensorboard_log: TensorBoard directory (None: no TensorBoard).
     :param overrides: DoubleDQN keyword arguments replacing the preset's (checked: unknown names
         and values of the wrong type or range are refused).
@@ -85,7 +87,9 @@ def make_model(
     pk = check_policy_kwargs(policy_kwargs)
     if _is_reqiba_extractor(pk):
         pk = _reqiba_extractor_kwargs(pk, interference, config)
-    env = make_vec_env("reqiba_sb3:Reqiba-v0", n_envs=n_envs, seed=seed, env_kwargs=config.to_dict())
+    env = make_vec_env(
+        "reqiba_sb3:Reqiba-v0", n_envs=n_envs, seed=seed, env_kwargs=config.to_dict(), vec_env_cls=ReqibaVecEnv
+    )
     # DoubleDQN decides what its replay buffer stores, and refuses one above the budget before allocating it.
     model = DoubleDQN(
         "ReqibaPolicy",
@@ -97,8 +101,7 @@ def make_model(
         verbose=verbose,
         **kwargs,
     )
-    model.reqiba_config = config.to_dict()  # saved with the model (evaluation rebuilds the env from it)
-    model.reqiba_interference = interference
+    model_files.attach_scenario(model, config, interference)  # saved with the model (evaluation rebuilds the env)
     return model
 
 
@@ -203,6 +206,4 @@ def _reqiba_extractor_kwargs(pk: dict[str, Any], interference: str, config: Reqi
 def save_model(model: DoubleDQN, path: str | os.PathLike[str]) -> Path:
     """Save ``model`` to ``path`` atomically with its scenario and weights files (``.zip`` appended if
     there is no suffix): :func:`reqiba_sb3.model_files.save_model`."""
-    from reqiba_sb3 import model_files
-
     return model_files.save_model(model, path)
