@@ -1,34 +1,47 @@
-"""Benchmark of training speed per env step, REQIBA and its ablations side by side (prints JSON).
+"""Benchmarks of training speed per env step (prints JSON).
 
-Default scenario, one env, torch on one thread, the ``paper`` preset (batch 2048, one gradient
-step per env step) and the ``fast`` preset (batch 256, a gradient step every 4 env steps). Each
-setup's replay buffer is first filled past ``learning_starts``; then, in alternating rounds, each
-setup trains for ``--steps`` env steps and the time per env step is recorded:
+Two modes, both with the default scenario, one env, torch on one thread:
 
-- ``ipnn``: ``DoubleDQN("ReqibaPolicy", env)`` as users run it (REQIBA): the frozen IPNN runs on
-  the raw observation once per env step, and the replay buffer keeps its output (i_zeta);
-- ``precomputed``: the same network fed observations that already carry i_zeta (a wrapper computes
-  it once per episode, outside the timed loop), stored in a plain ``DictReplayBuffer``: the cost of
-  REQIBA without any IPNN at all;
-- ``none``: the "DDQN (No Int.)" ablation (``interference="none"``);
-- ``raw``: the "DDQN (With Int.)" ablation (``interference="raw"``: F, L and the mask fed to the
-  Q-network, no IPNN).
+``breakdown`` (default): where an env step's time goes in ``reqiba train`` (the model of
+:func:`reqiba_sb3.training.make_model`, i.e. ``DoubleDQN`` + ``ReqibaPolicy`` on the VecEnv it builds),
+for each preset and candidate rule. After the replay buffer is filled past ``learning_starts``,
+``--rounds`` rounds of ``--steps`` env steps each are timed (alternating presets and rules, which
+cancels most of a shared machine's drift), and every env step's wall time is split into:
 
-Ratios are medians over rounds of the per-round ratio (each round times every setup back to
-back, which cancels most of a shared machine's noise). Also reports the replay memory per stored
-transition of each setup.
+- ``training``: gradient steps (``model.train``);
+- ``ipnn_stage``: the frozen IPNN stage run on arriving observations (``interference_dbm`` of the
+  policy's extractor, outside ``training``);
+- ``action_selection``: ``model._sample_action`` (epsilon-greedy, the Q-network on one observation);
+- ``env_step``: the VecEnv step (wrappers, the env's step, copies), without the resets;
+- ``reset``: the env resets at episode ends (the episode's world and observations);
+- ``bookkeeping``: everything else (SB3's rollout loop, callbacks, replay buffer writes, ...).
 
-    python bench/train_speed.py [--presets paper fast] [--steps 300] [--rounds 5] [--env KEY=VALUE ...]
+Each category's time is its own (exclusive): a stage call inside a reset counts as ``ipnn_stage``.
+Reported: the median over rounds of ms per env step, per category and in total, and the process
+CPU time per env step (less sensitive than wall time to other processes on a shared machine).
 
-``--env`` times another scenario (e.g. ``--env bs_density_per_km2=1``: the paper's Fig. 7 says the
-run time does not depend on the BS density).
+It uses only what every version of the package has (``make_model``, the policy's extractor, the
+VecEnv), so it times older trees too: ``PYTHONPATH=/path/to/old/tree python bench/train_speed.py``.
+
+``setups``: REQIBA and its ablations side by side (the ``paper`` and ``fast`` presets): ``ipnn``
+(REQIBA as users run it), ``precomputed`` (the same network fed observations that already carry
+i_zeta, computed outside the timed loop, in a plain ``DictReplayBuffer``: REQIBA without any IPNN),
+``none`` and ``raw`` (the paper's ablations); with the median per-round ratios and the replay memory
+per stored transition.
+
+    python bench/train_speed.py [breakdown] [--presets fast paper] [--rules paper predicted_sinr]
+        [--steps 400] [--rounds 5]
+    python bench/train_speed.py setups [--presets paper fast] [--steps 300] [--rounds 5] [--env KEY=VALUE ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import os
 import time
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -39,15 +52,101 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.algorithms import replay_bytes_per_transition
+from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.cli_args import parse_assignments
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor
 from reqiba_sb3.training.presets import preset
+from reqiba_sb3.training.train import make_model
 
+CATEGORIES = ("training", "ipnn_stage", "action_selection", "env_step", "reset", "bookkeeping")
 SETUPS = ("ipnn", "precomputed", "none", "raw")
 #: (numerator, denominator) setups of the reported ratios
 RATIOS = (("ipnn", "precomputed"), ("raw", "ipnn"), ("none", "ipnn"))
 
 
+# ------------------------------------------------------------------------------ breakdown
+class ExclusiveTimers:
+    """Wall time spent in wrapped callables, each call's time minus that of wrapped calls inside it."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = dict.fromkeys(CATEGORIES[:-1], 0.0)
+        self._inner: list[float] = []
+
+    def wrap(self, name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        @functools.wraps(fn)
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            self._inner.append(0.0)
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                elapsed = time.perf_counter() - start
+                inner = self._inner.pop()
+                self.seconds[name] += elapsed - inner
+                if self._inner:
+                    self._inner[-1] += elapsed
+
+        return timed
+
+    def reset(self) -> None:
+        self.seconds = dict.fromkeys(self.seconds, 0.0)
+
+
+def instrumented_model(preset_name: str, rule: str) -> tuple[DoubleDQN, ExclusiveTimers]:
+    """The model ``reqiba train`` builds (seed 0), trained past ``learning_starts``, with timers installed."""
+    model = make_model(ReqibaConfig(candidate_rule=rule), preset_name=preset_name, seed=0)
+    model.learn(model.learning_starts + 200, callback=ReqibaMetricsCallback())
+    timers = ExclusiveTimers()
+    model.train = timers.wrap("training", model.train)  # type: ignore[method-assign]
+    model._sample_action = timers.wrap("action_selection", model._sample_action)  # type: ignore[method-assign]
+    model.env.step = timers.wrap("env_step", model.env.step)  # type: ignore[method-assign]
+    for env in model.env.envs:  # type: ignore[attr-defined]
+        env.unwrapped.reset = timers.wrap("reset", env.unwrapped.reset)
+    extractor = model.policy.q_net.features_extractor
+    extractor.interference_dbm = timers.wrap("ipnn_stage", extractor.interference_dbm)
+    return model, timers
+
+
+def time_round(model: DoubleDQN, timers: ExclusiveTimers, steps: int) -> dict[str, float]:
+    """ms per env step of each category (and ``total``, ``cpu``) over ``steps`` more training steps."""
+    timers.reset()
+    cpu = time.process_time()
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False, callback=ReqibaMetricsCallback())
+    total = time.perf_counter() - start
+    cpu = time.process_time() - cpu
+    out = {name: 1e3 * seconds / steps for name, seconds in timers.seconds.items()}
+    out["bookkeeping"] = 1e3 * (total - sum(timers.seconds.values())) / steps
+    out["total"] = 1e3 * total / steps
+    out["cpu"] = 1e3 * cpu / steps
+    return out
+
+
+def breakdown(presets: list[str], rules: list[str], steps: int, rounds: int) -> list[dict[str, Any]]:
+    setups = [(p, r) for p in presets for r in rules]
+    models = {setup: instrumented_model(*setup) for setup in setups}
+    runs: dict[tuple[str, str], list[dict[str, float]]] = {setup: [] for setup in setups}
+    for _ in range(rounds):
+        for setup, (model, timers) in models.items():
+            runs[setup].append(time_round(model, timers, steps))
+    results = []
+    for (preset_name, rule), rows in runs.items():
+        median = {key: round(float(np.median([row[key] for row in rows])), 4) for key in rows[0]}
+        results.append(
+            {
+                "preset": preset_name,
+                "candidate_rule": rule,
+                "ms_per_env_step": {key: median[key] for key in (*CATEGORIES, "total")},
+                "cpu_ms_per_env_step": median["cpu"],
+                "share": {key: round(median[key] / median["total"], 3) for key in CATEGORIES},
+                "total_ms_runs": [round(row["total"], 3) for row in rows],
+            }
+        )
+    return results
+
+
+# ------------------------------------------------------------------------------ setups
 def episode_interferers(env: gym.Env) -> dict[str, np.ndarray]:
     """The current episode's interferer matrices, (T, zeta, xi) per key, as the env holds them."""
     episode = getattr(env, "_episode", None)  # EpisodeObservations: the env's one observation builder
@@ -108,7 +207,7 @@ def ms_per_step(model: DoubleDQN, steps: int) -> float:
     return 1e3 * (time.perf_counter() - start) / steps
 
 
-def bench_preset(name: str, setups: list[str], steps: int, rounds: int, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+def bench_setups(name: str, setups: list[str], steps: int, rounds: int, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     _, kwargs = preset(name)
     models = {setup: make(setup, kwargs, env_kwargs) for setup in setups}
     for model in models.values():  # fill the buffer past learning_starts, then some training
@@ -134,27 +233,38 @@ def bench_preset(name: str, setups: list[str], steps: int, rounds: int, env_kwar
     return result
 
 
+# ------------------------------------------------------------------------------ main
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--presets", nargs="+", default=["paper", "fast"], help="presets to time (paper fast)")
-    parser.add_argument("--setups", nargs="+", default=list(SETUPS), choices=SETUPS, help="setups to time")
-    parser.add_argument("--steps", type=int, default=300, help="timed env steps per round and setup")
+    parser.add_argument("mode", nargs="?", choices=["breakdown", "setups"], default="breakdown")
+    parser.add_argument("--presets", nargs="+", default=["fast", "paper"], help="presets to time")
+    parser.add_argument("--rules", nargs="+", default=["paper", "predicted_sinr"], help="candidate rules (breakdown)")
+    parser.add_argument("--setups", nargs="+", default=list(SETUPS), choices=SETUPS, help="setups to time (setups)")
+    parser.add_argument("--steps", type=int, default=400, help="timed env steps per round and setup")
     parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--env", nargs="*", metavar="KEY=VALUE", help="scenario fields (default: Table I)")
+    parser.add_argument("--env", nargs="*", metavar="KEY=VALUE", help="scenario fields (setups; default: Table I)")
     args = parser.parse_args()
-    env_kwargs = parse_assignments(args.env, "--env")
     th.set_num_threads(1)
-    results = [bench_preset(name, args.setups, args.steps, args.rounds, env_kwargs) for name in args.presets]
+    load_before = os.getloadavg()
+    if args.mode == "breakdown":
+        results: list[dict[str, Any]] = breakdown(args.presets, args.rules, args.steps, args.rounds)
+        extra: dict[str, Any] = {}
+    else:
+        env_kwargs = parse_assignments(args.env, "--env")
+        results = [bench_setups(name, args.setups, args.steps, args.rounds, env_kwargs) for name in args.presets]
+        extra = {"env": env_kwargs, "paper_reported_ms_per_step": 420}
     print(
         json.dumps(
             {
-                "benchmark": "train_speed",
+                "benchmark": f"train_speed {args.mode}",
+                "package": os.path.dirname(os.path.dirname(os.path.abspath(reqiba_sb3.__file__))),
                 "torch_threads": 1,
                 "timed_steps_per_round": args.steps,
                 "rounds": args.rounds,
-                "env": env_kwargs,
-                "presets": results,
-                "paper_reported_ms_per_step": 420,
+                "load_average_before": [round(x, 2) for x in load_before],
+                "load_average_after": [round(x, 2) for x in os.getloadavg()],
+                **extra,
+                "results": results,
             },
             indent=2,
         )

@@ -53,6 +53,7 @@ class BuildingGrid:
         h = h.copy()
         h.setflags(write=False)
         object.__setattr__(self, "heights_m", h)
+        object.__setattr__(self, "_window_max", {})  # rows -> _row_window_max(rows), filled on first use
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -132,27 +133,38 @@ class BuildingGrid:
         ha = np.broadcast_to(np.asarray(a_height_m, dtype=np.float64), (m,))
         hb = np.broadcast_to(np.asarray(b_height_m, dtype=np.float64), (m,))
         # Start every ray at its lower end: blocking is most likely there, so most rays are
-        # resolved by the first pass.
+        # resolved by the first pass. Coordinates go as separate x and y arrays (NumPy loops fast
+        # over long axes, slowly over a last axis of length 2).
         swap = hb < ha
-        p0 = np.where(swap[:, None], b_xy, a_xy)
-        p1 = np.where(swap[:, None], a_xy, b_xy)
+        x0, y0, x1, y1 = a_xy[:, 0], a_xy[:, 1], b_xy[:, 0], b_xy[:, 1]
+        if np.any(swap):
+            x0, x1 = np.where(swap, x1, x0), np.where(swap, x0, x1)
+            y0, y1 = np.where(swap, y1, y0), np.where(swap, y0, y1)
         h0 = np.where(swap, hb, ha)
         h1 = np.where(swap, ha, hb)
         blocked = np.zeros(m, dtype=bool)
 
-        d = p1 - p0
-        point = (d[:, 0] == 0.0) & (d[:, 1] == 0.0)
+        dx = x1 - x0
+        dy = y1 - y0
+        point = (dx == 0.0) & (dy == 0.0)
         if np.any(point):
-            blocked[point] = self._blocked_vertical(p0[point], h0[point])
-        rays = np.flatnonzero(~point)
-        if rays.size:
+            blocked[point] = self._blocked_vertical(np.stack([x0[point], y0[point]], axis=1), h0[point])
+            rays = np.flatnonzero(~point)
+            x0, y0, dx, dy, h0, h1 = (v[rays] for v in (x0, y0, dx, dy, h0, h1))
+        else:
+            rays = None
+        if x0.size:
             # Rotate every ray so that its major axis is "u" (x for x-major rays, y otherwise):
             # along u it crosses one building column per grid cell, and within a column its
             # extent along the minor axis "v" is <= W < P, so it meets at most two buildings.
-            y_major = np.abs(d[rays, 1]) > np.abs(d[rays, 0])
-            q0 = np.where(y_major[:, None], p0[rays][:, ::-1], p0[rays])
-            q1 = np.where(y_major[:, None], p1[rays][:, ::-1], p1[rays])
-            blocked[rays] = self._blocked_rays(q0, q1, h0[rays], h1[rays], y_major)
+            y_major = np.abs(dy) > np.abs(dx)
+            u0, v0 = np.where(y_major, y0, x0), np.where(y_major, x0, y0)
+            du, dv = np.where(y_major, dy, dx), np.where(y_major, dx, dy)
+            hit = self._blocked_rays(u0, v0, du, dv, h0, h1 - h0, y_major)
+            if rays is None:
+                blocked = hit
+            else:
+                blocked[rays] = hit
         return ~blocked
 
     def _blocked_vertical(self, xy: NDArray[np.float64], h_low: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -168,82 +180,193 @@ class BuildingGrid:
 
     def _blocked_rays(
         self,
-        p0: NDArray[np.float64],
-        p1: NDArray[np.float64],
+        u0: NDArray[np.float64],
+        v0: NDArray[np.float64],
+        du: NDArray[np.float64],
+        dv: NDArray[np.float64],
         h0: NDArray[np.float64],
-        h1: NDArray[np.float64],
+        dh: NDArray[np.float64],
         swapped: NDArray[np.bool_],
     ) -> NDArray[np.bool_]:
-        """Blocking of rays given in (u, v) coordinates with |du| >= |dv| > 0 or |du| > 0, rising
-        from p0 (h1 >= h0). ``swapped`` marks rays whose (u, v) is (y, x)."""
-        n, pitch, w, g, x0 = self.n, self.pitch_m, self.width_m, self.gap_m, self.origin_m
-        m = p0.shape[0]
+        """Blocking of rays from (u0, v0) at height h0 to (u0 + du, v0 + dv) at h0 + dh, given in
+        (u, v) coordinates with |du| >= |dv| and |du| > 0, rising (dh >= 0). ``swapped`` marks rays
+        whose (u, v) is (y, x).
+
+        The rays walk the building columns along u from their low end, in passes
+        (:data:`_FIRST_CHUNK_COLUMNS` columns, then doubling; a blocked ray stops). In a column a ray
+        meets at most two buildings, of the two rows its v-range over the column's cell touches. A
+        cheap necessary condition screens each (ray, column): the tallest of four rows around that
+        range (the two rows widened by one on each side for rounding) must be taller than the ray
+        where it enters the cell (the ray rises, so it is lowest there). Only the pairs that pass it,
+        typically a fifth, get the exact interval test (:meth:`_blocked_in_columns`).
+        """
+        n, pitch, x0 = self.n, self.pitch_m, self.origin_m
+        m = u0.shape[0]
         blocked = np.zeros(m, dtype=bool)
         heights_flat = self.heights_m.reshape(-1)  # index i*n + j, i along x
         h_max = float(heights_flat.max()) if heights_flat.size else 0.0
-        du = p1[:, 0] - p0[:, 0]
-        dv = p1[:, 1] - p0[:, 1]
-        dh = h1 - h0
         # Beyond s_stop the ray is higher than every building: only [0, s_stop] can block.
         with np.errstate(divide="ignore", invalid="ignore"):
             s_stop = np.where(dh > 0, (h_max - h0) / dh, 1.0)
         s_stop = np.clip(s_stop, 0.0, 1.0)
-        u_end = p0[:, 0] + s_stop * du
+        u_end = u0 + s_stop * du
         # Conservative column range from the start cell (exact interval tests discard extras).
         step = np.sign(du).astype(np.int64)
-        c_first = np.floor((p0[:, 0] - x0) / pitch).astype(np.int64)
+        c_first = np.floor((u0 - x0) / pitch).astype(np.int64)
         count = np.abs(np.floor((u_end - x0) / pitch).astype(np.int64) - c_first) + 1
         count[h0 >= h_max] = 0  # the whole ray is at or above the tallest roof
-        # flat index = column * col_stride + row * row_stride (columns are along x unless swapped)
-        col_stride = np.where(swapped, 1, n)
-        row_stride = np.where(swapped, n, 1)
-        alive = np.flatnonzero(count > 0)
-        k0 = 0
+        # Columns k = k_lo .. k_hi - 1 of that range are on the grid (c = c_first + step * k in [0, n)).
+        forward = step > 0
+        k_lo = np.maximum(np.where(forward, -c_first, c_first - n + 1), 0)
+        k_hi = np.minimum(count, np.where(forward, n - c_first, c_first + 1))
+        c_lo = c_first + step * k_lo
+        # Per ray, for the screen: the cell entry u of column c is x0 + (c + back) * P (back: u decreasing),
+        # and the v-range over a cell is [v_entry + min(0, cell_dv), v_entry + max(0, cell_dv)].
+        back = (~forward).astype(np.float64)
+        cell_dv = pitch * dv / np.abs(du)
+        low_shift = np.minimum(cell_dv, 0.0)
+        screen = self._quad_row_max().reshape(-1)
+        width = n + 5
+        orientation = np.where(swapped, n * width, 0)
+        row_origin = x0 + self.gap_m + self.width_m
+        alive = np.flatnonzero(k_hi > k_lo)
+        j0 = 0
         chunk = _FIRST_CHUNK_COLUMNS
-        row_offsets = np.arange(2)
+        # Arrays of a pass are (columns, rays): NumPy's inner loops then run over the long axis.
         while alive.size:
-            ks = k0 + np.arange(chunk)
-            valid = ks[None, :] < count[alive, None]
-            cols = c_first[alive, None] + step[alive, None] * ks[None, :]
-            valid &= (cols >= 0) & (cols < n)
-            au, av = p0[alive, 0, None], p0[alive, 1, None]
-            rdu, rdv = du[alive, None], dv[alive, None]
-            u_lo = x0 + cols * pitch + g
-            su1 = (u_lo - au) / rdu
-            su2 = (u_lo + w - au) / rdu
-            s_a = np.maximum(np.minimum(su1, su2), 0.0)
-            s_b = np.minimum(np.maximum(su1, su2), 1.0)
-            valid &= s_b > s_a
-            v_min = av + np.minimum(s_a * rdv, s_b * rdv)
-            # The first row whose top edge is above v_min (rounding fixed up with the same edge
-            # formula as below), and the next one: the span <= W < P reaches no further row.
-            first = np.floor((v_min - x0 - g - w) / pitch).astype(np.int64) + 1
-            first -= (x0 + (first - 1) * pitch + g + w) > v_min
-            first += (x0 + first * pitch + g + w) <= v_min
-            rows = first[..., None] + row_offsets
-            ok = valid[..., None] & (rows >= 0) & (rows < n)
-            v_lo = x0 + rows * pitch + g
-            av3, rdv3 = av[..., None], rdv[..., None]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                sv1 = (v_lo - av3) / rdv3
-                sv2 = (v_lo + w - av3) / rdv3
-            sv_lo = np.minimum(sv1, sv2)
-            sv_hi = np.maximum(sv1, sv2)
-            flat = rdv3 == 0.0
-            if np.any(flat):  # rays parallel to u: inside the row's open v-interval or not at all
-                inside = (av3 > v_lo) & (av3 < v_lo + w)
-                sv_lo = np.where(flat, np.where(inside, -np.inf, np.inf), sv_lo)
-                sv_hi = np.where(flat, np.where(inside, np.inf, -np.inf), sv_hi)
-            s3 = np.maximum(s_a[..., None], sv_lo)
-            ok &= np.minimum(s_b[..., None], sv_hi) > s3
-            z_low = h0[alive, None, None] + dh[alive, None, None] * s3  # rising ray: entry is lowest
-            flat_index = cols[..., None] * col_stride[alive, None, None] + rows * row_stride[alive, None, None]
-            bh = np.take(heights_flat, np.clip(flat_index, 0, n * n - 1))  # off-grid entries are masked by ok
-            blocked[alive] = np.any(ok & (bh > z_low), axis=(1, 2))
-            k0 += chunk
+            js = (j0 + np.arange(chunk))[:, None]
+            valid = js < (k_hi - k_lo)[alive]
+            cols = c_lo[alive] + step[alive] * js
+            au, av, rdu, rdv = u0[alive], v0[alive], du[alive], dv[alive]
+            s_entry = (x0 + (cols + back[alive]) * pitch - au) / rdu
+            z_entry = h0[alive] + dh[alive] * np.maximum(s_entry, 0.0)
+            v_low = av + s_entry * rdv + low_shift[alive]
+            # rows r0 - 1 .. r0 + 2, r0 the first row whose top edge is above v_low (to rounding)
+            r0 = np.floor((v_low - row_origin) / pitch).astype(np.int64) + 1
+            index = orientation[alive] + np.clip(cols, 0, n - 1) * width + np.clip(r0 + 3, 0, n + 4)
+            candidates = np.flatnonzero(valid & (np.take(screen, index) > z_entry))
+            if candidates.size:
+                ray = alive[candidates % alive.size]
+                hit = self._blocked_in_columns(cols.reshape(-1)[candidates], ray, u0, v0, du, dv, h0, dh, swapped)
+                blocked[ray[hit]] = True
+            j0 += chunk
             chunk *= 2  # rays still alive after the first columns are mostly clear: take longer strides
-            alive = alive[~blocked[alive] & (count[alive] > k0)]
+            alive = alive[~blocked[alive] & (k_hi[alive] - k_lo[alive] > j0)]
         return blocked
+
+    def _blocked_in_columns(
+        self,
+        cols: NDArray[np.int64],
+        ray: NDArray[np.intp],
+        u0: NDArray[np.float64],
+        v0: NDArray[np.float64],
+        du: NDArray[np.float64],
+        dv: NDArray[np.float64],
+        h0: NDArray[np.float64],
+        dh: NDArray[np.float64],
+        swapped: NDArray[np.bool_],
+    ) -> NDArray[np.bool_]:
+        """Exact blocking of (ray, column) pairs: ray ``ray[k]`` (an index into the per-ray arrays)
+        in building column ``cols[k]`` (on the grid, along u).
+
+        The ray's parameter interval over the column's footprints, then the buildings of the first
+        row whose top edge is above the ray's lowest v there and of the next row (the ray's v-span
+        over a footprint is <= W < P: it reaches no further row; :meth:`_blocked_in_rows`).
+        """
+        pitch, w, g, x0 = self.pitch_m, self.width_m, self.gap_m, self.origin_m
+        au, av, rdu, rdv = u0[ray], v0[ray], du[ray], dv[ray]
+        u_lo = x0 + cols * pitch + g
+        su1 = (u_lo - au) / rdu
+        su2 = (u_lo + w - au) / rdu
+        s_a = np.maximum(np.minimum(su1, su2), 0.0)
+        s_b = np.minimum(np.maximum(su1, su2), 1.0)
+        crossed = s_b > s_a
+        v_min = av + np.minimum(s_a * rdv, s_b * rdv)
+        # the first row whose top edge is above v_min (rounding fixed up with the edge formula of
+        # _blocked_in_rows)
+        first = np.floor((v_min - x0 - g - w) / pitch).astype(np.int64) + 1
+        first -= (x0 + (first - 1) * pitch + g + w) > v_min
+        first += (x0 + first * pitch + g + w) <= v_min
+        # the same necessary condition as the screen, with the two rows and the entry into the footprints
+        n = self.n
+        pair = self._pair_row_max().reshape(-1)
+        index = np.where(swapped[ray], n * (n + 3), 0) + cols * (n + 3) + np.clip(first + 2, 0, n + 2)
+        z_entry = h0[ray] + dh[ray] * s_a
+        blocked = crossed & (np.take(pair, index) > z_entry)
+        tall = np.flatnonzero(blocked)
+        if tall.size:
+            sub = ray[tall]
+            blocked[tall] = self._blocked_in_rows(
+                cols[tall], first[tall], s_a[tall], s_b[tall], av[tall], rdv[tall], h0[sub], dh[sub], swapped[sub]
+            )
+        return blocked
+
+    def _blocked_in_rows(
+        self,
+        cols: NDArray[np.int64],
+        first: NDArray[np.int64],
+        s_a: NDArray[np.float64],
+        s_b: NDArray[np.float64],
+        av: NDArray[np.float64],
+        rdv: NDArray[np.float64],
+        h0: NDArray[np.float64],
+        dh: NDArray[np.float64],
+        swapped: NDArray[np.bool_],
+    ) -> NDArray[np.bool_]:
+        """Exact blocking of (ray, column) pairs by the buildings of rows ``first`` and ``first + 1``.
+
+        Each pair: the ray's column ``cols`` (along u), its parameter interval ``(s_a, s_b)`` over the
+        column's footprints, and the ray's start ``av`` and extent ``rdv`` along v, start height
+        ``h0`` and rise ``dh``. Blocked iff it crosses the open v-interval of one of the two buildings
+        over a part of positive length, and that building is taller than the ray where it enters.
+        """
+        n, pitch, w, g, x0 = self.n, self.pitch_m, self.width_m, self.gap_m, self.origin_m
+        rows = first + np.arange(2)[:, None]  # (2, pairs)
+        ok = (rows >= 0) & (rows < n)
+        v_lo = x0 + rows * pitch + g
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sv1 = (v_lo - av) / rdv
+            sv2 = (v_lo + w - av) / rdv
+        sv_lo = np.minimum(sv1, sv2)
+        sv_hi = np.maximum(sv1, sv2)
+        flat = rdv == 0.0
+        if np.any(flat):  # rays parallel to u: inside the row's open v-interval or not at all
+            inside = (av > v_lo) & (av < v_lo + w)
+            sv_lo = np.where(flat, np.where(inside, -np.inf, np.inf), sv_lo)
+            sv_hi = np.where(flat, np.where(inside, np.inf, -np.inf), sv_hi)
+        s3 = np.maximum(s_a, sv_lo)
+        ok &= np.minimum(s_b, sv_hi) > s3
+        z_low = h0 + dh * s3  # rising ray: entry is lowest
+        flat_index = np.where(swapped, cols + rows * n, cols * n + rows)
+        bh = np.take(self.heights_m.reshape(-1), np.clip(flat_index, 0, n * n - 1))  # off-grid: masked by ok
+        return (ok[0] & (bh[0] > z_low[0])) | (ok[1] & (bh[1] > z_low[1]))
+
+    def _pair_row_max(self) -> NDArray[np.float64]:
+        """``out[o, c, r]``: the taller of rows ``r - 2`` and ``r - 1`` of column ``c`` (-inf off the
+        grid), for r = 0..n+2, with columns along x (o = 0, rows along y) or along y (o = 1)."""
+        return self._row_window_max(2)
+
+    def _quad_row_max(self) -> NDArray[np.float64]:
+        """``out[o, c, i]``: the tallest of rows ``i - 4 .. i - 1`` of column ``c`` (-inf off the grid),
+        for i = 0..n+4, with columns along x (o = 0, rows along y) or along y (o = 1)."""
+        return self._row_window_max(4)
+
+    def _row_window_max(self, rows: int) -> NDArray[np.float64]:
+        """``out[o, c, i]``: the tallest of rows ``i - rows .. i - 1`` of column ``c`` (-inf off the
+        grid), i = 0..n+rows, for columns along x (o = 0) and along y (o = 1); computed once per grid."""
+        cached = self._window_max.get(rows)
+        if cached is not None:
+            return cached
+        n = self.n
+        out = np.full((2, n, n + rows + 1), -np.inf)
+        for o, heights in enumerate((self.heights_m, self.heights_m.T)):  # [column, row]
+            padded = np.full((n, n + 2 * rows), -np.inf)
+            padded[:, rows : n + rows] = heights
+            for k in range(rows):
+                np.maximum(out[o], padded[:, k : k + n + rows + 1], out=out[o])
+        out.setflags(write=False)
+        self._window_max[rows] = out
+        return out
 
 
 def los_reference(
