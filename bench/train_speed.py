@@ -49,7 +49,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import DictReplayBuffer
 
-import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
+import reqiba_sb3
 from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.algorithms import replay_bytes_per_transition
 from reqiba_sb3.callbacks import ReqibaMetricsCallback

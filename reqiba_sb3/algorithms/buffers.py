@@ -167,7 +167,7 @@ def gather_samples(
     :param batch_inds: sampled slots, shape (B,).
     :param env: the ``VecNormalize`` to normalise with, as in SB3.
     """
-    env_indices = np.random.randint(0, high=buffer.n_envs, size=(len(batch_inds),))
+    env_indices = np.random.randint(0, high=buffer.n_envs, size=(len(batch_inds),))  # noqa: NPY002  (SB3's draw)
     flat = batch_inds * buffer.n_envs + env_indices
 
     def take(stored: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
-from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations, reduced_space
+from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
 from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
@@ -230,7 +230,7 @@ class DoubleDQN(DQN):
         batch = _batch_size(observation, self.policy.observation_space) if greedy is not None else None
         if batch is None:
             return super().predict(observation, state, episode_start, deterministic)
-        if not deterministic and np.random.rand() < self.exploration_rate:
+        if not deterministic and np.random.rand() < self.exploration_rate:  # noqa: NPY002  (SB3's draw)
             return np.array([self.action_space.sample() for _ in range(batch)]), state
         return greedy(observation), state
 
