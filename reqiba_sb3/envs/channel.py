@@ -191,24 +191,43 @@ def sector_sums(
     offset = 8.0 * np.pi * np.arange(steps)[:, None]  # > the 6 pi span of ext_b
     keys = (ext_b + offset).ravel()
     margin = 1e-9  # rad: the window may hold a few extra BSs; the exact test below decides
-    lo = np.searchsorted(keys, (b - half - margin + offset).ravel(), side="left").reshape(steps, n)
-    hi = np.searchsorted(keys, (b + half + margin + offset).ravel(), side="right").reshape(steps, n)
-    width = int((hi - lo).max(initial=0))
-    pos = lo[..., None] + np.arange(width)  # (T, N, K) positions in keys
-    inside = pos < hi[..., None]
-    ext_ids = np.concatenate([order, order, order], axis=1).ravel()
-    j = np.take(ext_ids, pos, mode="clip")  # BS ids of the window, (T, N, K)
-    flat = j + (n * np.arange(steps))[:, None, None]
-    r_j = np.take(r, flat)
-    hit = (
-        inside
-        & (j != np.arange(n)[None, :, None])
-        & (r_j >= u[..., None])
-        & (r_j <= v[..., None])
-        & (angular_separation(np.take(b, flat), b[..., None]) <= half)
+    # The window [lo, hi) of every (t, s), searched for in bearing order (ascending queries are
+    # fast) and put back in BS order.
+    lo, hi = np.empty((steps, n), dtype=np.intp), np.empty((steps, n), dtype=np.intp)
+    np.put_along_axis(lo, order, np.searchsorted(keys, (sorted_b - half - margin + offset).ravel()).reshape(steps, n), 1)
+    np.put_along_axis(
+        hi, order, np.searchsorted(keys, (sorted_b + half + margin + offset).ravel(), side="right").reshape(steps, n), 1
     )
-    sums = [(hit * np.take(np.asarray(x, dtype=np.float64), flat)).sum(axis=2) for x in values]
-    return sums, hit.sum(axis=2)
+    width = int((hi - lo).max(initial=0))
+    # The window's entries, laid out (K, T, N) so that NumPy's inner loops run over T x N, read from
+    # the per-step arrays in bearing order repeated three times (the layout of keys).
+    pos = lo + np.arange(width)[:, None, None]  # (K, T, N) positions in keys
+
+    def in_keys_layout(x: FloatArray) -> FloatArray:
+        ordered = np.take_along_axis(np.asarray(x, dtype=np.float64), order, axis=1)
+        return np.concatenate([ordered, ordered, ordered], axis=1).ravel()
+
+    # s itself sits at the middle copy of its bearing (the other two are 2 pi away, outside its window)
+    rank = np.empty((steps, n), dtype=np.intp)
+    np.put_along_axis(rank, order, np.arange(n)[None, :], 1)
+    self_pos = 3 * n * np.arange(steps)[:, None] + n + rank
+    r_j = np.take(in_keys_layout(r), pos, mode="clip")
+    hit = (
+        (pos < hi)
+        & (pos != self_pos)
+        & (r_j >= u)
+        & (r_j <= v)
+        & (angular_separation(np.take(in_keys_layout(b), pos, mode="clip"), b) <= half)
+    )
+    # Summed over the window in (T, N, K) order, as a C-contiguous array: the same additions in the
+    # same order (NumPy's pairwise sum over the last axis) whatever the layout used above.
+    pos_tnk, hit_tnk = pos.transpose(1, 2, 0), hit.transpose(1, 2, 0)
+    sums = []
+    for x in values:
+        terms = np.empty(pos_tnk.shape)
+        np.multiply(hit_tnk, np.take(in_keys_layout(x), pos_tnk, mode="clip"), out=terms)
+        sums.append(terms.sum(axis=2))
+    return sums, hit.sum(axis=0)
 
 
 def directional_sinr(serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig) -> FloatArray:

@@ -358,16 +358,15 @@ class Scenario:
         xi = self.config.n_interferers
         order = self.distance_order  # (T, N)
         mask = self.candidate_illumination  # (T, zeta, N)
-        sorted_mask = np.take_along_axis(mask, order[:, None, :], axis=2)
-        # Move the illuminated entries to the front, keeping distance order (stable sort on bool).
-        pos = np.argsort(~sorted_mask, axis=2, kind="stable")[:, :, :xi]
-        ids = np.take_along_axis(np.broadcast_to(order[:, None, :], mask.shape), pos, axis=2)
-        valid = np.take_along_axis(sorted_mask, pos, axis=2)
-        if ids.shape[2] < xi:
-            pad = xi - ids.shape[2]
-            ids = np.pad(ids, ((0, 0), (0, 0), (0, pad)))
-            valid = np.pad(valid, ((0, 0), (0, 0), (0, pad)))
-        ids = np.where(valid, ids, 0)
+        sorted_mask = np.take_along_axis(mask, order[:, None, :], axis=2)  # illuminated, in distance order
+        # The illuminated entries' ranks in distance order; the first xi go to the front.
+        rank = np.cumsum(sorted_mask, axis=2, dtype=np.intp) - 1
+        t, k, at = np.nonzero(sorted_mask & (rank < xi))
+        slot = rank[t, k, at]
+        ids = np.zeros((*mask.shape[:2], xi), dtype=np.intp)
+        valid = np.zeros(ids.shape, dtype=bool)
+        ids[t, k, slot] = order[t, at]
+        valid[t, k, slot] = True
         return _frozen(ids), _frozen(valid)
 
     def interferer_row(self, t: int, s: int) -> tuple[IntArray, BoolArray]:
