@@ -98,6 +98,9 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             )
         self.full_observation_space = observation_space
         self.frozen_stage: FrozenStage | None = frozen_stage
+        #: writes per slot (what :class:`~reqiba_sb3.algorithms.target_cache.TargetQCache` checks)
+        self.write_count = np.zeros(buffer_size, dtype=np.int64)
+        self.last_sampled_rows = np.zeros(0, dtype=np.intp)
         super().__init__(
             buffer_size,
             reduced_space(observation_space, tuple(frozen_stage.frozen_keys)),
@@ -141,6 +144,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         done: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
+        self.write_count[self.pos] += 1
         super().add(self.reduce(obs), self.reduce(next_obs), action, reward, done, infos)
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
@@ -161,7 +165,10 @@ def gather_samples(
 ) -> DictReplayBufferSamples:
     """SB3's ``DictReplayBuffer._get_samples``: the same random draw (the env of each sample), the
     same values, each stored array gathered with one ``take`` on its flattened (slot, env) axis
-    (instead of two-array fancy indexing) and handed to torch without a second copy.
+    (instead of two-array fancy indexing) and handed to torch without a second copy
+    (``tests/test_sb3_copies.py`` fails when SB3's ``_get_samples`` changes).
+
+    The sampled rows (``slot * n_envs + env``) are left in ``buffer.last_sampled_rows``.
 
     :param buffer: the replay buffer.
     :param batch_inds: sampled slots, shape (B,).
@@ -173,6 +180,7 @@ def gather_samples(
     def take(stored: np.ndarray) -> np.ndarray:
         return stored.reshape(-1, *stored.shape[2:]).take(flat, axis=0)
 
+    buffer.last_sampled_rows = flat  # read by TargetQCache
     obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.observations.items()}, env)
     next_obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.next_observations.items()}, env)
     assert isinstance(obs, dict) and isinstance(next_obs, dict)
@@ -250,6 +258,9 @@ class TrimmedReplayBuffer(DictReplayBuffer):
             optimize_memory_usage=optimize_memory_usage,
             handle_timeout_termination=handle_timeout_termination,
         )
+        #: writes per slot (what :class:`~reqiba_sb3.algorithms.target_cache.TargetQCache` checks)
+        self.write_count = np.zeros(self.buffer_size, dtype=np.int64)
+        self.last_sampled_rows = np.zeros(0, dtype=np.intp)
         #: The stored interferer keys (trimmed to ``width`` slots).
         self.trimmed_keys = tuple(k for k in FROZEN_KEYS if k in self.observations)
         self.width = 0
@@ -304,6 +315,7 @@ class TrimmedReplayBuffer(DictReplayBuffer):
                 self._grow(needed)
             obs = {**obs, **{k: np.asarray(obs[k])[..., : self.width] for k in self.trimmed_keys}}
             next_obs = {**next_obs, **{k: np.asarray(next_obs[k])[..., : self.width] for k in self.trimmed_keys}}
+        self.write_count[self.pos] += 1
         super().add(obs, next_obs, action, reward, done, infos)
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]

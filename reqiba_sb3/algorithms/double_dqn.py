@@ -23,6 +23,7 @@ from torch.nn import functional as F
 
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
 from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
+from reqiba_sb3.algorithms.target_cache import TargetQCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
@@ -80,6 +81,11 @@ class DoubleDQN(DQN):
     :param cache_frozen_features: store the frozen features stage's output in the replay buffer.
     :param frozen_stage_per_episode: with ``cache_frozen_features``, run the stage once per episode
         (True) or once per env step (False).
+    :param cache_target_q: keep the target network's Q-values of stored transitions until the target
+        network or the transition changes (:class:`~reqiba_sb3.algorithms.target_cache.TargetQCache`,
+        ours; the same TD targets with fewer target passes). Used with the buffers DoubleDQN picks,
+        without ``VecNormalize`` and with dense features (not the "raw" ablation, whose first layer
+        reads the columns nonzero in the batch).
     :param replay_memory_budget: if set (bytes), refuse with a ``ValueError`` a replay buffer whose
         transitions would need more, before allocating it (``reqiba train`` and
         :func:`reqiba_sb3.training.make_model` pass :data:`reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`);
@@ -101,6 +107,7 @@ class DoubleDQN(DQN):
         target_update_episodes: int | None = None,
         cache_frozen_features: bool = True,
         frozen_stage_per_episode: bool = True,
+        cache_target_q: bool = True,
         replay_memory_budget: int | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -122,6 +129,8 @@ class DoubleDQN(DQN):
         self.cache_frozen_features = cache_frozen_features
         self.frozen_stage_per_episode = frozen_stage_per_episode
         self._stage_cache: EpisodeStageCache | None = None
+        self.cache_target_q = cache_target_q
+        self._target_cache: TargetQCache | None = None
         self.replay_memory_budget = replay_memory_budget
         self._episodes_finished = 0
         self._episodes_at_last_target_update = 0
@@ -134,7 +143,8 @@ class DoubleDQN(DQN):
         # SB3 builds the replay buffer before the policy; the frozen stage belongs to the policy, so
         # the buffer is built here, after it. A placeholder makes SB3 skip its own buffer; SB3 still
         # picks the default class, and nothing it does before the policy draws random numbers, so
-        # the policy's initial weights are those of plain SB3.
+        # the policy's initial weights are those of plain SB3. (tests/test_sb3_copies.py fails when
+        # SB3's _setup_model changes: this placeholder and _make_replay_buffer follow it.)
         chosen_class = self.replay_buffer_class
         build_buffer = self.replay_buffer is None
         if build_buffer:
@@ -289,16 +299,23 @@ class DoubleDQN(DQN):
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
 
     # ------------------------------------------------------------------ training
-    def td_targets(self, replay_data: ReplayBufferSamples) -> th.Tensor:
-        """TD targets (batch, 1) of a replay batch (Double-DQN unless ``double_q=False``)."""
+    def td_targets(self, replay_data: ReplayBufferSamples, next_q_target: th.Tensor | None = None) -> th.Tensor:
+        """TD targets (batch, 1) of a replay batch (Double-DQN unless ``double_q=False``).
+
+        :param replay_data: the batch.
+        :param next_q_target: the target network's Q-values (batch, n_actions) of its next
+            observations, if already known (:class:`TargetQCache`); else computed here.
+        """
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         with th.no_grad():
             if shares_features(self.q_net, self.q_net_target):  # extract the batch's features once
                 features = self.q_net.features(replay_data.next_observations)
-                next_q_target = self.q_net_target.q_values(features)
+                if next_q_target is None:
+                    next_q_target = self.q_net_target.q_values(features)
                 next_q_online = partial(self.q_net.q_values, features)
             else:
-                next_q_target = self.q_net_target(replay_data.next_observations)
+                if next_q_target is None:
+                    next_q_target = self.q_net_target(replay_data.next_observations)
                 next_q_online = partial(self.q_net, replay_data.next_observations)
             if self.double_q:
                 next_actions = next_q_online().argmax(dim=1, keepdim=True)
@@ -313,10 +330,12 @@ class DoubleDQN(DQN):
         # the gradient norm is clipped over the parameters that get gradients (SB3 passes all of the
         # policy's; the others have none, so the norm and the clipping are the same)
         trainable = getattr(self.policy, "trainable_parameters", self.policy.parameters)
+        cache = self._target_q_cache(batch_size)
         losses = []
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            target_q_values = self.td_targets(replay_data)
+            next_q_target = None if cache is None else cache.target_q(self.q_net_target)
+            target_q_values = self.td_targets(replay_data, next_q_target)
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
             loss = F.smooth_l1_loss(current_q_values, target_q_values)
             losses.append(loss.item())
@@ -327,6 +346,24 @@ class DoubleDQN(DQN):
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/loss", np.mean(losses))
+
+    def _target_q_cache(self, batch_size: int) -> TargetQCache | None:
+        """The cache of target Q-values for this buffer and batch size, or None when it is not used."""
+        buffer = self.replay_buffer
+        extractor = getattr(self.q_net_target, "features_extractor", None)
+        usable = (
+            self.cache_target_q
+            and self._vec_normalize_env is None
+            and hasattr(buffer, "write_count")
+            and getattr(extractor, "interference", None) != "raw"
+        )
+        if not usable:
+            self._target_cache = None
+            return None
+        cache = self._target_cache
+        if cache is None or cache.buffer is not buffer or cache.batch_size != batch_size:
+            cache = self._target_cache = TargetQCache(buffer, int(self.action_space.n), batch_size)  # type: ignore[arg-type, attr-defined]
+        return cache
 
     # ------------------------------------------------------------------ persistence
     def save(
@@ -352,7 +389,7 @@ class DoubleDQN(DQN):
             self.replay_buffer.set_frozen_stage(self.policy.frozen_stage)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_epsilon", "_stage_cache"]
+        return [*super()._excluded_save_params(), "_epsilon", "_stage_cache", "_target_cache"]
 
     @property
     def episodes_finished(self) -> int:

@@ -178,6 +178,7 @@ CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "target_update_episodes": _optional_episodes,
     "cache_frozen_features": _boolean,
     "frozen_stage_per_episode": _boolean,
+    "cache_target_q": _boolean,
 }
 
 

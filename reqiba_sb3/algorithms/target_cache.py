@@ -1,0 +1,93 @@
+"""Target-network Q-values of the replay buffer's next observations, kept until they change.
+
+Every gradient step of :class:`~reqiba_sb3.DoubleDQN` scores its batch's next observations with the
+target network. That network changes only at target updates (every 5 episodes with the paper's
+schedule, i.e. every 500 env steps at T = 100), and a stored transition only when its slot is
+written again; in between, the same transitions are scored again and again (at the ``paper``
+preset each step samples 2048 of 10 000 stored transitions). :class:`TargetQCache` keeps each
+stored transition's target Q-values and recomputes only those that are stale: written since, or
+computed with other target parameters (an exact comparison with a snapshot of them, so any change
+is seen, whoever makes it).
+
+Stale values are recomputed in forward passes of exactly ``batch_size`` rows (the batch's stale
+transitions, then other stale ones, then repeats), the size of the uncached forward pass. A
+row's Q-values do not depend on the other rows of a forward pass of a given size (checked:
+``tests/test_target_cache.py`` trains the same short run with and without the cache and compares
+the parameters), so the TD targets are those of the uncached computation. With the replay ratios
+of the presets about a third of the target passes remain. This cache is ours.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import DictReplayBuffer
+from torch import nn
+
+
+class TargetQCache:
+    """Target Q-values (n_actions,) of every (slot, env) row of a replay buffer that counts its writes.
+
+    :param buffer: a replay buffer with ``write_count`` (writes per slot, shape (buffer_size,)),
+        ``last_sampled_rows`` (the rows ``slot * n_envs + env`` of its last sample) and Dict
+        ``next_observations`` (:class:`~reqiba_sb3.algorithms.FrozenFeatureReplayBuffer`,
+        :class:`~reqiba_sb3.algorithms.TrimmedReplayBuffer`).
+    :param n_actions: number of actions.
+    :param batch_size: rows per forward pass of the target network (the training batch size).
+    """
+
+    def __init__(self, buffer: DictReplayBuffer, n_actions: int, batch_size: int) -> None:
+        self.buffer = buffer
+        self.batch_size = int(batch_size)
+        rows = buffer.buffer_size * buffer.n_envs
+        self.values = th.zeros((rows, n_actions))
+        #: the slot's write count when the row's value was computed (-1: never)
+        self._stamp = np.full(rows, -1, dtype=np.int64)
+        self._snapshot: list[th.Tensor] | None = None
+        #: rows computed by the target network, and rows served (statistics)
+        self.computed_rows = 0
+        self.served_rows = 0
+
+    def target_q(self, q_net_target: nn.Module) -> th.Tensor:
+        """The target Q-values (B, n_actions) of the buffer's last sample, as ``q_net_target`` gives them.
+
+        :param q_net_target: the target network.
+        """
+        self._check_parameters(q_net_target)
+        rows = self.buffer.last_sampled_rows
+        written = np.repeat(self.buffer.write_count, self.buffer.n_envs)
+        if np.any(self._stamp[rows] != written[rows]):
+            self._refresh(q_net_target, np.unique(rows[self._stamp[rows] != written[rows]]), written)
+        self.served_rows += rows.size
+        return self.values[th.as_tensor(rows)]
+
+    def _check_parameters(self, q_net_target: nn.Module) -> None:
+        """Forget every value when the target network's tensors differ from those they were computed with."""
+        tensors = list(q_net_target.state_dict().values())
+        same = self._snapshot is not None and len(tensors) == len(self._snapshot)
+        if same:
+            same = all(th.equal(now, then) for now, then in zip(tensors, self._snapshot, strict=True))  # type: ignore[arg-type]
+        if not same:
+            self._stamp[:] = -1
+            self._snapshot = [tensor.detach().clone() for tensor in tensors]
+
+    def _refresh(self, q_net_target: nn.Module, needed: np.ndarray, written: np.ndarray) -> None:
+        """Compute ``needed`` (and other stale filled rows, up to whole forward passes of ``batch_size``)."""
+        buffer = self.buffer
+        filled = (buffer.buffer_size if buffer.full else buffer.pos) * buffer.n_envs
+        others = np.flatnonzero(self._stamp[:filled] != written[:filled])
+        others = others[~np.isin(others, needed)]
+        size = self.batch_size
+        passes = -(-needed.size // size)
+        rows = np.concatenate([needed, others[: passes * size - needed.size]])
+        padded = np.concatenate([rows, np.full(passes * size - rows.size, rows[0])])
+        stored = {key: value.reshape(-1, *value.shape[2:]) for key, value in buffer.next_observations.items()}
+        with th.no_grad():
+            for start in range(0, padded.size, size):
+                chunk = padded[start : start + size]
+                obs = {key: th.as_tensor(value.take(chunk, axis=0)) for key, value in stored.items()}
+                q_values = q_net_target(obs)
+                real = min(size, rows.size - start)
+                self.values[th.as_tensor(chunk[:real])] = q_values[:real]
+        self._stamp[rows] = written[rows]
+        self.computed_rows += padded.size
