@@ -98,9 +98,6 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             )
         self.full_observation_space = observation_space
         self.frozen_stage: FrozenStage | None = frozen_stage
-        #: writes per slot (what :class:`~reqiba_sb3.algorithms.target_cache.TargetQCache` checks)
-        self.write_count = np.zeros(buffer_size, dtype=np.int64)
-        self.last_sampled_rows = np.zeros(0, dtype=np.intp)
         super().__init__(
             buffer_size,
             reduced_space(observation_space, tuple(frozen_stage.frozen_keys)),
@@ -110,6 +107,9 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             optimize_memory_usage=optimize_memory_usage,
             handle_timeout_termination=handle_timeout_termination,
         )
+        #: writes per slot (what :class:`~reqiba_sb3.algorithms.target_cache.TargetQCache` checks)
+        self.write_count = np.zeros(self.buffer_size, dtype=np.int64)
+        self.last_sampled_rows = np.zeros(0, dtype=np.intp)
 
     @classmethod
     def stored_space(cls, observation_space: spaces.Dict, **kwargs: Any) -> spaces.Dict:

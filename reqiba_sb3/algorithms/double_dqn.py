@@ -23,8 +23,8 @@ from torch.nn import functional as F
 
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
 from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
-from reqiba_sb3.algorithms.target_cache import TargetQCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
+from reqiba_sb3.algorithms.target_cache import TargetQCache
 from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
