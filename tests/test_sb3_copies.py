@@ -32,7 +32,7 @@ WATCHED: dict[str, tuple[Callable[..., object], str]] = {
     ),
     "OffPolicyAlgorithm._store_transition": (
         OffPolicyAlgorithm._store_transition,
-        "DoubleDQN._store_transition (hands it reduced observations and reduced terminal observations)",
+        "DoubleDQN._store_transition (repeats it for reduced Dict observations, without its deepcopy)",
     ),
     "DictReplayBuffer._get_samples": (
         DictReplayBuffer._get_samples,
@@ -41,6 +41,10 @@ WATCHED: dict[str, tuple[Callable[..., object], str]] = {
     "DummyVecEnv.step_wait": (
         DummyVecEnv.step_wait,
         "ReqibaVecEnv.step_wait (this method without the deepcopy of the infos)",
+    ),
+    "DummyVecEnv._obs_from_buf": (
+        DummyVecEnv._obs_from_buf,
+        "ReqibaVecEnv._obs_from_buf (copies the arrays with np.copy instead of deepcopy)",
     ),
     "DQN.predict": (DQN.predict, "DoubleDQN.predict (the same epsilon draw)"),
     "DQN.train": (DQN.train, "DoubleDQN.train (Double-DQN targets, the target-Q cache)"),

@@ -257,24 +257,34 @@ class DoubleDQN(DQN):
         # the next transition's observations. Terminal observations (replacing the reset ones as
         # next observations of finished episodes) are reduced together.
         stage = self._rollout_stage
-        if stage is not None and isinstance(new_obs, dict):
-            finished = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
-            cache = self._episode_stage(stage)
-            if cache is None:
-                new_obs = reduce_observations(stage, new_obs)
-                reduced_ends: dict[int, dict[str, np.ndarray]] = {}
-                if finished:
-                    ends = [infos[i]["terminal_observation"] for i in finished]
-                    terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
-                    reduced_ends = {i: {k: v[row] for k, v in terminal.items()} for row, i in enumerate(finished)}
-            else:
-                ends = {i: infos[i]["terminal_observation"] for i in finished}
-                new_obs, reduced_ends = cache.arrivals(self.env, new_obs, dones, ends)  # type: ignore[arg-type]
-            if reduced_ends:
-                infos = list(infos)
-                for i, terminal_obs in reduced_ends.items():
-                    infos[i] = {**infos[i], "terminal_observation": terminal_obs}
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if stage is None or not isinstance(new_obs, dict):
+            super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+            return
+        finished = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
+        cache = self._episode_stage(stage)
+        if cache is None:
+            new_obs = reduce_observations(stage, new_obs)
+            reduced_ends: dict[int, dict[str, np.ndarray]] = {}
+            if finished:
+                ends = [infos[i]["terminal_observation"] for i in finished]
+                terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
+                reduced_ends = {i: {k: v[row] for k, v in terminal.items()} for row, i in enumerate(finished)}
+        else:
+            ends = {i: infos[i]["terminal_observation"] for i in finished}
+            new_obs, reduced_ends = cache.arrivals(self.env, new_obs, dones, ends)  # type: ignore[arg-type]
+        # SB3's _store_transition (tests/test_sb3_copies.py watches it) for Dict observations without
+        # VecNormalize (there is none when observations are reduced here), with the terminal
+        # observations put into a copy of the rows they replace instead of a deepcopy of all of them:
+        # the reduced observations are new arrays, which the buffer copies.
+        self._last_original_obs = self._last_obs
+        next_obs = new_obs
+        if reduced_ends:
+            next_obs = {key: value.copy() for key, value in new_obs.items()}
+            for i, terminal_obs in reduced_ends.items():
+                for key in next_obs:
+                    next_obs[key][i] = terminal_obs[key]
+        replay_buffer.add(self._last_original_obs, next_obs, buffer_action, reward, dones, infos)  # type: ignore[arg-type]
+        self._last_obs = new_obs  # type: ignore[assignment]
 
     # ------------------------------------------------------------------ schedules
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
@@ -327,9 +337,9 @@ class DoubleDQN(DQN):
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
-        # the gradient norm is clipped over the parameters that get gradients (SB3 passes all of the
-        # policy's; the others have none, so the norm and the clipping are the same)
-        trainable = getattr(self.policy, "trainable_parameters", self.policy.parameters)
+        # the gradient norm is clipped over the optimizer's parameters, those that get gradients (SB3
+        # passes all of the policy's; the others have none, so the norm and the clipping are the same)
+        trainable = [p for group in self.policy.optimizer.param_groups for p in group["params"]]
         cache = self._target_q_cache(batch_size)
         losses = []
         for _ in range(gradient_steps):
@@ -341,7 +351,7 @@ class DoubleDQN(DQN):
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
-            th.nn.utils.clip_grad_norm_(trainable(), self.max_grad_norm)
+            th.nn.utils.clip_grad_norm_(trainable, self.max_grad_norm)
             self.policy.optimizer.step()
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

@@ -44,6 +44,8 @@ class TargetQCache:
         #: the slot's write count when the row's value was computed (-1: never)
         self._stamp = np.full(rows, -1, dtype=np.int64)
         self._snapshot: list[th.Tensor] | None = None
+        self._tensors: list[th.Tensor] = []
+        self._tensors_of: nn.Module | None = None
         #: rows computed by the target network, and rows served (statistics)
         self.computed_rows = 0
         self.served_rows = 0
@@ -63,7 +65,11 @@ class TargetQCache:
 
     def _check_parameters(self, q_net_target: nn.Module) -> None:
         """Forget every value when the target network's tensors differ from those they were computed with."""
-        tensors = list(q_net_target.state_dict().values())
+        if self._tensors_of is not q_net_target:  # its parameters and buffers (listed once per network)
+            self._tensors = [*q_net_target.parameters(), *q_net_target.buffers()]
+            self._tensors_of = q_net_target
+            self._snapshot = None
+        tensors = self._tensors
         same = self._snapshot is not None and len(tensors) == len(self._snapshot)
         if same:
             same = all(th.equal(now, then) for now, then in zip(tensors, self._snapshot, strict=True))  # type: ignore[arg-type]

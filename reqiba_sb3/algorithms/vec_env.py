@@ -5,14 +5,18 @@ SB3's ``DummyVecEnv.step_wait`` returns ``deepcopy(self.buf_infos)`` so that an 
 ``Reqiba-v0`` builds a fresh ``info`` dict, with fresh arrays, at every step and reset, so the copy
 only costs time: about a third of a ``Reqiba-v0`` step (five per-candidate arrays and a dozen
 entries per step). :class:`ReqibaVecEnv` returns a new list of the same dicts instead: the same
-values, as a new list, with no copying (ours). :func:`reqiba_sb3.training.make_model` uses it.
+values, as a new list, with no copying; and it copies the observation arrays with ``np.copy``
+instead of ``copy.deepcopy`` (ours). :func:`reqiba_sb3.training.make_model` uses it.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 
 class ReqibaVecEnv(DummyVecEnv):
@@ -39,3 +43,10 @@ class ReqibaVecEnv(DummyVecEnv):
                 obs, self.reset_infos[env_idx] = self.envs[env_idx].reset()
             self._save_obs(env_idx, obs)
         return (self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos))
+
+    def _obs_from_buf(self) -> VecEnvObs:
+        # SB3's returns deepcopy(self.buf_obs): for a Dict space the same arrays copied, through
+        # copy.deepcopy's generic machinery; np.copy does the copying only.
+        if isinstance(self.observation_space, spaces.Dict):
+            return OrderedDict((key, np.copy(value)) for key, value in self.buf_obs.items())
+        return super()._obs_from_buf()

@@ -152,10 +152,22 @@ class ReqibaPolicy(DQNPolicy):
         :param observations: key -> array of shape (B, *space shape) for keys of :attr:`observation_space`.
         """
         self.set_training_mode(False)
-        tensors = {key: th.as_tensor(value, device=self.device) for key, value in observations.items()}
+        device = self._parameter_device()
+        tensors = {key: th.as_tensor(value, device=device) for key, value in observations.items()}
         with th.no_grad():
             q_values = self.q_net(tensors)
         return q_values.argmax(dim=1).reshape(-1).cpu().numpy()
+
+    def _parameter_device(self) -> th.device:
+        """SB3's ``self.device`` (the device of the first parameter), remembered until the policy moves."""
+        device = self.__dict__.get("_device")
+        if device is None:
+            device = self.__dict__["_device"] = self.device
+        return device
+
+    def _apply(self, *args: Any, **kwargs: Any) -> ReqibaPolicy:
+        self.__dict__.pop("_device", None)  # .to(), .cpu(), ... may move the parameters
+        return super()._apply(*args, **kwargs)
 
     @property
     def frozen_stage(self) -> FrozenStage | None:
