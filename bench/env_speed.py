@@ -2,8 +2,9 @@
 
 Single process, default config, random actions, resets included; median of ``--runs`` runs of
 ``--episodes`` episodes each, through ``gymnasium.make`` (with its default wrappers), for each
-candidate rule (the paper's and ``predicted_sinr``). Also times one ``rgb_array`` frame and the load
-of the machine (``os.getloadavg``), since the machine may be shared.
+candidate rule (the paper's and ``predicted_sinr``): steps per second of wall time and of process
+CPU time (less sensitive to other processes on a shared machine), and the mean reset time. Also
+times one ``rgb_array`` frame and the load of the machine (``os.getloadavg``).
 
     python bench/env_speed.py [--episodes 20] [--runs 5]
 """
@@ -23,11 +24,12 @@ import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.config import CANDIDATE_RULES
 
 
-def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float]:
-    """Return (steps per second, mean reset seconds) for ``episodes`` full episodes."""
+def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float, float]:
+    """Return (steps per wall second, steps per CPU second, mean reset seconds) for ``episodes`` full episodes."""
     rng = np.random.default_rng(seed)
     steps = 0
     reset_time = 0.0
+    cpu = time.process_time()
     start = time.perf_counter()
     for ep in range(episodes):
         t0 = time.perf_counter()
@@ -39,7 +41,8 @@ def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float]:
             steps += 1
             done = terminated or truncated
     elapsed = time.perf_counter() - start
-    return steps / elapsed, reset_time / episodes
+    cpu = time.process_time() - cpu
+    return steps / elapsed, steps / cpu, reset_time / episodes
 
 
 def main() -> None:
@@ -57,7 +60,8 @@ def main() -> None:
         rules[rule] = {
             "steps_per_second_median": round(float(np.median(sps)), 1),
             "steps_per_second_runs": [round(float(x), 1) for x in sps],
-            "reset_ms_median": round(1e3 * float(np.median([r[1] for r in results])), 2),
+            "steps_per_cpu_second_median": round(float(np.median([r[1] for r in results])), 1),
+            "reset_ms_median": round(1e3 * float(np.median([r[2] for r in results])), 2),
         }
 
     render_env = gym.make("Reqiba-v0", render_mode="rgb_array")
@@ -81,6 +85,7 @@ def main() -> None:
                 "candidate_rule": rules,
                 "render_rgb_array_ms_median": round(1e3 * float(np.median(frames)), 2),
                 "load_average_1min": round(os.getloadavg()[0], 2),
+                "package": os.path.dirname(os.path.dirname(os.path.abspath(reqiba_sb3.__file__))),
                 "python": platform.python_version(),
                 "machine": platform.machine(),
             },
