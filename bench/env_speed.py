@@ -20,7 +20,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
+import reqiba_sb3  # registers Reqiba-v0
 from reqiba_sb3.config import CANDIDATE_RULES
 
 
