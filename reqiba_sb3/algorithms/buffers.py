@@ -40,8 +40,8 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     ``PRECOMPUTED_KEY`` in place of the keys only that stage reads (``frozen_stage.frozen_keys``).
 
     ``add`` takes observations in either form. Reduced ones are stored as they are:
-    :class:`~reqiba_sb3.DoubleDQN` reduces each observation once when it arrives from the env, so
-    with it the IPNN runs once per env step. Raw ones are reduced here, with ``frozen_stage``.
+    :class:`~reqiba_sb3.DoubleDQN` reduces each observation once when it arrives from the env (the
+    IPNN runs once per episode or per env step). Raw ones are reduced here, with ``frozen_stage``.
 
     With :class:`~reqiba_sb3.DoubleDQN` and the REQIBA policy this buffer is the default, and
     ``DoubleDQN`` hands it the policy's stage. With stock ``stable_baselines3.DQN``, which builds

@@ -55,7 +55,7 @@ class DoubleDQN(DQN):
     If it has one and no ``replay_buffer_class`` is given, transitions are stored in a
     :class:`FrozenFeatureReplayBuffer` (handed the stage through its keyword arguments), and every
     observation is reduced once, when it arrives from the env: the policy acts on the reduced form
-    and the buffer stores it, so the IPNN runs once per env step and never on replayed samples.
+    and the buffer stores it, so the IPNN never runs on replayed samples.
     Set ``cache_frozen_features=False`` to store the raw observations instead (same training
     results to float rounding, much more memory and time: the IPNN then runs in every gradient step).
     With ``Reqiba-v0`` envs the stage runs once per episode on all its observations

@@ -17,7 +17,8 @@ Who does what (one owner each):
   (``None`` without one);
 - :class:`~reqiba_sb3.DoubleDQN` builds the policy before the replay buffer, reduces every
   observation once when it arrives from the env (:func:`reduce_observations`), acts on the reduced
-  form and stores it: the IPNN runs once per env step and never on replayed samples;
+  form and stores it: the IPNN never runs on replayed samples, and with ``Reqiba-v0`` it runs once
+  per episode, on all its observations (:class:`~reqiba_sb3.algorithms.EpisodeStageCache`);
 - :class:`~reqiba_sb3.algorithms.FrozenFeatureReplayBuffer` stores reduced observations
   (:func:`reduced_space`) and reduces raw ones with the stage it was handed.
 
