@@ -191,13 +191,8 @@ def sector_sums(
     offset = 8.0 * np.pi * np.arange(steps)[:, None]  # > the 6 pi span of ext_b
     keys = (ext_b + offset).ravel()
     margin = 1e-9  # rad: the window may hold a few extra BSs; the exact test below decides
-    # The window [lo, hi) of every (t, s), searched for in bearing order (ascending queries are
-    # fast) and put back in BS order.
-    lo, hi = np.empty((steps, n), dtype=np.intp), np.empty((steps, n), dtype=np.intp)
-    starts = (sorted_b - half - margin + offset).ravel()  # the expressions of the BS-order search
-    ends = (sorted_b + half + margin + offset).ravel()
-    np.put_along_axis(lo, order, np.searchsorted(keys, starts, side="left").reshape(steps, n), 1)
-    np.put_along_axis(hi, order, np.searchsorted(keys, ends, side="right").reshape(steps, n), 1)
+    lo = np.searchsorted(keys, (b - half - margin + offset).ravel(), side="left").reshape(steps, n)
+    hi = np.searchsorted(keys, (b + half + margin + offset).ravel(), side="right").reshape(steps, n)
     width = int((hi - lo).max(initial=0))
     # The window's entries, laid out (K, T, N) so that NumPy's inner loops run over T x N, read from
     # the per-step arrays in bearing order repeated three times (the layout of keys).
