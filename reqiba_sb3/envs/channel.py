@@ -16,6 +16,8 @@ FloatArray = NDArray[np.float64]
 
 #: ``|sin(phi)|`` below which the ULA pattern is replaced by its limit ``N_t`` (relative error < 1e-20).
 _SMALL_SIN = 1e-10
+#: Steps per block in :func:`sector_sums`.
+_SECTOR_BLOCK_STEPS = 8
 
 
 def elevation_rad(horizontal_m: ArrayLike, height_difference_m: ArrayLike) -> FloatArray:
@@ -194,11 +196,9 @@ def sector_sums(
     lo = np.searchsorted(keys, (b - half - margin + offset).ravel(), side="left").reshape(steps, n)
     hi = np.searchsorted(keys, (b + half + margin + offset).ravel(), side="right").reshape(steps, n)
     width = int((hi - lo).max(initial=0))
-    # The window's entries, laid out (K, T, N) so that NumPy's inner loops run over T x N, read from
-    # the per-step arrays in bearing order repeated three times (the layout of keys).
-    pos = lo + np.arange(width)[:, None, None]  # (K, T, N) positions in keys
 
     def in_keys_layout(x: FloatArray) -> FloatArray:
+        """Per-step values in the layout of ``keys``: bearing order, three times."""
         ordered = np.take_along_axis(np.asarray(x, dtype=np.float64), order, axis=1)
         return np.concatenate([ordered, ordered, ordered], axis=1).ravel()
 
@@ -206,23 +206,33 @@ def sector_sums(
     rank = np.empty((steps, n), dtype=np.intp)
     np.put_along_axis(rank, order, np.arange(n)[None, :], 1)
     self_pos = 3 * n * np.arange(steps)[:, None] + n + rank
-    r_j = np.take(in_keys_layout(r), pos, mode="clip")
-    hit = (
-        (pos < hi)
-        & (pos != self_pos)
-        & (r_j >= u)
-        & (r_j <= v)
-        & (angular_separation(np.take(in_keys_layout(b), pos, mode="clip"), b) <= half)
-    )
-    # Summed over the window in (T, N, K) order, as a C-contiguous array: the same additions in the
-    # same order (NumPy's pairwise sum over the last axis) whatever the layout used above.
-    pos_tnk, hit_tnk = pos.transpose(1, 2, 0), hit.transpose(1, 2, 0)
-    sums = []
-    for x in values:
-        terms = np.empty(pos_tnk.shape)
-        np.multiply(hit_tnk, np.take(in_keys_layout(x), pos_tnk, mode="clip"), out=terms)
-        sums.append(terms.sum(axis=2))
-    return sums, hit.sum(axis=0)
+    ext_r, ext_b_values = in_keys_layout(r), in_keys_layout(b)
+    ext_values = [in_keys_layout(x) for x in values]
+    sums = [np.empty((steps, n)) for _ in values]
+    sizes = np.empty((steps, n), dtype=np.intp)
+    window = np.arange(width)[:, None, None]
+    # A few steps at a time: the (K, steps, N) temporaries stay small enough to be reused.
+    for t0 in range(0, steps, _SECTOR_BLOCK_STEPS):
+        rows = slice(t0, min(t0 + _SECTOR_BLOCK_STEPS, steps))
+        # The window's entries, laid out (K, T, N) so that NumPy's inner loops run over T x N.
+        pos = lo[rows] + window  # positions in keys
+        r_j = np.take(ext_r, pos, mode="clip")
+        hit = (
+            (pos < hi[rows])
+            & (pos != self_pos[rows])
+            & (r_j >= u[rows])
+            & (r_j <= v[rows])
+            & (angular_separation(np.take(ext_b_values, pos, mode="clip"), b[rows]) <= half)
+        )
+        # Summed over the window in (T, N, K) order, as a C-contiguous array: the same additions in
+        # the same order (NumPy's pairwise sum over the last axis) whatever the layout used above.
+        pos_tnk, hit_tnk = pos.transpose(1, 2, 0), hit.transpose(1, 2, 0)
+        for total, x in zip(sums, ext_values, strict=True):
+            terms = np.empty(pos_tnk.shape)
+            np.multiply(hit_tnk, np.take(x, pos_tnk, mode="clip"), out=terms)
+            total[rows] = terms.sum(axis=2)
+        sizes[rows] = hit.sum(axis=0)
+    return sums, sizes
 
 
 def directional_sinr(serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig) -> FloatArray:
