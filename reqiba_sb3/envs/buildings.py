@@ -232,19 +232,40 @@ class BuildingGrid:
         alive = np.flatnonzero(k_hi > k_lo)
         j0 = 0
         chunk = _FIRST_CHUNK_COLUMNS
-        # Arrays of a pass are (columns, rays): NumPy's inner loops then run over the long axis.
+        # Arrays of a pass are (columns, rays): NumPy's inner loops then run over the long axis. The
+        # screen is computed in place in a few buffers (fresh temporaries of this size cost as much
+        # as the arithmetic on a busy machine); each line names the expression it evaluates.
         while alive.size:
             js = (j0 + np.arange(chunk))[:, None]
             valid = js < (k_hi - k_lo)[alive]
-            cols = c_lo[alive] + step[alive] * js
-            au, av, rdu, rdv = u0[alive], v0[alive], du[alive], dv[alive]
-            s_entry = (x0 + (cols + back[alive]) * pitch - au) / rdu
-            z_entry = h0[alive] + dh[alive] * np.maximum(s_entry, 0.0)
-            v_low = av + s_entry * rdv + low_shift[alive]
-            # rows r0 - 1 .. r0 + 2, r0 the first row whose top edge is above v_low (to rounding)
-            r0 = np.floor((v_low - row_origin) / pitch).astype(np.int64) + 1
-            index = orientation[alive] + np.clip(cols, 0, n - 1) * width + np.clip(r0 + 3, 0, n + 4)
-            candidates = np.flatnonzero(valid & (np.take(screen, index) > z_entry))
+            cols = step[alive] * js
+            cols += c_lo[alive]  # c_lo + step * j
+            s_entry = np.add(cols, back[alive])
+            s_entry *= pitch
+            s_entry += x0
+            s_entry -= u0[alive]
+            s_entry /= du[alive]  # (x0 + (cols + back) * P - u0) / du: the ray's parameter at the cell entry
+            z_entry = np.maximum(s_entry, 0.0)
+            z_entry *= dh[alive]
+            z_entry += h0[alive]  # h0 + dh * max(s_entry, 0): its height there
+            v_low = s_entry  # (s_entry is not needed any more)
+            v_low *= dv[alive]
+            v_low += v0[alive]
+            v_low += low_shift[alive]  # v0 + s_entry * dv + min(0, cell_dv): its lowest v in the cell
+            # rows r0 - 1 .. r0 + 2, r0 = floor((v_low - row_origin) / P) + 1 the first row whose top
+            # edge is above v_low (to rounding): window index r0 + 3
+            v_low -= row_origin
+            v_low /= pitch
+            np.floor(v_low, out=v_low)
+            index = v_low.astype(np.int64)
+            index += 4
+            np.clip(index, 0, n + 4, out=index)
+            column = np.clip(cols, 0, n - 1)
+            column *= width
+            index += column
+            index += orientation[alive]
+            taller = np.take(screen, index, out=v_low)
+            candidates = np.flatnonzero(np.greater(taller, z_entry, out=valid, where=valid))  # valid & (taller > z)
             if candidates.size:
                 ray = alive[candidates % alive.size]
                 hit = self._blocked_in_columns(cols.reshape(-1)[candidates], ray, u0, v0, du, dv, h0, dh, swapped)
