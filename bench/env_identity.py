@@ -1,0 +1,79 @@
+"""Whether two source trees' ``Reqiba-v0`` produce bit-identical episodes (prints one line per case).
+
+For each candidate rule and scenario, each tree (its own ``PYTHONPATH``, in a subprocess) plays
+``--episodes`` episodes (reset seeds 0, 1, ...; actions from a fixed generator: 70% uniform, 30%
+slot 0) and hashes every observation, reward and info, and the episode world's line of sight,
+omni powers, interference sums and candidate SINRs (and under ``predicted_sinr`` the predicted
+interference). The cases: the default scenario, a dense one (20 BS/km^2, where the predicted
+sums are cut to the xi closest) and a low, turning UAV with a 90 degree beam.
+
+    python bench/env_identity.py --trees /path/base /path/new [--episodes 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+
+PLAY = r"""
+import hashlib, json, sys
+import gymnasium as gym, numpy as np
+import reqiba_sb3
+rule, episodes, extra = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
+env = gym.make("Reqiba-v0", candidate_rule=rule, **extra)
+rng = np.random.default_rng(123)
+digest = hashlib.sha256()
+def add(x):
+    if isinstance(x, dict):
+        for key in sorted(x):
+            digest.update(key.encode())
+            add(x[key])
+    elif isinstance(x, np.ndarray):
+        digest.update(str(x.dtype).encode())
+        digest.update(np.ascontiguousarray(x).tobytes())
+    else:
+        digest.update(repr(x).encode())
+for episode in range(episodes):
+    obs, info = env.reset(seed=episode)
+    add(obs); add(info)
+    world = env.unwrapped.scenario
+    for array in (world.los, world.omni_power_w, world.interference_w, world.candidate_sinr):
+        add(array)
+    if rule == "predicted_sinr":
+        add(world.predicted_interference_w)
+    done = False
+    while not done:
+        action = int(rng.integers(env.action_space.n)) if rng.random() < 0.7 else 0
+        obs, reward, terminated, truncated, info = env.step(action)
+        add(obs); add(reward); add(info)
+        done = terminated or truncated
+print(digest.hexdigest())
+"""
+
+CASES = {
+    "default": "{}",
+    "dense": '{"bs_density_per_km2": 20.0}',
+    "low_turning_wide": '{"uav_height_m": 30.0, "turn_probability": 0.3, "beamwidth_deg": 90.0}',
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trees", nargs=2, required=True)
+    parser.add_argument("--episodes", type=int, default=8)
+    args = parser.parse_args()
+    for rule in ("paper", "predicted_sinr"):
+        for name, extra in CASES.items():
+            digests = []
+            for tree in args.trees:
+                env = {**os.environ, "PYTHONPATH": tree}
+                argv = [sys.executable, "-c", PLAY, rule, str(args.episodes), extra]
+                digests.append(subprocess.run(argv, env=env, capture_output=True, text=True, check=True).stdout.strip())
+            verdict = "identical" if digests[0] == digests[1] else f"DIFFERENT {digests}"
+            print(f"{rule} {name} ({args.episodes} episodes): {verdict}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
