@@ -1,0 +1,61 @@
+"""Whether two source trees train the same model from the same seed (prints JSON lines).
+
+Each tree (its own ``PYTHONPATH``, in a subprocess) runs ``reqiba_sb3.training.train`` for a preset,
+candidate rule, episode count and seed, and prints the SHA-256 of the policy's state dict and the
+target-Q cache's counts. A tree that has ``frozen_stage_per_episode`` runs with it set to False: the
+per-episode frozen stage is equal to the per-step one only to float32 rounding, every other
+speed-up is exact, so with it off the two trees must give identical models.
+
+    python bench/train_identity.py --trees /path/base /path/new [--preset fast] [--episodes 40]
+        [--rules paper predicted_sinr] [--seed 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+TRAIN = r"""
+import hashlib, json, sys, warnings
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.training import train
+from reqiba_sb3.training.hyperparams import allowed_hyperparams
+preset, rule, episodes, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+overrides = {"frozen_stage_per_episode": False} if "frozen_stage_per_episode" in allowed_hyperparams() else {}
+warnings.simplefilter("ignore")
+model = train(ReqibaConfig(candidate_rule=rule), episodes=episodes, preset_name=preset, seed=seed, overrides=overrides).model
+digest = hashlib.sha256()
+for key, value in sorted(model.policy.state_dict().items()):
+    digest.update(key.encode())
+    digest.update(value.numpy().tobytes())
+cache = getattr(model, "_target_cache", None)
+print(json.dumps({"sha256": digest.hexdigest()[:16], "gradient_steps": model._n_updates,
+                  "target_rows_computed_served": None if cache is None else [cache.computed_rows, cache.served_rows]}))
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trees", nargs=2, required=True)
+    parser.add_argument("--preset", default="fast")
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--rules", nargs="+", default=["paper", "predicted_sinr"])
+    parser.add_argument("--seed", type=int, default=3)
+    args = parser.parse_args()
+    for rule in args.rules:
+        runs = {}
+        for tree in args.trees:
+            env = {**os.environ, "PYTHONPATH": tree}
+            argv = [sys.executable, "-c", TRAIN, args.preset, rule, str(args.episodes), str(args.seed)]
+            done = subprocess.run(argv, env=env, capture_output=True, text=True, check=True)
+            runs[tree] = json.loads(done.stdout.strip().splitlines()[-1])
+        same = len({run["sha256"] for run in runs.values()}) == 1
+        line = {"preset": args.preset, "rule": rule, "episodes": args.episodes, "seed": args.seed}
+        print(json.dumps({**line, "identical": same, "runs": runs}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
