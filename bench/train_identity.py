@@ -26,7 +26,8 @@ from reqiba_sb3.training.hyperparams import allowed_hyperparams
 preset, rule, episodes, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 overrides = {"frozen_stage_per_episode": False} if "frozen_stage_per_episode" in allowed_hyperparams() else {}
 warnings.simplefilter("ignore")
-model = train(ReqibaConfig(candidate_rule=rule), episodes=episodes, preset_name=preset, seed=seed, overrides=overrides).model
+config = ReqibaConfig(candidate_rule=rule)
+model = train(config, episodes=episodes, preset_name=preset, seed=seed, overrides=overrides).model
 digest = hashlib.sha256()
 for key, value in sorted(model.policy.state_dict().items()):
     digest.update(key.encode())
