@@ -20,6 +20,8 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.type_aliases import DictReplayBufferSamples
+from stable_baselines3.common.vec_env import VecNormalize
 
 from reqiba_sb3.policies.frozen_stage import (
     FROZEN_KEYS,
@@ -38,8 +40,8 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     ``PRECOMPUTED_KEY`` in place of the keys only that stage reads (``frozen_stage.frozen_keys``).
 
     ``add`` takes observations in either form. Reduced ones are stored as they are:
-    :class:`~reqiba_sb3.DoubleDQN` reduces each observation once when it arrives from the env, so
-    with it the IPNN runs once per env step. Raw ones are reduced here, with ``frozen_stage``.
+    :class:`~reqiba_sb3.DoubleDQN` reduces each observation once when it arrives from the env (the
+    IPNN runs once per episode or per env step). Raw ones are reduced here, with ``frozen_stage``.
 
     With :class:`~reqiba_sb3.DoubleDQN` and the REQIBA policy this buffer is the default, and
     ``DoubleDQN`` hands it the policy's stage. With stock ``stable_baselines3.DQN``, which builds
@@ -105,6 +107,18 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             optimize_memory_usage=optimize_memory_usage,
             handle_timeout_termination=handle_timeout_termination,
         )
+        #: writes per slot (what :class:`~reqiba_sb3.algorithms.target_cache.TargetQCache` checks)
+        self.write_count = np.zeros(self.buffer_size, dtype=np.int64)
+        self.last_sampled_rows = np.zeros(0, dtype=np.intp)
+
+    @classmethod
+    def stored_space(cls, observation_space: spaces.Dict, **kwargs: Any) -> spaces.Dict:
+        """The space of what a buffer built with ``observation_space`` and the keyword arguments
+        ``kwargs`` stores per observation: :func:`reduced_space` (the stage's frozen keys, or
+        :data:`FROZEN_KEYS` when ``frozen_stage`` is a factory or missing)."""
+        stage = kwargs.get("frozen_stage")
+        keys = tuple(stage.frozen_keys) if isinstance(stage, FrozenStage) and stage.frozen_keys else FROZEN_KEYS
+        return reduced_space(observation_space, keys)
 
     def set_frozen_stage(self, frozen_stage: FrozenStage) -> None:
         """Hand the stage again after unpickling (a saved buffer does not keep it; cf. HER's ``set_env``)."""
@@ -130,7 +144,11 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         done: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
+        self.write_count[self.pos] += 1
         super().add(self.reduce(obs), self.reduce(next_obs), action, reward, done, infos)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
+        return gather_samples(self, batch_inds, env)
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
@@ -140,6 +158,40 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         state = self.__dict__.copy()
         state["frozen_stage"] = None  # the stage belongs to the policy: set_frozen_stage after loading
         return state
+
+
+def gather_samples(
+    buffer: DictReplayBuffer, batch_inds: np.ndarray, env: VecNormalize | None = None
+) -> DictReplayBufferSamples:
+    """SB3's ``DictReplayBuffer._get_samples``: the same random draw (the env of each sample), the
+    same values, each stored array gathered with one ``take`` on its flattened (slot, env) axis
+    (instead of two-array fancy indexing) and handed to torch without a second copy
+    (``tests/test_sb3_copies.py`` fails when SB3's ``_get_samples`` changes).
+
+    The sampled rows (``slot * n_envs + env``) are left in ``buffer.last_sampled_rows``.
+
+    :param buffer: the replay buffer.
+    :param batch_inds: sampled slots, shape (B,).
+    :param env: the ``VecNormalize`` to normalise with, as in SB3.
+    """
+    env_indices = np.random.randint(0, high=buffer.n_envs, size=(len(batch_inds),))  # noqa: NPY002  (SB3's draw)
+    flat = batch_inds * buffer.n_envs + env_indices
+
+    def take(stored: np.ndarray) -> np.ndarray:
+        return stored.reshape(-1, *stored.shape[2:]).take(flat, axis=0)
+
+    buffer.last_sampled_rows = flat  # read by TargetQCache
+    obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.observations.items()}, env)
+    next_obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.next_observations.items()}, env)
+    assert isinstance(obs, dict) and isinstance(next_obs, dict)
+    dones = take(buffer.dones) * (1 - take(buffer.timeouts))
+    return DictReplayBufferSamples(
+        observations={key: buffer.to_torch(value, copy=False) for key, value in obs.items()},
+        actions=buffer.to_torch(take(buffer.actions), copy=False),
+        next_observations={key: buffer.to_torch(value, copy=False) for key, value in next_obs.items()},
+        dones=buffer.to_torch(dones.reshape(-1, 1), copy=False),
+        rewards=buffer.to_torch(buffer._normalize_reward(take(buffer.rewards).reshape(-1, 1), env), copy=False),
+    )
 
 
 def replay_bytes_per_transition(buffer: DictReplayBuffer) -> float:
@@ -206,12 +258,25 @@ class TrimmedReplayBuffer(DictReplayBuffer):
             optimize_memory_usage=optimize_memory_usage,
             handle_timeout_termination=handle_timeout_termination,
         )
+        #: writes per slot (what :class:`~reqiba_sb3.algorithms.target_cache.TargetQCache` checks)
+        self.write_count = np.zeros(self.buffer_size, dtype=np.int64)
+        self.last_sampled_rows = np.zeros(0, dtype=np.intp)
         #: The stored interferer keys (trimmed to ``width`` slots).
         self.trimmed_keys = tuple(k for k in FROZEN_KEYS if k in self.observations)
         self.width = 0
         for stored in (self.observations, self.next_observations):
             for key in self.trimmed_keys:
                 stored[key] = np.zeros((*stored[key].shape[:-1], 0), dtype=stored[key].dtype)
+
+    @classmethod
+    def stored_space(cls, observation_space: spaces.Dict, **kwargs: Any) -> spaces.Dict:
+        """The space of what a buffer built with ``observation_space`` and the keyword arguments
+        ``kwargs`` stores per observation at most: the ``keys`` (all when None or missing) at full
+        width (the interferer matrices are trimmed to the slots in use as the buffer fills, up to xi)."""
+        keys = kwargs.get("keys")
+        if keys is None:
+            return observation_space
+        return spaces.Dict({k: s for k, s in observation_space.spaces.items() if k in keys})
 
     def _needed_width(self, obs: dict[str, np.ndarray]) -> int:
         """Slots up to the last nonzero one of the observations' interferer matrices."""
@@ -250,11 +315,11 @@ class TrimmedReplayBuffer(DictReplayBuffer):
                 self._grow(needed)
             obs = {**obs, **{k: np.asarray(obs[k])[..., : self.width] for k in self.trimmed_keys}}
             next_obs = {**next_obs, **{k: np.asarray(next_obs[k])[..., : self.width] for k in self.trimmed_keys}}
+        self.write_count[self.pos] += 1
         super().add(obs, next_obs, action, reward, done, infos)
 
-    def to_torch(self, array: np.ndarray, copy: bool = False) -> th.Tensor:
-        """As SB3's, but without copying by default: every array ``_get_samples`` converts is a fresh gather."""
-        return super().to_torch(array, copy=copy)
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
+        return gather_samples(self, batch_inds, env)
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""

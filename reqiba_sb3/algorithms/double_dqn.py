@@ -22,10 +22,12 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
+from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
+from reqiba_sb3.algorithms.target_cache import TargetQCache
 from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
-from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations, reduced_space
+from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
 from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
@@ -53,9 +55,12 @@ class DoubleDQN(DQN):
     If it has one and no ``replay_buffer_class`` is given, transitions are stored in a
     :class:`FrozenFeatureReplayBuffer` (handed the stage through its keyword arguments), and every
     observation is reduced once, when it arrives from the env: the policy acts on the reduced form
-    and the buffer stores it, so the IPNN runs once per env step and never on replayed samples.
+    and the buffer stores it, so the IPNN never runs on replayed samples.
     Set ``cache_frozen_features=False`` to store the raw observations instead (same training
     results to float rounding, much more memory and time: the IPNN then runs in every gradient step).
+    With ``Reqiba-v0`` envs the stage runs once per episode on all its observations
+    (:class:`~reqiba_sb3.algorithms.episode_stage.EpisodeStageCache`, ours; values equal to the
+    per-step ones up to float32 rounding); ``frozen_stage_per_episode=False`` runs it once per step.
     Without a frozen stage (the ablations ``interference="none"`` and ``"raw"``) and no
     ``replay_buffer_class`` given, transitions go to a :class:`TrimmedReplayBuffer` holding only the
     keys the extractor reads, sampled without the all-zero interferer slots (the same samples).
@@ -74,6 +79,13 @@ class DoubleDQN(DQN):
     :param target_update_episodes: if set, copy the online net into the target net every that many
         finished episodes (counted over all envs) instead of every ``target_update_interval`` steps.
     :param cache_frozen_features: store the frozen features stage's output in the replay buffer.
+    :param frozen_stage_per_episode: with ``cache_frozen_features``, run the stage once per episode
+        (True) or once per env step (False).
+    :param cache_target_q: keep the target network's Q-values of stored transitions until the target
+        network or the transition changes (:class:`~reqiba_sb3.algorithms.target_cache.TargetQCache`,
+        ours; the same TD targets with fewer target passes). Used with the buffers DoubleDQN picks,
+        without ``VecNormalize`` and with dense features (not the "raw" ablation, whose first layer
+        reads the columns nonzero in the batch).
     :param replay_memory_budget: if set (bytes), refuse with a ``ValueError`` a replay buffer whose
         transitions would need more, before allocating it (``reqiba train`` and
         :func:`reqiba_sb3.training.make_model` pass :data:`reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`);
@@ -94,6 +106,8 @@ class DoubleDQN(DQN):
         exploration_decay: float = 0.995,
         target_update_episodes: int | None = None,
         cache_frozen_features: bool = True,
+        frozen_stage_per_episode: bool = True,
+        cache_target_q: bool = True,
         replay_memory_budget: int | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -113,6 +127,10 @@ class DoubleDQN(DQN):
         self.exploration_decay = exploration_decay
         self.target_update_episodes = target_update_episodes
         self.cache_frozen_features = cache_frozen_features
+        self.frozen_stage_per_episode = frozen_stage_per_episode
+        self._stage_cache: EpisodeStageCache | None = None
+        self.cache_target_q = cache_target_q
+        self._target_cache: TargetQCache | None = None
         self.replay_memory_budget = replay_memory_budget
         self._episodes_finished = 0
         self._episodes_at_last_target_update = 0
@@ -125,7 +143,8 @@ class DoubleDQN(DQN):
         # SB3 builds the replay buffer before the policy; the frozen stage belongs to the policy, so
         # the buffer is built here, after it. A placeholder makes SB3 skip its own buffer; SB3 still
         # picks the default class, and nothing it does before the policy draws random numbers, so
-        # the policy's initial weights are those of plain SB3.
+        # the policy's initial weights are those of plain SB3. (tests/test_sb3_copies.py fails when
+        # SB3's _setup_model changes: this placeholder and _make_replay_buffer follow it.)
         chosen_class = self.replay_buffer_class
         build_buffer = self.replay_buffer is None
         if build_buffer:
@@ -162,8 +181,9 @@ class DoubleDQN(DQN):
         if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and "keys" not in kwargs:
             kwargs["keys"] = keys
         if self.replay_memory_budget is not None:
-            per_transition = transition_bytes(self._stored_space(kwargs))
-            check_replay_memory(self.buffer_size, per_transition, self.n_envs, self.replay_memory_budget)
+            stored_space = getattr(self.replay_buffer_class, "stored_space", None)  # ours; SB3's store the env's space
+            space = self.observation_space if stored_space is None else stored_space(self.observation_space, **kwargs)
+            check_replay_memory(self.buffer_size, transition_bytes(space), self.n_envs, self.replay_memory_budget)
         return self.replay_buffer_class(
             self.buffer_size,
             self.observation_space,
@@ -173,17 +193,6 @@ class DoubleDQN(DQN):
             optimize_memory_usage=self.optimize_memory_usage,
             **kwargs,
         )
-
-    def _stored_space(self, buffer_kwargs: dict[str, Any]) -> spaces.Space:
-        """The space of what the replay buffer about to be built stores per observation (its largest:
-        a :class:`TrimmedReplayBuffer` trims the interferer padding as it fills, up to these widths)."""
-        assert self.replay_buffer_class is not None
-        if issubclass(self.replay_buffer_class, FrozenFeatureReplayBuffer):
-            return reduced_space(self.observation_space)
-        keys = buffer_kwargs.get("keys")
-        if issubclass(self.replay_buffer_class, TrimmedReplayBuffer) and keys is not None:
-            return spaces.Dict({k: self.observation_space[k] for k in keys})
-        return self.observation_space
 
     @property
     def _rollout_stage(self) -> FrozenStage | None:
@@ -196,13 +205,44 @@ class DoubleDQN(DQN):
             return None
         return getattr(self.policy, "frozen_stage", None)
 
+    def _episode_stage(self, stage: FrozenStage) -> EpisodeStageCache | None:
+        """The per-episode cache of ``stage``'s outputs (None with ``frozen_stage_per_episode=False``)."""
+        if not self.frozen_stage_per_episode:
+            return None
+        cache = self._stage_cache
+        if cache is None or cache.stage is not stage or cache.n_envs != self.n_envs:
+            cache = self._stage_cache = EpisodeStageCache(stage, self.n_envs)
+        return cache
+
     # ------------------------------------------------------------------ rollouts
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
         result = super()._setup_learn(*args, **kwargs)
         stage = self._rollout_stage
         if stage is not None and self._last_obs is not None and not is_reduced(self._last_obs):
-            self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
+            cache = self._episode_stage(stage)
+            if cache is None:
+                self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
+            else:  # observations of a reset: every env begins an episode
+                self._last_obs = cache.begin(self.env, self._last_obs)  # type: ignore[arg-type]
         return result
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's DQN ``predict`` (epsilon-greedy unless ``deterministic``), drawing the same random
+        numbers; a batch of Dict observations (every array with a leading batch axis) goes through
+        :meth:`ReqibaPolicy.greedy_actions` instead of SB3's generic observation handling."""
+        greedy = getattr(self.policy, "greedy_actions", None)
+        batch = _batch_size(observation, self.policy.observation_space) if greedy is not None else None
+        if batch is None:
+            return super().predict(observation, state, episode_start, deterministic)
+        if not deterministic and np.random.rand() < self.exploration_rate:  # noqa: NPY002  (SB3's draw)
+            return np.array([self.action_space.sample() for _ in range(batch)]), state
+        return greedy(observation), state
 
     def _store_transition(
         self,
@@ -217,16 +257,34 @@ class DoubleDQN(DQN):
         # the next transition's observations. Terminal observations (replacing the reset ones as
         # next observations of finished episodes) are reduced together.
         stage = self._rollout_stage
-        if stage is not None and isinstance(new_obs, dict):
+        if stage is None or not isinstance(new_obs, dict):
+            super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+            return
+        finished = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
+        cache = self._episode_stage(stage)
+        if cache is None:
             new_obs = reduce_observations(stage, new_obs)
-            finished = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
+            reduced_ends: dict[int, dict[str, np.ndarray]] = {}
             if finished:
                 ends = [infos[i]["terminal_observation"] for i in finished]
                 terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
-                infos = list(infos)
-                for row, i in enumerate(finished):
-                    infos[i] = {**infos[i], "terminal_observation": {k: v[row] for k, v in terminal.items()}}
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+                reduced_ends = {i: {k: v[row] for k, v in terminal.items()} for row, i in enumerate(finished)}
+        else:
+            ends = {i: infos[i]["terminal_observation"] for i in finished}
+            new_obs, reduced_ends = cache.arrivals(self.env, new_obs, dones, ends)  # type: ignore[arg-type]
+        # SB3's _store_transition (tests/test_sb3_copies.py watches it) for Dict observations without
+        # VecNormalize (there is none when observations are reduced here), with the terminal
+        # observations put into a copy of the rows they replace instead of a deepcopy of all of them:
+        # the reduced observations are new arrays, which the buffer copies.
+        self._last_original_obs = self._last_obs
+        next_obs = new_obs
+        if reduced_ends:
+            next_obs = {key: value.copy() for key, value in new_obs.items()}
+            for i, terminal_obs in reduced_ends.items():
+                for key in next_obs:
+                    next_obs[key][i] = terminal_obs[key]
+        replay_buffer.add(self._last_original_obs, next_obs, buffer_action, reward, dones, infos)  # type: ignore[arg-type]
+        self._last_obs = new_obs  # type: ignore[assignment]
 
     # ------------------------------------------------------------------ schedules
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
@@ -251,16 +309,23 @@ class DoubleDQN(DQN):
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
 
     # ------------------------------------------------------------------ training
-    def td_targets(self, replay_data: ReplayBufferSamples) -> th.Tensor:
-        """TD targets (batch, 1) of a replay batch (Double-DQN unless ``double_q=False``)."""
+    def td_targets(self, replay_data: ReplayBufferSamples, next_q_target: th.Tensor | None = None) -> th.Tensor:
+        """TD targets (batch, 1) of a replay batch (Double-DQN unless ``double_q=False``).
+
+        :param replay_data: the batch.
+        :param next_q_target: the target network's Q-values (batch, n_actions) of its next
+            observations, if already known (:class:`TargetQCache`); else computed here.
+        """
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         with th.no_grad():
             if shares_features(self.q_net, self.q_net_target):  # extract the batch's features once
                 features = self.q_net.features(replay_data.next_observations)
-                next_q_target = self.q_net_target.q_values(features)
+                if next_q_target is None:
+                    next_q_target = self.q_net_target.q_values(features)
                 next_q_online = partial(self.q_net.q_values, features)
             else:
-                next_q_target = self.q_net_target(replay_data.next_observations)
+                if next_q_target is None:
+                    next_q_target = self.q_net_target(replay_data.next_observations)
                 next_q_online = partial(self.q_net, replay_data.next_observations)
             if self.double_q:
                 next_actions = next_q_online().argmax(dim=1, keepdim=True)
@@ -272,20 +337,43 @@ class DoubleDQN(DQN):
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
+        # the gradient norm is clipped over the optimizer's parameters, those that get gradients (SB3
+        # passes all of the policy's; the others have none, so the norm and the clipping are the same)
+        trainable = [p for group in self.policy.optimizer.param_groups for p in group["params"]]
+        cache = self._target_q_cache(batch_size)
         losses = []
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            target_q_values = self.td_targets(replay_data)
+            next_q_target = None if cache is None else cache.target_q(self.q_net_target)
+            target_q_values = self.td_targets(replay_data, next_q_target)
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
             loss = F.smooth_l1_loss(current_q_values, target_q_values)
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
-            th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+            th.nn.utils.clip_grad_norm_(trainable, self.max_grad_norm)
             self.policy.optimizer.step()
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/loss", np.mean(losses))
+
+    def _target_q_cache(self, batch_size: int) -> TargetQCache | None:
+        """The cache of target Q-values for this buffer and batch size, or None when it is not used."""
+        buffer = self.replay_buffer
+        extractor = getattr(self.q_net_target, "features_extractor", None)
+        usable = (
+            self.cache_target_q
+            and self._vec_normalize_env is None
+            and hasattr(buffer, "write_count")
+            and getattr(extractor, "interference", None) != "raw"
+        )
+        if not usable:
+            self._target_cache = None
+            return None
+        cache = self._target_cache
+        if cache is None or cache.buffer is not buffer or cache.batch_size != batch_size:
+            cache = self._target_cache = TargetQCache(buffer, int(self.action_space.n), batch_size)  # type: ignore[arg-type, attr-defined]
+        return cache
 
     # ------------------------------------------------------------------ persistence
     def save(
@@ -311,9 +399,21 @@ class DoubleDQN(DQN):
             self.replay_buffer.set_frozen_stage(self.policy.frozen_stage)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_epsilon"]
+        return [*super()._excluded_save_params(), "_epsilon", "_stage_cache", "_target_cache"]
 
     @property
     def episodes_finished(self) -> int:
         """Episodes finished during training (all envs)."""
         return self._episodes_finished
+
+
+def _batch_size(observation: Any, space: spaces.Space) -> int | None:
+    """B when ``observation`` is a dict of arrays of shape (B, *shape) for keys of the Dict ``space``, else None."""
+    if not isinstance(observation, dict) or not isinstance(space, spaces.Dict) or not observation:
+        return None
+    sizes = set()
+    for key, value in observation.items():
+        if key not in space.spaces or not isinstance(value, np.ndarray) or value.shape[1:] != space[key].shape:
+            return None
+        sizes.add(value.shape[0] if value.ndim else -1)
+    return sizes.pop() if len(sizes) == 1 and -1 not in sizes else None
