@@ -21,6 +21,8 @@ from reqiba_sb3.config_bounds import check_memory, check_numbers
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
 #: How the zeta candidate slots are chosen at each step (SPEC sections 4 and 8).
 CANDIDATE_RULES = ("paper", "predicted_sinr")
+#: Fast fading of every link's power (the paper's Appendix): none (the paper's Section III) or Nakagami-m.
+FADING_MODELS = ("none", "nakagami")
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,13 @@ class ReqibaConfig:
     :param candidate_rule: "paper" (zeta/2 closest + zeta/2 strongest, duplicates kept; the
         paper's) or "predicted_sinr" (the zeta BSs with the highest IPNN-predicted directional
         SINR, no duplicates, the serving BS always keeps a slot; ours, SPEC section 8).
+    :param fading: "none" (the paper's Section III: no fast fading; default) or "nakagami": every
+        link's power (serving and interferers) at every step times an independent Gamma(m, 1/m)
+        gain, the Nakagami-m fading of the paper's Appendix (:mod:`reqiba_sb3.envs.fading`). The
+        observations stay fade-free (the UAV cannot see it); the reward is the rate of the faded SINR.
+    :param nakagami_m_los: Nakagami shape m of line-of-sight links, > 0 (10: the authors' published code).
+    :param nakagami_m_nlos: Nakagami shape m of non-line-of-sight links, > 0 (1, Rayleigh: the authors'
+        published code).
     :param ipnn_weights: IPNN weights file (safetensors) used wherever this scenario needs the
         IPNN (the predicted-SINR candidate rule, the REQIBA extractor); None = the file shipped in
         the package.
@@ -93,6 +102,9 @@ class ReqibaConfig:
     fixed_heading: bool = False
     initial_association: str = "random"
     candidate_rule: str = "paper"
+    fading: str = "none"
+    nakagami_m_los: float = 10.0
+    nakagami_m_nlos: float = 1.0
     ipnn_weights: str | None = None
 
     def __post_init__(self) -> None:
@@ -217,12 +229,16 @@ _RULES: dict[str, tuple[str, float, float, bool, bool]] = {
     "fixed_heading": ("bool", 0, 0, True, True),
     "initial_association": ("str", 0, 0, True, True),
     "candidate_rule": ("str", 0, 0, True, True),
+    "fading": ("str", 0, 0, True, True),
+    "nakagami_m_los": ("float", 0.0, _INF, False, False),
+    "nakagami_m_nlos": ("float", 0.0, _INF, False, False),
     "ipnn_weights": ("path", 0, 0, True, True),
 }
 #: Allowed values of the ``"str"`` fields.
 FIELD_CHOICES: dict[str, tuple[str, ...]] = {
     "initial_association": INITIAL_ASSOCIATIONS,
     "candidate_rule": CANDIDATE_RULES,
+    "fading": FADING_MODELS,
 }
 
 

@@ -56,7 +56,10 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     ============================  ============  ===========================================================
 
     **Reward**: ``log2(1 + SINR)`` of the chosen link (bit/s/Hz), times ``handover_penalty`` when
-    the chosen BS differs from the previous association (a handover).
+    the chosen BS differs from the previous association (a handover). With ``fading="nakagami"``
+    (the paper's Appendix) the SINR of every link at every step is faded by independent Gamma(m, 1/m)
+    power gains drawn at reset (:mod:`reqiba_sb3.envs.fading`): the reward and the ``info`` SINRs are
+    the faded ones, the observations stay fade-free.
 
     **Episode**: ``episode_steps`` decisions; ``terminated=True`` after the last one (the final-step
     flag is in the state); never truncated. The observation returned with ``terminated`` repeats

@@ -15,7 +15,9 @@ from numpy.typing import NDArray
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.envs.fading import FadingGains, sample_gains
 from reqiba_sb3.envs.trajectory import sample_trajectory
+from reqiba_sb3.errors import ReqibaValueError
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -40,6 +42,8 @@ class Scenario:
     :param grid: the building grid.
     :param trajectory: UAV horizontal positions, shape (T, 2) (m).
     :param headings: UAV heading at each step, shape (T,) (rad); derived from the trajectory if None.
+    :param fading: the Nakagami-m power gains of every link (:mod:`~reqiba_sb3.envs.fading`), shape
+        (T, N); required when ``config.fading == "nakagami"``, None (no fading) otherwise.
     """
 
     def __init__(
@@ -49,18 +53,22 @@ class Scenario:
         grid: BuildingGrid,
         trajectory: FloatArray,
         headings: FloatArray | None = None,
+        fading: FadingGains | None = None,
     ) -> None:
         self.config = config
         self.bs_xy = _frozen(bs_xy, copy=True)
         self.grid = grid
         self.trajectory = _frozen(trajectory, copy=True)
         self.headings = _frozen(headings if headings is not None else _headings_of(self.trajectory), copy=True)
+        self.fading = _checked_fading(config, fading, (self.n_steps, self.n_bs))
 
     # ------------------------------------------------------------------ constructors
     @classmethod
     def generate(cls, config: ReqibaConfig, rng: np.random.Generator) -> Scenario:
         """A random scenario: PPP base stations (redrawn while fewer than zeta), Rayleigh
-        building heights and a random trajectory, all drawn from ``rng`` in that order."""
+        building heights, a random trajectory and, with ``config.fading == "nakagami"``, the
+        fading gains, all drawn from ``rng`` in that order (so the first three do not depend on
+        the fading option)."""
         half = config.area_m / 2.0
         mean = config.bs_density_per_km2 * config.area_km2
         for _ in range(_MAX_REDRAWS):
@@ -72,7 +80,8 @@ class Scenario:
         bs_xy = rng.uniform(-half, half, size=(count, 2))
         grid = BuildingGrid.sample(config, rng)
         trajectory, headings = sample_trajectory(config, rng)
-        return cls(config, bs_xy, grid, trajectory, headings)
+        fading = sample_gains(config, (trajectory.shape[0], count), rng)
+        return cls(config, bs_xy, grid, trajectory, headings, fading)
 
     @classmethod
     def from_arrays(
@@ -81,6 +90,7 @@ class Scenario:
         bs_xy: FloatArray,
         building_heights: FloatArray,
         trajectory: FloatArray,
+        fading_gains: FloatArray | None = None,
     ) -> Scenario:
         """A scenario from explicit arrays (checked, with errors naming the argument).
 
@@ -89,6 +99,8 @@ class Scenario:
             or N >= n_candidates (``candidate_rule="predicted_sinr"``, no duplicates).
         :param building_heights: heights (n, n) of the config's building grid, >= 0 (m).
         :param trajectory: UAV positions inside the area, shape (episode_steps, 2) (m).
+        :param fading_gains: power gain of every link (step, BS), shape (episode_steps, N), finite and
+            >= 0: required when ``config.fading == "nakagami"`` and refused otherwise.
         """
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
@@ -118,7 +130,16 @@ class Scenario:
             raise ValueError(
                 f"building_heights must be a finite (n, n) array of heights >= 0 m, got shape {heights.shape}"
             )
-        return cls(config, bs, BuildingGrid.from_config(config, heights), traj)
+        fading = None
+        if fading_gains is not None:
+            gains = np.asarray(fading_gains, dtype=np.float64)
+            if gains.shape != (traj.shape[0], bs.shape[0]) or not np.all(np.isfinite(gains)) or np.any(gains < 0):
+                raise ReqibaValueError(
+                    f"fading_gains must be a finite ({traj.shape[0]}, {bs.shape[0]}) array (episode_steps x BSs) "
+                    f"of power gains >= 0, got shape {gains.shape}"
+                )
+            fading = FadingGains.of_links(gains)
+        return cls(config, bs, BuildingGrid.from_config(config, heights), traj, fading=fading)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -167,6 +188,15 @@ class Scenario:
     def omni_power_w(self) -> FloatArray:
         """Power received by the omni antenna from every BS, shape (T, N) (W)."""
         return _frozen(channel.omni_power_w(self.horizontal_m, self.los, self.config))
+
+    @cached_property
+    def link_power_w(self) -> FloatArray:
+        """Received power of every link at every step as the SINR sees it, shape (T, N) (W): the omni
+        power times the link's fading gain with ``config.fading == "nakagami"``, the omni power itself
+        (the same array) without fading. The observations use :attr:`omni_power_w` (fade-free)."""
+        if self.fading is None:
+            return self.omni_power_w
+        return _frozen(self.omni_power_w * self.fading.for_links(self.los))
 
     @cached_property
     def omni_sinr(self) -> FloatArray:
@@ -246,33 +276,37 @@ class Scenario:
 
     @cached_property
     def candidate_interference_w(self) -> FloatArray:
-        """True omni-equivalent interference power in W of each candidate slot, shape (T, zeta) (W);
-        the UAV antenna gain eta is not included."""
-        return _frozen(np.einsum("tkn,tn->tk", self.candidate_illumination, self.omni_power_w))
+        """True omni-equivalent interference power in W of each candidate slot (faded with
+        ``config.fading``), shape (T, zeta) (W); the UAV antenna gain eta is not included."""
+        return _frozen(np.einsum("tkn,tn->tk", self.candidate_illumination, self.link_power_w))
 
     @cached_property
     def candidate_sinr(self) -> FloatArray:
-        """Directional SINR of each candidate slot if chosen, shape (T, zeta) (linear)."""
-        p_s = np.take_along_axis(self.omni_power_w, self.candidate_ids, axis=1)
+        """Directional SINR of each candidate slot if chosen (faded with ``config.fading``), shape
+        (T, zeta) (linear)."""
+        p_s = np.take_along_axis(self.link_power_w, self.candidate_ids, axis=1)
         return _frozen(channel.directional_sinr(p_s, self.candidate_interference_w, self.config))
 
     def directional_sinr(self) -> FloatArray:
-        """Directional SINR of every BS if it were the serving one, shape (T, N) (linear)."""
+        """Directional SINR of every BS if it were the serving one (faded with ``config.fading``),
+        shape (T, N) (linear)."""
         return self._directional_sinr
 
     @cached_property
     def _directional_sinr(self) -> FloatArray:
-        return _frozen(channel.directional_sinr(self.omni_power_w, self.interference_w, self.config))
+        return _frozen(channel.directional_sinr(self.link_power_w, self.interference_w, self.config))
 
     @cached_property
     def interference_w(self) -> FloatArray:
-        """True interference of every BS as the serving one: omni-equivalent power summed over its whole
-        illuminated sector W_s, shape (T, N) (W; the UAV gain eta is not included)."""
+        """True interference of every BS as the serving one: omni-equivalent power (faded with
+        ``config.fading``) summed over its whole illuminated sector W_s, shape (T, N) (W; the UAV gain
+        eta is not included)."""
         predicted = self.config.candidate_rule == "predicted_sinr"  # the env needs both: one pass
         return self._sector_sums(true=True, predicted=predicted)[0]
 
     def served_sinr(self, bs_ids: NDArray[np.integer]) -> FloatArray:
-        """Directional SINR of a given serving BS at each step, shape (T,) (linear).
+        """Directional SINR of a given serving BS at each step (faded with ``config.fading``), shape
+        (T,) (linear).
 
         O(T*N): only the sector of the chosen BS is illuminated at each step.
 
@@ -283,8 +317,8 @@ class Scenario:
         mask = channel.illuminated_mask(
             s, self.horizontal_m, self.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad
         )
-        interference = np.einsum("tn,tn->t", mask, self.omni_power_w)
-        return channel.directional_sinr(self.omni_power_w[np.arange(s.shape[0]), s], interference, cfg)
+        interference = np.einsum("tn,tn->t", mask, self.link_power_w)
+        return channel.directional_sinr(self.link_power_w[np.arange(s.shape[0]), s], interference, cfg)
 
     # ------------------------------------------------------------------ predicted SINR (SPEC section 8)
     @cached_property
@@ -315,7 +349,7 @@ class Scenario:
         predicted interference over the xi closest BSs of W_s, each shape (T, N) (W). Each result is
         cached as the attribute that owns it (``interference_w``, ``predicted_interference_w``)."""
         cfg = self.config
-        values = ([self.omni_power_w] if true else []) + ([self.predicted_power_w] if predicted else [])
+        values = ([self.link_power_w] if true else []) + ([self.predicted_power_w] if predicted else [])
         sums, sizes = channel.sector_sums(
             self.horizontal_m, self.bearing_rad, values, cfg.height_difference_m, cfg.beamwidth_rad
         )
@@ -414,6 +448,21 @@ def _frozen(a: NDArray, copy: bool = False) -> NDArray:
     out = np.array(a) if copy else np.asarray(a)
     out.setflags(write=False)
     return out
+
+
+def _checked_fading(config: ReqibaConfig, fading: FadingGains | None, shape: tuple[int, int]) -> FadingGains | None:
+    """``fading`` if it fits the config's fading option and the (T, N) links, else ``ReqibaValueError``."""
+    if config.fading == "none":
+        if fading is not None:
+            raise ReqibaValueError("fading gains were given but config.fading='none': allowed None (no fading)")
+        return None
+    if fading is None:
+        raise ReqibaValueError(
+            f"config.fading={config.fading!r} needs the fading gains of every link: pass fading_gains (T, N)"
+        )
+    if fading.shape != shape:
+        raise ReqibaValueError(f"fading gains have shape {fading.shape}, expected (T, N) = {shape} (steps, BSs)")
+    return fading
 
 
 def _headings_of(trajectory: FloatArray) -> FloatArray:

@@ -129,7 +129,8 @@ def generate_prior_dataset(
         steps = np.sort(rng.choice(cfg.episode_steps, size=positions_per_scenario, replace=False))
         # only the sampled positions: a scenario whose trajectory is those positions
         sub_cfg = cfg.replace(episode_steps=positions_per_scenario)
-        sc = Scenario(sub_cfg, full.bs_xy, full.grid, full.trajectory[steps], full.headings[steps])
+        fading = None if full.fading is None else full.fading.at_steps(steps)
+        sc = Scenario(sub_cfg, full.bs_xy, full.grid, full.trajectory[steps], full.headings[steps], fading)
         feats.append(prior_features(EpisodeObservations.build(sc).batch(), n_nearest))
         labels.append(np.argmax(sc.candidate_sinr, axis=1))
         sinrs.append(np.asarray(sc.candidate_sinr))
