@@ -10,6 +10,13 @@ the observations (omni powers, distances, LoS) stay fade-free: the UAV cannot se
 The gains of both channel types are drawn for every (step, BS) pair when the episode is generated,
 so the draw does not need the (lazily computed) line of sight; the link's LoS then picks one of the
 two. Every link's gain is still one independent Gamma(m, 1/m) draw of its own type.
+
+Stream (ours). The gains come from a generator seeded with the episode generator's state after
+the world is drawn (:func:`fading_generator`), which reads that state without advancing it. So the
+episode generator's own sequence is the same with and without fading: the same seed gives the same
+base stations, buildings, trajectory, initial association and every later episode, and only the
+SINRs differ. Runs with and without fading are thus paired world by world, and a config without
+fading is today's env bit for bit.
 """
 
 from __future__ import annotations
@@ -72,8 +79,33 @@ class FadingGains:
         return FadingGains(self.los[idx], self.nlos[idx])
 
 
+#: Last word of the fading generator's seed (keeps its stream apart from any other use of a state).
+_STREAM_TAG = 0x4E414B41  # "NAKA"
+
+
+def fading_generator(rng: np.random.Generator) -> np.random.Generator:
+    """A generator seeded with ``rng``'s current state, which is read, not advanced.
+
+    :param rng: the episode's generator (any NumPy bit generator).
+    """
+    words: list[int] = []
+
+    def collect(value: object) -> None:
+        if isinstance(value, dict):
+            for v in value.values():
+                collect(v)
+        elif isinstance(value, int | np.integer):
+            words.append(int(value) & ((1 << 256) - 1))
+        elif isinstance(value, np.ndarray):
+            words.extend(int(x) for x in value.ravel().astype(np.uint64))
+
+    collect(rng.bit_generator.state)
+    return np.random.default_rng(np.random.SeedSequence([*words, _STREAM_TAG]))
+
+
 def sample_gains(config: ReqibaConfig, shape: tuple[int, int], rng: np.random.Generator) -> FadingGains | None:
-    """The gains of one episode drawn from ``rng`` (LoS gains first, then NLoS), or None without fading.
+    """The gains of one episode (LoS gains first, then NLoS, from :func:`fading_generator` of ``rng``),
+    or None without fading; ``rng`` itself is not advanced.
 
     :param config: supplies ``fading``, ``nakagami_m_los`` and ``nakagami_m_nlos``.
     :param shape: (T, N): steps and base stations.
@@ -82,6 +114,7 @@ def sample_gains(config: ReqibaConfig, shape: tuple[int, int], rng: np.random.Ge
     if config.fading == "none":
         return None
     m_los, m_nlos = config.nakagami_m_los, config.nakagami_m_nlos
-    los = rng.gamma(m_los, 1.0 / m_los, size=shape)
-    nlos = rng.gamma(m_nlos, 1.0 / m_nlos, size=shape)
+    stream = fading_generator(rng)
+    los = stream.gamma(m_los, 1.0 / m_los, size=shape)
+    nlos = stream.gamma(m_nlos, 1.0 / m_nlos, size=shape)
     return FadingGains(los, nlos)

@@ -66,9 +66,9 @@ class Scenario:
     @classmethod
     def generate(cls, config: ReqibaConfig, rng: np.random.Generator) -> Scenario:
         """A random scenario: PPP base stations (redrawn while fewer than zeta), Rayleigh
-        building heights, a random trajectory and, with ``config.fading == "nakagami"``, the
-        fading gains, all drawn from ``rng`` in that order (so the first three do not depend on
-        the fading option)."""
+        building heights and a random trajectory, all drawn from ``rng`` in that order; with
+        ``config.fading == "nakagami"`` then the fading gains, from a generator seeded with ``rng``'s
+        state, which is not advanced (:func:`~reqiba_sb3.envs.fading.fading_generator`)."""
         half = config.area_m / 2.0
         mean = config.bs_density_per_km2 * config.area_km2
         for _ in range(_MAX_REDRAWS):
