@@ -29,6 +29,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "ipnn-dataset": ("reqiba_sb3.ipnn.dataset_cli", "generate the IPNN Monte-Carlo dataset"),
     "ipnn-train": ("reqiba_sb3.ipnn.train_cli", "(re)train the interference prediction network"),
     "prior-train": ("reqiba_sb3.baselines.prior_train_cli", "(re)train the prior static classifier baseline"),
+    "appendix": ("reqiba_sb3.experiments.appendix_cli", "the paper's Appendix: the SINR CDF under Nakagami fading"),
 }
 #: Exit status of a command that failed on its input (argparse's too).
 USAGE_ERROR = 2

@@ -18,8 +18,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reqiba_sb3.analysis.los import los_breakpoints_m, los_probability
-from reqiba_sb3.analysis.sinr_cdf import sinr_cdf
+from reqiba_sb3.analysis.los import los_probability
+from reqiba_sb3.analysis.sinr_cdf import Quadrature, sinr_cdf
 from reqiba_sb3.config import ReqibaConfig
 
 FloatArray = NDArray[np.float64]
@@ -37,12 +37,14 @@ def closest_bs_coverage(
     max_radius_m: float | None = None,
     nodes_per_panel: int = 6,
     max_panel_m: float = 25.0,
+    null_levels: int = 8,
 ) -> FloatArray:
     """``P(SINR >= y)`` when the UAV is served by its closest BS (see the module docstring).
 
-    The serving-distance integral is a composite Gauss-Legendre rule on ``[0, r_max]``
-    (``exp(-lambda pi r_max^2) = 1e-7``), panels split at the LoS jumps and at the two distances where
-    the ring sector's formula changes, at most ``max_panel_m`` long.
+    The serving-distance integral is a composite Gauss-Legendre rule (:class:`Quadrature`) on
+    ``[0, r_max]`` (``exp(-lambda pi r_max^2) = 1e-7``), panels split at the LoS jumps and at the two
+    distances where the ring sector's formula changes, at most ``max_panel_m`` long, and graded
+    towards the nulls of the BS array (where the serving power, hence the coverage, drops to 0).
 
     :param threshold_db: SINR thresholds y (dB), finite, any shape.
     :param config: the scenario.
@@ -51,19 +53,16 @@ def closest_bs_coverage(
     :param max_radius_m: interferers within this distance of the UAV (default ``config.area_m / 2``).
     :param nodes_per_panel: Gauss-Legendre nodes per panel of the serving-distance integral.
     :param max_panel_m: longest panel (m).
+    :param null_levels: halvings of the panels towards each null of the BS array.
     :return: the coverage probability at every threshold, the shape of ``threshold_db``.
     """
     lam = config.bs_density_per_km2 / 1e6
     r_max = math.sqrt(-math.log(_TAIL) / (lam * math.pi))
     dg, half = abs(config.height_difference_m), config.beamwidth_rad / 2.0
     kinks = [dg / math.tan(half), dg / math.tan(math.pi / 2.0 - half)] if dg > 0 else []
-    uniform = max_panel_m * np.arange(math.ceil(r_max / max_panel_m) + 1)
-    edges = np.concatenate([uniform, los_breakpoints_m(config, r_max), kinks, [0.0, r_max]])
-    edges = np.unique(edges[(edges >= 0.0) & (edges <= r_max)])
-    x, wts = np.polynomial.legendre.leggauss(nodes_per_panel)
-    half_len = 0.5 * np.diff(edges)[:, None]
-    r = (0.5 * (edges[1:] + edges[:-1])[:, None] + half_len * x).ravel()
-    weight = (half_len * wts).ravel() * 2.0 * math.pi * lam * r * np.exp(-lam * math.pi * r * r)
+    rule = Quadrature(nodes_per_panel=nodes_per_panel, max_panel_m=max_panel_m, null_levels=null_levels)
+    r, wts = rule.nodes(0.0, r_max, config, extra_edges_m=kinks)
+    weight = wts * 2.0 * math.pi * lam * r * np.exp(-lam * math.pi * r * r)
     p_los = los_probability(r, config)
     y = np.asarray(threshold_db, dtype=np.float64)
     covered = np.zeros(y.shape)

@@ -10,6 +10,7 @@ reported in ``docs/results/sinr_cdf.md``, not asserted.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -72,28 +73,32 @@ def empirical_los_fraction(
 
 
 def env_link_sinr(
-    config: ReqibaConfig, *, distance_m: float, tolerance_m: float, los: bool, n_scenes: int, seed: int
-) -> FloatArray:
-    """Directional SINRs (linear) of the env's links at a given distance and channel type.
+    config: ReqibaConfig, *, distances_m: Sequence[float], tolerance_m: float, n_scenes: int, seed: int
+) -> dict[tuple[float, bool], tuple[FloatArray, FloatArray]]:
+    """Directional SINRs (linear) of the env's links near given distances, by channel type.
 
     Every generated scene (with the config's fading) contributes the SINR, if it were the serving
     one (:meth:`Scenario.directional_sinr`), of every (step, BS) link whose horizontal distance is
-    within ``tolerance_m`` of ``distance_m`` and whose exact LoS equals ``los``.
+    within ``tolerance_m`` of a distance, split by the link's exact LoS.
 
     :param config: the scenario (``fading`` decides whether the SINRs are faded).
-    :param distance_m: serving distance (m).
-    :param tolerance_m: half-width of the distance band (m).
-    :param los: the serving links' channel type.
+    :param distances_m: serving distances (m).
+    :param tolerance_m: half-width of each distance band (m).
     :param n_scenes: scenes generated.
     :param seed: seed of the generator (scene i uses ``default_rng([seed, i])``).
+    :return: ``(distance, los) -> (SINRs, their links' horizontal distances in m)`` for every distance
+        and both channel types.
     """
-    out = []
+    keys = [(d, los) for d in distances_m for los in (True, False)]
+    sinr: dict[tuple[float, bool], list[FloatArray]] = {k: [] for k in keys}
+    dist: dict[tuple[float, bool], list[FloatArray]] = {k: [] for k in keys}
     for i in range(n_scenes):
         sc = Scenario.generate(config, np.random.default_rng([seed, i]))
-        pick = (np.abs(sc.horizontal_m - distance_m) <= tolerance_m) & (sc.los == los)
-        if np.any(pick):
-            out.append(sc.directional_sinr()[pick])
-    return np.concatenate(out) if out else np.zeros(0)
+        for d, los in keys:
+            pick = (np.abs(sc.horizontal_m - d) <= tolerance_m) & (sc.los == los)
+            sinr[d, los].append(sc.directional_sinr()[pick])
+            dist[d, los].append(sc.horizontal_m[pick])
+    return {k: (np.concatenate(sinr[k]), np.concatenate(dist[k])) for k in keys} if n_scenes else {}
 
 
 def env_closest_sinr(config: ReqibaConfig, *, n_scenes: int, seed: int) -> FloatArray:

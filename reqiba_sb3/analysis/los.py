@@ -68,7 +68,8 @@ def los_probability(horizontal_m: ArrayLike, config: ReqibaConfig) -> FloatArray
     counts = np.arange(int(k.max()) + 1)  # a table over k = 0..max, then looked up
     i = counts[1:] - 1  # building index 0..max-1
     h = h_a - (i[None, :] + 0.5) * (h_a - h_b) / np.maximum(counts, 1)[:, None]  # (k, building)
-    log_lower = np.log1p(-np.exp(-(h * h) / (2.0 * kappa * kappa)))
+    with np.errstate(divide="ignore"):  # h = 0 only past the k-th building, where it is not used
+        log_lower = np.log1p(-np.exp(-(h * h) / (2.0 * kappa * kappa)))
     table = np.exp(np.where(i[None, :] < counts[:, None], log_lower, 0.0).sum(axis=1))
     return table[k]
 

@@ -28,10 +28,11 @@ Leibniz rule becomes a plain Cauchy product ``Q_k = sum_{a+b+c=k} qL_a qN_b qsig
 
 Quadrature (the only approximation). The integrals over W are radial (W is a ring sector about the
 UAV, the integrands depend on the distance only): ``int_W f dx = omega int_u^v f(r) r dr``, by
-composite Gauss-Legendre (:class:`Quadrature`: 16 nodes per panel, panels split at every jump of
-the LoS probability, at most ``min(25 m, 0.25 (r + |dgamma| + 1 m))`` long, and halving 24 times
-towards every null of the BS array pattern). A test checks it
-against a rule with 3x the nodes and 4x finer panels: agreement well within 1e-4 in probability.
+composite Gauss-Legendre (:class:`Quadrature`: 8 nodes per panel, panels split at every jump of
+the LoS probability, at most ``min(50 m, 0.5 (r + |dgamma| + 1 m))`` long, and halving 12 times
+towards every null of the BS array pattern, where a strong interferer's power drops to 0 over a
+short distance). A test checks it against a rule with 3x the nodes, 5x shorter panels and 30 halvings:
+they agree within 1e-6 in probability (the target is 1e-4).
 
 Whose: the formula is the paper's (Appendix); the default shapes m_LoS = 10, m_NLoS = 1 are the
 authors' published code's; the truncation of W to the disc of radius ``max_radius_m`` about the UAV
@@ -47,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import gammaln, logsumexp
+from scipy.special import logsumexp
 
 from reqiba_sb3.analysis.los import los_breakpoints_m, los_probability
 from reqiba_sb3.config import ReqibaConfig
@@ -76,34 +77,46 @@ class Quadrature:
         drops to 0 over a short distance.
     """
 
-    nodes_per_panel: int = 16
-    max_panel_m: float = 25.0
-    relative_panel: float = 0.25
-    null_levels: int = 24
+    nodes_per_panel: int = 8
+    max_panel_m: float = 50.0
+    relative_panel: float = 0.5
+    null_levels: int = 12
 
-    def nodes(self, lo_m: float, hi_m: float, config: ReqibaConfig) -> tuple[FloatArray, FloatArray]:
-        """Nodes r (m) and weights (m) of ``int_lo^hi f(r) dr``, panels split at the LoS jumps.
+    def nodes(
+        self, lo_m: float, hi_m: float, config: ReqibaConfig, extra_edges_m: ArrayLike = ()
+    ) -> tuple[FloatArray, FloatArray]:
+        """Nodes r (m) and weights (m) of ``int_lo^hi f(r) dr``.
 
         :param lo_m: lower limit (m), >= 0.
         :param hi_m: upper limit (m), finite.
-        :param config: the building parameters (LoS jumps) and heights.
+        :param config: the building parameters (LoS jumps), heights and BS array (nulls).
+        :param extra_edges_m: more distances where a panel must end (m).
         """
         if not hi_m > lo_m:
             return np.zeros(0), np.zeros(0)
         c = abs(config.height_difference_m) + 1.0
-        steps = math.ceil(math.log(max(self.max_panel_m / (self.relative_panel * (lo_m + c)), 1.0)) / math.log1p(self.relative_panel))
-        graded = (lo_m + c) * (1.0 + self.relative_panel) ** np.arange(steps + 1) - c
+        ratio = max(self.max_panel_m / (self.relative_panel * (lo_m + c)), 1.0)
+        graded = (lo_m + c) * (1.0 + self.relative_panel) ** np.arange(
+            math.ceil(math.log(ratio) / math.log1p(self.relative_panel)) + 1
+        ) - c
         uniform = lo_m + self.max_panel_m * np.arange(math.ceil((hi_m - lo_m) / self.max_panel_m) + 1)
-        sin_null = 2.0 * np.arange(1, config.bs_antenna_elements // 2 + 1) / config.bs_antenna_elements
-        nulls = abs(config.height_difference_m) * np.sqrt(1.0 - sin_null**2) / sin_null  # (m)
+        nulls = array_null_distances_m(config)
         offsets = self.max_panel_m * 0.5 ** np.arange(self.null_levels + 1)
         near_nulls = (nulls[:, None] + np.concatenate([-offsets, offsets])[None, :]).ravel()
-        edges = np.concatenate([graded, uniform, near_nulls, nulls, los_breakpoints_m(config, hi_m), [lo_m, hi_m]])
+        edges = np.concatenate(
+            [graded, uniform, near_nulls, nulls, los_breakpoints_m(config, hi_m), np.ravel(extra_edges_m), [lo_m, hi_m]]
+        )
         edges = np.unique(edges[(edges >= lo_m) & (edges <= hi_m)])
         x, wts = np.polynomial.legendre.leggauss(self.nodes_per_panel)
         half = 0.5 * np.diff(edges)[:, None]
         mid = 0.5 * (edges[1:] + edges[:-1])[:, None]
         return (mid + half * x).ravel(), (half * wts).ravel()
+
+
+def array_null_distances_m(config: ReqibaConfig) -> FloatArray:
+    """Horizontal distances (m) where the BS array gain mu is 0 (``sin phi = 2k / N_t``, k >= 1)."""
+    sin_null = 2.0 * np.arange(1, config.bs_antenna_elements // 2 + 1) / config.bs_antenna_elements
+    return abs(config.height_difference_m) * np.sqrt(1.0 - sin_null**2) / sin_null
 
 
 def sinr_cdf(
@@ -187,14 +200,17 @@ def _cdf(w: FloatArray, m_s: int, types: tuple, noise_w: float) -> FloatArray:
     for gain, density, m in types:
         x = w[:, None] * gain[None, :]  # w g at every node, (Y, Q)
         log1p_x = np.log1p(x / m)
-        psi = psi - (-np.expm1(-m * log1p_x) * density).sum(axis=1)
-        with np.errstate(divide="ignore"):
-            log_x = np.log(x)
+        psi = psi + np.expm1(-m * log1p_x) @ density
         b = np.empty((w.size, order))
-        for n in range(1, order + 1):
-            # b_n = (-w)^n psi^(n) / (n-1)! = (m)_n / (m^n (n-1)!) int (wg)^n (1 + wg/m)^(-m-n) lambda dx
-            log_c = gammaln(m + n) - gammaln(m) - n * math.log(m) - gammaln(n)
-            b[:, n - 1] = (np.exp(log_c + n * log_x - (m + n) * log1p_x) * density).sum(axis=1)
+        # b_n = (-w)^n psi^(n) / (n-1)! = (m)_n / (m^n (n-1)!) int (wg)^n (1 + wg/m)^(-m-n) lambda dx; the
+        # integrand t_n = t_{n-1} * z (m+n-1) / (m (n-1)), z = x / (1 + x/m) <= m (no overflow)
+        if order:
+            t = x * np.exp(-(m + 1.0) * log1p_x)
+            z = x / (1.0 + x / m)
+            b[:, 0] = t @ density
+            for n in range(2, order + 1):
+                t = t * z * ((m + n - 1.0) / (m * (n - 1.0)))
+                b[:, n - 1] = t @ density
         factors.append(b)
     # One scale c per threshold with b_n <= c^n for every factor: the scaled q_k stay <= 1.
     n = np.arange(1, order + 1)
