@@ -201,3 +201,15 @@ def test_observation_builder_is_fade_free_but_reports_faded_sinr() -> None:
         np.testing.assert_array_equal(value, faded.arrays[key])
     np.testing.assert_array_equal(plain.info["candidate_omni_sinr"], faded.info["candidate_omni_sinr"])
     assert not np.allclose(plain.info["candidate_sinr"], faded.info["candidate_sinr"])
+
+
+def test_prior_dataset_with_fading_keeps_the_features_and_fades_the_labels() -> None:
+    """The prior classifier's dataset (sub-scenarios of sampled positions) carries the positions' gains."""
+    from reqiba_sb3.baselines.prior.dataset import generate_prior_dataset
+
+    cfg = ReqibaConfig(**SMALL)
+    plain = generate_prior_dataset(cfg, 4, 5, seed=1)
+    faded = generate_prior_dataset(cfg.replace(fading="nakagami"), 4, 5, seed=1)
+    np.testing.assert_array_equal(plain.features, faded.features)  # observations: fade-free
+    assert not np.allclose(plain.candidate_sinr, faded.candidate_sinr)
+    np.testing.assert_array_equal(faded.labels, np.argmax(faded.candidate_sinr, axis=1))

@@ -37,6 +37,13 @@ class Scenario:
 
     Arrays are indexed ``[t, i]`` with t the step (0..T-1) and i the BS id (0..N-1).
 
+    Fading (the paper's Appendix, ``config.fading == "nakagami"``): every SINR and true interference
+    of this class (``candidate_sinr``, ``directional_sinr``, ``served_sinr``, ``closest_sinr``,
+    ``interference_w``, ``candidate_interference_w``) is computed from :attr:`link_power_w`, the powers
+    times the episode's fading gains, so the env's reward, every scheme, the metrics and the exact
+    optimum see the same faded SINR; what the UAV observes (``omni_power_w``, ``omni_sinr``, the
+    candidates, the IPNN-predicted quantities) stays fade-free.
+
     :param config: the scenario configuration.
     :param bs_xy: BS horizontal positions, shape (N, 2) (m).
     :param grid: the building grid.
@@ -276,20 +283,18 @@ class Scenario:
 
     @cached_property
     def candidate_interference_w(self) -> FloatArray:
-        """True omni-equivalent interference power in W of each candidate slot (faded with
-        ``config.fading``), shape (T, zeta) (W); the UAV antenna gain eta is not included."""
+        """True omni-equivalent interference power in W of each candidate slot, shape (T, zeta) (W);
+        the UAV antenna gain eta is not included."""
         return _frozen(np.einsum("tkn,tn->tk", self.candidate_illumination, self.link_power_w))
 
     @cached_property
     def candidate_sinr(self) -> FloatArray:
-        """Directional SINR of each candidate slot if chosen (faded with ``config.fading``), shape
-        (T, zeta) (linear)."""
+        """Directional SINR of each candidate slot if chosen, shape (T, zeta) (linear)."""
         p_s = np.take_along_axis(self.link_power_w, self.candidate_ids, axis=1)
         return _frozen(channel.directional_sinr(p_s, self.candidate_interference_w, self.config))
 
     def directional_sinr(self) -> FloatArray:
-        """Directional SINR of every BS if it were the serving one (faded with ``config.fading``),
-        shape (T, N) (linear)."""
+        """Directional SINR of every BS if it were the serving one, shape (T, N) (linear)."""
         return self._directional_sinr
 
     @cached_property
@@ -298,15 +303,13 @@ class Scenario:
 
     @cached_property
     def interference_w(self) -> FloatArray:
-        """True interference of every BS as the serving one: omni-equivalent power (faded with
-        ``config.fading``) summed over its whole illuminated sector W_s, shape (T, N) (W; the UAV gain
-        eta is not included)."""
+        """True interference of every BS as the serving one: omni-equivalent power summed over its whole
+        illuminated sector W_s, shape (T, N) (W; the UAV gain eta is not included)."""
         predicted = self.config.candidate_rule == "predicted_sinr"  # the env needs both: one pass
         return self._sector_sums(true=True, predicted=predicted)[0]
 
     def served_sinr(self, bs_ids: NDArray[np.integer]) -> FloatArray:
-        """Directional SINR of a given serving BS at each step (faded with ``config.fading``), shape
-        (T,) (linear).
+        """Directional SINR of a given serving BS at each step, shape (T,) (linear).
 
         O(T*N): only the sector of the chosen BS is illuminated at each step.
 

@@ -21,7 +21,8 @@ _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
 
 def plot_cdfs(path: Path, settings: AppendixSettings, results: AppendixResults, dpi: int = 120) -> Path:
-    """One panel per height: analytic CDFs (lines), Monte Carlo (markers), the env's links (dashed)."""
+    """One panel per height: analytic CDFs (lines), Monte Carlo (markers), the env's links (dashed) and
+    the analytic CDF averaged over those links' distances (dotted)."""
     from matplotlib.figure import Figure
 
     heights = settings.heights_m
@@ -41,12 +42,14 @@ def plot_cdfs(path: Path, settings: AppendixSettings, results: AppendixResults, 
                 ax.plot(y[every], curve["monte_carlo"][every], "o", color=colour, markersize=3.5, fillstyle="none")
                 if "env" in curve:
                     ax.plot(y, curve["env"], "--", color=colour, linewidth=1.0)
+                    ax.plot(y, curve["band"], ":", color=colour, linewidth=1.2)
         ax.set_title(f"UAV height {height:g} m", fontsize=10)
         ax.set_xlabel("SINR threshold y (dB)")
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("P(SINR < y)")
     axes[-1].plot([], [], "ko", fillstyle="none", markersize=3.5, label="Monte Carlo (markers)")
     axes[-1].plot([], [], "k--", linewidth=1.0, label="env's links (dashed)")
+    axes[-1].plot([], [], "k:", linewidth=1.2, label="analytic at the env links' distances")
     axes[-1].legend(loc="lower right", fontsize=7)
     fig.suptitle("Appendix: CDF of the instantaneous directional SINR, Nakagami m = 10 (LoS), 1 (NLoS)", fontsize=10)
     return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
