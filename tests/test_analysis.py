@@ -202,7 +202,7 @@ def test_analytic_cdf_matches_monte_carlo() -> None:
 def test_analytic_cdf_matches_monte_carlo_widely(beamwidth: float) -> None:
     """2e5 draws per case, more heights, distances, shapes and beamwidths: within 0.01 (SE <= 0.0011)."""
     gap = _grid_gap(
-        (20.0, 30.0, 50.0, 100.0, 150.0, 300.0),
+        (20.0, 35.0, 50.0, 100.0, 150.0, 300.0),
         (0.0, 50.0, 150.0, 600.0, 1500.0),
         ((1, 1), (10, 1), (3, 5)),
         200_000,
