@@ -170,6 +170,12 @@ def test_cdf_input_errors() -> None:
         sinr_cdf(0.0, cfg, serving_distance_m=1.0, serving_los=1)  # type: ignore[arg-type]
     with pytest.raises(ReqibaValueError, match="max_radius_m=0.0 is invalid"):
         sinr_cdf(0.0, cfg, **kw, max_radius_m=0.0)
+    with pytest.raises(ReqibaValueError, match="Quadrature nodes_per_panel=0 is invalid"):
+        Quadrature(nodes_per_panel=0)
+    with pytest.raises(ReqibaValueError, match="Quadrature max_panel_m=nan is invalid"):
+        Quadrature(max_panel_m=float("nan"))
+    with pytest.raises(ReqibaValueError, match="serving_distance_m=-2.0 is invalid"):
+        sample_sinr(cfg, serving_distance_m=-2.0, serving_los=True, n_draws=5, rng=np.random.default_rng(0))
     with pytest.raises(ReqibaValueError, match="n_draws=0 is invalid"):
         sample_sinr(cfg, **kw, n_draws=0, rng=np.random.default_rng(0))
     with pytest.raises(ReqibaValueError, match="m_nlos=-1.0 is invalid"):

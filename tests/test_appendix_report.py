@@ -32,6 +32,8 @@ def test_the_answer_names_reqiba_against_closest_and_the_best_heuristic() -> Non
     # without fading the best heuristic is mean distance (1.25): 1.75 / 1.25 = 1.4; with fading omni SINR (1.1)
     assert "without fading, REQIBA = 1.750 x closest BS and 1.400 x the best heuristic (MEAN_DISTANCE)" in text
     assert "with fading, REQIBA = 1.650 x closest BS and 1.500 x the best heuristic (OMNI_SINR)" in text
+    assert text.count("REQIBA's gain over the best heuristic changes by +7.1%.") == 2  # 1.5 / 1.4
+    assert "Held-out: without fading" in text
     assert "| DDQN_IPNN | 1.750 | 1.650 | 0.583 | 0.550 | 2.50 | 2.50 |" in text
     assert text.count("episodes per cell ['7']") == 2
     assert "DDQN_NONE" not in text  # schemes missing from a sweep are left out

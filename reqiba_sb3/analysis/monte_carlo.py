@@ -60,9 +60,13 @@ def sample_sinr(
     for name, m in (("m_los", m_los), ("m_nlos", m_nlos)):
         if not (isinstance(m, int | float | np.integer | np.floating) and math.isfinite(m) and m > 0):
             raise ReqibaValueError(f"{name}={shorten(m)} is invalid: allowed a finite Nakagami shape > 0")
+    if not (math.isfinite(serving_distance_m) and serving_distance_m >= 0):
+        raise ReqibaValueError(
+            f"serving_distance_m={shorten(serving_distance_m)} is invalid: allowed a finite distance >= 0 m"
+        )
     radius = config.area_m / 2.0 if max_radius_m is None else float(max_radius_m)
     r_min = float(min_interferer_distance_m)
-    if not (math.isfinite(radius) and 0 <= r_min < radius and math.isfinite(serving_distance_m)):
+    if not (math.isfinite(radius) and 0 <= r_min < radius):
         raise ReqibaValueError(
             f"max_radius_m={max_radius_m!r}, min_interferer_distance_m={min_interferer_distance_m!r} are "
             "invalid: allowed 0 <= min_interferer_distance_m < max_radius_m < inf"

@@ -82,6 +82,16 @@ class Quadrature:
     relative_panel: float = 0.5
     null_levels: int = 12
 
+    def __post_init__(self) -> None:
+        for name, low in (("nodes_per_panel", 1), ("null_levels", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+                raise ReqibaValueError(f"Quadrature {name}={shorten(value)} is invalid: allowed an integer >= {low}")
+        for name in ("max_panel_m", "relative_panel"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ReqibaValueError(f"Quadrature {name}={shorten(value)} is invalid: allowed a finite number > 0")
+
     def nodes(
         self, lo_m: float, hi_m: float, config: ReqibaConfig, extra_edges_m: ArrayLike = ()
     ) -> tuple[FloatArray, FloatArray]:

@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sweep.add_argument("--fading-sweep", type=Path, default=None, help="CSV of a `reqiba sweep` with fading on")
     sweep.add_argument("--reference-sweep", type=Path, default=None, help="CSV of the same sweep without fading")
     sweep.add_argument("--value", type=float, default=100.0, help="value of the swept field compared (default 100)")
+    sweep.add_argument("--sweep-note", default="", help="a sentence added to the sweeps' budget (e.g. the seeds)")
     add_config_arguments(parser)
 
 
@@ -51,9 +52,9 @@ def run(args: argparse.Namespace) -> int:
         fading = read_sweep_rows(args.fading_sweep, args.value)
         reference = read_sweep_rows(args.reference_sweep, args.value)
         budget = (
-            f"With fading: `{args.fading_sweep.name}` ({sweep_budget(args.fading_sweep)}). "
-            f"Without: `{args.reference_sweep.name}` ({sweep_budget(args.reference_sweep)})."
-        )
+            f"With fading: `{args.fading_sweep}` ({sweep_budget(args.fading_sweep)}). "
+            f"Without: `{args.reference_sweep}` ({sweep_budget(args.reference_sweep)}). {args.sweep_note}"
+        ).rstrip()
         fading_markdown = fading_section(fading, reference, budget)
     settings = AppendixSettings(
         base=config_from_args(args),

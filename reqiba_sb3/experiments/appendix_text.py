@@ -224,16 +224,19 @@ def fading_section(
 
 
 def _answer(protocol: str, fading: Mapping, reference: Mapping) -> str:
-    parts = []
+    parts, gains = [], []
     for name, rows in (("without fading", reference), ("with fading", fading)):
         reqiba = float(rows[protocol, "ddqn_ipnn"]["throughput_ratio_of_means"])
         best = max(HEURISTICS, key=lambda s: float(rows[protocol, s]["throughput_ratio_of_means"]))
-        best_value = float(rows[protocol, best]["throughput_ratio_of_means"])
+        gain = reqiba / float(rows[protocol, best]["throughput_ratio_of_means"])
+        gains.append(gain)
         parts.append(
-            f"{name}, REQIBA = {reqiba:.3f} x closest BS and {reqiba / best_value:.3f} x the best heuristic "
+            f"{name}, REQIBA = {reqiba:.3f} x closest BS and {gain:.3f} x the best heuristic "
             f"({rows[protocol, best]['label']})"
         )
-    return f"{protocol.capitalize()}: " + "; ".join(parts) + "."
+    change = 100.0 * (gains[1] / gains[0] - 1.0)
+    name = {"online": "Online", "heldout": "Held-out"}.get(protocol, protocol)
+    return f"{name}: " + "; ".join(parts) + f". REQIBA's gain over the best heuristic changes by {change:+.1f}%."
 
 
 def _find(rows: list[dict[str, Any]], **match: Any) -> dict[str, Any]:
