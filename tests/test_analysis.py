@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
-from reqiba_sb3.analysis import Quadrature, coverage_probability, los_probability, sample_sinr, sinr_cdf
+from reqiba_sb3.analysis import (
+    Quadrature,
+    coverage_probability,
+    empirical_cdf,
+    los_probability,
+    sample_sinr,
+    sinr_cdf,
+)
 from reqiba_sb3.analysis.closest_bs import closest_bs_coverage
 from reqiba_sb3.analysis.los import los_breakpoints_m
 from reqiba_sb3.config import ReqibaConfig
@@ -29,12 +36,6 @@ def _serving_power_w(config: ReqibaConfig, r: float, los: bool) -> float:
     alpha = config.alpha_los if los else config.alpha_nlos
     eta = 16 * math.pi / math.radians(config.beamwidth_deg) ** 2
     return eta * config.bs_power_w * mu * 10 ** (config.near_field_loss_db / 10) * (r * r + dg * dg) ** (-alpha / 2)
-
-
-def _empirical_cdf(sinr: np.ndarray, thresholds_db: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        db = 10.0 * np.log10(sinr)
-    return (db[:, None] < thresholds_db[None, :]).mean(axis=0)
 
 
 # ------------------------------------------------------------------------------------------ LoS probability
@@ -192,7 +193,7 @@ def _grid_gap(heights, distances, shapes, draws: int, seed: int, **config) -> fl
                 for k, (m_los, m_nlos) in enumerate(shapes):
                     kw = {"serving_distance_m": r_s, "serving_los": los, "m_los": m_los, "m_nlos": m_nlos}
                     rng = np.random.default_rng([seed, i, j, int(los), k])
-                    mc = _empirical_cdf(sample_sinr(cfg, **kw, n_draws=draws, rng=rng), THRESHOLDS_DB)
+                    mc = empirical_cdf(sample_sinr(cfg, **kw, n_draws=draws, rng=rng), THRESHOLDS_DB)
                     worst = max(worst, float(np.abs(sinr_cdf(THRESHOLDS_DB, cfg, **kw) - mc).max()))
     return worst
 
@@ -256,5 +257,5 @@ def test_closest_bs_coverage_matches_monte_carlo(height: float) -> None:
     cfg = ReqibaConfig(uav_height_m=height)
     y_db = np.array([-10.0, 0.0, 10.0])
     analytic = closest_bs_coverage(y_db, cfg, nodes_per_panel=4, max_panel_m=50.0, null_levels=6)
-    mc = 1 - _empirical_cdf(_closest_bs_monte_carlo(cfg, 20_000, np.random.default_rng(5)), y_db)
+    mc = 1 - empirical_cdf(_closest_bs_monte_carlo(cfg, 20_000, np.random.default_rng(5)), y_db)
     np.testing.assert_allclose(analytic, mc, atol=0.015)

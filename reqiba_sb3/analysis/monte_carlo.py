@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.analysis.los import los_probability
 from reqiba_sb3.config import ReqibaConfig
@@ -117,3 +117,14 @@ def _block(
     m_s = m_los if serving_los else m_nlos
     serving = channel.omni_power_w(r_s, serving_los, config) * rng.gamma(m_s, 1.0 / m_s, size=draws)
     return channel.directional_sinr(serving, interference, config)
+
+
+def empirical_cdf(sinr: ArrayLike, thresholds_db: ArrayLike) -> FloatArray:
+    """Fraction of the SINRs (linear) below each threshold (dB), shape of ``thresholds_db`` (1-D).
+
+    :param sinr: SINR samples (linear), 1-D.
+    :param thresholds_db: thresholds (dB), 1-D.
+    """
+    with np.errstate(divide="ignore"):
+        db = 10.0 * np.log10(np.asarray(sinr, dtype=np.float64))
+    return (db[:, None] < np.asarray(thresholds_db, dtype=np.float64)[None, :]).mean(axis=0)

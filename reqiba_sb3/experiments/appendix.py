@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from reqiba_sb3.analysis import los_probability, sample_sinr, sinr_cdf
+from reqiba_sb3.analysis import empirical_cdf, los_probability, sample_sinr, sinr_cdf
 from reqiba_sb3.analysis.closest_bs import closest_bs_coverage
 from reqiba_sb3.analysis.env_samples import empirical_los_fraction, env_closest_sinr, env_link_sinr
 from reqiba_sb3.config import ReqibaConfig
@@ -68,13 +67,10 @@ class AppendixSettings:
     coverage_scenes: int = 100
     seed: int = 0
 
-    def config(self, height_m: float, m_los: float = 10.0, m_nlos: float = 1.0, fading: bool = False) -> ReqibaConfig:
-        """The base scenario at a height, with Nakagami fading of the given shapes if ``fading``."""
+    def config(self, height_m: float, fading: bool = False) -> ReqibaConfig:
+        """The base scenario at a height; with Nakagami fading of m = (10, 1) (the analytic defaults) if ``fading``."""
         return self.base.replace(
-            uav_height_m=height_m,
-            fading="nakagami" if fading else "none",
-            nakagami_m_los=float(m_los),
-            nakagami_m_nlos=float(m_nlos),
+            uav_height_m=height_m, fading="nakagami" if fading else "none", nakagami_m_los=10.0, nakagami_m_nlos=1.0
         )
 
 
@@ -87,13 +83,6 @@ class AppendixResults:
     los_rows: list[dict[str, Any]]
     coverage_rows: list[dict[str, Any]]
     curves: dict[tuple[float, float, bool], dict[str, np.ndarray]]
-
-
-def empirical_cdf(sinr: np.ndarray, thresholds_db: Sequence[float]) -> np.ndarray:
-    """Fraction of the SINRs (linear) below each threshold (dB)."""
-    with np.errstate(divide="ignore"):
-        db = 10.0 * np.log10(np.asarray(sinr, dtype=np.float64))
-    return (db[:, None] < np.asarray(thresholds_db)[None, :]).mean(axis=0)
 
 
 def compute(settings: AppendixSettings, progress: bool = False) -> AppendixResults:
