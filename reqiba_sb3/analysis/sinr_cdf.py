@@ -36,7 +36,7 @@ they agree within 1e-6 in probability (the target is 1e-4).
 
 Whose: the formula is the paper's (Appendix); the default shapes m_LoS = 10, m_NLoS = 1 are the
 authors' published code's; the truncation of W to the disc of radius ``max_radius_m`` about the UAV
-(default half the area side: the env's square holds no BS much farther), the optional
+(default half the area side: the distance from the centre of the env's square to its edges), the optional
 ``min_interferer_distance_m`` (for closest-BS serving) and the choice of the ITU-R P.1410 LoS
 function are ours.
 """
