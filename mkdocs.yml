@@ -66,6 +66,7 @@ exclude_docs: |
   _hooks/
 not_in_nav: |
   results/predicted_gamma/
+  results/sinr_cdf_sweeps/
 
 nav:
   - Home: index.md
@@ -91,6 +92,7 @@ nav:
           - Handover penalty (Figs. 13-14): results/handover_penalty.md
           - Turn probability (Fig. 15): results/turn_probability.md
           - Beyond the paper: results/beyond_the_paper.md
+          - "Appendix: the SINR CDF": results/sinr_cdf.md
           - "Predicted-SINR candidates: discount 0.5": results/predicted_gamma.md
       - Benchmarks: benchmarks.md
   - Reproducing the paper:
@@ -103,6 +105,7 @@ nav:
       - "Fig. 15: trajectory changes": reproduction/turn_probability.md
       - Claims not tied to a figure: reproduction/other_claims.md
       - Ambiguities in the paper: reproduction/ambiguities.md
+      - "Appendix: the SINR CDF": reproduction/appendix.md
   # Filled by docs/_hooks/site.py from its API_PAGES list (one generated page per entry).
   - API reference: []
   - Changelog: changelog.md
