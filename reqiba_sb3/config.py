@@ -19,8 +19,8 @@ import numpy as np
 from reqiba_sb3.config_bounds import check_memory, check_numbers
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
-#: How the zeta candidate slots are chosen at each step (SPEC sections 4 and 8).
-CANDIDATE_RULES = ("paper", "predicted_sinr")
+#: How the zeta candidate slots are chosen at each step (paper Section IV-B; docs/lookahead.md for "lookahead").
+CANDIDATE_RULES = ("paper", "predicted_sinr", "lookahead")
 
 
 @dataclass(frozen=True)
@@ -62,10 +62,15 @@ class ReqibaConfig:
         candidate of step 0), "closest" or "strongest".
     :param candidate_rule: "paper" (zeta/2 closest + zeta/2 strongest, duplicates kept; the
         paper's) or "predicted_sinr" (the zeta BSs with the highest IPNN-predicted directional
-        SINR, no duplicates, the serving BS always keeps a slot; ours, SPEC section 8).
+        SINR, no duplicates, the serving BS always keeps a slot; ours) or "lookahead" (the zeta BSs
+        with the highest predicted value of a ``lookahead_steps``-step plan that switches to them now,
+        no duplicates, the serving BS always keeps a slot; ours, docs/lookahead.md; needs
+        ``lookahead_steps >= 1``).
     :param ipnn_weights: IPNN weights file (safetensors) used wherever this scenario needs the
         IPNN (the predicted-SINR candidate rule, the REQIBA extractor); None = the file shipped in
         the package.
+    :param lookahead_steps: K, steps of IPNN-predicted rates along the UAV's current velocity in the
+        observation (``candidate_lookahead_rate``, ours: docs/lookahead.md); 0: no look-ahead.
     """
 
     area_m: float = 5000.0
@@ -94,6 +99,7 @@ class ReqibaConfig:
     initial_association: str = "random"
     candidate_rule: str = "paper"
     ipnn_weights: str | None = None
+    lookahead_steps: int = 0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -103,6 +109,11 @@ class ReqibaConfig:
             raise ValueError(
                 f"n_candidates={self.n_candidates!r} is invalid: it must be even "
                 "(zeta/2 closest + zeta/2 strongest candidates)"
+            )
+        if self.candidate_rule == "lookahead" and self.lookahead_steps < 1:
+            raise ValueError(
+                f"candidate_rule='lookahead' with lookahead_steps={self.lookahead_steps!r} is invalid: the "
+                "look-ahead candidates need lookahead_steps >= 1"
             )
         defaults = _defaults()
         # First the sizes (arithmetic only), so that the checks below never see absurd numbers.
@@ -124,13 +135,14 @@ class ReqibaConfig:
         self._check_ipnn_weights()
 
     def _check_ipnn_weights(self) -> None:
-        """The IPNN weights file must be readable (and, when the env uses it for the predicted-SINR
-        candidates, trained for this channel); memoised per file, so cheap after the first config."""
-        if self.candidate_rule == "paper" and self.ipnn_weights is None:
+        """The IPNN weights file must be readable (and, when the env uses it for its candidates or
+        the look-ahead, trained for this channel); memoised per file, so cheap after the first config."""
+        env_uses_ipnn = self.candidate_rule != "paper" or self.lookahead_steps > 0
+        if not env_uses_ipnn and self.ipnn_weights is None:
             return  # nothing of this config needs the IPNN (the shipped file is checked by the tests)
         from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
-        load_numpy_ipnn(self.ipnn_weights, config=self if self.candidate_rule == "predicted_sinr" else None)
+        load_numpy_ipnn(self.ipnn_weights, config=self if env_uses_ipnn else None)
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -218,6 +230,7 @@ _RULES: dict[str, tuple[str, float, float, bool, bool]] = {
     "initial_association": ("str", 0, 0, True, True),
     "candidate_rule": ("str", 0, 0, True, True),
     "ipnn_weights": ("path", 0, 0, True, True),
+    "lookahead_steps": ("int", 0, _INF, True, False),
 }
 #: Allowed values of the ``"str"`` fields.
 FIELD_CHOICES: dict[str, tuple[str, ...]] = {

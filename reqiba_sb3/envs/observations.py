@@ -6,9 +6,13 @@ their observation arrays (float32, powers floored at :data:`POWER_FLOOR_DBM`). E
 episode at once (:meth:`EpisodeObservations.batch`), and the env reads one step
 (:meth:`EpisodeObservations.step`) given its current association.
 
-Under ``candidate_rule="predicted_sinr"`` the serving BS always keeps a slot: when it is not among
-the step's zeta best predicted BSs, it takes the last slot (ours, SPEC section 8). Only that case
-depends on the association; :meth:`EpisodeObservations.step` builds the replaced slot on the fly.
+Under ``candidate_rule="predicted_sinr"`` (and ``"lookahead"``) the serving BS always keeps a slot:
+when it is not among the step's zeta best BSs, it takes the last slot (ours). Only that case depends
+on the association; :meth:`EpisodeObservations.step` builds the replaced slot on the fly.
+
+With ``lookahead_steps`` K > 0 the observation also holds :data:`LOOKAHEAD_KEY`, the IPNN-predicted
+rate of each slot's BS along the UAV's current velocity (``Scenario.lookahead_rates``, ours:
+docs/lookahead.md).
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.scenario import Scenario
 
@@ -36,6 +41,8 @@ OBSERVATION_KEYS = (
     "interferer_mask",
     "final_step",
 )
+#: Key of the look-ahead rates, (zeta, K) float32 (bit/s/Hz), present when ``lookahead_steps`` K > 0.
+LOOKAHEAD_KEY = "candidate_lookahead_rate"
 #: Observation keys that do not depend on the association (all but ``serving``), per step.
 BATCH_KEYS = tuple(k for k in OBSERVATION_KEYS if k != "serving")
 #: Keys of the ``(T, zeta)`` per-candidate arrays reported in ``info`` (float64).
@@ -48,6 +55,11 @@ def power_dbm(power_w: NDArray[np.float64]) -> NDArray[np.float32]:
         return np.maximum(channel.to_dbm(power_w), POWER_FLOOR_DBM).astype(np.float32)
 
 
+def observation_keys(config: ReqibaConfig) -> tuple[str, ...]:
+    """The keys of an observation of ``config``: :data:`OBSERVATION_KEYS`, then :data:`LOOKAHEAD_KEY` if K > 0."""
+    return OBSERVATION_KEYS + ((LOOKAHEAD_KEY,) if config.lookahead_steps > 0 else ())
+
+
 @dataclass(frozen=True)
 class StepCandidates:
     """The candidates of one decision and what the env returns about them.
@@ -56,7 +68,7 @@ class StepCandidates:
     :param observation: the env observation (a fresh dict of float32 arrays).
     :param info: per-candidate ``info`` entries: ``candidate_bs``, ``candidate_sinr`` (true
         directional SINR, linear), ``candidate_distance_m`` (m), ``candidate_omni_sinr`` (linear),
-        and ``candidate_predicted_sinr`` (linear) under ``candidate_rule="predicted_sinr"``.
+        and ``candidate_predicted_sinr`` (linear) under ``candidate_rule="predicted_sinr"`` or ``"lookahead"``.
     """
 
     ids: NDArray[np.intp]
@@ -73,7 +85,7 @@ class EpisodeObservations:
     :param arrays: :data:`BATCH_KEYS` -> float32 arrays with a leading T axis (``height_m`` (T, 1),
         ``signal_power_dbm`` (T, zeta) dBm, ``candidate_distance_m`` (T, zeta) m, ``candidate_los``
         (T, zeta), ``interferer_distance_m`` / ``interferer_los`` / ``interferer_mask`` (T, zeta, xi),
-        ``final_step`` (T, 1)).
+        ``final_step`` (T, 1), and with look-ahead :data:`LOOKAHEAD_KEY` (T, zeta, K) bit/s/Hz).
     :param info: :data:`INFO_KEYS` (and ``candidate_predicted_sinr``) -> float64 (T, zeta) arrays.
     """
 
@@ -104,12 +116,15 @@ class EpisodeObservations:
             "interferer_mask": mask.astype(np.float32),
             "final_step": final,
         }
+        if cfg.lookahead_steps > 0:
+            rates = sc.lookahead_rates()  # (T, K, N)
+            arrays[LOOKAHEAD_KEY] = np.take_along_axis(rates, cand[:, None, :], axis=2).transpose(0, 2, 1).astype(np.float32)
         info = {
             "candidate_sinr": sc.candidate_sinr,
             "candidate_distance_m": distance.astype(np.float32).astype(np.float64),
             "candidate_omni_sinr": np.take_along_axis(sc.omni_sinr, cand, axis=1),
         }
-        if cfg.candidate_rule == "predicted_sinr":
+        if cfg.candidate_rule != "paper":
             info["candidate_predicted_sinr"] = np.take_along_axis(sc.predicted_sinr, cand, axis=1)
         return cls(sc, cand, arrays, info)
 
@@ -130,11 +145,12 @@ class EpisodeObservations:
         ids = self.candidate_ids[t].copy()
         obs = {k: v[t].copy() for k, v in self.arrays.items()}
         info = {k: v[t].copy() for k, v in self.info.items()}
-        if self.scenario.config.candidate_rule == "predicted_sinr" and serving_bs not in ids:
+        cfg = self.scenario.config
+        if cfg.candidate_rule != "paper" and serving_bs not in ids:
             self._put_serving_last(t, serving_bs, ids, obs, info)
         obs["serving"] = (ids == serving_bs).astype(np.float32)
         info["candidate_bs"] = ids
-        return StepCandidates(ids, {k: obs[k] for k in OBSERVATION_KEYS}, info)
+        return StepCandidates(ids, {k: obs[k] for k in observation_keys(cfg)}, info)
 
     def _put_serving_last(
         self, t: int, bs: int, ids: np.ndarray, obs: dict[str, np.ndarray], info: dict[str, np.ndarray]
@@ -153,3 +169,5 @@ class EpisodeObservations:
         info["candidate_distance_m"][-1] = float(np.float32(sc.horizontal_m[t, bs]))
         info["candidate_omni_sinr"][-1] = sc.omni_sinr[t, bs]
         info["candidate_predicted_sinr"][-1] = sc.predicted_sinr[t, bs]
+        if LOOKAHEAD_KEY in obs:
+            obs[LOOKAHEAD_KEY][-1] = sc.lookahead_rates()[t, :, bs]

@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
-from reqiba_sb3.envs.observations import POWER_FLOOR_DBM, EpisodeObservations, StepCandidates
+from reqiba_sb3.envs.observations import LOOKAHEAD_KEY, POWER_FLOOR_DBM, EpisodeObservations, StepCandidates
 from reqiba_sb3.envs.scenario import Scenario
 
 #: ``info`` key holding the episode summary on the last step.
@@ -37,6 +37,9 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     - ``"predicted_sinr"`` (ours, SPEC section 8): the zeta BSs with the highest directional SINR
       predicted with the IPNN (``ipnn_weights``), best first, no duplicates; the serving BS always
       keeps a slot: when it is not among them it takes the last one.
+    - ``"lookahead"`` (ours, docs/lookahead.md; needs ``lookahead_steps >= 1``): the zeta BSs with the
+      highest predicted value of the best ``lookahead_steps``-step plan that switches to them now
+      (over the look-ahead rates below), best first, no duplicates; the serving BS keeps a slot likewise.
 
     **Observation space** ``Dict`` of float32 arrays:
 
@@ -53,6 +56,11 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     ``interferer_los``            (zeta, xi)    line of sight of those interferers
     ``interferer_mask``           (zeta, xi)    1 on real entries, 0 on empty ones (distance and LoS 0)
     ``final_step``                (1,)          1 on the last decision of the episode
+    ``candidate_lookahead_rate``  (zeta, K)     only with ``lookahead_steps`` K > 0 (ours, docs/lookahead.md):
+                                                IPNN-predicted rate log2(1 + SINR) of each slot's BS at the
+                                                current position (k = 0) and at the next K-1 positions
+                                                extrapolated along the current velocity (bit/s/Hz; 0 past
+                                                the episode's end); computed from the UAV's past only
     ============================  ============  ===========================================================
 
     **Reward**: ``log2(1 + SINR)`` of the chosen link (bit/s/Hz), times ``handover_penalty`` when
@@ -67,7 +75,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     just chosen, ``step`` (the index of the next decision), and for the candidates of the returned
     observation: ``candidate_bs``, ``candidate_sinr`` (true directional SINR, linear),
     ``candidate_distance_m`` and ``candidate_omni_sinr`` (linear), and under
-    ``candidate_rule="predicted_sinr"`` ``candidate_predicted_sinr`` (linear). On the last step
+    ``candidate_rule="predicted_sinr"`` or ``"lookahead"`` ``candidate_predicted_sinr`` (linear). On the last step
     ``info["reqiba_episode"]`` holds the episode summary (see :meth:`_episode_summary`).
 
     ``reset(options={"scenario": scenario})`` runs an episode on a given :class:`Scenario` (its
@@ -273,6 +281,9 @@ def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
     def box(low: float, high: float, shape: tuple[int, ...]) -> spaces.Box:
         return spaces.Box(low=low, high=high, shape=shape, dtype=np.float32)
 
+    # Rates of IPNN-predicted powers: no physical bound holds for a network's output, so only float32's.
+    rate_high = float(np.finfo(np.float32).max)
+    lookahead = {LOOKAHEAD_KEY: box(0.0, rate_high, (z, cfg.lookahead_steps))} if cfg.lookahead_steps > 0 else {}
     return spaces.Dict(
         {
             "height_m": box(0.0, max(1e4, cfg.uav_height_m), (1,)),
@@ -284,5 +295,6 @@ def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
             "interferer_los": box(0.0, 1.0, (z, xi)),
             "interferer_mask": box(0.0, 1.0, (z, xi)),
             "final_step": box(0.0, 1.0, (1,)),
+            **lookahead,
         }
     )

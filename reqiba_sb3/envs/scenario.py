@@ -55,6 +55,7 @@ class Scenario:
         self.grid = grid
         self.trajectory = _frozen(trajectory, copy=True)
         self.headings = _frozen(headings if headings is not None else _headings_of(self.trajectory), copy=True)
+        self._lookahead_rates: dict[int, FloatArray] = {}  # horizon -> (T, K, N), see lookahead_rates()
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -86,16 +87,16 @@ class Scenario:
 
         :param config: the configuration (grid geometry, heights, channel parameters).
         :param bs_xy: BS positions inside the area, shape (N, 2) (m); N >= n_candidates/2 (paper rule)
-            or N >= n_candidates (``candidate_rule="predicted_sinr"``, no duplicates).
+            or N >= n_candidates (``candidate_rule="predicted_sinr"`` or ``"lookahead"``, no duplicates).
         :param building_heights: heights (n, n) of the config's building grid, >= 0 (m).
         :param trajectory: UAV positions inside the area, shape (episode_steps, 2) (m).
         """
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
             raise ValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
-        needed = config.n_candidates if config.candidate_rule == "predicted_sinr" else config.n_candidates // 2
+        needed = config.n_candidates if config.candidate_rule != "paper" else config.n_candidates // 2
         if bs.shape[0] < needed:
-            what = "n_candidates" if config.candidate_rule == "predicted_sinr" else "n_candidates/2"
+            what = "n_candidates" if config.candidate_rule != "paper" else "n_candidates/2"
             raise ValueError(
                 f"bs_xy has {bs.shape[0]} base stations: at least {what} = {needed} are needed to fill the "
                 f"candidate slots of candidate_rule={config.candidate_rule!r}"
@@ -200,10 +201,19 @@ class Scenario:
         - ``"predicted_sinr"``: the zeta BSs with the highest :attr:`predicted_sinr`, best first
           (ties: lower id first), no duplicates (ours, SPEC section 8). The env additionally keeps
           the serving BS in the last slot when it is not among them (not part of this array).
+        - ``"lookahead"``: the zeta BSs with the highest value of the best ``lookahead_steps``-step plan
+          over the IPNN-predicted rates along the current velocity that switches to them now
+          (:func:`~reqiba_sb3.envs.lookahead.plan_values`), best first (ties: lower id first), no
+          duplicates; the env keeps the serving slot likewise (ours, docs/lookahead.md).
         """
         zeta = self.config.n_candidates
         if self.config.candidate_rule == "predicted_sinr":
             return _frozen(np.argsort(-self.predicted_sinr, axis=1, kind="stable")[:, :zeta])
+        if self.config.candidate_rule == "lookahead":
+            from reqiba_sb3.envs.lookahead import plan_values
+
+            switch = plan_values(self.lookahead_rates(), self.config.handover_penalty).switch
+            return _frozen(np.argsort(-switch, axis=1, kind="stable")[:, :zeta])
         half = zeta // 2
         return _frozen(np.concatenate([self.distance_order[:, :half], self.power_order[:, :half]], axis=1))
 
@@ -268,7 +278,8 @@ class Scenario:
     def interference_w(self) -> FloatArray:
         """True interference of every BS as the serving one: omni-equivalent power summed over its whole
         illuminated sector W_s, shape (T, N) (W; the UAV gain eta is not included)."""
-        predicted = self.config.candidate_rule == "predicted_sinr"  # the env needs both: one pass
+        cfg = self.config
+        predicted = cfg.candidate_rule != "paper" or cfg.lookahead_steps > 0  # the env needs both: one pass
         return self._sector_sums(true=True, predicted=predicted)[0]
 
     def served_sinr(self, bs_ids: NDArray[np.integer]) -> FloatArray:
@@ -346,6 +357,21 @@ class Scenario:
             kept = in_order & (np.cumsum(in_order, axis=2) <= xi)
             out[sl] = np.einsum("tsn,tn->ts", kept, np.take_along_axis(self.predicted_power_w[sl], order, axis=1))
         return out
+
+    # ------------------------------------------------------------------ look-ahead (docs/lookahead.md)
+    def lookahead_rates(self, steps: int | None = None) -> FloatArray:
+        """IPNN-predicted rate of every BS at every decision's look-ahead points along the current velocity,
+        shape (T, K, N) (bit/s/Hz; 0 past the episode's end), cached per horizon; row t depends on the
+        trajectory up to t only (:func:`reqiba_sb3.envs.lookahead.predicted_rates`).
+
+        :param steps: the horizon K >= 1; None: the config's ``lookahead_steps``.
+        """
+        k = self.config.lookahead_steps if steps is None else steps
+        if k not in self._lookahead_rates:
+            from reqiba_sb3.envs.lookahead import predicted_rates
+
+            self._lookahead_rates[k] = _frozen(predicted_rates(self, k))
+        return self._lookahead_rates[k]
 
     # ------------------------------------------------------------------ interferer lists
     @cached_property

@@ -1,0 +1,228 @@
+"""Look-ahead along the UAV's current velocity (ours, beyond the paper: its conclusion's future work,
+"additional UAV parameters such as flight velocities and trajectories"; docs/lookahead.md).
+
+At decision t the UAV knows its position p_t, its last position p_{t-1} (hence its current velocity
+``v_t = (p_t - p_{t-1}) / step_s``; at t = 0 the initial heading ``Scenario.headings[0]`` and speed
+``uav_speed_mps``), the BS map, the building map and the IPNN. It extrapolates its position along
+the current velocity, ``p_t + k * step_s * v_t`` for k = 0..K-1, and predicts there the rate
+``log2(1 + est_j)`` of every BS j, ``est_j`` being the predicted directional SINR of the
+predicted-SINR candidate stage (``Scenario.predicted_sinr``) with the geometry of that point:
+horizontal distances, exact line of sight through the building grid, the illuminated sector and
+its xi closest BSs. Whose each choice is (all ours):
+
+- k = 0 is the current position: the rate is ``log2(1 + Scenario.predicted_sinr[t])``, whose
+  signal ``p_j`` is the omni power the UAV measures now.
+- k >= 1 are points the UAV has not reached: nothing is measured there, so the signal power of BS
+  j is the IPNN's prediction too (as are the interferers'), the UAV not knowing the propagation
+  model (paper, Section IV-A). ``est_j = eta * p_hat_j / (eta * sum_{i in I_j} p_hat_i + sigma^2)``.
+- Steps past the episode's end (t + k >= T) have rate 0: the UAV knows when the optimisation
+  episode ends (paper, Section IV-A, the final-step input), so nothing plans for rewards after it.
+- Positions off the area are fine: BSs and buildings exist only inside it.
+
+Cost. Consecutive decisions that fly at the same velocity (to :data:`SAME_VELOCITY_REL` of the
+speed) lie on one straight line, so their extrapolated points are taken on that line from its
+first decision s (``p_s + m * step_s * v_s``, m = t - s + k) and shared: a straight flight needs
+T - 1 points besides its own positions, a turning one about K - 1 more per turn. Every point is
+computed from the decision's past only (its line starts at or before t), exactly (line of sight
+through the grid, the env's sector geometry), by the functions of the scenario itself: the points
+are the trajectory of a :class:`~reqiba_sb3.envs.scenario.Scenario` with the same BSs and
+buildings, computed in blocks of at most T points (so the peak memory stays that of the episode's
+own arrays). The shared points differ from ``p_t + k * step_s * v_t`` by rounding only (at most
+``T * step_s * SAME_VELOCITY_REL * speed``: micrometres).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+#: Two velocities are the same (one straight line) when they differ by at most this fraction of the
+#: speed (or of 1 m/s, if slower): far above rounding (1e-15), far below any turn.
+SAME_VELOCITY_REL = 1e-9
+
+
+def decision_velocities(scenario: Scenario) -> FloatArray:
+    """The UAV's current velocity at each decision, shape (T, 2) (m/s).
+
+    ``v_t = (p_t - p_{t-1}) / step_s`` for t >= 1; ``v_0`` = ``uav_speed_mps`` along the initial
+    heading ``scenario.headings[0]``.
+    """
+    cfg = scenario.config
+    p = scenario.trajectory
+    v = np.empty_like(p)
+    h0 = float(scenario.headings[0])
+    v[0] = cfg.uav_speed_mps * np.array([np.cos(h0), np.sin(h0)])
+    v[1:] = np.diff(p, axis=0) / cfg.step_s
+    return v
+
+
+def extrapolated_points(scenario: Scenario, steps: int) -> FloatArray:
+    """The reference extrapolation ``p_t + k * step_s * v_t``, shape (T, steps, 2) (m), k = 0..steps-1.
+
+    What :func:`lookahead_points` computes (to rounding), written directly; every row t uses p_t and
+    v_t only.
+    """
+    k = np.arange(_checked_steps(steps))
+    v = decision_velocities(scenario)
+    return scenario.trajectory[:, None, :] + (k[None, :, None] * scenario.config.step_s) * v[:, None, :]
+
+
+def line_starts(scenario: Scenario) -> IntArray:
+    """First decision of each straight line of the flight (at the current velocity), ascending, starting with 0.
+
+    Decision t starts a new line when its velocity differs from the velocity at the start of the
+    current line by more than :data:`SAME_VELOCITY_REL` of that speed (or of 1 m/s): a function of
+    p_0..p_t only.
+    """
+    v = decision_velocities(scenario)
+    starts = [0]
+    ref = v[0]
+    tol = SAME_VELOCITY_REL * max(float(np.hypot(*ref)), 1.0)
+    for t in range(1, v.shape[0]):
+        if float(np.hypot(*(v[t] - ref))) > tol:
+            starts.append(t)
+            ref = v[t]
+            tol = SAME_VELOCITY_REL * max(float(np.hypot(*ref)), 1.0)
+    return np.asarray(starts, dtype=np.intp)
+
+
+@dataclass(frozen=True)
+class LookaheadPoints:
+    """The extrapolated points of an episode's look-ahead, shared along straight lines.
+
+    :param points: the distinct extrapolated positions, shape (M, 2) (m).
+    :param index: row of ``points`` of decision t's k-th point, shape (T, K); -1 for k = 0 (the
+        current position, the scenario's own row t) and past the episode's end (t + k >= T).
+    """
+
+    points: FloatArray
+    index: IntArray
+
+
+def lookahead_points(scenario: Scenario, steps: int) -> LookaheadPoints:
+    """The points of every decision's look-ahead of ``steps`` steps (see the module docstring)."""
+    steps = _checked_steps(steps)
+    t_all = scenario.n_steps
+    step_s = scenario.config.step_s
+    v = decision_velocities(scenario)
+    starts = line_starts(scenario)
+    ends = np.append(starts[1:], t_all)  # one past each line's last decision
+    chunks = []
+    index = np.full((t_all, steps), -1, dtype=np.intp)
+    offset = 0
+    k = np.arange(1, steps)
+    for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+        # Points m = 1..last of this line: decisions s..e-1 look m = (t - s) + k ahead, never past T-1.
+        last = min(e - 1 - s + steps - 1, t_all - 1 - s)
+        if last < 1:
+            continue
+        m = np.arange(1, last + 1)
+        chunks.append(scenario.trajectory[s] + (m[:, None] * step_s) * v[s])
+        t = np.arange(s, e)
+        mm = (t - s)[:, None] + k[None, :]
+        ok = t[:, None] + k[None, :] <= t_all - 1
+        index[s:e, 1:] = np.where(ok, offset + mm - 1, -1)
+        offset += last
+    points = np.concatenate(chunks) if chunks else np.zeros((0, 2))
+    return LookaheadPoints(points, index)
+
+
+def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
+    """Predicted rate ``log2(1 + est_j)`` of every BS at given UAV positions, shape (M, N) (bit/s/Hz).
+
+    ``est_j`` is the IPNN-predicted directional SINR with the IPNN-predicted signal power (no power is
+    measured at a point not reached; see the module docstring). Computed in blocks of at most T points
+    by a :class:`Scenario` with the episode's BSs and buildings and the points as its trajectory.
+
+    :param scenario: the episode's world (BSs, buildings, config).
+    :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    out = np.empty((pts.shape[0], scenario.n_bs))
+    block = max(scenario.n_steps, 1)
+    for b0 in range(0, pts.shape[0], block):
+        world = Scenario(scenario.config, scenario.bs_xy, scenario.grid, pts[b0 : b0 + block])
+        est = channel.directional_sinr(world.predicted_power_w, world.predicted_interference_w, scenario.config)
+        out[b0 : b0 + block] = channel.rate(est)
+    return out
+
+
+def predicted_rates(scenario: Scenario, steps: int) -> FloatArray:
+    """The look-ahead rates of every BS at every decision, shape (T, steps, N) (bit/s/Hz).
+
+    ``[t, 0]`` is ``log2(1 + scenario.predicted_sinr[t])`` (the measured signal, the current
+    position); ``[t, k]`` for k >= 1 the predicted rate at ``p_t + k * step_s * v_t``
+    (:func:`point_rates`), 0 where t + k >= T. A function of the trajectory up to t only.
+
+    :param scenario: the episode's world.
+    :param steps: the horizon K >= 1 (``lookahead_steps``).
+    """
+    steps = _checked_steps(steps)
+    pts = lookahead_points(scenario, steps)
+    rates = np.zeros((scenario.n_steps, steps, scenario.n_bs))
+    rates[:, 0] = channel.rate(scenario.predicted_sinr)
+    if pts.points.shape[0]:
+        at_points = point_rates(scenario, pts.points)
+        where = pts.index >= 0
+        rates[where] = at_points[pts.index[where]]
+    return rates
+
+
+@dataclass(frozen=True)
+class PlanValues:
+    """Values of the best K-step plans over look-ahead rates, for serving each BS at the decision.
+
+    :param stay: value of a plan that serves BS j now and was already served by it, shape (..., N).
+    :param switch: value of a plan that hands over to BS j now (its first rate times tau), shape (..., N).
+    """
+
+    stay: FloatArray
+    switch: FloatArray
+
+    def for_serving(self, serving: NDArray[np.integer]) -> FloatArray:
+        """Value of choosing each BS now from the association ``serving`` (shape (...,)), shape (..., N)."""
+        n = self.stay.shape[-1]
+        same = np.arange(n) == np.asarray(serving)[..., None]
+        return np.where(same, self.stay, self.switch)
+
+
+def plan_values(rates: FloatArray, tau: float) -> PlanValues:
+    """Exact values of the best plans over K steps of rates with the handover penalty (ours).
+
+    The dynamic program of the exact optimum (``reqiba_sb3.baselines.optimal``) over a window:
+    with ``V_K = 0`` and, for k = K-1..1, ``V_k(j) = max(R_k(j) + V_{k+1}(j), max_{l != j} tau R_k(l)
+    + V_{k+1}(l))`` the best value of steps k..K-1 when j serves before step k, a plan that serves j at
+    the decision is worth ``R_0(j) + V_1(j)`` if j already served (``stay``) and ``tau R_0(j) + V_1(j)``
+    otherwise (``switch``). The inner max is the best or second-best of ``tau R_k + V_{k+1}``: O(K N).
+
+    :param rates: look-ahead rates, shape (..., K, N) (bit/s/Hz), e.g. ``Scenario.lookahead_rates()``.
+    :param tau: the handover penalty factor in [0, 1].
+    """
+    r = np.asarray(rates, dtype=np.float64)
+    n = r.shape[-1]
+    v = np.zeros(r.shape[:-2] + (n,))
+    ids = np.arange(n)
+    for k in range(r.shape[-2] - 1, 0, -1):
+        w = tau * r[..., k, :] + v
+        best = np.argmax(w, axis=-1)[..., None]
+        w_best = np.take_along_axis(w, best, axis=-1)
+        if n > 1:
+            w_second = np.max(np.where(ids == best, -np.inf, w), axis=-1, keepdims=True)
+        else:
+            w_second = np.full_like(w_best, -np.inf)
+        v = np.maximum(r[..., k, :] + v, np.where(ids == best, w_second, w_best))
+    return PlanValues(stay=r[..., 0, :] + v, switch=tau * r[..., 0, :] + v)
+
+
+def _checked_steps(steps: int) -> int:
+    if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1:
+        raise ValueError(f"look-ahead steps={steps!r} is invalid: allowed an integer >= 1")
+    return int(steps)
