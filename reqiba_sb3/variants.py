@@ -31,7 +31,11 @@ INTERFERENCE_LABELS: dict[str, str] = {
 CANDIDATE_RULE_LABELS: dict[str, str] = {
     "paper": "paper candidates",
     "predicted_sinr": "predicted-SINR candidates",
+    "lookahead": "look-ahead candidates",
 }
+#: Learned variants named otherwise than by their candidates: under the look-ahead rule the agent also
+#: reads the look-ahead rates (docs/lookahead.md), e.g. "REQIBA (look-ahead)".
+LEARNED_RULE_LABELS: dict[str, str] = {"lookahead": "look-ahead"}
 
 
 def check_interference(interference: str) -> str:
@@ -42,7 +46,8 @@ def check_interference(interference: str) -> str:
 
 
 def learned_scheme(interference: str, candidate_rule: str = "paper") -> str:
-    """Scheme id of a trained variant in result tables, e.g. ``ddqn_ipnn``, ``ddqn_ipnn_predicted_sinr``.
+    """Scheme id of a trained variant in result tables, e.g. ``ddqn_ipnn``, ``ddqn_ipnn_predicted_sinr``,
+    ``ddqn_ipnn_lookahead`` (the look-ahead agent, docs/lookahead.md).
 
     :param interference: the extractor's interference mode.
     :param candidate_rule: the training scenario's ``candidate_rule``.
@@ -54,11 +59,12 @@ def learned_scheme(interference: str, candidate_rule: str = "paper") -> str:
 
 
 def learned_label(interference: str, candidate_rule: str = "paper") -> str:
-    """Display name of a trained variant, e.g. ``REQIBA (IPNN+DDQN)``, ``REQIBA (predicted-SINR candidates)``."""
+    """Display name of a trained variant, e.g. ``REQIBA (IPNN+DDQN)``, ``REQIBA (predicted-SINR candidates)``,
+    ``REQIBA (look-ahead)``."""
     learned_scheme(interference, candidate_rule)  # validates both
     if candidate_rule == "paper":
         return INTERFERENCE_LABELS[interference]
-    suffix = CANDIDATE_RULE_LABELS[candidate_rule]
+    suffix = LEARNED_RULE_LABELS.get(candidate_rule, CANDIDATE_RULE_LABELS[candidate_rule])
     if interference == "ipnn":
         return f"REQIBA ({suffix})"
     return f"{INTERFERENCE_LABELS[interference][:-1]}, {suffix})"

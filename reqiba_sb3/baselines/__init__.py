@@ -13,6 +13,8 @@ mean_distance        all BSs    one BS all episode: shortest mean distance over 
 angle                all BSs    one BS all episode: best aligned with the flight direction
 ipnn_only            candidates lowest IPNN-estimated interference (needs reqiba_sb3.policies)
 ipnn_sinr            all BSs    highest IPNN-predicted directional SINR at every step (ours, NumPy)
+lookahead_planner    all BSs    receding-horizon exact plan over IPNN-predicted rates along the
+                                current velocity (ours, NumPy; docs/lookahead.md)
 prior_supervised     candidates Galkin-2020 classifier (shipped weights, ``reqiba prior-train``)
 random               candidates uniformly random slot (seeded)
 genie_greedy         candidates highest true directional SINR (myopic reference)
@@ -42,6 +44,7 @@ from reqiba_sb3.baselines.genie import GenieGreedy
 from reqiba_sb3.baselines.heuristics import AngleAlignment, Closest, MeanDistance, OmniSinr, RandomAssociation
 from reqiba_sb3.baselines.ipnn_only import IpnnOnly
 from reqiba_sb3.baselines.ipnn_sinr import IpnnSinr
+from reqiba_sb3.baselines.lookahead_planner import LookaheadPlanner
 from reqiba_sb3.baselines.optimal import CandidateOptimum, Optimum, optimal_association, sequence_value
 from reqiba_sb3.baselines.prior_supervised import PriorSupervised
 
@@ -55,6 +58,7 @@ BASELINES: dict[str, type[AssociationScheme]] = {
         AngleAlignment,
         IpnnOnly,
         IpnnSinr,
+        LookaheadPlanner,
         PriorSupervised,
         RandomAssociation,
         GenieGreedy,
@@ -93,6 +97,7 @@ __all__ = [
     "GenieGreedy",
     "IpnnOnly",
     "IpnnSinr",
+    "LookaheadPlanner",
     "MeanDistance",
     "OmniSinr",
     "Optimum",

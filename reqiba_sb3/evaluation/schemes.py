@@ -28,7 +28,7 @@ from reqiba_sb3.variants import (
     parse_learned_scheme,
 )
 
-#: Display name of each baseline (the paper's where it has one; ``ipnn_sinr`` is ours).
+#: Display name of each baseline (the paper's where it has one; ``ipnn_sinr`` and ``lookahead_planner`` are ours).
 BASELINE_LABELS: dict[str, str] = {
     "closest": "Closest BS",
     "omni_sinr": "SINR",
@@ -36,6 +36,7 @@ BASELINE_LABELS: dict[str, str] = {
     "angle": "Angle alignment",
     "ipnn_only": "IPNN",
     "ipnn_sinr": "IPNN predicted SINR (all BSs)",
+    "lookahead_planner": "Look-ahead planner (all BSs)",
     "prior_supervised": "Prior (Galkin 2020)",
     "random": "Random",
     "genie_greedy": "Genie greedy",

@@ -13,6 +13,12 @@ row, summed, then converted to dBm. The feature vector is, in this order::
   never NaN or -inf;
 - ``p_zeta = (signal_power_dbm + 75 dBm) / 25 dB``; ``final_step`` and ``serving`` are 0/1.
 
+With look-ahead (an observation space with ``candidate_lookahead_rate``, ``lookahead_steps`` K > 0;
+ours, docs/lookahead.md) the vector ends with the look-ahead features of
+:mod:`reqiba_sb3.policies.lookahead_features` (the slots' K predicted rates and the values of the best
+K-step plans starting with each slot), in every interference mode; without that key the features are
+exactly the paper's.
+
 Ablations (the paper's Section VI): ``"none"`` drops i_zeta ("DDQN (No Int.)"); ``"raw"`` drops
 i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened, with no IPNN
 ("DDQN (With Int.)"). Most of those 3 x zeta x xi entries are empty (zero): :meth:`compact_features`
@@ -42,8 +48,11 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 from torch.nn import functional as F
 
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.envs.observations import LOOKAHEAD_KEY
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN
+from reqiba_sb3.policies.lookahead_features import lookahead_features
 from reqiba_sb3.variants import INTERFERENCE_MODES, check_interference
 
 __all__ = [
@@ -99,6 +108,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         file is read (``ipnn_weights`` and ``config`` are not used): the IPNN is built with the
         recorded architecture and metadata, and its tensors must then come from the saved policy's
         state dict (SB3's ``load`` does this); the recorded SHA-256 is checked before it first runs.
+    :param handover_penalty: tau of the look-ahead plan values (used only with look-ahead); None:
+        ``config["handover_penalty"]`` when ``config`` is given, else the paper's 0.5 (Table I).
     """
 
     def __init__(
@@ -108,14 +119,20 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         ipnn_weights: str | None = None,
         config: Mapping[str, Any] | None = None,
         saved_ipnn: Mapping[str, Any] | None = None,
+        handover_penalty: float | None = None,
     ) -> None:
         check_interference(interference)
         zeta, xi = _check_space(observation_space, interference)
+        steps = _lookahead_steps(observation_space, zeta)
         dims = {"ipnn": 3 * zeta + 2, "none": 2 * zeta + 2, "raw": 2 * zeta + 2 + 3 * zeta * xi}
-        super().__init__(observation_space, features_dim=dims[interference])
+        super().__init__(observation_space, features_dim=dims[interference] + (steps + 2) * zeta * (steps > 0))
         self.interference = interference
         self.n_candidates = zeta
         self.n_interferers = xi
+        #: K of the observations' look-ahead rates (0: none, the paper's features).
+        self.lookahead_steps = steps
+        #: tau of the look-ahead plan values.
+        self.handover_penalty = _handover_penalty(handover_penalty, config)
         self.ipnn: IPNN | None = None
         #: SHA-256 the IPNN's tensors must have before it runs (rebuilt from ``saved_ipnn``), else None.
         self._pending_digest: str | None = None
@@ -134,6 +151,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
             self.used_keys += FROZEN_KEYS
         elif interference == "ipnn":
             self.used_keys += (PRECOMPUTED_KEY,)
+        if steps:
+            self.used_keys += (LOOKAHEAD_KEY,)
 
     @property
     def has_frozen_stage(self) -> bool:
@@ -212,7 +231,13 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         if self.interference == "raw":
             distance, los, mask = (self._full_width(observations[k]) for k in FROZEN_KEYS)
             parts += [distance.flatten(1) / DISTANCE_SCALE_M, los.flatten(1), mask.flatten(1)]
+        if self.lookahead_steps:
+            parts.append(self._lookahead_part(observations))
         return torch.cat(parts, dim=1)
+
+    def _lookahead_part(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """The look-ahead features (:func:`~reqiba_sb3.policies.lookahead_features.lookahead_features`)."""
+        return lookahead_features(observations[LOOKAHEAD_KEY], observations["serving"], self.handover_penalty)
 
     def _full_width(self, matrix: torch.Tensor) -> torch.Tensor:
         """A (B, zeta, width) interferer matrix padded with zeros to (B, zeta, xi) (trimmed samples)."""
@@ -247,6 +272,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         slots = used // width * self.n_interferers + used % width  # in the full (zeta, xi) grid
         n_base = 2 * self.n_candidates + 2
         n_slots = self.n_candidates * self.n_interferers
+        extra = [self._lookahead_part(observations)] if self.lookahead_steps else []
         values = torch.cat(
             [
                 height,
@@ -254,11 +280,14 @@ class ReqibaExtractor(BaseFeaturesExtractor):
                 distance.index_select(1, used) / DISTANCE_SCALE_M,
                 los.index_select(1, used),
                 mask.index_select(1, used),
+                *extra,
             ],
             dim=1,
         )
         base = torch.arange(n_base, device=slots.device)
-        columns = torch.cat([base, n_base + slots, n_base + n_slots + slots, n_base + 2 * n_slots + slots])
+        n_full = n_base + 3 * n_slots  # the look-ahead columns follow the interferer grids
+        tail = torch.arange(n_full, self.features_dim, device=slots.device)
+        columns = torch.cat([base, n_base + slots, n_base + n_slots + slots, n_base + 2 * n_slots + slots, tail])
         return values, columns
 
 
@@ -292,6 +321,30 @@ def _ipnn_from_record(record: Mapping[str, Any]) -> tuple[IPNN, str]:
             "'sha256' of ReqibaExtractor.ipnn_record"
         ) from None
     return ipnn.freeze(), digest
+
+
+def _lookahead_steps(space: spaces.Dict, zeta: int) -> int:
+    """K of the space's look-ahead rates (shape (zeta, K)), 0 without them."""
+    if LOOKAHEAD_KEY not in space.spaces:
+        return 0
+    shape = tuple(space[LOOKAHEAD_KEY].shape)
+    if len(shape) != 2 or shape[0] != zeta or shape[1] < 1:
+        raise ValueError(f"observation_space[{LOOKAHEAD_KEY!r}] has shape {shape}, expected ({zeta}, K) with K >= 1")
+    return shape[1]
+
+
+def _handover_penalty(given: float | None, config: Mapping[str, Any] | None) -> float:
+    """tau of the look-ahead plan values: ``given``, else the config's, else the paper's default."""
+    from_config = None if config is None else config.get("handover_penalty")
+    if given is not None and from_config is not None and float(given) != float(from_config):
+        raise ValueError(
+            f"handover_penalty={given!r} conflicts with config handover_penalty={from_config!r}: give one of them"
+        )
+    tau = given if given is not None else from_config
+    tau = ReqibaConfig().handover_penalty if tau is None else tau
+    if isinstance(tau, bool) or not isinstance(tau, int | float) or not 0.0 <= float(tau) <= 1.0:
+        raise ValueError(f"handover_penalty={tau!r} is invalid: allowed a number in [0, 1]")
+    return float(tau)
 
 
 def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:

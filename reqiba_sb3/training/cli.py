@@ -8,8 +8,9 @@ Settings come from an optional YAML/JSON file and then from flags (flags win)::
 The file may hold ``env`` (ReqibaConfig fields), ``preset``, ``interference``, ``episodes``,
 ``seed``, ``n_envs``, ``hyperparams`` (DoubleDQN keyword arguments overriding the preset),
 ``policy_kwargs``, ``tensorboard_log``, ``output``, ``eval_freq``, ``eval_seeds``. The scenario is
-the file's ``env`` mapping, then ``--env FIELD=VALUE ...``, then each field's own flag
-(``--uav-height-m 50``), later ones winning. Values are read with YAML 1.2 floats (``1e-4`` is a
+the preset's scenario fields (``--preset lookahead`` sets the look-ahead), then the file's ``env``
+mapping, then ``--env FIELD=VALUE ...``, then each field's own flag (``--uav-height-m 50``), later
+ones winning. Values are read with YAML 1.2 floats (``1e-4`` is a
 number, :mod:`reqiba_sb3.yaml_loader`).
 """
 
@@ -27,7 +28,7 @@ import numpy as np
 from reqiba_sb3.cli_args import add_field_arguments, field_values, parse_assignments
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.files import writable_dir
-from reqiba_sb3.training.presets import PRESETS
+from reqiba_sb3.training.presets import PRESETS, preset_scenario
 from reqiba_sb3.variants import INTERFERENCE_MODES, learned_label
 from reqiba_sb3.yaml_loader import read_mapping_file
 
@@ -77,7 +78,9 @@ def load_settings_file(path: str | os.PathLike[str] | None) -> dict[str, Any]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", help="YAML/JSON settings file (see the module docstring)")
     parser.add_argument("--env", nargs="*", metavar="FIELD=VALUE", help="ReqibaConfig fields, e.g. uav_height_m=50")
-    parser.add_argument("--preset", choices=list(PRESETS), help="hyperparameter preset (default: paper)")
+    parser.add_argument(
+        "--preset", choices=list(PRESETS), help="hyperparameter preset, with its scenario fields if any (default: paper)"
+    )
     parser.add_argument(
         "--interference",
         choices=list(INTERFERENCE_MODES),
@@ -100,15 +103,17 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
     """Merge the settings file and the flags into the arguments of :func:`train` (plus ``eval_freq``
     and ``eval_seeds``)."""
     s = load_settings_file(args.config)
-    env = dict(s.get("env") or {})
-    env.update(parse_assignments(args.env, "--env"))
-    env.update(field_values(args))
     hyper = dict(s.get("hyperparams") or {})
     hyper.update(parse_assignments(args.hyperparams, "--hyperparams"))
     pick = {k: getattr(args, k) for k in ("preset", "interference", "episodes", "seed", "n_envs", "eval_freq")}
     pick["tensorboard_log"] = args.tensorboard_log
     pick["output"] = args.output
     merged = {k: (v if v is not None else s.get(k)) for k, v in pick.items()}
+    preset_name = merged["preset"] or "paper"
+    env = preset_scenario(preset_name)  # a preset may carry scenario fields; everything below overrides them
+    env.update(s.get("env") or {})
+    env.update(parse_assignments(args.env, "--env"))
+    env.update(field_values(args))
     interference = "ipnn" if merged["interference"] is None else merged["interference"]
     seed = 0 if merged["seed"] is None else merged["seed"]
     eval_freq = 0 if merged["eval_freq"] is None else merged["eval_freq"]
@@ -117,7 +122,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
     output = merged["output"] or f"models/reqiba_{interference}_seed{seed}.zip"
     return {
         "config": ReqibaConfig.from_dict(env),
-        "preset_name": merged["preset"] or "paper",
+        "preset_name": preset_name,
         "interference": interference,
         "episodes": merged["episodes"],
         "seed": seed,

@@ -3,7 +3,20 @@
 ``paper`` follows the paper where it says something (Table II, Table I and Algorithm 1), the
 authors' published code where the paper's Algorithm 1 and that code differ, and is ours where
 both are silent; the zoo file ``zoo_configs/double_dqn.yml`` holds the same values (a test checks
-it). ``fast`` is ours. Episode counts assume one env.
+it). ``fast`` is ours. ``lookahead`` (ours, docs/lookahead.md) trains the look-ahead agent: beyond
+the paper, its settings were chosen on declared validation seeds. Episode counts assume one env.
+
+A preset may carry scenario fields (:data:`PRESET_SCENARIOS`): ``reqiba train --preset NAME`` starts
+from them, and the settings file's ``env``, ``--env`` and the field flags override them.
+
+==========  ==============================================  =======================================
+preset      scenario fields                                 hyperparameters
+==========  ==============================================  =======================================
+``paper``   none (the paper's Table I defaults)             the table below (paper / authors' code)
+``fast``    none                                            ``fast`` below (ours)
+``lookahead`` ``lookahead_steps=8``, ``candidate_rule=``    ``fast`` with the discount and episodes
+            ``"lookahead"``                                 chosen on validation seeds (ours)
+==========  ==============================================  =======================================
 
 =============================  ==========================  =============================================
 setting                        ``paper`` preset            whose
@@ -75,6 +88,29 @@ PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
             "exploration_decay": 0.98,
         },
     ),
+    # Ours (docs/lookahead.md): the look-ahead agent. "fast" with the discount and the episodes chosen on
+    # the validation seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029).
+    "lookahead": (
+        500,
+        {
+            "learning_rate": 1e-3,
+            "gamma": 0.5,
+            "buffer_size": 10_000,
+            "batch_size": 256,
+            "learning_starts": 1000,
+            "train_freq": 4,
+            "gradient_steps": 1,
+            "target_update_episodes": 5,
+            "exploration_schedule": "exponential",
+            "exploration_initial_eps": 1.0,
+            "exploration_final_eps": 0.001,
+            "exploration_decay": 0.98,
+        },
+    ),
+}
+#: preset name -> the ReqibaConfig fields it sets (a preset may carry scenario fields; flags override them).
+PRESET_SCENARIOS: dict[str, dict[str, Any]] = {
+    "lookahead": {"lookahead_steps": 8, "candidate_rule": "lookahead"},
 }
 
 
@@ -84,3 +120,9 @@ def preset(name: str) -> tuple[int, dict[str, Any]]:
         raise ValueError(f"preset={name!r} is unknown: allowed {sorted(PRESETS)}")
     episodes, kwargs = PRESETS[name]
     return episodes, dict(kwargs)
+
+
+def preset_scenario(name: str) -> dict[str, Any]:
+    """The ``ReqibaConfig`` fields a preset sets (a copy; empty for most presets)."""
+    preset(name)  # validates the name
+    return dict(PRESET_SCENARIOS.get(name, {}))
