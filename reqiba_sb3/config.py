@@ -115,6 +115,11 @@ class ReqibaConfig:
                 f"candidate_rule='lookahead' with lookahead_steps={self.lookahead_steps!r} is invalid: the "
                 "look-ahead candidates need lookahead_steps >= 1"
             )
+        if self.lookahead_steps > self.episode_steps:
+            raise ValueError(
+                f"lookahead_steps={self.lookahead_steps!r} is out of range: allowed 0..episode_steps="
+                f"{self.episode_steps} (no step is predicted past the episode's end)"
+            )
         defaults = _defaults()
         # First the sizes (arithmetic only), so that the checks below never see absurd numbers.
         check_memory(self.to_dict(), defaults)

@@ -17,6 +17,7 @@ candidate illumination     T x zeta x N                           :data:`CANDIDA
 observation arrays         T x zeta x xi (interferer lists)       :data:`OBSERVATION_BYTES` (~29)
 building grid              n x n                                  :data:`GRID_BYTES` (~16)
 directional SINR blocks    8 steps x N x N                        :data:`BLOCK_BYTES` (~25)
+look-ahead (K > 0)         :func:`lookahead_memory_bytes`
 =========================  =====================================  ==================================
 
 The coefficients are the measured peaks (``tracemalloc``, the worst case of each term over varied
@@ -68,7 +69,10 @@ MIN_POWER_W = 1e-28
 MAX_LENGTH_M = 1e38
 #: Standard deviations above the mean of the bound on the Poisson BS count (plus 6 BSs).
 _BS_COUNT_SIGMAS = 6.0
+#: Bytes per (decision, look-ahead step, BS) of the look-ahead rates and their temporaries (float64 (T, K, N)).
+LOOKAHEAD_BYTES = 40
 _SIZE_FIELDS = (
+    "lookahead_steps",
     "episode_steps",
     "bs_density_per_km2",
     "area_m",
@@ -147,7 +151,25 @@ def episode_memory_bytes(values: Mapping[str, Any]) -> float:
         + steps * zeta * xi * OBSERVATION_BYTES
         + cells * cells * GRID_BYTES
         + min(steps, BLOCK_STEPS) * n_bs * n_bs * BLOCK_BYTES
+        + lookahead_memory_bytes(v)
     )
+
+
+def lookahead_memory_bytes(values: Mapping[str, Any]) -> float:
+    """Upper estimate of the look-ahead's memory (bytes, 0 without it): the (T, K, N) rates
+    (:data:`LOOKAHEAD_BYTES` each) and the per-step arrays of one block of at most T extrapolated points,
+    which ``envs/lookahead.py`` computes like the episode's own T positions (same per-element bytes).
+
+    :param values: the config's fields (a ``ReqibaConfig`` or its ``to_dict()``).
+    """
+    v = _get(values)
+    k = _as_float(v.get("lookahead_steps", 0))
+    if k <= 0:
+        return 0.0
+    steps = _as_float(v["episode_steps"])
+    n_bs = bs_count_bound(v["bs_density_per_km2"], v["area_m"], v["n_candidates"])
+    cells = building_cells(v["building_density_per_km2"], v["area_m"])
+    return steps * k * n_bs * LOOKAHEAD_BYTES + steps * n_bs * (STEP_BS_BYTES + LOS_COLUMN_BYTES * (cells + 3.0))
 
 
 def check_memory(values: Mapping[str, Any], defaults: Mapping[str, Any]) -> None:

@@ -22,13 +22,16 @@ its xi closest BSs. Whose each choice is (all ours):
 Cost. Consecutive decisions that fly at the same velocity (to :data:`SAME_VELOCITY_REL` of the
 speed) lie on one straight line, so their extrapolated points are taken on that line from its
 first decision s (``p_s + m * step_s * v_s``, m = t - s + k) and shared: a straight flight needs
-T - 1 points besides its own positions, a turning one about K - 1 more per turn. Every point is
-computed from the decision's past only (its line starts at or before t), exactly (line of sight
-through the grid, the env's sector geometry), by the functions of the scenario itself: the points
-are the trajectory of a :class:`~reqiba_sb3.envs.scenario.Scenario` with the same BSs and
-buildings, computed in blocks of at most T points (so the peak memory stays that of the episode's
-own arrays). The shared points differ from ``p_t + k * step_s * v_t`` by rounding only (at most
-``T * step_s * SAME_VELOCITY_REL * speed``: micrometres).
+about T points besides its own positions, a turning one a block more per turn. Every point is
+computed exactly (line of sight through the grid, the env's sector geometry) by the functions of
+the scenario itself: the points are the trajectory of a :class:`~reqiba_sb3.envs.scenario.Scenario`
+with the same BSs and buildings. The shared points differ from ``p_t + k * step_s * v_t`` by rounding
+only (at most ``T * step_s * SAME_VELOCITY_REL * speed``: micrometres).
+
+Only the past, bit for bit. A line's points are computed in blocks of :data:`BLOCK_POINTS` points
+(m = 1..16, 17..32, ...), each block on its own: its values depend on the line's first decision
+(position and velocity) and the maps only, never on how long the line turns out to be nor on other
+lines (floating-point sums and matrix products depend on the batch they are computed in, to ~1e-7).
 """
 
 from __future__ import annotations
@@ -47,6 +50,8 @@ IntArray = NDArray[np.intp]
 #: Two velocities are the same (one straight line) when they differ by at most this fraction of the
 #: speed (or of 1 m/s, if slower): far above rounding (1e-15), far below any turn.
 SAME_VELOCITY_REL = 1e-9
+#: Extrapolated points computed together (one block of a line, see the module docstring).
+BLOCK_POINTS = 16
 
 
 def decision_velocities(scenario: Scenario) -> FloatArray:
@@ -98,7 +103,8 @@ def line_starts(scenario: Scenario) -> IntArray:
 class LookaheadPoints:
     """The extrapolated points of an episode's look-ahead, shared along straight lines.
 
-    :param points: the distinct extrapolated positions, shape (M, 2) (m).
+    :param points: the extrapolated positions, shape (M, 2) (m): each line's points m = 1, 2, ... in
+        whole blocks of :data:`BLOCK_POINTS` (the last ones may serve no decision).
     :param index: row of ``points`` of decision t's k-th point, shape (T, K); -1 for k = 0 (the
         current position, the scenario's own row t) and past the episode's end (t + k >= T).
     """
@@ -124,6 +130,7 @@ def lookahead_points(scenario: Scenario, steps: int) -> LookaheadPoints:
         last = min(e - 1 - s + steps - 1, t_all - 1 - s)
         if last < 1:
             continue
+        last = -(-last // BLOCK_POINTS) * BLOCK_POINTS  # whole blocks
         m = np.arange(1, last + 1)
         chunks.append(scenario.trajectory[s] + (m[:, None] * step_s) * v[s])
         t = np.arange(s, e)
@@ -139,19 +146,19 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
     """Predicted rate ``log2(1 + est_j)`` of every BS at given UAV positions, shape (M, N) (bit/s/Hz).
 
     ``est_j`` is the IPNN-predicted directional SINR with the IPNN-predicted signal power (no power is
-    measured at a point not reached; see the module docstring). Computed in blocks of at most T points
-    by a :class:`Scenario` with the episode's BSs and buildings and the points as its trajectory.
+    measured at a point not reached; see the module docstring). Computed in blocks of
+    :data:`BLOCK_POINTS` points (rows 0-15, 16-31, ...), each by a :class:`Scenario` with the episode's
+    BSs and buildings and the block as its trajectory.
 
     :param scenario: the episode's world (BSs, buildings, config).
     :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     out = np.empty((pts.shape[0], scenario.n_bs))
-    block = max(scenario.n_steps, 1)
-    for b0 in range(0, pts.shape[0], block):
-        world = Scenario(scenario.config, scenario.bs_xy, scenario.grid, pts[b0 : b0 + block])
+    for b0 in range(0, pts.shape[0], BLOCK_POINTS):
+        world = Scenario(scenario.config, scenario.bs_xy, scenario.grid, pts[b0 : b0 + BLOCK_POINTS])
         est = channel.directional_sinr(world.predicted_power_w, world.predicted_interference_w, scenario.config)
-        out[b0 : b0 + block] = channel.rate(est)
+        out[b0 : b0 + BLOCK_POINTS] = channel.rate(est)
     return out
 
 
