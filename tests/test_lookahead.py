@@ -71,8 +71,9 @@ def test_extrapolation_by_hand_at_the_start_and_after_a_turn(hand_scenario: Scen
             assert pts.index[t, k] == -1
     assert np.all(pts.index[:, 0] == -1)
     # 6 straight decisions need points m = 1..8 (the last ones off the real path), the 4 after the turn 1..3:
-    # one block of 16 each
-    assert pts.index[:6].max() == 7 and pts.index[6:].max() == 16 + 2
+    # one block of 8 each
+    assert BLOCK_POINTS == 8
+    assert pts.index[:6].max() == 7 and pts.index[6:].max() == 8 + 2
     assert pts.points.shape == (2 * BLOCK_POINTS, 2)
 
 

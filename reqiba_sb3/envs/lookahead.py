@@ -29,7 +29,7 @@ with the same BSs and buildings. The shared points differ from ``p_t + k * step_
 only (at most ``T * step_s * SAME_VELOCITY_REL * speed``: micrometres).
 
 Only the past, bit for bit. A line's points are computed in blocks of :data:`BLOCK_POINTS` points
-(m = 1..16, 17..32, ...), each block on its own: its values depend on the line's first decision
+(m = 1..8, 9..16, ...), each block on its own: its values depend on the line's first decision
 (position and velocity) and the maps only, never on how long the line turns out to be nor on other
 lines (floating-point sums and matrix products depend on the batch they are computed in, to ~1e-7).
 """
@@ -51,7 +51,7 @@ IntArray = NDArray[np.intp]
 #: speed (or of 1 m/s, if slower): far above rounding (1e-15), far below any turn.
 SAME_VELOCITY_REL = 1e-9
 #: Extrapolated points computed together (one block of a line, see the module docstring).
-BLOCK_POINTS = 16
+BLOCK_POINTS = 8
 
 
 def decision_velocities(scenario: Scenario) -> FloatArray:
@@ -147,7 +147,7 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
 
     ``est_j`` is the IPNN-predicted directional SINR with the IPNN-predicted signal power (no power is
     measured at a point not reached; see the module docstring). Computed in blocks of
-    :data:`BLOCK_POINTS` points (rows 0-15, 16-31, ...), each by a :class:`Scenario` with the episode's
+    :data:`BLOCK_POINTS` points (rows 0-7, 8-15, ...), each by a :class:`Scenario` with the episode's
     BSs and buildings and the block as its trajectory.
 
     :param scenario: the episode's world (BSs, buildings, config).
