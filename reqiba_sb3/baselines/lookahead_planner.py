@@ -14,6 +14,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from numpy.typing import ArrayLike
+
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray
 from reqiba_sb3.envs.lookahead import plan_values
 
@@ -45,14 +47,29 @@ class LookaheadPlanner(AssociationScheme):
         return episode.config.lookahead_steps or DEFAULT_HORIZON
 
     def associate(self, episode: Episode) -> IntArray:
-        sc = episode.scenario
-        values = plan_values(sc.lookahead_rates(self.horizon_for(episode)), episode.config.handover_penalty)
-        out = np.empty(sc.n_steps, dtype=np.intp)
-        serving = int(episode.initial_bs)
-        for t in range(sc.n_steps):
-            value = values.switch[t].copy()
-            value[serving] = values.stay[t, serving]
-            best = int(np.argmax(value))  # the lowest id among equal values
-            serving = serving if value[serving] >= value[best] else best
-            out[t] = serving
-        return out
+        rates = episode.scenario.lookahead_rates(self.horizon_for(episode))
+        return receding_horizon(rates, episode.config.handover_penalty, episode.initial_bs)
+
+
+def receding_horizon(rates: ArrayLike, tau: float, initial: int) -> IntArray:
+    """The serving BS of each decision: the first BS of the best plan over that decision's rates, from
+    the association the previous decisions left (exact, :func:`~reqiba_sb3.envs.lookahead.plan_values`).
+
+    Ties: stay, then the lowest id.
+
+    :param rates: each decision's look-ahead rates, shape (T, K, N) (bit/s/Hz).
+    :param tau: handover penalty factor in [0, 1].
+    :param initial: the association before the first decision.
+    :return: serving BS id of each decision, shape (T,).
+    """
+    values = plan_values(rates, tau)
+    steps = values.stay.shape[0]
+    out = np.empty(steps, dtype=np.intp)
+    serving = int(initial)
+    for t in range(steps):
+        value = values.switch[t].copy()
+        value[serving] = values.stay[t, serving]
+        best = int(np.argmax(value))  # the lowest id among equal values
+        serving = serving if value[serving] >= value[best] else best
+        out[t] = serving
+    return out
