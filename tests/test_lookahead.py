@@ -155,7 +155,7 @@ def test_the_observation_holds_each_slots_rates_and_nothing_else_moves() -> None
     plain, env = ReqibaEnv(plain_cfg), ReqibaEnv(cfg)
     assert LOOKAHEAD_KEY not in plain.observation_space.spaces
     assert env.observation_space[LOOKAHEAD_KEY].shape == (cfg.n_candidates, 6)
-    obs_p, info_p = plain.reset(seed=11)
+    obs_p, _ = plain.reset(seed=11)
     obs, info = env.reset(seed=11)
     for t in range(cfg.episode_steps):
         assert list(obs) == [*obs_p, LOOKAHEAD_KEY]
@@ -165,7 +165,7 @@ def test_the_observation_holds_each_slots_rates_and_nothing_else_moves() -> None
         np.testing.assert_array_equal(obs[LOOKAHEAD_KEY], rates[:, info["candidate_bs"]].T.astype(np.float32))
         assert env.observation_space.contains(obs)
         action = (3 * t + 1) % cfg.n_candidates
-        obs_p, r_p, *_, info_p = plain.step(action)
+        obs_p, r_p, *_ = plain.step(action)
         obs, r, *_, info = env.step(action)
         assert r == r_p
 
@@ -186,7 +186,8 @@ def test_lookahead_candidates_are_the_best_plans_and_keep_the_serving_slot() -> 
         if serving not in sc.candidate_ids[t + 1]:
             served_outside += 1
             assert info["candidate_bs"][-1] == serving
-            np.testing.assert_array_equal(obs[LOOKAHEAD_KEY][-1], sc.lookahead_rates()[t + 1, :, serving].astype(np.float32))
+            expected = sc.lookahead_rates()[t + 1, :, serving].astype(np.float32)
+            np.testing.assert_array_equal(obs[LOOKAHEAD_KEY][-1], expected)
     assert served_outside > 0
 
 
@@ -255,7 +256,7 @@ def test_numpy_rates_equal_the_torch_ipnn_on_the_lookahead_points() -> None:
     """The env's look-ahead rates (NumPy IPNN) against the torch IPNN on each point's geometry: the slot's
     BS signal and the xi closest BSs of its sector (Scenario.interferer_row of the point)."""
     env = ReqibaEnv(LOOKAHEAD.replace(turn_probability=0.4))
-    obs, info = env.reset(seed=4)
+    env.reset(seed=4)
     sc, cfg = env.scenario, env.config
     ipnn = IPNN.pretrained()
     pts = lookahead_points(sc, cfg.lookahead_steps)
@@ -275,7 +276,8 @@ def test_numpy_rates_equal_the_torch_ipnn_on_the_lookahead_points() -> None:
                         torch.tensor(mask, dtype=torch.float32),
                         torch.tensor(cfg.uav_height_m),
                     ).item()
-                    p_w = 10 ** ((ipnn(torch.tensor(r[j]), torch.tensor(los[j]), torch.tensor(cfg.uav_height_m)).item() - 30) / 10)
+                    p_dbm = ipnn(torch.tensor(r[j]), torch.tensor(los[j]), torch.tensor(cfg.uav_height_m)).item()
+                p_w = 10 ** ((p_dbm - 30) / 10)
                 rate = math.log2(1 + eta * p_w / (eta * i_w + cfg.noise_w))
                 assert sc.lookahead_rates()[t, k, j] == pytest.approx(rate, rel=2e-4, abs=1e-6)
                 checked += 1

@@ -15,7 +15,7 @@ from reqiba_sb3.evaluation import episode_metrics, scheme_label
 
 
 def best_window_value(window: np.ndarray, tau: float, serving: int, first: int | None = None) -> float:
-    """Brute force: the best penalised total of a window (K, N) from ``serving`` (optionally starting with ``first``)."""
+    """Brute force: the best penalised total of a window (K, N) from ``serving`` (starting with ``first`` if given)."""
     steps, n = window.shape
     best = -np.inf
     for seq in itertools.product(range(n), repeat=steps):
@@ -29,7 +29,10 @@ def best_window_value(window: np.ndarray, tau: float, serving: int, first: int |
     return best
 
 
-@pytest.mark.parametrize(("steps", "horizon", "n", "tau"), [(6, 1, 3, 0.5), (6, 3, 3, 0.5), (5, 4, 4, 0.25), (7, 2, 2, 0.0), (4, 3, 3, 1.0)])
+CASES = [(6, 1, 3, 0.5), (6, 3, 3, 0.5), (5, 4, 4, 0.25), (7, 2, 2, 0.0), (4, 3, 3, 1.0)]
+
+
+@pytest.mark.parametrize(("steps", "horizon", "n", "tau"), CASES)
 def test_each_decision_starts_a_best_plan_brute_force(steps: int, horizon: int, n: int, tau: float) -> None:
     rng = np.random.default_rng(steps * 10 + horizon)
     rates = rng.uniform(0, 4, size=(steps, horizon, n)).round(1)  # rounding makes ties

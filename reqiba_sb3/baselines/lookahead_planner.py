@@ -13,7 +13,6 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
-
 from numpy.typing import ArrayLike
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray

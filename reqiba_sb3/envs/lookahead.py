@@ -215,7 +215,7 @@ def plan_values(rates: FloatArray, tau: float) -> PlanValues:
     """
     r = np.asarray(rates, dtype=np.float64)
     n = r.shape[-1]
-    v = np.zeros(r.shape[:-2] + (n,))
+    v = np.zeros((*r.shape[:-2], n))
     ids = np.arange(n)
     for k in range(r.shape[-2] - 1, 0, -1):
         w = tau * r[..., k, :] + v

@@ -117,8 +117,8 @@ class EpisodeObservations:
             "final_step": final,
         }
         if cfg.lookahead_steps > 0:
-            rates = sc.lookahead_rates()  # (T, K, N)
-            arrays[LOOKAHEAD_KEY] = np.take_along_axis(rates, cand[:, None, :], axis=2).transpose(0, 2, 1).astype(np.float32)
+            rates = np.take_along_axis(sc.lookahead_rates(), cand[:, None, :], axis=2)  # (T, K, zeta)
+            arrays[LOOKAHEAD_KEY] = rates.transpose(0, 2, 1).astype(np.float32)
         info = {
             "candidate_sinr": sc.candidate_sinr,
             "candidate_distance_m": distance.astype(np.float32).astype(np.float64),

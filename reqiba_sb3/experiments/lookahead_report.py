@@ -108,9 +108,7 @@ def run_case(
 
     config = case_config(height_m, turn_probability, scenario)
     start = time.perf_counter()
-    result = train(
-        config, preset_name=args.preset, episodes=args.episodes, seed=seed, overrides=dict(hyperparams)
-    )
+    result = train(config, preset_name=args.preset, episodes=args.episodes, seed=seed, overrides=dict(hyperparams))
     train_s = time.perf_counter() - start
     seeds = range(args.eval_seed, args.eval_seed + args.eval_episodes)
     held_out = held_out_scores(result.model, config, seeds)
@@ -185,7 +183,8 @@ def write_table(out_dir: Path, records: Sequence[Mapping[str, Any]], args: argpa
     head = (
         f"# Look-ahead: agent vs planner vs ipnn_sinr (% of the exact optimum)\n\n"
         f"Preset `{args.preset}` (episodes {first['episodes']}, hyperparameter overrides {first['hyperparams']}); "
-        f"training seeds per case in the table; held-out = reset seeds {first['eval_seeds'][0]}..{first['eval_seeds'][1]} "
+        f"training seeds per case in the table; held-out = reset seeds {first['eval_seeds'][0]}.."
+        f"{first['eval_seeds'][1]} "
         f"({args.eval_episodes} episodes, the same for every scheme); online = the agent's last "
         f"{100 * (1 - ONLINE_SKIP):g}% training episodes. Means over the training seeds; ci95 = 95% Student-t "
         "half-width over the seeds of the paired difference agent - ipnn_sinr (points of the optimum).\n"
@@ -242,7 +241,6 @@ def _argv() -> list[str]:
     import sys
 
     return sys.argv[1:]
-
 
 
 if __name__ == "__main__":

@@ -79,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", help="YAML/JSON settings file (see the module docstring)")
     parser.add_argument("--env", nargs="*", metavar="FIELD=VALUE", help="ReqibaConfig fields, e.g. uav_height_m=50")
     parser.add_argument(
-        "--preset", choices=list(PRESETS), help="hyperparameter preset, with its scenario fields if any (default: paper)"
+        "--preset", choices=list(PRESETS), help="hyperparameter preset, with its scenario fields if any (default paper)"
     )
     parser.add_argument(
         "--interference",
