@@ -2,8 +2,9 @@
 
 Single process, default config, random actions, resets included; median of ``--runs`` runs of
 ``--episodes`` episodes each, through ``gymnasium.make`` (with its default wrappers), for each
-candidate rule (the paper's and ``predicted_sinr``). Also times one ``rgb_array`` frame and the load
-of the machine (``os.getloadavg``), since the machine may be shared.
+candidate rule (the paper's, ``predicted_sinr`` and ``lookahead``, the latter with
+``lookahead_steps=8``, the look-ahead preset's scenario; docs/lookahead.md). Also times one
+``rgb_array`` frame and the load of the machine (``os.getloadavg``), since the machine may be shared.
 
     python bench/env_speed.py [--episodes 20] [--runs 5]
 """
@@ -21,6 +22,10 @@ import numpy as np
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.training.presets import preset_scenario
+
+#: Extra scenario fields per candidate rule: the look-ahead rule needs a horizon (the preset's, K = 8).
+RULE_FIELDS = {"lookahead": preset_scenario("lookahead")}
 
 
 def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float]:
@@ -50,11 +55,12 @@ def main() -> None:
 
     rules = {}
     for rule in CANDIDATE_RULES:
-        env = gym.make("Reqiba-v0", candidate_rule=rule)
+        env = gym.make("Reqiba-v0", **{"candidate_rule": rule, **RULE_FIELDS.get(rule, {})})
         run_once(env, 2, seed=999)  # warm-up (imports, caches)
         results = [run_once(env, args.episodes, seed=run) for run in range(args.runs)]
         sps = [r[0] for r in results]
         rules[rule] = {
+            **RULE_FIELDS.get(rule, {}),
             "steps_per_second_median": round(float(np.median(sps)), 1),
             "steps_per_second_runs": [round(float(x), 1) for x in sps],
             "reset_ms_median": round(1e3 * float(np.median([r[1] for r in results])), 2),
