@@ -146,19 +146,36 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
     """Predicted rate ``log2(1 + est_j)`` of every BS at given UAV positions, shape (M, N) (bit/s/Hz).
 
     ``est_j`` is the IPNN-predicted directional SINR with the IPNN-predicted signal power (no power is
-    measured at a point not reached; see the module docstring). Computed in blocks of
-    :data:`BLOCK_POINTS` points (rows 0-7, 8-15, ...), each by a :class:`Scenario` with the episode's
-    BSs and buildings and the block as its trajectory.
+    measured at a point not reached; see the module docstring). The geometry and line of sight of every
+    (point, BS) link come from a :class:`Scenario` with the episode's BSs and buildings and the points as
+    its trajectory (each link on its own, in chunks of about T points for memory); the IPNN and the
+    sector sums, whose rounding depends on the batch, run per block of :data:`BLOCK_POINTS` points
+    (rows 0-7, 8-15, ...).
 
     :param scenario: the episode's world (BSs, buildings, config).
     :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
     """
+    from reqiba_sb3.ipnn.inference import load_numpy_ipnn
+
+    cfg = scenario.config
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    ipnn = load_numpy_ipnn(cfg.ipnn_weights, config=cfg)
     out = np.empty((pts.shape[0], scenario.n_bs))
-    for b0 in range(0, pts.shape[0], BLOCK_POINTS):
-        world = Scenario(scenario.config, scenario.bs_xy, scenario.grid, pts[b0 : b0 + BLOCK_POINTS])
-        est = channel.directional_sinr(world.predicted_power_w, world.predicted_interference_w, scenario.config)
-        out[b0 : b0 + BLOCK_POINTS] = channel.rate(est)
+    chunk = -(-max(scenario.n_steps, 1) // BLOCK_POINTS) * BLOCK_POINTS
+    for c0 in range(0, pts.shape[0], chunk):
+        world = Scenario(cfg, scenario.bs_xy, scenario.grid, pts[c0 : c0 + chunk])
+        for b0 in range(0, world.n_steps, BLOCK_POINTS):
+            rows = slice(b0, b0 + BLOCK_POINTS)
+            r, bearing, los = world.horizontal_m[rows], world.bearing_rad[rows], world.los[rows]
+            power = ipnn.power_w(r, los, cfg.uav_height_m)
+            (interference,), sizes = channel.sector_sums(
+                r, bearing, [power], cfg.height_difference_m, cfg.beamwidth_rad
+            )
+            if int(sizes.max(initial=0)) > cfg.n_interferers:  # dense maps: only the xi closest of each sector
+                block = Scenario(cfg, scenario.bs_xy, scenario.grid, pts[c0 + b0 : c0 + b0 + BLOCK_POINTS])
+                interference = block.predicted_interference_w
+            est = channel.directional_sinr(power, interference, cfg)
+            out[c0 + b0 : c0 + b0 + BLOCK_POINTS] = channel.rate(est)
     return out
 
 
