@@ -157,8 +157,10 @@ def episode_memory_bytes(values: Mapping[str, Any]) -> float:
 
 def lookahead_memory_bytes(values: Mapping[str, Any]) -> float:
     """Upper estimate of the look-ahead's memory (bytes, 0 without it): the (T, K, N) rates
-    (:data:`LOOKAHEAD_BYTES` each) and the per-step arrays of one block of at most T extrapolated points,
-    which ``envs/lookahead.py`` computes like the episode's own T positions (same per-element bytes).
+    (:data:`LOOKAHEAD_BYTES` each) and the per-step arrays of one chunk of extrapolated points, which
+    ``envs/lookahead.py`` computes like the episode's own T positions, about T at a time (T rounded up
+    to whole blocks of 8). Its line-of-sight traversal runs after the episode's, so only the extra rays
+    of a chunk longer than T add to that term's peak.
 
     :param values: the config's fields (a ``ReqibaConfig`` or its ``to_dict()``).
     """
@@ -167,9 +169,14 @@ def lookahead_memory_bytes(values: Mapping[str, Any]) -> float:
     if k <= 0:
         return 0.0
     steps = _as_float(v["episode_steps"])
+    chunk = 8.0 * math.ceil(steps / 8.0)
     n_bs = bs_count_bound(v["bs_density_per_km2"], v["area_m"], v["n_candidates"])
     cells = building_cells(v["building_density_per_km2"], v["area_m"])
-    return steps * k * n_bs * LOOKAHEAD_BYTES + steps * n_bs * (STEP_BS_BYTES + LOS_COLUMN_BYTES * (cells + 3.0))
+    return (
+        steps * k * n_bs * LOOKAHEAD_BYTES
+        + chunk * n_bs * STEP_BS_BYTES
+        + (chunk - steps) * n_bs * LOS_COLUMN_BYTES * (cells + 3.0)
+    )
 
 
 def check_memory(values: Mapping[str, Any], defaults: Mapping[str, Any]) -> None:

@@ -100,8 +100,11 @@ def test_the_budget_is_two_gib_and_the_defaults_fit_it() -> None:
 @given(
     **{d.field: st.floats(*d.paper_range) for d in SWEEPS.values()},  # the paper's test ranges (Table I)
     candidate_rule=st.sampled_from(CANDIDATE_RULES),
+    lookahead_steps=st.sampled_from([0, 8]),
 )
 def test_every_config_of_the_paper_test_ranges_is_valid(**fields: object) -> None:
+    if fields["candidate_rule"] == "lookahead":
+        fields["lookahead_steps"] = 8  # the look-ahead rule needs a horizon (docs/lookahead.md)
     cfg = ReqibaConfig(**fields)  # paper Table I ranges, T = 100
     assert episode_memory_bytes(cfg) < MEMORY_BUDGET_BYTES / 2
 

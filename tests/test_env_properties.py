@@ -11,11 +11,19 @@ from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.envs import ReqibaEnv
 from reqiba_sb3.experiments.definitions import SWEEPS
 
+
+def config_of(candidate_rule: str, lookahead_steps: int, episode_steps: int, **fields: float) -> ReqibaConfig:
+    """A config; the look-ahead (docs/lookahead.md) runs with every rule, the look-ahead rule needs K >= 1."""
+    k = min(max(lookahead_steps, int(candidate_rule == "lookahead")), episode_steps)
+    return ReqibaConfig(**fields, episode_steps=episode_steps, candidate_rule=candidate_rule, lookahead_steps=k)
+
+
 configs = st.builds(
-    ReqibaConfig,
+    config_of,
     **{d.field: st.floats(*d.paper_range) for d in SWEEPS.values()},  # the paper's test ranges (Table I)
     episode_steps=st.integers(1, 12),
     candidate_rule=st.sampled_from(CANDIDATE_RULES),
+    lookahead_steps=st.sampled_from([0, 0, 1, 4]),
 )
 
 
