@@ -20,8 +20,9 @@ from reqiba_sb3.envs.lookahead import plan_values
 
 #: Horizon used when neither the scheme nor the scenario (``lookahead_steps``) gives one (ours): on the
 #: validation episodes (reset seeds 1_000_000..1_000_029, Table I) K = 5 / 8 / 10 keep 99.94 / 99.96 /
-#: 99.98% of the exact optimum at 20 m, 99.83 / 99.95 / 99.95% at 100 m, 99.74 / 99.75 / 99.72% at
-#: 200 m; 8 is where it stops improving, and the look-ahead preset's K.
+#: 99.98% of the exact optimum at 20 m, 99.80 / 99.93 / 99.95% at 100 m, 99.73 / 99.75 / 99.77% at 200 m
+#: (docs/results/lookahead/validation/design_choices.md); 8 gets all but 0.03 points of 10, and is the
+#: look-ahead preset's K, so that the planner and the agent see the same by default.
 DEFAULT_HORIZON = 8
 
 
