@@ -14,6 +14,7 @@ import yaml
 
 from reqiba_sb3.baselines import Episode, IpnnSinr, make_env
 from reqiba_sb3.cli import build_parser
+from reqiba_sb3.cli import main as reqiba_main
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY, ReqibaEnv
 from reqiba_sb3.envs.lookahead import plan_values
@@ -160,3 +161,9 @@ def test_short_training_beats_ipnn_sinr_on_held_out_seeds(tmp_path: Path) -> Non
         obs, *_ = env.step(a)
     assert set(FROZEN_KEYS).isdisjoint(result.model.replay_buffer.observations)  # i_zeta cached, not the matrices
     assert LOOKAHEAD_KEY in result.model.replay_buffer.observations
+    # reqiba evaluate plays it on its own (look-ahead) scenario beside the planner
+    out = tmp_path / "eval"
+    args = ["evaluate", "--model", f"agent={path}", "--schemes", "lookahead_planner", "ipnn_sinr"]
+    assert reqiba_main([*args, "--episodes", "2", "--no-progress", "--out-dir", str(out)]) == 0
+    summary = (out / "summary.csv").read_text()
+    assert all(name in summary for name in ("agent", "lookahead_planner", "ipnn_sinr"))
