@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.config_bounds import check_memory, check_numbers
+from reqiba_sb3.errors import ReqibaValueError
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
 #: How the zeta candidate slots are chosen at each step (paper Section IV-B; docs/lookahead.md for "lookahead").
@@ -111,12 +112,12 @@ class ReqibaConfig:
                 "(zeta/2 closest + zeta/2 strongest candidates)"
             )
         if self.candidate_rule == "lookahead" and self.lookahead_steps < 1:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"candidate_rule='lookahead' with lookahead_steps={self.lookahead_steps!r} is invalid: the "
                 "look-ahead candidates need lookahead_steps >= 1"
             )
         if self.lookahead_steps > self.episode_steps:
-            raise ValueError(
+            raise ReqibaValueError(
                 f"lookahead_steps={self.lookahead_steps!r} is out of range: allowed 0..episode_steps="
                 f"{self.episode_steps} (no step is predicted past the episode's end)"
             )

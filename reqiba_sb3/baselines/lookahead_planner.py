@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray
 from reqiba_sb3.envs.lookahead import plan_values
+from reqiba_sb3.errors import ReqibaValueError
 
 #: Horizon used when neither the scheme nor the scenario (``lookahead_steps``) gives one (ours): on the
 #: validation episodes (reset seeds 1_000_000..1_000_029, Table I) K = 5 / 8 / 10 keep 99.94 / 99.96 /
@@ -37,7 +38,7 @@ class LookaheadPlanner(AssociationScheme):
 
     def __init__(self, horizon: int | None = None) -> None:
         if horizon is not None and (isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1):
-            raise ValueError(f"horizon={horizon!r} is invalid: allowed None or an integer >= 1")
+            raise ReqibaValueError(f"horizon={horizon!r} is invalid: allowed None or an integer >= 1")
         self.horizon = horizon
 
     def horizon_for(self, episode: Episode) -> int:

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.scenario import Scenario
+from reqiba_sb3.errors import ReqibaValueError
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -248,5 +249,5 @@ def plan_values(rates: FloatArray, tau: float) -> PlanValues:
 
 def _checked_steps(steps: int) -> int:
     if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1:
-        raise ValueError(f"look-ahead steps={steps!r} is invalid: allowed an integer >= 1")
+        raise ReqibaValueError(f"look-ahead steps={steps!r} is invalid: allowed an integer >= 1")
     return int(steps)

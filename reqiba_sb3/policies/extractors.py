@@ -50,6 +50,7 @@ from torch.nn import functional as F
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.observations import LOOKAHEAD_KEY
+from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN
 from reqiba_sb3.policies.lookahead_features import lookahead_features
@@ -329,7 +330,9 @@ def _lookahead_steps(space: spaces.Dict, zeta: int) -> int:
         return 0
     shape = tuple(space[LOOKAHEAD_KEY].shape)
     if len(shape) != 2 or shape[0] != zeta or shape[1] < 1:
-        raise ValueError(f"observation_space[{LOOKAHEAD_KEY!r}] has shape {shape}, expected ({zeta}, K) with K >= 1")
+        raise ReqibaValueError(
+            f"observation_space[{LOOKAHEAD_KEY!r}] has shape {shape}, expected ({zeta}, K) with K >= 1"
+        )
     return shape[1]
 
 
@@ -337,13 +340,13 @@ def _handover_penalty(given: float | None, config: Mapping[str, Any] | None) -> 
     """tau of the look-ahead plan values: ``given``, else the config's, else the paper's default."""
     from_config = None if config is None else config.get("handover_penalty")
     if given is not None and from_config is not None and float(given) != float(from_config):
-        raise ValueError(
+        raise ReqibaValueError(
             f"handover_penalty={given!r} conflicts with config handover_penalty={from_config!r}: give one of them"
         )
     tau = given if given is not None else from_config
     tau = ReqibaConfig().handover_penalty if tau is None else tau
     if isinstance(tau, bool) or not isinstance(tau, int | float) or not 0.0 <= float(tau) <= 1.0:
-        raise ValueError(f"handover_penalty={tau!r} is invalid: allowed a number in [0, 1]")
+        raise ReqibaValueError(f"handover_penalty={tau!r} is invalid: allowed a number in [0, 1]")
     return float(tau)
 
 
