@@ -14,7 +14,8 @@ scenario), then scored with the planner, ``ipnn_sinr`` and the exact optimum on 
 Per case, the table gives the mean over the training seeds of each scheme's mean fraction of the
 optimum, the across-seed 95% CI (Student t over the seeds) of the paired difference agent - ipnn_sinr
 (in points of the optimum, same episodes), and handovers per minute. Every training run and its scores
-go to ``<out-dir>/runs/<case>_seed<s>.json`` as it finishes, so an interrupted report resumes::
+go to ``<out-dir>/runs/<case>_seed<s>.json`` as it finishes, so an interrupted report resumes (and
+``--table-only`` tabulates the runs of several processes)::
 
     python -m reqiba_sb3.experiments.lookahead_report --out-dir docs/results/lookahead/test \\
         --train-seeds 0 1 2 --eval-seed 2000000 --eval-episodes 100 --heights 20 50 100 150 200 \\
@@ -164,6 +165,7 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 "planner_pct": round(100.0 * planner.mean(), 2),
                 "agent_minus_ipnn_sinr_pts": round(diff.mean(), 2),
                 "ci95_pts": round(_t_ci(diff), 2),
+                "agent_over_ipnn_sinr_pct": round(100.0 * float(np.mean(agent / greedy - 1.0)), 2),
                 "agent_ho_per_min": round(per_seed(AGENT, "handovers_per_min").mean(), 2),
                 "ipnn_sinr_ho_per_min": round(per_seed("ipnn_sinr", "handovers_per_min").mean(), 2),
                 "planner_ho_per_min": round(per_seed("lookahead_planner", "handovers_per_min").mean(), 2),
@@ -187,7 +189,8 @@ def write_table(out_dir: Path, records: Sequence[Mapping[str, Any]], args: argpa
         f"{first['eval_seeds'][1]} "
         f"({args.eval_episodes} episodes, the same for every scheme); online = the agent's last "
         f"{100 * (1 - ONLINE_SKIP):g}% training episodes. Means over the training seeds; ci95 = 95% Student-t "
-        "half-width over the seeds of the paired difference agent - ipnn_sinr (points of the optimum).\n"
+        "half-width over the seeds of the paired difference agent - ipnn_sinr (points of the optimum); "
+        "agent_over_ipnn_sinr_pct = mean over the seeds of agent / ipnn_sinr - 1 (fractions of the optimum).\n"
         "Reproduce: `" + " ".join(args.command) + "`\n\n"
     )
     columns = list(rows[0])
@@ -207,6 +210,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=None, help="training episodes (default: the preset's)")
     parser.add_argument("--env", nargs="*", default=[], metavar="FIELD=VALUE", help="scenario fields over the preset's")
     parser.add_argument("--hyperparams", nargs="*", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--table-only", action="store_true", help="tabulate the finished runs, train nothing")
     args = parser.parse_args(argv)
     args.command = ["python -m reqiba_sb3.experiments.lookahead_report", *(argv if argv is not None else _argv())]
     from reqiba_sb3.training.presets import preset_scenario
@@ -222,6 +226,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             path = runs_dir / f"{case_name(height, q)}_seed{seed}.json"
             if path.exists():
                 record = json.loads(path.read_text())
+            elif args.table_only:
+                continue
             else:
                 record = run_case(height, q, seed, args, scenario, hyperparams)
                 write_text_atomic(path, json.dumps(record, indent=1) + "\n")
