@@ -14,7 +14,7 @@ scenario), then scored with the planner, ``ipnn_sinr`` and the exact optimum on 
 Per case, the table gives the mean over the training seeds of each scheme's mean fraction of the
 optimum, the across-seed 95% CI (Student t over the seeds) of the paired difference agent - ipnn_sinr
 (in points of the optimum, same episodes), and handovers per minute. Every training run and its scores
-go to ``<out-dir>/runs/<case>_seed<s>.json`` as it finishes, so an interrupted report resumes (and
+go to ``<out-dir>/records/<case>_seed<s>.json`` as it finishes, so an interrupted report resumes (and
 ``--table-only`` tabulates the runs of several processes)::
 
     python -m reqiba_sb3.experiments.lookahead_report --out-dir docs/results/lookahead/test \\
@@ -218,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenario = {**preset_scenario(args.preset), **parse_assignments(args.env, "--env")}
     hyperparams = parse_assignments(args.hyperparams, "--hyperparams")
     cases = [(h, 0.0) for h in args.heights] + [tuple(float(x) for x in c.split(":")) for c in args.turn_cases]
-    runs_dir = args.out_dir / "runs"
+    runs_dir = args.out_dir / "records"
     runs_dir.mkdir(parents=True, exist_ok=True)
     records = []
     for height, q in cases:
