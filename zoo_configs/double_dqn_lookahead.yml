@@ -11,7 +11,7 @@ Reqiba-v0:
   n_timesteps: 50000
   policy: 'ReqibaPolicy'
   learning_rate: 0.001
-  gamma: 0.5
+  gamma: 0.8
   buffer_size: 10000
   batch_size: 256
   learning_starts: 1000

@@ -9,14 +9,14 @@ the paper, its settings were chosen on declared validation seeds. Episode counts
 A preset may carry scenario fields (:data:`PRESET_SCENARIOS`): ``reqiba train --preset NAME`` starts
 from them, and the settings file's ``env``, ``--env`` and the field flags override them.
 
-==========  ==============================================  =======================================
-preset      scenario fields                                 hyperparameters
-==========  ==============================================  =======================================
-``paper``   none (the paper's Table I defaults)             the table below (paper / authors' code)
-``fast``    none                                            ``fast`` below (ours)
-``lookahead`` ``lookahead_steps=8``, ``candidate_rule=``    ``fast`` with the discount and episodes
-            ``"lookahead"``                                 chosen on validation seeds (ours)
-==========  ==============================================  =======================================
+=============  ============================================  ==========================================
+preset         scenario fields                               hyperparameters
+=============  ============================================  ==========================================
+``paper``      none (the paper's Table I defaults)           the table below (paper / authors' code)
+``fast``       none                                          ``fast`` (ours)
+``lookahead``  ``lookahead_steps=8``,                        ``fast`` with ``gamma=0.8``, chosen on
+               ``candidate_rule="lookahead"``                validation seeds (ours)
+=============  ============================================  ==========================================
 
 =============================  ==========================  =============================================
 setting                        ``paper`` preset            whose
@@ -88,13 +88,14 @@ PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
             "exploration_decay": 0.98,
         },
     ),
-    # Ours (docs/lookahead.md): the look-ahead agent. "fast" with the discount and the episodes chosen on
-    # the validation seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029).
+    # Ours (docs/lookahead.md): the look-ahead agent, "fast" with the discount chosen on the validation
+    # seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029; 100 m): gamma 0.5 / 0.8 / 0.9 kept
+    # 99.01 / 99.58 / 99.55% of the exact optimum (docs/results/lookahead/validation/).
     "lookahead": (
         500,
         {
             "learning_rate": 1e-3,
-            "gamma": 0.5,
+            "gamma": 0.8,
             "buffer_size": 10_000,
             "batch_size": 256,
             "learning_starts": 1000,
