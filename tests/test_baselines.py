@@ -208,6 +208,7 @@ def test_registry() -> None:
         "angle",
         "ipnn_only",
         "ipnn_sinr",
+        "lookahead_planner",
         "prior_supervised",
         "random",
         "genie_greedy",

@@ -262,7 +262,9 @@ def test_stepping_the_rule_does_not_import_torch() -> None:
 
 
 def test_bad_rule_and_weights_files_are_refused_naming_the_field(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match=r"candidate_rule='best' is invalid: allowed .*\['paper', 'predicted_sinr'\]"):
+    with pytest.raises(
+        ValueError, match=r"candidate_rule='best' is invalid: allowed .*\['paper', 'predicted_sinr', 'lookahead'\]"
+    ):
         ReqibaConfig(candidate_rule="best")
     missing = tmp_path / "missing.safetensors"
     with pytest.raises(ValueError, match=r"ipnn_weights='.*missing.safetensors': .*does not exist"):
