@@ -4,8 +4,11 @@ For each candidate rule and scenario, each tree (its own ``PYTHONPATH``, in a su
 ``--episodes`` episodes (reset seeds 0, 1, ...; actions from a fixed generator: 70% uniform, 30%
 slot 0) and hashes every observation, reward and info, and the episode world's line of sight,
 omni powers, interference sums and candidate SINRs (and under ``predicted_sinr`` the predicted
-interference). The cases: the default scenario, a dense one (20 BS/km^2, where the predicted
-sums are cut to the xi closest) and a low, turning UAV with a 90 degree beam.
+interference; with ``lookahead_steps`` > 0 the look-ahead rates of every BS). The cases, under the
+paper's and the predicted-SINR rule: the default scenario, a dense one (20 BS/km^2, where the
+predicted sums are cut to the xi closest) and a low, turning UAV with a 90 degree beam; and the
+look-ahead (docs/lookahead.md): the ``"lookahead"`` rule with ``lookahead_steps=8`` (the preset's
+scenario), and ``lookahead_steps=8`` under ``predicted_sinr`` on turning flights (``turn_probability=0.5``).
 
     python bench/env_identity.py --trees /path/base /path/new [--episodes 8]
 """
@@ -41,8 +44,10 @@ for episode in range(episodes):
     world = env.unwrapped.scenario
     for array in (world.los, world.omni_power_w, world.interference_w, world.candidate_sinr):
         add(array)
-    if rule == "predicted_sinr":
+    if rule != "paper":
         add(world.predicted_interference_w)
+    if extra.get("lookahead_steps", 0) > 0:
+        add(world.lookahead_rates())
     done = False
     while not done:
         action = int(rng.integers(env.action_space.n)) if rng.random() < 0.7 else 0
@@ -57,6 +62,11 @@ CASES = {
     "dense": '{"bs_density_per_km2": 20.0}',
     "low_turning_wide": '{"uav_height_m": 30.0, "turn_probability": 0.3, "beamwidth_deg": 90.0}',
 }
+#: (rule, name, scenario fields) of the look-ahead cases.
+LOOKAHEAD_CASES = (
+    ("lookahead", "lookahead_k8", '{"lookahead_steps": 8}'),
+    ("predicted_sinr", "lookahead_k8_turning", '{"lookahead_steps": 8, "turn_probability": 0.5}'),
+)
 
 
 def main() -> None:
@@ -64,15 +74,15 @@ def main() -> None:
     parser.add_argument("--trees", nargs=2, required=True)
     parser.add_argument("--episodes", type=int, default=8)
     args = parser.parse_args()
-    for rule in ("paper", "predicted_sinr"):
-        for name, extra in CASES.items():
-            digests = []
-            for tree in args.trees:
-                env = {**os.environ, "PYTHONPATH": tree}
-                argv = [sys.executable, "-c", PLAY, rule, str(args.episodes), extra]
-                digests.append(subprocess.run(argv, env=env, capture_output=True, text=True, check=True).stdout.strip())
-            verdict = "identical" if digests[0] == digests[1] else f"DIFFERENT {digests}"
-            print(f"{rule} {name} ({args.episodes} episodes): {verdict}", flush=True)
+    cases = [(rule, name, extra) for rule in ("paper", "predicted_sinr") for name, extra in CASES.items()]
+    for rule, name, extra in [*cases, *LOOKAHEAD_CASES]:
+        digests = []
+        for tree in args.trees:
+            env = {**os.environ, "PYTHONPATH": tree}
+            argv = [sys.executable, "-c", PLAY, rule, str(args.episodes), extra]
+            digests.append(subprocess.run(argv, env=env, capture_output=True, text=True, check=True).stdout.strip())
+        verdict = "identical" if digests[0] == digests[1] else f"DIFFERENT {digests}"
+        print(f"{rule} {name} ({args.episodes} episodes): {verdict}", flush=True)
 
 
 if __name__ == "__main__":

@@ -2,9 +2,10 @@
 
 Single process, default config, random actions, resets included; median of ``--runs`` runs of
 ``--episodes`` episodes each, through ``gymnasium.make`` (with its default wrappers), for each
-candidate rule (the paper's and ``predicted_sinr``): steps per second of wall time and of process
-CPU time (less sensitive to other processes on a shared machine), and the mean reset time. Also
-times one ``rgb_array`` frame and the load of the machine (``os.getloadavg``).
+candidate rule (the paper's, ``predicted_sinr`` and ``lookahead``, the latter with
+``lookahead_steps=8``, the look-ahead preset's scenario; docs/lookahead.md): steps per second of wall
+time and of process CPU time (less sensitive to other processes on a shared machine), and the mean
+reset time. Also times one ``rgb_array`` frame and the load of the machine (``os.getloadavg``).
 
     python bench/env_speed.py [--episodes 20] [--runs 5]
 """
@@ -22,6 +23,10 @@ import numpy as np
 
 import reqiba_sb3  # registers Reqiba-v0
 from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.training.presets import preset_scenario
+
+#: Extra scenario fields per candidate rule: the look-ahead rule needs a horizon (the preset's, K = 8).
+RULE_FIELDS = {"lookahead": preset_scenario("lookahead")}
 
 
 def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float, float]:
@@ -53,11 +58,12 @@ def main() -> None:
 
     rules = {}
     for rule in CANDIDATE_RULES:
-        env = gym.make("Reqiba-v0", candidate_rule=rule)
+        env = gym.make("Reqiba-v0", **{"candidate_rule": rule, **RULE_FIELDS.get(rule, {})})
         run_once(env, 2, seed=999)  # warm-up (imports, caches)
         results = [run_once(env, args.episodes, seed=run) for run in range(args.runs)]
         sps = [r[0] for r in results]
         rules[rule] = {
+            **RULE_FIELDS.get(rule, {}),
             "steps_per_second_median": round(float(np.median(sps)), 1),
             "steps_per_second_runs": [round(float(x), 1) for x in sps],
             "steps_per_cpu_second_median": round(float(np.median([r[1] for r in results])), 1),

@@ -21,9 +21,9 @@ from reqiba_sb3.config_bounds import check_memory
 from reqiba_sb3.errors import ReqibaValueError
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
-#: How the zeta candidate slots are chosen at each step: the paper's (Section IV.A) or the
-#: predicted-SINR stage (ours; docs/model.md §9, §11).
-CANDIDATE_RULES = ("paper", "predicted_sinr")
+#: How the zeta candidate slots are chosen at each step: the paper's (Section IV.A), the
+#: predicted-SINR stage (ours; docs/model.md §9, §11) or the look-ahead plan (ours; docs/lookahead.md).
+CANDIDATE_RULES = ("paper", "predicted_sinr", "lookahead")
 #: Fast fading of every link's power (the paper's Appendix): none (the paper's Section III) or Nakagami-m.
 FADING_MODELS = ("none", "nakagami")
 
@@ -72,7 +72,10 @@ class ReqibaConfig:
         candidate of step 0), "closest" or "strongest".
     :param candidate_rule: "paper" (zeta/2 closest + zeta/2 strongest, duplicates kept; the
         paper's) or "predicted_sinr" (the zeta BSs with the highest IPNN-predicted directional
-        SINR, no duplicates, the serving BS always keeps a slot; ours, docs/model.md §11).
+        SINR, no duplicates, the serving BS always keeps a slot; ours, docs/model.md §11) or "lookahead"
+        (the zeta BSs with the highest predicted value of a ``lookahead_steps``-step plan that switches
+        to them now, no duplicates, the serving BS always keeps a slot; ours, docs/lookahead.md; needs
+        ``lookahead_steps >= 1``).
     :param fading: "none" (the paper's Section III: no fast fading; default) or "nakagami": every
         link's power (serving and interferers) at every step times an independent Gamma(m, 1/m)
         gain, the Nakagami-m fading of the paper's Appendix (:mod:`reqiba_sb3.envs.fading`). The
@@ -81,8 +84,10 @@ class ReqibaConfig:
     :param nakagami_m_nlos: Nakagami shape m of non-line-of-sight links, > 0 (1, Rayleigh: the authors'
         published code).
     :param ipnn_weights: IPNN weights file (safetensors) used wherever this scenario needs the
-        IPNN (the predicted-SINR candidate rule, the REQIBA extractor); None = the file shipped in
-        the package.
+        IPNN (the predicted-SINR and look-ahead candidate rules, the look-ahead rates, the REQIBA
+        extractor); None = the file shipped in the package.
+    :param lookahead_steps: K, steps of IPNN-predicted rates along the UAV's current velocity in the
+        observation (``candidate_lookahead_rate``, ours: docs/lookahead.md); 0: no look-ahead.
     """
 
     area_m: float = 5000.0
@@ -114,6 +119,7 @@ class ReqibaConfig:
     nakagami_m_los: float = 10.0
     nakagami_m_nlos: float = 1.0
     ipnn_weights: str | None = None
+    lookahead_steps: int = 0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -123,6 +129,16 @@ class ReqibaConfig:
             raise ReqibaValueError(
                 f"n_candidates={self.n_candidates!r} is invalid: it must be even "
                 "(zeta/2 closest + zeta/2 strongest candidates)"
+            )
+        if self.candidate_rule == "lookahead" and self.lookahead_steps < 1:
+            raise ReqibaValueError(
+                f"candidate_rule='lookahead' with lookahead_steps={self.lookahead_steps!r} is invalid: the "
+                "look-ahead candidates need lookahead_steps >= 1"
+            )
+        if self.lookahead_steps > self.episode_steps:
+            raise ReqibaValueError(
+                f"lookahead_steps={self.lookahead_steps!r} is out of range: allowed 0..episode_steps="
+                f"{self.episode_steps} (no step is predicted past the episode's end)"
             )
         # First the sizes (arithmetic only), so that the checks below never see absurd numbers.
         check_memory(self, field_defaults())
@@ -234,6 +250,7 @@ _RULES: dict[str, tuple[str, float, float, bool, bool]] = {
     "nakagami_m_los": ("float", 0.0, _INF, False, False),
     "nakagami_m_nlos": ("float", 0.0, _INF, False, False),
     "ipnn_weights": ("path", 0, 0, True, True),
+    "lookahead_steps": ("int", 0, _INF, True, False),
 }
 #: Allowed values of the ``"str"`` fields.
 FIELD_CHOICES: dict[str, tuple[str, ...]] = {

@@ -21,6 +21,7 @@ candidate illumination     T x zeta x N                           :data:`CANDIDA
 observation arrays         T x zeta x xi (interferer lists)       :data:`OBSERVATION_BYTES`
 building grid              n x n                                  :data:`GRID_BYTES`
 directional SINR blocks    :data:`SINR_BLOCK_STEPS` steps x N x N :data:`BLOCK_BYTES`
+look-ahead (K > 0)         :func:`lookahead_memory_bytes`
 =========================  =====================================  ==================================
 
 The coefficients are the measured peaks (``tracemalloc``, the worst case of each term over varied
@@ -68,7 +69,12 @@ BLOCK_BYTES = 64
 SINR_BLOCK_STEPS = 8
 #: Standard deviations above the mean of the bound on the Poisson BS count (plus 6 BSs).
 _BS_COUNT_SIGMAS = 6.0
+#: Bytes per (decision, look-ahead step, BS) of the look-ahead rates and their temporaries (float64 (T, K, N)).
+LOOKAHEAD_BYTES = 40
+#: Extrapolated points the look-ahead computes together (``envs/lookahead.py``; ours).
+LOOKAHEAD_BLOCK_POINTS = 8
 _SIZE_FIELDS = (
+    "lookahead_steps",
     "episode_steps",
     "bs_density_per_km2",
     "area_m",
@@ -147,6 +153,30 @@ def episode_memory_bytes(config: Config) -> float:
         + steps * zeta * xi * OBSERVATION_BYTES
         + cells * cells * GRID_BYTES
         + min(steps, SINR_BLOCK_STEPS) * n_bs * n_bs * BLOCK_BYTES
+        + lookahead_memory_bytes(config)
+    )
+
+
+def lookahead_memory_bytes(config: Config) -> float:
+    """Upper estimate of the look-ahead's memory (bytes, 0 without it; docs/lookahead.md): the
+    (T, K, N) rates (:data:`LOOKAHEAD_BYTES` each) and the per-step arrays of one chunk of extrapolated
+    points, which ``envs/lookahead.py`` computes like the episode's own T positions, about T at a time
+    (T rounded up to whole blocks of :data:`LOOKAHEAD_BLOCK_POINTS`). Its line-of-sight traversal runs
+    after the episode's, so only the extra rays of a chunk longer than T add to that term's peak.
+
+    :param config: the scenario (a ``ReqibaConfig``).
+    """
+    k = as_float(config.lookahead_steps)
+    if k <= 0:
+        return 0.0
+    steps = as_float(config.episode_steps)
+    chunk = LOOKAHEAD_BLOCK_POINTS * math.ceil(steps / LOOKAHEAD_BLOCK_POINTS)
+    n_bs = bs_count_bound(config)
+    cells = building_cells(config)
+    return (
+        steps * k * n_bs * LOOKAHEAD_BYTES
+        + chunk * n_bs * STEP_BS_BYTES
+        + (chunk - steps) * n_bs * LOS_COLUMN_BYTES * (cells + 3.0)
     )
 
 

@@ -9,8 +9,8 @@ observation that arrived.
 
 It stays the stage's function: a row is used only when the arriving observation's stage inputs
 (:attr:`ReqibaExtractor.stage_input_keys`) equal the episode's row (compared exactly), so an
-observation that differs (the serving slot of ``candidate_rule="predicted_sinr"`` when the serving
-BS is not among the best predicted, a wrapper that changes observations, an env that is not
+observation that differs (the serving slot of ``candidate_rule="predicted_sinr"`` or ``"lookahead"``
+when the serving BS is not among the rule's best, a wrapper that changes observations, an env that is not
 ``Reqiba-v0``) goes through the stage on its own, as before. The values are those of the stage run
 on a batch of T observations instead of one: equal up to float32 rounding (torch's kernels round a
 vector's tail differently from its body; about 0.1% of the i_zeta values differ, by one unit in

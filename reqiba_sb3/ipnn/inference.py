@@ -207,13 +207,16 @@ def load_numpy_ipnn(
 
 def check_scenario_weights(config: ReqibaConfig) -> None:
     """The IPNN weights file a scenario names must be readable, and, where the env predicts with it
-    (``candidate_rule="predicted_sinr"``), trained for the scenario's channel. Run where the file is
-    used: when the env is built, by ``make_model`` and by the command line before anything runs;
-    memoised per file (:func:`load_numpy_ipnn`), so cheap after the first call.
+    (``candidate_rule="predicted_sinr"`` or ``"lookahead"``, or ``lookahead_steps > 0``), trained for
+    the scenario's channel. Run where the file is used: when the env is built, by ``make_model`` and
+    by the command line before anything runs; memoised per file (:func:`load_numpy_ipnn`), so cheap
+    after the first call.
 
-    :param config: the scenario configuration (its ``ipnn_weights`` and ``candidate_rule``).
+    :param config: the scenario configuration (its ``ipnn_weights``, ``candidate_rule`` and
+        ``lookahead_steps``).
     :raises IPNNWeightsError: as :func:`load_numpy_ipnn` (a ``ValueError`` naming ``ipnn_weights``).
     """
-    if config.candidate_rule == "paper" and config.ipnn_weights is None:
+    env_uses_ipnn = config.candidate_rule != "paper" or config.lookahead_steps > 0
+    if not env_uses_ipnn and config.ipnn_weights is None:
         return  # nothing of this scenario needs the IPNN (the shipped file is checked by the tests)
-    load_numpy_ipnn(config.ipnn_weights, config=config if config.candidate_rule == "predicted_sinr" else None)
+    load_numpy_ipnn(config.ipnn_weights, config=config if env_uses_ipnn else None)
