@@ -27,6 +27,8 @@ from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 #: ``info`` key holding the episode summary on the last step.
 EPISODE_INFO_KEY = "reqiba_episode"
+#: Upper bound of the look-ahead rates (bit/s/Hz): log2 of float64's largest finite number.
+LOOKAHEAD_RATE_BOUND = 1024.0
 
 
 class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
@@ -69,7 +71,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     ``candidate_lookahead_rate``  (zeta, K)     only with ``lookahead_steps`` K > 0 (ours, docs/lookahead.md):
                                                 IPNN-predicted rate log2(1 + SINR) of each slot's BS at the
                                                 current position (k = 0) and at the next K-1 positions
-                                                extrapolated along the current velocity (bit/s/Hz; 0 past
+                                                extrapolated along the current velocity (bit/s/Hz, <= 1024; 0 past
                                                 the episode's end); computed from the UAV's past only
     ============================  ============  ===========================================================
 
@@ -275,9 +277,11 @@ def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
     def box(low: float, high: float, shape: tuple[int, ...]) -> spaces.Box:
         return spaces.Box(low=low, high=high, shape=shape, dtype=np.float32)
 
-    # Rates of IPNN-predicted powers: no physical bound holds for a network's output, so only float32's.
-    rate_high = float(np.finfo(np.float32).max)
-    lookahead = {LOOKAHEAD_KEY: box(0.0, rate_high, (z, cfg.lookahead_steps))} if cfg.lookahead_steps > 0 else {}
+    # Rates of IPNN-predicted powers: no physical bound holds for a network's output, but every finite
+    # float64 SINR is below 2**1024, so its rate log2(1 + SINR) is at most 1024 bit/s/Hz (ours). A finite
+    # bound also keeps the Q-values of a sampled observation finite (the model files' load probe).
+    steps = cfg.lookahead_steps
+    lookahead = {LOOKAHEAD_KEY: box(0.0, LOOKAHEAD_RATE_BOUND, (z, steps))} if steps > 0 else {}
     return spaces.Dict(
         {
             "height_m": box(0.0, max(1e4, cfg.uav_height_m), (1,)),
