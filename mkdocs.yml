@@ -67,6 +67,7 @@ exclude_docs: |
 not_in_nav: |
   results/predicted_gamma/
   results/sinr_cdf_sweeps/
+  results/lookahead/
 
 nav:
   - Home: index.md
@@ -94,6 +95,7 @@ nav:
           - Beyond the paper: results/beyond_the_paper.md
           - "Appendix: the SINR CDF": results/sinr_cdf.md
           - "Predicted-SINR candidates: discount 0.5": results/predicted_gamma.md
+      - "Look-ahead: planning along the current velocity": lookahead.md
       - Benchmarks: benchmarks.md
   - Reproducing the paper:
       - Overview, protocol and summary: reproduction.md

@@ -76,12 +76,18 @@ def main() -> None:
     args = parser.parse_args()
     cases = [(rule, name, extra) for rule in ("paper", "predicted_sinr") for name, extra in CASES.items()]
     for rule, name, extra in [*cases, *LOOKAHEAD_CASES]:
-        digests = []
+        digests, errors = [], []
         for tree in args.trees:
             env = {**os.environ, "PYTHONPATH": tree}
             argv = [sys.executable, "-c", PLAY, rule, str(args.episodes), extra]
-            digests.append(subprocess.run(argv, env=env, capture_output=True, text=True, check=True).stdout.strip())
-        verdict = "identical" if digests[0] == digests[1] else f"DIFFERENT {digests}"
+            done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
+            digests.append(done.stdout.strip())
+            if done.returncode:  # e.g. a tree without the case's fields
+                errors.append(f"{tree}: {(done.stderr.strip().splitlines() or ['?'])[-1]}")
+        if errors:
+            verdict = f"NOT RUN ({'; '.join(errors)})"
+        else:
+            verdict = "identical" if digests[0] == digests[1] else f"DIFFERENT {digests}"
         print(f"{rule} {name} ({args.episodes} episodes): {verdict}", flush=True)
 
 

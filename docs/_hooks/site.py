@@ -59,11 +59,21 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
     ),
     ("Baselines", "baselines", ("reqiba_sb3.baselines",), False),
     (
+        "Look-ahead",
+        "lookahead",
+        (
+            "reqiba_sb3.envs.lookahead",
+            "reqiba_sb3.baselines.lookahead_planner",
+            "reqiba_sb3.policies.lookahead_features",
+        ),
+        False,
+    ),
+    (
         "Evaluation",
         "evaluation",
         (
             "reqiba_sb3.evaluation.runner",
-            "reqiba_sb3.evaluation.metrics",
+            "reqiba_sb3.envs.metrics",
             "reqiba_sb3.evaluation.statistics",
             "reqiba_sb3.evaluation.schemes",
             "reqiba_sb3.evaluation.tables",
