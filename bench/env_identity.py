@@ -2,9 +2,10 @@
 
 For each candidate rule and scenario, each tree (its own ``PYTHONPATH``, in a subprocess) plays
 ``--episodes`` episodes (reset seeds 0, 1, ...; actions from a fixed generator: 70% uniform, 30%
-slot 0) and hashes every observation, reward and info, and the episode world's line of sight,
-omni powers, interference sums and candidate SINRs (and under ``predicted_sinr`` the predicted
-interference; with ``lookahead_steps`` > 0 the look-ahead rates of every BS). The cases, under the
+slot 0) and hashes, each part on its own (:data:`PARTS`), every observation, reward, info and
+episode summary, and the episode world's line of sight, omni powers, interference sums and
+candidate SINRs (and under the other rules the predicted interference; with ``lookahead_steps`` > 0
+the look-ahead rates of every BS). The cases, under the
 paper's and the predicted-SINR rule: the default scenario, a dense one (20 BS/km^2, where the
 predicted sums are cut to the xi closest) and a low, turning UAV with a 90 degree beam; and the
 look-ahead (docs/lookahead.md): the ``"lookahead"`` rule with ``lookahead_steps=8`` (the preset's
@@ -16,6 +17,7 @@ scenario), and ``lookahead_steps=8`` under ``predicted_sinr`` on turning flights
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -24,38 +26,47 @@ PLAY = r"""
 import hashlib, json, sys
 import gymnasium as gym, numpy as np
 import reqiba_sb3
+from reqiba_sb3.envs import EPISODE_INFO_KEY
 rule, episodes, extra = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
 env = gym.make("Reqiba-v0", candidate_rule=rule, **extra)
 rng = np.random.default_rng(123)
-digest = hashlib.sha256()
-def add(x):
+digests = {part: hashlib.sha256() for part in PARTS}
+def add(part, x):
+    digest = digests[part]
     if isinstance(x, dict):
         for key in sorted(x):
             digest.update(key.encode())
-            add(x[key])
+            add(part, x[key])
     elif isinstance(x, np.ndarray):
         digest.update(str(x.dtype).encode())
         digest.update(np.ascontiguousarray(x).tobytes())
     else:
         digest.update(repr(x).encode())
+def add_info(info):
+    add("info", {k: v for k, v in info.items() if k != EPISODE_INFO_KEY})
+    if EPISODE_INFO_KEY in info:
+        add("summary", info[EPISODE_INFO_KEY])
 for episode in range(episodes):
     obs, info = env.reset(seed=episode)
-    add(obs); add(info)
+    add("observations", obs); add_info(info)
     world = env.unwrapped.scenario
     for array in (world.los, world.omni_power_w, world.interference_w, world.candidate_sinr):
-        add(array)
+        add("world", array)
     if rule != "paper":
-        add(world.predicted_interference_w)
+        add("world", world.predicted_interference_w)
     if extra.get("lookahead_steps", 0) > 0:
-        add(world.lookahead_rates())
+        add("world", world.lookahead_rates())
     done = False
     while not done:
         action = int(rng.integers(env.action_space.n)) if rng.random() < 0.7 else 0
         obs, reward, terminated, truncated, info = env.step(action)
-        add(obs); add(reward); add(info)
+        add("observations", obs); add("rewards", reward); add_info(info)
         done = terminated or truncated
-print(digest.hexdigest())
+print(reqiba_sb3.__file__)
+print(json.dumps({part: d.hexdigest() for part, d in digests.items()}))
 """
+#: What is hashed separately: a difference names the parts that differ.
+PARTS = ("observations", "rewards", "info", "summary", "world")
 
 CASES = {
     "default": "{}",
@@ -79,15 +90,21 @@ def main() -> None:
         digests, errors = [], []
         for tree in args.trees:
             env = {**os.environ, "PYTHONPATH": tree}
-            argv = [sys.executable, "-c", PLAY, rule, str(args.episodes), extra]
-            done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
-            digests.append(done.stdout.strip())
+            argv = [sys.executable, "-c", f"PARTS = {PARTS!r}\n{PLAY}", rule, str(args.episodes), extra]
+            # cwd=tree: "python -c" puts the working directory first on sys.path, before PYTHONPATH
+            done = subprocess.run(argv, env=env, cwd=tree, capture_output=True, text=True, check=False)
             if done.returncode:  # e.g. a tree without the case's fields
                 errors.append(f"{tree}: {(done.stderr.strip().splitlines() or ['?'])[-1]}")
+                continue
+            package, digest = done.stdout.splitlines()
+            if not os.path.realpath(package).startswith(os.path.realpath(tree) + os.sep):
+                raise SystemExit(f"{tree}: the subprocess imported reqiba_sb3 from {package}, not from the tree")
+            digests.append(json.loads(digest))
         if errors:
             verdict = f"NOT RUN ({'; '.join(errors)})"
         else:
-            verdict = "identical" if digests[0] == digests[1] else f"DIFFERENT {digests}"
+            differ = [part for part in PARTS if digests[0][part] != digests[1][part]]
+            verdict = f"DIFFERENT: {', '.join(differ)}" if differ else "identical"
         print(f"{rule} {name} ({args.episodes} episodes): {verdict}", flush=True)
 
 

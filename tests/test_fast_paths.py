@@ -28,6 +28,7 @@ from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer, ReqibaVecEnv, TrimmedReplayBuffer
 from reqiba_sb3.algorithms.buffers import gather_samples
 from reqiba_sb3.algorithms.target_cache import TargetQCache
+from reqiba_sb3.envs.observations import LOOKAHEAD_KEY
 from reqiba_sb3.policies import PRECOMPUTED_KEY, ReqibaPolicy, reduce_observations
 
 ENV = {"episode_steps": 20}
@@ -88,7 +89,7 @@ def train_pair(interference: str, rule: str, steps: int, n_envs: int = 1) -> tup
         "frozen_stage_per_episode": False,  # the per-episode stage is equal to rounding only (tested below)
         "seed": 4,
     }
-    env_kwargs = {**ENV, "candidate_rule": rule}
+    env_kwargs = {**ENV, "candidate_rule": rule, **({"lookahead_steps": 4} if rule == "lookahead" else {})}
     extractor = {"interference": interference}
     fast = DoubleDQN(
         "ReqibaPolicy",
@@ -117,6 +118,7 @@ def train_pair(interference: str, rule: str, steps: int, n_envs: int = 1) -> tup
         ("ipnn", "paper", 1),
         pytest.param("ipnn", "predicted_sinr", 2, marks=pytest.mark.slow),
         pytest.param("none", "paper", 1, marks=pytest.mark.slow),
+        pytest.param("ipnn", "lookahead", 1, marks=pytest.mark.slow),
     ],
 )
 def test_the_fast_paths_train_exactly_like_sb3s(interference: str, rule: str, n_envs: int) -> None:
@@ -312,11 +314,15 @@ def per_step_reduction(model: DoubleDQN, obs: dict[str, np.ndarray]) -> np.ndarr
     return reduce_observations(model.policy.frozen_stage, obs)[PRECOMPUTED_KEY]
 
 
-@pytest.mark.parametrize("rule", ["paper", "predicted_sinr"])
-def test_the_stage_once_per_episode_equals_the_per_step_stage_to_rounding(rule: str) -> None:
+@pytest.mark.parametrize(
+    ("rule", "extra"),
+    [("paper", {}), ("predicted_sinr", {}), ("lookahead", {"lookahead_steps": 4})],
+)
+def test_the_stage_once_per_episode_equals_the_per_step_stage_to_rounding(rule: str, extra: dict[str, Any]) -> None:
+    env_kwargs = {**ENV, "candidate_rule": rule, **extra}
     model = DoubleDQN(
         "ReqibaPolicy",
-        make_vec_env("reqiba_sb3:Reqiba-v0", 1, seed=3, env_kwargs={**ENV, "candidate_rule": rule}),
+        make_vec_env("reqiba_sb3:Reqiba-v0", 1, seed=3, env_kwargs=env_kwargs),
         seed=3,
         learning_starts=10**6,
         buffer_size=400,
@@ -330,13 +336,16 @@ def test_the_stage_once_per_episode_equals_the_per_step_stage_to_rounding(rule: 
     else:
         assert 0 < cache.misses < 0.5 * cache.hits  # the serving slot replaced: those go through the stage
     # the stored i_zeta equal the per-step stage's to float32 rounding, most of them exactly
-    env = make_vec_env("reqiba_sb3:Reqiba-v0", 1, seed=3, env_kwargs={**ENV, "candidate_rule": rule})
+    env = make_vec_env("reqiba_sb3:Reqiba-v0", 1, seed=3, env_kwargs=env_kwargs)
     obs = env.reset()
     values = []
     for i in range(120):
         stage_output = per_step_reduction(model, obs)
         values.append((stored.observations[PRECOMPUTED_KEY][i], stage_output))
+        if LOOKAHEAD_KEY in obs:  # the look-ahead rates pass through the stage as they arrived
+            np.testing.assert_array_equal(stored.observations[LOOKAHEAD_KEY][i], obs[LOOKAHEAD_KEY][0])
         obs, *_ = env.step(stored.actions[i, 0])
+    assert (LOOKAHEAD_KEY in stored.observations) == bool(extra)
     got = np.stack([v[0] for v in values])
     want = np.stack([v[1] for v in values]).reshape(got.shape)
     np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-5)

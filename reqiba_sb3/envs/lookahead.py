@@ -37,14 +37,19 @@ lines (floating-point sums and matrix products depend on the batch they are comp
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.config_bounds import LOOKAHEAD_BLOCK_POINTS
 from reqiba_sb3.envs import channel
-from reqiba_sb3.envs.scenario import Scenario
 from reqiba_sb3.errors import ReqibaValueError
+
+# Scenario calls this module (its look-ahead rates and candidates); this module builds the points' worlds
+# with Scenario.at_points, so it imports Scenario for the annotations only.
+if TYPE_CHECKING:
+    from reqiba_sb3.envs.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -162,12 +167,10 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
     cfg = scenario.config
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     ipnn = load_numpy_ipnn(cfg.ipnn_weights, config=cfg)
-    # The points' worlds have no fading gains: the prediction is fade-free, as every observation is.
-    world_cfg = cfg if cfg.fading == "none" else cfg.replace(fading="none")
     out = np.empty((pts.shape[0], scenario.n_bs))
     chunk = -(-max(scenario.n_steps, 1) // BLOCK_POINTS) * BLOCK_POINTS
     for c0 in range(0, pts.shape[0], chunk):
-        world = Scenario(world_cfg, scenario.bs_xy, scenario.grid, pts[c0 : c0 + chunk])
+        world = scenario.at_points(pts[c0 : c0 + chunk])
         for b0 in range(0, world.n_steps, BLOCK_POINTS):
             rows = slice(b0, b0 + BLOCK_POINTS)
             r, bearing, los = world.horizontal_m[rows], world.bearing_rad[rows], world.los[rows]
@@ -176,7 +179,7 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
                 r, bearing, [power], cfg.height_difference_m, cfg.beamwidth_rad
             )
             if int(sizes.max(initial=0)) > cfg.n_interferers:  # dense maps: only the xi closest of each sector
-                block = Scenario(world_cfg, scenario.bs_xy, scenario.grid, pts[c0 + b0 : c0 + b0 + BLOCK_POINTS])
+                block = scenario.at_points(pts[c0 + b0 : c0 + b0 + BLOCK_POINTS])
                 interference = block.predicted_interference_w
             est = channel.directional_sinr(power, interference, cfg)
             out[c0 + b0 : c0 + b0 + BLOCK_POINTS] = channel.rate(est)

@@ -17,6 +17,7 @@ from reqiba_sb3.config_bounds import SINR_BLOCK_STEPS
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.fading import FadingGains, sample_gains
+from reqiba_sb3.envs.lookahead import plan_values, predicted_rates
 from reqiba_sb3.envs.trajectory import sample_trajectory
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import load_numpy_ipnn
@@ -249,8 +250,6 @@ class Scenario:
         if self.config.candidate_rule == "predicted_sinr":
             return _frozen(np.argsort(-self.predicted_sinr, axis=1, kind="stable")[:, :zeta])
         if self.config.candidate_rule == "lookahead":
-            from reqiba_sb3.envs.lookahead import plan_values
-
             switch = plan_values(self.lookahead_rates(), self.config.handover_penalty).switch
             return _frozen(np.argsort(-switch, axis=1, kind="stable")[:, :zeta])
         half = zeta // 2
@@ -405,10 +404,19 @@ class Scenario:
         """
         k = self.config.lookahead_steps if steps is None else steps
         if k not in self._lookahead_rates:
-            from reqiba_sb3.envs.lookahead import predicted_rates
-
             self._lookahead_rates[k] = _frozen(predicted_rates(self, k))
         return self._lookahead_rates[k]
+
+    def at_points(self, points: FloatArray) -> Scenario:
+        """The same BSs and buildings seen from other UAV positions: a scenario whose trajectory is
+        ``points`` (its per-step arrays are the points'), without fading (fade-free, as every prediction
+        and observation is). The look-ahead's extrapolated points are its trajectory
+        (:func:`reqiba_sb3.envs.lookahead.point_rates`).
+
+        :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
+        """
+        config = self.config if self.config.fading == "none" else self.config.replace(fading="none")
+        return Scenario(config, self.bs_xy, self.grid, points)
 
     # ------------------------------------------------------------------ interferer lists
     @cached_property
