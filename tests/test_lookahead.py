@@ -170,6 +170,26 @@ def test_the_observation_holds_each_slots_rates_and_nothing_else_moves() -> None
         assert r == r_p
 
 
+def test_with_fading_the_lookahead_observation_stays_fade_free_and_the_rewards_fade() -> None:
+    # Fading (the paper's Appendix) multiplies the links' powers after the world is drawn: the same
+    # worlds, the same look-ahead candidates and rates (predictions see no fading), other rewards.
+    faded = ReqibaEnv(LOOKAHEAD.replace(fading="nakagami", turn_probability=0.3))
+    plain = ReqibaEnv(LOOKAHEAD.replace(turn_probability=0.3))
+    obs_f, _ = faded.reset(seed=5)
+    obs_p, _ = plain.reset(seed=5)
+    rewards_f, rewards_p = [], []
+    for t in range(LOOKAHEAD.episode_steps):
+        for key in obs_p:
+            np.testing.assert_array_equal(obs_f[key], obs_p[key])
+        obs_f, r_f, *_ = faded.step(t % 3)
+        obs_p, r_p, *_ = plain.step(t % 3)
+        rewards_f.append(r_f)
+        rewards_p.append(r_p)
+    np.testing.assert_array_equal(faded.scenario.lookahead_rates(), plain.scenario.lookahead_rates())
+    assert faded.scenario.at_points(faded.scenario.trajectory[:3]).fading is None
+    assert not np.allclose(rewards_f, rewards_p)
+
+
 def test_lookahead_candidates_are_the_best_plans_and_keep_the_serving_slot() -> None:
     env = ReqibaEnv(LOOKAHEAD)
     obs, info = env.reset(seed=2)
