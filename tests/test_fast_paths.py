@@ -343,7 +343,7 @@ def test_the_stage_once_per_episode_equals_the_per_step_stage_to_rounding(rule: 
         stage_output = per_step_reduction(model, obs)
         values.append((stored.observations[PRECOMPUTED_KEY][i], stage_output))
         if LOOKAHEAD_KEY in obs:  # the look-ahead rates pass through the stage as they arrived
-            np.testing.assert_array_equal(stored.observations[LOOKAHEAD_KEY][i], obs[LOOKAHEAD_KEY][0])
+            np.testing.assert_array_equal(stored.observations[LOOKAHEAD_KEY][i], obs[LOOKAHEAD_KEY])
         obs, *_ = env.step(stored.actions[i, 0])
     assert (LOOKAHEAD_KEY in stored.observations) == bool(extra)
     got = np.stack([v[0] for v in values])
