@@ -73,6 +73,7 @@ nav:
   - Getting started: getting_started.md
   - User guide:
       - The environment: environment.md
+      - The system model, equation by equation: model.md
       - Training and presets: training.md
       - rl-zoo: rl_zoo.md
       - TensorBoard: tensorboard.md

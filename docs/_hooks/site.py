@@ -63,7 +63,7 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
         "evaluation",
         (
             "reqiba_sb3.evaluation.runner",
-            "reqiba_sb3.evaluation.metrics",
+            "reqiba_sb3.envs.metrics",
             "reqiba_sb3.evaluation.statistics",
             "reqiba_sb3.evaluation.schemes",
             "reqiba_sb3.evaluation.tables",
