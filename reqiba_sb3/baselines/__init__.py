@@ -22,6 +22,9 @@ optimum              all BSs    exact optimum of the paper's problem (DP, upper 
 
 "candidates" schemes pick among the slots of the scenario's ``candidate_rule`` (the paper's, or the predicted-SINR
 rule). Importing this package does not import torch (the IPNN and classifier load on first use).
+
+Your own policy: :class:`CallablePolicy` wraps a function ``policy(observation, info) -> slot``
+(``reqiba_sb3.evaluation.evaluate_schemes`` also takes the function itself, or an SB3 model).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from reqiba_sb3.baselines.base import (
     make_env,
     rollout_slots,
 )
+from reqiba_sb3.baselines.callable_policy import CallablePolicy, PolicyFunction
 from reqiba_sb3.baselines.genie import GenieGreedy
 from reqiba_sb3.baselines.heuristics import AngleAlignment, Closest, MeanDistance, OmniSinr, RandomAssociation
 from reqiba_sb3.baselines.ipnn_only import IpnnOnly
@@ -88,6 +92,7 @@ __all__ = [
     "BASELINES",
     "AngleAlignment",
     "AssociationScheme",
+    "CallablePolicy",
     "CandidateOptimum",
     "Closest",
     "Episode",
@@ -97,6 +102,7 @@ __all__ = [
     "MeanDistance",
     "OmniSinr",
     "Optimum",
+    "PolicyFunction",
     "PolicyScheme",
     "PriorSupervised",
     "RandomAssociation",

@@ -22,7 +22,9 @@ import gymnasium as gym
 import numpy as np
 
 from reqiba_sb3.baselines import (
+    BASELINES,
     AssociationScheme,
+    CallablePolicy,
     Closest,
     Episode,
     Optimum,
@@ -30,7 +32,8 @@ from reqiba_sb3.baselines import (
 )
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.errors import ReqibaValueError, shorten
+from reqiba_sb3.evaluation.models import ModelScheme
 from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
@@ -58,7 +61,11 @@ SUMMARY_COLUMNS: tuple[str, ...] = ("scheme", *STAT_COLUMNS)
 #: callback selects the best model on, and from the small seeds training envs are seeded with.
 DEFAULT_SEED = 2_000_000
 
-SchemeSpec = str | AssociationScheme
+#: What :func:`evaluate_schemes` takes as a scheme: a baseline's registry name, a scheme object, a trained
+#: model or policy (anything with SB3's ``predict(observation, deterministic=True)``: played as a
+#: :class:`~reqiba_sb3.evaluation.models.ModelScheme`) or a function ``policy(observation, info) -> slot``
+#: (played as a :class:`~reqiba_sb3.baselines.CallablePolicy`).
+SchemeSpec = str | AssociationScheme | Any
 
 
 @dataclass
@@ -111,9 +118,10 @@ class EvaluationResult:
 
 
 def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) -> list[AssociationScheme]:
-    """Scheme objects from registry names and/or scheme instances (a mapping relabels them).
+    """Scheme objects from registry names, scheme instances, trained models and policy functions (a
+    mapping gives their labels; see :data:`SchemeSpec`).
 
-    Labels must be unique.
+    Labels must be unique. Without a label a model is labelled ``model`` and a function by its ``__name__``.
     """
     if isinstance(schemes, str):
         raise ReqibaValueError(f"schemes must be a list of names or schemes, got the string {schemes!r}")
@@ -124,9 +132,7 @@ def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) ->
         items = [(None, s) for s in schemes]
     out: list[AssociationScheme] = []
     for label, spec in items:
-        scheme = make_scheme(spec) if isinstance(spec, str) else spec
-        if not isinstance(scheme, AssociationScheme):
-            raise ReqibaValueError(f"scheme {spec!r} is neither a registered name nor an AssociationScheme")
+        scheme = _as_scheme(spec)
         if label is not None:
             scheme.label = label
         out.append(scheme)
@@ -137,6 +143,22 @@ def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) ->
     if not out:
         raise ReqibaValueError("no schemes to evaluate")
     return out
+
+
+def _as_scheme(spec: SchemeSpec) -> AssociationScheme:
+    """The scheme of one :data:`SchemeSpec`."""
+    if isinstance(spec, str):
+        return make_scheme(spec)
+    if isinstance(spec, AssociationScheme):
+        return spec
+    if callable(getattr(spec, "predict", None)):  # an SB3 algorithm or policy
+        return ModelScheme(spec)
+    if callable(spec):
+        return CallablePolicy(spec)
+    raise ReqibaValueError(
+        f"scheme {shorten(spec)} is not a registered name, an AssociationScheme, a model with predict() or a "
+        f"function policy(observation, info) -> slot: allowed names {sorted(BASELINES)}"
+    )
 
 
 def evaluate_schemes(
@@ -152,8 +174,9 @@ def evaluate_schemes(
     """Play every scheme on the episodes of ``seeds`` and score them.
 
     :param config: the scenario configuration.
-    :param schemes: registry names (see :data:`reqiba_sb3.baselines.BASELINES`) and/or scheme
-        instances (e.g. :class:`~reqiba_sb3.evaluation.models.ModelScheme`); a mapping gives labels.
+    :param schemes: registry names (see :data:`reqiba_sb3.baselines.BASELINES`), scheme instances (e.g.
+        :class:`~reqiba_sb3.evaluation.models.ModelScheme`), trained SB3 models and functions
+        ``policy(observation, info) -> slot`` (:data:`SchemeSpec`); a mapping gives labels.
     :param seeds: reset seeds of the held-out episodes (distinct ints >= 0).
     :param optimum: also compute the exact optimum of every episode (the ``fraction_of_optimum``
         column; costs one directional-SINR matrix per episode); NaN columns if False.
