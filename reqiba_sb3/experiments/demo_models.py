@@ -210,6 +210,7 @@ def regenerate(
     :return: the shipped model files written.
     """
     check_int("episodes", episodes, 1, allow_none=True)
+    version = _code_version()  # of the code as it is when the training starts
     written = []
     for agent in agents:
         start = time.perf_counter()
@@ -231,7 +232,7 @@ def regenerate(
             "scenario": {"base": "ReqibaConfig.paper() (Table I)", **dict(agent.env)},
             "hyperparams": dict(agent.hyperparams),
             "interference": agent.interference,
-            **_code_version(),
+            **version,
             "train_seconds": round(seconds, 1),
             "sha256": hashlib.sha256(blob).hexdigest(),
             "bytes": len(blob),
