@@ -1,11 +1,18 @@
-"""``reqiba demo``: the main job, end to end on the default scenario.
+"""``reqiba demo``: the main job, end to end on the default scenario, answering first.
 
-Trains REQIBA (frozen IPNN + dueling Double DQN, the ``fast`` preset by default) twice: over the
-paper's candidates and over the predicted-SINR candidates (ours; docs/model.md §11); evaluates both on
-the same held-out worlds against every baseline, the candidate-set bounds of both rules and the exact
-optimum; prints the table, and writes the models, TensorBoard logs, the tables and a plot::
+1. A first comparison within about a minute: the small models shipped with the package
+   (:mod:`reqiba_sb3.experiments.demo_models`, with their provenance), every baseline and the exact
+   optimum on a few held-out episodes (``--first-episodes``, 20 by default).
+2. Then it trains every agent of :data:`~reqiba_sb3.experiments.demo_models.DEMO_AGENTS` (REQIBA: frozen
+   IPNN + dueling Double DQN, the ``fast`` preset by default, over the paper's candidates and over the
+   predicted-SINR candidates, ours: docs/model.md section 11), evaluates them on the same held-out worlds
+   against every baseline, the candidate-set bounds of each candidate rule and the exact optimum, prints
+   the table, and writes the models, TensorBoard logs, the tables and a plot::
 
-    reqiba demo [--preset fast|paper] [--episodes N] [--eval-episodes 100] [--out-dir results/demo]
+    reqiba demo [--preset fast|paper] [--episodes N] [--eval-episodes 100] [--first-episodes 20]
+                [--no-train] [--out-dir results/demo]
+
+An agent added to ``DEMO_AGENTS`` gets a row in both tables (the first one once its shipped model exists).
 """
 
 from __future__ import annotations
@@ -20,138 +27,201 @@ import numpy as np
 
 from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.experiments.demo_models import (
+    DEMO_AGENTS,
+    REGENERATE_COMMAND,
+    DemoAgent,
+    provenance_line,
+    read_provenance,
+    shipped_model_path,
+)
 from reqiba_sb3.files import atomic_write, writable_dir
 from reqiba_sb3.training.presets import PRESETS
-from reqiba_sb3.variants import learned_label
 
 if TYPE_CHECKING:  # both import torch: imported when the demo runs
-    from reqiba_sb3.evaluation import EvaluationResult
+    from reqiba_sb3.evaluation import EvaluationResult, ModelScheme
     from reqiba_sb3.training import TrainResult
 
-REQIBA_LABEL = learned_label("ipnn")
-PREDICTED = "predicted_sinr"
-REQIBA_PREDICTED_LABEL = learned_label("ipnn", PREDICTED)
-#: Schemes scored again on the predicted-SINR config's episodes: its candidate-set bounds.
-PREDICTED_BOUNDS = ("genie_greedy", "optimum_candidates")
+#: Held-out episodes of the first comparison (ours: ~20 s of evaluation on a 2-core machine).
+FIRST_EPISODES = 20
+_PROTOCOL = "normalised = mean of per-episode ratios to closest BS, ± = 95% CI half-width"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", choices=list(PRESETS), default="fast", help="training preset (default: fast)")
     parser.add_argument("--episodes", type=int, help="training episodes (default: the preset's)")
     parser.add_argument("--eval-episodes", type=int, default=100, help="held-out evaluation episodes (default: 100)")
+    parser.add_argument(
+        "--first-episodes",
+        type=int,
+        default=FIRST_EPISODES,
+        help=f"held-out episodes of the first comparison of the shipped models (default: {FIRST_EPISODES}; 0: none)",
+    )
+    parser.add_argument("--no-train", action="store_true", help="stop after the first comparison")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     parser.add_argument("--out-dir", default="results/demo", help="output folder (default: results/demo)")
 
 
 def run(args: argparse.Namespace) -> int:
     check_int("--eval-episodes", args.eval_episodes, 1)
+    check_int("--first-episodes", args.first_episodes, 0)
     check_int("--episodes", args.episodes, 1, allow_none=True, note="(or leave it out: the preset's)")
+    if args.no_train and args.first_episodes == 0:
+        raise ReqibaValueError("--no-train with --first-episodes 0 leaves nothing to do: give --first-episodes N")
     out = Path(args.out_dir)
     writable_dir(out, "--out-dir")
-    config = ReqibaConfig.paper()
-    predicted = config.replace(candidate_rule=PREDICTED)
     start = time.perf_counter()
-    results = train_both(config, predicted, args, out)
-    print(f"[3/4] Evaluating both, every baseline and the optimum on {args.eval_episodes} held-out episodes")
-    evaluation = evaluate_both(config, predicted, results, args.eval_episodes)
+    first = 1 if args.first_episodes else 0
+    n_steps = first if args.no_train else first + len(DEMO_AGENTS) + 2
+    if first:
+        print(
+            f"[1/{n_steps}] The models shipped with the package, every baseline and the optimum on "
+            f"{args.first_episodes} held-out episodes"
+        )
+        print_first_comparison(args.first_episodes, start)
+    if args.no_train:
+        return 0
+
+    results = train_agents(DEMO_AGENTS, args, out, first_step=first + 1, n_steps=n_steps)
+    step = first + len(DEMO_AGENTS) + 1
+    print(f"[{step}/{n_steps}] Evaluating the trained models, every baseline and the optimum on "
+          f"{args.eval_episodes} held-out episodes")  # fmt: skip
+    from reqiba_sb3.evaluation import ModelScheme
+
+    # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
+    trained = [(agent, ModelScheme.from_file(results[agent.name].model_path, agent.title)) for agent in DEMO_AGENTS]
+    evaluation = evaluate_agents(trained, _seeds(args.eval_episodes))
     paths = evaluation.write(out / "evaluation")
     print()
     print(evaluation.to_markdown())
+    print(_protocol(evaluation, f"models trained here: preset {args.preset!r}, seed {args.seed}"))
     print()
 
-    print("[4/4] Plotting")
-    episodes = {
-        REQIBA_LABEL: results["reqiba"].episodes,
-        REQIBA_PREDICTED_LABEL: results["reqiba_predicted_sinr"].episodes,
-    }
+    print(f"[{n_steps}/{n_steps}] Plotting")
+    episodes = {agent.title: results[agent.name].episodes for agent in DEMO_AGENTS}
     plot_path = atomic_write(out / "demo.png", lambda tmp: _plot(episodes, evaluation.rows, tmp))
     print(f"Done in {time.perf_counter() - start:.0f} s. Outputs:")
-    print(f"  models:       {results['reqiba'].model_path}, {results['reqiba_predicted_sinr'].model_path}")
+    print(f"  models:       {', '.join(str(r.model_path) for r in results.values())}")
     print(f"  tables:       {paths['summary_md']} (also {paths['summary_csv'].name}, {paths['episodes_csv'].name})")
     print(f"  plot:         {plot_path}")
     print(f"  TensorBoard:  tensorboard --logdir {out / 'tensorboard'}   (Custom Scalars tab: the REQIBA board)")
     return 0
 
 
-def train_both(
-    config: ReqibaConfig, predicted: ReqibaConfig, args: argparse.Namespace, out: Path
-) -> dict[str, TrainResult]:
-    """Steps 1-2: REQIBA over the paper's candidates (``config``) and over the predicted-SINR ones
-    (``predicted``), each saved to ``<out>/<name>.zip`` with its TensorBoard logs.
+def print_first_comparison(episodes: int, start: float) -> EvaluationResult:
+    """Step 1: the shipped models (those that exist), every baseline and the optimum on ``episodes``
+    held-out episodes; prints each model's provenance, the table and its protocol.
 
-    :return: ``"reqiba"`` and ``"reqiba_predicted_sinr"`` -> the training result.
+    :param episodes: held-out episodes (seeds ``DEFAULT_SEED`` onwards).
+    :param start: ``time.perf_counter()`` at the start of the demo (the elapsed time is printed).
     """
-    from reqiba_sb3.training import train
+    from reqiba_sb3.evaluation import ModelScheme
 
+    shipped = []
+    for agent in DEMO_AGENTS:
+        if not shipped_model_path(agent).is_file():
+            print(f"      {agent.title}: no shipped model yet ({REGENERATE_COMMAND} --agents {agent.name})")
+            continue
+        record = read_provenance(agent)
+        print(f"      {agent.title}: {provenance_line(record)}")
+        shipped.append((agent, ModelScheme.from_file(shipped_model_path(agent), agent.title)))
+    evaluation = evaluate_agents(shipped, _seeds(episodes))
+    print()
+    print(evaluation.to_markdown())
+    print(_protocol(evaluation, "shipped models"))
+    print(f"First comparison after {time.perf_counter() - start:.0f} s.")
+    print()
+    return evaluation
+
+
+def train_agents(
+    agents: Sequence[DemoAgent], args: argparse.Namespace, out: Path, *, first_step: int, n_steps: int
+) -> dict[str, TrainResult]:
+    """Train each agent on its scenario, saved to ``<out>/<name>.zip`` with its TensorBoard logs.
+
+    :return: agent name -> the training result.
+    """
     results = {}
-    for step, (cfg, label, name) in enumerate(
-        ((config, REQIBA_LABEL, "reqiba"), (predicted, REQIBA_PREDICTED_LABEL, "reqiba_predicted_sinr")), start=1
-    ):
-        print(
-            f"[{step}/4] Training {label} on the default scenario (Table I), preset {args.preset!r}, seed {args.seed}"
-        )
+    for step, agent in enumerate(agents, start=first_step):
+        where = "the default scenario (Table I)" + (f" with {_fields(agent.env)}" if agent.env else "")
+        print(f"[{step}/{n_steps}] Training {agent.title} on {where}, preset {agent.preset or args.preset!r}, "
+              f"seed {args.seed}")  # fmt: skip
         t0 = time.perf_counter()
-        results[name] = train(
-            cfg,
-            episodes=args.episodes,
-            preset_name=args.preset,
-            seed=args.seed,
+        results[agent.name] = agent.train(
+            args.preset,
+            args.seed,
+            args.episodes,
+            output=out / f"{agent.name}.zip",
             tensorboard_log=out / "tensorboard",
-            tb_log_name=name,
-            output=out / f"{name}.zip",
             progress_bar=True,
         )
-        print(f"      {len(results[name].episodes)} episodes in {time.perf_counter() - t0:.0f} s -> {out / name}.zip")
+        seconds = time.perf_counter() - t0
+        print(f"      {len(results[agent.name].episodes)} episodes in {seconds:.0f} s -> {out / agent.name}.zip")
     return results
 
 
-def evaluate_both(
-    config: ReqibaConfig, predicted: ReqibaConfig, results: Mapping[str, TrainResult], eval_episodes: int
-) -> EvaluationResult:
-    """Step 3: both saved models, every baseline and the optimum on the same held-out seeds
-    (``DEFAULT_SEED`` onwards), in one table: REQIBA, the predicted-SINR rows, then the baselines.
+def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequence[int]) -> EvaluationResult:
+    """The models, every baseline and the optimum on the same held-out seeds, in one table.
 
-    :param results: :func:`train_both`'s results.
-    :param eval_episodes: held-out episodes.
+    Every baseline plays the paper's default scenario. A model of another scenario (another candidate
+    rule: the same worlds, only the candidates and hence the initial association differ) plays that
+    scenario's episodes, beside the candidate-set bounds of its rule (e.g. "Optimum (predicted-SINR
+    candidates)"). Rows: the models on the default scenario, each other scenario's models and bounds,
+    then the baselines.
+
+    :param models: (agent, its model scheme) pairs.
+    :param seeds: the held-out reset seeds.
     """
-    from reqiba_sb3.baselines import BASELINES
+    from reqiba_sb3.baselines import available_baselines
     from reqiba_sb3.evaluation import (
-        DEFAULT_SEED,
+        CANDIDATE_BOUNDS,
         EvaluationResult,
-        ModelScheme,
         baseline_scheme,
         evaluate_schemes,
         make_schemes,
         scheme_label,
     )
 
-    seeds = range(DEFAULT_SEED, DEFAULT_SEED + eval_episodes)
-    baselines = [name for name in BASELINES if name != "optimum"] + ["optimum"]
-    # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
-    models = {
-        name: ModelScheme.from_file(r.model_path, label)
-        for (name, r), label in zip(results.items(), (REQIBA_LABEL, REQIBA_PREDICTED_LABEL), strict=True)
-    }
-    paper_eval = evaluate_schemes(config, [models["reqiba"], *make_schemes(baselines)], seeds, progress=True)
-    # The same worlds with the predicted-SINR candidates (only the candidates, hence the initial
-    # association, differ): REQIBA over them and that rule's candidate-set bounds.
-    bounds = {
-        scheme_label(baseline_scheme(n, PREDICTED)): s
-        for n, s in zip(PREDICTED_BOUNDS, make_schemes(PREDICTED_BOUNDS), strict=True)
-    }
-    predicted_eval = evaluate_schemes(
-        predicted,
-        {REQIBA_PREDICTED_LABEL: models["reqiba_predicted_sinr"], **bounds},
-        seeds,
-        progress=True,
-    )
+    base = ReqibaConfig.paper()
+    groups: dict[ReqibaConfig, list[ModelScheme]] = {}
+    for agent, scheme in models:
+        groups.setdefault(agent.config, []).append(scheme)
+    own = groups.pop(base, [])
+    main = evaluate_schemes(base, [*own, *make_schemes(available_baselines())], seeds, progress=True)
+    parts = []
+    for config, schemes in groups.items():
+        bounds = {
+            scheme_label(baseline_scheme(n, config.candidate_rule)): s
+            for n, s in zip(CANDIDATE_BOUNDS, make_schemes(CANDIDATE_BOUNDS), strict=True)
+        }
+        parts.append(evaluate_schemes(config, {**{s.label: s for s in schemes}, **bounds}, seeds, progress=True))
+    k = len(own)
     return EvaluationResult(
-        config,
-        paper_eval.seeds,
-        (*paper_eval.schemes[:1], *predicted_eval.schemes, *paper_eval.schemes[1:]),
-        [*paper_eval.records, *predicted_eval.records],
-        [*paper_eval.rows[:1], *predicted_eval.rows, *paper_eval.rows[1:]],
+        base,
+        main.seeds,
+        (*main.schemes[:k], *(s for p in parts for s in p.schemes), *main.schemes[k:]),
+        [*main.records, *(r for p in parts for r in p.records)],
+        [*main.rows[:k], *(r for p in parts for r in p.rows), *main.rows[k:]],
     )
+
+
+def _seeds(episodes: int) -> range:
+    from reqiba_sb3.evaluation import DEFAULT_SEED
+
+    return range(DEFAULT_SEED, DEFAULT_SEED + episodes)
+
+
+def _protocol(evaluation: EvaluationResult, models: str) -> str:
+    seeds = evaluation.seeds
+    return (
+        f"held-out: {len(seeds)} episodes (reset seeds {seeds[0]}..{seeds[-1]}, never trained on); {models}; "
+        f"{_PROTOCOL}"
+    )
+
+
+def _fields(values: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in values.items())
 
 
 def _rolling(values: np.ndarray, window: int) -> np.ndarray:

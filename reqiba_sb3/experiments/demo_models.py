@@ -14,7 +14,7 @@ in ``reqiba_sb3/data/`` (:data:`SHIPPED_DIR`), so the demo prints a first compar
 Regenerate them (nothing is downloaded; the same call the demo makes to train, so the demo's freshly
 trained models are these again)::
 
-    python -m reqiba_sb3.experiments.demo_models [--out-dir reqiba_sb3/data] [--episodes N]
+    python -m reqiba_sb3.experiments.demo_models [--agents NAME ...] [--out-dir reqiba_sb3/data] [--episodes N]
 
 The settings (preset ``fast``, seed 0, 500 episodes) are ours: the demo's defaults.
 """
@@ -224,7 +224,8 @@ def regenerate(
             "format": PROVENANCE_FORMAT,
             "agent": agent.name,
             "label": agent.title,
-            "command": REGENERATE_COMMAND + (f" --episodes {episodes}" if episodes is not None else ""),
+            "command": f"{REGENERATE_COMMAND} --agents {agent.name}"
+            + (f" --episodes {episodes}" if episodes is not None else ""),
             "train_command": agent.train_command(preset, seed, episodes),
             "preset": agent.preset or preset,
             "seed": seed,
@@ -273,8 +274,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=REGENERATE_COMMAND, description=__doc__.split("\n\n")[0])
     parser.add_argument("--out-dir", type=Path, default=SHIPPED_DIR, help=f"default: {SHIPPED_DIR}")
     parser.add_argument("--episodes", type=int, default=None, help="training episodes (default: the preset's)")
+    names = [a.name for a in DEMO_AGENTS]
+    parser.add_argument("--agents", nargs="+", choices=names, default=names, help="the agents (default: all)")
     args = parser.parse_args(argv)
-    regenerate(out_dir=args.out_dir, episodes=args.episodes)
+    regenerate([a for a in DEMO_AGENTS if a.name in args.agents], out_dir=args.out_dir, episodes=args.episodes)
     return 0
 
 
