@@ -81,6 +81,7 @@ nav:
       - The IPNN: ipnn.md
       - Model files and safety: model_files.md
       - Reliability: reliability.md
+      - What the tests check: testing.md
   - Sweeps and results:
       - Sweeps: sweeps.md
       - Results: results/index.md

@@ -1,4 +1,4 @@
-"""The candidate-stage table (README "Beyond the paper"): for each value of a finished sweep, each scheme's
+"""The candidate-stage table (docs/results/beyond_the_paper.md): for each value of a finished sweep, each scheme's
 held-out throughput as a fraction of the exact optimum over all BSs, on the same episodes.
 
 A scheme is read from the point files of its own candidate rule's scenario (the paper's rule, or
@@ -42,7 +42,7 @@ class Row:
     scheme: str
 
 
-#: The README's rows.
+#: The rows of docs/results/beyond_the_paper.md.
 ROWS: tuple[Row, ...] = (
     Row("REQIBA, paper candidates (the paper's)", "paper", "ddqn_ipnn"),
     Row("REQIBA, predicted-SINR candidates (ours)", PREDICTED, "ddqn_ipnn_predicted_sinr"),

@@ -1,8 +1,8 @@
 """Paired comparison of schemes from ``reqiba evaluate`` outputs (``episodes.csv``), one directory per
 scenario: each scheme's mean throughput as a fraction of the exact optimum's on the same episodes, its
 ratio to a reference scheme with the 95% CI of the paired per-episode difference, and its handovers per
-minute. Used for the discount-factor check of REQIBA over predicted-SINR candidates (README "Beyond the
-paper"); nothing is recomputed.
+minute. Used for the discount-factor check of REQIBA over predicted-SINR candidates
+(docs/results/predicted_gamma.md); nothing is recomputed.
 
     python -m reqiba_sb3.experiments.paired_table DIR [DIR ...] --reference ipnn_sinr [--labels 20 50 ...]
 """
