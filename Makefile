@@ -1,4 +1,4 @@
-# Quick start:   make demo   (set up, train REQIBA on the default scenario, evaluate, plot)
+# Quick start:   make demo   (set up; the shipped models vs every baseline; then train REQIBA, evaluate, plot)
 #                make test   (set up, run the test suite)
 #                make docs   (set up, build the documentation site into site/, warnings as errors)
 PYTHON ?= python3
@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-slow demo lint bench docs docs-serve
+.PHONY: install test test-slow demo demo-models lint bench docs docs-serve
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ test-slow: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/reqiba demo
+
+# Regenerate the models `reqiba demo` ships (reqiba_sb3/data/: fast preset, seed 0; ~5-10 min per model).
+demo-models: $(STAMP)
+	$(BIN)/python -m reqiba_sb3.experiments.demo_models
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -23,7 +23,10 @@ from reqiba_sb3.errors import ReqibaError
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("reqiba_sb3.experiments.demo", "main job: train REQIBA on the default scenario, evaluate it, plot"),
+    "demo": (
+        "reqiba_sb3.experiments.demo",
+        "main job: the shipped models against every baseline, then train REQIBA, evaluate it, plot",
+    ),
     "train": ("reqiba_sb3.training.cli", "train a (Double) DQN policy on Reqiba-v0"),
     "evaluate": ("reqiba_sb3.evaluation.cli", "evaluate schemes and trained models on held-out seeds"),
     "sweep": ("reqiba_sb3.experiments.sweep_cli", "run a paper-figure parameter sweep"),

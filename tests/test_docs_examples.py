@@ -34,9 +34,7 @@ from docs_blocks import (
 )
 
 #: Pages not run yet, with the reason (listed as skipped tests).
-PENDING: dict[str, str] = {
-    "README.md": "the README is being rewritten with docs-test markers (issue 22); remove it from PENDING then",
-}
+PENDING: dict[str, str] = {}
 #: Longest a command may run (s): past it the test fails instead of hanging.
 COMMAND_TIMEOUT_S = 600
 
