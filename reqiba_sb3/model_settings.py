@@ -35,6 +35,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import TrainFreq
+from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule
 from stable_baselines3.dqn.policies import MultiInputPolicy
 from torch import nn
 
@@ -92,6 +93,10 @@ def to_json(value: Any, name: str) -> Any:
         return value
     if isinstance(value, TrainFreq):
         return [int(value.frequency), str(value.unit.value)]
+    if isinstance(value, FloatSchedule):
+        return to_json(value.value_schedule, name)
+    if isinstance(value, ConstantSchedule):  # rl-zoo3 passes a constant learning rate as one: its value rebuilds it
+        return to_json(value.val, name)
     if isinstance(value, Enum | np.generic):
         return to_json(value.value if isinstance(value, Enum) else value.item(), name)
     if isinstance(value, list | tuple):

@@ -7,9 +7,9 @@ The convention (what a page's author writes; also in docs/contributing_docs.md):
 - `````bash`` / ``sh`` / ``shell`` blocks: every line is a command (``\\`` continues it, ``#`` starts a comment);
   `````console`` blocks: the lines after ``$ `` are commands, the others are output. Each command must be a
   ``reqiba ...`` or ``python ...`` command (leading ``NAME=value`` assignments allowed), and runs in the same
-  working directory as the page's Python blocks, with the repository's ``zoo_configs/`` and ``bench/``
-  linked into it: ``reqiba`` in the test's process through the console script's entry point
-  (``reqiba_sb3.cli.main``), ``python`` in a new interpreter.
+  working directory as the page's Python blocks, with the repository's ``zoo_configs/``, ``bench/`` and
+  ``docs/`` (the committed results) linked into it: ``reqiba`` in the test's process through the console
+  script's entry point (``reqiba_sb3.cli.main``), ``python`` in a new interpreter.
 - Other blocks (``text``, ``yaml``, untagged, ...) do not run; an untagged block that starts like a command
   or like Python (``$ ``, ``reqiba ``, ``python ``, ``import ``, ``from ``) is refused: tag it.
 - An HTML comment on the line before a block changes how it runs, one or more directives separated by ``;``::
@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: fence language -> how it runs
 RUNNERS = {"python": "python", "py": "python", "bash": "shell", "sh": "shell", "shell": "shell", "console": "console"}
 #: Repository folders linked into the working directory of a page's commands (inputs, never written).
-INPUTS = ("zoo_configs", "bench")
+INPUTS = ("zoo_configs", "bench", "docs")
 #: The programs a documented command may start.
 PROGRAMS = ("reqiba", "python", "python3")
 DIRECTIVE = re.compile(r"^\s*<!--\s*docs-test:(.*?)-->\s*$")

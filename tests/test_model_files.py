@@ -255,3 +255,23 @@ def test_a_training_config_override_reaches_the_loaded_model(tmp_path: Path) -> 
     loaded = load_model(save_model(model, tmp_path / "six.zip"))
     assert loaded.action_space.n == 6
     np.testing.assert_array_equal(q_values(loaded, observations(config)), q_values(model, observations(config)))
+
+
+def test_a_constant_schedule_learning_rate_is_recorded_as_its_value(trained: DoubleDQN, tmp_path: Path) -> None:
+    """rl-zoo3 passes a constant learning rate as SB3's ``ConstantSchedule``: recorded as its float, and a
+    schedule that is not constant is refused by name."""
+    from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, LinearSchedule
+
+    saved = trained.learning_rate
+    try:
+        trained.learning_rate = FloatSchedule(ConstantSchedule(2e-3))
+        path = save_model(trained, tmp_path / "zoo.zip")
+        assert info_of(path)["algorithm"]["kwargs"]["learning_rate"] == 2e-3
+        loaded = load_model(path)
+        assert loaded.learning_rate == 2e-3 and loaded.lr_schedule(0.3) == 2e-3
+        np.testing.assert_array_equal(q_values(loaded, observations()), q_values(trained, observations()))
+        trained.learning_rate = LinearSchedule(1e-3, 1e-4, 0.5)
+        with pytest.raises(ValueError, match=r"learning_rate=LinearSchedule.* cannot be recorded"):
+            save_model(trained, tmp_path / "linear.zip")
+    finally:
+        trained.learning_rate = saved
