@@ -71,6 +71,11 @@ not_in_nav: |
 nav:
   - Home: index.md
   - Getting started: getting_started.md
+  - Tutorials:
+      - Evaluate your own policy: tutorials/own_policy.md
+      - A new city and a sweep over it: tutorials/new_city.md
+      - rl-zoo and TensorBoard: tutorials/rl_zoo_tensorboard.md
+      - Reproduce a paper figure: tutorials/reproduce_figure.md
   - User guide:
       - The environment: environment.md
       - The system model, equation by equation: model.md

@@ -123,3 +123,18 @@ def test_roles_become_optional_cross_references() -> None:
         'See <autoref identifier="reqiba_sb3.baselines.base.Episode" optional><code>Episode</code></autoref> and '
         '<autoref identifier="reqiba_sb3.variants.learned_label" optional><code>learned_label</code></autoref>.'
     )
+
+
+def _headline_rows(path: Path) -> list[str]:
+    """The table rows between ``<!-- headline-table`` and ``<!-- /headline-table -->`` of a page."""
+    text = path.read_text(encoding="utf-8")
+    match = re.search(r"<!-- headline-table[^>]*-->\n(.*?)<!-- /headline-table -->", text, re.S)
+    assert match, f"{path}: no headline table"
+    return [line for line in match.group(1).splitlines() if line.startswith("|")]
+
+
+def test_the_home_page_shows_the_readme_headline_table() -> None:
+    root = Path(__file__).resolve().parents[1]
+    readme = _headline_rows(root / "README.md")
+    assert len(readme) >= 6 and readme == _headline_rows(root / "docs" / "index.md")
+    assert (root / "README.md").read_text(encoding="utf-8").count("\n") <= 200  # issue 22: a five-minute README

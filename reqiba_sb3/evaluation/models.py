@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -23,12 +23,18 @@ from reqiba_sb3.ipnn.weights import IPNNWeightsError
 from reqiba_sb3.ipnn.weights import check_config as check_ipnn_config
 from reqiba_sb3.model_files import load_model, load_model_file, model_scenario, scenario_differences
 
-__all__ = ["ModelScheme", "describe_scenario", "evaluation_config", "load_model"]
+__all__ = ["ModelScheme", "Predictor", "describe_scenario", "evaluation_config", "load_model"]
 
 _HOW_TO_PROCEED = (
     "evaluate it on its own scenario (reqiba evaluate uses the models' scenario when no --config, --env or field "
     "flag is given), or allow the change: allow_config_change=True (reqiba evaluate --allow-config-change)"
 )
+
+
+class Predictor(Protocol):
+    """What :class:`ModelScheme` plays: SB3's ``predict`` (an algorithm or a policy)."""
+
+    def predict(self, observation: Any, *args: Any, **kwargs: Any) -> Any: ...
 
 
 class ModelScheme(PolicyScheme):

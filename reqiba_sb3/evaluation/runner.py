@@ -28,12 +28,13 @@ from reqiba_sb3.baselines import (
     Closest,
     Episode,
     Optimum,
+    PolicyFunction,
     make_env,
 )
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
 from reqiba_sb3.errors import ReqibaValueError, shorten
-from reqiba_sb3.evaluation.models import ModelScheme
+from reqiba_sb3.evaluation.models import ModelScheme, Predictor
 from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
@@ -65,7 +66,7 @@ DEFAULT_SEED = 2_000_000
 #: model or policy (anything with SB3's ``predict(observation, deterministic=True)``: played as a
 #: :class:`~reqiba_sb3.evaluation.models.ModelScheme`) or a function ``policy(observation, info) -> slot``
 #: (played as a :class:`~reqiba_sb3.baselines.CallablePolicy`).
-SchemeSpec = str | AssociationScheme | Any
+SchemeSpec = str | AssociationScheme | Predictor | PolicyFunction
 
 
 @dataclass

@@ -85,8 +85,10 @@ def run(args: argparse.Namespace) -> int:
 
     results = train_agents(DEMO_AGENTS, args, out, first_step=first + 1, n_steps=n_steps)
     step = first + len(DEMO_AGENTS) + 1
-    print(f"[{step}/{n_steps}] Evaluating the trained models, every baseline and the optimum on "
-          f"{args.eval_episodes} held-out episodes")  # fmt: skip
+    print(
+        f"[{step}/{n_steps}] Evaluating the trained models, every baseline and the optimum on "
+        f"{args.eval_episodes} held-out episodes"
+    )
     from reqiba_sb3.evaluation import ModelScheme
 
     # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
@@ -145,8 +147,8 @@ def train_agents(
     results = {}
     for step, agent in enumerate(agents, start=first_step):
         where = "the default scenario (Table I)" + (f" with {_fields(agent.env)}" if agent.env else "")
-        print(f"[{step}/{n_steps}] Training {agent.title} on {where}, preset {agent.preset or args.preset!r}, "
-              f"seed {args.seed}")  # fmt: skip
+        preset = agent.preset or args.preset
+        print(f"[{step}/{n_steps}] Training {agent.title} on {where}, preset {preset!r}, seed {args.seed}")
         t0 = time.perf_counter()
         results[agent.name] = agent.train(
             args.preset,
