@@ -72,7 +72,7 @@ class CallablePolicy(PolicyScheme):
         :raises ReqibaValueError: naming the label, the value and the allowed slots.
         """
         array = np.asarray(value)
-        ok = array.size == 1 and array.dtype.kind in "iu" and not isinstance(value, bool)
+        ok = array.size == 1 and array.dtype.kind in "iu"  # integers only: no floats, no booleans
         slot = int(array.reshape(())) if ok else -1
         if not 0 <= slot < self._n_slots:
             raise ReqibaValueError(
