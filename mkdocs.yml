@@ -72,8 +72,14 @@ not_in_nav: |
 nav:
   - Home: index.md
   - Getting started: getting_started.md
+  - Tutorials:
+      - Evaluate your own policy: tutorials/own_policy.md
+      - A new city and a sweep over it: tutorials/new_city.md
+      - rl-zoo and TensorBoard: tutorials/rl_zoo_tensorboard.md
+      - Reproduce a paper figure: tutorials/reproduce_figure.md
   - User guide:
       - The environment: environment.md
+      - The system model, equation by equation: model.md
       - Training and presets: training.md
       - rl-zoo: rl_zoo.md
       - TensorBoard: tensorboard.md
@@ -81,6 +87,7 @@ nav:
       - The IPNN: ipnn.md
       - Model files and safety: model_files.md
       - Reliability: reliability.md
+      - What the tests check: testing.md
   - Sweeps and results:
       - Sweeps: sweeps.md
       - Results: results/index.md
