@@ -1,5 +1,9 @@
 """Sweep plots in the style of the paper's figures: one line with markers per scheme against the
-swept parameter, normalised throughput in one PNG and handover rate in another.
+swept parameter, normalised throughput in one PNG and handover rate in another. A learned scheme's
+line is its value over every training seed pooled (the mean over seeds: each seed has as many
+episodes), with a shaded band (``fill_between``) between the bounds of its 95% bootstrap CI over
+training seeds and episodes (:data:`~reqiba_sb3.experiments.aggregation.CI_COLUMNS`); the
+baselines' lines have no band (their CIs over episodes are in the CSV).
 
 Rendered with matplotlib's Agg canvas through :class:`matplotlib.figure.Figure` (no pyplot, no
 global backend switch, no display needed) and written atomically.
@@ -82,8 +86,8 @@ def plot_sweep(
     :param definition: the sweep (axis label, name).
     :param rows: the sweep's :data:`~reqiba_sb3.experiments.aggregation.SWEEP_COLUMNS` rows.
     :param out_dir: output directory.
-    :param metric: normalised-throughput statistic (key of ``NORMALISED_METRICS``); "mean" also draws
-        the 95% confidence intervals as error bars.
+    :param metric: normalised-throughput statistic (key of ``NORMALISED_METRICS``); "ratio_of_means" and
+        "mean" shade the learned schemes' 95% CIs, "median" has none.
     :param protocol: "online" (training episodes, the paper's) or "heldout".
     :param schemes: schemes to draw, in legend order (default :data:`DEFAULT_PLOT_SCHEMES` that have rows).
     :param dpi: resolution (dots per inch).
@@ -115,18 +119,20 @@ def plot_sweep(
             "throughput_png",
             column,
             f"normalised throughput\n({_METRIC_TITLES[metric].format(ref=reference)})",
-            "normalised_throughput_ci95" if metric == "mean" else None,
+            column if metric != "median" else None,
             True,
         ),
-        ("handovers_png", "handover_rate_per_min_mean", "handover rate (1/min)", "handover_rate_per_min_ci95", False),
+        ("handovers_png", "handover_rate_per_min_mean", "handover rate (1/min)", "handover_rate_per_min_mean", False),
     )
     prefix = (stem or definition.name) + ("" if protocol == "online" else f"_{protocol}")
     title = f"{definition.name} sweep (paper {definition.figures.split(' (')[0]}), {where}"
     if budget:
         title += f"\n{budget}"
+    if any(r.get("training_seeds") is not None for r in mine if r["scheme"] in names):
+        title += "\nshaded: 95% CI of the learned schemes over training seeds and episodes (bootstrap)"
     paths = {}
-    for kind, col, ylabel, err_col, reference_line in specs:
-        fig = _figure(definition, mine, names, col, err_col, ylabel, title, reference_line)
+    for kind, col, ylabel, band_col, reference_line in specs:
+        fig = _figure(definition, mine, names, col, band_col, ylabel, title, reference_line)
         suffix = "throughput" if kind == "throughput_png" else "handovers"
         paths[kind] = atomic_write(
             out / f"{prefix}_{suffix}.png", lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi)
@@ -139,7 +145,7 @@ def _figure(
     rows: Sequence[Mapping[str, Any]],
     names: Sequence[str],
     column: str,
-    err_column: str | None,
+    band_column: str | None,
     ylabel: str,
     title: str,
     reference_line: bool,
@@ -156,11 +162,12 @@ def _figure(
         y = [float(r[column]) for _, r in pts]
         color, marker, style = STYLES.get(scheme, ("tab:gray", "o", "-"))
         label = scheme_label(scheme)
-        if err_column is not None:
-            err = [float(r[err_column]) for _, r in pts]
-            ax.errorbar(x, y, yerr=err, color=color, marker=marker, linestyle=style, label=label, capsize=3)
-        else:
-            ax.plot(x, y, color=color, marker=marker, linestyle=style, label=label)
+        ax.plot(x, y, color=color, marker=marker, linestyle=style, label=label)
+        learned = all(r.get("training_seeds") is not None for _, r in pts)
+        if band_column is not None and learned:
+            low = [float(r[f"{band_column}_ci95_low"]) for _, r in pts]
+            high = [float(r[f"{band_column}_ci95_high"]) for _, r in pts]
+            ax.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
     if reference_line:
         ax.axhline(1.0, color="lightgray", linewidth=0.8, zorder=0)
     ax.set_xlabel(definition.label)

@@ -11,7 +11,8 @@ pieces, one module each:
 - :mod:`~reqiba_sb3.experiments.points`: the points (kinds ``train``, ``baselines_online``,
   ``baselines_heldout``), their planning and computation;
 - :mod:`~reqiba_sb3.experiments.store`: :class:`PointStore`, the point files;
-- :mod:`~reqiba_sb3.experiments.aggregation`: the per-value rows, :data:`SWEEP_COLUMNS`;
+- :mod:`~reqiba_sb3.experiments.aggregation`: the per-value rows, :data:`SWEEP_COLUMNS` (every training
+  seed pooled, bootstrap CIs over seeds and episodes) and :data:`PER_SEED_COLUMNS` (one row per seed);
 - :mod:`~reqiba_sb3.experiments.plots`: the PNG plots.
 """
 
@@ -21,7 +22,7 @@ import json
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,12 @@ from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.schemes import scheme_label
 from reqiba_sb3.evaluation.tables import fmt, markdown_table, write_csv_atomic
-from reqiba_sb3.experiments.aggregation import SWEEP_COLUMNS, aggregate_value
+from reqiba_sb3.experiments.aggregation import (
+    PER_SEED_COLUMNS,
+    SWEEP_COLUMNS,
+    aggregate_value,
+    aggregate_value_per_seed,
+)
 from reqiba_sb3.experiments.backends import Backend, make_backend
 from reqiba_sb3.experiments.definitions import (
     NORMALISED_METRICS,
@@ -54,14 +60,16 @@ class SweepResult:
 
     :param definition: the sweep.
     :param values: the values run.
-    :param rows: :data:`SWEEP_COLUMNS` dicts (value x protocol x scheme).
-    :param paths: kind ("csv", "markdown", "throughput_png", "handovers_png") -> written file.
+    :param rows: :data:`SWEEP_COLUMNS` dicts (value x protocol x scheme, training seeds pooled).
+    :param paths: kind ("csv", "per_seed_csv", "markdown", "throughput_png", "handovers_png") -> written file.
+    :param per_seed_rows: :data:`PER_SEED_COLUMNS` dicts (value x protocol x scheme x training seed).
     """
 
     definition: SweepDefinition
     values: list[float]
     rows: list[dict[str, Any]]
     paths: dict[str, Path]
+    per_seed_rows: list[dict[str, Any]] = field(default_factory=list)
 
     def table(self, protocol: str = "online", metric: str = "ratio_of_means") -> str:
         """Markdown: schemes x values of the normalised throughput and the handover rate."""
@@ -130,21 +138,24 @@ def run_sweeps(
     finished = load_finished(store, unique.values(), log)
     pending = [s for n, s in unique.items() if n not in finished]
     ran = run_points(pending, store, finished, settings, backend, workers, address, log)
-    results = [
-        write_sweep_outputs(
-            d,
-            [v for v, _ in plan[d.name]],
-            sweep_rows(d, plan[d.name], finished, settings, reference),
-            out_dir,
-            plot_metric,
-            plot_protocol,
-            plot_schemes,
-            plot,
-            reference=reference,
-            budget=settings.budget_text(),
+    results = []
+    for d in defs:
+        rows, per_seed = sweep_rows(d, plan[d.name], finished, settings, reference)
+        results.append(
+            write_sweep_outputs(
+                d,
+                [v for v, _ in plan[d.name]],
+                rows,
+                out_dir,
+                plot_metric,
+                plot_protocol,
+                plot_schemes,
+                plot,
+                reference=reference,
+                budget=settings.budget_text(),
+                per_seed_rows=per_seed,
+            )
         )
-        for d in defs
-    ]
     return RunReport(results, ran, sorted(n for n in finished if n not in ran))
 
 
@@ -290,14 +301,18 @@ def sweep_rows(
     finished: Mapping[str, PointOutput],
     settings: SweepSettings,
     reference: str,
-) -> list[dict[str, Any]]:
-    """The :data:`SWEEP_COLUMNS` rows of one sweep (value x protocol x scheme) from its finished points."""
-    rows = []
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The :data:`SWEEP_COLUMNS` rows of one sweep (value x protocol x scheme, training seeds pooled) and
+    its :data:`PER_SEED_COLUMNS` rows (value x protocol x scheme x training seed), from its finished points."""
+    rows: list[dict[str, Any]] = []
+    per_seed: list[dict[str, Any]] = []
     for v, specs in plan:
         recs = [r for s in specs for r in finished[s.name].records]
-        for row in aggregate_value(recs, reference, settings.online_episodes, settings.base.candidate_rule):
-            rows.append({"sweep": definition.name, "parameter": definition.field, "value": v, **row})
-    return rows
+        where = {"sweep": definition.name, "parameter": definition.field, "value": v}
+        args = (recs, reference, settings.online_episodes, settings.base.candidate_rule)
+        rows += [{**where, **row} for row in aggregate_value(*args)]
+        per_seed += [{**where, **row} for row in aggregate_value_per_seed(*args)]
+    return rows, per_seed
 
 
 def write_sweep_outputs(
@@ -312,17 +327,21 @@ def write_sweep_outputs(
     *,
     reference: str = "closest",
     budget: str | None = None,
+    per_seed_rows: Sequence[Mapping[str, Any]] | None = None,
 ) -> SweepResult:
-    """Write ``<stem>.csv``, ``<stem>.md`` and (if ``plot``) ``<stem>[_heldout]_throughput.png`` and
-    ``<stem>[_heldout]_handovers.png`` into ``out_dir``; the stem is the sweep's name, or
-    ``<sweep>_vs_<reference>`` for another reference than closest BS (e.g. the prior solution of
-    Figs. 3-4), so that both live side by side.
+    """Write ``<stem>.csv``, ``<stem>_per_seed.csv`` (if ``per_seed_rows`` is given), ``<stem>.md`` and (if
+    ``plot``) ``<stem>[_heldout]_throughput.png`` and ``<stem>[_heldout]_handovers.png`` into ``out_dir``;
+    the stem is the sweep's name, or ``<sweep>_vs_<reference>`` for another reference than closest BS
+    (e.g. the prior solution of Figs. 3-4), so that both live side by side.
 
     :param budget: the training/evaluation budget, printed in the Markdown header and the plot titles.
+    :param per_seed_rows: the :data:`PER_SEED_COLUMNS` rows.
     """
     out = Path(out_dir)
     stem = output_stem(definition.name, reference)
     paths = {"csv": write_csv_atomic(out / f"{stem}.csv", rows, SWEEP_COLUMNS)}
+    if per_seed_rows is not None:
+        paths["per_seed_csv"] = write_csv_atomic(out / f"{stem}_per_seed.csv", per_seed_rows, PER_SEED_COLUMNS)
     text = [f"# Sweep {definition.name}: {definition.label} ({definition.figures})\n"]
     if budget:
         text.append(f"Budget: {budget}.\n")
@@ -338,7 +357,7 @@ def write_sweep_outputs(
                 definition, rows, out, metric=metric, protocol=protocol, schemes=schemes, stem=stem, budget=budget
             )
         )
-    return SweepResult(definition, list(values), [dict(r) for r in rows], paths)
+    return SweepResult(definition, list(values), [dict(r) for r in rows], paths, [dict(r) for r in per_seed_rows or ()])
 
 
 def output_stem(sweep: str, reference: str = "closest") -> str:
