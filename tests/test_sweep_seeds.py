@@ -161,3 +161,17 @@ def test_two_seed_sweep_writes_one_row_per_seed(tmp_path) -> None:
         low, high = float(row["throughput_mean_ci95_low"]), float(row["throughput_mean_ci95_high"])
         assert low <= float(row["throughput_mean"]) <= high and math.isfinite(high - low)
         assert pooled[(protocol, "closest")]["training_seeds"] == ""
+
+
+def test_plots_shade_the_learned_schemes_ci() -> None:
+    from matplotlib.collections import PolyCollection
+
+    from reqiba_sb3.experiments.definitions import SWEEPS
+    from reqiba_sb3.experiments.plots import _figure
+
+    rows = [{**r, "value": v} for v in (20.0, 50.0) for r in aggregate_value(RECORDS) if r["protocol"] == "online"]
+    column = "throughput_ratio_of_means"
+    fig = _figure(SWEEPS["height"], rows, ["ddqn_ipnn", "closest"], column, column, "y", "t", True)
+    (band,) = [c for c in fig.axes[0].collections if isinstance(c, PolyCollection)]  # the learned scheme only
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert (ys.min(), ys.max()) == (1.0, 3.0)  # its CI bounds at both values
