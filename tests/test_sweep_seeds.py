@@ -175,3 +175,55 @@ def test_plots_shade_the_learned_schemes_ci() -> None:
     (band,) = [c for c in fig.axes[0].collections if isinstance(c, PolyCollection)]  # the learned scheme only
     ys = band.get_paths()[0].vertices[:, 1]
     assert (ys.min(), ys.max()) == (1.0, 3.0)  # its CI bounds at both values
+
+
+def test_variant_seeds_plan_fewer_seeds_for_some_variants() -> None:
+    from reqiba_sb3.experiments import plan_points
+
+    settings = SweepSettings(
+        preset="fast",
+        seeds=(0, 1, 2),
+        interference=("ipnn", "none", ("ipnn", "predicted_sinr")),
+        variant_seeds={"none": (0,), ("ipnn", "predicted_sinr"): [3, 4]},
+        schemes=("closest",),
+    )
+    assert settings.seeds_of(("ipnn", "paper")) == (0, 1, 2) and settings.seeds_of(("none", "paper")) == (0,)
+    assert settings.online_seeds("paper") == (0, 1, 2) and settings.online_seeds("predicted_sinr") == (3, 4)
+    specs = plan_points(ReqibaConfig(), settings)
+    got = [(s.kind, s.config["candidate_rule"], s.params.get("interference"), s.params.get("seed")) for s in specs]
+    assert got == [
+        ("train", "paper", "ipnn", 0),
+        ("train", "paper", "ipnn", 1),
+        ("train", "paper", "ipnn", 2),
+        ("train", "paper", "none", 0),
+        ("train", "predicted_sinr", "ipnn", 3),
+        ("train", "predicted_sinr", "ipnn", 4),
+        ("baselines_online", "paper", None, 0),
+        ("baselines_online", "paper", None, 1),
+        ("baselines_online", "paper", None, 2),
+        ("baselines_heldout", "paper", None, None),
+        ("baselines_online", "predicted_sinr", None, 3),
+        ("baselines_online", "predicted_sinr", None, 4),
+        ("baselines_heldout", "predicted_sinr", None, None),
+    ]
+    assert settings.budget_text().endswith("3 seeds (ddqn_none: 1; ddqn_ipnn_predicted_sinr: 2)")
+    for bad, match in (
+        ({"raw": (0,)}, r"names 'raw', which is not a learned variant"),
+        ({"none": ()}, r"expected at least one seed"),
+        ({"none": (1, 1)}, r"all distinct"),
+        ({"none": "0"}, r"expected a list of seeds"),
+        ({"none": (0,), ("none", "paper"): (1,)}, r"twice"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            SweepSettings(interference=("ipnn", "none"), variant_seeds=bad)
+
+
+def test_variant_seeds_on_the_command_line(capsys) -> None:
+    from reqiba_sb3.cli import main
+
+    args = ["sweep", "height", "--values", "20", "--preset", "fast", "--plan", "--out-dir", "/nonexistent"]
+    assert main([*args, "--seeds", "0", "1", "--interference", "ipnn", "none", "--variant-seeds", "none=1"]) == 0
+    planned = capsys.readouterr().out
+    assert "train_ipnn_seed1_" in planned and "train_none_seed1_" in planned and "train_none_seed0_" not in planned
+    assert main([*args, "--variant-seeds", "none=a"]) == 2
+    assert "--variant-seeds 'none=a' is invalid: expected MODE[:RULE]=SEED,SEED,..." in capsys.readouterr().err

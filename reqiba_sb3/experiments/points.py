@@ -162,8 +162,8 @@ def config_dirname(config: Mapping[str, Any]) -> str:
 
 
 def plan_points(config: ReqibaConfig, settings: SweepSettings) -> list[PointSpec]:
-    """The points of one scenario: training (learned variant x seed), then per candidate rule of the
-    sweep online baselines (per seed) and held-out baselines; longest first.
+    """The points of one scenario: training (learned variant x its seeds), then per candidate rule of the
+    sweep online baselines (per seed of that rule's variants) and held-out baselines; longest first.
 
     :param config: the value's scenario (its ``candidate_rule`` is the scenario's rule).
     :param settings: the sweep's budgets and schemes.
@@ -182,7 +182,7 @@ def plan_points(config: ReqibaConfig, settings: SweepSettings) -> list[PointSpec
             {"interference": mode, "seed": seed, **budget, **held},
         )
         for mode, rule in settings.learned
-        for seed in settings.seeds
+        for seed in settings.seeds_of((mode, rule))
     ]
     if settings.schemes:
         for rule in dict.fromkeys([config.candidate_rule, *(r for _, r in settings.learned)]):
@@ -193,7 +193,7 @@ def plan_points(config: ReqibaConfig, settings: SweepSettings) -> list[PointSpec
                     cfg,
                     {"seed": seed, "episodes": settings.episodes, "last_k": settings.last_k, **schemes},
                 )
-                for seed in settings.seeds
+                for seed in settings.online_seeds(rule)
             ]
             if settings.eval_episodes:
                 points.append(PointSpec("baselines_heldout", cfg, {**held, **schemes}))

@@ -12,7 +12,7 @@ from reqiba_sb3.config import CANDIDATE_RULES, ReqibaConfig
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.training.presets import PRESETS, preset
-from reqiba_sb3.variants import INTERFERENCE_MODES
+from reqiba_sb3.variants import INTERFERENCE_MODES, learned_scheme
 
 #: A learned variant of a sweep: (interference mode, ``candidate_rule`` of the scenario it trains on).
 LearnedVariant = tuple[str, str]
@@ -39,6 +39,10 @@ class SweepSettings:
     :param eval_episodes: held-out episodes per value (0: no held-out protocol).
     :param eval_seed: first held-out reset seed (seeds ``eval_seed .. eval_seed + eval_episodes - 1``).
     :param seeds: training seeds; each seeds a model and its training env.
+    :param variant_seeds: training seeds of some learned variants instead of ``seeds`` (e.g. fewer for the
+        ablations): variant (a mode, trained under ``base.candidate_rule``, or an ``(interference,
+        candidate_rule)`` pair, as in ``interference``) -> its seeds. Stored with pair keys. The online
+        baselines of a candidate rule are scored on the training episodes of every seed of its variants.
     :param interference: the learned variants: each an interference mode of
         :data:`~reqiba_sb3.variants.INTERFERENCE_MODES` ("ipnn" = REQIBA, "none", "raw"), trained under
         ``base.candidate_rule``, or an ``(interference, candidate_rule)`` pair, trained on
@@ -59,6 +63,7 @@ class SweepSettings:
     eval_seed: int = DEFAULT_SEED
     seeds: tuple[int, ...] = (0,)
     interference: tuple[str | LearnedVariant, ...] | None = None
+    variant_seeds: Mapping[str | LearnedVariant, tuple[int, ...]] = field(default_factory=dict)
     schemes: tuple[str, ...] | None = None
     overrides: Mapping[str, Any] = field(default_factory=dict)
     prior_weights: str | None = None
@@ -80,11 +85,9 @@ class SweepSettings:
         check_int("eval_episodes", self.eval_episodes, 0)
         check_int("eval_seed", self.eval_seed, 0)
         check_int("random_seed", self.random_seed, 0)
-        seeds = tuple(check_int("seeds", s, 0) for s in self.seeds)
-        if not seeds or len(set(seeds)) != len(seeds):
-            raise ReqibaValueError(f"seeds={list(self.seeds)!r} is invalid: expected at least one seed, all distinct")
-        object.__setattr__(self, "seeds", seeds)
+        object.__setattr__(self, "seeds", _checked_seeds("seeds", self.seeds))
         object.__setattr__(self, "interference", _checked_learned(self.interference, self.base.candidate_rule))
+        object.__setattr__(self, "variant_seeds", self._checked_variant_seeds())
         schemes = tuple(available_baselines() if self.schemes is None else self.schemes)
         bad = [s for s in schemes if s not in BASELINES]
         if bad or len(set(schemes)) != len(schemes):
@@ -99,6 +102,32 @@ class SweepSettings:
         """The learned variants as ``(interference, candidate_rule)`` pairs."""
         return tuple(self.interference or ())  # type: ignore[arg-type]
 
+    def seeds_of(self, variant: LearnedVariant) -> tuple[int, ...]:
+        """The training seeds of a learned variant (its ``variant_seeds`` entry, else ``seeds``)."""
+        return self.variant_seeds.get(variant, self.seeds)  # type: ignore[call-overload, no-any-return]
+
+    def online_seeds(self, candidate_rule: str) -> tuple[int, ...]:
+        """The seeds whose training episodes the online baselines of ``candidate_rule`` are scored on: every
+        seed of its learned variants (in order of first use), ``seeds`` if it has none."""
+        seeds = [s for v in self.learned if v[1] == candidate_rule for s in self.seeds_of(v)]
+        return tuple(dict.fromkeys(seeds)) or self.seeds
+
+    def _checked_variant_seeds(self) -> dict[LearnedVariant, tuple[int, ...]]:
+        given = self.variant_seeds
+        if not isinstance(given, Mapping):
+            raise ReqibaValueError(f"variant_seeds={given!r} is invalid: expected a mapping variant -> seeds")
+        out: dict[LearnedVariant, tuple[int, ...]] = {}
+        for key, seeds in given.items():
+            variant = _checked_learned((key,), self.base.candidate_rule)[0]
+            if variant not in self.learned:
+                raise ReqibaValueError(
+                    f"variant_seeds names {key!r}, which is not a learned variant of this sweep: {list(self.learned)}"
+                )
+            if variant in out:
+                raise ReqibaValueError(f"variant_seeds names {variant} twice")
+            out[variant] = _checked_seeds(f"variant_seeds[{key!r}]", seeds)
+        return out
+
     @property
     def eval_seeds(self) -> range:
         """The held-out reset seeds."""
@@ -106,19 +135,40 @@ class SweepSettings:
 
     def budget_text(self) -> str:
         """One line for tables and plot titles, e.g. ``preset fast, 500 training episodes per point (online: the
-        last 375), held-out: 100 episodes, 1 seed``."""
-        seeds = len(self.seeds)
+        last 375), held-out: 100 episodes, 1 seed``, or with :attr:`variant_seeds` ``..., 5 training seeds
+        (ddqn_none, ddqn_raw: 3)``."""
         held = f"held-out: {self.eval_episodes} episodes" if self.eval_episodes else "no held-out episodes"
-        return (
+        text = (
             f"preset {self.preset}, {self.episodes} training episodes per point (online: the last {self.last_k}), "
-            f"{held}, {seeds} seed{'s' if seeds > 1 else ''}"
+            f"{held}, {_count(len(self.seeds), 'seed')}"
         )
+        others: dict[int, list[str]] = {}
+        for variant, seeds in self.variant_seeds.items():
+            if seeds != self.seeds:
+                others.setdefault(len(seeds), []).append(learned_scheme(*variant))
+        if others:
+            text += " (" + "; ".join(f"{', '.join(v)}: {n}" for n, v in others.items()) + ")"
+        return text
 
     @property
     def online_episodes(self) -> range:
         """Indices of the training episodes the online protocol averages over (the last ``last_k``)."""
         assert self.episodes is not None and self.last_k is not None
         return range(self.episodes - self.last_k, self.episodes)
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}{'s' if n != 1 else ''}"
+
+
+def _checked_seeds(name: str, seeds: Any) -> tuple[int, ...]:
+    """Distinct training seeds (ints >= 0), at least one."""
+    if isinstance(seeds, str | bytes) or not isinstance(seeds, tuple | list | range):
+        raise ReqibaValueError(f"{name}={seeds!r} is invalid: expected a list of seeds")
+    out = tuple(check_int(name, s, 0) for s in seeds)
+    if not out or len(set(out)) != len(out):
+        raise ReqibaValueError(f"{name}={list(seeds)!r} is invalid: expected at least one seed, all distinct")
+    return out
 
 
 def _checked_learned(

@@ -4,6 +4,7 @@
 
     reqiba sweep height --preset fast --episodes 300 --last-k 200 --eval-episodes 50
     reqiba sweep height --values 20 100 200 --seeds 0 1 --backend ray --address auto
+    reqiba sweep height --seeds 0 1 2 3 4 --variant-seeds none=0,1,2 raw=0,1,2   # fewer for the ablations
     reqiba sweep all                                  # every sweep at the paper's protocol
     reqiba sweep --list                               # the sweeps and their default values
 
@@ -49,6 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     budget.add_argument("--eval-episodes", type=int, default=100, help="held-out episodes per value (0: none)")
     budget.add_argument("--eval-seed", type=int, default=DEFAULT_SEED, help=f"first held-out seed ({DEFAULT_SEED})")
     budget.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
+    budget.add_argument(
+        "--variant-seeds",
+        nargs="+",
+        default=None,
+        metavar="MODE[:RULE]=S,S,...",
+        help="training seeds of some learned variants instead of --seeds, e.g. none=0,1,2 raw=0",
+    )
     default = " ".join(mode if rule == "paper" else f"{mode}:{rule}" for mode, rule in default_learned())
     budget.add_argument(
         "--interference",
@@ -126,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         eval_seed=args.eval_seed,
         seeds=tuple(args.seeds),
         interference=None if args.interference is None else tuple(_learned(v) for v in args.interference),
+        variant_seeds=_variant_seeds(args.variant_seeds),
         schemes=None if args.schemes is None else tuple(args.schemes),
         overrides=parse_assignments(args.hyperparams, "--hyperparams"),
         prior_weights=None if args.prior_weights is None else str(args.prior_weights),
@@ -170,6 +179,23 @@ def run(args: argparse.Namespace) -> int:
         f"\n{len(report.ran)} point(s) computed, {len(report.skipped)} reused, in {time.perf_counter() - start:.1f} s"
     )
     return 0
+
+
+def _variant_seeds(items: list[str] | None) -> dict[str | tuple[str, str], tuple[int, ...]]:
+    """``["none=0,1,2", "ipnn:predicted_sinr=0"]`` -> ``{"none": (0, 1, 2), ("ipnn", "predicted_sinr"): (0,)}``."""
+    out: dict[str | tuple[str, str], tuple[int, ...]] = {}
+    for item in items or ():
+        variant, sep, seeds = item.partition("=")
+        try:
+            parsed = tuple(int(s) for s in seeds.split(","))
+        except ValueError:
+            parsed = ()
+        if not sep or not variant or not parsed:
+            raise ReqibaValueError(
+                f"--variant-seeds {item!r} is invalid: expected MODE[:RULE]=SEED,SEED,... (e.g. none=0,1,2)"
+            )
+        out[_learned(variant)] = parsed
+    return out
 
 
 def _learned(value: str) -> str | tuple[str, str]:
