@@ -133,6 +133,14 @@ def _schedule(name: str, value: Any) -> str:
     return str(value)
 
 
+def _loss(name: str, value: Any) -> str:
+    from reqiba_sb3.algorithms.double_dqn import LOSSES
+
+    if value not in LOSSES:
+        raise _invalid(name, value, f"one of {list(LOSSES)}")
+    return str(value)
+
+
 def _device(name: str, value: Any) -> Any:
     import torch
 
@@ -177,6 +185,7 @@ CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "cache_frozen_features": _boolean,
     "frozen_stage_per_episode": _boolean,
     "cache_target_q": _boolean,
+    "loss": _loss,
 }
 
 
@@ -245,6 +254,11 @@ def check_policy_kwargs(policy_kwargs: Mapping[str, Any] | None) -> dict[str, An
             raise _invalid(f"policy_kwargs {name}", value, "null or a list of layer widths (integers >= 1)")
     if "dueling" in out:
         out["dueling"] = _boolean("policy_kwargs dueling", out["dueling"])
+    if "architecture" in out:
+        from reqiba_sb3.policies.dqn_policy import ARCHITECTURES
+
+        if out["architecture"] not in ARCHITECTURES:
+            raise _invalid("policy_kwargs architecture", out["architecture"], f"one of {list(ARCHITECTURES)}")
     extractor_kwargs = out.get("features_extractor_kwargs")
     if extractor_kwargs is not None and not isinstance(extractor_kwargs, Mapping):
         raise _invalid("policy_kwargs features_extractor_kwargs", extractor_kwargs, "a mapping")

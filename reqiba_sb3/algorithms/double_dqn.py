@@ -31,6 +31,8 @@ from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_obs
 from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
+#: TD losses: SB3's Huber (``smooth_l1_loss``) or the mean squared error of the authors' published code.
+LOSSES = ("huber", "mse")
 #: Stands for the replay buffer while SB3's _setup_model builds the policy (see DoubleDQN._setup_model).
 _BUFFER_AFTER_POLICY = object()
 
@@ -86,6 +88,8 @@ class DoubleDQN(DQN):
         ours; the same TD targets with fewer target passes). Used with the buffers DoubleDQN picks,
         without ``VecNormalize`` and with dense features (not the "raw" ablation, whose first layer
         reads the columns nonzero in the batch).
+    :param loss: TD loss over the batch: ``"huber"`` (SB3's DQN default, ours) or ``"mse"`` (the authors'
+        published code compiles its network with ``loss = 'mse'``).
     :param replay_memory_budget: if set (bytes), refuse with a ``ValueError`` a replay buffer whose
         transitions would need more, before allocating it (``reqiba train`` and
         :func:`reqiba_sb3.training.make_model` pass :data:`reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`);
@@ -108,6 +112,7 @@ class DoubleDQN(DQN):
         cache_frozen_features: bool = True,
         frozen_stage_per_episode: bool = True,
         cache_target_q: bool = True,
+        loss: str = "huber",
         replay_memory_budget: int | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -122,6 +127,9 @@ class DoubleDQN(DQN):
             or target_update_episodes < 1
         ):
             raise ValueError(f"target_update_episodes={target_update_episodes!r} is invalid: allowed None or >= 1")
+        if loss not in LOSSES:
+            raise ValueError(f"loss={loss!r} is invalid: allowed {list(LOSSES)}")
+        self.loss = loss
         self.double_q = double_q
         self.exploration_schedule_name = exploration_schedule
         self.exploration_decay = exploration_decay
@@ -347,7 +355,10 @@ class DoubleDQN(DQN):
             next_q_target = None if cache is None else cache.target_q(self.q_net_target)
             target_q_values = self.td_targets(replay_data, next_q_target)
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
-            loss = F.smooth_l1_loss(current_q_values, target_q_values)
+            if self.loss == "mse":
+                loss = F.mse_loss(current_q_values, target_q_values)
+            else:
+                loss = F.smooth_l1_loss(current_q_values, target_q_values)
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()

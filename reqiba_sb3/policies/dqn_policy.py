@@ -12,9 +12,22 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
 
+from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FrozenStage, with_precomputed_key
 from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork
+
+#: Q-network architectures of :class:`ReqibaPolicy`: ours, or the authors' published code's.
+ARCHITECTURES = ("ours", "authors")
+#: Activation of both output layers of the authors' dueling head (``activation = 'relu'`` in their
+#: ``value_output`` and ``adv_output`` layers).
+AUTHORS_HEAD: type[nn.Module] = nn.ReLU
+_DEFAULTS = {"activation_fn": nn.ReLU, "dueling": True}
+
+
+def _is_default(name: str, value: Any) -> bool:
+    """Whether ``value`` is ReqibaPolicy's default for ``name`` (so it was probably not given)."""
+    return name in _DEFAULTS and value is _DEFAULTS[name]
 
 
 class ReqibaPolicy(DQNPolicy):
@@ -36,6 +49,11 @@ class ReqibaPolicy(DQNPolicy):
     :param stream_arch: hidden widths of the value and advantage streams (default ``[64]``).
     :param dueling: use the dueling head (True, the paper) or SB3's plain MLP head.
     :param activation_fn: activation function.
+    :param architecture: ``"ours"`` (the other keyword arguments decide) or ``"authors"``: the Q-network of the
+        authors' published code (``REQIBAEvaluation.R``): dueling, one shared dense layer and one hidden layer
+        per stream, each ``3 * zeta + 2`` units wide (their ``inputNum``, 32 for zeta = 10) and linear, ReLU on
+        both output layers (:data:`AUTHORS_HEAD`). With ``"authors"``, ``net_arch``, ``stream_arch``,
+        ``activation_fn`` and ``dueling`` must be left out or equal those values.
     :param features_extractor_class: features extractor (default :class:`ReqibaExtractor`).
     :param features_extractor_kwargs: its keyword arguments, e.g. ``{"interference": "none"}``.
     :param normalize_images: unused (vector observations).
@@ -65,7 +83,28 @@ class ReqibaPolicy(DQNPolicy):
         normalize_images: bool = False,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        architecture: str = "ours",
     ) -> None:
+        if architecture not in ARCHITECTURES:
+            raise ReqibaValueError(f"architecture={shorten(architecture)} is invalid: allowed {list(ARCHITECTURES)}")
+        self.architecture = architecture
+        self._head_activation_fn: type[nn.Module] | None = None
+        if architecture == "authors":
+            width = 3 * int(action_space.n) + 2
+            given = {
+                "net_arch": net_arch,
+                "stream_arch": stream_arch,
+                "activation_fn": activation_fn,
+                "dueling": dueling,
+            }
+            theirs = {"net_arch": [width], "stream_arch": [width], "activation_fn": nn.Identity, "dueling": True}
+            clash = [k for k, v in given.items() if v is not None and v != theirs[k] and not _is_default(k, v)]
+            if clash:
+                raise ReqibaValueError(
+                    f"architecture='authors' sets {clash} itself ({ {k: theirs[k] for k in clash} }): leave them out"
+                )
+            net_arch, stream_arch, activation_fn, dueling = theirs.values()  # type: ignore[assignment]
+            self._head_activation_fn = AUTHORS_HEAD
         # Set before DQNPolicy.__init__, which builds the networks.
         self.dueling = dueling
         self.stream_arch = stream_arch
@@ -91,7 +130,9 @@ class ReqibaPolicy(DQNPolicy):
             self.observation_space = net_args["observation_space"] = with_precomputed_key(self.observation_space)
         if not self.dueling:
             return PlainQNetwork(**net_args).to(self.device)
-        return DuelingQNetwork(**net_args, stream_arch=self.stream_arch).to(self.device)
+        return DuelingQNetwork(
+            **net_args, stream_arch=self.stream_arch, head_activation_fn=self._head_activation_fn
+        ).to(self.device)
 
     def _build(self, lr_schedule: Schedule) -> None:
         super()._build(lr_schedule)
@@ -204,7 +245,10 @@ class ReqibaPolicy(DQNPolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
-            stream_arch=self.stream_arch, dueling=self.dueling, features_extractor_kwargs=self.saved_extractor_kwargs()
+            stream_arch=self.stream_arch,
+            dueling=self.dueling,
+            architecture=self.architecture,
+            features_extractor_kwargs=self.saved_extractor_kwargs(),
         )
         return data
 

@@ -13,6 +13,12 @@ row, summed, then converted to dBm. The feature vector is, in this order::
   never NaN or -inf;
 - ``p_zeta = (signal_power_dbm + 75 dBm) / 25 dB``; ``final_step`` and ``serving`` are 0/1.
 
+These scalings are ours (``scaling="ours"``). ``scaling="authors"`` gives the state of the authors'
+published code (``normaliseData`` in their ``REQIBAEvaluation.R``), which holds the same quantities:
+``height = height_m / 300 m``, ``p_zeta = log10(P / 1 W) / 10``, ``i_zeta = log10((I + N) / 1 W) / 10``
+with I the summed predicted interference and N the scenario's noise power (``noise_w``; they add it
+before the logarithm), the one-hot serving candidate and the final-step flag unchanged.
+
 Ablations (the paper's Section VI): ``"none"`` drops i_zeta ("DDQN (No Int.)"); ``"raw"`` drops
 i_zeta and appends F (interferer distances / 1000 m), L and the mask, flattened, with no IPNN
 ("DDQN (With Int.)"). Most of those 3 x zeta x xi entries are empty (zero): :meth:`compact_features`
@@ -43,6 +49,7 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch.nn import functional as F
 
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN, ipnn_digest
@@ -67,6 +74,10 @@ HEIGHT_SHIFT_M = 150.0
 HEIGHT_SCALE_M = 150.0
 #: Distance normalisation of the "raw" variant: feature = distance_m / DISTANCE_SCALE_M.
 DISTANCE_SCALE_M = 1000.0
+#: Feature scalings: ours (the module docstring) or the authors' published code's.
+SCALINGS = ("ours", "authors")
+#: The authors' height normalisation: feature = height_m / AUTHORS_HEIGHT_SCALE_M.
+AUTHORS_HEIGHT_SCALE_M = 300.0
 
 _BASE_KEYS = ("height_m", "signal_power_dbm", "serving", "final_step")
 
@@ -94,6 +105,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         file is read (``ipnn_weights`` and ``config`` are not used): the IPNN is built with the
         recorded architecture and metadata, and its tensors must then come from the saved policy's
         state dict (SB3's ``load`` does this); the recorded SHA-256 is checked before it first runs.
+    :param scaling: ``"ours"`` or ``"authors"`` (the module docstring); ``"authors"`` adds the noise power of
+        ``config`` (Table I's ``noise_w`` when no config is given) to i_zeta.
     """
 
     def __init__(
@@ -103,12 +116,18 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         ipnn_weights: str | None = None,
         config: Mapping[str, Any] | None = None,
         saved_ipnn: Mapping[str, Any] | None = None,
+        scaling: Literal["ours", "authors"] = "ours",
     ) -> None:
         check_interference(interference)
+        if scaling not in SCALINGS:
+            raise ReqibaValueError(f"scaling={shorten(scaling)} is invalid: allowed {list(SCALINGS)}")
         zeta, xi = _check_space(observation_space, interference)
         dims = {"ipnn": 3 * zeta + 2, "none": 2 * zeta + 2, "raw": 2 * zeta + 2 + 3 * zeta * xi}
         super().__init__(observation_space, features_dim=dims[interference])
         self.interference = interference
+        self.scaling = scaling
+        #: Noise power (W) the authors' scaling adds to the interference.
+        self.noise_w = float((config or {}).get("noise_w", ReqibaConfig().noise_w))
         self.n_candidates = zeta
         self.n_interferers = xi
         self.ipnn: IPNN | None = None
@@ -195,13 +214,19 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self._pending_digest = None
 
     def _base_parts(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
-        height = (observations["height_m"].reshape(-1, 1) - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M
-        rest = [
-            observations["final_step"].reshape(-1, 1),
-            (observations["signal_power_dbm"] - POWER_SHIFT_DBM) / POWER_SCALE_DB,
-            observations["serving"],
-        ]
-        return height, rest
+        height_m = observations["height_m"].reshape(-1, 1)
+        power_dbm = observations["signal_power_dbm"]
+        if self.scaling == "authors":
+            height, power = height_m / AUTHORS_HEIGHT_SCALE_M, (power_dbm - 30.0) / 100.0  # log10(P / 1 W) / 10
+        else:
+            height, power = (height_m - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M, (power_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB
+        return height, [observations["final_step"].reshape(-1, 1), power, observations["serving"]]
+
+    def _interference_feature(self, i_dbm: torch.Tensor) -> torch.Tensor:
+        """i_zeta's features from i_zeta in dBm (the module docstring)."""
+        if self.scaling == "authors":
+            return torch.log10(10.0 ** ((i_dbm - 30.0) / 10.0) + self.noise_w) / 10.0
+        return (i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB
 
     def forward(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Normalised features, shape (B, features_dim)."""
@@ -211,7 +236,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
             i_dbm = observations.get(PRECOMPUTED_KEY)
             if i_dbm is None:
                 i_dbm = self.interference_dbm(observations)
-            parts.append((i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB)
+            parts.append(self._interference_feature(i_dbm))
         parts += rest
         if self.interference == "raw":
             distance, los, mask = (self._full_width(observations[k]) for k in FROZEN_KEYS)

@@ -133,6 +133,8 @@ class DuelingQNetwork(ReqibaQNetwork):
     :param stream_arch: hidden widths of each stream before its output layer (default ``[64]``).
     :param activation_fn: activation after every hidden dense layer.
     :param normalize_images: passed to SB3 (unused for vector observations).
+    :param head_activation_fn: activation after the output layer of each stream (None: linear, ours; the
+        authors' published code has ReLU on both, so V >= 0 and A >= 0).
     """
 
     def __init__(
@@ -145,6 +147,7 @@ class DuelingQNetwork(ReqibaQNetwork):
         stream_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
+        head_activation_fn: type[nn.Module] | None = None,
     ) -> None:
         net_arch = list(DEFAULT_SHARED_ARCH if net_arch is None else net_arch)
         # QNetwork.__init__ sets up the SB3 parts and builds a plain MLP head (self.q_net) that this
@@ -166,8 +169,12 @@ class DuelingQNetwork(ReqibaQNetwork):
         shared = create_mlp(features_dim, -1, self.net_arch, activation_fn)  # -1: no output layer
         self.shared = nn.Sequential(*shared)
         latent = self.net_arch[-1] if self.net_arch else features_dim
-        self.value_stream = nn.Sequential(*create_mlp(latent, 1, self.stream_arch, activation_fn))
-        self.advantage_stream = nn.Sequential(*create_mlp(latent, n_actions, self.stream_arch, activation_fn))
+        self.head_activation_fn = head_activation_fn
+        head = [] if head_activation_fn is None else [head_activation_fn()]
+        self.value_stream = nn.Sequential(*create_mlp(latent, 1, self.stream_arch, activation_fn), *head)
+        self.advantage_stream = nn.Sequential(
+            *create_mlp(latent, n_actions, self.stream_arch, activation_fn), *[type(m)() for m in head]
+        )
 
     @property
     def first_mlp(self) -> nn.Sequential:
@@ -188,5 +195,5 @@ class DuelingQNetwork(ReqibaQNetwork):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(stream_arch=self.stream_arch)
+        data.update(stream_arch=self.stream_arch, head_activation_fn=self.head_activation_fn)
         return data

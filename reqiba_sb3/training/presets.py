@@ -3,7 +3,9 @@
 ``paper`` follows the paper where it says something (Table II, Table I and Algorithm 1), the
 authors' published code where the paper's Algorithm 1 and that code differ, and is ours where
 both are silent; the zoo file ``zoo_configs/double_dqn.yml`` holds the same values (a test checks
-it). ``fast`` is ours. Episode counts assume one env.
+it). ``fast`` is ours. ``authors`` follows the authors' published code (``REQIBAEvaluation.R`` of
+their public repository, docs/reproduction/authors_code.md) wherever it can be set here, including
+their Q-network and state scaling (:data:`PRESET_POLICY_KWARGS`). Episode counts assume one env.
 
 =============================  ==========================  =============================================
 setting                        ``paper`` preset            whose
@@ -30,6 +32,35 @@ episodes                       2000                        paper, Table I (MC tr
 loss, gradient clipping,       Huber, 10, hard copy        Stable-Baselines3's DQN defaults
 ``tau``
 =============================  ==========================  =============================================
+
+The ``authors`` preset, where it differs from ``paper`` (every value from ``REQIBAEvaluation.R``):
+
+=============================  ==========================  =============================================
+setting                        ``authors`` preset          their code / what differs here
+=============================  ==========================  =============================================
+``learning_starts``            10 000                      ``MIN_REPLAY_MEMORY_SIZE = 10000``
+``gradient_steps``             20                          ``fit(X, Y, batch_size = MINIBATCH_SIZE,
+                                                           epochs = 20)``: 20 Adam steps per env step on
+                                                           *one* minibatch with its targets computed
+                                                           once; SB3 draws a new minibatch (and targets)
+                                                           for each of the 20 steps
+``loss``                       "mse"                       ``compile(loss = 'mse')`` (their MSE is over
+                                                           all zeta outputs, the untaken actions' targets
+                                                           being the network's own values: 1/zeta of the
+                                                           taken action's squared error; SB3 and ours
+                                                           take the taken action's error only)
+episodes                       1000                        ``MCtrials = 1000``
+Q-network                      ``architecture="authors"``  ``inputNum = 3*BScand+2`` linear units per
+                                                           layer, ReLU on both output heads
+state scaling                  ``scaling="authors"``       ``normaliseData`` (powers log10(W)/10, noise
+                                                           added to the interference, height / 300 m)
+=============================  ==========================  =============================================
+
+Not in the preset: their reward scale (``RBbeamwidth * load / 1e6 = 0.18`` times log2(1 + SINR); the
+env offers no reward scale, so rewards and Q-values here are 1/0.18 = 5.6 times theirs), and their
+episode of 99 decisions along one fixed axis, which is the scenario's (``--env episode_steps=99
+fixed_heading=true``: :data:`AUTHORS_SCENARIO`), not the algorithm's. Gradient clipping (SB3's 10) is
+kept (Keras clips nothing).
 """
 
 from __future__ import annotations
@@ -78,6 +109,37 @@ PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
         },
     ),
 }
+
+
+PRESETS["authors"] = (
+    1000,  # authors' code: MCtrials = 1000
+    {
+        **PRESETS["paper"][1],
+        "learning_starts": 10_000,  # authors' code: MIN_REPLAY_MEMORY_SIZE
+        "gradient_steps": 20,  # authors' code: fit(..., epochs = 20) per env step (see the docstring)
+        "loss": "mse",  # authors' code: compile(loss = 'mse')
+    },
+)
+
+#: preset name -> ReqibaPolicy keyword arguments it sets (merged under the caller's ``policy_kwargs``).
+PRESET_POLICY_KWARGS: dict[str, dict[str, Any]] = {
+    "authors": {"architecture": "authors", "features_extractor_kwargs": {"scaling": "authors"}},
+}
+#: The scenario fields of the authors' published code that ``ReqibaConfig`` has (``--env`` assignments):
+#: 99 decisions per episode (``for(j in 1:(steps-1))`` with ``steps = 100``), flight along the x axis.
+AUTHORS_SCENARIO: dict[str, Any] = {"episode_steps": 99, "fixed_heading": True}
+
+
+def preset_policy_kwargs(name: str, given: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The preset's :data:`PRESET_POLICY_KWARGS` with ``given`` on top (``features_extractor_kwargs`` merged
+    key by key); a copy."""
+    preset(name)  # validates the name
+    ours = PRESET_POLICY_KWARGS.get(name, {})
+    out = {**ours, **(given or {})}
+    extractor = {**ours.get("features_extractor_kwargs", {}), **((given or {}).get("features_extractor_kwargs") or {})}
+    if extractor:
+        out["features_extractor_kwargs"] = extractor
+    return out
 
 
 def preset(name: str) -> tuple[int, dict[str, Any]]:

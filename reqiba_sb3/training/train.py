@@ -35,7 +35,7 @@ from reqiba_sb3.hyperparams import (
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.threads import limit_torch_threads
-from reqiba_sb3.training.presets import preset
+from reqiba_sb3.training.presets import preset, preset_policy_kwargs
 from reqiba_sb3.variants import check_interference
 
 
@@ -78,7 +78,8 @@ def make_model(
     :param tensorboard_log: TensorBoard directory (None: no TensorBoard).
     :param overrides: DoubleDQN keyword arguments replacing the preset's (checked: unknown names
         and values of the wrong type or range are refused).
-    :param policy_kwargs: extra ``ReqibaPolicy`` keyword arguments (checked likewise).
+    :param policy_kwargs: extra ``ReqibaPolicy`` keyword arguments (checked likewise), over those the
+        preset sets (:data:`~reqiba_sb3.training.presets.PRESET_POLICY_KWARGS`).
     :param verbose: SB3 verbosity.
     :raises ValueError: a bad argument, or a replay buffer over the memory budget.
     :raises IPNNWeightsError: the IPNN weights were trained for another channel than ``config``'s.
@@ -89,7 +90,7 @@ def make_model(
     check_scenario_weights(config)  # the scenario's file (the extractor checks its own against the channel)
     _, kwargs = preset(preset_name)
     kwargs = check_hyperparams({**kwargs, **(overrides or {})})
-    pk = check_policy_kwargs(policy_kwargs)
+    pk = check_policy_kwargs(preset_policy_kwargs(preset_name, policy_kwargs))
     if _is_reqiba_extractor(pk):
         pk = _reqiba_extractor_kwargs(pk, interference, config)
     env = make_vec_env(
