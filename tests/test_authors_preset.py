@@ -164,3 +164,16 @@ def test_the_authors_network_learns_above_random_and_closest() -> None:
     r = np.array([s["throughput"] for s in random_summaries(config, HELD_OUT)])
     assert t.mean() > 2.0 * r.mean(), (t.mean(), r.mean())
     assert t.sum() / closest.sum() > 1.0, t.sum() / closest.sum()
+
+
+def test_a_model_of_the_authors_preset_saves_and_loads(tmp_path) -> None:
+    from reqiba_sb3.model_files import load_model
+    from reqiba_sb3.training import save_model
+
+    model = make_model(TINY, preset_name="authors")
+    loaded = load_model(save_model(model, tmp_path / "authors.zip"))
+    assert (loaded.policy.architecture, loaded.loss, loaded.learning_starts) == ("authors", "mse", 10_000)
+    assert loaded.policy.q_net.features_extractor.scaling == "authors"
+    obs = {k: th.as_tensor(v) for k, v in model.env.reset().items()}
+    with th.no_grad():
+        assert th.equal(model.policy.q_net(obs), loaded.policy.q_net(obs))
