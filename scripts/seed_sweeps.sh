@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# The committed multi-seed runs (docs/sweeps.md, "Training seeds"; docs/reproduction/authors_code.md),
+# one stage after another, each resumable: rerun the same command and `reqiba sweep` reuses every
+# finished point (each is saved as soon as it finishes; a killed run loses only the points running).
+# The script commits nothing: copy each finished stage's outputs into docs/results/ and commit them.
+#
+# Usage:  scripts/seed_sweeps.sh [OUT_DIR]        (default results/sweeps/seeds)
+#   WORKERS=2        worker processes (default 2: the project's 2-core machine)
+#   ONLY="height"    the stages to run, of: height others presets (default: all three, in this order)
+#   SMOKE=1          a tiny run at a small size (a few minutes) into OUT_DIR/smoke, to check the script
+#   REQIBA=reqiba    the command (default: reqiba on the PATH)
+#
+# Stages (fast preset, ours: 500 training episodes, online = the last 375, 100 held-out episodes):
+#   height   REQIBA and REQIBA over predicted-SINR candidates with 5 training seeds, the two ablations
+#            (DDQN No Int. / With Int.) with 3; every baseline and both optima on the same episodes.
+#   others   bs_density, building_density, beamwidth, handover_penalty, turn_probability: REQIBA and
+#            the recommended agent (predicted-SINR REQIBA until the look-ahead agent lands) with 3 seeds,
+#            the ablations with 1 (their rows say training_seeds=1). The Table I points are the height
+#            stage's (same out-dir, same budget), so they are reused.
+#   presets  REQIBA at 100 m, 3 seeds, presets authors, paper (2000 episodes) and fast, each into
+#            OUT_DIR/presets/<preset> (item 6 of issue 17: "paper" beside "fast" on the same seeds).
+set -euo pipefail
+OUT=${1:-results/sweeps/seeds}
+WORKERS=${WORKERS:-2}
+ONLY=${ONLY:-"height others presets"}
+REQIBA=${REQIBA:-reqiba}
+SEEDS5="0 1 2 3 4"
+SEEDS3="0 1 2"
+LEARNED="ipnn ipnn:predicted_sinr none raw"
+# >>> LOOKAHEAD: once the look-ahead agent (scheme/preset `lookahead`) is merged, enable the lines marked
+# LOOKAHEAD below (and make it the recommended agent of the "others" stage). <<<
+SMOKE=${SMOKE:-0}
+SMALL=()
+# the smoke run: one or two values per sweep, 3 episodes of 10 steps, 2 held-out episodes, 3 baselines
+declare -A SMOKE_VALUES=([height]="20 100" [bs_density]=1 [building_density]=100 [beamwidth]=30
+                         [handover_penalty]=0 [turn_probability]=0.5)
+if [[ "$SMOKE" == 1 ]]; then
+  OUT="$OUT/smoke"
+  SMALL=(--episodes 3 --last-k 2 --eval-episodes 2 --schemes closest ipnn_sinr optimum
+         --env episode_steps=10 n_interferers=10 --no-tensorboard --no-models --no-plots
+         --hyperparams learning_starts=10 batch_size=8 gradient_steps=1)
+fi
+
+sweep() {  # sweep OUT_DIR PRESET SWEEP ARGS...: one resumable `reqiba sweep`, niced, logged beside its outputs
+  local out=$1 preset=$2 name=$3; shift 3
+  local args=("$name" "$@" --preset "$preset" --eval-episodes 100)
+  # shellcheck disable=SC2206  # SMOKE_VALUES holds word lists
+  [[ "$SMOKE" == 1 ]] && args+=(--values ${SMOKE_VALUES[$name]} "${SMALL[@]}")
+  mkdir -p "$out"
+  echo "== $(date -u +%FT%TZ) reqiba sweep ${args[*]} --workers $WORKERS --out-dir $out" | tee -a "$out/seed_sweeps.log"
+  nice -n 5 "$REQIBA" sweep "${args[@]}" --workers "$WORKERS" --out-dir "$out" 2>&1 | tee -a "$out/seed_sweeps.log"
+}
+
+for stage in $ONLY; do
+  case $stage in
+    height)
+      # shellcheck disable=SC2086  # the seed and variant lists are word lists
+      sweep "$OUT" fast height --seeds $SEEDS5 --interference $LEARNED --variant-seeds none=0,1,2 raw=0,1,2
+      # LOOKAHEAD: sweep "$OUT/lookahead" lookahead height --seeds $SEEDS5 ...   (the look-ahead agent, 5 seeds)
+      ;;
+    others)
+      for s in bs_density building_density beamwidth handover_penalty turn_probability; do
+        # shellcheck disable=SC2086
+        sweep "$OUT" fast "$s" --seeds $SEEDS3 --interference $LEARNED --variant-seeds none=0 raw=0
+        # LOOKAHEAD: sweep "$OUT/lookahead" lookahead "$s" --seeds $SEEDS3 ...   (the look-ahead agent, 3 seeds)
+      done
+      ;;
+    presets)
+      for p in authors paper fast; do
+        values=(--values 100)
+        [[ "$SMOKE" == 1 ]] && values=()  # the smoke run's values
+        # shellcheck disable=SC2086
+        sweep "$OUT/presets/$p" "$p" height "${values[@]}" --seeds $SEEDS3 --interference ipnn
+      done
+      ;;
+    *) echo "unknown stage $stage: allowed height others presets" >&2; exit 2 ;;
+  esac
+done
+echo "done: outputs under $OUT (copy <sweep>.csv, <sweep>_per_seed.csv, <sweep>.md and the PNGs into docs/results/)"
