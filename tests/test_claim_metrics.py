@@ -23,6 +23,8 @@ ROWS = [
     row("closest", 1.0, 1.0),
     row("omni_sinr", 0.7, 2.5),
     row("ddqn_ipnn", 1.2, 1.3, "20.0"),
+    row("closest", 1.0, 1.0, "20.0"),
+    row("omni_sinr", 1.1, 1.2, "20.0"),
 ]
 
 
