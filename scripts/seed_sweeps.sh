@@ -9,6 +9,8 @@
 #   ONLY="height"    the stages to run, of: height others presets (default: all three, in this order)
 #   SMOKE=1          a tiny run at a small size (a few minutes) into OUT_DIR/smoke, to check the script
 #   REQIBA=reqiba    the command (default: reqiba on the PATH)
+#   AUTHORS_EPISODES=1000   training episodes of the authors preset (its own 1000 by default; each
+#                    seed then costs ~3.3 h of CPU: give fewer to shorten the presets stage, and say so)
 #
 # Stages (fast preset, ours: 500 training episodes, online = the last 375, 100 held-out episodes):
 #   height   REQIBA and REQIBA over predicted-SINR candidates with 5 training seeds, the two ablations
@@ -19,6 +21,13 @@
 #            stage's (same out-dir, same budget), so they are reused.
 #   presets  REQIBA at 100 m, 3 seeds, presets authors, paper (2000 episodes) and fast, each into
 #            OUT_DIR/presets/<preset> (item 6 of issue 17: "paper" beside "fast" on the same seeds).
+#
+# CPU time (measured on the 2-core machine: bench/train_speed.py gives 2.2 / 14 / 129 ms of CPU per
+# env step for fast / paper / authors; the point times of the committed one-seed sweeps): per training
+# seed and value, fast preset, REQIBA ~2-2.5 min, REQIBA over predicted-SINR candidates ~2.5-5 min,
+# DDQN (No Int.) ~1.5-4.5 min, DDQN (With Int.) ~3.5-8 min, a baselines point ~0.5-1 min; paper preset
+# REQIBA ~47 min; authors preset ~3.3 h. Stages: height ~5 h, others ~10 h, presets ~12.5 h of CPU,
+# about half that in wall time on 2 workers (~14 h in all).
 set -euo pipefail
 OUT=${1:-results/sweeps/seeds}
 WORKERS=${WORKERS:-2}
@@ -67,10 +76,11 @@ for stage in $ONLY; do
       ;;
     presets)
       for p in authors paper fast; do
-        values=(--values 100)
-        [[ "$SMOKE" == 1 ]] && values=()  # the smoke run's values
+        extra=(--values 100)
+        [[ "$SMOKE" == 1 ]] && extra=()  # the smoke run's values and episodes
+        [[ "$SMOKE" != 1 && "$p" == authors ]] && extra+=(--episodes "${AUTHORS_EPISODES:-1000}")
         # shellcheck disable=SC2086
-        sweep "$OUT/presets/$p" "$p" height "${values[@]}" --seeds $SEEDS3 --interference ipnn
+        sweep "$OUT/presets/$p" "$p" height "${extra[@]}" --seeds $SEEDS3 --interference ipnn
       done
       ;;
     *) echo "unknown stage $stage: allowed height others presets" >&2; exit 2 ;;
