@@ -105,6 +105,7 @@ nav:
       - "Fig. 15: trajectory changes": reproduction/turn_probability.md
       - Claims not tied to a figure: reproduction/other_claims.md
       - Ambiguities in the paper: reproduction/ambiguities.md
+      - "The authors' code, point by point": reproduction/authors_code.md
       - "Appendix: the SINR CDF": reproduction/appendix.md
   # Filled by docs/_hooks/site.py from its API_PAGES list (one generated page per entry).
   - API reference: []
