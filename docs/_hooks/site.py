@@ -63,8 +63,9 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
         "evaluation",
         (
             "reqiba_sb3.evaluation.runner",
-            "reqiba_sb3.evaluation.metrics",
+            "reqiba_sb3.envs.metrics",
             "reqiba_sb3.evaluation.statistics",
+            "reqiba_sb3.evaluation.bootstrap",
             "reqiba_sb3.evaluation.schemes",
             "reqiba_sb3.evaluation.tables",
             "reqiba_sb3.evaluation.models",
@@ -81,6 +82,7 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
             "reqiba_sb3.experiments.definitions",
             "reqiba_sb3.experiments.store",
             "reqiba_sb3.experiments.aggregation",
+            "reqiba_sb3.experiments.claim_metrics",
             "reqiba_sb3.experiments.backends",
         ),
         False,
