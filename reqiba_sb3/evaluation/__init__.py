@@ -3,7 +3,8 @@
 - :func:`episode_metrics`: the one metric function (scenario, BS sequence, initial association, tau),
   owned by :mod:`reqiba_sb3.envs.metrics` (the env's episode summary is the same function).
 - :func:`summarise`: the one summary of a scheme's per-episode records (:data:`STAT_COLUMNS`), used
-  by evaluation, sweeps, their HParams sessions and the demo; :func:`mean_ci` (Student-t intervals).
+  by evaluation, sweeps, their HParams sessions and the demo; :func:`mean_ci` (Student-t intervals);
+  :func:`bootstrap_ci` (percentile bootstrap over training seeds, then episodes: the sweeps' CIs).
 - :func:`make_schemes`: the one factory of baselines from names and options; :func:`scheme_label`:
   the display label of any result-table scheme id.
 - :func:`evaluate_schemes`: every scheme on the same seeds -> :class:`EvaluationResult` with
@@ -13,6 +14,7 @@
 """
 
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics, served_sinr
+from reqiba_sb3.evaluation.bootstrap import bootstrap_ci
 from reqiba_sb3.evaluation.models import ModelScheme, load_model
 from reqiba_sb3.evaluation.runner import (
     DEFAULT_SEED,
@@ -49,6 +51,7 @@ __all__ = [
     "ModelScheme",
     "aggregate_records",
     "baseline_scheme",
+    "bootstrap_ci",
     "episode_metrics",
     "evaluate_schemes",
     "load_model",

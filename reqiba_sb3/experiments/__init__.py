@@ -3,14 +3,21 @@
 - :func:`run_sweeps`: sweeps of :data:`SWEEPS` (UAV height, BS density, building density,
   beamwidth, handover penalty, turn probability), resumable point by point, on a local process
   pool or Ray (:mod:`reqiba_sb3.experiments.backends`); CSV (:data:`SWEEP_COLUMNS`), Markdown and
-  PNG outputs.
+  PNG outputs; with several training seeds, a per-seed CSV (:data:`PER_SEED_COLUMNS`) and bootstrap CIs over
+  seeds and episodes (:data:`CI_COLUMNS`).
 - :class:`SweepSettings`: budgets (episodes, last K, held-out episodes, seeds, preset), the learned
   variants (``interference``: modes or (mode, candidate rule) pairs) and the baselines.
 - :func:`training_episodes`: the episodes a training run of a given seed plays, for scoring the
   baselines on them (the paper's online protocol).
 """
 
-from reqiba_sb3.experiments.aggregation import SWEEP_COLUMNS, aggregate_value
+from reqiba_sb3.experiments.aggregation import (
+    CI_COLUMNS,
+    PER_SEED_COLUMNS,
+    SWEEP_COLUMNS,
+    aggregate_value,
+    aggregate_value_per_seed,
+)
 from reqiba_sb3.experiments.backends import (
     BACKENDS,
     Backend,
@@ -33,7 +40,9 @@ from reqiba_sb3.experiments.sweep import RunReport, SweepResult, run_sweeps
 
 __all__ = [
     "BACKENDS",
+    "CI_COLUMNS",
     "NORMALISED_METRICS",
+    "PER_SEED_COLUMNS",
     "POINT_RECORD_FIELDS",
     "PROTOCOLS",
     "SWEEPS",
@@ -50,6 +59,7 @@ __all__ = [
     "SweepResult",
     "SweepSettings",
     "aggregate_value",
+    "aggregate_value_per_seed",
     "default_learned",
     "get_sweep",
     "make_backend",
