@@ -46,9 +46,9 @@ setting                        ``authors`` preset          their code / what dif
                                                            for each of the 20 steps
 ``loss``                       "mse"                       ``compile(loss = 'mse')`` (their MSE is over
                                                            all zeta outputs, the untaken actions' targets
-                                                           being the network's own values: 1/zeta of the
-                                                           taken action's squared error; SB3 and ours
-                                                           take the taken action's error only)
+                                                           being the network's own values: at the first
+                                                           fit 1/zeta of the taken action's squared
+                                                           error; here the taken action's error only)
 episodes                       1000                        ``MCtrials = 1000``
 Q-network                      ``architecture="authors"``  ``inputNum = 3*BScand+2`` linear units per
                                                            layer, ReLU on both output heads
