@@ -135,7 +135,7 @@ class SweepSettings:
 
     def budget_text(self) -> str:
         """One line for tables and plot titles, e.g. ``preset fast, 500 training episodes per point (online: the
-        last 375), held-out: 100 episodes, 1 seed``, or with :attr:`variant_seeds` ``..., 5 training seeds
+        last 375), held-out: 100 episodes, 1 seed``, or with :attr:`variant_seeds` ``..., 5 seeds
         (ddqn_none, ddqn_raw: 3)``."""
         held = f"held-out: {self.eval_episodes} episodes" if self.eval_episodes else "no held-out episodes"
         text = (
