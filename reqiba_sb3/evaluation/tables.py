@@ -10,6 +10,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from reqiba_sb3.files import write_text_atomic
 
 
@@ -64,6 +66,8 @@ def fmt_ci(mean: float, half: float, digits: int = 3) -> str:
 def _csv_value(value: Any) -> Any:
     if value is None:
         return ""
-    if isinstance(value, float):
-        return repr(value)
+    if isinstance(value, float):  # NumPy floats too: their repr is "np.float64(...)" since NumPy 2
+        return repr(float(value))
+    if isinstance(value, np.integer):
+        return int(value)
     return value

@@ -128,10 +128,12 @@ class DemoAgent:
 
 
 #: What the demo trains and compares, in table order (the paper's REQIBA, then ours over the
-#: predicted-SINR candidates, docs/model.md section 11, with the paper's discount factor 0.1).
+#: predicted-SINR candidates, docs/model.md section 11, with the paper's discount factor 0.1, then the
+#: recommended agent: REQIBA with look-ahead, the ``lookahead`` preset, docs/lookahead.md).
 DEMO_AGENTS: tuple[DemoAgent, ...] = (
     DemoAgent("reqiba"),
     DemoAgent("reqiba_predicted_sinr", env={"candidate_rule": "predicted_sinr"}),
+    DemoAgent("reqiba_lookahead", env={"lookahead_steps": 8, "candidate_rule": "lookahead"}, preset="lookahead"),
 )
 
 
