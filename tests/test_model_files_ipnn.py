@@ -45,8 +45,8 @@ def test_every_ipnn_architecture_reloads_bit_identically(name: str, tmp_path: Pa
     model = make_model(config, preset_name="fast", overrides=TINY, seed=0)
     model.learn(2 * config.episode_steps)
     path = save_model(model, tmp_path / "m.zip")
+    obs = observations(config)  # the env checks the scenario's weights file: before it goes
     weights.unlink()  # the model carries its IPNN
-    obs = observations(config)
     want = q_values(model, obs)
     ipnn = model.q_net.features_extractor.ipnn
     for loaded in (load_model(path), DoubleDQN.load(path)):
