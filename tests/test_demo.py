@@ -38,8 +38,9 @@ def test_shipped_models_match_their_provenance_and_beat_closest(agent: DemoAgent
         assert sorted(archive.namelist()) == [INFO_ENTRY, TENSORS_ENTRY]  # nothing pickled
     model, info = load_model_file(path)
     assert info.config == agent.config and info.interference == agent.interference
-    assert (record["preset"], record["seed"], record["episodes"]) == (SHIPPED_PRESET, 0, 500)
-    assert record["train_command"].startswith("reqiba train --preset fast --seed 0")
+    preset = agent.preset or SHIPPED_PRESET
+    assert (record["preset"], record["seed"], record["episodes"]) == (preset, 0, 500)
+    assert record["train_command"].startswith(f"reqiba train --preset {preset} --seed 0")
     result = evaluate_schemes(agent.config, {"shipped": ModelScheme(model), "closest": "closest"}, HELD_OUT)
     # a trained policy: 1.74x (paper candidates) and 2.5x (predicted-SINR) the closest BS over 100 episodes
     assert result.row("shipped")["throughput_ratio_of_means"] > 1.4
@@ -80,7 +81,8 @@ def test_demo_prints_the_first_comparison_of_the_shipped_models(
     lines = out.splitlines()
     assert lines[0].startswith("[1/1] The models shipped with the package")
     for agent in DEMO_AGENTS:
-        assert any(line.strip().startswith(f"{agent.title}: preset 'fast', seed 0, 500 training") for line in lines)
+        preset = agent.preset or SHIPPED_PRESET
+        assert any(line.strip().startswith(f"{agent.title}: preset '{preset}', seed 0, 500 training") for line in lines)
     rows = [line.split("|")[1].strip() for line in lines if line.startswith("| ") and "episodes" not in line]
     titles = [a.title for a in DEMO_AGENTS]
     assert rows[:3] == [titles[0], titles[1], "Genie greedy (predicted-SINR candidates)"]

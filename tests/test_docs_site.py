@@ -29,7 +29,7 @@ def test_the_table_has_one_row_per_field_in_order_with_its_default() -> None:
         assert meaning and str(field.type).startswith(("float", "int", "bool", "str")), name
     table = config_table_markdown().splitlines()
     assert len(table) == 2 + len(fields) and table[0].startswith("| field | type | default | allowed |")
-    assert "`ipnn_weights` | str \\| None |" in table[-1]  # the union's bar escaped in the table
+    assert any("`ipnn_weights` | str \\| None |" in line for line in table)  # the union's bar escaped
 
 
 def test_the_documented_ranges_are_what_the_config_accepts() -> None:
@@ -60,7 +60,8 @@ def test_choices_are_listed_and_each_is_accepted() -> None:
         choices = re.findall(r"'(\w+)'", rows[name])
         assert choices
         for choice in choices:
-            assert getattr(ReqibaConfig(**{name: choice}), name) == choice
+            needs = {"lookahead_steps": 8} if (name, choice) == ("candidate_rule", "lookahead") else {}
+            assert getattr(ReqibaConfig(**{name: choice}, **needs), name) == choice
 
 
 def test_param_docs_joins_continuation_lines() -> None:

@@ -237,7 +237,8 @@ def test_replay_memory_is_bounded_by_the_per_transition_size(cache: bool, per_tr
     hyper = {"buffer_size": 1000, "cache_frozen_features": cache}
     model = make_model(ReqibaConfig(episode_steps=20), preset_name="fast", overrides=hyper)
     # what SB3 really allocates, plus the buffer's write counts (8 bytes per slot, for the target-Q cache)
-    assert _allocated_bytes(model.replay_buffer) == 1000 * per_transition + model.replay_buffer.write_count.nbytes
+    counts = getattr(model.replay_buffer, "write_count", None)  # SB3's own buffer (raw observations) has none
+    assert _allocated_bytes(model.replay_buffer) == 1000 * per_transition + (0 if counts is None else counts.nbytes)
     limit = MEMORY_BUDGET_BYTES // per_transition
     check_replay_memory(limit, per_transition)
     with pytest.raises(ValueError, match=rf"buffer_size={limit + 1} is too large: .* allowed buffer_size <= {limit}"):

@@ -27,6 +27,7 @@ from reqiba_sb3.analysis import empirical_cdf, los_probability, sample_sinr, sin
 from reqiba_sb3.analysis.closest_bs import closest_bs_coverage
 from reqiba_sb3.analysis.env_samples import empirical_los_fraction, env_closest_sinr, env_link_sinr
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.errors import ReqibaFileError
 from reqiba_sb3.files import write_text_atomic
 
 
@@ -193,7 +194,7 @@ def read_sweep_rows(path: str | Path, value: float) -> dict[tuple[str, str], dic
     with open(path, newline="", encoding="utf-8") as f:
         rows = [r for r in csv.DictReader(f) if math.isclose(float(r["value"]), value)]
     if not rows:
-        raise ValueError(f"{path}: no row at value {value:g}")
+        raise ReqibaFileError(f"{path}: no row at value {value:g}")
     return {(r["protocol"], r["scheme"]): r for r in rows}
 
 

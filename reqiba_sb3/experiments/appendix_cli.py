@@ -18,6 +18,7 @@ import argparse
 from pathlib import Path
 
 from reqiba_sb3.cli_args import add_config_arguments, config_from_args
+from reqiba_sb3.errors import ReqibaValueError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,9 +44,10 @@ def run(args: argparse.Namespace) -> int:
 
     for name in ("draws", "env_scenes", "los_scenes", "coverage_scenes"):
         if getattr(args, name) < 1:
-            raise ValueError(f"--{name.replace('_', '-')}={getattr(args, name)} is invalid: allowed an integer >= 1")
+            flag = "--" + name.replace("_", "-")
+            raise ReqibaValueError(f"{flag}={getattr(args, name)} is invalid: allowed an integer >= 1")
     if (args.fading_sweep is None) != (args.reference_sweep is None):
-        raise ValueError("--fading-sweep and --reference-sweep go together: give both or neither")
+        raise ReqibaValueError("--fading-sweep and --reference-sweep go together: give both or neither")
     out = writable_dir(args.out_dir, "--out-dir")
     fading_markdown = None
     if args.fading_sweep is not None:
