@@ -89,15 +89,7 @@ def test_cached_and_raw_buffers_train_the_same(
 ) -> None:
     models = []
     for cache in (True, False):
-        # the stage once per step: exact (once per episode it sums in batches, equal to float32 rounding)
-        model = DoubleDQN(
-            "ReqibaPolicy",
-            make_small_env(),
-            seed=3,
-            cache_frozen_features=cache,
-            frozen_stage_per_episode=False,
-            **small_dqn_kwargs,
-        )
+        model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=3, cache_frozen_features=cache, **small_dqn_kwargs)
         model.learn(160)
         models.append(model)
     cached, raw = models
