@@ -36,8 +36,10 @@ REQIBA=${REQIBA:-reqiba}
 SEEDS5="0 1 2 3 4"
 SEEDS3="0 1 2"
 LEARNED="ipnn ipnn:predicted_sinr none raw"
-# >>> LOOKAHEAD: once the look-ahead agent (scheme/preset `lookahead`) is merged, enable the lines marked
-# LOOKAHEAD below (and make it the recommended agent of the "others" stage). <<<
+# >>> LOOKAHEAD: once the look-ahead agent is merged (preset `lookahead`, candidate rule `lookahead` with
+# `lookahead_steps=8`: its preset's scenario, which `reqiba sweep` does not apply by itself), uncomment the
+# lines marked LOOKAHEAD below; it then is the recommended agent of the "others" stage. Its own out-dir: a
+# sweep's CSV holds one preset's runs. <<<
 SMOKE=${SMOKE:-0}
 SMALL=()
 # the smoke run: one or two values per sweep, 3 episodes of 10 steps, 2 held-out episodes, 3 baselines
@@ -65,13 +67,13 @@ for stage in $ONLY; do
     height)
       # shellcheck disable=SC2086  # the seed and variant lists are word lists
       sweep "$OUT" fast height --seeds $SEEDS5 --interference $LEARNED --variant-seeds none=0,1,2 raw=0,1,2
-      # LOOKAHEAD: sweep "$OUT/lookahead" lookahead height --seeds $SEEDS5 ...   (the look-ahead agent, 5 seeds)
+      # LOOKAHEAD: sweep "$OUT/lookahead" lookahead height --seeds $SEEDS5 --interference ipnn:lookahead --env lookahead_steps=8
       ;;
     others)
       for s in bs_density building_density beamwidth handover_penalty turn_probability; do
         # shellcheck disable=SC2086
         sweep "$OUT" fast "$s" --seeds $SEEDS3 --interference $LEARNED --variant-seeds none=0 raw=0
-        # LOOKAHEAD: sweep "$OUT/lookahead" lookahead "$s" --seeds $SEEDS3 ...   (the look-ahead agent, 3 seeds)
+        # LOOKAHEAD: sweep "$OUT/lookahead" lookahead "$s" --seeds $SEEDS3 --interference ipnn:lookahead --env lookahead_steps=8
       done
       ;;
     presets)
