@@ -94,7 +94,10 @@ def test_cached_and_raw_buffers_train_the_same(
         models.append(model)
     cached, raw = models
     for a, b in zip(cached.q_net.parameters(), raw.q_net.parameters(), strict=True):
-        th.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+        # the raw buffer runs the IPNN on replayed batches, the cache on each observation as it arrived:
+        # float32 sums in another order (and, after other tests, other torch kernels), which 160 Adam steps
+        # amplify to ~3e-5 in a few weights; a wrong cache moves the weights by orders of magnitude more
+        th.testing.assert_close(a, b, rtol=1e-4, atol=1e-4)
     env = make_small_env()
     for seed in range(10):
         obs, _ = env.reset(seed=500 + seed)
