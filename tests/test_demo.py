@@ -4,6 +4,7 @@ and the demo prints the first comparison, then trains and evaluates every agent 
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -38,8 +39,9 @@ def test_shipped_models_match_their_provenance_and_beat_closest(agent: DemoAgent
         assert sorted(archive.namelist()) == [INFO_ENTRY, TENSORS_ENTRY]  # nothing pickled
     model, info = load_model_file(path)
     assert info.config == agent.config and info.interference == agent.interference
-    assert (record["preset"], record["seed"], record["episodes"]) == (SHIPPED_PRESET, 0, 500)
-    assert record["train_command"].startswith("reqiba train --preset fast --seed 0")
+    preset = agent.preset or SHIPPED_PRESET
+    assert (record["preset"], record["seed"], record["episodes"]) == (preset, 0, 500)
+    assert record["train_command"].startswith(f"reqiba train --preset {preset} --seed 0")
     result = evaluate_schemes(agent.config, {"shipped": ModelScheme(model), "closest": "closest"}, HELD_OUT)
     # a trained policy: 1.74x (paper candidates) and 2.5x (predicted-SINR) the closest BS over 100 episodes
     assert result.row("shipped")["throughput_ratio_of_means"] > 1.4
@@ -65,11 +67,15 @@ def test_regenerating_is_deterministic_and_keeps_what_the_policy_needs(tmp_path:
         q_sb3 = sb3.q_net(sb3.policy.obs_to_tensor(obs)[0])
         q_safe = safe.q_net(safe.policy.obs_to_tensor(obs)[0])
     assert th.equal(q_sb3, q_safe)
-    # a changed file no longer matches its provenance
+    # a changed file no longer matches its provenance; a provenance file without its keys is refused
     with first[0].open("ab") as f:
         f.write(b"\0")
     with pytest.raises(ReqibaFileError, match="does not match the sha256"):
         read_provenance(agent, tmp_path / "a")
+    provenance = tmp_path / "b" / "demo_reqiba.json"
+    provenance.write_text(json.dumps({k: v for k, v in record.items() if k != "seed"}))
+    with pytest.raises(ReqibaFileError, match=r"lacks \['seed'\]"):
+        read_provenance(agent, tmp_path / "b")
 
 
 def test_demo_prints_the_first_comparison_of_the_shipped_models(

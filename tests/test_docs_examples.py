@@ -16,6 +16,7 @@ import re
 import subprocess
 import sys
 import traceback
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -131,6 +132,24 @@ def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, wi
     for name in INPUTS:
         (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
     monkeypatch.chdir(tmp_path)
+    with _torch_threads_restored():
+        _run_blocks(blocks, tmp_path, with_slow=with_slow)
+
+
+@contextlib.contextmanager
+def _torch_threads_restored() -> Iterator[None]:
+    """Restore torch's thread count after a page: a page's python blocks run in this process, and one that
+    calls ``torch.set_num_threads`` (the README does) must not change how later tests compute."""
+    import torch
+
+    threads = torch.get_num_threads()
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run_blocks(blocks: list[Block], tmp_path: Path, *, with_slow: bool) -> None:
     namespace: dict[str, object] = {"__name__": "__main__"}
     for block in blocks:
         if block.file and not block.skip:

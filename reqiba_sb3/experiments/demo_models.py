@@ -55,6 +55,8 @@ REGENERATE_COMMAND = "python -m reqiba_sb3.experiments.demo_models"
 #: Format of the provenance files.
 PROVENANCE_FORMAT = "reqiba-sb3 demo model provenance"
 _ROOT = Path(__file__).resolve().parents[2]
+#: Keys every provenance file has (:func:`provenance_line` prints them).
+_PROVENANCE_KEYS = ("preset", "seed", "episodes", "command", "git_commit", "sha256")
 #: Zip entries a shipped model keeps: what :func:`~reqiba_sb3.model_files.load_model` reads.
 _SAFE_PREFIXES = (INFO_ENTRY, TENSORS_ENTRY, WEIGHTS_ENTRY_DIR)
 
@@ -110,7 +112,15 @@ class DemoAgent:
         tensorboard_log: str | Path | None = None,
         progress_bar: bool = False,
     ) -> TrainResult:
-        """Train it (:func:`reqiba_sb3.training.train`) and save the model to ``output``."""
+        """Train it (:func:`reqiba_sb3.training.train`) and save the model to ``output``.
+
+        :param preset: the preset when the agent has none of its own (:attr:`preset`).
+        :param seed: the training seed.
+        :param episodes: training episodes (None: the preset's).
+        :param output: the model file.
+        :param tensorboard_log: TensorBoard folder (None: no logs); the run is named :attr:`name`.
+        :param progress_bar: show the training's progress.
+        """
         from reqiba_sb3.training import train
 
         return train(
@@ -160,6 +170,9 @@ def read_provenance(agent: DemoAgent, directory: str | Path = SHIPPED_DIR) -> di
         ) from None
     if not isinstance(record, dict) or record.get("format") != PROVENANCE_FORMAT:
         raise ReqibaFileError(f"{path}: not a {PROVENANCE_FORMAT!r} file; regenerate it with {REGENERATE_COMMAND}")
+    missing = [key for key in _PROVENANCE_KEYS if key not in record]
+    if missing:
+        raise ReqibaFileError(f"{path} lacks {missing}; regenerate it with {REGENERATE_COMMAND}")
     if hashlib.sha256(blob).hexdigest() != record.get("sha256"):
         raise ReqibaFileError(
             f"{model} does not match the sha256 of {path.name}: the file changed; regenerate both with "
