@@ -27,7 +27,7 @@ test-slow: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/reqiba demo
 
-# Regenerate the models `reqiba demo` ships (reqiba_sb3/data/: fast preset, seed 0; ~5-10 min per model).
+# Regenerate the models `reqiba demo` ships (reqiba_sb3/data/: fast preset, seed 0; a few minutes per model).
 demo-models: $(STAMP)
 	$(BIN)/python -m reqiba_sb3.experiments.demo_models
 

@@ -26,7 +26,11 @@ PolicyFunction = Callable[[dict[str, np.ndarray], dict[str, Any]], Any]
 
 
 class CallablePolicy(PolicyScheme):
-    """A Python function as an association scheme (it steps the env; observations only: no future).
+    """A Python function as an association scheme: it steps the env, one call per decision.
+
+    The observation holds only what the UAV knows now. ``info`` also holds the true directional SINR of
+    each candidate (``candidate_sinr``), which a UAV cannot measure before it points its antenna: a policy
+    that reads it is a genie (a bound, like ``genie_greedy``), not a deployable policy.
 
     :param policy: ``policy(observation, info) -> slot``, called once per decision with the observation
         and ``info`` of that decision (those of ``env.reset`` for the first); the slot is an int (or a
