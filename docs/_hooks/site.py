@@ -85,6 +85,12 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
         ),
         False,
     ),
+    (
+        "Demo and its shipped models",
+        "demo",
+        ("reqiba_sb3.experiments.demo", "reqiba_sb3.experiments.demo_models"),
+        False,
+    ),
     ("Analysis", "analysis", ("reqiba_sb3.analysis",), True),
     (
         "IPNN weights and inference",
