@@ -4,6 +4,7 @@ and the demo prints the first comparison, then trains and evaluates every agent 
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -66,11 +67,15 @@ def test_regenerating_is_deterministic_and_keeps_what_the_policy_needs(tmp_path:
         q_sb3 = sb3.q_net(sb3.policy.obs_to_tensor(obs)[0])
         q_safe = safe.q_net(safe.policy.obs_to_tensor(obs)[0])
     assert th.equal(q_sb3, q_safe)
-    # a changed file no longer matches its provenance
+    # a changed file no longer matches its provenance; a provenance file without its keys is refused
     with first[0].open("ab") as f:
         f.write(b"\0")
     with pytest.raises(ReqibaFileError, match="does not match the sha256"):
         read_provenance(agent, tmp_path / "a")
+    provenance = tmp_path / "b" / "demo_reqiba.json"
+    provenance.write_text(json.dumps({k: v for k, v in record.items() if k != "seed"}))
+    with pytest.raises(ReqibaFileError, match=r"lacks \['seed'\]"):
+        read_provenance(agent, tmp_path / "b")
 
 
 def test_demo_prints_the_first_comparison_of_the_shipped_models(
