@@ -123,32 +123,17 @@ PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
             "exploration_decay": 0.98,
         },
     ),
-    # Ours (docs/lookahead.md): the look-ahead agent, "fast" with the discount chosen on the validation
-    # seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029; 100 m): gamma 0.5 / 0.8 / 0.9 kept
-    # 99.01 / 99.58 / 99.55% of the exact optimum (docs/results/lookahead/validation/).
-    "lookahead": (
-        500,
-        {
-            "learning_rate": 1e-3,
-            "gamma": 0.8,
-            "buffer_size": 10_000,
-            "batch_size": 256,
-            "learning_starts": 1000,
-            "train_freq": 4,
-            "gradient_steps": 1,
-            "target_update_episodes": 5,
-            "exploration_schedule": "exponential",
-            "exploration_initial_eps": 1.0,
-            "exploration_final_eps": 0.001,
-            "exploration_decay": 0.98,
-        },
-    ),
 }
 #: preset name -> the ReqibaConfig fields it sets (a preset may carry scenario fields; flags override them).
 PRESET_SCENARIOS: dict[str, dict[str, Any]] = {
     "lookahead": {"lookahead_steps": 8, "candidate_rule": "lookahead"},
 }
 
+
+# Ours (docs/lookahead.md): the look-ahead agent, "fast" with the discount chosen on the validation
+# seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029; 100 m): gamma 0.5 / 0.8 / 0.9 kept
+# 99.01 / 99.58 / 99.55% of the exact optimum (docs/results/lookahead/validation/).
+PRESETS["lookahead"] = (500, {**PRESETS["fast"][1], "gamma": 0.8})
 
 PRESETS["authors"] = (
     1000,  # authors' code: MCtrials = 1000
