@@ -73,3 +73,60 @@ def test_parent_init_runs_and_leaves_the_initial_weights_alone() -> None:
     linear = [m for m in net.modules() if isinstance(m, th.nn.Linear)]
     for got, want in zip(linear, expected, strict=True):
         assert th.equal(got.weight, want.weight) and th.equal(got.bias, want.bias)
+
+
+# ------------------------------------------------------------------------------ the lean forward (ours)
+def _module_call_q(net: DuelingQNetwork, obs: th.Tensor) -> th.Tensor:
+    """Q-values through nn.Module.__call__ at every layer (what the lean forward must equal)."""
+    latent = net.shared(net.features_extractor(obs))
+    value, advantage = net.value_stream(latent), net.advantage_stream(latent)
+    return value + advantage - advantage.mean(dim=1, keepdim=True)
+
+
+@pytest.mark.parametrize("batch", [1, 5, 256])
+def test_the_lean_forward_is_the_module_calls_bit_for_bit_with_the_same_gradients(batch: int) -> None:
+    net = make(net_arch=[32], stream_arch=[16])
+    obs = th.as_tensor(np.random.default_rng(batch).uniform(-1, 1, (batch, 6)), dtype=th.float32)
+    lean, called = net(obs), _module_call_q(net, obs)
+    assert th.equal(lean, called)
+    grads = []
+    for q in (lean, called):
+        net.zero_grad()
+        (q * th.arange(10.0)).sum().backward()
+        grads.append([p.grad.clone() for p in net.parameters()])
+    assert all(th.equal(a, b) for a, b in zip(*grads, strict=True))
+
+
+def test_a_hook_on_any_layer_is_called_and_can_change_the_output() -> None:
+    from reqiba_sb3.policies.q_networks import run_sequential
+
+    net = make(net_arch=[32], stream_arch=[16])
+    obs = th.ones((3, 6))
+    before = net(obs)
+    calls = []
+
+    def hook(module: th.nn.Module, args: tuple, output: th.Tensor) -> th.Tensor:
+        calls.append(type(module).__name__)
+        return output * 2.0
+
+    handle = net.advantage_stream[0].register_forward_hook(hook)
+    after = net(obs)
+    assert calls == ["Linear"] and not th.equal(after, before)
+    assert th.equal(after, _module_call_q(net, obs))
+    handle.remove()
+    extractor_handle = net.features_extractor.register_forward_pre_hook(lambda module, args: (args[0] * 0.0,))
+    assert th.equal(net(obs), _module_call_q(net, th.zeros((3, 6))))
+    extractor_handle.remove()
+    assert th.equal(net(obs), before) and th.equal(run_sequential(net.shared, obs[:, :6] @ th.eye(6)), net.shared(obs))
+
+
+def test_preprocessing_is_skipped_only_when_it_changes_nothing() -> None:
+    space = gym.spaces.Dict({"x": gym.spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32), "d": gym.spaces.Discrete(3)})
+    net = DuelingQNetwork.__new__(DuelingQNetwork)
+    th.nn.Module.__init__(net)
+    net.observation_space = space
+    assert net._preprocess_is_identity({"x": th.zeros((2, 6))})
+    assert not net._preprocess_is_identity({"x": th.zeros((2, 6), dtype=th.float64)})  # .float() would cast
+    assert not net._preprocess_is_identity({"x": th.zeros((2, 6)), "d": th.zeros(2)})  # one-hot encoded
+    net.observation_space = gym.spaces.Dict({"x": gym.spaces.Box(0, 255, shape=(3, 8, 8), dtype=np.uint8)})
+    assert not net._preprocess_is_identity({"x": th.zeros((2, 3, 8, 8))})  # an image: divided by 255

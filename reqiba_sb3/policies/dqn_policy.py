@@ -15,7 +15,7 @@ from torch import nn
 from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FrozenStage, with_precomputed_key
-from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork
+from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork, hooked
 
 #: Q-network architectures of :class:`ReqibaPolicy`: ours, or the authors' published code's.
 ARCHITECTURES = ("ours", "authors")
@@ -196,7 +196,7 @@ class ReqibaPolicy(DQNPolicy):
         device = self._parameter_device()
         tensors = {key: th.as_tensor(value, device=device) for key, value in observations.items()}
         with th.no_grad():
-            q_values = self.q_net(tensors)
+            q_values = self.q_net(tensors) if hooked(self.q_net) else self.q_net.forward(tensors)
         return q_values.argmax(dim=1).reshape(-1).cpu().numpy()
 
     def _parameter_device(self) -> th.device:

@@ -9,12 +9,13 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_mlp
 from stable_baselines3.common.type_aliases import PyTorchObs
 from stable_baselines3.dqn.policies import QNetwork
 from torch import nn
 from torch.nn import functional as F
+from torch.nn.modules import module as torch_module
 
 #: Default widths: one shared dense layer, then one hidden layer + the output layer per stream.
 DEFAULT_SHARED_ARCH = (128,)
@@ -56,14 +57,45 @@ def features_for(mlp: nn.Sequential, extractor: BaseFeaturesExtractor, obs: PyTo
         given = compact(obs)
         if given is not None:
             return given
-    return extractor(obs)
+    return extractor.forward(obs) if not hooked(extractor) else extractor(obs)
+
+
+def hooked(module: nn.Module) -> bool:
+    """Whether calling ``module`` runs hooks (its own or torch's global ones), i.e. does more than ``forward``."""
+    return bool(
+        module._forward_hooks
+        or module._forward_pre_hooks
+        or module._backward_hooks
+        or module._backward_pre_hooks
+        or torch_module._global_forward_hooks
+        or torch_module._global_forward_pre_hooks
+        or torch_module._global_backward_hooks
+        or torch_module._global_backward_pre_hooks
+    )
+
+
+def run_sequential(mlp: nn.Sequential, x: th.Tensor) -> th.Tensor:
+    """``mlp(x)``: the layers' ``forward`` one after the other, as ``nn.Sequential`` calls them, without
+    ``nn.Module.__call__`` per layer when no hook is registered (the same operations, so the same
+    values and autograd graph; ~25 us less per call of a 5-layer head, which a replay step pays ~4
+    times and an action once, ours). With a hook anywhere it is ``mlp(x)``.
+
+    :param mlp: a ``nn.Sequential`` of layers.
+    :param x: its input.
+    """
+    layers = list(mlp._modules.values())
+    if hooked(mlp) or any(hooked(layer) for layer in layers):  # type: ignore[arg-type]
+        return mlp(x)
+    for layer in layers:
+        x = layer.forward(x)  # type: ignore[union-attr]
+    return x
 
 
 def mlp_on_features(mlp: nn.Sequential, features: Features) -> th.Tensor:
     """``mlp(x)`` for the features ``x`` given by :func:`features_for` (exactly ``mlp(x)`` for a vector)."""
     if isinstance(features, tuple):
-        return mlp[1:](first_layer_on_columns(mlp[0], *features))
-    return mlp(features)
+        return run_sequential(mlp[1:], first_layer_on_columns(mlp[0], *features))
+    return run_sequential(mlp, features)
 
 
 class ReqibaQNetwork(QNetwork):
@@ -81,9 +113,30 @@ class ReqibaQNetwork(QNetwork):
         raise NotImplementedError
 
     def features(self, obs: PyTorchObs) -> Features:
-        """The extractor's features of (raw) observations, for :meth:`q_values`."""
-        preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
-        return features_for(self.first_mlp, self.features_extractor, preprocessed)
+        """The extractor's features of (raw) observations, for :meth:`q_values`.
+
+        SB3's ``preprocess_obs`` first, except when it would return every tensor as it is (a Dict of
+        float32 tensors, each for a ``Box`` space that is not an image: ``Tensor.float()`` is then the
+        tensor itself), which ``Reqiba-v0`` observations are.
+        """
+        if not self._preprocess_is_identity(obs):
+            obs = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
+        return features_for(self.first_mlp, self.features_extractor, obs)
+
+    def _preprocess_is_identity(self, obs: PyTorchObs) -> bool:
+        """Whether SB3's ``preprocess_obs(obs, self.observation_space)`` returns ``obs``'s tensors unchanged."""
+        space = self.observation_space
+        plain = self.__dict__.get("_plain_box_keys")
+        if plain is None or plain[0] is not space:
+            keys: frozenset[str] = frozenset()
+            if isinstance(space, spaces.Dict):
+                boxes = space.spaces.items()
+                keys = frozenset(k for k, s in boxes if isinstance(s, spaces.Box) and not is_image_space(s))
+            plain = self.__dict__["_plain_box_keys"] = (space, keys)
+        if not isinstance(obs, dict):
+            return False
+        keys = plain[1]
+        return all(key in keys and value.dtype == th.float32 for key, value in obs.items())
 
     def q_values(self, features: Features) -> th.Tensor:
         """Q-values (batch, n_actions) from :meth:`features`."""
@@ -102,7 +155,12 @@ def shares_features(a: nn.Module, b: nn.Module) -> bool:
         return False
     ea, eb = a.features_extractor, b.features_extractor
     same_kind = type(ea) is type(eb) and getattr(ea, "interference", None) == getattr(eb, "interference", None)
-    return same_kind and ea.features_dim == eb.features_dim and not ea.state_dict() and not eb.state_dict()
+    return same_kind and ea.features_dim == eb.features_dim and _stateless(ea) and _stateless(eb)
+
+
+def _stateless(module: nn.Module) -> bool:
+    """Whether ``module`` has no parameters and no buffers (an empty ``state_dict()``, without building one)."""
+    return next(module.parameters(), None) is None and next(module.buffers(), None) is None
 
 
 class PlainQNetwork(ReqibaQNetwork):
@@ -186,7 +244,7 @@ class DuelingQNetwork(ReqibaQNetwork):
 
     def _streams(self, features: Features) -> tuple[th.Tensor, th.Tensor]:
         latent = mlp_on_features(self.shared, features)
-        return self.value_stream(latent), self.advantage_stream(latent)
+        return run_sequential(self.value_stream, latent), run_sequential(self.advantage_stream, latent)
 
     def q_values(self, features: Features) -> th.Tensor:
         """Q-values (batch, n_actions) = V + A - mean(A)."""
