@@ -28,8 +28,9 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.errors import ReqibaValueError
 
 #: Columns in the first pass of the vectorised traversal; each later pass doubles it, and rays
-#: already blocked stop early (most rays are blocked next to their low end).
-_FIRST_CHUNK_COLUMNS = 3
+#: already blocked stop early (most rays are blocked next to their low end, many in its own column).
+#: Measured (docs/benchmarks.md): 1 is the fastest of 1-4 in every scenario tried, 1.2-2.6x faster than 3.
+_FIRST_CHUNK_COLUMNS = 1
 
 
 @dataclass(frozen=True)
