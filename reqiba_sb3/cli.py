@@ -19,6 +19,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, TextIO
 
+from reqiba_sb3.allocator import tune_allocator
 from reqiba_sb3.errors import ReqibaError
 
 #: subcommand -> (module, one-line help)
@@ -74,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     :return: 0 on success, :data:`USAGE_ERROR` (2) when the input was refused.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    tune_allocator()  # faster env resets, nothing computed changes (reqiba_sb3.allocator)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     prog = f"reqiba {args.command}"

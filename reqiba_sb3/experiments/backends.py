@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
+from reqiba_sb3.allocator import tune_allocator
 from reqiba_sb3.checks import check_int
 from reqiba_sb3.errors import ReqibaValueError
 
@@ -116,9 +117,10 @@ def exit_with_parent(parent_pid: int, poll_s: float = PARENT_POLL_S) -> None:
 
 
 def _init_worker(parent_pid: int) -> None:
-    """Pool worker start-up: die with the parent; one torch thread (small networks; several processes
-    share the cores)."""
+    """Pool worker start-up: die with the parent; glibc's allocator tuned; one torch thread (small
+    networks; several processes share the cores)."""
     exit_with_parent(parent_pid)
+    tune_allocator()  # as the reqiba command does (reqiba_sb3.allocator)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
