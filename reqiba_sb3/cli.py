@@ -21,6 +21,7 @@ from typing import Any, TextIO
 
 from reqiba_sb3.allocator import tune_allocator
 from reqiba_sb3.errors import ReqibaError
+from reqiba_sb3.threads import limit_blas_threads
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -76,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     tune_allocator()  # faster env resets, nothing computed changes (reqiba_sb3.allocator)
+    limit_blas_threads(1)  # small matrices: a second BLAS thread only spins (reqiba_sb3.threads)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     prog = f"reqiba {args.command}"
