@@ -7,8 +7,9 @@ one), in turn:
   (model and TensorBoard files in a temporary directory), for each preset and rule: the wall time
   of the whole command (imports, model, training, save) and its CPU time (user + system, from
   ``getrusage`` of the child);
-- ``env``: ``bench/env_speed.py`` (of this tree) run against the tree's package: env steps per
-  second, resets included, for both candidate rules.
+- ``env``: ``bench/env_speed.py --as-reqiba-command`` (of this tree) run against the tree's package:
+  env steps per second, resets included, for each candidate rule, in a process set up as that tree's
+  ``reqiba`` commands set theirs up (a tree without that set-up runs as it is).
 
 Each tree runs with ``PYTHONPATH=<tree>``. The order of the trees alternates between rounds, so that
 drift of a shared machine's load hits both alike. Reported: every run (with the 1-minute load
@@ -67,7 +68,8 @@ def train_run(tree: str, preset: str, episodes: int, rule: str, seed: int) -> di
 
 def env_run(tree: str, episodes: int, runs: int) -> dict[str, Any]:
     load = os.getloadavg()[0]
-    _, _, out = run(tree, [str(HERE / "env_speed.py"), "--episodes", str(episodes), "--runs", str(runs)], str(HERE))
+    argv = [str(HERE / "env_speed.py"), "--episodes", str(episodes), "--runs", str(runs), "--as-reqiba-command"]
+    _, _, out = run(tree, argv, str(HERE))
     result = json.loads(out)
     rules = {rule: r["steps_per_second_median"] for rule, r in result["candidate_rule"].items()}
     cpu = {rule: r["steps_per_cpu_second_median"] for rule, r in result["candidate_rule"].items()}

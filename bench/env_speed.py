@@ -7,7 +7,11 @@ candidate rule (the paper's, ``predicted_sinr`` and ``lookahead``, the latter wi
 time and of process CPU time (less sensitive to other processes on a shared machine), and the mean
 reset time. Also times one ``rgb_array`` frame and the load of the machine (``os.getloadavg``).
 
-    python bench/env_speed.py [--episodes 20] [--runs 5]
+``--as-reqiba-command`` first sets the process up as ``reqiba`` commands do (glibc's allocator tuned,
+one BLAS thread: :mod:`reqiba_sb3.allocator`, :func:`reqiba_sb3.threads.limit_blas_threads`), when the
+tree's package has that set-up; the output says whether it was applied.
+
+    python bench/env_speed.py [--episodes 20] [--runs 5] [--as-reqiba-command]
 """
 
 from __future__ import annotations
@@ -54,7 +58,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--as-reqiba-command", action="store_true")
     args = parser.parse_args()
+    setup = "none"
+    if args.as_reqiba_command:
+        try:
+            from reqiba_sb3.allocator import tune_allocator
+            from reqiba_sb3.threads import limit_blas_threads
+        except ImportError:
+            setup = "not in this tree (its reqiba commands have none)"
+        else:
+            setup = f"allocator tuned: {tune_allocator()}, one BLAS thread: {limit_blas_threads(1)}"
 
     rules = {}
     for rule in CANDIDATE_RULES:
@@ -88,6 +102,7 @@ def main() -> None:
                 "config": "default (ReqibaConfig.paper())",
                 "episodes_per_run": args.episodes,
                 "runs": args.runs,
+                "process_setup": setup,
                 "candidate_rule": rules,
                 "render_rgb_array_ms_median": round(1e3 * float(np.median(frames)), 2),
                 "load_average_1min": round(os.getloadavg()[0], 2),
