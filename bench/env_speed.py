@@ -27,10 +27,14 @@ import numpy as np
 
 import reqiba_sb3  # registers Reqiba-v0
 from reqiba_sb3.config import CANDIDATE_RULES
-from reqiba_sb3.training.presets import preset_scenario
 
-#: Extra scenario fields per candidate rule: the look-ahead rule needs a horizon (the preset's, K = 8).
-RULE_FIELDS = {"lookahead": preset_scenario("lookahead")}
+try:
+    from reqiba_sb3.training.presets import preset_scenario
+except ImportError:  # a tree from before the look-ahead (bench/compare_trees.py runs older trees): its rules only
+    RULE_FIELDS: dict[str, dict[str, object]] = {}
+else:
+    #: Extra scenario fields per candidate rule: the look-ahead rule needs a horizon (the preset's, K = 8).
+    RULE_FIELDS = {"lookahead": preset_scenario("lookahead")}
 
 
 def run_once(env: gym.Env, episodes: int, seed: int) -> tuple[float, float, float]:
