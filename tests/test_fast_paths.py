@@ -104,7 +104,10 @@ def train_pair(interference: str, rule: str, steps: int, n_envs: int = 1) -> tup
         make_vec_env("reqiba_sb3:Reqiba-v0", n_envs, seed=4, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv),
         policy_kwargs={"features_extractor_kwargs": extractor, "optimizer_kwargs": {"foreach": False}},
         replay_buffer_class=generic_buffer,
-        replay_buffer_kwargs={"keys": fast.policy.observation_keys} if interference != "ipnn" else None,
+        # the generic buffer computes the features in every gradient step (no stored features)
+        replay_buffer_kwargs={"keys": fast.policy.observation_keys}
+        if interference != "ipnn"
+        else {"store_features": False},
         cache_target_q=False,
         **kwargs,
     )
@@ -128,6 +131,8 @@ def test_the_fast_paths_train_exactly_like_sb3s(interference: str, rule: str, n_
     assert fast.replay_buffer.full  # the buffer wrapped around: slots were written again
     cache = fast._target_cache
     assert cache is not None and 0 < cache.computed_rows < cache.served_rows  # the cache served most targets
+    if interference == "ipnn":  # stored features on one side only: the extractor is skipped, not changed
+        assert fast.replay_buffer.stores_features and not generic.replay_buffer.stores_features
     fast_state, generic_state = fast.policy.state_dict(), generic.policy.state_dict()
     assert fast_state.keys() == generic_state.keys()
     for key in fast_state:

@@ -19,7 +19,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.algorithms import FrozenFeatureReplayBuffer
 from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor, ReqibaPolicy, reduce_observations
-from reqiba_sb3.policies.frozen_stage import is_reduced, reduced_space
+from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, is_reduced, reduced_space
 
 
 class DelegatingExtractor(BaseFeaturesExtractor):
@@ -129,12 +129,20 @@ def test_cached_and_raw_buffers_hold_the_same_transitions_with_several_envs(
         (cached.observations, raw.observations),
         (cached.next_observations, raw.next_observations),
     ):
+        assert cached.stores_features and set(stored) == {*raw_stored, FEATURES_KEY} - set(FROZEN_KEYS) | {
+            PRECOMPUTED_KEY
+        }
         for key in stored:
-            if key != PRECOMPUTED_KEY:
+            if key not in (PRECOMPUTED_KEY, FEATURES_KEY):
                 np.testing.assert_array_equal(stored[key][:n], raw_stored[key][:n])
         flat = {k: th.as_tensor(v[:n].reshape(2 * n, *v.shape[2:])) for k, v in raw_stored.items()}
         expected = extractor.interference_dbm(flat).numpy().reshape(n, 2, -1)
         np.testing.assert_allclose(stored[PRECOMPUTED_KEY][:n], expected, rtol=1e-6, atol=1e-5)
+        # the stored features are the extractor's output on the stored reduced observation, bit for bit
+        reduced = {k: th.as_tensor(v[:n].reshape(2 * n, *v.shape[2:])) for k, v in stored.items() if k != FEATURES_KEY}
+        with th.no_grad():
+            features = extractor(reduced).numpy().reshape(n, 2, -1)
+        np.testing.assert_array_equal(stored[FEATURES_KEY][:n], features)
     # the next observation of a finished episode is its last one, not the next episode's first
     assert cached.dones[19].all() and not np.array_equal(
         cached.next_observations[PRECOMPUTED_KEY][19], cached.observations[PRECOMPUTED_KEY][20]

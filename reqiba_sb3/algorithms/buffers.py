@@ -24,11 +24,13 @@ from stable_baselines3.common.type_aliases import DictReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
 from reqiba_sb3.policies.frozen_stage import (
+    FEATURES_KEY,
     FROZEN_KEYS,
     FrozenStage,
     is_reduced,
     reduce_observations,
     reduced_space,
+    with_features_key,
 )
 
 #: A frozen stage, or what builds one from the env's observation space (e.g. ``ReqibaExtractor``).
@@ -67,6 +69,12 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     :param frozen_stage: what reduces raw observations: an object with ``frozen_keys`` and
         ``interference_dbm(obs)`` (e.g. the policy's :class:`ReqibaExtractor`), or a callable that
         builds one from ``observation_space`` (e.g. the class ``ReqibaExtractor``).
+    :param store_features: when the stage is the whole features extractor and may be cached
+        (``ReqibaExtractor.feature_cacheable``), also store its output for every observation, under
+        :data:`~reqiba_sb3.policies.frozen_stage.FEATURES_KEY`, computed once in :meth:`add`; samples
+        then hold only those features (what the Q-network reads: bit for bit the values it would compute),
+        unless they are normalised with a ``VecNormalize`` (ours; ~256 bytes more per transition, a
+        gradient step without the extractor and with two arrays gathered instead of every key).
     """
 
     def __init__(
@@ -80,6 +88,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         handle_timeout_termination: bool = True,
         *,
         frozen_stage: StageOrFactory,
+        store_features: bool = True,
     ) -> None:
         if not isinstance(frozen_stage, FrozenStage):
             if not callable(frozen_stage):
@@ -98,9 +107,11 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             )
         self.full_observation_space = observation_space
         self.frozen_stage: FrozenStage | None = frozen_stage
+        #: whether every stored observation also holds the extractor's output (FEATURES_KEY)
+        self.stores_features = store_features and bool(getattr(frozen_stage, "feature_cacheable", False))
         super().__init__(
             buffer_size,
-            reduced_space(observation_space, tuple(frozen_stage.frozen_keys)),
+            self.stored_space(observation_space, frozen_stage=frozen_stage, store_features=self.stores_features),
             action_space,
             device=device,
             n_envs=n_envs,
@@ -118,7 +129,14 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         :data:`FROZEN_KEYS` when ``frozen_stage`` is a factory or missing)."""
         stage = kwargs.get("frozen_stage")
         keys = tuple(stage.frozen_keys) if isinstance(stage, FrozenStage) and stage.frozen_keys else FROZEN_KEYS
-        return reduced_space(observation_space, keys)
+        space = reduced_space(observation_space, keys)
+        if (
+            kwargs.get("store_features", True)
+            and isinstance(stage, FrozenStage)
+            and getattr(stage, "feature_cacheable", False)
+        ):
+            space = with_features_key(space, stage.features_dim)  # type: ignore[attr-defined]
+        return space
 
     def set_frozen_stage(self, frozen_stage: FrozenStage) -> None:
         """Hand the stage again after unpickling (a saved buffer does not keep it; cf. HER's ``set_env``)."""
@@ -145,10 +163,31 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         infos: list[dict[str, Any]],
     ) -> None:
         self.write_count[self.pos] += 1
-        super().add(self.reduce(obs), self.reduce(next_obs), action, reward, done, infos)
+        reduced, next_reduced = self.reduce(obs), self.reduce(next_obs)
+        if self.stores_features:
+            reduced, next_reduced = self._with_features(reduced, next_reduced)
+        super().add(reduced, next_reduced, action, reward, done, infos)
+
+    def _with_features(
+        self, obs: dict[str, np.ndarray], next_obs: dict[str, np.ndarray]
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Both batches of reduced observations plus the extractor's output (:data:`FEATURES_KEY`), from
+        one extractor call on the two stacked (rows are computed independently: the same values)."""
+        assert self.frozen_stage is not None
+        rows = next(iter(obs.values())).shape[0]
+        keys = [key for key in obs if key != FEATURES_KEY]
+        both = {key: th.as_tensor(np.concatenate([obs[key], next_obs[key]]), dtype=th.float32) for key in keys}
+        with th.no_grad():
+            features = self.frozen_stage(both).cpu().numpy()  # type: ignore[operator]
+        return {**obs, FEATURES_KEY: features[:rows]}, {**next_obs, FEATURES_KEY: features[rows:]}
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
-        return gather_samples(self, batch_inds, env)
+        # The stored features are what the Q-network reads: a sample holds only them, unless it is
+        # normalised (VecNormalize acts on the observation's arrays; the extractor then runs on them).
+        if self.stores_features and env is None:
+            return gather_samples(self, batch_inds, env, keys=(FEATURES_KEY,))
+        keys = tuple(key for key in self.observations if key != FEATURES_KEY)
+        return gather_samples(self, batch_inds, env, keys=keys)
 
     def bytes_per_transition(self) -> float:
         """Memory of one stored transition (observation, next observation, action, reward, flags) in bytes."""
@@ -161,7 +200,10 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
 
 
 def gather_samples(
-    buffer: DictReplayBuffer, batch_inds: np.ndarray, env: VecNormalize | None = None
+    buffer: DictReplayBuffer,
+    batch_inds: np.ndarray,
+    env: VecNormalize | None = None,
+    keys: Sequence[str] | None = None,
 ) -> DictReplayBufferSamples:
     """SB3's ``DictReplayBuffer._get_samples``: the same random draw (the env of each sample), the
     same values, each stored array gathered with one ``take`` on its flattened (slot, env) axis
@@ -173,6 +215,7 @@ def gather_samples(
     :param buffer: the replay buffer.
     :param batch_inds: sampled slots, shape (B,).
     :param env: the ``VecNormalize`` to normalise with, as in SB3.
+    :param keys: the observation keys to gather (None: every stored key, as SB3).
     """
     env_indices = np.random.randint(0, high=buffer.n_envs, size=(len(batch_inds),))  # noqa: NPY002  (SB3's draw)
     flat = batch_inds * buffer.n_envs + env_indices
@@ -181,8 +224,9 @@ def gather_samples(
         return stored.reshape(-1, *stored.shape[2:]).take(flat, axis=0)
 
     buffer.last_sampled_rows = flat  # read by TargetQCache
-    obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.observations.items()}, env)
-    next_obs = buffer._normalize_obs({key: take(stored) for key, stored in buffer.next_observations.items()}, env)
+    names = list(buffer.observations) if keys is None else list(keys)
+    obs = buffer._normalize_obs({key: take(buffer.observations[key]) for key in names}, env)
+    next_obs = buffer._normalize_obs({key: take(buffer.next_observations[key]) for key in names}, env)
     assert isinstance(obs, dict) and isinstance(next_obs, dict)
     dones = take(buffer.dones) * (1 - take(buffer.timeouts))
     return DictReplayBufferSamples(

@@ -24,6 +24,8 @@ import torch as th
 from stable_baselines3.common.buffers import DictReplayBuffer
 from torch import nn
 
+from reqiba_sb3.policies.frozen_stage import FEATURES_KEY
+
 
 class TargetQCache:
     """Target Q-values (n_actions,) of every (slot, env) row of a replay buffer that counts its writes.
@@ -88,6 +90,8 @@ class TargetQCache:
         rows = np.concatenate([needed, others[: passes * size - needed.size]])
         padded = np.concatenate([rows, np.full(passes * size - rows.size, rows[0])])
         stored = {key: value.reshape(-1, *value.shape[2:]) for key, value in buffer.next_observations.items()}
+        if FEATURES_KEY in stored:  # the extractor's output, stored: what the target network reads (the same values)
+            stored = {FEATURES_KEY: stored[FEATURES_KEY]}
         with th.no_grad():
             for start in range(0, padded.size, size):
                 chunk = padded[start : start + size]

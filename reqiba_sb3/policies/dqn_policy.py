@@ -14,7 +14,7 @@ from torch import nn
 
 from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
-from reqiba_sb3.policies.frozen_stage import FrozenStage, with_precomputed_key
+from reqiba_sb3.policies.frozen_stage import FrozenStage, with_features_key, with_precomputed_key
 from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork, hooked
 
 #: Q-network architectures of :class:`ReqibaPolicy`: ours, or the authors' published code's.
@@ -125,9 +125,14 @@ class ReqibaPolicy(DQNPolicy):
 
     def make_q_net(self) -> QNetwork:
         net_args = self._update_features_extractor(self.net_args, features_extractor=None)
-        if getattr(net_args["features_extractor"], "has_frozen_stage", False):
-            # observations may carry the frozen stage's output instead of its inputs (replayed ones do)
-            self.observation_space = net_args["observation_space"] = with_precomputed_key(self.observation_space)
+        extractor = net_args["features_extractor"]
+        if getattr(extractor, "has_frozen_stage", False):
+            # observations may carry the frozen stage's output instead of its inputs (replayed ones do),
+            # and stored ones the whole extractor's output (FrozenFeatureReplayBuffer)
+            space = with_precomputed_key(self.observation_space)
+            if getattr(extractor, "feature_cacheable", False):
+                space = with_features_key(space, extractor.features_dim)
+            self.observation_space = net_args["observation_space"] = space
         if not self.dueling:
             return PlainQNetwork(**net_args).to(self.device)
         return DuelingQNetwork(

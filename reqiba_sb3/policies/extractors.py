@@ -58,7 +58,7 @@ from torch.nn import functional as F
 from reqiba_sb3.config import ReqibaConfig, field_defaults
 from reqiba_sb3.envs.observations import LOOKAHEAD_KEY
 from reqiba_sb3.errors import ReqibaValueError, shorten
-from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS, PRECOMPUTED_KEY
+from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FROZEN_KEYS, PRECOMPUTED_KEY
 from reqiba_sb3.policies.ipnn import IPNN, ipnn_digest
 from reqiba_sb3.policies.lookahead_features import lookahead_features
 from reqiba_sb3.variants import INTERFERENCE_MODES, check_interference
@@ -180,6 +180,20 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         return self._stage_inputs
 
     @property
+    def feature_cacheable(self) -> bool:
+        """Whether a replay buffer may keep this extractor's output per stored observation
+        (:func:`~reqiba_sb3.policies.frozen_stage.with_features_key`) and give it back for
+        :meth:`forward` instead of the observation's arrays, the same bit for bit.
+
+        True with a frozen stage (REQIBA, ``interference="ipnn"``: no parameter of the extractor trains)
+        and the scaling ``"ours"``, whose operations (differences, quotients, the look-ahead plan's sums
+        and maxima) act element by element, so a row's features do not depend on the batch it is
+        computed in. The ``"authors"`` scaling takes logarithms and powers, whose vectorised kernels may
+        round a batch's tail otherwise: its features are computed in every gradient step, as before.
+        """
+        return self._stage_inputs and self.scaling == "ours"
+
+    @property
     def ipnn_record(self) -> dict[str, Any] | None:
         """What rebuilds this IPNN without its weights file (JSON): ``{"architecture", "metadata", "sha256"}``.
 
@@ -247,7 +261,11 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         return (i_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB
 
     def forward(self, observations: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """Normalised features, shape (B, features_dim)."""
+        """Normalised features, shape (B, features_dim); an observation that carries them under
+        :data:`FEATURES_KEY` (a stored transition, :attr:`feature_cacheable`) gives them as they are."""
+        given = observations.get(FEATURES_KEY)
+        if given is not None:
+            return given
         height, rest = self._base_parts(observations)
         parts = [height]
         if self.interference == "ipnn":

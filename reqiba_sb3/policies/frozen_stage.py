@@ -44,6 +44,9 @@ from reqiba_sb3.errors import ReqibaValueError
 FROZEN_KEYS: tuple[str, ...] = ("interferer_distance_m", "interferer_los", "interferer_mask")
 #: Key of the frozen stage's output, i_zeta (dBm, shape (zeta,) per observation), in a reduced observation.
 PRECOMPUTED_KEY = "interference_dbm"
+#: Key of the extractor's whole output (the normalised feature vector, shape (features_dim,)) in a stored
+#: transition of :class:`~reqiba_sb3.algorithms.FrozenFeatureReplayBuffer` (see :func:`with_features_key`).
+FEATURES_KEY = "features"
 
 
 @runtime_checkable
@@ -80,6 +83,25 @@ def with_precomputed_key(observation_space: spaces.Space) -> spaces.Dict:
     return spaces.Dict({**space.spaces, PRECOMPUTED_KEY: _precomputed_box(space)})
 
 
+def with_features_key(observation_space: spaces.Space, features_dim: int) -> spaces.Dict:
+    """``observation_space`` plus :data:`FEATURES_KEY`, a ``Box`` of ``features_dim`` float32 values.
+
+    The REQIBA extractor is a fixed function once its IPNN is frozen (it has no trainable parameter),
+    so the replay buffer can keep its output for every stored observation, computed once when the
+    transition is stored, and a gradient step reads those features instead of recomputing them from
+    the observation's arrays (ours; the values are the same bit for bit with the extractor's own
+    scaling, whose operations act element by element: ``ReqibaExtractor.feature_cacheable``).
+
+    :param observation_space: a Dict observation space.
+    :param features_dim: the extractor's output size.
+    """
+    space = _dict_space(observation_space)
+    if FEATURES_KEY in space.spaces:
+        return space
+    box = spaces.Box(-np.inf, np.inf, shape=(int(features_dim),), dtype=np.float32)
+    return spaces.Dict({**space.spaces, FEATURES_KEY: box})
+
+
 def reduced_space(observation_space: spaces.Space, frozen_keys: tuple[str, ...] = FROZEN_KEYS) -> spaces.Dict:
     """The space of reduced observations: ``frozen_keys`` replaced by :data:`PRECOMPUTED_KEY`.
 
@@ -90,7 +112,7 @@ def reduced_space(observation_space: spaces.Space, frozen_keys: tuple[str, ...] 
     missing = [k for k in frozen_keys if k not in space.spaces]
     if missing:
         raise ReqibaValueError(f"observation_space lacks the frozen-stage keys {missing}: expected a Reqiba-v0 space")
-    kept = {k: s for k, s in space.spaces.items() if k not in frozen_keys and k != PRECOMPUTED_KEY}
+    kept = {k: s for k, s in space.spaces.items() if k not in frozen_keys and k not in (PRECOMPUTED_KEY, FEATURES_KEY)}
     kept[PRECOMPUTED_KEY] = _precomputed_box(space)
     return spaces.Dict(kept)
 
