@@ -171,15 +171,24 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     def _with_features(
         self, obs: dict[str, np.ndarray], next_obs: dict[str, np.ndarray]
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Both batches of reduced observations plus the extractor's output (:data:`FEATURES_KEY`), from
-        one extractor call on the two stacked (rows are computed independently: the same values)."""
-        assert self.frozen_stage is not None
+        """Both batches of reduced observations with the extractor's output (:data:`FEATURES_KEY`): kept
+        where they carry it (:class:`~reqiba_sb3.DoubleDQN` attaches it when they arrive), else from one
+        extractor call on the two stacked."""
+        if FEATURES_KEY in obs and FEATURES_KEY in next_obs:
+            return obs, next_obs
         rows = next(iter(obs.values())).shape[0]
         keys = [key for key in obs if key != FEATURES_KEY]
-        both = {key: th.as_tensor(np.concatenate([obs[key], next_obs[key]]), dtype=th.float32) for key in keys}
-        with th.no_grad():
-            features = self.frozen_stage(both).cpu().numpy()  # type: ignore[operator]
+        features = self.features_of({key: np.concatenate([obs[key], next_obs[key]]) for key in keys})
         return {**obs, FEATURES_KEY: features[:rows]}, {**next_obs, FEATURES_KEY: features[rows:]}
+
+    def features_of(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The extractor's output (B, features_dim) float32 for a batch of reduced observations (one call;
+        rows are computed independently, so a row's values do not depend on the batch: ``feature_cacheable``)."""
+        assert self.frozen_stage is not None and self.stores_features
+        keys = getattr(self.frozen_stage, "reduced_keys", None) or [key for key in obs if key != FEATURES_KEY]
+        tensors = {key: th.as_tensor(obs[key], dtype=th.float32) for key in keys}
+        with th.no_grad():
+            return self.frozen_stage(tensors).cpu().numpy()  # type: ignore[operator]
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
         # The stored features are what the Q-network reads: a sample holds only them, unless it is

@@ -27,7 +27,7 @@ from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.algorithms.target_cache import TargetQCache
 from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
-from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
+from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FrozenStage, is_reduced, reduce_observations
 from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
@@ -63,6 +63,9 @@ class DoubleDQN(DQN):
     With ``Reqiba-v0`` envs the stage runs once per episode on all its observations
     (:class:`~reqiba_sb3.algorithms.episode_stage.EpisodeStageCache`, ours; values equal to the
     per-step ones up to float32 rounding); ``frozen_stage_per_episode=False`` runs it once per step.
+    When the buffer also stores the extractor's whole output (``FrozenFeatureReplayBuffer.stores_features``,
+    the default with REQIBA's own scaling), it is attached to the observations as they arrive, once: the next
+    action and the stored transition read it, and gradient steps skip the extractor (the same values).
     Without a frozen stage (the ablations ``interference="none"`` and ``"raw"``) and no
     ``replay_buffer_class`` given, transitions go to a :class:`TrimmedReplayBuffer` holding only the
     keys the extractor reads, sampled without the all-zero interferer slots (the same samples).
@@ -232,7 +235,17 @@ class DoubleDQN(DQN):
                 self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
             else:  # observations of a reset: every env begins an episode
                 self._last_obs = cache.begin(self.env, self._last_obs)  # type: ignore[arg-type]
+            self._last_obs = self._attach_features(self._last_obs)  # type: ignore[arg-type]
         return result
+
+    def _attach_features(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Reduced observations plus the extractor's output (:data:`FEATURES_KEY`) when the buffer stores it:
+        computed once as they arrive, then read by the next action (the extractor returns them as they are)
+        and stored with the transition (ours; the same values as the extractor run on them later)."""
+        buffer = self.replay_buffer
+        if not getattr(buffer, "stores_features", False) or FEATURES_KEY in obs:
+            return obs
+        return {**obs, FEATURES_KEY: buffer.features_of(obs)}  # type: ignore[union-attr]
 
     def predict(
         self,
@@ -280,6 +293,7 @@ class DoubleDQN(DQN):
         else:
             ends = {i: infos[i]["terminal_observation"] for i in finished}
             new_obs, reduced_ends = cache.arrivals(self.env, new_obs, dones, ends)  # type: ignore[arg-type]
+        new_obs, reduced_ends = self._arrivals_with_features(new_obs, reduced_ends)
         # SB3's _store_transition (tests/test_sb3_copies.py watches it) for Dict observations without
         # VecNormalize (there is none when observations are reduced here), with the terminal
         # observations put into a copy of the rows they replace instead of a deepcopy of all of them:
@@ -293,6 +307,23 @@ class DoubleDQN(DQN):
                     next_obs[key][i] = terminal_obs[key]
         replay_buffer.add(self._last_original_obs, next_obs, buffer_action, reward, dones, infos)  # type: ignore[arg-type]
         self._last_obs = new_obs  # type: ignore[assignment]
+
+    def _arrivals_with_features(
+        self, new_obs: dict[str, np.ndarray], ends: dict[int, dict[str, np.ndarray]]
+    ) -> tuple[dict[str, np.ndarray], dict[int, dict[str, np.ndarray]]]:
+        """:meth:`_attach_features` for a step's reduced observations and terminal observations (one call)."""
+        if not getattr(self.replay_buffer, "stores_features", False):
+            return new_obs, ends
+        order = sorted(ends)
+        stacked = new_obs
+        if order:
+            stacked = {
+                key: np.concatenate([value, *(ends[i][key][None] for i in order)]) for key, value in new_obs.items()
+            }
+        features = self.replay_buffer.features_of(stacked)  # type: ignore[union-attr]
+        rows = next(iter(new_obs.values())).shape[0]
+        with_ends = {i: {**ends[i], FEATURES_KEY: features[rows + k]} for k, i in enumerate(order)}
+        return {**new_obs, FEATURES_KEY: features[:rows]}, with_ends
 
     # ------------------------------------------------------------------ schedules
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:

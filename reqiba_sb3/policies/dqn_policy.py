@@ -14,7 +14,7 @@ from torch import nn
 
 from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
-from reqiba_sb3.policies.frozen_stage import FrozenStage, with_features_key, with_precomputed_key
+from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FrozenStage, with_features_key, with_precomputed_key
 from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork, hooked
 
 #: Q-network architectures of :class:`ReqibaPolicy`: ours, or the authors' published code's.
@@ -199,6 +199,8 @@ class ReqibaPolicy(DQNPolicy):
         """
         self.set_training_mode(False)
         device = self._parameter_device()
+        if FEATURES_KEY in observations:  # the extractor's output (DoubleDQN attaches it): all the extractor reads
+            observations = {FEATURES_KEY: observations[FEATURES_KEY]}
         tensors = {key: th.as_tensor(value, device=device) for key, value in observations.items()}
         with th.no_grad():
             q_values = self.q_net(tensors) if hooked(self.q_net) else self.q_net.forward(tensors)

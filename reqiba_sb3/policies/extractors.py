@@ -194,6 +194,12 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         return self._stage_inputs and self.scaling == "ours"
 
     @property
+    def reduced_keys(self) -> tuple[str, ...]:
+        """Every key :meth:`forward` reads from a reduced observation (one carrying :data:`PRECOMPUTED_KEY`)."""
+        lookahead = (LOOKAHEAD_KEY,) if self.lookahead_steps else ()
+        return (*_BASE_KEYS, *((PRECOMPUTED_KEY,) if self.interference == "ipnn" else ()), *lookahead)
+
+    @property
     def ipnn_record(self) -> dict[str, Any] | None:
         """What rebuilds this IPNN without its weights file (JSON): ``{"architecture", "metadata", "sha256"}``.
 
