@@ -22,7 +22,7 @@ from reqiba_sb3.envs import ReqibaEnv
 from reqiba_sb3.hyperparams import NoTrainingWarning
 from reqiba_sb3.ipnn.dataset_cli import parse_overrides
 from reqiba_sb3.policies import IPNNWeightsError, default_weights_path
-from reqiba_sb3.policies.frozen_stage import reduced_space
+from reqiba_sb3.policies.frozen_stage import reduced_space, with_features_key
 from reqiba_sb3.training import PRESETS, make_model, save_model, train
 from reqiba_sb3.training import cli as training_cli
 from reqiba_sb3.training.cli import load_settings_file, resolve
@@ -229,11 +229,12 @@ def _allocated_bytes(buffer: object) -> int:
     return sum(a.nbytes for a in arrays)
 
 
-@pytest.mark.parametrize(("cache", "per_transition"), [(True, 436), (False, 30_356)])
+@pytest.mark.parametrize(("cache", "per_transition"), [(True, 692), (False, 30_356)])
 def test_replay_memory_is_bounded_by_the_per_transition_size(cache: bool, per_transition: int) -> None:
     space = ReqibaEnv(ReqibaConfig()).observation_space
-    estimate = transition_bytes(reduced_space(space) if cache else space)
-    assert estimate == per_transition  # cached frozen stage: i_zeta instead of 3 x 10 x 125 floats, twice
+    # cached frozen stage: i_zeta and the 32 features instead of 3 x 10 x 125 floats, twice
+    estimate = transition_bytes(with_features_key(reduced_space(space), 32) if cache else space)
+    assert estimate == per_transition
     hyper = {"buffer_size": 1000, "cache_frozen_features": cache}
     model = make_model(ReqibaConfig(episode_steps=20), preset_name="fast", overrides=hyper)
     # what SB3 really allocates, plus the buffer's write counts (8 bytes per slot, for the target-Q cache)
