@@ -259,3 +259,41 @@ def test_an_extractor_fed_reduced_observations_has_no_stage_to_run(
     assert model.policy.frozen_stage is None and not isinstance(model.replay_buffer, FrozenFeatureReplayBuffer)
     assert set(model.replay_buffer.observations) == set(extractor.used_keys)
     model.learn(60)
+
+
+@pytest.mark.parametrize(
+    ("policy_kwargs", "buffer_kwargs", "stores"),
+    [
+        ({}, None, True),  # REQIBA's own scaling: the features are stored
+        ({"features_extractor_kwargs": {"scaling": "authors"}}, None, False),  # logarithms: computed every step
+        ({}, {"store_features": False}, False),  # asked not to
+    ],
+)
+def test_features_are_stored_only_when_they_are_the_same_bit_for_bit(
+    make_small_env: Callable[[], gym.Env],
+    small_dqn_kwargs: dict[str, int],
+    policy_kwargs: dict[str, Any],
+    buffer_kwargs: dict[str, Any] | None,
+    stores: bool,
+) -> None:
+    kwargs = {**small_dqn_kwargs, "learning_starts": 30}
+    model = DoubleDQN(
+        "ReqibaPolicy",
+        make_small_env(),
+        seed=3,
+        policy_kwargs=policy_kwargs,
+        replay_buffer_kwargs=buffer_kwargs,
+        **kwargs,
+    )
+    model.learn(60)
+    buffer = model.replay_buffer
+    assert buffer.stores_features is stores and (FEATURES_KEY in buffer.observations) is stores
+    assert (FEATURES_KEY in model._last_obs) is stores  # attached on arrival, for the next action
+    sample = buffer.sample(8)
+    assert set(sample.observations) == ({FEATURES_KEY} if stores else set(buffer.observations))
+    with th.no_grad():  # what the Q-network computes from a sample is what it computes from the full observations
+        full = {k: th.as_tensor(v[:30, 0]) for k, v in buffer.observations.items() if k != FEATURES_KEY}
+        q_full = model.q_net(full)
+        if stores:
+            q_stored = model.q_net({FEATURES_KEY: th.as_tensor(buffer.observations[FEATURES_KEY][:30, 0])})
+            assert th.equal(q_stored, q_full)
