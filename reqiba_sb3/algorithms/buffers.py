@@ -71,7 +71,8 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         builds one from ``observation_space`` (e.g. the class ``ReqibaExtractor``).
     :param store_features: when the stage is the whole features extractor and may be cached
         (``ReqibaExtractor.feature_cacheable``), also store its output for every observation, under
-        :data:`~reqiba_sb3.policies.frozen_stage.FEATURES_KEY`, computed once in :meth:`add`; samples
+        :data:`~reqiba_sb3.policies.frozen_stage.FEATURES_KEY`, computed once per observation (by
+        :class:`~reqiba_sb3.DoubleDQN` as it arrives, else in :meth:`add`); samples
         then hold only those features (what the Q-network reads: bit for bit the values it would compute),
         unless they are normalised with a ``VecNormalize`` (ours; ~256 bytes more per transition, a
         gradient step without the extractor and with two arrays gathered instead of every key).
@@ -126,7 +127,8 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
     def stored_space(cls, observation_space: spaces.Dict, **kwargs: Any) -> spaces.Dict:
         """The space of what a buffer built with ``observation_space`` and the keyword arguments
         ``kwargs`` stores per observation: :func:`reduced_space` (the stage's frozen keys, or
-        :data:`FROZEN_KEYS` when ``frozen_stage`` is a factory or missing)."""
+        :data:`FROZEN_KEYS` when ``frozen_stage`` is a factory or missing), plus :data:`FEATURES_KEY` when the
+        buffer stores features (``store_features`` and a built stage that is ``feature_cacheable``)."""
         stage = kwargs.get("frozen_stage")
         keys = tuple(stage.frozen_keys) if isinstance(stage, FrozenStage) and stage.frozen_keys else FROZEN_KEYS
         space = reduced_space(observation_space, keys)
