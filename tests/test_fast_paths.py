@@ -74,7 +74,9 @@ class GenericDoubleDQN(DoubleDQN):
         self._n_updates += gradient_steps
 
 
-def train_pair(interference: str, rule: str, steps: int, n_envs: int = 1) -> tuple[DoubleDQN, DoubleDQN]:
+def train_pair(
+    interference: str, rule: str, steps: int, n_envs: int = 1, **overrides: Any
+) -> tuple[DoubleDQN, DoubleDQN]:
     """The same short run (20-step episodes, a 150-transition buffer that wraps around, a target update
     every 2 episodes, epsilon decaying to 0.05) through the fast paths and through SB3's."""
     kwargs: dict[str, Any] = {
@@ -88,6 +90,7 @@ def train_pair(interference: str, rule: str, steps: int, n_envs: int = 1) -> tup
         "exploration_final_eps": 0.05,
         "frozen_stage_per_episode": False,  # the per-episode stage is equal to rounding only (tested below)
         "seed": 4,
+        **overrides,
     }
     env_kwargs = {**ENV, "candidate_rule": rule, **({"lookahead_steps": 4} if rule == "lookahead" else {})}
     extractor = {"interference": interference}
@@ -267,6 +270,17 @@ def test_the_vec_env_returns_what_dummy_vec_env_returns_without_copying_infos() 
 
 
 # ------------------------------------------------------------------------------ target-Q cache
+def test_small_refresh_passes_train_exactly_like_sb3s() -> None:
+    # batches of 160 rows: refresh passes of SMALL_PASS_ROWS (64) rows where this BLAS gives the same values
+    fast, generic = train_pair("ipnn", "paper", 500, batch_size=160, buffer_size=400, learning_starts=200)
+    cache = fast._target_cache
+    assert cache is not None and cache._small_pass is not None  # checked once enough rows were stored
+    assert fast._n_updates == generic._n_updates >= 100
+    fast_state, generic_state = fast.policy.state_dict(), generic.policy.state_dict()
+    for key in fast_state:
+        assert th.equal(fast_state[key], generic_state[key]), key
+
+
 def test_the_target_cache_serves_what_the_target_network_gives(make_small_env: Callable[[], gym.Env]) -> None:
     model = DoubleDQN("ReqibaPolicy", make_small_env(), seed=0, learning_starts=10**6, buffer_size=120, batch_size=16)
     model.learn(200)  # 200 transitions in 120 slots: wrapped around, no training

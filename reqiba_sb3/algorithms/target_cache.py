@@ -12,9 +12,14 @@ is seen, whoever makes it).
 Stale values are recomputed in forward passes of exactly ``batch_size`` rows (the batch's stale
 transitions, then other stale ones, then repeats), the size of the uncached forward pass. A
 row's Q-values do not depend on the other rows of a forward pass of a given size (checked:
-``tests/test_target_cache.py`` trains the same short run with and without the cache and compares
+``tests/test_fast_paths.py`` trains the same short runs with and without the cache and compares
 the parameters), so the TD targets are those of the uncached computation. With the replay ratios
-of the presets about a third of the target passes remain. This cache is ours.
+of the presets about a third of the target passes remain. When a row's values are also the same in
+a pass of :data:`SMALL_PASS_ROWS` rows as in a pass of ``batch_size`` rows (true of the BLAS builds
+measured here for every pass of 4 to 2048 rows; checked bit for bit once per cache on stored rows,
+and else not used), the passes have that size: at the ``paper`` preset a transition is new at every
+env step and a batch meets one of the few newest about every third step, which then costs a pass of
+64 rows instead of 2048. This cache is ours.
 """
 
 from __future__ import annotations
@@ -25,6 +30,9 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 from torch import nn
 
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY
+
+#: Rows of a refresh pass when that gives the values of a ``batch_size`` pass (``TargetQCache._pass_size``).
+SMALL_PASS_ROWS = 64
 
 
 class TargetQCache:
@@ -46,6 +54,8 @@ class TargetQCache:
         #: the slot's write count when the row's value was computed (-1: never)
         self._stamp = np.full(rows, -1, dtype=np.int64)
         self._snapshot: list[th.Tensor] | None = None
+        #: whether refresh passes of SMALL_PASS_ROWS rows give the values of batch_size passes (None: not checked yet)
+        self._small_pass: bool | None = None
         self._tensors: list[th.Tensor] = []
         self._tensors_of: nn.Module | None = None
         #: rows computed by the target network, and rows served (statistics)
@@ -79,19 +89,40 @@ class TargetQCache:
             self._stamp[:] = -1
             self._snapshot = [tensor.detach().clone() for tensor in tensors]
 
+    def _pass_size(self, q_net_target: nn.Module, stored: dict[str, np.ndarray], filled: int) -> int:
+        """Rows per refresh pass of a few stale rows: :data:`SMALL_PASS_ROWS` when a row's Q-values in a pass
+        of that many rows are those of a pass of ``batch_size`` rows (checked bit for bit once, on stored rows),
+        else ``batch_size``."""
+        if self._small_pass is None:
+            small = SMALL_PASS_ROWS
+            if self.batch_size <= small or filled < self.batch_size:
+                return self.batch_size  # decided once enough rows are stored for a whole pass
+            rows = np.arange(self.batch_size)
+            with th.no_grad():
+
+                def q(chunk: np.ndarray) -> th.Tensor:
+                    return q_net_target({key: th.as_tensor(value.take(chunk, axis=0)) for key, value in stored.items()})
+
+                whole = q(rows)
+                parts = th.cat([q(rows[start : start + small]) for start in range(0, 4 * small, small)])
+            self._small_pass = bool(th.equal(parts, whole[: 4 * small]))
+        return SMALL_PASS_ROWS if self._small_pass else self.batch_size
+
     def _refresh(self, q_net_target: nn.Module, needed: np.ndarray, written: np.ndarray) -> None:
         """Compute ``needed`` (and other stale filled rows, up to whole forward passes of ``batch_size``)."""
         buffer = self.buffer
         filled = (buffer.buffer_size if buffer.full else buffer.pos) * buffer.n_envs
         others = np.flatnonzero(self._stamp[:filled] != written[:filled])
         others = others[~np.isin(others, needed)]
-        size = self.batch_size
-        passes = -(-needed.size // size)
-        rows = np.concatenate([needed, others[: passes * size - needed.size]])
-        padded = np.concatenate([rows, np.full(passes * size - rows.size, rows[0])])
         stored = {key: value.reshape(-1, *value.shape[2:]) for key, value in buffer.next_observations.items()}
         if FEATURES_KEY in stored:  # the extractor's output, stored: what the target network reads (the same values)
             stored = {FEATURES_KEY: stored[FEATURES_KEY]}
+        size = self.batch_size  # one pass of a whole batch for many stale rows, a small one for a few
+        if needed.size <= SMALL_PASS_ROWS and self._pass_size(q_net_target, stored, filled) == SMALL_PASS_ROWS:
+            size = SMALL_PASS_ROWS
+        passes = -(-needed.size // size)
+        rows = np.concatenate([needed, others[: passes * size - needed.size]])
+        padded = np.concatenate([rows, np.full(passes * size - rows.size, rows[0])])
         with th.no_grad():
             for start in range(0, padded.size, size):
                 chunk = padded[start : start + size]
