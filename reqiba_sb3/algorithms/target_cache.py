@@ -104,8 +104,9 @@ class TargetQCache:
                     return q_net_target({key: th.as_tensor(value.take(chunk, axis=0)) for key, value in stored.items()})
 
                 whole = q(rows)
-                parts = th.cat([q(rows[start : start + small]) for start in range(0, 4 * small, small)])
-            self._small_pass = bool(th.equal(parts, whole[: 4 * small]))
+                checked = min(4, self.batch_size // small) * small  # whole small passes within the batch
+                parts = th.cat([q(rows[start : start + small]) for start in range(0, checked, small)])
+            self._small_pass = bool(th.equal(parts, whole[:checked]))
         return SMALL_PASS_ROWS if self._small_pass else self.batch_size
 
     def _refresh(self, q_net_target: nn.Module, needed: np.ndarray, written: np.ndarray) -> None:
