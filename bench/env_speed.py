@@ -7,9 +7,9 @@ candidate rule (the paper's, ``predicted_sinr`` and ``lookahead``, the latter wi
 time and of process CPU time (less sensitive to other processes on a shared machine), and the mean
 reset time. Also times one ``rgb_array`` frame and the load of the machine (``os.getloadavg``).
 
-``--as-reqiba-command`` first sets the process up as ``reqiba`` commands do (glibc's allocator tuned,
-one BLAS thread: :mod:`reqiba_sb3.allocator`, :func:`reqiba_sb3.threads.limit_blas_threads`), when the
-tree's package has that set-up; the output says whether it was applied.
+``--as-reqiba-command`` first sets the process up as ``reqiba`` commands do
+(:func:`reqiba_sb3.process_setup.set_up_process`), when the tree's package has that set-up; the output
+says whether it was applied.
 
     python bench/env_speed.py [--episodes 20] [--runs 5] [--as-reqiba-command]
 """
@@ -67,12 +67,11 @@ def main() -> None:
     setup = "none"
     if args.as_reqiba_command:
         try:
-            from reqiba_sb3.allocator import tune_allocator
-            from reqiba_sb3.threads import limit_blas_threads
+            from reqiba_sb3.process_setup import set_up_process
         except ImportError:
             setup = "not in this tree (its reqiba commands have none)"
         else:
-            setup = f"allocator tuned: {tune_allocator()}, one BLAS thread: {limit_blas_threads(1)}"
+            setup = ", ".join(f"{name}: {done}" for name, done in set_up_process().items())
 
     rules = {}
     for rule in CANDIDATE_RULES:

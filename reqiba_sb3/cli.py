@@ -19,9 +19,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, TextIO
 
-from reqiba_sb3.allocator import tune_allocator
 from reqiba_sb3.errors import ReqibaError
-from reqiba_sb3.threads import limit_blas_threads
+from reqiba_sb3.process_setup import set_up_process
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -76,8 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     :return: 0 on success, :data:`USAGE_ERROR` (2) when the input was refused.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    tune_allocator()  # faster env resets, nothing computed changes (reqiba_sb3.allocator)
-    limit_blas_threads(1)  # small matrices: a second BLAS thread only spins (reqiba_sb3.threads)
+    set_up_process()  # allocator and BLAS threads: faster, nothing computed changes (reqiba_sb3.process_setup)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     prog = f"reqiba {args.command}"

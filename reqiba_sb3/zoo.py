@@ -7,8 +7,7 @@
 
 Every other argument is rl-zoo3's own (``python -m rl_zoo3.train --help``). Torch runs with
 ``REQIBA_TORCH_THREADS`` threads (default 1: fastest for these small networks); the process is set up
-as ``reqiba`` commands set theirs up (glibc's allocator tuned, one BLAS thread:
-:mod:`reqiba_sb3.allocator`, :func:`reqiba_sb3.threads.limit_blas_threads`).
+as ``reqiba`` commands set theirs up (:func:`reqiba_sb3.process_setup.set_up_process`).
 """
 
 from __future__ import annotations
@@ -38,11 +37,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"usage: python -m reqiba_sb3.zoo {{{','.join(COMMANDS)}}} [rl-zoo3 arguments]", file=sys.stderr)
         return 2
     command, rest = argv[0], argv[1:]
-    from reqiba_sb3.allocator import tune_allocator
-    from reqiba_sb3.threads import limit_blas_threads
+    from reqiba_sb3.process_setup import set_up_process
 
-    tune_allocator()
-    limit_blas_threads(1)
+    set_up_process()
     register_algorithms()
     import torch
 

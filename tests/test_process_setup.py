@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from reqiba_sb3 import allocator, cli
+from reqiba_sb3 import allocator, cli, process_setup
 from reqiba_sb3.allocator import tune_allocator
 from reqiba_sb3.threads import limit_blas_threads
 
@@ -40,8 +40,8 @@ def test_blas_runs_on_the_threads_it_is_given() -> None:
 
 def test_every_reqiba_command_sets_up_its_process_first(monkeypatch: pytest.MonkeyPatch) -> None:
     calls: list[str] = []
-    monkeypatch.setattr(cli, "tune_allocator", lambda: calls.append("allocator") or True)
-    monkeypatch.setattr(cli, "limit_blas_threads", lambda n: calls.append(f"blas={n}") or True)
+    monkeypatch.setattr(process_setup, "tune_allocator", lambda: calls.append("allocator") or True)
+    monkeypatch.setattr(process_setup, "limit_blas_threads", lambda n: calls.append(f"blas={n}") or True)
     with pytest.raises(SystemExit):
         cli.main(["--help"])
     assert calls == ["allocator", "blas=1"]

@@ -113,7 +113,12 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
     ("Model files", "model_files", ("reqiba_sb3.model_files",), False),
     ("Errors and files", "errors", ("reqiba_sb3.errors", "reqiba_sb3.files"), False),
     ("Progress bars", "progress", ("reqiba_sb3.progress", "reqiba_sb3.callbacks.progress"), False),
-    ("Threads and allocator", "process_setup", ("reqiba_sb3.threads", "reqiba_sb3.allocator"), False),
+    (
+        "Threads and allocator",
+        "process_setup",
+        ("reqiba_sb3.process_setup", "reqiba_sb3.threads", "reqiba_sb3.allocator"),
+        False,
+    ),
 ]
 API_SECTION = "API reference"
 API_DIR = "api"

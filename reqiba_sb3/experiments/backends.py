@@ -29,10 +29,9 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
-from reqiba_sb3.allocator import tune_allocator
 from reqiba_sb3.checks import check_int
 from reqiba_sb3.errors import ReqibaValueError
-from reqiba_sb3.threads import limit_blas_threads
+from reqiba_sb3.process_setup import set_up_process
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -121,8 +120,7 @@ def _init_worker(parent_pid: int) -> None:
     """Pool worker start-up: die with the parent; glibc's allocator tuned; one BLAS and one torch thread
     (small networks and matrices; several processes share the cores)."""
     exit_with_parent(parent_pid)
-    tune_allocator()  # as the reqiba command does (reqiba_sb3.allocator)
-    limit_blas_threads(1)  # likewise (reqiba_sb3.threads): NumPy is already loaded, OMP_NUM_THREADS is too late for it
+    set_up_process()  # as the reqiba command (one BLAS thread: NumPy is loaded, OMP_NUM_THREADS is too late for it)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
