@@ -167,30 +167,26 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         self.write_count[self.pos] += 1
         reduced, next_reduced = self.reduce(obs), self.reduce(next_obs)
         if self.stores_features:
-            reduced, next_reduced = self._with_features(reduced, next_reduced)
+            reduced, next_reduced = self.with_features(reduced, next_reduced)
         super().add(reduced, next_reduced, action, reward, done, infos)
 
-    def _with_features(
-        self, obs: dict[str, np.ndarray], next_obs: dict[str, np.ndarray]
-    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Both batches of reduced observations with the extractor's output (:data:`FEATURES_KEY`): kept
-        where they carry it (:class:`~reqiba_sb3.DoubleDQN` attaches it when they arrive), else from one
-        extractor call on the two stacked."""
-        if FEATURES_KEY in obs and FEATURES_KEY in next_obs:
-            return obs, next_obs
-        rows = next(iter(obs.values())).shape[0]
-        keys = [key for key in obs if key != FEATURES_KEY]
-        features = self.features_of({key: np.concatenate([obs[key], next_obs[key]]) for key in keys})
-        return {**obs, FEATURES_KEY: features[:rows]}, {**next_obs, FEATURES_KEY: features[rows:]}
+    def with_features(self, *batches: dict[str, np.ndarray]) -> list[dict[str, np.ndarray]]:
+        """Batches of reduced observations (key -> array with a leading batch axis) with the extractor's
+        output under :data:`FEATURES_KEY`: as given when every batch carries it (:class:`~reqiba_sb3.DoubleDQN`
+        attaches it as they arrive), else from one extractor call on the batches stacked (rows are computed
+        independently, so a row's values do not depend on the batch: ``feature_cacheable``).
 
-    def features_of(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """The extractor's output (B, features_dim) float32 for a batch of reduced observations (one call;
-        rows are computed independently, so a row's values do not depend on the batch: ``feature_cacheable``)."""
+        :param batches: reduced observations, e.g. a step's observations and next observations.
+        """
+        if all(FEATURES_KEY in batch for batch in batches):
+            return list(batches)
         assert self.frozen_stage is not None and self.stores_features
-        keys = getattr(self.frozen_stage, "reduced_keys", None) or [key for key in obs if key != FEATURES_KEY]
-        tensors = {key: th.as_tensor(obs[key], dtype=th.float32) for key in keys}
+        keys = getattr(self.frozen_stage, "reduced_keys", None) or [k for k in batches[0] if k != FEATURES_KEY]
+        tensors = {key: th.as_tensor(np.concatenate([b[key] for b in batches]), dtype=th.float32) for key in keys}
         with th.no_grad():
-            return self.frozen_stage(tensors).cpu().numpy()  # type: ignore[operator]
+            features = self.frozen_stage(tensors).cpu().numpy()  # type: ignore[operator]
+        bounds = np.cumsum([len(next(iter(batch.values()))) for batch in batches])[:-1]
+        return [{**batch, FEATURES_KEY: part} for batch, part in zip(batches, np.split(features, bounds), strict=True)]
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
         # The stored features are what the Q-network reads: a sample holds only them, unless it is

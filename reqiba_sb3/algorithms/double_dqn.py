@@ -27,7 +27,7 @@ from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.algorithms.target_cache import TargetQCache
 from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
-from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FrozenStage, is_reduced, reduce_observations
+from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
 from reqiba_sb3.policies.q_networks import shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
@@ -235,17 +235,18 @@ class DoubleDQN(DQN):
                 self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
             else:  # observations of a reset: every env begins an episode
                 self._last_obs = cache.begin(self.env, self._last_obs)  # type: ignore[arg-type]
-            self._last_obs = self._attach_features(self._last_obs)  # type: ignore[arg-type]
+            (self._last_obs,) = self._attach_features(self._last_obs)  # type: ignore[arg-type]
         return result
 
-    def _attach_features(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Reduced observations plus the extractor's output (:data:`FEATURES_KEY`) when the buffer stores it:
-        computed once as they arrive, then read by the next action (the extractor returns them as they are)
-        and stored with the transition (ours; the same values as the extractor run on them later)."""
+    def _attach_features(self, *batches: dict[str, np.ndarray]) -> list[dict[str, np.ndarray]]:
+        """Batches of reduced observations plus the extractor's output (:data:`FEATURES_KEY`) when the buffer
+        stores it (:meth:`FrozenFeatureReplayBuffer.with_features`, one call for all): computed once as they
+        arrive, then read by the next action (the extractor returns them as they are) and stored with the
+        transition (ours; the same values as the extractor run on them later)."""
         buffer = self.replay_buffer
-        if not getattr(buffer, "stores_features", False) or FEATURES_KEY in obs:
-            return obs
-        return {**obs, FEATURES_KEY: buffer.features_of(obs)}  # type: ignore[union-attr]
+        if not getattr(buffer, "stores_features", False):
+            return list(batches)
+        return buffer.with_features(*batches)  # type: ignore[union-attr]
 
     def predict(
         self,
@@ -311,19 +312,14 @@ class DoubleDQN(DQN):
     def _arrivals_with_features(
         self, new_obs: dict[str, np.ndarray], ends: dict[int, dict[str, np.ndarray]]
     ) -> tuple[dict[str, np.ndarray], dict[int, dict[str, np.ndarray]]]:
-        """:meth:`_attach_features` for a step's reduced observations and terminal observations (one call)."""
-        if not getattr(self.replay_buffer, "stores_features", False):
+        """:meth:`_attach_features` for a step's reduced observations and its terminal observations (env index
+        -> one observation), in one call."""
+        if not ends:
+            (new_obs,) = self._attach_features(new_obs)
             return new_obs, ends
         order = sorted(ends)
-        stacked = new_obs
-        if order:
-            stacked = {
-                key: np.concatenate([value, *(ends[i][key][None] for i in order)]) for key, value in new_obs.items()
-            }
-        features = self.replay_buffer.features_of(stacked)  # type: ignore[union-attr]
-        rows = next(iter(new_obs.values())).shape[0]
-        with_ends = {i: {**ends[i], FEATURES_KEY: features[rows + k]} for k, i in enumerate(order)}
-        return {**new_obs, FEATURES_KEY: features[:rows]}, with_ends
+        new_obs, stacked = self._attach_features(new_obs, {k: np.stack([ends[i][k] for i in order]) for k in new_obs})
+        return new_obs, {i: {key: value[row] for key, value in stacked.items()} for row, i in enumerate(order)}
 
     # ------------------------------------------------------------------ schedules
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
