@@ -297,3 +297,32 @@ def test_features_are_stored_only_when_they_are_the_same_bit_for_bit(
         if stores:
             q_stored = model.q_net({FEATURES_KEY: th.as_tensor(buffer.observations[FEATURES_KEY][:30, 0])})
             assert th.equal(q_stored, q_full)
+
+
+def test_features_in_numpy_are_the_extractors_bit_for_bit(make_small_env: Callable[[], gym.Env]) -> None:
+    env = make_small_env()
+    extractor = ReqibaExtractor(env.observation_space)
+    rows = []
+    obs, _ = env.reset(seed=5)
+    for _ in range(40):  # real observations of two episodes (resets included)
+        rows.append(obs)
+        obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            obs, _ = env.reset()
+    batch = {k: np.stack([row[k] for row in rows]) for k in rows[0]}
+    reduced = reduce_observations(extractor, batch)
+    rng = np.random.default_rng(0)  # and values anywhere in float32's range, float64 inputs included
+    wild = {k: v.copy() for k, v in reduced.items()}
+    for key in ("height_m", "signal_power_dbm", PRECOMPUTED_KEY):
+        wild[key] = (rng.standard_normal(wild[key].shape) * 10.0 ** rng.uniform(-40, 30, wild[key].shape)).astype(
+            np.float64 if key == "signal_power_dbm" else wild[key].dtype
+        )
+    for observations in (reduced, wild):
+        in_numpy = extractor.features_numpy(observations)
+        with th.no_grad():
+            in_torch = extractor({k: th.as_tensor(v, dtype=th.float32) for k, v in observations.items()}).numpy()
+        assert in_numpy is not None and in_numpy.dtype == np.float32
+        assert in_numpy.tobytes() == in_torch.tobytes()
+    assert ReqibaExtractor(env.observation_space, scaling="authors").features_numpy(reduced) is None
+    assert ReqibaExtractor(env.observation_space, interference="none").features_numpy(reduced) is None
+    assert extractor.features_numpy(batch) is None  # raw observations: the stage must run first

@@ -50,6 +50,7 @@ import re
 from collections.abc import Mapping
 from typing import Any, Literal
 
+import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -259,6 +260,30 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         else:
             height, power = (height_m - HEIGHT_SHIFT_M) / HEIGHT_SCALE_M, (power_dbm - POWER_SHIFT_DBM) / POWER_SCALE_DB
         return height, [observations["final_step"].reshape(-1, 1), power, observations["serving"]]
+
+    def features_numpy(self, observations: Mapping[str, np.ndarray]) -> np.ndarray | None:
+        """:meth:`forward` of a batch of reduced observations computed with NumPy, the same float32 values
+        bit for bit (each array cast to float32, then the same element-wise subtractions and divisions by
+        float32 constants, which IEEE arithmetic rounds alike in both libraries; tests/test_frozen_stage.py
+        checks it). None where it does not apply: the authors' scaling (logarithms), the look-ahead features
+        (sums and maxima in torch) and the ablations. Ours: one observation costs ~10 us here against ~80 us
+        through torch's small operations, once per env step in training.
+
+        :param observations: :attr:`reduced_keys` -> arrays with a leading batch axis (B, ...).
+        :return: features, shape (B, features_dim), float32; or None.
+        """
+        if not self.feature_cacheable or self.lookahead_steps or PRECOMPUTED_KEY not in observations:
+            return None
+        f32 = np.float32
+
+        def column(key: str) -> np.ndarray:
+            value = np.asarray(observations[key]).astype(f32, copy=False)
+            return value.reshape(len(value), -1)
+
+        height = (column("height_m") - f32(HEIGHT_SHIFT_M)) / f32(HEIGHT_SCALE_M)
+        interference = (column(PRECOMPUTED_KEY) - f32(POWER_SHIFT_DBM)) / f32(POWER_SCALE_DB)
+        power = (column("signal_power_dbm") - f32(POWER_SHIFT_DBM)) / f32(POWER_SCALE_DB)
+        return np.concatenate([height, interference, column("final_step"), power, column("serving")], axis=1)
 
     def _interference_feature(self, i_dbm: torch.Tensor) -> torch.Tensor:
         """i_zeta's features from i_zeta in dBm (the module docstring)."""
