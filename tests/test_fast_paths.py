@@ -1,9 +1,9 @@
 """The training speed-ups change nothing that is learned: each fast path against SB3's generic one.
 
 The exact ones (greedy actions without SB3's observation handling, the flat training-mode switch,
-foreach Adam, one ``take`` per stored array when sampling, clipping over the trainable parameters,
-the target-Q cache, ``ReqibaVecEnv``) train the same short runs to the same parameters, bit for bit,
-as a model that goes through SB3's code for each of them. The frozen stage run once per episode
+foreach Adam over flat buffers, one ``take`` per stored array when sampling, clipping over the
+trainable parameters, the target-Q cache, ``ReqibaVecEnv``) train the same short runs to the same
+parameters, bit for bit, as a model that goes through SB3's code for each of them. The frozen stage run once per episode
 is equal to the per-step stage up to float32 rounding, and falls back to the per-step stage for
 every observation that is not its episode's row.
 """
@@ -30,6 +30,7 @@ from reqiba_sb3.algorithms.buffers import gather_samples
 from reqiba_sb3.algorithms.target_cache import TargetQCache
 from reqiba_sb3.envs.observations import LOOKAHEAD_KEY
 from reqiba_sb3.policies import PRECOMPUTED_KEY, ReqibaPolicy, reduce_observations
+from reqiba_sb3.policies.optimizers import FlatAdam
 
 ENV = {"episode_steps": 20}
 
@@ -130,6 +131,7 @@ def train_pair(
 def test_the_fast_paths_train_exactly_like_sb3s(interference: str, rule: str, n_envs: int) -> None:
     fast, generic = train_pair(interference, rule, 300, n_envs)
     assert fast.policy.optimizer.defaults["foreach"] is True and generic.policy.optimizer.defaults["foreach"] is False
+    assert isinstance(fast.policy.optimizer, FlatAdam) and fast.policy.optimizer._layout is not None  # flat steps ran
     assert fast._n_updates == generic._n_updates >= 60 and fast.episodes_finished == generic.episodes_finished
     assert fast.replay_buffer.full  # the buffer wrapped around: slots were written again
     cache = fast._target_cache

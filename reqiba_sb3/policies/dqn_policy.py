@@ -15,6 +15,7 @@ from torch import nn
 from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FrozenStage, with_features_key, with_precomputed_key
+from reqiba_sb3.policies.optimizers import FlatAdam
 from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork, hooked
 
 #: Q-network architectures of :class:`ReqibaPolicy`: ours, or the authors' published code's.
@@ -61,7 +62,8 @@ class ReqibaPolicy(DQNPolicy):
     :param optimizer_kwargs: optimizer keyword arguments besides the learning rate. With Adam or AdamW
         and neither ``foreach`` nor ``fused`` given, ``foreach=True`` is used: on CPU torch's foreach
         ops run the per-tensor kernels of the default loop, so the updates are bit-identical to it,
-        with less Python per step (ours).
+        with less Python per step (ours); Adam then runs as :class:`~reqiba_sb3.policies.optimizers.FlatAdam`,
+        the same updates over a few flat buffers (ours). Pass ``{"foreach": True}`` for torch's own Adam.
 
     Speed (ours, same results): :meth:`set_training_mode`, which SB3 calls around every rollout and
     gradient step, flips the flags of a flat list of modules instead of recursing through
@@ -143,9 +145,12 @@ class ReqibaPolicy(DQNPolicy):
         super()._build(lr_schedule)
         # Rebuild the optimizer over the trainable parameters only (the IPNN is frozen).
         kwargs = dict(self.optimizer_kwargs)
-        if issubclass(self.optimizer_class, th.optim.Adam | th.optim.AdamW) and not {"foreach", "fused"} & set(kwargs):
+        optimizer_class = self.optimizer_class
+        if issubclass(optimizer_class, th.optim.Adam | th.optim.AdamW) and not {"foreach", "fused"} & set(kwargs):
             kwargs["foreach"] = True
-        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            if optimizer_class is th.optim.Adam:  # the same updates over flat buffers (ours)
+                optimizer_class = FlatAdam
+        self.optimizer = optimizer_class(  # type: ignore[call-arg]
             self.trainable_parameters(), lr=lr_schedule(1), **kwargs
         )
         self._mode_switch: tuple[nn.Module, list[nn.Module], list[nn.Module]] | None = None
