@@ -102,3 +102,21 @@ def test_step_hooks_run_once_per_step_and_a_parameter_without_gradient_is_left_a
     set_grads(params[1:], 7)
     flat.step()
     assert th.equal(params[0].detach(), before) and flat.state[params[0]]["step"].item() == 3.0
+
+
+def test_zero_grad_and_profiling_are_torchs() -> None:
+    params = make_params()
+    flat = FlatAdam(params)
+    set_grads(params, 0)
+    flat.zero_grad()
+    assert all(p.grad is None for p in params)
+    set_grads(params, 1)
+    flat.zero_grad(set_to_none=False)
+    assert all(p.grad is not None and not p.grad.any() for p in params)
+    with th.profiler.profile() as prof:  # a profiler sees the step and zero_grad as torch's records
+        for k in range(2, 4):
+            set_grads(params, k)
+            flat.step()
+            flat.zero_grad()
+    names = {event.name for event in prof.events()}
+    assert "Optimizer.step#FlatAdam.step" in names and "Optimizer.zero_grad#FlatAdam.zero_grad" in names

@@ -182,13 +182,18 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             return list(batches)
         assert self.frozen_stage is not None and self.stores_features
         keys = getattr(self.frozen_stage, "reduced_keys", None) or [k for k in batches[0] if k != FEATURES_KEY]
-        stacked = {key: np.concatenate([b[key] for b in batches]) for key in keys}
+        if len(batches) == 1:
+            stacked = {key: batches[0][key] for key in keys}
+        else:
+            stacked = {key: np.concatenate([b[key] for b in batches]) for key in keys}
         in_numpy = getattr(self.frozen_stage, "features_numpy", None)  # the same values without torch's overhead
         features = None if in_numpy is None else in_numpy(stacked)
         if features is None:
             with th.no_grad():
                 tensors = {key: th.as_tensor(value, dtype=th.float32) for key, value in stacked.items()}
                 features = self.frozen_stage(tensors).cpu().numpy()  # type: ignore[operator]
+        if len(batches) == 1:
+            return [{**batches[0], FEATURES_KEY: features}]
         bounds = np.cumsum([len(next(iter(batch.values()))) for batch in batches])[:-1]
         return [{**batch, FEATURES_KEY: part} for batch, part in zip(batches, np.split(features, bounds), strict=True)]
 

@@ -22,6 +22,7 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
+from reqiba_sb3.algorithms.clipping import clip_grad_norm
 from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.algorithms.target_cache import TargetQCache
@@ -389,7 +390,7 @@ class DoubleDQN(DQN):
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
-            th.nn.utils.clip_grad_norm_(trainable, self.max_grad_norm)
+            clip_grad_norm(trainable, self.max_grad_norm)
             self.policy.optimizer.step()
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

@@ -69,9 +69,11 @@ class TargetQCache:
         """
         self._check_parameters(q_net_target)
         rows = self.buffer.last_sampled_rows
-        written = np.repeat(self.buffer.write_count, self.buffer.n_envs)
-        if np.any(self._stamp[rows] != written[rows]):
-            self._refresh(q_net_target, np.unique(rows[self._stamp[rows] != written[rows]]), written)
+        n_envs = self.buffer.n_envs
+        written = self.buffer.write_count if n_envs == 1 else np.repeat(self.buffer.write_count, n_envs)
+        stale = self._stamp[rows] != written[rows]
+        if stale.any():
+            self._refresh(q_net_target, np.unique(rows[stale]), written)
         self.served_rows += rows.size
         return self.values[th.as_tensor(rows)]
 

@@ -27,11 +27,23 @@ from dataclasses import dataclass
 from typing import Any
 
 import torch
+from torch.optim.optimizer import _global_optimizer_post_hooks, _global_optimizer_pre_hooks
 
 #: Elements a parameter's size must be a multiple of to live in the flat buffers (see the module docstring).
 ALIGNMENT = 64
 #: torch's ``at::internal::GRAIN_SIZE``: element-wise kernels on fewer elements never split over threads.
 SERIAL_ELEMENTS = 32768
+
+
+def _observed(optimizer: torch.optim.Optimizer) -> bool:
+    """Whether a step hook is registered (on ``optimizer`` or globally) or torch's profiler runs."""
+    return bool(
+        optimizer._optimizer_step_pre_hooks
+        or optimizer._optimizer_step_post_hooks
+        or _global_optimizer_pre_hooks
+        or _global_optimizer_post_hooks
+        or torch._C._autograd._profiler_enabled()
+    )
 
 
 def _adam_step(optimizer: torch.optim.Adam, closure: Callable[[], float] | None) -> float | None:
@@ -78,9 +90,29 @@ class FlatAdam(torch.optim.Adam):
         super().__setstate__(state)
         self._layout = None
 
-    @torch.no_grad()
     def step(self, closure: Callable[[], float] | None = None) -> float | None:  # type: ignore[override]
-        """One Adam step (torch's, through the flat buffers where that is the same bit for bit)."""
+        """One Adam step (torch's, through the flat buffers where that is the same bit for bit), with torch's
+        step hooks and profiler record when any hook is registered or a profiler runs."""
+        if _observed(self):
+            return self._observed_step(closure)
+        return self._step(closure)
+
+    # torch's Optimizer wraps an optimizer class's step, once, with its hooks and a profiler record_function
+    # (~35 us a call on the machine of docs/benchmarks.md, with nothing listening); it leaves a step marked
+    # "hooked" alone: this one calls that wrapper only when something listens.
+    step.hooked = True  # type: ignore[attr-defined]
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        """torch's ``zero_grad``; with ``set_to_none`` and nothing listening, without its profiler record."""
+        if not set_to_none or _observed(self):
+            super().zero_grad(set_to_none)
+            return
+        for group in self.param_groups:
+            for p in group["params"]:
+                p.grad = None
+
+    @torch.no_grad()
+    def _step(self, closure: Callable[[], float] | None = None) -> float | None:
         layout = self._flat_layout()
         if layout is None:
             return _adam_step(self, closure)
@@ -112,6 +144,8 @@ class FlatAdam(torch.optim.Adam):
         torch._foreach_addcdiv_(values, exp_avgs, denominators, step_size)
         torch._foreach_copy_(layout.flat, layout.value_views)
         return loss
+
+    _observed_step = torch.optim.Optimizer.profile_hook_step(_step)
 
     def _flat_layout(self) -> _FlatLayout | None:
         """The flat buffers for this step, rebuilt when the parameters or the state's tensors changed; None
