@@ -130,3 +130,43 @@ def test_preprocessing_is_skipped_only_when_it_changes_nothing() -> None:
     assert not net._preprocess_is_identity({"x": th.zeros((2, 6)), "d": th.zeros(2)})  # one-hot encoded
     net.observation_space = gym.spaces.Dict({"x": gym.spaces.Box(0, 255, shape=(3, 8, 8), dtype=np.uint8)})
     assert not net._preprocess_is_identity({"x": th.zeros((2, 3, 8, 8))})  # an image: divided by 255
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"head_activation_fn": th.nn.ReLU}])
+def test_plain_q_values_are_the_module_calls_and_step_aside_for_hooks_and_other_layers(kwargs: dict) -> None:
+    net = make(net_arch=[32], stream_arch=[16], **kwargs)
+    features = th.as_tensor(np.random.default_rng(1).normal(0, 3, (9, 6)), dtype=th.float32)
+    with th.no_grad():
+        assert th.equal(net.plain_q_values(features), _module_call_q(net, features))
+    handle = net.value_stream[2].register_forward_hook(lambda module, args, output: output + 1.0)
+    assert net.plain_q_values(features) is None  # a hook: the module calls must run
+    handle.remove()
+    handle = net.register_forward_pre_hook(lambda module, args: None)
+    assert net.plain_q_values(features) is None
+    handle.remove()
+    tanh = make(net_arch=[32], stream_arch=[16], activation_fn=th.nn.Tanh)
+    assert tanh.plain_q_values(features) is None  # only Linear and ReLU are run plainly
+
+
+def test_greedy_actions_on_stored_features_are_sb3s_predict() -> None:
+    from stable_baselines3 import DQN
+
+    import reqiba_sb3
+    from reqiba_sb3.policies.frozen_stage import FEATURES_KEY
+
+    model = reqiba_sb3.DoubleDQN("ReqibaPolicy", gym.make("Reqiba-v0", episode_steps=20), learning_starts=30, seed=2)
+    model.learn(80)  # trained a little: the Q-values are not the initial ones
+    obs = model._last_obs
+    assert FEATURES_KEY in obs
+    rng = np.random.default_rng(0)
+    batch = {key: np.repeat(value, 16, axis=0) for key, value in obs.items()}
+    batch[FEATURES_KEY] = (batch[FEATURES_KEY] + rng.normal(0, 1, batch[FEATURES_KEY].shape)).astype(np.float32)
+    greedy = model.policy.greedy_actions(batch)
+    assert len(set(greedy.tolist())) > 1  # the batch's actions differ: the comparison below is not one value
+    model.exploration_rate = 0.0
+    expected, _ = DQN.predict(model, batch, deterministic=True)
+    assert np.array_equal(greedy, expected)
+    with th.no_grad():
+        q_plain = model.q_net.plain_q_values(th.as_tensor(batch[FEATURES_KEY]))
+        q_module = model.q_net({FEATURES_KEY: th.as_tensor(batch[FEATURES_KEY])})
+    assert th.equal(q_plain, q_module)

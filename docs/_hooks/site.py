@@ -46,10 +46,20 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
         ),
         False,
     ),
-    ("Policy", "policy", ("reqiba_sb3.policies.dqn_policy", "reqiba_sb3.policies.frozen_stage"), False),
+    (
+        "Policy",
+        "policy",
+        ("reqiba_sb3.policies.dqn_policy", "reqiba_sb3.policies.frozen_stage", "reqiba_sb3.policies.optimizers"),
+        False,
+    ),
     ("Extractor and IPNN", "extractor", ("reqiba_sb3.policies.extractors", "reqiba_sb3.policies.ipnn"), False),
     ("Q-network", "q_network", ("reqiba_sb3.policies.q_networks",), False),
-    ("DoubleDQN", "double_dqn", ("reqiba_sb3.algorithms.double_dqn", "reqiba_sb3.algorithms.exploration"), False),
+    (
+        "DoubleDQN",
+        "double_dqn",
+        ("reqiba_sb3.algorithms.double_dqn", "reqiba_sb3.algorithms.exploration", "reqiba_sb3.algorithms.clipping"),
+        False,
+    ),
     ("Replay buffers", "buffers", ("reqiba_sb3.algorithms.buffers",), False),
     (
         "Callbacks",

@@ -204,11 +204,20 @@ class ReqibaPolicy(DQNPolicy):
         """
         self.set_training_mode(False)
         device = self._parameter_device()
-        if FEATURES_KEY in observations:  # the extractor's output (DoubleDQN attaches it): all the extractor reads
-            observations = {FEATURES_KEY: observations[FEATURES_KEY]}
-        tensors = {key: th.as_tensor(value, device=device) for key, value in observations.items()}
+        q_values = None
         with th.no_grad():
-            q_values = self.q_net(tensors) if hooked(self.q_net) else self.q_net.forward(tensors)
+            if FEATURES_KEY in observations:  # the extractor's output (DoubleDQN attaches it): all the extractor reads
+                features = th.as_tensor(observations[FEATURES_KEY], device=device)
+                plain = getattr(self.q_net, "plain_q_values", None)
+                # the extractor returns given float32 features as they are: the head's layers on them directly
+                extractor = self.q_net.features_extractor
+                given = getattr(extractor, "feature_cacheable", False) and not hooked(extractor)
+                if plain is not None and given and features.dtype == th.float32:
+                    q_values = plain(features)
+                observations = {FEATURES_KEY: observations[FEATURES_KEY]}
+            if q_values is None:
+                tensors = {key: th.as_tensor(value, device=device) for key, value in observations.items()}
+                q_values = self.q_net(tensors) if hooked(self.q_net) else self.q_net.forward(tensors)
         return q_values.argmax(dim=1).reshape(-1).cpu().numpy()
 
     def _parameter_device(self) -> th.device:

@@ -17,7 +17,12 @@ Every flat buffer stays under :data:`SERIAL_ELEMENTS` elements or torch runs on 
 is split over threads at other boundaries. Anything else (several parameter groups, AMSGrad, weight
 decay, ``maximize``, ``capturable``, a tensor learning rate, sparse or non-CPU-float32 tensors, the first
 step, which builds the state) takes torch's own ``Adam.step``. tests/test_optimizers.py trains with both
-and compares every parameter and moment. This optimizer is ours.
+and compares every parameter and moment.
+
+torch wraps every optimizer's ``step`` with its step hooks and a profiler ``record_function``, and opens one in
+``zero_grad`` too: ~35 us each per gradient step on the machine of docs/benchmarks.md, with nothing listening.
+:class:`FlatAdam` goes through them only when a step hook is registered or torch's profiler runs. This
+optimizer is ours.
 """
 
 from __future__ import annotations

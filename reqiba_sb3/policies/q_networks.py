@@ -91,6 +91,32 @@ def run_sequential(mlp: nn.Sequential, x: th.Tensor) -> th.Tensor:
     return x
 
 
+def plain_layers(mlp: nn.Module) -> list[tuple[bool, nn.Module]] | None:
+    """``mlp``'s layers as ``(is_linear, layer)`` when ``mlp`` is a ``nn.Sequential`` of exactly ``nn.Linear``
+    and ``nn.ReLU`` modules without hooks (their ``forward`` is ``F.linear`` / ``F.relu``), else None."""
+    if type(mlp) is not nn.Sequential or hooked(mlp):
+        return None
+    layers = []
+    for layer in mlp._modules.values():
+        kind = type(layer)
+        if kind not in (nn.Linear, nn.ReLU) or hooked(layer):  # type: ignore[arg-type]
+            return None
+        layers.append((kind is nn.Linear, layer))
+    return layers  # type: ignore[return-value]
+
+
+def run_plain(layers: list[tuple[bool, nn.Module]], x: th.Tensor) -> th.Tensor:
+    """:func:`plain_layers`' layers on ``x``: the operations of their ``forward`` (``F.linear`` with the
+    layer's current weight and bias, ``F.relu`` in place or not), without a module call per layer."""
+    for is_linear, layer in layers:
+        if is_linear:
+            parameters = layer._parameters
+            x = F.linear(x, parameters["weight"], parameters["bias"])  # type: ignore[arg-type]
+        else:
+            x = F.relu(x, inplace=layer.inplace)  # type: ignore[arg-type]
+    return x
+
+
 def mlp_on_features(mlp: nn.Sequential, features: Features) -> th.Tensor:
     """``mlp(x)`` for the features ``x`` given by :func:`features_for` (exactly ``mlp(x)`` for a vector)."""
     if isinstance(features, tuple):
@@ -249,6 +275,24 @@ class DuelingQNetwork(ReqibaQNetwork):
     def q_values(self, features: Features) -> th.Tensor:
         """Q-values (batch, n_actions) = V + A - mean(A)."""
         value, advantage = self._streams(features)
+        return value + advantage - advantage.mean(dim=1, keepdim=True)
+
+    def plain_q_values(self, features: th.Tensor) -> th.Tensor | None:
+        """:meth:`q_values` of a features tensor through :func:`run_plain` (the same operations, ~60 us less per
+        call on the machine of docs/benchmarks.md: a greedy action at every env step); None when a stream is
+        not a plain ``Linear``/``ReLU`` stack or a hook is registered on the network or a layer.
+
+        :param features: the extractor's output, shape (batch, features_dim).
+        """
+        if hooked(self):
+            return None
+        modules = self._modules
+        streams = [plain_layers(modules[name]) for name in ("shared", "value_stream", "advantage_stream")]  # type: ignore[arg-type]
+        if any(layers is None for layers in streams):
+            return None
+        shared, value_layers, advantage_layers = streams
+        latent = run_plain(shared, features)  # type: ignore[arg-type]
+        value, advantage = run_plain(value_layers, latent), run_plain(advantage_layers, latent)  # type: ignore[arg-type]
         return value + advantage - advantage.mean(dim=1, keepdim=True)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
