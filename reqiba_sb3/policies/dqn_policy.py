@@ -16,7 +16,7 @@ from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FrozenStage, with_features_key, with_precomputed_key
 from reqiba_sb3.policies.optimizers import FlatAdam
-from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork, hooked
+from reqiba_sb3.policies.q_networks import DuelingQNetwork, PlainQNetwork, ReqibaQNetwork, hooked
 
 #: Q-network architectures of :class:`ReqibaPolicy`: ours, or the authors' published code's.
 ARCHITECTURES = ("ours", "authors")
@@ -204,20 +204,22 @@ class ReqibaPolicy(DQNPolicy):
         """
         self.set_training_mode(False)
         device = self._parameter_device()
-        q_values = None
+        q_net = self.q_net
         with th.no_grad():
             if FEATURES_KEY in observations:  # the extractor's output (DoubleDQN attaches it): all the extractor reads
                 features = th.as_tensor(observations[FEATURES_KEY], device=device)
-                plain = getattr(self.q_net, "plain_q_values", None)
-                # the extractor returns given float32 features as they are: the head's layers on them directly
-                extractor = self.q_net.features_extractor
-                given = getattr(extractor, "feature_cacheable", False) and not hooked(extractor)
-                if plain is not None and given and features.dtype == th.float32:
-                    q_values = plain(features)
+                # forward() would preprocess nothing and the extractor return the float32 features as given
+                given = getattr(q_net.features_extractor, "feature_cacheable", False) and features.dtype == th.float32
+                if (
+                    given
+                    and isinstance(q_net, ReqibaQNetwork)
+                    and not hooked(q_net)
+                    and not hooked(q_net.features_extractor)
+                ):
+                    return q_net.q_values(features).argmax(dim=1).reshape(-1).cpu().numpy()
                 observations = {FEATURES_KEY: observations[FEATURES_KEY]}
-            if q_values is None:
-                tensors = {key: th.as_tensor(value, device=device) for key, value in observations.items()}
-                q_values = self.q_net(tensors) if hooked(self.q_net) else self.q_net.forward(tensors)
+            tensors = {key: th.as_tensor(value, device=device) for key, value in observations.items()}
+            q_values = q_net(tensors) if hooked(q_net) else q_net.forward(tensors)
         return q_values.argmax(dim=1).reshape(-1).cpu().numpy()
 
     def _parameter_device(self) -> th.device:

@@ -107,7 +107,9 @@ def plain_layers(mlp: nn.Module) -> list[tuple[bool, nn.Module]] | None:
 
 def run_plain(layers: list[tuple[bool, nn.Module]], x: th.Tensor) -> th.Tensor:
     """:func:`plain_layers`' layers on ``x``: the operations of their ``forward`` (``F.linear`` with the
-    layer's current weight and bias, ``F.relu`` in place or not), without a module call per layer."""
+    layer's current weight and bias, ``F.relu`` in place or not), without a module call or ``forward`` frame
+    per layer: the same values and autograd graph, ~60 us less per pass of the dueling head on the machine of
+    docs/benchmarks.md (a greedy action at every env step, 3-4 passes per gradient step; ours)."""
     for is_linear, layer in layers:
         if is_linear:
             parameters = layer._parameters
@@ -269,30 +271,19 @@ class DuelingQNetwork(ReqibaQNetwork):
         return self._streams(self.features(obs))
 
     def _streams(self, features: Features) -> tuple[th.Tensor, th.Tensor]:
+        if isinstance(features, th.Tensor):  # plain Linear/ReLU stacks without hooks: their operations directly
+            modules = self._modules
+            plain = [plain_layers(modules[name]) for name in ("shared", "value_stream", "advantage_stream")]  # type: ignore[arg-type]
+            if all(layers is not None for layers in plain):
+                shared, value_layers, advantage_layers = plain
+                latent = run_plain(shared, features)  # type: ignore[arg-type]
+                return run_plain(value_layers, latent), run_plain(advantage_layers, latent)  # type: ignore[arg-type]
         latent = mlp_on_features(self.shared, features)
         return run_sequential(self.value_stream, latent), run_sequential(self.advantage_stream, latent)
 
     def q_values(self, features: Features) -> th.Tensor:
         """Q-values (batch, n_actions) = V + A - mean(A)."""
         value, advantage = self._streams(features)
-        return value + advantage - advantage.mean(dim=1, keepdim=True)
-
-    def plain_q_values(self, features: th.Tensor) -> th.Tensor | None:
-        """:meth:`q_values` of a features tensor through :func:`run_plain` (the same operations, ~60 us less per
-        call on the machine of docs/benchmarks.md: a greedy action at every env step); None when a stream is
-        not a plain ``Linear``/``ReLU`` stack or a hook is registered on the network or a layer.
-
-        :param features: the extractor's output, shape (batch, features_dim).
-        """
-        if hooked(self):
-            return None
-        modules = self._modules
-        streams = [plain_layers(modules[name]) for name in ("shared", "value_stream", "advantage_stream")]  # type: ignore[arg-type]
-        if any(layers is None for layers in streams):
-            return None
-        shared, value_layers, advantage_layers = streams
-        latent = run_plain(shared, features)  # type: ignore[arg-type]
-        value, advantage = run_plain(value_layers, latent), run_plain(advantage_layers, latent)  # type: ignore[arg-type]
         return value + advantage - advantage.mean(dim=1, keepdim=True)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
