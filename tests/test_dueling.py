@@ -133,22 +133,17 @@ def test_preprocessing_is_skipped_only_when_it_changes_nothing() -> None:
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"head_activation_fn": th.nn.ReLU}])
-def test_plain_layers_give_the_module_calls_and_step_aside_for_hooks_and_other_layers(kwargs: dict) -> None:
-    from reqiba_sb3.policies.q_networks import plain_layers
-
+def test_the_layers_operations_give_the_module_calls_and_step_aside_for_hooks_and_other_layers(kwargs: dict) -> None:
     net = make(net_arch=[32], stream_arch=[16], **kwargs)
     features = th.as_tensor(np.random.default_rng(1).normal(0, 3, (9, 6)), dtype=th.float32)
-    assert all(plain_layers(m) is not None for m in (net.shared, net.value_stream, net.advantage_stream))
     with th.no_grad():
         assert th.equal(net.q_values(features), _module_call_q(net, features))
     calls = []
     handle = net.value_stream[2].register_forward_hook(lambda module, args, output: calls.append(1) or output + 1.0)
-    assert plain_layers(net.value_stream) is None  # a hook: the module calls run, and the hook with them
-    with th.no_grad():
+    with th.no_grad():  # a hook: the module calls run, and the hook with them
         assert th.equal(net.q_values(features), _module_call_q(net, features)) and len(calls) == 2
     handle.remove()
-    tanh = make(net_arch=[32], stream_arch=[16], activation_fn=th.nn.Tanh)
-    assert plain_layers(tanh.shared) is None  # only Linear and ReLU are run plainly
+    tanh = make(net_arch=[32], stream_arch=[16], activation_fn=th.nn.Tanh)  # other layers through their forward
     with th.no_grad():
         assert th.equal(tanh.q_values(features), _module_call_q(tanh, features))
 

@@ -75,10 +75,13 @@ def hooked(module: nn.Module) -> bool:
 
 
 def run_sequential(mlp: nn.Sequential, x: th.Tensor) -> th.Tensor:
-    """``mlp(x)``: the layers' ``forward`` one after the other, as ``nn.Sequential`` calls them, without
+    """``mlp(x)``: the layers' operations one after the other, as ``nn.Sequential`` calls them, without
     ``nn.Module.__call__`` per layer when no hook is registered (the same operations, so the same
-    values and autograd graph; ~25 us less per call of a 5-layer head, which a replay step pays ~4
-    times and an action once, ours). With a hook anywhere it is ``mlp(x)``.
+    values and autograd graph; ours). ``nn.Linear`` and ``nn.ReLU`` layers (exactly those classes) run as
+    ``F.linear`` on the layer's current weight and bias and ``F.relu``, what their ``forward`` does, without
+    its frame and attribute look-ups; any other layer through its ``forward``. A pass of the dueling head
+    costs ~60 us less than through the modules' ``forward`` on the machine of docs/benchmarks.md (a greedy
+    action at every env step, 3-4 passes per gradient step). With a hook anywhere it is ``mlp(x)``.
 
     :param mlp: a ``nn.Sequential`` of layers.
     :param x: its input.
@@ -87,35 +90,14 @@ def run_sequential(mlp: nn.Sequential, x: th.Tensor) -> th.Tensor:
     if hooked(mlp) or any(hooked(layer) for layer in layers):  # type: ignore[arg-type]
         return mlp(x)
     for layer in layers:
-        x = layer.forward(x)  # type: ignore[union-attr]
-    return x
-
-
-def plain_layers(mlp: nn.Module) -> list[tuple[bool, nn.Module]] | None:
-    """``mlp``'s layers as ``(is_linear, layer)`` when ``mlp`` is a ``nn.Sequential`` of exactly ``nn.Linear``
-    and ``nn.ReLU`` modules without hooks (their ``forward`` is ``F.linear`` / ``F.relu``), else None."""
-    if type(mlp) is not nn.Sequential or hooked(mlp):
-        return None
-    layers = []
-    for layer in mlp._modules.values():
         kind = type(layer)
-        if kind not in (nn.Linear, nn.ReLU) or hooked(layer):  # type: ignore[arg-type]
-            return None
-        layers.append((kind is nn.Linear, layer))
-    return layers  # type: ignore[return-value]
-
-
-def run_plain(layers: list[tuple[bool, nn.Module]], x: th.Tensor) -> th.Tensor:
-    """:func:`plain_layers`' layers on ``x``: the operations of their ``forward`` (``F.linear`` with the
-    layer's current weight and bias, ``F.relu`` in place or not), without a module call or ``forward`` frame
-    per layer: the same values and autograd graph, ~60 us less per pass of the dueling head on the machine of
-    docs/benchmarks.md (a greedy action at every env step, 3-4 passes per gradient step; ours)."""
-    for is_linear, layer in layers:
-        if is_linear:
-            parameters = layer._parameters
+        if kind is nn.Linear:
+            parameters = layer._parameters  # type: ignore[union-attr]
             x = F.linear(x, parameters["weight"], parameters["bias"])  # type: ignore[arg-type]
+        elif kind is nn.ReLU:
+            x = F.relu(x, inplace=layer.inplace)  # type: ignore[union-attr]
         else:
-            x = F.relu(x, inplace=layer.inplace)  # type: ignore[arg-type]
+            x = layer.forward(x)  # type: ignore[union-attr]
     return x
 
 
@@ -271,13 +253,6 @@ class DuelingQNetwork(ReqibaQNetwork):
         return self._streams(self.features(obs))
 
     def _streams(self, features: Features) -> tuple[th.Tensor, th.Tensor]:
-        if isinstance(features, th.Tensor):  # plain Linear/ReLU stacks without hooks: their operations directly
-            modules = self._modules
-            plain = [plain_layers(modules[name]) for name in ("shared", "value_stream", "advantage_stream")]  # type: ignore[arg-type]
-            if all(layers is not None for layers in plain):
-                shared, value_layers, advantage_layers = plain
-                latent = run_plain(shared, features)  # type: ignore[arg-type]
-                return run_plain(value_layers, latent), run_plain(advantage_layers, latent)  # type: ignore[arg-type]
         latent = mlp_on_features(self.shared, features)
         return run_sequential(self.value_stream, latent), run_sequential(self.advantage_stream, latent)
 
