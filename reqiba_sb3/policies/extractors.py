@@ -253,6 +253,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self._pending_digest = None
 
     def _base_parts(self, observations: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """The scaled height and [final_step, p_zeta, serving]: of torch tensors, or of float32 NumPy arrays
+        (:meth:`features_numpy`), with the same operations."""
         height_m = observations["height_m"].reshape(-1, 1)
         power_dbm = observations["signal_power_dbm"]
         if self.scaling == "authors":
@@ -263,27 +265,22 @@ class ReqibaExtractor(BaseFeaturesExtractor):
 
     def features_numpy(self, observations: Mapping[str, np.ndarray]) -> np.ndarray | None:
         """:meth:`forward` of a batch of reduced observations computed with NumPy, the same float32 values
-        bit for bit (each array cast to float32, then the same element-wise subtractions and divisions by
-        float32 constants, which IEEE arithmetic rounds alike in both libraries; tests/test_frozen_stage.py
-        checks it). None where it does not apply: the authors' scaling (logarithms), the look-ahead features
-        (sums and maxima in torch) and the ablations. Ours: one observation costs ~10 us here against ~80 us
-        through torch's small operations, once per env step in training.
+        bit for bit: each array cast to float32, then :meth:`forward`'s own scaling (:meth:`_base_parts`,
+        :meth:`_interference_feature`), whose subtractions and divisions NumPy runs in float32 with the constants
+        rounded to float32 as torch does, and IEEE arithmetic rounds alike in both libraries
+        (tests/test_frozen_stage.py checks it). None where it does not apply: the authors' scaling (logarithms),
+        the look-ahead features (sums and maxima in torch) and the ablations. Ours: one observation costs ~10 us
+        here against ~80 us through torch's small operations, once per env step in training.
 
         :param observations: :attr:`reduced_keys` -> arrays with a leading batch axis (B, ...).
         :return: features, shape (B, features_dim), float32; or None.
         """
         if not self.feature_cacheable or self.lookahead_steps or PRECOMPUTED_KEY not in observations:
             return None
-        f32 = np.float32
-
-        def column(key: str) -> np.ndarray:
-            value = np.asarray(observations[key]).astype(f32, copy=False)
-            return value.reshape(len(value), -1)
-
-        height = (column("height_m") - f32(HEIGHT_SHIFT_M)) / f32(HEIGHT_SCALE_M)
-        interference = (column(PRECOMPUTED_KEY) - f32(POWER_SHIFT_DBM)) / f32(POWER_SCALE_DB)
-        power = (column("signal_power_dbm") - f32(POWER_SHIFT_DBM)) / f32(POWER_SCALE_DB)
-        return np.concatenate([height, interference, column("final_step"), power, column("serving")], axis=1)
+        arrays = {key: np.asarray(observations[key]).astype(np.float32, copy=False) for key in self.reduced_keys}
+        height, rest = self._base_parts(arrays)  # type: ignore[arg-type]
+        interference = self._interference_feature(arrays[PRECOMPUTED_KEY])  # type: ignore[arg-type]
+        return np.concatenate([height, interference, *rest], axis=1)  # type: ignore[list-item]
 
     def _interference_feature(self, i_dbm: torch.Tensor) -> torch.Tensor:
         """i_zeta's features from i_zeta in dBm (the module docstring)."""
