@@ -31,6 +31,12 @@ from reqiba_sb3.errors import ReqibaValueError
 #: already blocked stop early (most rays are blocked next to their low end, many in its own column).
 #: Measured (docs/benchmarks.md): 1 is the fastest of 1-4 in every scenario tried, 1.2-2.6x faster than 3.
 _FIRST_CHUNK_COLUMNS = 1
+#: Slack of the column screen (m): rows within it of the ray's v-range count as touched, and the ray is
+#: taken this much lower (scaled by its heights), far above float64 rounding at the grid's scale.
+_SCREEN_TOLERANCE_M = 1e-6
+#: Shift of the screen's float row numbers (rows): a ray's rows on the grid are then positive, where
+#: NumPy's float-to-int truncation is floor; rows off the grid are clipped to the -inf rows beside it.
+_ROW_SHIFT = 64
 
 
 @dataclass(frozen=True)
@@ -55,7 +61,7 @@ class BuildingGrid:
         h = h.copy()
         h.setflags(write=False)
         object.__setattr__(self, "heights_m", h)
-        object.__setattr__(self, "_window_max", {})  # rows -> _row_window_max(rows), filled on first use
+        object.__setattr__(self, "_window_max", {})  # the screens' tables (_screen_rows, _row_window_max), on first use
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -196,13 +202,15 @@ class BuildingGrid:
 
         The rays walk the building columns along u from their low end, in passes
         (:data:`_FIRST_CHUNK_COLUMNS` columns, then doubling; a blocked ray stops). In a column a ray
-        meets at most two buildings, of the two rows its v-range over the column's cell touches. A
-        cheap necessary condition screens each (ray, column): the tallest of four rows around that
-        range (the two rows widened by one on each side for rounding) must be taller than the ray
-        where it enters the cell (the ray rises, so it is lowest there). Only the pairs that pass it,
-        typically a fifth, get the exact interval test (:meth:`_blocked_in_columns`).
+        meets at most two buildings, of the rows its v-range over the column's footprints touches. A
+        cheap necessary condition screens each (ray, column): the taller of the first and the last of
+        those rows (found with :data:`_SCREEN_TOLERANCE_M` of slack, so rounding never drops one) must
+        be taller than the ray where it enters the footprints (the ray rises, so it is lowest there;
+        :data:`_SCREEN_TOLERANCE_M` lower). Only the pairs that pass it get the exact interval test
+        (:meth:`_blocked_in_columns`), which alone decides. Along a ray the screen's quantities are
+        affine in the column counter j, so a pass evaluates them as ``a + b * j`` per ray.
         """
-        n, pitch, x0 = self.n, self.pitch_m, self.origin_m
+        n, pitch, x0, g, w = self.n, self.pitch_m, self.origin_m, self.gap_m, self.width_m
         m = u0.shape[0]
         blocked = np.zeros(m, dtype=bool)
         heights_flat = self.heights_m.reshape(-1)  # index i*n + j, i along x
@@ -221,60 +229,73 @@ class BuildingGrid:
         forward = step > 0
         k_lo = np.maximum(np.where(forward, -c_first, c_first - n + 1), 0)
         k_hi = np.minimum(count, np.where(forward, n - c_first, c_first + 1))
-        c_lo = c_first + step * k_lo
-        # Per ray, for the screen: the cell entry u of column c is x0 + (c + back) * P (back: u decreasing),
-        # and the v-range over a cell is [v_entry + min(0, cell_dv), v_entry + max(0, cell_dv)].
-        back = (~forward).astype(np.float64)
-        cell_dv = pitch * dv / np.abs(du)
-        low_shift = np.minimum(cell_dv, 0.0)
-        screen = self._quad_row_max().reshape(-1)
-        width = n + 5
-        orientation = np.where(swapped, n * width, 0)
-        row_origin = x0 + self.gap_m + self.width_m
         alive = np.flatnonzero(k_hi > k_lo)
+        if not alive.size:
+            return blocked
+        # The screen of the walking rays, column c = c_lo + step * j (j = 0 .. span - 1), as a + b * j:
+        ru0, rv0, rdu, rdv, rh0, rdh = (x[alive] for x in (u0, v0, du, dv, h0, dh))
+        rstep = step[alive]
+        c_lo = c_first[alive] + rstep * k_lo[alive]
+        span = k_hi[alive] - k_lo[alive]
+        ds = pitch / np.abs(rdu)  # the ray's parameter per column
+        # where it enters the footprints of column c_lo: u = x0 + c P + g going forward, + W going back
+        s_in = (x0 + c_lo * pitch + np.where(rstep > 0, g, g + w) - ru0) / rdu
+        # its height there, lowered by the tolerance (at j = 0 it may start inside: max(s, 0))
+        z_slack = _SCREEN_TOLERANCE_M * (1.0 + np.abs(rh0) + rdh)
+        z_first = rh0 + rdh * np.maximum(s_in, 0.0) - z_slack
+        z_a = rh0 + rdh * s_in - z_slack
+        z_b = rdh * ds
+        # its v-range over the footprints: from v(s_in) over dv * W / |du|; rows by their open
+        # intervals (x0 + r P + g, x0 + r P + g + W): the first whose top edge is above the lowest v
+        # and the last whose bottom edge is below the highest v, both with the tolerance; as float row
+        # numbers shifted by _ROW_SHIFT (> 0 on the grid, so that truncation is floor)
+        v_in = rv0 + s_in * rdv
+        fp_dv = rdv * (w / np.abs(rdu))
+        slack = _SCREEN_TOLERANCE_M
+        first_a = (v_in + np.minimum(fp_dv, 0.0) - slack - (x0 + g + w)) / pitch + (1.0 + _ROW_SHIFT)
+        last_a = (v_in + np.maximum(fp_dv, 0.0) + slack - (x0 + g)) / pitch + _ROW_SHIFT
+        row_b = rdv * ds / pitch
+        table = self._screen_rows().reshape(-1)
+        rows_per_column = n + 2  # rows -1 .. n (the outer two -inf)
+        column_a = np.where(swapped[alive], n * rows_per_column, 0) + c_lo * rows_per_column + (1 - _ROW_SHIFT)
+        column_b = rstep * rows_per_column
+        live = np.arange(alive.size)  # walking rays, indices into the per-walking-ray arrays
         j0 = 0
         chunk = _FIRST_CHUNK_COLUMNS
-        # Arrays of a pass are (columns, rays): NumPy's inner loops then run over the long axis. The
-        # screen is computed in place in a few buffers (fresh temporaries of this size cost as much
-        # as the arithmetic on a busy machine); each line names the expression it evaluates.
-        while alive.size:
-            js = (j0 + np.arange(chunk))[:, None]
-            valid = js < (k_hi - k_lo)[alive]
-            cols = step[alive] * js
-            cols += c_lo[alive]  # c_lo + step * j
-            s_entry = np.add(cols, back[alive])
-            s_entry *= pitch
-            s_entry += x0
-            s_entry -= u0[alive]
-            s_entry /= du[alive]  # (x0 + (cols + back) * P - u0) / du: the ray's parameter at the cell entry
-            z_entry = np.maximum(s_entry, 0.0)
-            z_entry *= dh[alive]
-            z_entry += h0[alive]  # h0 + dh * max(s_entry, 0): its height there
-            v_low = s_entry  # (s_entry is not needed any more)
-            v_low *= dv[alive]
-            v_low += v0[alive]
-            v_low += low_shift[alive]  # v0 + s_entry * dv + min(0, cell_dv): its lowest v in the cell
-            # rows r0 - 1 .. r0 + 2, r0 = floor((v_low - row_origin) / P) + 1 the first row whose top
-            # edge is above v_low (to rounding): window index r0 + 3
-            v_low -= row_origin
-            v_low /= pitch
-            np.floor(v_low, out=v_low)
-            index = v_low.astype(np.int64)
-            index += 4
-            np.clip(index, 0, n + 4, out=index)
-            column = np.clip(cols, 0, n - 1)
-            column *= width
-            index += column
-            index += orientation[alive]
-            taller = np.take(screen, index, out=v_low)
-            candidates = np.flatnonzero(np.greater(taller, z_entry, out=valid, where=valid))  # valid & (taller > z)
+        # Arrays of a pass are (columns, rays): NumPy's inner loops then run over the long axis.
+        while live.size:
+            chunk = min(chunk, int(span[live].max()) - j0)
+            js = (j0 + np.arange(chunk, dtype=np.float64))[:, None]
+            valid = js < span[live]
+            column = column_b[live] * js.astype(np.int64)
+            column += column_a[live]  # table offset of the column (minus the row shift)
+            rise = row_b[live] * js
+            first = np.add(rise, first_a[live])
+            rise += last_a[live]
+            taller = np.empty(first.shape)
+            for row_f in (first, rise):  # the first row, then the last row
+                row = row_f.astype(np.int64)
+                np.clip(row, _ROW_SHIFT - 1, _ROW_SHIFT + n, out=row)
+                row += column
+                np.clip(row, 0, table.size - 1, out=row)  # columns past the span: masked by valid
+                if row_f is first:
+                    np.take(table, row, out=taller)
+                else:
+                    np.maximum(taller, np.take(table, row), out=taller)
+            z = z_b[live] * js
+            z += z_a[live]
+            if j0 == 0:
+                z[0] = z_first[live]
+            candidates = np.flatnonzero(np.greater(taller, z, out=valid, where=valid))  # valid & (taller > z)
             if candidates.size:
-                ray = alive[candidates % alive.size]
-                hit = self._blocked_in_columns(cols.reshape(-1)[candidates], ray, u0, v0, du, dv, h0, dh, swapped)
+                walking = live[candidates % live.size]
+                ray = alive[walking]
+                cols = c_lo[walking] + rstep[walking] * (j0 + candidates // live.size)
+                hit = self._blocked_in_columns(cols, ray, u0, v0, du, dv, h0, dh, swapped)
                 blocked[ray[hit]] = True
             j0 += chunk
-            chunk *= 2  # rays still alive after the first columns are mostly clear: take longer strides
-            alive = alive[~blocked[alive] & (k_hi[alive] - k_lo[alive] > j0)]
+            chunk *= 2  # rays still walking after the first columns are mostly clear: take longer strides
+            live = live[~blocked[alive[live]] & (span[live] > j0)]
         return blocked
 
     def _blocked_in_columns(
@@ -369,10 +390,18 @@ class BuildingGrid:
         grid), for r = 0..n+2, with columns along x (o = 0, rows along y) or along y (o = 1)."""
         return self._row_window_max(2)
 
-    def _quad_row_max(self) -> NDArray[np.float64]:
-        """``out[o, c, i]``: the tallest of rows ``i - 4 .. i - 1`` of column ``c`` (-inf off the grid),
-        for i = 0..n+4, with columns along x (o = 0, rows along y) or along y (o = 1)."""
-        return self._row_window_max(4)
+    def _screen_rows(self) -> NDArray[np.float64]:
+        """``out[o, c, r + 1]``: the height of row ``r`` of column ``c`` (-inf for r = -1 and r = n, off the
+        grid), with columns along x (o = 0, rows along y) or along y (o = 1); computed once per grid."""
+        cached = self._window_max.get("rows")
+        if cached is None:
+            n = self.n
+            cached = np.full((2, n, n + 2), -np.inf)
+            cached[0, :, 1 : n + 1] = self.heights_m
+            cached[1, :, 1 : n + 1] = self.heights_m.T
+            cached.setflags(write=False)
+            self._window_max["rows"] = cached
+        return cached
 
     def _row_window_max(self, rows: int) -> NDArray[np.float64]:
         """``out[o, c, i]``: the tallest of rows ``i - rows .. i - 1`` of column ``c`` (-inf off the
