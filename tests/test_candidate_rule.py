@@ -215,6 +215,52 @@ def test_bearings_on_the_sector_edge_and_wrapping_around_pi() -> None:
     assert dense[0, 0, 2]  # across the seam
 
 
+def test_sector_windows_test_bearings_within_the_margin_of_the_edge_exactly() -> None:
+    # BSs within the windows' 1e-9 rad margin of the sector edge, inside and outside: only the exact
+    # bearing test (taken for such windows) tells them apart.
+    half = math.radians(22.5)
+    bearings = np.array([[0.0, half - 4e-10, half + 4e-10, -half - 4e-10, -half + 4e-10, 1.0]])
+    r = np.full((1, bearings.shape[1]), 3000.0)
+    dense = channel.illuminated_mask(np.arange(6)[None, :], r[:, None, :], bearings[:, None, :], 70.0, 2 * half)
+    assert dense[0, 0].tolist() == [False, True, False, False, True, False]
+    windows = channel.SectorWindows(r, bearings, 70.0, 2 * half)
+    (total,), sizes = windows.sums([np.arange(6.0)[None, :] + 1.0])
+    np.testing.assert_array_equal(sizes, dense.sum(axis=2))
+    assert total[0, 0] == 2.0 + 5.0
+
+
+@pytest.mark.parametrize("fields", [{}, {"bs_density_per_km2": 20.0}, {"beamwidth_deg": 90.0, "uav_height_m": 40.0}])
+def test_sector_sums_at_entries_equal_the_full_sums_bit_for_bit(fields: dict) -> None:
+    sc = Scenario.generate(ReqibaConfig(**fields), np.random.default_rng(5))
+    cfg = sc.config
+    windows = channel.SectorWindows(sc.horizontal_m, sc.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad)
+    (full,), _ = windows.sums([sc.omni_power_w])
+    rng = np.random.default_rng(6)
+    t, s = rng.integers(0, sc.n_steps, (3, 40)), rng.integers(0, sc.n_bs, (3, 40))
+    np.testing.assert_array_equal(windows.sums_at(sc.omni_power_w, t, s), full[t, s])
+    assert windows.sums_at(sc.omni_power_w, np.asarray(7), np.asarray(3)) == full[7, 3]
+    assert windows.width > 8  # the pairwise sum's blocks of 8 are exercised
+
+
+def test_predicted_rule_env_sums_only_what_it_reads() -> None:
+    # Under the predicted-SINR rule the env never sums every BS's true interference: the serving slot and
+    # the closest-BS metric read single entries, equal to those of the full directional SINR.
+    env = ReqibaEnv(PREDICTED)
+    env.reset(seed=3)
+    for _ in range(PREDICTED.episode_steps):
+        _, _, terminated, _, info = env.step(9)
+    assert terminated
+    sc = env.scenario
+    assert "interference_w" not in sc.__dict__
+    closest = sc.closest_sinr
+    t = np.arange(sc.n_steps)
+    s = np.asarray(info["candidate_bs"])[np.zeros(sc.n_steps, dtype=int)]
+    at = sc.directional_sinr_at(t, s)
+    np.testing.assert_array_equal(closest, sc.directional_sinr()[t, sc.closest_ids])  # computes the full sums
+    np.testing.assert_array_equal(at, sc.directional_sinr()[t, s])
+    np.testing.assert_array_equal(sc.directional_sinr_at(t, s), at)  # from the cached sums now
+
+
 def test_rule_episodes_are_deterministic_and_pass_the_checkers() -> None:
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env

@@ -174,6 +174,142 @@ def illuminated_mask(
     return inside & not_self
 
 
+class SectorWindows:
+    """The illuminated sector W_s of every BS s at every step t, as windows of the bearing order, for sums
+    over them (:meth:`sums`) and single entries of those sums (:meth:`sums_at`).
+
+    At each step the BSs are sorted by bearing, so the ones within w/2 of s's bearing are a window of
+    that order (found with ``searchsorted``, with a margin), and only the window is tested exactly:
+    exactly :func:`illuminated_mask` of s. With a sector of w/2 on each side, a window holds about
+    ``N * w / (2 pi)`` BSs instead of N. Every window has the width K of the widest; the sums add a
+    window's terms (0 outside W_s) in window order with NumPy's pairwise sum, so a sum depends on K:
+    :meth:`sums_at` uses the same K and gives the same values bit for bit.
+
+    :param horizontal_m: horizontal distances, shape (T, N) (m).
+    :param bearing_rad: bearings from the UAV in [-pi, pi], shape (T, N) (rad).
+    :param height_difference_m: dgamma (m).
+    :param beamwidth_rad: beamwidth w in (0, pi/2] (rad).
+    """
+
+    #: Margin of the windows (rad): they may hold a few BSs outside the sector; the exact tests decide.
+    MARGIN_RAD = 1e-9
+    #: Steps per block in :meth:`sums`.
+    BLOCK_STEPS = _SECTOR_BLOCK_STEPS
+
+    def __init__(
+        self, horizontal_m: FloatArray, bearing_rad: FloatArray, height_difference_m: float, beamwidth_rad: float
+    ) -> None:
+        r = np.asarray(horizontal_m, dtype=np.float64)
+        b = np.asarray(bearing_rad, dtype=np.float64)
+        steps, n = r.shape
+        half = beamwidth_rad / 2.0
+        margin = self.MARGIN_RAD
+        self._b = b
+        self._half = half
+        self._u, self._v = ring_radii(elevation_rad(r, height_difference_m), height_difference_m, beamwidth_rad)
+        # Bearings sorted per step and repeated shifted by -2 pi and +2 pi (the sector may wrap), laid end
+        # to end with a per-step offset: one sorted array, one searchsorted for every (t, s).
+        order = np.argsort(b, axis=1, kind="stable")
+        self._order = order
+        sorted_b = np.take_along_axis(b, order, axis=1)
+        ext_b = np.concatenate([sorted_b - 2.0 * np.pi, sorted_b, sorted_b + 2.0 * np.pi], axis=1)
+        offset = 8.0 * np.pi * np.arange(steps)[:, None]  # > the 6 pi span of ext_b
+        keys = (ext_b + offset).ravel()
+        # The window bounds of every (t, s), searched in bearing order (sorted queries: a faster search;
+        # the same positions), then put back in BS order.
+        lo = np.empty((steps, n), dtype=np.intp)
+        hi = np.empty((steps, n), dtype=np.intp)
+        np.put_along_axis(
+            lo, order, np.searchsorted(keys, (sorted_b - half - margin + offset).ravel()).reshape(steps, n), 1
+        )
+        np.put_along_axis(
+            hi,
+            order,
+            np.searchsorted(keys, (sorted_b + half + margin + offset).ravel(), side="right").reshape(steps, n),
+            1,
+        )
+        self._lo, self._hi = lo, hi
+        self.width = int((hi - lo).max(initial=0))
+        # A window's BSs are all within w/2 of s (no exact bearing test needed) unless one of its ends lies
+        # within twice the margin of the sector's edge: such windows (practically none) are tested exactly.
+        if n:
+            first_key = np.take(keys, np.minimum(lo, keys.size - 1))
+            last_key = np.take(keys, np.maximum(hi - 1, 0))
+            self._edge = (hi > lo) & (
+                (first_key < b - half + margin + offset) | (last_key > b + half - margin + offset)
+            )
+        else:
+            self._edge = np.zeros((steps, n), dtype=bool)
+        # s itself sits at the middle copy of its bearing (the other two are 2 pi away, outside its window)
+        rank = np.empty((steps, n), dtype=np.intp)
+        np.put_along_axis(rank, order, np.arange(n)[None, :], 1)
+        self._self_pos = 3 * n * np.arange(steps)[:, None] + n + rank
+        self._ext_r, self._ext_b = self._in_keys_layout(r), self._in_keys_layout(b)
+
+    def _in_keys_layout(self, x: FloatArray) -> FloatArray:
+        """Per-step values in the layout of the sorted keys: bearing order, three times, flat."""
+        ordered = np.take_along_axis(np.asarray(x, dtype=np.float64), self._order, axis=1)
+        return np.concatenate([ordered, ordered, ordered], axis=1).ravel()
+
+    def _hits(
+        self, pos: NDArray[np.intp], t: tuple[slice] | tuple[NDArray[np.intp], NDArray[np.intp]]
+    ) -> NDArray[np.bool_]:
+        """Which window entries ``pos`` (window axis first, then the shape of ``lo[t]``) are in W_s."""
+        r_j = np.take(self._ext_r, pos, mode="clip")
+        hit = (pos < self._hi[t]) & (pos != self._self_pos[t]) & (r_j >= self._u[t]) & (r_j <= self._v[t])
+        edge = self._edge[t]
+        if edge.any():
+            bearing = angular_separation(np.take(self._ext_b, pos, mode="clip"), self._b[t]) <= self._half
+            hit &= bearing | ~edge
+        return hit
+
+    def sums(self, values: Sequence[FloatArray]) -> tuple[list[FloatArray], NDArray[np.intp]]:
+        """For every step t and every BS s: the sum of ``values[t, j]`` over the BSs j of W_s, and the size
+        of W_s. Equal to ``einsum("tsj,tj->ts", illuminated_mask(every s), value)`` without the (T, N, N)
+        mask (up to the order of the additions).
+
+        :param values: per-BS quantities to sum (e.g. received powers in W), each of shape (T, N).
+        :return: the sums, one (T, N) array per value, and the sector sizes, shape (T, N).
+        """
+        steps, n = self._lo.shape
+        ext_values = [self._in_keys_layout(x) for x in values]
+        sums = [np.empty((steps, n)) for _ in values]
+        sizes = np.empty((steps, n), dtype=np.intp)
+        window = np.arange(self.width)[:, None, None]
+        # A few steps at a time: the (K, steps, N) temporaries stay small enough to be reused.
+        for t0 in range(0, steps, self.BLOCK_STEPS):
+            rows = (slice(t0, min(t0 + self.BLOCK_STEPS, steps)),)
+            # The window's entries, laid out (K, T, N) so that NumPy's inner loops run over T x N.
+            pos = self._lo[rows] + window  # positions in keys
+            hit = self._hits(pos, rows)
+            # Summed over the window in (T, N, K) order, as a C-contiguous array: the same additions in
+            # the same order (NumPy's pairwise sum over the last axis) whatever the layout used above.
+            pos_tnk, hit_tnk = pos.transpose(1, 2, 0), hit.transpose(1, 2, 0)
+            for total, x in zip(sums, ext_values, strict=True):
+                terms = np.empty(pos_tnk.shape)
+                np.multiply(hit_tnk, np.take(x, pos_tnk, mode="clip"), out=terms)
+                total[rows] = terms.sum(axis=2)
+            sizes[rows] = hit.sum(axis=0)
+        return sums, sizes
+
+    def sums_at(self, values: FloatArray, t: NDArray[np.intp], s: NDArray[np.intp]) -> FloatArray:
+        """Entries ``[t, s]`` of ``sums([values])[0][0]``, the same values bit for bit, computed for those
+        entries only (the same window width, terms and order of additions).
+
+        :param values: per-BS quantities, shape (T, N).
+        :param t: steps, any shape; ``s``: BS ids of the same shape.
+        :return: the sums over W_s at those steps, shape of ``t``.
+        """
+        t_idx = np.asarray(t, dtype=np.intp).reshape(-1)
+        s_idx = np.asarray(s, dtype=np.intp).reshape(-1)
+        at = (t_idx, s_idx)
+        pos = self._lo[at] + np.arange(self.width)[:, None]  # (K, M)
+        hit = self._hits(pos, at)
+        terms = np.empty((t_idx.size, self.width))
+        np.multiply(hit.T, np.take(self._in_keys_layout(values), pos.T, mode="clip"), out=terms)
+        return terms.sum(axis=1).reshape(np.shape(t))
+
+
 def sector_sums(
     horizontal_m: FloatArray,
     bearing_rad: FloatArray,
@@ -182,12 +318,8 @@ def sector_sums(
     beamwidth_rad: float,
 ) -> tuple[list[FloatArray], NDArray[np.intp]]:
     """For every step t and every BS s: the sum of ``values[t, j]`` over the BSs j of the sector W_s
-    illuminated when pointing at s (exactly :func:`illuminated_mask` of s), and the size of W_s.
-
-    Equal to ``einsum("tsj,tj->ts", illuminated_mask(every s), value)`` without the (T, N, N) mask:
-    at each step the BSs are sorted by bearing, so the ones within w/2 of s's bearing are a window of
-    that order (found with ``searchsorted``), and only the window is tested exactly. With a sector
-    of w/2 on each side, a window holds about ``N * w / (2 pi)`` BSs instead of N.
+    illuminated when pointing at s (exactly :func:`illuminated_mask` of s), and the size of W_s
+    (:meth:`SectorWindows.sums`).
 
     :param horizontal_m: horizontal distances, shape (T, N) (m).
     :param bearing_rad: bearings from the UAV in [-pi, pi], shape (T, N) (rad).
@@ -196,59 +328,7 @@ def sector_sums(
     :param beamwidth_rad: beamwidth w in (0, pi/2] (rad).
     :return: the sums, one (T, N) array per value, and the sector sizes, shape (T, N).
     """
-    r = np.asarray(horizontal_m, dtype=np.float64)
-    b = np.asarray(bearing_rad, dtype=np.float64)
-    steps, n = r.shape
-    half = beamwidth_rad / 2.0
-    u, v = ring_radii(elevation_rad(r, height_difference_m), height_difference_m, beamwidth_rad)
-    # Bearings sorted per step and repeated shifted by -2 pi and +2 pi (the sector may wrap), laid end
-    # to end with a per-step offset: one sorted array, one searchsorted for every (t, s).
-    order = np.argsort(b, axis=1, kind="stable")
-    sorted_b = np.take_along_axis(b, order, axis=1)
-    ext_b = np.concatenate([sorted_b - 2.0 * np.pi, sorted_b, sorted_b + 2.0 * np.pi], axis=1)
-    offset = 8.0 * np.pi * np.arange(steps)[:, None]  # > the 6 pi span of ext_b
-    keys = (ext_b + offset).ravel()
-    margin = 1e-9  # rad: the window may hold a few extra BSs; the exact test below decides
-    lo = np.searchsorted(keys, (b - half - margin + offset).ravel(), side="left").reshape(steps, n)
-    hi = np.searchsorted(keys, (b + half + margin + offset).ravel(), side="right").reshape(steps, n)
-    width = int((hi - lo).max(initial=0))
-
-    def in_keys_layout(x: FloatArray) -> FloatArray:
-        """Per-step values in the layout of ``keys``: bearing order, three times."""
-        ordered = np.take_along_axis(np.asarray(x, dtype=np.float64), order, axis=1)
-        return np.concatenate([ordered, ordered, ordered], axis=1).ravel()
-
-    # s itself sits at the middle copy of its bearing (the other two are 2 pi away, outside its window)
-    rank = np.empty((steps, n), dtype=np.intp)
-    np.put_along_axis(rank, order, np.arange(n)[None, :], 1)
-    self_pos = 3 * n * np.arange(steps)[:, None] + n + rank
-    ext_r, ext_b_values = in_keys_layout(r), in_keys_layout(b)
-    ext_values = [in_keys_layout(x) for x in values]
-    sums = [np.empty((steps, n)) for _ in values]
-    sizes = np.empty((steps, n), dtype=np.intp)
-    window = np.arange(width)[:, None, None]
-    # A few steps at a time: the (K, steps, N) temporaries stay small enough to be reused.
-    for t0 in range(0, steps, _SECTOR_BLOCK_STEPS):
-        rows = slice(t0, min(t0 + _SECTOR_BLOCK_STEPS, steps))
-        # The window's entries, laid out (K, T, N) so that NumPy's inner loops run over T x N.
-        pos = lo[rows] + window  # positions in keys
-        r_j = np.take(ext_r, pos, mode="clip")
-        hit = (
-            (pos < hi[rows])
-            & (pos != self_pos[rows])
-            & (r_j >= u[rows])
-            & (r_j <= v[rows])
-            & (angular_separation(np.take(ext_b_values, pos, mode="clip"), b[rows]) <= half)
-        )
-        # Summed over the window in (T, N, K) order, as a C-contiguous array: the same additions in
-        # the same order (NumPy's pairwise sum over the last axis) whatever the layout used above.
-        pos_tnk, hit_tnk = pos.transpose(1, 2, 0), hit.transpose(1, 2, 0)
-        for total, x in zip(sums, ext_values, strict=True):
-            terms = np.empty(pos_tnk.shape)
-            np.multiply(hit_tnk, np.take(x, pos_tnk, mode="clip"), out=terms)
-            total[rows] = terms.sum(axis=2)
-        sizes[rows] = hit.sum(axis=0)
-    return sums, sizes
+    return SectorWindows(horizontal_m, bearing_rad, height_difference_m, beamwidth_rad).sums(values)
 
 
 def directional_sinr(serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig) -> FloatArray:

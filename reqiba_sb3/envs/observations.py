@@ -190,7 +190,7 @@ class EpisodeObservations:
         obs["interferer_distance_m"][-1] = np.where(row_mask, sc.horizontal_m[t, row_ids], 0.0)
         obs["interferer_los"][-1] = row_mask & sc.los[t, row_ids]
         obs["interferer_mask"][-1] = row_mask
-        info["candidate_sinr"][-1] = sc.directional_sinr()[t, bs]
+        info["candidate_sinr"][-1] = sc.directional_sinr_at(np.asarray(t), np.asarray(bs))
         info["candidate_distance_m"][-1] = float(np.float32(sc.horizontal_m[t, bs]))
         info["candidate_omni_sinr"][-1] = sc.omni_sinr[t, bs]
         info["candidate_predicted_sinr"][-1] = sc.predicted_sinr[t, bs]

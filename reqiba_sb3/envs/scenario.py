@@ -260,7 +260,7 @@ class Scenario:
         """Directional SINR of the closest BS at each step, shape (T,) (linear)."""
         if self.config.candidate_rule == "paper":
             return _frozen(self.candidate_sinr[:, 0])  # slot 0 is the closest BS
-        return _frozen(self.directional_sinr()[np.arange(self.n_steps), self.closest_ids])
+        return _frozen(self.directional_sinr_at(np.arange(self.n_steps), self.closest_ids))
 
     def candidates(self, t: int) -> IntArray:
         """The zeta candidate BS ids at step ``t`` (slot order of :attr:`candidate_ids`)."""
@@ -312,13 +312,25 @@ class Scenario:
     def _directional_sinr(self) -> FloatArray:
         return _frozen(channel.directional_sinr(self.link_power_w, self.interference_w, self.config))
 
+    def directional_sinr_at(self, t: NDArray[np.integer], s: NDArray[np.integer]) -> FloatArray:
+        """Entries ``directional_sinr()[t, s]``, the same values, without summing every BS's sector when
+        :attr:`interference_w` is not computed yet (:meth:`~reqiba_sb3.envs.channel.SectorWindows.sums_at`).
+
+        :param t: steps (0..T-1), any shape; ``s``: BS ids (0..N-1) of the same shape.
+        :return: the directional SINRs (linear), shape of ``t``.
+        """
+        t_idx, s_idx = np.asarray(t, dtype=np.intp), np.asarray(s, dtype=np.intp)
+        if "interference_w" in self.__dict__:
+            interference = self.interference_w[t_idx, s_idx]
+        else:
+            interference = self._sector_windows.sums_at(self.link_power_w, t_idx, s_idx)
+        return channel.directional_sinr(self.link_power_w[t_idx, s_idx], interference, self.config)
+
     @cached_property
     def interference_w(self) -> FloatArray:
         """True interference of every BS as the serving one: omni-equivalent power summed over its whole
         illuminated sector W_s, shape (T, N) (W; the UAV gain eta is not included)."""
-        cfg = self.config
-        predicted = cfg.candidate_rule != "paper" or cfg.lookahead_steps > 0  # the env needs both: one pass
-        return self._sector_sums(true=True, predicted=predicted)[0]
+        return self._sector_sums(true=True, predicted=False)[0]
 
     def served_sinr(self, bs_ids: NDArray[np.integer]) -> FloatArray:
         """Directional SINR of a given serving BS at each step, shape (T,) (linear).
@@ -348,7 +360,7 @@ class Scenario:
         """Predicted interference of every BS as the serving one, shape (T, N) (W): the predicted powers
         summed over the xi closest BSs of its illuminated sector (the rows of the observation's
         interferer matrices), i.e. the extractor's i_zeta computed for every BS."""
-        return self._sector_sums(true="interference_w" not in self.__dict__, predicted=True)[1]
+        return self._sector_sums(true=False, predicted=True)[1]
 
     @cached_property
     def predicted_sinr(self) -> FloatArray:
@@ -356,16 +368,22 @@ class Scenario:
         shape (T, N) (linear); ``p_j`` is the true omni power (what ``signal_power_dbm`` reports)."""
         return _frozen(channel.directional_sinr(self.omni_power_w, self.predicted_interference_w, self.config))
 
+    @cached_property
+    def _sector_windows(self) -> channel.SectorWindows:
+        """The illuminated sector of every BS at every step, as windows of the bearing order."""
+        cfg = self.config
+        return channel.SectorWindows(self.horizontal_m, self.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad)
+
     def _sector_sums(self, true: bool, predicted: bool) -> tuple[FloatArray | None, FloatArray | None]:
         """Sums over the illuminated sector of every BS at every step, in one pass
-        (:func:`~reqiba_sb3.envs.channel.sector_sums`): the true interference over all of W_s and/or the
-        predicted interference over the xi closest BSs of W_s, each shape (T, N) (W). Each result is
-        cached as the attribute that owns it (``interference_w``, ``predicted_interference_w``)."""
+        (:meth:`~reqiba_sb3.envs.channel.SectorWindows.sums`): the true interference over all of W_s and/or
+        the predicted interference over the xi closest BSs of W_s, each shape (T, N) (W). Each result is
+        cached as the attribute that owns it (``interference_w``, ``predicted_interference_w``). The env
+        under the predicted rules needs only the predicted sums and a few entries of the true ones
+        (:meth:`directional_sinr_at`); each sum has the same value whichever are summed together."""
         cfg = self.config
         values = ([self.link_power_w] if true else []) + ([self.predicted_power_w] if predicted else [])
-        sums, sizes = channel.sector_sums(
-            self.horizontal_m, self.bearing_rad, values, cfg.height_difference_m, cfg.beamwidth_rad
-        )
+        sums, sizes = self._sector_windows.sums(values)
         if true:
             self.__dict__.setdefault("interference_w", _frozen(sums[0]))
         if predicted:
