@@ -164,10 +164,15 @@ def illuminated_mask(
     :return: boolean mask of shape ``S + (N,)``.
     """
     s = np.asarray(serving, dtype=np.intp)
-    r = np.broadcast_to(horizontal_m, s.shape + horizontal_m.shape[-1:])
-    b = np.broadcast_to(bearing_rad, r.shape)
-    r_s = np.take_along_axis(r, s[..., None], axis=-1)
-    b_s = np.take_along_axis(b, s[..., None], axis=-1)
+    if s.ndim == 0 and horizontal_m.ndim == 1 and 0 <= s < horizontal_m.shape[0]:
+        # one BS at one step (the env's serving slot): the same operations without the broadcasting
+        r, b = horizontal_m, bearing_rad
+        r_s, b_s = r[s : s + 1], b[s : s + 1]
+    else:
+        r = np.broadcast_to(horizontal_m, s.shape + horizontal_m.shape[-1:])
+        b = np.broadcast_to(bearing_rad, r.shape)
+        r_s = np.take_along_axis(r, s[..., None], axis=-1)
+        b_s = np.take_along_axis(b, s[..., None], axis=-1)
     u, v = ring_radii(elevation_rad(r_s, height_difference_m), height_difference_m, beamwidth_rad)
     inside = (r >= u) & (r <= v) & (angular_separation(b, b_s) <= beamwidth_rad / 2.0)
     not_self = np.arange(r.shape[-1]) != s[..., None]
@@ -305,8 +310,12 @@ class SectorWindows:
         at = (t_idx, s_idx)
         pos = self._lo[at] + np.arange(self.width)[:, None]  # (K, M)
         hit = self._hits(pos, at)
+        # the value at a window position: keys position 3 N t + (copy) N + rank -> BS order[t, rank]
+        n = self._order.shape[1]
+        rank = np.minimum(pos, 3 * n * self._lo.shape[0] - 1) % n
+        value = np.asarray(values, dtype=np.float64)[t_idx, self._order[t_idx, rank]]  # (K, M)
         terms = np.empty((t_idx.size, self.width))
-        np.multiply(hit.T, np.take(self._in_keys_layout(values), pos.T, mode="clip"), out=terms)
+        np.multiply(hit.T, value.T, out=terms)
         return terms.sum(axis=1).reshape(np.shape(t))
 
 

@@ -447,16 +447,21 @@ class Scenario:
         xi = self.config.n_interferers
         order = self.distance_order  # (T, N)
         mask = self.candidate_illumination  # (T, zeta, N)
-        sorted_mask = np.take_along_axis(mask, order[:, None, :], axis=2)  # illuminated, in distance order
-        # The illuminated entries' ranks in distance order; the first xi go to the front.
-        rank = np.cumsum(sorted_mask, axis=2, dtype=np.intp) - 1
-        t, k, at = np.nonzero(sorted_mask & (rank < xi))
-        slot = rank[t, k, at]
-        ids = np.zeros((*mask.shape[:2], xi), dtype=np.intp)
-        valid = np.zeros(ids.shape, dtype=bool)
-        ids[t, k, slot] = order[t, at]
-        valid[t, k, slot] = True
-        return _frozen(ids), _frozen(valid)
+        steps, zeta, n = mask.shape
+        # The illuminated entries in distance order, (t, k, a) -> mask[t, k, order[t, a]], as flat indices
+        # (t * zeta + k) * n + a in increasing order; an entry's rank is its place in its (t, k) row.
+        in_order = np.take(mask, order[:, None, :] + (np.arange(steps * zeta) * n).reshape(steps, zeta, 1))
+        row, at = np.divmod(np.flatnonzero(in_order), n)
+        counts = np.bincount(row, minlength=steps * zeta)
+        rank = np.arange(row.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        first = rank < xi  # the first xi of each row go to the front
+        row, at, rank = row[first], at[first], rank[first]
+        slot = row * xi + rank
+        ids = np.zeros(steps * zeta * xi, dtype=np.intp)
+        valid = np.zeros(steps * zeta * xi, dtype=bool)
+        ids[slot] = order.reshape(-1)[(row // zeta) * n + at]
+        valid[slot] = True
+        return _frozen(ids.reshape(steps, zeta, xi)), _frozen(valid.reshape(steps, zeta, xi))
 
     def interferer_row(self, t: int, s: int) -> tuple[IntArray, BoolArray]:
         """The xi closest interferers of BS ``s`` at step ``t``, closest first: one row of
