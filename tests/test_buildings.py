@@ -120,6 +120,25 @@ def test_fast_path_equals_reference_on_random_rays(beta: float) -> None:
     assert 0.05 < fast.mean() < 0.95  # both outcomes are exercised
 
 
+def test_fast_path_equals_reference_on_rays_from_far_beside_the_grid() -> None:
+    # Ends kilometres off a small grid (beyond the screen table's padding of rows): across it, along it
+    # and past it, rising and falling.
+    cfg = ReqibaConfig(building_density_per_km2=1000.0, area_m=1000.0, episode_steps=50, bs_density_per_km2=20.0)
+    rng = np.random.default_rng(9)
+    grid = BuildingGrid.sample(cfg, rng)
+    m = 300
+    a = rng.uniform(-400, 400, (m, 2))
+    b = rng.uniform(-400, 400, (m, 2))
+    a[: m // 3] += rng.choice([-20_000.0, 20_000.0], (m // 3, 2))  # far away, through the grid or past it
+    b[m // 3 : 2 * m // 3, 1] = a[m // 3 : 2 * m // 3, 1] + rng.uniform(-5000, 5000, m // 3)
+    a[m // 3 : 2 * m // 3, 0] -= 30_000.0  # far beside along the major axis
+    ha = rng.uniform(0.0, 60.0, m)
+    hb = rng.uniform(0.0, 60.0, m)
+    fast = grid.los(a, ha, b, hb)
+    np.testing.assert_array_equal(fast, los_reference(grid, a, ha, b, hb))
+    assert 0.05 < fast.mean() < 0.95
+
+
 def test_fast_path_equals_reference_on_a_paper_scenario() -> None:
     from reqiba_sb3.envs import Scenario
 

@@ -34,8 +34,9 @@ _FIRST_CHUNK_COLUMNS = 1
 #: Slack of the column screen (m): rows within it of the ray's v-range count as touched, and the ray is
 #: taken this much lower (scaled by its heights), far above float64 rounding at the grid's scale.
 _SCREEN_TOLERANCE_M = 1e-6
-#: Shift of the screen's float row numbers (rows): a ray's rows on the grid are then positive, where
-#: NumPy's float-to-int truncation is floor; rows off the grid are clipped to the -inf rows beside it.
+#: Rows of -inf padding on either side of the screen's table, and the shift of its float row numbers: the
+#: rows of rays within the padding are >= 0, where NumPy's float-to-int truncation is floor (rays reaching
+#: beyond it, far beside the grid, have their rows clipped to the -inf rows next to the grid).
 _ROW_SHIFT = 64
 
 
@@ -248,7 +249,7 @@ class BuildingGrid:
         # its v-range over the footprints: from v(s_in) over dv * W / |du|; rows by their open
         # intervals (x0 + r P + g, x0 + r P + g + W): the first whose top edge is above the lowest v
         # and the last whose bottom edge is below the highest v, both with the tolerance; as float row
-        # numbers shifted by _ROW_SHIFT (> 0 on the grid, so that truncation is floor)
+        # numbers shifted by _ROW_SHIFT (>= 0 within the table's padding, where truncation is floor)
         v_in = rv0 + s_in * rdv
         fp_dv = rdv * (w / np.abs(rdu))
         slack = _SCREEN_TOLERANCE_M
@@ -256,42 +257,48 @@ class BuildingGrid:
         last_a = (v_in + np.maximum(fp_dv, 0.0) + slack - (x0 + g)) / pitch + _ROW_SHIFT
         row_b = rdv * ds / pitch
         table = self._screen_rows().reshape(-1)
-        rows_per_column = n + 2  # rows -1 .. n (the outer two -inf)
-        column_a = np.where(swapped[alive], n * rows_per_column, 0) + c_lo * rows_per_column + (1 - _ROW_SHIFT)
+        rows_per_column = n + 2 * _ROW_SHIFT  # rows -_ROW_SHIFT .. n + _ROW_SHIFT - 1 (-inf off the grid)
+        column_a = np.where(swapped[alive], n * rows_per_column, 0) + c_lo * rows_per_column
         column_b = rstep * rows_per_column
+        # Rays whose rows stay within the padding of the grid (all but rays far beside it) need no clipping.
+        end = (span - 1).astype(np.float64)
+        reach = (first_a, first_a + row_b * end, last_a, last_a + row_b * end)
+        clip_rows = min(float(x.min()) for x in reach) < 0.0 or max(float(x.max()) for x in reach) >= rows_per_column
         live = np.arange(alive.size)  # walking rays, indices into the per-walking-ray arrays
         j0 = 0
         chunk = _FIRST_CHUNK_COLUMNS
-        # Arrays of a pass are (columns, rays): NumPy's inner loops then run over the long axis.
+        # Arrays of a pass are (columns, rays): NumPy's inner loops then run over the long axis. Entries
+        # past a ray's span are computed too (their table reads clipped to the table) and dropped after.
         while live.size:
             chunk = min(chunk, int(span[live].max()) - j0)
-            js = (j0 + np.arange(chunk, dtype=np.float64))[:, None]
-            valid = js < span[live]
-            column = column_b[live] * js.astype(np.int64)
-            column += column_a[live]  # table offset of the column (minus the row shift)
+            js = (j0 + np.arange(chunk))[:, None]
+            column = column_b[live] * js
+            column += column_a[live]  # table offset of the column
             rise = row_b[live] * js
             first = np.add(rise, first_a[live])
             rise += last_a[live]
             taller = np.empty(first.shape)
             for row_f in (first, rise):  # the first row, then the last row
                 row = row_f.astype(np.int64)
-                np.clip(row, _ROW_SHIFT - 1, _ROW_SHIFT + n, out=row)
+                if clip_rows:
+                    np.clip(row, _ROW_SHIFT - 1, _ROW_SHIFT + n, out=row)
                 row += column
-                np.clip(row, 0, table.size - 1, out=row)  # columns past the span: masked by valid
                 if row_f is first:
-                    np.take(table, row, out=taller)
+                    np.take(table, row, out=taller, mode="clip")
                 else:
-                    np.maximum(taller, np.take(table, row), out=taller)
+                    np.maximum(taller, np.take(table, row, mode="clip"), out=taller)
             z = z_b[live] * js
             z += z_a[live]
             if j0 == 0:
                 z[0] = z_first[live]
-            candidates = np.flatnonzero(np.greater(taller, z, out=valid, where=valid))  # valid & (taller > z)
+            candidates = np.flatnonzero(taller > z)
             if candidates.size:
                 walking = live[candidates % live.size]
+                j = j0 + candidates // live.size
+                in_span = j < span[walking]
+                walking, j = walking[in_span], j[in_span]
                 ray = alive[walking]
-                cols = c_lo[walking] + rstep[walking] * (j0 + candidates // live.size)
-                hit = self._blocked_in_columns(cols, ray, u0, v0, du, dv, h0, dh, swapped)
+                hit = self._blocked_in_columns(c_lo[walking] + rstep[walking] * j, ray, u0, v0, du, dv, h0, dh, swapped)
                 blocked[ray[hit]] = True
             j0 += chunk
             chunk *= 2  # rays still walking after the first columns are mostly clear: take longer strides
@@ -391,14 +398,15 @@ class BuildingGrid:
         return self._row_window_max(2)
 
     def _screen_rows(self) -> NDArray[np.float64]:
-        """``out[o, c, r + 1]``: the height of row ``r`` of column ``c`` (-inf for r = -1 and r = n, off the
-        grid), with columns along x (o = 0, rows along y) or along y (o = 1); computed once per grid."""
+        """``out[o, c, r + _ROW_SHIFT]``: the height of row ``r`` of column ``c`` for r = 0..n-1, -inf for
+        the :data:`_ROW_SHIFT` rows off the grid on either side, with columns along x (o = 0, rows along y)
+        or along y (o = 1); computed once per grid."""
         cached = self._window_max.get("rows")
         if cached is None:
             n = self.n
-            cached = np.full((2, n, n + 2), -np.inf)
-            cached[0, :, 1 : n + 1] = self.heights_m
-            cached[1, :, 1 : n + 1] = self.heights_m.T
+            cached = np.full((2, n, n + 2 * _ROW_SHIFT), -np.inf)
+            cached[0, :, _ROW_SHIFT : _ROW_SHIFT + n] = self.heights_m
+            cached[1, :, _ROW_SHIFT : _ROW_SHIFT + n] = self.heights_m.T
             cached.setflags(write=False)
             self._window_max["rows"] = cached
         return cached

@@ -126,7 +126,7 @@ class EpisodeObservations:
         steps = sc.n_steps
         cand = sc.candidate_ids
         ids, mask = sc.interferer_ids
-        t_idx = np.arange(steps)[:, None, None]
+        flat_ids = ids + sc.n_bs * np.arange(steps)[:, None, None]  # (t, ids) into the flat (T, N) arrays
         final = np.zeros((steps, 1), dtype=np.float32)
         final[-1] = 1.0
         distance = np.take_along_axis(sc.horizontal_m, cand, axis=1)
@@ -135,8 +135,8 @@ class EpisodeObservations:
             "signal_power_dbm": power_dbm(np.take_along_axis(sc.omni_power_w, cand, axis=1)),
             "candidate_distance_m": distance.astype(np.float32),
             "candidate_los": np.take_along_axis(sc.los, cand, axis=1).astype(np.float32),
-            "interferer_distance_m": np.where(mask, sc.horizontal_m[t_idx, ids], 0.0).astype(np.float32),
-            "interferer_los": (mask & sc.los[t_idx, ids]).astype(np.float32),
+            "interferer_distance_m": np.where(mask, np.take(sc.horizontal_m, flat_ids), 0.0).astype(np.float32),
+            "interferer_los": (mask & np.take(sc.los, flat_ids)).astype(np.float32),
             "interferer_mask": mask.astype(np.float32),
             "final_step": final,
         }
