@@ -168,14 +168,16 @@ class EpisodeObservations:
         :param serving_bs: the current association (BS id).
         """
         ids = self.candidate_ids[t].copy()
-        obs = {k: v[t].copy() for k, v in self.arrays.items()}
-        info = {k: v[t].copy() for k, v in self.info.items()}
         cfg = self.scenario.config
+        obs: dict[str, Any] = dict.fromkeys(observation_keys(cfg))  # the keys in the env's order
+        for k, v in self.arrays.items():
+            obs[k] = v[t].copy()
+        info = {k: v[t].copy() for k, v in self.info.items()}
         if cfg.candidate_rule != "paper" and serving_bs not in ids:
             self._put_serving_last(t, serving_bs, ids, obs, info)
         obs["serving"] = (ids == serving_bs).astype(np.float32)
         info["candidate_bs"] = ids
-        return StepCandidates(ids, {k: obs[k] for k in observation_keys(cfg)}, info)
+        return StepCandidates(ids, obs, info)
 
     def _put_serving_last(
         self, t: int, bs: int, ids: np.ndarray, obs: dict[str, np.ndarray], info: dict[str, np.ndarray]

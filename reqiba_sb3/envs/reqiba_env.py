@@ -252,6 +252,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     # ------------------------------------------------------------------ internals
     def _slot(self, action: Any) -> int:
+        if type(action) in _PLAIN_INTEGERS and 0 <= action < self.config.n_candidates:
+            return int(action)  # what SB3's vectorised envs pass (NumPy integer scalars), and plain ints
         a = action
         if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
             a = a.reshape(()).item()
@@ -268,6 +270,10 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         if not 0 <= slot < self.config.n_candidates:
             raise ReqibaValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
         return slot
+
+
+#: Action types taken as they are when in range (``bool`` is not among them: it is rejected below).
+_PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.intp})
 
 
 def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:
