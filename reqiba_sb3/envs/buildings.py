@@ -62,7 +62,7 @@ class BuildingGrid:
         h = h.copy()
         h.setflags(write=False)
         object.__setattr__(self, "heights_m", h)
-        object.__setattr__(self, "_window_max", {})  # the screens' tables (_screen_rows, _row_window_max), on first use
+        object.__setattr__(self, "_tables", {})  # the column screen's table (_screen_rows), on first use
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -338,19 +338,9 @@ class BuildingGrid:
         first = np.floor((v_min - x0 - g - w) / pitch).astype(np.int64) + 1
         first -= (x0 + (first - 1) * pitch + g + w) > v_min
         first += (x0 + first * pitch + g + w) <= v_min
-        # the same necessary condition as the screen, with the two rows and the entry into the footprints
-        n = self.n
-        pair = self._pair_row_max().reshape(-1)
-        index = np.where(swapped[ray], n * (n + 3), 0) + cols * (n + 3) + np.clip(first + 2, 0, n + 2)
-        z_entry = h0[ray] + dh[ray] * s_a
-        blocked = crossed & (np.take(pair, index) > z_entry)
-        tall = np.flatnonzero(blocked)
-        if tall.size:
-            sub = ray[tall]
-            blocked[tall] = self._blocked_in_rows(
-                cols[tall], first[tall], s_a[tall], s_b[tall], av[tall], rdv[tall], h0[sub], dh[sub], swapped[sub]
-            )
-        return blocked
+        # (the column screen of _blocked_rays already kept only pairs whose rows are taller than the ray's
+        # entry: most of them are blocked, so there is no second screen here)
+        return crossed & self._blocked_in_rows(cols, first, s_a, s_b, av, rdv, h0[ray], dh[ray], swapped[ray])
 
     def _blocked_in_rows(
         self,
@@ -392,41 +382,19 @@ class BuildingGrid:
         bh = np.take(self.heights_m.reshape(-1), np.clip(flat_index, 0, n * n - 1))  # off-grid: masked by ok
         return (ok[0] & (bh[0] > z_low[0])) | (ok[1] & (bh[1] > z_low[1]))
 
-    def _pair_row_max(self) -> NDArray[np.float64]:
-        """``out[o, c, r]``: the taller of rows ``r - 2`` and ``r - 1`` of column ``c`` (-inf off the
-        grid), for r = 0..n+2, with columns along x (o = 0, rows along y) or along y (o = 1)."""
-        return self._row_window_max(2)
-
     def _screen_rows(self) -> NDArray[np.float64]:
         """``out[o, c, r + _ROW_SHIFT]``: the height of row ``r`` of column ``c`` for r = 0..n-1, -inf for
         the :data:`_ROW_SHIFT` rows off the grid on either side, with columns along x (o = 0, rows along y)
         or along y (o = 1); computed once per grid."""
-        cached = self._window_max.get("rows")
+        cached = self._tables.get("rows")
         if cached is None:
             n = self.n
             cached = np.full((2, n, n + 2 * _ROW_SHIFT), -np.inf)
             cached[0, :, _ROW_SHIFT : _ROW_SHIFT + n] = self.heights_m
             cached[1, :, _ROW_SHIFT : _ROW_SHIFT + n] = self.heights_m.T
             cached.setflags(write=False)
-            self._window_max["rows"] = cached
+            self._tables["rows"] = cached
         return cached
-
-    def _row_window_max(self, rows: int) -> NDArray[np.float64]:
-        """``out[o, c, i]``: the tallest of rows ``i - rows .. i - 1`` of column ``c`` (-inf off the
-        grid), i = 0..n+rows, for columns along x (o = 0) and along y (o = 1); computed once per grid."""
-        cached = self._window_max.get(rows)
-        if cached is not None:
-            return cached
-        n = self.n
-        out = np.full((2, n, n + rows + 1), -np.inf)
-        for o, heights in enumerate((self.heights_m, self.heights_m.T)):  # [column, row]
-            padded = np.full((n, n + 2 * rows), -np.inf)
-            padded[:, rows : n + rows] = heights
-            for k in range(rows):
-                np.maximum(out[o], padded[:, k : k + n + rows + 1], out=out[o])
-        out.setflags(write=False)
-        self._window_max[rows] = out
-        return out
 
 
 def los_reference(

@@ -261,7 +261,10 @@ class SectorWindows:
     ) -> NDArray[np.bool_]:
         """Which window entries ``pos`` (window axis first, then the shape of ``lo[t]``) are in W_s."""
         r_j = np.take(self._ext_r, pos, mode="clip")
-        hit = (pos < self._hi[t]) & (pos != self._self_pos[t]) & (r_j >= self._u[t]) & (r_j <= self._v[t])
+        hit = (pos < self._hi[t]) & (r_j >= self._u[t]) & (r_j <= self._v[t])
+        # s itself (in its own window, at self_pos - lo) is not an interferer
+        own = (self._self_pos[t] - self._lo[t]).reshape(-1)
+        hit.reshape(hit.shape[0], -1)[own, np.arange(own.size)] = False
         edge = self._edge[t]
         if edge.any():
             bearing = angular_separation(np.take(self._ext_b, pos, mode="clip"), self._b[t]) <= self._half
