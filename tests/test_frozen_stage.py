@@ -326,3 +326,21 @@ def test_features_in_numpy_are_the_extractors_bit_for_bit(make_small_env: Callab
     assert ReqibaExtractor(env.observation_space, scaling="authors").features_numpy(reduced) is None
     assert ReqibaExtractor(env.observation_space, interference="none").features_numpy(reduced) is None
     assert extractor.features_numpy(batch) is None  # raw observations: the stage must run first
+
+
+def test_episode_rows_match_only_bit_for_bit() -> None:
+    from reqiba_sb3.algorithms.episode_stage import _Episode
+
+    rng = np.random.default_rng(0)
+    inputs = {"a": rng.normal(size=(3, 4, 2)).astype(np.float32), "b": np.zeros((3, 2), dtype=np.float32)}
+    episode = _Episode(inputs, output=np.arange(6, dtype=np.float32).reshape(3, 2))
+    obs = {key: value[[1, 2]].copy() for key, value in inputs.items()}  # env 0 at row 1, env 1 at row 2
+    np.testing.assert_array_equal(episode.row(obs, 0, 1), [2.0, 3.0])
+    assert episode.row(obs, 0, 2) is None  # another row
+    assert episode.row(obs, 1, 3) is None  # past the episode
+    signed = {key: value.copy() for key, value in obs.items()}
+    signed["b"][0, 1] = -0.0  # equal in value, not in bits: computed by the stage, not taken from the cache
+    assert episode.row(signed, 0, 1) is None
+    wide = {key: value.astype(np.float64) for key, value in obs.items()}
+    assert episode.row(wide, 0, 1) is None
+    assert episode.hits == 1

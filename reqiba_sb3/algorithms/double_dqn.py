@@ -451,8 +451,10 @@ def _batch_size(observation: Any, space: spaces.Space) -> int | None:
     if not isinstance(observation, dict) or not isinstance(space, spaces.Dict) or not observation:
         return None
     sizes = set()
+    subspaces = space.spaces
     for key, value in observation.items():
-        if key not in space.spaces or not isinstance(value, np.ndarray) or value.shape[1:] != space[key].shape:
+        sub = subspaces.get(key)
+        if sub is None or not isinstance(value, np.ndarray) or value.shape[1:] != sub.shape:
             return None
         sizes.add(value.shape[0] if value.ndim else -1)
     return sizes.pop() if len(sizes) == 1 and -1 not in sizes else None

@@ -44,11 +44,13 @@ class _Episode:
         return int(self.output.shape[0])
 
     def row(self, obs: dict[str, np.ndarray], index: int, t: int) -> np.ndarray | None:
-        """The stage's output for ``obs[key][index]`` if it equals row ``t`` of the episode, else None."""
+        """The stage's output for ``obs[key][index]`` if it equals row ``t`` of the episode bit for bit (then the
+        stage's output on it is the cached one exactly), else None."""
         if not 0 <= t < self.steps:
             return None
         for key, values in self.inputs.items():
-            if not np.array_equal(obs[key][index], values[t]):
+            row = np.asarray(obs[key][index])
+            if row.shape != values.shape[1:] or row.dtype != values.dtype or row.tobytes() != values[t].tobytes():
                 return None
         self.hits += 1
         return self.output[t]
