@@ -377,7 +377,8 @@ class BuildingGrid:
             sv_hi = np.where(flat, np.where(inside, np.inf, -np.inf), sv_hi)
         s3 = np.maximum(s_a, sv_lo)
         ok &= np.minimum(s_b, sv_hi) > s3
-        z_low = h0 + dh * s3  # rising ray: entry is lowest
+        with np.errstate(invalid="ignore"):  # 0 * inf on flat rays beside the row: masked by ok
+            z_low = h0 + dh * s3  # rising ray: entry is lowest
         flat_index = np.where(swapped, cols + rows * n, cols * n + rows)
         bh = np.take(self.heights_m.reshape(-1), np.clip(flat_index, 0, n * n - 1))  # off-grid: masked by ok
         return (ok[0] & (bh[0] > z_low[0])) | (ok[1] & (bh[1] > z_low[1]))

@@ -6,6 +6,7 @@ Units: metres, radians, watts. Every function broadcasts over its array argument
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -209,7 +210,7 @@ class SectorWindows:
         steps, n = r.shape
         half = beamwidth_rad / 2.0
         margin = self.MARGIN_RAD
-        self._b = b
+        self._r, self._b = r, b
         self._half = half
         self._u, self._v = ring_radii(elevation_rad(r, height_difference_m), height_difference_m, beamwidth_rad)
         # Bearings sorted per step and repeated shifted by -2 pi and +2 pi (the sector may wrap), laid end
@@ -271,18 +272,32 @@ class SectorWindows:
             hit &= bearing | ~edge
         return hit
 
-    def sums(self, values: Sequence[FloatArray]) -> tuple[list[FloatArray], NDArray[np.intp]]:
+    def illuminated(self, t: int, s: int) -> NDArray[np.bool_]:
+        """:func:`illuminated_mask` of BS ``s`` at step ``t`` from the ring radii computed for every BS here
+        (the same operations on the same values), shape (N,).
+
+        :param t: step (0..T-1); ``s``: BS id (0..N-1).
+        """
+        r, b = self._r[t], self._b[t]
+        inside = (r >= self._u[t, s]) & (r <= self._v[t, s]) & (angular_separation(b, b[s]) <= self._half)
+        inside[s] = False
+        return inside
+
+    def sums(
+        self, values: Sequence[FloatArray], sizes: bool = True
+    ) -> tuple[list[FloatArray], NDArray[np.intp] | None]:
         """For every step t and every BS s: the sum of ``values[t, j]`` over the BSs j of W_s, and the size
         of W_s. Equal to ``einsum("tsj,tj->ts", illuminated_mask(every s), value)`` without the (T, N, N)
         mask (up to the order of the additions).
 
         :param values: per-BS quantities to sum (e.g. received powers in W), each of shape (T, N).
-        :return: the sums, one (T, N) array per value, and the sector sizes, shape (T, N).
+        :param sizes: whether to count the sizes (a size is at most ``width - 1``).
+        :return: the sums, one (T, N) array per value, and the sector sizes, shape (T, N) (None if not counted).
         """
         steps, n = self._lo.shape
         ext_values = [self._in_keys_layout(x) for x in values]
         sums = [np.empty((steps, n)) for _ in values]
-        sizes = np.empty((steps, n), dtype=np.intp)
+        counts = np.empty((steps, n), dtype=np.intp) if sizes else None
         window = np.arange(self.width)[:, None, None]
         # A few steps at a time: the (K, steps, N) temporaries stay small enough to be reused.
         for t0 in range(0, steps, self.BLOCK_STEPS):
@@ -297,8 +312,9 @@ class SectorWindows:
                 terms = np.empty(pos_tnk.shape)
                 np.multiply(hit_tnk, np.take(x, pos_tnk, mode="clip"), out=terms)
                 total[rows] = terms.sum(axis=2)
-            sizes[rows] = hit.sum(axis=0)
-        return sums, sizes
+            if counts is not None:
+                counts[rows] = hit.sum(axis=0)
+        return sums, counts
 
     def sums_at(self, values: FloatArray, t: NDArray[np.intp], s: NDArray[np.intp]) -> FloatArray:
         """Entries ``[t, s]`` of ``sums([values])[0][0]``, the same values bit for bit, computed for those
@@ -308,15 +324,21 @@ class SectorWindows:
         :param t: steps, any shape; ``s``: BS ids of the same shape.
         :return: the sums over W_s at those steps, shape of ``t``.
         """
+        n = self._order.shape[1]
+        last = 3 * n * self._lo.shape[0] - 1  # the last keys position
+        if np.ndim(t) == 0:  # one entry (the env's serving slot): a (K,) window, the same terms and sum
+            at_one = (int(t), int(s))
+            pos = self._lo[at_one] + np.arange(self.width)
+            hit = self._hits(pos, at_one)
+            value = np.asarray(values, dtype=np.float64)[at_one[0], self._order[at_one[0], np.minimum(pos, last) % n]]
+            return np.multiply(hit, value).sum()
         t_idx = np.asarray(t, dtype=np.intp).reshape(-1)
         s_idx = np.asarray(s, dtype=np.intp).reshape(-1)
         at = (t_idx, s_idx)
         pos = self._lo[at] + np.arange(self.width)[:, None]  # (K, M)
         hit = self._hits(pos, at)
         # the value at a window position: keys position 3 N t + (copy) N + rank -> BS order[t, rank]
-        n = self._order.shape[1]
-        rank = np.minimum(pos, 3 * n * self._lo.shape[0] - 1) % n
-        value = np.asarray(values, dtype=np.float64)[t_idx, self._order[t_idx, rank]]  # (K, M)
+        value = np.asarray(values, dtype=np.float64)[t_idx, self._order[t_idx, np.minimum(pos, last) % n]]  # (K, M)
         terms = np.empty((t_idx.size, self.width))
         np.multiply(hit.T, value.T, out=terms)
         return terms.sum(axis=1).reshape(np.shape(t))
@@ -340,7 +362,8 @@ def sector_sums(
     :param beamwidth_rad: beamwidth w in (0, pi/2] (rad).
     :return: the sums, one (T, N) array per value, and the sector sizes, shape (T, N).
     """
-    return SectorWindows(horizontal_m, bearing_rad, height_difference_m, beamwidth_rad).sums(values)
+    sums, sizes = SectorWindows(horizontal_m, bearing_rad, height_difference_m, beamwidth_rad).sums(values)
+    return sums, cast(NDArray[np.intp], sizes)  # counted (sizes=True)
 
 
 def directional_sinr(serving_power_w: ArrayLike, interference_w: ArrayLike, config: ReqibaConfig) -> FloatArray:

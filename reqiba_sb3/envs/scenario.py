@@ -271,6 +271,9 @@ class Scenario:
         """Interferers of BS ``s`` at step ``t``: the BSs j != s in the ring sector W_s, shape (N,)."""
         t = self._step(t)
         s = self._bs(s)
+        windows = self.__dict__.get("_sector_windows")  # the predicted rules' resets build it
+        if windows is not None:
+            return windows.illuminated(t, s)
         return channel.illuminated_mask(
             np.asarray(s),
             self.horizontal_m[t],
@@ -383,11 +386,14 @@ class Scenario:
         (:meth:`directional_sinr_at`); each sum has the same value whichever are summed together."""
         cfg = self.config
         values = ([self.link_power_w] if true else []) + ([self.predicted_power_w] if predicted else [])
-        sums, sizes = self._sector_windows.sums(values)
+        windows = self._sector_windows
+        # a sector holds at most width - 1 BSs: only wider windows can hold more than xi
+        sums, sizes = windows.sums(values, sizes=predicted and windows.width - 1 > cfg.n_interferers)
         if true:
             self.__dict__.setdefault("interference_w", _frozen(sums[0]))
         if predicted:
-            pred = sums[-1] if int(sizes.max(initial=0)) <= cfg.n_interferers else self._truncated_predicted_sums()
+            dense = sizes is not None and int(sizes.max(initial=0)) > cfg.n_interferers
+            pred = self._truncated_predicted_sums() if dense else sums[-1]
             self.__dict__.setdefault("predicted_interference_w", _frozen(pred))
         return self.__dict__.get("interference_w"), self.__dict__.get("predicted_interference_w")
 
