@@ -4,10 +4,11 @@ Each tree (its own ``PYTHONPATH``, in a subprocess) runs ``reqiba_sb3.training.t
 candidate rule, episode count and seed, and prints the SHA-256 of the policy's state dict and the
 target-Q cache's counts. A tree that has ``frozen_stage_per_episode`` runs with it set to False: the
 per-episode frozen stage is equal to the per-step one only to float32 rounding, every other
-speed-up is exact, so with it off the two trees must give identical models.
+speed-up is exact, so with it off the two trees must give identical models. ``--defaults`` trains
+with the defaults instead (the frozen stage once per episode), for two trees that both have it.
 
     python bench/train_identity.py --trees /path/base /path/new [--preset fast] [--episodes 40]
-        [--rules paper predicted_sinr] [--seed 3]
+        [--rules paper predicted_sinr] [--seed 3] [--defaults]
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.training import train
 from reqiba_sb3.hyperparams import allowed_hyperparams
 preset, rule, episodes, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-overrides = {"frozen_stage_per_episode": False} if "frozen_stage_per_episode" in allowed_hyperparams() else {}
+defaults = sys.argv[5] == "1"
+per_step = not defaults and "frozen_stage_per_episode" in allowed_hyperparams()
+overrides = {"frozen_stage_per_episode": False} if per_step else {}
 warnings.simplefilter("ignore")
 config = ReqibaConfig(candidate_rule=rule)
 model = train(config, episodes=episodes, preset_name=preset, seed=seed, overrides=overrides).model
@@ -45,12 +48,26 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--rules", nargs="+", default=["paper", "predicted_sinr"])
     parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument(
+        "--defaults",
+        action="store_true",
+        help="train with the defaults (the frozen stage once per episode): for trees that both have it",
+    )
     args = parser.parse_args()
     for rule in args.rules:
         runs = {}
         for tree in args.trees:
             env = {**os.environ, "PYTHONPATH": tree}
-            argv = [sys.executable, "-c", TRAIN, args.preset, rule, str(args.episodes), str(args.seed)]
+            argv = [
+                sys.executable,
+                "-c",
+                TRAIN,
+                args.preset,
+                rule,
+                str(args.episodes),
+                str(args.seed),
+                str(int(args.defaults)),
+            ]
             done = subprocess.run(argv, env=env, capture_output=True, text=True, check=True)
             runs[tree] = json.loads(done.stdout.strip().splitlines()[-1])
         same = len({run["sha256"] for run in runs.values()}) == 1
