@@ -378,3 +378,31 @@ def test_train_and_evaluate_commands_take_the_rule(tmp_path: Path, capsys: pytes
     out = capsys.readouterr().out
     assert "scenario: episode_steps=10, n_interferers=20, candidate_rule='predicted_sinr'" in out
     assert "| m " in out and "| ipnn_sinr " in out
+
+
+def _general_illumination(sc: Scenario, t: int, s: int) -> np.ndarray:
+    """illuminated_mask's general (broadcasting) path for one BS at one step."""
+    cfg = sc.config
+    return channel.illuminated_mask(
+        np.array([s]),
+        sc.horizontal_m[t][None, :],
+        sc.bearing_rad[t][None, :],
+        cfg.height_difference_m,
+        cfg.beamwidth_rad,
+    )[0]
+
+
+def test_one_sector_is_the_same_with_and_without_the_sector_windows() -> None:
+    # Scenario.illuminated takes the ring radii of every BS from the sector windows once they exist (the
+    # predicted rules' resets), channel.illuminated_mask's own one-BS path before: both equal its general path.
+    for fields in ({}, {"beamwidth_deg": 90.0, "uav_height_m": 40.0}):
+        sc = Scenario.generate(ReqibaConfig(candidate_rule="predicted_sinr", **fields), np.random.default_rng(8))
+        pairs = [(t, s) for t in (0, 37, sc.n_steps - 1) for s in range(0, sc.n_bs, 7)]
+        assert "_sector_windows" not in sc.__dict__
+        before = [sc.illuminated(t, s) for t, s in pairs]
+        assert sc.predicted_sinr.shape == (sc.n_steps, sc.n_bs)  # builds the windows
+        assert "_sector_windows" in sc.__dict__
+        for (t, s), mask in zip(pairs, before, strict=True):
+            np.testing.assert_array_equal(mask, _general_illumination(sc, t, s))
+            np.testing.assert_array_equal(sc.illuminated(t, s), _general_illumination(sc, t, s))
+        assert sum(int(m.sum()) for m in before) > 0
