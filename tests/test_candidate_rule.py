@@ -394,7 +394,7 @@ def _general_illumination(sc: Scenario, t: int, s: int) -> np.ndarray:
 
 def test_one_sector_is_the_same_with_and_without_the_sector_windows() -> None:
     # Scenario.illuminated takes the ring radii of every BS from the sector windows once they exist (the
-    # predicted rules' resets), channel.illuminated_mask's own one-BS path before: both equal its general path.
+    # predicted rules' resets), illuminated_mask of the one BS before: both equal illuminated_mask of a batch.
     for fields in ({}, {"beamwidth_deg": 90.0, "uav_height_m": 40.0}):
         sc = Scenario.generate(ReqibaConfig(candidate_rule="predicted_sinr", **fields), np.random.default_rng(8))
         pairs = [(t, s) for t in (0, 37, sc.n_steps - 1) for s in range(0, sc.n_bs, 7)]

@@ -165,19 +165,20 @@ def illuminated_mask(
     :return: boolean mask of shape ``S + (N,)``.
     """
     s = np.asarray(serving, dtype=np.intp)
-    if s.ndim == 0 and horizontal_m.ndim == 1 and 0 <= s < horizontal_m.shape[0]:
-        # one BS at one step (the env's serving slot): the same operations without the broadcasting
-        r, b = horizontal_m, bearing_rad
-        r_s, b_s = r[s : s + 1], b[s : s + 1]
-    else:
-        r = np.broadcast_to(horizontal_m, s.shape + horizontal_m.shape[-1:])
-        b = np.broadcast_to(bearing_rad, r.shape)
-        r_s = np.take_along_axis(r, s[..., None], axis=-1)
-        b_s = np.take_along_axis(b, s[..., None], axis=-1)
+    r = np.broadcast_to(horizontal_m, s.shape + horizontal_m.shape[-1:])
+    b = np.broadcast_to(bearing_rad, r.shape)
+    r_s = np.take_along_axis(r, s[..., None], axis=-1)
+    b_s = np.take_along_axis(b, s[..., None], axis=-1)
     u, v = ring_radii(elevation_rad(r_s, height_difference_m), height_difference_m, beamwidth_rad)
-    inside = (r >= u) & (r <= v) & (angular_separation(b, b_s) <= beamwidth_rad / 2.0)
     not_self = np.arange(r.shape[-1]) != s[..., None]
-    return inside & not_self
+    return _in_ring_sector(r, b, u, v, b_s, beamwidth_rad / 2.0) & not_self
+
+
+def _in_ring_sector(
+    r: FloatArray, b: FloatArray, u: ArrayLike, v: ArrayLike, b_s: ArrayLike, half_rad: float
+) -> NDArray[np.bool_]:
+    """The test of W_s (s itself included): ``u <= r <= v`` and within ``half_rad`` of the bearing ``b_s``."""
+    return (r >= u) & (r <= v) & (angular_separation(b, b_s) <= half_rad)
 
 
 class SectorWindows:
@@ -279,7 +280,7 @@ class SectorWindows:
         :param t: step (0..T-1); ``s``: BS id (0..N-1).
         """
         r, b = self._r[t], self._b[t]
-        inside = (r >= self._u[t, s]) & (r <= self._v[t, s]) & (angular_separation(b, b[s]) <= self._half)
+        inside = _in_ring_sector(r, b, self._u[t, s], self._v[t, s], b[s], self._half)
         inside[s] = False
         return inside
 
