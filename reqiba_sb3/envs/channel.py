@@ -327,12 +327,6 @@ class SectorWindows:
         """
         n = self._order.shape[1]
         last = 3 * n * self._lo.shape[0] - 1  # the last keys position
-        if np.ndim(t) == 0:  # one entry (the env's serving slot): a (K,) window, the same terms and sum
-            at_one = (int(t), int(s))
-            pos = self._lo[at_one] + np.arange(self.width)
-            hit = self._hits(pos, at_one)
-            value = np.asarray(values, dtype=np.float64)[at_one[0], self._order[at_one[0], np.minimum(pos, last) % n]]
-            return np.multiply(hit, value).sum()
         t_idx = np.asarray(t, dtype=np.intp).reshape(-1)
         s_idx = np.asarray(s, dtype=np.intp).reshape(-1)
         at = (t_idx, s_idx)
