@@ -317,6 +317,17 @@ class SectorWindows:
                 counts[rows] = hit.sum(axis=0)
         return sums, counts
 
+    def sums_and_overflow(self, values: Sequence[FloatArray], xi: int) -> tuple[list[FloatArray], bool]:
+        """:meth:`sums`, and whether some sector holds more than ``xi`` BSs (dense maps, whose sums of the xi
+        closest are taken otherwise); the sizes are counted only when a window can hold that many (a sector
+        holds at most ``width - 1`` BSs).
+
+        :param values: per-BS quantities to sum, each of shape (T, N).
+        :param xi: the number of interferers kept per sector.
+        """
+        sums, sizes = self.sums(values, sizes=self.width - 1 > xi)
+        return sums, sizes is not None and int(sizes.max(initial=0)) > xi
+
     def sums_at(self, values: FloatArray, t: NDArray[np.intp], s: NDArray[np.intp]) -> FloatArray:
         """Entries ``[t, s]`` of ``sums([values])[0][0]``, the same values bit for bit, computed for those
         entries only (the same window width, terms and order of additions).

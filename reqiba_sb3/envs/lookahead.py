@@ -176,9 +176,8 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
             r, bearing, los = world.horizontal_m[rows], world.bearing_rad[rows], world.los[rows]
             power = ipnn.power_w(r, los, cfg.uav_height_m)
             windows = channel.SectorWindows(r, bearing, cfg.height_difference_m, cfg.beamwidth_rad)
-            # a sector holds at most width - 1 BSs: only wider windows can hold more than xi
-            (interference,), sizes = windows.sums([power], sizes=windows.width - 1 > cfg.n_interferers)
-            if sizes is not None and int(sizes.max(initial=0)) > cfg.n_interferers:  # dense: the xi closest only
+            (interference,), dense = windows.sums_and_overflow([power], cfg.n_interferers)
+            if dense:  # dense maps: only the xi closest of each sector
                 block = scenario.at_points(pts[c0 + b0 : c0 + b0 + BLOCK_POINTS])
                 interference = block.predicted_interference_w
             est = channel.directional_sinr(power, interference, cfg)

@@ -387,12 +387,13 @@ class Scenario:
         cfg = self.config
         values = ([self.link_power_w] if true else []) + ([self.predicted_power_w] if predicted else [])
         windows = self._sector_windows
-        # a sector holds at most width - 1 BSs: only wider windows can hold more than xi
-        sums, sizes = windows.sums(values, sizes=predicted and windows.width - 1 > cfg.n_interferers)
+        if predicted:
+            sums, dense = windows.sums_and_overflow(values, cfg.n_interferers)
+        else:
+            sums, _ = windows.sums(values, sizes=False)
         if true:
             self.__dict__.setdefault("interference_w", _frozen(sums[0]))
         if predicted:
-            dense = sizes is not None and int(sizes.max(initial=0)) > cfg.n_interferers
             pred = self._truncated_predicted_sums() if dense else sums[-1]
             self.__dict__.setdefault("predicted_interference_w", _frozen(pred))
         return self.__dict__.get("interference_w"), self.__dict__.get("predicted_interference_w")
