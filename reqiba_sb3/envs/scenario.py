@@ -333,7 +333,8 @@ class Scenario:
     def interference_w(self) -> FloatArray:
         """True interference of every BS as the serving one: omni-equivalent power summed over its whole
         illuminated sector W_s, shape (T, N) (W; the UAV gain eta is not included)."""
-        return self._sector_sums(true=True, predicted=False)[0]
+        (total,), _ = self._sector_windows.sums([self.link_power_w], sizes=False)
+        return _frozen(total)
 
     def served_sinr(self, bs_ids: NDArray[np.integer]) -> FloatArray:
         """Directional SINR of a given serving BS at each step, shape (T,) (linear).
@@ -363,7 +364,8 @@ class Scenario:
         """Predicted interference of every BS as the serving one, shape (T, N) (W): the predicted powers
         summed over the xi closest BSs of its illuminated sector (the rows of the observation's
         interferer matrices), i.e. the extractor's i_zeta computed for every BS."""
-        return self._sector_sums(true=False, predicted=True)[1]
+        (total,), dense = self._sector_windows.sums_and_overflow([self.predicted_power_w], self.config.n_interferers)
+        return _frozen(self._truncated_predicted_sums() if dense else total)
 
     @cached_property
     def predicted_sinr(self) -> FloatArray:
@@ -373,30 +375,12 @@ class Scenario:
 
     @cached_property
     def _sector_windows(self) -> channel.SectorWindows:
-        """The illuminated sector of every BS at every step, as windows of the bearing order."""
+        """The illuminated sector of every BS at every step, as windows of the bearing order: the sums of
+        :attr:`interference_w` and :attr:`predicted_interference_w` (each the same whichever is summed first),
+        and the single entries of :meth:`directional_sinr_at` (the predicted rules' env needs only those of
+        the true interference)."""
         cfg = self.config
         return channel.SectorWindows(self.horizontal_m, self.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad)
-
-    def _sector_sums(self, true: bool, predicted: bool) -> tuple[FloatArray | None, FloatArray | None]:
-        """Sums over the illuminated sector of every BS at every step, in one pass
-        (:meth:`~reqiba_sb3.envs.channel.SectorWindows.sums`): the true interference over all of W_s and/or
-        the predicted interference over the xi closest BSs of W_s, each shape (T, N) (W). Each result is
-        cached as the attribute that owns it (``interference_w``, ``predicted_interference_w``). The env
-        under the predicted rules needs only the predicted sums and a few entries of the true ones
-        (:meth:`directional_sinr_at`); each sum has the same value whichever are summed together."""
-        cfg = self.config
-        values = ([self.link_power_w] if true else []) + ([self.predicted_power_w] if predicted else [])
-        windows = self._sector_windows
-        if predicted:
-            sums, dense = windows.sums_and_overflow(values, cfg.n_interferers)
-        else:
-            sums, _ = windows.sums(values, sizes=False)
-        if true:
-            self.__dict__.setdefault("interference_w", _frozen(sums[0]))
-        if predicted:
-            pred = self._truncated_predicted_sums() if dense else sums[-1]
-            self.__dict__.setdefault("predicted_interference_w", _frozen(pred))
-        return self.__dict__.get("interference_w"), self.__dict__.get("predicted_interference_w")
 
     def _truncated_predicted_sums(self) -> FloatArray:
         """Predicted powers summed over the xi closest BSs of each sector, for sectors of more than xi
