@@ -120,3 +120,32 @@ def test_zero_grad_and_profiling_are_torchs() -> None:
             flat.zero_grad()
     names = {event.name for event in prof.events()}
     assert "Optimizer.step#FlatAdam.step" in names and "Optimizer.zero_grad#FlatAdam.zero_grad" in names
+
+
+# Trains (gradient steps on both FlatAdam paths), saves, loads and steps again in a fresh interpreter, then
+# reports which of the modules torch imports only for torch.compile (and torch.broadcast_shapes) got imported.
+COMPILE_ONLY_IMPORTS = """
+import sys, tempfile
+from pathlib import Path
+from reqiba_sb3 import DoubleDQN
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.training.train import make_model, save_model
+model = make_model(ReqibaConfig(), preset_name="fast", seed=0, overrides={"learning_starts": 150, "batch_size": 32})
+model.learn(250)
+with tempfile.TemporaryDirectory() as tmp:
+    path = save_model(model, Path(tmp) / "m.zip")
+    loaded = DoubleDQN.load(path)
+loaded.set_env(model.get_env())
+loaded.learn(20, reset_num_timesteps=False)
+assert model.policy.optimizer.__class__.__name__ == loaded.policy.optimizer.__class__.__name__ == "FlatAdam"
+print(sorted(m for m in ("torch._dynamo", "sympy") if m in sys.modules))
+"""
+
+
+def test_a_reqiba_run_imports_nothing_torch_compile_needs() -> None:
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", COMPILE_ONLY_IMPORTS], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.strip().splitlines()[-1] == "[]"  # ~1.5-3.5 s of imports per process otherwise

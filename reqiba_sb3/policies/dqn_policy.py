@@ -142,14 +142,22 @@ class ReqibaPolicy(DQNPolicy):
         ).to(self.device)
 
     def _build(self, lr_schedule: Schedule) -> None:
-        super()._build(lr_schedule)
-        # Rebuild the optimizer over the trainable parameters only (the IPNN is frozen).
         kwargs = dict(self.optimizer_kwargs)
         optimizer_class = self.optimizer_class
         if issubclass(optimizer_class, th.optim.Adam | th.optim.AdamW) and not {"foreach", "fused"} & set(kwargs):
             kwargs["foreach"] = True
             if optimizer_class is th.optim.Adam:  # the same updates over flat buffers (ours)
                 optimizer_class = FlatAdam
+        # SB3's _build ends with an optimizer over every parameter, replaced below: of the class used here, so
+        # that a FlatAdam run builds no torch Adam (whose first method call imports torch._dynamo, ~1.5-3.5 s;
+        # reqiba_sb3.policies.optimizers). The class given stays the policy's (saved with the model).
+        given = self.optimizer_class
+        self.optimizer_class = optimizer_class
+        try:
+            super()._build(lr_schedule)
+        finally:
+            self.optimizer_class = given
+        # Rebuild the optimizer over the trainable parameters only (the IPNN is frozen).
         self.optimizer = optimizer_class(  # type: ignore[call-arg]
             self.trainable_parameters(), lr=lr_schedule(1), **kwargs
         )

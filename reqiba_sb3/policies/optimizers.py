@@ -21,8 +21,16 @@ and compares every parameter and moment.
 
 torch wraps every optimizer's ``step`` with its step hooks and a profiler ``record_function``, and opens one in
 ``zero_grad`` too: ~35 us each per gradient step on the machine of docs/benchmarks.md, with nothing listening.
-:class:`FlatAdam` goes through them only when a step hook is registered or torch's profiler runs. This
-optimizer is ours.
+:class:`FlatAdam` goes through them only when a step hook is registered or torch's profiler runs.
+
+torch also marks ``Optimizer``'s ``add_param_group``, ``zero_grad``, ``state_dict`` and ``load_state_dict``
+for ``torch.compile`` to leave alone (``torch._disable_dynamo``) and ``Adam.step`` with graph breaks: marks
+that do nothing outside ``torch.compile``, but the first call of each imports ``torch._dynamo`` (with sympy
+and torch.fx), ~1.5-3.5 s per process on the machine of docs/benchmarks.md, a large part of a short
+``reqiba train`` run. :class:`FlatAdam` calls those methods' undecorated bodies (their ``__wrapped__``; the
+grad mode of ``step`` set as its decorator sets it), so building, stepping, saving and loading it imports no
+``torch._dynamo``. Under ``torch.compile`` (which nothing here uses) it is therefore not excluded from
+tracing. This optimizer is ours.
 """
 
 from __future__ import annotations
@@ -32,7 +40,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import torch
-from torch.optim.optimizer import _global_optimizer_post_hooks, _global_optimizer_pre_hooks
+from torch.optim.optimizer import (
+    _global_optimizer_post_hooks,
+    _global_optimizer_pre_hooks,
+    _use_grad_for_differentiable,
+)
 
 #: Elements a parameter's size must be a multiple of to live in the flat buffers (see the module docstring).
 ALIGNMENT = 64
@@ -51,12 +63,31 @@ def _observed(optimizer: torch.optim.Optimizer) -> bool:
     )
 
 
+def _probe() -> None:
+    """Decorated below to recognise torch's compile-only decorators by their wrappers' code."""
+
+
+#: Code of the wrappers made by ``torch._disable_dynamo`` and by ``_use_grad_for_differentiable`` (``Adam.step``).
+_DISABLE_DYNAMO_CODE = torch._disable_dynamo(_probe).__code__
+_USE_GRAD_CODE = _use_grad_for_differentiable(_probe).__code__
+
+
+def _undecorated(method: Callable[..., Any]) -> Callable[..., Any]:
+    """``method``'s body without ``torch._disable_dynamo`` (the module docstring); other methods as they are."""
+    code = getattr(method, "__code__", None)
+    return method.__wrapped__ if code is _DISABLE_DYNAMO_CODE else method  # type: ignore[attr-defined]
+
+
 def _adam_step(optimizer: torch.optim.Adam, closure: Callable[[], float] | None) -> float | None:
-    """``torch.optim.Adam.step`` without the step hooks, which the caller's own (hooked) ``step`` has run."""
+    """``torch.optim.Adam.step`` without the step hooks, which the caller's own (hooked) ``step`` has run, and
+    without the graph breaks of its grad-mode decorator (the module docstring): the same grad mode, the same body."""
     step = torch.optim.Adam.step
     if getattr(step, "hooked", False):  # torch wraps an optimizer class's step with its hooks once
         step = step.__wrapped__  # type: ignore[attr-defined]
-    return step(optimizer, closure)
+    if getattr(step, "__code__", None) is not _USE_GRAD_CODE:
+        return step(optimizer, closure)
+    with torch.set_grad_enabled(optimizer.defaults["differentiable"]):
+        return step.__wrapped__(optimizer, closure)  # type: ignore[attr-defined]
 
 
 @dataclass
@@ -95,6 +126,19 @@ class FlatAdam(torch.optim.Adam):
         super().__setstate__(state)
         self._layout = None
 
+    # torch's methods without their torch.compile marks, whose first call imports torch._dynamo (the module docstring)
+    def add_param_group(self, param_group: dict[str, Any]) -> None:
+        """torch's ``add_param_group``."""
+        _undecorated(torch.optim.Optimizer.add_param_group)(self, param_group)
+
+    def state_dict(self) -> dict[str, Any]:
+        """torch's ``state_dict`` (Adam's: it loads into ``torch.optim.Adam`` and back)."""
+        return _undecorated(torch.optim.Optimizer.state_dict)(self)
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        """torch's ``load_state_dict``; the flat buffers are rebuilt from the loaded state at the next step."""
+        _undecorated(torch.optim.Optimizer.load_state_dict)(self, state_dict)
+
     def step(self, closure: Callable[[], float] | None = None) -> float | None:  # type: ignore[override]
         """One Adam step (torch's, through the flat buffers where that is the same bit for bit), with torch's
         step hooks and profiler record when any hook is registered or a profiler runs."""
@@ -110,7 +154,7 @@ class FlatAdam(torch.optim.Adam):
     def zero_grad(self, set_to_none: bool = True) -> None:
         """torch's ``zero_grad``; with ``set_to_none`` and nothing listening, without its profiler record."""
         if not set_to_none or _observed(self):
-            super().zero_grad(set_to_none)
+            _undecorated(torch.optim.Optimizer.zero_grad)(self, set_to_none)
             return
         for group in self.param_groups:
             for p in group["params"]:
