@@ -29,6 +29,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -189,9 +190,9 @@ class IPNN(nn.Module):
         flag = torch.as_tensor(los, dtype=dtype, device=device)
         real = torch.as_tensor(mask, device=device) > 0.5
         h = torch.as_tensor(height_m, dtype=dtype, device=device)
-        try:
-            shape = torch.broadcast_shapes(d.shape, flag.shape, real.shape, h.shape)
-        except RuntimeError:
+        try:  # NumPy's shape arithmetic: torch.broadcast_shapes imports torch's symbolic shapes (sympy), ~0.7 s
+            shape = np.broadcast_shapes(d.shape, flag.shape, real.shape, h.shape)
+        except ValueError:
             raise ReqibaValueError(
                 f"interference_w: distance_m {tuple(d.shape)}, los {tuple(flag.shape)}, mask {tuple(real.shape)} "
                 f"and height_m {tuple(h.shape)} do not broadcast together"
