@@ -67,6 +67,9 @@ BLOCK_BYTES = 64
 #: Steps per block in which the env computes (T, N, N) illuminations (``envs/scenario.py``), so that
 #: their memory is bounded by this many steps (ours).
 SINR_BLOCK_STEPS = 8
+#: Bytes per (window entry, step, BS) of the temporaries of the sector sums (``envs/channel.py``), whose blocks
+#: of steps take at most the memory of a directional SINR block (ours).
+WINDOW_BYTES = 48
 #: Standard deviations above the mean of the bound on the Poisson BS count (plus 6 BSs).
 _BS_COUNT_SIGMAS = 6.0
 #: Bytes per (decision, look-ahead step, BS) of the look-ahead rates and their temporaries (float64 (T, K, N)).

@@ -12,12 +12,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config_bounds import BLOCK_BYTES, SINR_BLOCK_STEPS, WINDOW_BYTES
+from reqiba_sb3.envs.pairwise import column_sums
 
 FloatArray = NDArray[np.float64]
 
 #: ``|sin(phi)|`` below which the ULA pattern is replaced by its limit ``N_t`` (relative error < 1e-20).
 _SMALL_SIN = 1e-10
-#: Steps per block in :func:`sector_sums`.
+#: Steps per block in :func:`sector_sums`, at least.
 _SECTOR_BLOCK_STEPS = 8
 
 
@@ -200,7 +202,7 @@ class SectorWindows:
 
     #: Margin of the windows (rad): they may hold a few BSs outside the sector; the exact tests decide.
     MARGIN_RAD = 1e-9
-    #: Steps per block in :meth:`sums`.
+    #: Steps per block in :meth:`sums`, at least (:meth:`block_steps`).
     BLOCK_STEPS = _SECTOR_BLOCK_STEPS
 
     def __init__(
@@ -284,6 +286,16 @@ class SectorWindows:
         inside[s] = False
         return inside
 
+    def block_steps(self) -> int:
+        """Steps per block of :meth:`sums`: at least :data:`BLOCK_STEPS`, and as many as keep a block's
+        (K, steps, N) window arrays (:data:`~reqiba_sb3.config_bounds.WINDOW_BYTES` per entry) within the
+        memory the scenario's budget allows a block of directional SINRs
+        (:data:`~reqiba_sb3.config_bounds.SINR_BLOCK_STEPS` x N x N x
+        :data:`~reqiba_sb3.config_bounds.BLOCK_BYTES`); the whole episode at the defaults."""
+        n = self._lo.shape[1]
+        fit = (SINR_BLOCK_STEPS * n * BLOCK_BYTES) // max(WINDOW_BYTES * self.width, 1)
+        return max(self.BLOCK_STEPS, int(fit))
+
     def sums(
         self, values: Sequence[FloatArray], sizes: bool = True
     ) -> tuple[list[FloatArray], NDArray[np.intp] | None]:
@@ -300,19 +312,18 @@ class SectorWindows:
         sums = [np.empty((steps, n)) for _ in values]
         counts = np.empty((steps, n), dtype=np.intp) if sizes else None
         window = np.arange(self.width)[:, None, None]
-        # A few steps at a time: the (K, steps, N) temporaries stay small enough to be reused.
-        for t0 in range(0, steps, self.BLOCK_STEPS):
-            rows = (slice(t0, min(t0 + self.BLOCK_STEPS, steps)),)
+        block = self.block_steps()
+        for t0 in range(0, steps, block):
+            rows = (slice(t0, min(t0 + block, steps)),)
             # The window's entries, laid out (K, T, N) so that NumPy's inner loops run over T x N.
             pos = self._lo[rows] + window  # positions in keys
             hit = self._hits(pos, rows)
-            # Summed over the window in (T, N, K) order, as a C-contiguous array: the same additions in
-            # the same order (NumPy's pairwise sum over the last axis) whatever the layout used above.
-            pos_tnk, hit_tnk = pos.transpose(1, 2, 0), hit.transpose(1, 2, 0)
             for total, x in zip(sums, ext_values, strict=True):
-                terms = np.empty(pos_tnk.shape)
-                np.multiply(hit_tnk, np.take(x, pos_tnk, mode="clip"), out=terms)
-                total[rows] = terms.sum(axis=2)
+                terms = np.take(x, pos, mode="clip")
+                terms *= hit
+                # Summed over the window with NumPy's pairwise summation, the additions np.sum makes over a
+                # window laid out last (and sums_at makes): the same values bit for bit (envs/pairwise.py).
+                total[rows] = column_sums(terms.reshape(self.width, -1)).reshape(total[rows].shape)
             if counts is not None:
                 counts[rows] = hit.sum(axis=0)
         return sums, counts
