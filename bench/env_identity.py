@@ -1,6 +1,6 @@
 """Whether two source trees' ``Reqiba-v0`` produce bit-identical episodes (prints one line per case).
 
-For each candidate rule and scenario, each tree (its own ``PYTHONPATH``, in a subprocess) plays
+For each candidate rule and scenario, each tree (its own ``reqiba_sb3``, in a subprocess: ``tree_runs.py``) plays
 ``--episodes`` episodes (reset seeds 0, 1, ...; actions from a fixed generator: 70% uniform, 30%
 slot 0) and hashes, each part on its own (:data:`PARTS`), every observation, reward, info and
 episode summary, and the episode world's line of sight, omni powers, interference sums and
@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
+
+from tree_runs import run_in_tree
 
 PLAY = r"""
 import hashlib, json, sys
 import gymnasium as gym, numpy as np
-import reqiba_sb3
+import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.envs import EPISODE_INFO_KEY
 rule, episodes, extra = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
 env = gym.make("Reqiba-v0", candidate_rule=rule, **extra)
@@ -62,7 +61,6 @@ for episode in range(episodes):
         obs, reward, terminated, truncated, info = env.step(action)
         add("observations", obs); add("rewards", reward); add_info(info)
         done = terminated or truncated
-print(reqiba_sb3.__file__)
 print(json.dumps({part: d.hexdigest() for part, d in digests.items()}))
 """
 #: What is hashed separately: a difference names the parts that differ.
@@ -89,17 +87,12 @@ def main() -> None:
     for rule, name, extra in [*cases, *LOOKAHEAD_CASES]:
         digests, errors = [], []
         for tree in args.trees:
-            env = {**os.environ, "PYTHONPATH": tree}
-            argv = [sys.executable, "-c", f"PARTS = {PARTS!r}\n{PLAY}", rule, str(args.episodes), extra]
-            # cwd=tree: "python -c" puts the working directory first on sys.path, before PYTHONPATH
-            done = subprocess.run(argv, env=env, cwd=tree, capture_output=True, text=True, check=False)
+            snippet = f"PARTS = {PARTS!r}\n{PLAY}"
+            done = run_in_tree(tree, snippet, [rule, str(args.episodes), extra], check=False)
             if done.returncode:  # e.g. a tree without the case's fields
                 errors.append(f"{tree}: {(done.stderr.strip().splitlines() or ['?'])[-1]}")
                 continue
-            package, digest = done.stdout.splitlines()
-            if not os.path.realpath(package).startswith(os.path.realpath(tree) + os.sep):
-                raise SystemExit(f"{tree}: the subprocess imported reqiba_sb3 from {package}, not from the tree")
-            digests.append(json.loads(digest))
+            digests.append(json.loads(done.stdout.strip().splitlines()[-1]))
         if errors:
             verdict = f"NOT RUN ({'; '.join(errors)})"
         else:

@@ -1,10 +1,10 @@
 """Whether two source trees' line of sight agrees on many hard rays (prints JSON).
 
-Each tree (its own ``PYTHONPATH``, in a subprocess) evaluates ``BuildingGrid.los`` on the same rays over
-``--grids`` random building grids (building densities 100-2000 per km^2, 2 km areas) and prints the SHA-256
-of the results: rays between uniform points (ends up to 200 m beside the grid), axis-parallel rays, very short
-rays, rays with both ends on cell or footprint edges, 45-degree rays, flat rays (both ends at one height,
-also exactly at roof heights), rising and falling. Identical hashes mean identical results on every ray.
+Each tree (its own ``reqiba_sb3``, in a subprocess: ``tree_runs.py``) evaluates ``BuildingGrid.los`` on the
+same rays over ``--grids`` random building grids (building densities 100-2000 per km^2, 2 km areas) and prints
+the SHA-256 of the results: rays between uniform points (ends up to 200 m beside the grid), axis-parallel rays,
+very short rays, rays with both ends on cell or footprint edges, 45-degree rays, flat rays (both ends at one
+height, also exactly at roof heights), rising and falling. Identical hashes mean identical results on every ray.
 
     python bench/los_identity.py --trees /path/base /path/new [--grids 300]
 """
@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
+
+from tree_runs import run_in_tree
 
 RAYS = r"""
 import hashlib, json, sys
@@ -61,10 +60,7 @@ def main() -> None:
     args = parser.parse_args()
     runs = {}
     for tree in args.trees:
-        env = {**os.environ, "PYTHONPATH": tree}
-        done = subprocess.run(
-            [sys.executable, "-c", RAYS, str(args.grids)], env=env, capture_output=True, text=True, check=True
-        )
+        done = run_in_tree(tree, RAYS, [str(args.grids)])
         runs[tree] = json.loads(done.stdout.strip().splitlines()[-1])
     hashes = {run["sha256"] for run in runs.values()}
     print(json.dumps({"benchmark": "los_identity", "grids": args.grids, "identical": len(hashes) == 1, "runs": runs}))

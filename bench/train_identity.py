@@ -1,6 +1,6 @@
 """Whether two source trees train the same model from the same seed (prints JSON lines).
 
-Each tree (its own ``PYTHONPATH``, in a subprocess) runs ``reqiba_sb3.training.train`` for a preset,
+Each tree (its own ``reqiba_sb3``, in a subprocess: ``tree_runs.py``) runs ``reqiba_sb3.training.train`` for a preset,
 candidate rule, episode count and seed, and prints the SHA-256 of the policy's state dict and the
 target-Q cache's counts. A tree that has ``frozen_stage_per_episode`` runs with it set to False: the
 per-episode frozen stage is equal to the per-step one only to float32 rounding, every other
@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
+
+from tree_runs import run_in_tree
 
 TRAIN = r"""
 import hashlib, json, sys, warnings
@@ -57,18 +56,8 @@ def main() -> None:
     for rule in args.rules:
         runs = {}
         for tree in args.trees:
-            env = {**os.environ, "PYTHONPATH": tree}
-            argv = [
-                sys.executable,
-                "-c",
-                TRAIN,
-                args.preset,
-                rule,
-                str(args.episodes),
-                str(args.seed),
-                str(int(args.defaults)),
-            ]
-            done = subprocess.run(argv, env=env, capture_output=True, text=True, check=True)
+            argv = [args.preset, rule, str(args.episodes), str(args.seed), str(int(args.defaults))]
+            done = run_in_tree(tree, TRAIN, argv)
             runs[tree] = json.loads(done.stdout.strip().splitlines()[-1])
         same = len({run["sha256"] for run in runs.values()}) == 1
         line = {"preset": args.preset, "rule": rule, "episodes": args.episodes, "seed": args.seed}
