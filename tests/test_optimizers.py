@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import io
+import subprocess
+import sys
 from collections.abc import Callable
 
 import pytest
@@ -143,9 +145,6 @@ print(sorted(m for m in ("torch._dynamo", "sympy") if m in sys.modules))
 
 
 def test_a_reqiba_run_imports_nothing_torch_compile_needs() -> None:
-    import subprocess
-    import sys
-
     done = subprocess.run([sys.executable, "-c", COMPILE_ONLY_IMPORTS], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.strip().splitlines()[-1] == "[]"  # ~1.5-3.5 s of imports per process otherwise
