@@ -68,7 +68,8 @@ BLOCK_BYTES = 64
 #: their memory is bounded by this many steps (ours).
 SINR_BLOCK_STEPS = 8
 #: Bytes per (window entry, step, BS) of the temporaries of the sector sums (``envs/channel.py``), whose blocks
-#: of steps take at most the memory of a directional SINR block (ours).
+#: of steps take at most the memory of a directional SINR block (ours; tracemalloc peak of ``SectorWindows.sums``,
+#: outputs included: 18-31 bytes per entry over the default, a dense, a 90-degree and a 40 BS/km^2 scenario).
 WINDOW_BYTES = 48
 #: Standard deviations above the mean of the bound on the Poisson BS count (plus 6 BSs).
 _BS_COUNT_SIGMAS = 6.0

@@ -291,7 +291,8 @@ class SectorWindows:
         (K, steps, N) window arrays (:data:`~reqiba_sb3.config_bounds.WINDOW_BYTES` per entry) within the
         memory the scenario's budget allows a block of directional SINRs
         (:data:`~reqiba_sb3.config_bounds.SINR_BLOCK_STEPS` x N x N x
-        :data:`~reqiba_sb3.config_bounds.BLOCK_BYTES`); the whole episode at the defaults."""
+        :data:`~reqiba_sb3.config_bounds.BLOCK_BYTES`); 35-50 of the 100 steps at the defaults (N ~ 100-130,
+        K ~ 30)."""
         n = self._lo.shape[1]
         fit = (SINR_BLOCK_STEPS * n * BLOCK_BYTES) // max(WINDOW_BYTES * self.width, 1)
         return max(self.BLOCK_STEPS, int(fit))
