@@ -135,6 +135,16 @@ def test_interferer_lists_are_the_closest_illuminated(random_scenarios: list[Sce
                 assert np.all(ids[t, k, len(order) :] == 0)
 
 
+def test_interferer_entries_are_the_lists_non_empty_entries(random_scenarios: list[Scenario]) -> None:
+    for sc in random_scenarios:
+        ids, mask = sc.interferer_ids
+        slot, link = sc.interferer_entries
+        per_step = sc.config.n_candidates * sc.config.n_interferers
+        np.testing.assert_array_equal(slot, np.flatnonzero(mask))
+        np.testing.assert_array_equal(link, (slot // per_step) * sc.n_bs + ids.reshape(-1)[slot])
+        assert slot.size > sc.n_steps  # some candidate has interferers at most steps
+
+
 def test_no_buildings_makes_every_link_los(random_scenarios: list[Scenario]) -> None:
     sc = random_scenarios[0]
     flat = Scenario.from_arrays(sc.config, sc.bs_xy, np.zeros_like(sc.grid.heights_m), sc.trajectory)

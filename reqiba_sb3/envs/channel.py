@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import BLOCK_BYTES, SINR_BLOCK_STEPS, WINDOW_BYTES
+from reqiba_sb3.envs.ordering import stable_argsort
 from reqiba_sb3.envs.pairwise import column_sums
 
 FloatArray = NDArray[np.float64]
@@ -218,7 +219,7 @@ class SectorWindows:
         self._u, self._v = ring_radii(elevation_rad(r, height_difference_m), height_difference_m, beamwidth_rad)
         # Bearings sorted per step and repeated shifted by -2 pi and +2 pi (the sector may wrap), laid end
         # to end with a per-step offset: one sorted array, one searchsorted for every (t, s).
-        order = np.argsort(b, axis=1, kind="stable")
+        order = stable_argsort(b)
         self._order = order
         sorted_b = np.take_along_axis(b, order, axis=1)
         ext_b = np.concatenate([sorted_b - 2.0 * np.pi, sorted_b, sorted_b + 2.0 * np.pi], axis=1)

@@ -125,19 +125,25 @@ class EpisodeObservations:
         cfg = sc.config
         steps = sc.n_steps
         cand = sc.candidate_ids
-        ids, mask = sc.interferer_ids
-        flat_ids = ids + sc.n_bs * np.arange(steps)[:, None, None]  # (t, ids) into the flat (T, N) arrays
+        slot, link = sc.interferer_entries
         final = np.zeros((steps, 1), dtype=np.float32)
         final[-1] = 1.0
         distance = np.take_along_axis(sc.horizontal_m, cand, axis=1)
+
+        def interferers(values: np.ndarray | float) -> np.ndarray:
+            # (T, zeta, xi) float32, 0 on the empty entries
+            out = np.zeros((steps, cfg.n_candidates, cfg.n_interferers), dtype=np.float32)
+            out.reshape(-1)[slot] = values
+            return out
+
         arrays = {
             "height_m": np.full((steps, 1), cfg.uav_height_m, dtype=np.float32),
             "signal_power_dbm": power_dbm(np.take_along_axis(sc.omni_power_w, cand, axis=1)),
             "candidate_distance_m": distance.astype(np.float32),
             "candidate_los": np.take_along_axis(sc.los, cand, axis=1).astype(np.float32),
-            "interferer_distance_m": np.where(mask, np.take(sc.horizontal_m, flat_ids), 0.0).astype(np.float32),
-            "interferer_los": (mask & np.take(sc.los, flat_ids)).astype(np.float32),
-            "interferer_mask": mask.astype(np.float32),
+            "interferer_distance_m": interferers(np.take(sc.horizontal_m, link)),
+            "interferer_los": interferers(np.take(sc.los, link)),
+            "interferer_mask": interferers(1.0),
             "final_step": final,
         }
         if cfg.lookahead_steps > 0:

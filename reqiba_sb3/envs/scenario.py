@@ -18,6 +18,7 @@ from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.fading import FadingGains, sample_gains
 from reqiba_sb3.envs.lookahead import plan_values, predicted_rates
+from reqiba_sb3.envs.ordering import stable_argsort
 from reqiba_sb3.envs.trajectory import sample_trajectory
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import load_numpy_ipnn
@@ -167,19 +168,25 @@ class Scenario:
     @cached_property
     def offset_m(self) -> FloatArray:
         """BS position minus UAV position, shape (T, N, 2) (m)."""
-        return _frozen(self.bs_xy[None, :, :] - self.trajectory[:, None, :])
+        return _frozen(np.stack(self._offsets, axis=-1))
+
+    @cached_property
+    def _offsets(self) -> tuple[FloatArray, FloatArray]:
+        """The x and the y of :attr:`offset_m`, each shape (T, N) (m): the same values as separate arrays
+        (NumPy's loops run faster over them than over a last axis of length 2)."""
+        x = self.bs_xy[:, 0] - self.trajectory[:, 0, None]
+        return _frozen(x), _frozen(self.bs_xy[:, 1] - self.trajectory[:, 1, None])
 
     @cached_property
     def horizontal_m(self) -> FloatArray:
         """Horizontal distances r, shape (T, N) (m)."""
-        d = self.offset_m
-        return _frozen(np.hypot(d[..., 0], d[..., 1]))
+        return _frozen(np.hypot(*self._offsets))
 
     @cached_property
     def bearing_rad(self) -> FloatArray:
         """Bearing of each BS seen from the UAV, shape (T, N) (rad, in (-pi, pi])."""
-        d = self.offset_m
-        return _frozen(np.arctan2(d[..., 1], d[..., 0]))
+        dx, dy = self._offsets
+        return _frozen(np.arctan2(dy, dx))
 
     @cached_property
     def elevation_rad(self) -> FloatArray:
@@ -220,12 +227,12 @@ class Scenario:
     @cached_property
     def distance_order(self) -> IntArray:
         """BS ids sorted by distance at each step (closest first, stable), shape (T, N)."""
-        return _frozen(np.argsort(self.horizontal_m, axis=1, kind="stable"))
+        return _frozen(stable_argsort(self.horizontal_m))
 
     @cached_property
     def power_order(self) -> IntArray:
         """BS ids sorted by omni power at each step (strongest first, stable), shape (T, N)."""
-        return _frozen(np.argsort(-self.omni_power_w, axis=1, kind="stable"))
+        return _frozen(stable_argsort(-self.omni_power_w))
 
     @cached_property
     def closest_ids(self) -> IntArray:
@@ -248,10 +255,10 @@ class Scenario:
         """
         zeta = self.config.n_candidates
         if self.config.candidate_rule == "predicted_sinr":
-            return _frozen(np.argsort(-self.predicted_sinr, axis=1, kind="stable")[:, :zeta])
+            return _frozen(stable_argsort(-self.predicted_sinr)[:, :zeta])
         if self.config.candidate_rule == "lookahead":
             switch = plan_values(self.lookahead_rates(), self.config.handover_penalty).switch
-            return _frozen(np.argsort(-switch, axis=1, kind="stable")[:, :zeta])
+            return _frozen(stable_argsort(-switch)[:, :zeta])
         half = zeta // 2
         return _frozen(np.concatenate([self.distance_order[:, :half], self.power_order[:, :half]], axis=1))
 
@@ -435,6 +442,19 @@ class Scenario:
         :return: (ids, mask), both shape (T, zeta, xi); ``mask`` is False on empty entries,
             whose id is 0.
         """
+        steps, zeta, xi, n = self.n_steps, self.config.n_candidates, self.config.n_interferers, self.n_bs
+        slot, link = self.interferer_entries
+        ids = np.zeros(steps * zeta * xi, dtype=np.intp)
+        valid = np.zeros(steps * zeta * xi, dtype=bool)
+        ids[slot] = link % n
+        valid[slot] = True
+        return _frozen(ids.reshape(steps, zeta, xi)), _frozen(valid.reshape(steps, zeta, xi))
+
+    @cached_property
+    def interferer_entries(self) -> tuple[IntArray, IntArray]:
+        """The non-empty entries of :attr:`interferer_ids` as flat indices: ``(slot, link)``, ``slot`` into the
+        (T, zeta, xi) arrays (increasing) and ``link = t * N + id`` into the (T, N) arrays (e.g.
+        :attr:`horizontal_m`) of the interferer there."""
         xi = self.config.n_interferers
         order = self.distance_order  # (T, N)
         mask = self.candidate_illumination  # (T, zeta, N)
@@ -447,12 +467,8 @@ class Scenario:
         rank = np.arange(row.size) - np.repeat(np.cumsum(counts) - counts, counts)
         first = rank < xi  # the first xi of each row go to the front
         row, at, rank = row[first], at[first], rank[first]
-        slot = row * xi + rank
-        ids = np.zeros(steps * zeta * xi, dtype=np.intp)
-        valid = np.zeros(steps * zeta * xi, dtype=bool)
-        ids[slot] = order.reshape(-1)[(row // zeta) * n + at]
-        valid[slot] = True
-        return _frozen(ids.reshape(steps, zeta, xi)), _frozen(valid.reshape(steps, zeta, xi))
+        step_start = (row // zeta) * n
+        return _frozen(row * xi + rank), _frozen(step_start + order.reshape(-1)[step_start + at])
 
     def interferer_row(self, t: int, s: int) -> tuple[IntArray, BoolArray]:
         """The xi closest interferers of BS ``s`` at step ``t``, closest first: one row of
