@@ -155,3 +155,18 @@ def test_heights_must_match_the_grid() -> None:
         BuildingGrid.from_config(ReqibaConfig(), np.zeros((2, 2)))
     with pytest.raises(ValueError, match=">= 0"):
         BuildingGrid.from_config(ONE, np.array([[-1.0]]))
+
+
+@pytest.mark.parametrize(("ha", "hb"), [(30.0, 100.0), (100.0, 30.0), (45.0, 45.0), (0.0, 60.0)])
+def test_heights_given_as_numbers_equal_the_same_heights_as_arrays(ha: float, hb: float) -> None:
+    # the env passes two numbers (one path), the IPNN dataset per-ray arrays (the other): the same rays agree,
+    # rays starting at the higher end (swapped to the lower) and vertical ones included
+    cfg = ReqibaConfig(building_density_per_km2=300.0, area_m=2000.0, episode_steps=50)
+    rng = np.random.default_rng(11)
+    grid = BuildingGrid.sample(cfg, rng)
+    a, _, b, _ = _random_rays(rng, 3000, 1000.0)
+    numbers = grid.los(a, ha, b, hb)
+    arrays = grid.los(a, np.full(len(a), ha), b, np.full(len(a), hb))
+    np.testing.assert_array_equal(numbers, arrays)
+    np.testing.assert_array_equal(numbers[:300], los_reference(grid, a[:300], ha, b[:300], hb))
+    assert 0.02 < numbers.mean() < 0.98

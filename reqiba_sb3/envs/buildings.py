@@ -139,27 +139,36 @@ class BuildingGrid:
         a_xy = np.asarray(a_xy, dtype=np.float64).reshape(-1, 2)
         b_xy = np.asarray(b_xy, dtype=np.float64).reshape(-1, 2)
         m = a_xy.shape[0]
-        ha = np.broadcast_to(np.asarray(a_height_m, dtype=np.float64), (m,))
-        hb = np.broadcast_to(np.asarray(b_height_m, dtype=np.float64), (m,))
         # Start every ray at its lower end: blocking is most likely there, so most rays are
         # resolved by the first pass. Coordinates go as separate x and y arrays (NumPy loops fast
-        # over long axes, slowly over a last axis of length 2).
-        swap = hb < ha
+        # over long axes, slowly over a last axis of length 2). Heights given as two numbers (the
+        # env's) stay numbers: the same values in every operation, without arrays of them.
         x0, y0, x1, y1 = a_xy[:, 0], a_xy[:, 1], b_xy[:, 0], b_xy[:, 1]
-        if np.any(swap):
-            x0, x1 = np.where(swap, x1, x0), np.where(swap, x0, x1)
-            y0, y1 = np.where(swap, y1, y0), np.where(swap, y0, y1)
-        h0 = np.where(swap, hb, ha)
-        h1 = np.where(swap, ha, hb)
+        h0: NDArray[np.float64] | np.float64
+        h1: NDArray[np.float64] | np.float64
+        if np.ndim(a_height_m) == 0 and np.ndim(b_height_m) == 0:
+            h0, h1 = np.float64(a_height_m), np.float64(b_height_m)  # NumPy's float rules (errstate)
+            if h1 < h0:
+                x0, y0, x1, y1, h0, h1 = x1, y1, x0, y0, h1, h0
+        else:
+            ha = np.broadcast_to(np.asarray(a_height_m, dtype=np.float64), (m,))
+            hb = np.broadcast_to(np.asarray(b_height_m, dtype=np.float64), (m,))
+            swap = hb < ha
+            if np.any(swap):
+                x0, x1 = np.where(swap, x1, x0), np.where(swap, x0, x1)
+                y0, y1 = np.where(swap, y1, y0), np.where(swap, y0, y1)
+            h0 = np.where(swap, hb, ha)
+            h1 = np.where(swap, ha, hb)
         blocked = np.zeros(m, dtype=bool)
 
         dx = x1 - x0
         dy = y1 - y0
         point = (dx == 0.0) & (dy == 0.0)
         if np.any(point):
-            blocked[point] = self._blocked_vertical(np.stack([x0[point], y0[point]], axis=1), h0[point])
+            blocked[point] = self._blocked_vertical(np.stack([x0[point], y0[point]], axis=1), _pick(h0, point))
             rays = np.flatnonzero(~point)
-            x0, y0, dx, dy, h0, h1 = (v[rays] for v in (x0, y0, dx, dy, h0, h1))
+            x0, y0, dx, dy = (v[rays] for v in (x0, y0, dx, dy))
+            h0, h1 = _pick(h0, rays), _pick(h1, rays)
         else:
             rays = None
         if x0.size:
@@ -193,13 +202,13 @@ class BuildingGrid:
         v0: NDArray[np.float64],
         du: NDArray[np.float64],
         dv: NDArray[np.float64],
-        h0: NDArray[np.float64],
-        dh: NDArray[np.float64],
+        h0: NDArray[np.float64] | float,
+        dh: NDArray[np.float64] | float,
         swapped: NDArray[np.bool_],
     ) -> NDArray[np.bool_]:
         """Blocking of rays from (u0, v0) at height h0 to (u0 + du, v0 + dv) at h0 + dh, given in
         (u, v) coordinates with |du| >= |dv| and |du| > 0, rising (dh >= 0). ``swapped`` marks rays
-        whose (u, v) is (y, x).
+        whose (u, v) is (y, x). ``h0`` and ``dh`` are per-ray arrays, or numbers shared by every ray.
 
         The rays walk the building columns along u from their low end, in passes
         (:data:`_FIRST_CHUNK_COLUMNS` columns, then doubling; a blocked ray stops). In a column a ray
@@ -225,7 +234,11 @@ class BuildingGrid:
         step = np.sign(du).astype(np.int64)
         c_first = np.floor((u0 - x0) / pitch).astype(np.int64)
         count = np.abs(np.floor((u_end - x0) / pitch).astype(np.int64) - c_first) + 1
-        count[h0 >= h_max] = 0  # the whole ray is at or above the tallest roof
+        above = h0 >= h_max  # the whole ray is at or above the tallest roof
+        if np.ndim(above):
+            count[above] = 0
+        elif above:
+            count[:] = 0
         # Columns k = k_lo .. k_hi - 1 of that range are on the grid (c = c_first + step * k in [0, n)).
         forward = step > 0
         k_lo = np.maximum(np.where(forward, -c_first, c_first - n + 1), 0)
@@ -234,7 +247,8 @@ class BuildingGrid:
         if not alive.size:
             return blocked
         # The screen of the walking rays, column c = c_lo + step * j (j = 0 .. span - 1), as a + b * j:
-        ru0, rv0, rdu, rdv, rh0, rdh = (x[alive] for x in (u0, v0, du, dv, h0, dh))
+        ru0, rv0, rdu, rdv = (x[alive] for x in (u0, v0, du, dv))
+        rh0, rdh = _pick(h0, alive), _pick(dh, alive)
         rstep = step[alive]
         c_lo = c_first[alive] + rstep * k_lo[alive]
         span = k_hi[alive] - k_lo[alive]
@@ -313,12 +327,12 @@ class BuildingGrid:
         v0: NDArray[np.float64],
         du: NDArray[np.float64],
         dv: NDArray[np.float64],
-        h0: NDArray[np.float64],
-        dh: NDArray[np.float64],
+        h0: NDArray[np.float64] | float,
+        dh: NDArray[np.float64] | float,
         swapped: NDArray[np.bool_],
     ) -> NDArray[np.bool_]:
-        """Exact blocking of (ray, column) pairs: ray ``ray[k]`` (an index into the per-ray arrays)
-        in building column ``cols[k]`` (on the grid, along u).
+        """Exact blocking of (ray, column) pairs: ray ``ray[k]`` (an index into the per-ray arrays; ``h0``
+        and ``dh`` may be numbers shared by every ray) in building column ``cols[k]`` (on the grid, along u).
 
         The ray's parameter interval over the column's footprints, then the buildings of the first
         row whose top edge is above the ray's lowest v there and of the next row (the ray's v-span
@@ -340,7 +354,9 @@ class BuildingGrid:
         first += (x0 + first * pitch + g + w) <= v_min
         # (the column screen of _blocked_rays already kept only pairs whose rows are taller than the ray's
         # entry: most of them are blocked, so there is no second screen here)
-        return crossed & self._blocked_in_rows(cols, first, s_a, s_b, av, rdv, h0[ray], dh[ray], swapped[ray])
+        return crossed & self._blocked_in_rows(
+            cols, first, s_a, s_b, av, rdv, _pick(h0, ray), _pick(dh, ray), swapped[ray]
+        )
 
     def _blocked_in_rows(
         self,
@@ -350,8 +366,8 @@ class BuildingGrid:
         s_b: NDArray[np.float64],
         av: NDArray[np.float64],
         rdv: NDArray[np.float64],
-        h0: NDArray[np.float64],
-        dh: NDArray[np.float64],
+        h0: NDArray[np.float64] | float,
+        dh: NDArray[np.float64] | float,
         swapped: NDArray[np.bool_],
     ) -> NDArray[np.bool_]:
         """Exact blocking of (ray, column) pairs by the buildings of rows ``first`` and ``first + 1``.
@@ -396,6 +412,11 @@ class BuildingGrid:
             cached.setflags(write=False)
             self._tables["rows"] = cached
         return cached
+
+
+def _pick(x: NDArray[np.float64] | float, index: NDArray[np.intp] | NDArray[np.bool_]) -> NDArray[np.float64] | float:
+    """``x[index]`` for a per-ray array, ``x`` itself for a number shared by every ray."""
+    return x[index] if isinstance(x, np.ndarray) and x.ndim else x
 
 
 def los_reference(

@@ -25,7 +25,8 @@ def stable_argsort(x: ArrayLike) -> NDArray[np.intp]:
     if a.ndim == 0 or a.shape[-1] < 2:
         return np.argsort(a, axis=-1, kind="stable")
     order = np.argsort(a, axis=-1)
-    ordered = np.take_along_axis(a, order, axis=-1)
+    rows = a.reshape(-1, a.shape[-1])
+    ordered = np.take(rows, order.reshape(rows.shape) + rows.shape[1] * np.arange(rows.shape[0])[:, None])
     ties = bool(np.any(ordered[..., 1:] == ordered[..., :-1]))
     if not ties and a.dtype.kind in "fc":
         ties = bool(np.isnan(ordered[..., -1]).any())  # NaNs sort last; NaN == NaN is False
