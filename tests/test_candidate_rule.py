@@ -227,6 +227,7 @@ def test_sector_windows_test_bearings_within_the_margin_of_the_edge_exactly() ->
     (total,), sizes = windows.sums([np.arange(6.0)[None, :] + 1.0])
     np.testing.assert_array_equal(sizes, dense.sum(axis=2))
     assert total[0, 0] == 2.0 + 5.0
+    np.testing.assert_array_equal(windows.masks(np.zeros(6, dtype=int), np.arange(6)), dense[0])
 
 
 @pytest.mark.parametrize("fields", [{}, {"bs_density_per_km2": 20.0}, {"beamwidth_deg": 90.0, "uav_height_m": 40.0}])
@@ -406,3 +407,30 @@ def test_one_sector_is_the_same_with_and_without_the_sector_windows() -> None:
             np.testing.assert_array_equal(mask, _general_illumination(sc, t, s))
             np.testing.assert_array_equal(sc.illuminated(t, s), _general_illumination(sc, t, s))
         assert sum(int(m.sum()) for m in before) > 0
+
+
+@pytest.mark.parametrize("fields", [{}, {"bs_density_per_km2": 20.0}, {"beamwidth_deg": 90.0, "uav_height_m": 40.0}])
+def test_sector_window_masks_equal_the_dense_illumination(fields: dict) -> None:
+    # the predicted rules' candidate illumination comes from the windows (SectorWindows.masks) once they exist
+    sc = Scenario.generate(ReqibaConfig(candidate_rule="predicted_sinr", **fields), np.random.default_rng(9))
+    cfg = sc.config
+    dense = channel.illuminated_mask(
+        sc.candidate_ids,
+        sc.horizontal_m[:, None, :],
+        sc.bearing_rad[:, None, :],
+        cfg.height_difference_m,
+        cfg.beamwidth_rad,
+    )
+    assert "_sector_windows" in sc.__dict__  # the ranking built them
+    np.testing.assert_array_equal(sc.candidate_illumination, dense)
+    windows = channel.SectorWindows(sc.horizontal_m, sc.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad)
+    every = np.broadcast_to(np.arange(sc.n_bs), (sc.n_steps, sc.n_bs))
+    steps = np.broadcast_to(np.arange(sc.n_steps)[:, None], every.shape)
+    np.testing.assert_array_equal(
+        windows.masks(steps, every),
+        channel.illuminated_mask(
+            every, sc.horizontal_m[:, None, :], sc.bearing_rad[:, None, :], cfg.height_difference_m, cfg.beamwidth_rad
+        ),
+    )
+    assert windows.masks(np.asarray(3), np.asarray(5)).tolist() == sc.illuminated(3, 5).tolist()
+    assert dense.sum() > sc.n_steps

@@ -156,3 +156,19 @@ def test_torch_free_import_and_evaluation() -> None:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "ok"
+
+
+@pytest.mark.parametrize(("m", "k"), [(12_500, 32), (4095, 32), (7, 32), (1000, 1), (300, 5000), (0, 32)])
+def test_bias_added_on_long_rows_is_the_plain_addition(m: int, k: int) -> None:
+    from reqiba_sb3.ipnn.inference import _add_bias
+
+    rng = np.random.default_rng(m + k)
+    x = rng.standard_normal((m, k)).astype(np.float32)
+    c = rng.standard_normal(k).astype(np.float32)
+    expected = x + c
+    _add_bias(x, c)
+    assert x.tobytes() == expected.tobytes()
+    y = rng.standard_normal((k, m)).astype(np.float32).T  # not C-contiguous: added in place all the same
+    expected = y + c
+    _add_bias(y, c)
+    assert y.tobytes() == expected.tobytes()

@@ -79,6 +79,7 @@ def omni_power_w(
     config: ReqibaConfig,
     uav_height_m: ArrayLike | None = None,
     min_gain: float = 0.0,
+    elevation: ArrayLike | None = None,
 ) -> FloatArray:
     """Power received by the UAV's omni-directional antenna (gain 1) from a BS (W).
 
@@ -91,6 +92,8 @@ def omni_power_w(
     :param uav_height_m: UAV height(s) (m), broadcast with ``horizontal_m``; None means
         ``config.uav_height_m`` (the IPNN dataset draws one height per sample).
     :param min_gain: floor of the BS array gain mu (linear); 0 is the exact pattern.
+    :param elevation: ``phi`` of these links if the caller has it (``elevation_rad(r, dgamma)``, the same
+        values; rad); None computes it.
     """
     r = np.asarray(horizontal_m, dtype=np.float64)
     if uav_height_m is None:
@@ -98,7 +101,8 @@ def omni_power_w(
     else:
         dgamma = np.asarray(uav_height_m, dtype=np.float64) - config.bs_height_m
     alpha = np.where(np.asarray(los, dtype=bool), config.alpha_los, config.alpha_nlos)
-    mu = bs_antenna_gain(elevation_rad(r, dgamma), config.bs_antenna_elements)
+    phi = elevation_rad(r, dgamma) if elevation is None else elevation
+    mu = bs_antenna_gain(phi, config.bs_antenna_elements)
     if min_gain > 0.0:
         mu = np.maximum(mu, min_gain)
     return config.bs_power_w * mu * config.near_field_loss * (r * r + dgamma * dgamma) ** (-alpha / 2.0)
@@ -121,10 +125,13 @@ def ring_radii(phi_s_rad: ArrayLike, height_difference_m: float, beamwidth_rad: 
     half = beamwidth_rad / 2.0
     top = np.pi / 2.0 - half
     with np.errstate(divide="ignore", invalid="ignore"):
-        v_mid = dg / np.tan(a - half)
         tan_top = np.tan(np.pi / 2.0 - beamwidth_rad)
         v_top = dg / tan_top if tan_top > 0 else np.inf
-        v = np.where((a > half) & (a < top), v_mid, np.where(a >= top, v_top, np.inf))
+        v = np.where(a >= top, v_top, np.inf)
+        # the middle branch only where it applies (few BSs are that steep: the tangent is the cost)
+        mid = np.flatnonzero((a > half) & (a < top))
+        if mid.size:
+            v.reshape(-1)[mid] = dg / np.tan(a.reshape(-1)[mid] - half)
         u = np.where(a < top, dg / np.tan(a + half), 0.0)
     return u, v
 
@@ -199,6 +206,8 @@ class SectorWindows:
     :param bearing_rad: bearings from the UAV in [-pi, pi], shape (T, N) (rad).
     :param height_difference_m: dgamma (m).
     :param beamwidth_rad: beamwidth w in (0, pi/2] (rad).
+    :param elevation: ``elevation_rad(horizontal_m, height_difference_m)`` if the caller has it (the same
+        values; rad); None computes it.
     """
 
     #: Margin of the windows (rad): they may hold a few BSs outside the sector; the exact tests decide.
@@ -207,7 +216,12 @@ class SectorWindows:
     BLOCK_STEPS = _SECTOR_BLOCK_STEPS
 
     def __init__(
-        self, horizontal_m: FloatArray, bearing_rad: FloatArray, height_difference_m: float, beamwidth_rad: float
+        self,
+        horizontal_m: FloatArray,
+        bearing_rad: FloatArray,
+        height_difference_m: float,
+        beamwidth_rad: float,
+        elevation: FloatArray | None = None,
     ) -> None:
         r = np.asarray(horizontal_m, dtype=np.float64)
         b = np.asarray(bearing_rad, dtype=np.float64)
@@ -216,12 +230,15 @@ class SectorWindows:
         margin = self.MARGIN_RAD
         self._r, self._b = r, b
         self._half = half
-        self._u, self._v = ring_radii(elevation_rad(r, height_difference_m), height_difference_m, beamwidth_rad)
+        phi = elevation_rad(r, height_difference_m) if elevation is None else elevation
+        self._u, self._v = ring_radii(phi, height_difference_m, beamwidth_rad)
         # Bearings sorted per step and repeated shifted by -2 pi and +2 pi (the sector may wrap), laid end
         # to end with a per-step offset: one sorted array, one searchsorted for every (t, s).
         order = stable_argsort(b)
         self._order = order
-        sorted_b = np.take_along_axis(b, order, axis=1)
+        # order as flat indices into (T, N) arrays: gathers and scatters along the rows as plain takes and puts
+        self._flat_order = order + n * np.arange(steps)[:, None]
+        sorted_b = np.take(b, self._flat_order)
         ext_b = np.concatenate([sorted_b - 2.0 * np.pi, sorted_b, sorted_b + 2.0 * np.pi], axis=1)
         offset = 8.0 * np.pi * np.arange(steps)[:, None]  # > the 6 pi span of ext_b
         keys = (ext_b + offset).ravel()
@@ -229,15 +246,8 @@ class SectorWindows:
         # the same positions), then put back in BS order.
         lo = np.empty((steps, n), dtype=np.intp)
         hi = np.empty((steps, n), dtype=np.intp)
-        np.put_along_axis(
-            lo, order, np.searchsorted(keys, (sorted_b - half - margin + offset).ravel()).reshape(steps, n), 1
-        )
-        np.put_along_axis(
-            hi,
-            order,
-            np.searchsorted(keys, (sorted_b + half + margin + offset).ravel(), side="right").reshape(steps, n),
-            1,
-        )
+        np.put(lo, self._flat_order, np.searchsorted(keys, (sorted_b - half - margin + offset).ravel()))
+        np.put(hi, self._flat_order, np.searchsorted(keys, (sorted_b + half + margin + offset).ravel(), side="right"))
         self._lo, self._hi = lo, hi
         self.width = int((hi - lo).max(initial=0))
         # A window's BSs are all within w/2 of s (no exact bearing test needed) unless one of its ends lies
@@ -252,13 +262,13 @@ class SectorWindows:
             self._edge = np.zeros((steps, n), dtype=bool)
         # s itself sits at the middle copy of its bearing (the other two are 2 pi away, outside its window)
         rank = np.empty((steps, n), dtype=np.intp)
-        np.put_along_axis(rank, order, np.arange(n)[None, :], 1)
+        np.put(rank, self._flat_order, np.tile(np.arange(n), steps))
         self._self_pos = 3 * n * np.arange(steps)[:, None] + n + rank
         self._ext_r, self._ext_b = self._in_keys_layout(r), self._in_keys_layout(b)
 
     def _in_keys_layout(self, x: FloatArray) -> FloatArray:
         """Per-step values in the layout of the sorted keys: bearing order, three times, flat."""
-        ordered = np.take_along_axis(np.asarray(x, dtype=np.float64), self._order, axis=1)
+        ordered = np.take(np.asarray(x, dtype=np.float64), self._flat_order)
         return np.concatenate([ordered, ordered, ordered], axis=1).ravel()
 
     def _hits(
@@ -286,6 +296,25 @@ class SectorWindows:
         inside = _in_ring_sector(r, b, self._u[t, s], self._v[t, s], b[s], self._half)
         inside[s] = False
         return inside
+
+    def masks(self, t: NDArray[np.integer], s: NDArray[np.integer]) -> NDArray[np.bool_]:
+        """:func:`illuminated_mask` of BS ``s[i]`` at step ``t[i]`` for many pairs at once, from their windows
+        (the entries the sums add), shape ``t.shape + (N,)``: ``masks(t, s)[i] == illuminated(t[i], s[i])``.
+
+        :param t: steps (0..T-1), any shape; ``s``: BS ids (0..N-1) of the same shape.
+        """
+        steps, n = self._lo.shape
+        t_idx = np.asarray(t, dtype=np.intp).reshape(-1)
+        s_idx = np.asarray(s, dtype=np.intp).reshape(-1)
+        at = (t_idx, s_idx)
+        pos = self._lo[at] + np.arange(self.width)[:, None]  # (K, M)
+        hit = np.flatnonzero(self._hits(pos, at))
+        pair = hit % max(t_idx.size, 1)
+        # the BS at keys position 3 N t + (copy) N + rank is order[t, rank]
+        rank = np.minimum(pos.reshape(-1)[hit], 3 * n * steps - 1) % n
+        out = np.zeros((t_idx.size, n), dtype=bool)
+        out[pair, np.take(self._order, t_idx[pair] * n + rank)] = True
+        return out.reshape((*np.shape(t), n))
 
     def block_steps(self) -> int:
         """Steps per block of :meth:`sums`: at least :data:`BLOCK_STEPS`, and as many as keep a block's

@@ -205,7 +205,7 @@ class Scenario:
     @cached_property
     def omni_power_w(self) -> FloatArray:
         """Power received by the omni antenna from every BS, shape (T, N) (W)."""
-        return _frozen(channel.omni_power_w(self.horizontal_m, self.los, self.config))
+        return _frozen(channel.omni_power_w(self.horizontal_m, self.los, self.config, elevation=self.elevation_rad))
 
     @cached_property
     def link_power_w(self) -> FloatArray:
@@ -292,6 +292,10 @@ class Scenario:
     @cached_property
     def candidate_illumination(self) -> BoolArray:
         """Illuminated set of every candidate slot, shape (T, zeta, N)."""
+        windows = self.__dict__.get("_sector_windows")  # the predicted rules' resets build it
+        if windows is not None:
+            steps = np.broadcast_to(np.arange(self.n_steps)[:, None], self.candidate_ids.shape)
+            return _frozen(windows.masks(steps, self.candidate_ids))
         return _frozen(
             channel.illuminated_mask(
                 self.candidate_ids,
@@ -387,7 +391,9 @@ class Scenario:
         and the single entries of :meth:`directional_sinr_at` (the predicted rules' env needs only those of
         the true interference)."""
         cfg = self.config
-        return channel.SectorWindows(self.horizontal_m, self.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad)
+        return channel.SectorWindows(
+            self.horizontal_m, self.bearing_rad, cfg.height_difference_m, cfg.beamwidth_rad, self.elevation_rad
+        )
 
     def _truncated_predicted_sums(self) -> FloatArray:
         """Predicted powers summed over the xi closest BSs of each sector, for sectors of more than xi

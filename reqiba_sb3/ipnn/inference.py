@@ -50,6 +50,21 @@ def _relu(x: NDArray[np.float32]) -> NDArray[np.float32]:
 
 
 _ACTIVATIONS = {"tanh": _tanh, "relu": _relu}
+#: Entries per row of the view in which :func:`_add_bias` adds a layer's bias.
+_BIAS_ROW = 4096
+
+
+def _add_bias(x: NDArray[np.float32], c: NDArray[np.float32]) -> None:
+    """``x += c`` for x of shape (M, k) and c of shape (k,), in place: the same additions, done on a view of
+    whole groups of x's rows as rows of about :data:`_BIAS_ROW` entries (c repeated), where NumPy's loops
+    run long instead of k entries at a time."""
+    m, k = x.shape
+    reps = _BIAS_ROW // k if k else 0
+    full = (m // reps) * reps if reps > 1 and x.flags.c_contiguous else 0
+    if full:
+        block = x[:full].reshape(-1, reps * k)  # a view (x is C-contiguous)
+        block += np.tile(c, reps)
+    x[full:] += c
 
 
 def _compose(weights: IPNNWeights) -> list[tuple[NDArray[np.float32], NDArray[np.float32], str]]:
@@ -133,20 +148,18 @@ class NumpyIPNN:
         shape = r.shape
         # float32 from here on, in the torch module's order of operations
         r, flag, h = (v.reshape(-1).astype(_F32) for v in (r, flag, h))
-        x = np.empty((r.size, N_FEATURES), dtype=_F32)
         if self._bs_height_m is None:  # the "paper" features
-            x[:, 0] = np.log10(_F32(1.0) + r / _F32(DISTANCE_REF_M))
-            x[:, 2] = h
+            features = (np.log10(_F32(1.0) + r / _F32(DISTANCE_REF_M)), flag, h)
         else:  # the "elevation" features
             dg = np.abs(h - _F32(self._bs_height_m))
-            x[:, 0] = np.log10(_F32(1.0) + np.hypot(r, dg) / _F32(DISTANCE_REF_M))
-            x[:, 2] = np.arctan2(dg, r)
-        x[:, 1] = flag
-        x -= self._shift
-        x /= self._scale
+            features = (np.log10(_F32(1.0) + np.hypot(r, dg) / _F32(DISTANCE_REF_M)), flag, np.arctan2(dg, r))
+        # scaled one feature at a time (the same float32 operations as on the (M, 3) array, faster)
+        x = np.empty((r.size, N_FEATURES), dtype=_F32)
+        for k, feature in enumerate(features):
+            x[:, k] = (feature - self._shift[k]) / self._scale[k]
         for a, c, act in self._maps:
             x = x @ a
-            x += c
+            _add_bias(x, c)
             if act != "linear":
                 x = _ACTIVATIONS[act](x)
         return x[:, 0].astype(np.float64).reshape(shape)
