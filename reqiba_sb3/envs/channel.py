@@ -271,18 +271,31 @@ class SectorWindows:
         ordered = np.take(np.asarray(x, dtype=np.float64), self._flat_order)
         return np.concatenate([ordered, ordered, ordered], axis=1).ravel()
 
-    def _hits(
-        self, pos: NDArray[np.intp], t: tuple[slice] | tuple[NDArray[np.intp], NDArray[np.intp]]
-    ) -> NDArray[np.bool_]:
-        """Which window entries ``pos`` (window axis first, then the shape of ``lo[t]``) are in W_s."""
+    def _hits(self, pos: NDArray[np.intp], t: tuple[slice] | NDArray[np.intp]) -> NDArray[np.bool_]:
+        """Which window entries ``pos`` (window axis first, then the shape of the windows) are in W_s.
+
+        :param t: the windows: a block of steps (a tuple of one slice: all BSs of those steps) or (t, s)
+            pairs as flat indices ``t * N + s``.
+        """
+        if isinstance(t, tuple):
+            block = t
+
+            def pick(a: NDArray) -> NDArray:
+                return a[block]
+        else:
+            flat = t
+
+            def pick(a: NDArray) -> NDArray:
+                return np.take(a, flat)
+
         r_j = np.take(self._ext_r, pos, mode="clip")
-        hit = (pos < self._hi[t]) & (r_j >= self._u[t]) & (r_j <= self._v[t])
+        hit = (pos < pick(self._hi)) & (r_j >= pick(self._u)) & (r_j <= pick(self._v))
         # s itself (in its own window, at self_pos - lo) is not an interferer
-        own = (self._self_pos[t] - self._lo[t]).reshape(-1)
+        own = (pick(self._self_pos) - pick(self._lo)).reshape(-1)
         hit.reshape(hit.shape[0], -1)[own, np.arange(own.size)] = False
-        edge = self._edge[t]
+        edge = pick(self._edge)
         if edge.any():
-            bearing = angular_separation(np.take(self._ext_b, pos, mode="clip"), self._b[t]) <= self._half
+            bearing = angular_separation(np.take(self._ext_b, pos, mode="clip"), pick(self._b)) <= self._half
             hit &= bearing | ~edge
         return hit
 
@@ -303,17 +316,17 @@ class SectorWindows:
 
         :param t: steps (0..T-1), any shape; ``s``: BS ids (0..N-1) of the same shape.
         """
-        steps, n = self._lo.shape
+        n = self._lo.shape[1]
         t_idx = np.asarray(t, dtype=np.intp).reshape(-1)
         s_idx = np.asarray(s, dtype=np.intp).reshape(-1)
-        at = (t_idx, s_idx)
-        pos = self._lo[at] + np.arange(self.width)[:, None]  # (K, M)
+        at = t_idx * n + s_idx
+        pos = np.take(self._lo, at) + np.arange(self.width)[:, None]  # (K, M)
         hit = np.flatnonzero(self._hits(pos, at))
-        pair = hit % max(t_idx.size, 1)
+        pair = hit - (hit // max(t_idx.size, 1)) * t_idx.size
         # the BS at keys position 3 N t + (copy) N + rank is order[t, rank]
-        rank = np.minimum(pos.reshape(-1)[hit], 3 * n * steps - 1) % n
+        bs = np.take(np.concatenate([self._order, self._order, self._order], axis=1), pos.reshape(-1)[hit], mode="clip")
         out = np.zeros((t_idx.size, n), dtype=bool)
-        out[pair, np.take(self._order, t_idx[pair] * n + rank)] = True
+        out.reshape(-1)[pair * n + bs] = True
         return out.reshape((*np.shape(t), n))
 
     def block_steps(self) -> int:
@@ -382,8 +395,8 @@ class SectorWindows:
         last = 3 * n * self._lo.shape[0] - 1  # the last keys position
         t_idx = np.asarray(t, dtype=np.intp).reshape(-1)
         s_idx = np.asarray(s, dtype=np.intp).reshape(-1)
-        at = (t_idx, s_idx)
-        pos = self._lo[at] + np.arange(self.width)[:, None]  # (K, M)
+        at = t_idx * n + s_idx
+        pos = np.take(self._lo, at) + np.arange(self.width)[:, None]  # (K, M)
         hit = self._hits(pos, at)
         # the value at a window position: keys position 3 N t + (copy) N + rank -> BS order[t, rank]
         value = np.asarray(values, dtype=np.float64)[t_idx, self._order[t_idx, np.minimum(pos, last) % n]]  # (K, M)
