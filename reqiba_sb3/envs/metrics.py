@@ -11,7 +11,7 @@ reward (Section IV.A; docs/model.md §8). Their statistics over episodes are
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,7 +43,7 @@ class EpisodeMetrics:
     steps: int
 
     def to_dict(self) -> dict[str, float | int]:
-        return asdict(self)
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def served_sinr(scenario: Scenario, bs_ids: ArrayLike) -> FloatArray:
@@ -108,7 +108,7 @@ def link_metrics(
     reward = np.where(ho, handover_penalty * rate, rate)
     with np.errstate(divide="ignore"):
         sinr_db = 10.0 * np.log10(sinr)
-    handovers = int(np.sum(ho))
+    handovers = int(np.count_nonzero(ho))
     return EpisodeMetrics(
         throughput=float(np.sum(reward)),
         rate=float(np.sum(rate)),
