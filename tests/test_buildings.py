@@ -170,3 +170,40 @@ def test_heights_given_as_numbers_equal_the_same_heights_as_arrays(ha: float, hb
     np.testing.assert_array_equal(numbers, arrays)
     np.testing.assert_array_equal(numbers[:300], los_reference(grid, a[:300], ha, b[:300], hb))
     assert 0.02 < numbers.mean() < 0.98
+
+
+def test_buried_points_hand_placed() -> None:
+    cfg = ReqibaConfig(building_density_per_km2=300.0, area_m=2000.0, episode_steps=50)
+    heights = np.full(BuildingGrid.dimensions(cfg)[2:] * 2, 10.0)
+    heights[3, 4] = 50.0
+    grid = BuildingGrid.from_config(cfg, heights)
+    x_lo = grid.origin_m + 3 * grid.pitch_m + grid.gap_m  # building (3, 4): x in (x_lo, x_lo + W)
+    y_lo = grid.origin_m + 4 * grid.pitch_m + grid.gap_m
+    w = grid.width_m
+    points = np.array(
+        [
+            [x_lo + w / 2, y_lo + w / 2],  # the middle of the tall building
+            [x_lo + 1e-3, y_lo + w / 2],  # 1 mm inside its wall
+            [x_lo + 1e-9, y_lo + w / 2],  # within the tolerance of the wall: not counted
+            [x_lo - 1.0, y_lo + w / 2],  # in the street
+            [x_lo + w / 2 + grid.pitch_m, y_lo + w / 2],  # in the 10 m building next door
+        ]
+    )
+    assert grid.buried(points, 30.0).tolist() == [True, True, False, False, False]
+    assert grid.buried(points, 50.0).tolist() == [False] * 5  # at the roof's height: not below it
+    assert grid.buried(points, 5.0).tolist() == [True, True, False, False, True]
+
+
+def test_scenario_los_leaves_out_only_links_the_traversal_finds_blocked() -> None:
+    from reqiba_sb3.envs import Scenario
+
+    buried = 0
+    for seed in range(6):
+        sc = Scenario.generate(ReqibaConfig(), np.random.default_rng(seed))
+        t, n = sc.n_steps, sc.n_bs
+        a = np.broadcast_to(sc.bs_xy[None], (t, n, 2)).reshape(-1, 2)
+        b = np.broadcast_to(sc.trajectory[:, None], (t, n, 2)).reshape(-1, 2)
+        every = sc.grid.los(a, sc.config.bs_height_m, b, sc.config.uav_height_m).reshape(t, n)
+        np.testing.assert_array_equal(sc.los, every)
+        buried += int(sc.grid.buried(sc.bs_xy, sc.config.bs_height_m).sum())
+    assert buried > 20  # about a sixth of the BSs: the shortcut is exercised

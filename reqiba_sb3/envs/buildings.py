@@ -185,6 +185,23 @@ class BuildingGrid:
                 blocked[rays] = hit
         return ~blocked
 
+    def buried(self, xy: NDArray[np.float64], height_m: float) -> NDArray[np.bool_]:
+        """Points inside a building: strictly inside its footprint and below its roof, both by more than
+        :data:`_SCREEN_TOLERANCE_M`. Every segment from such a point is blocked (it starts in the building's
+        interior), and :meth:`los` finds exactly that, so a caller may leave such points' segments out.
+
+        :param xy: horizontal positions, shape (M, 2) (m).
+        :param height_m: their height (m).
+        :return: shape (M,).
+        """
+        g, w, pitch, x0, tol = self.gap_m, self.width_m, self.pitch_m, self.origin_m, _SCREEN_TOLERANCE_M
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        i = np.floor((xy - x0) / pitch).astype(np.int64)
+        off = xy - (x0 + i * pitch + g)
+        inside = np.all((i >= 0) & (i < self.n) & (off > tol) & (off < w - tol), axis=1)
+        ic = np.clip(i, 0, self.n - 1)
+        return inside & (self.heights_m[ic[:, 0], ic[:, 1]] > height_m + tol)
+
     def _blocked_vertical(self, xy: NDArray[np.float64], h_low: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Segments with no horizontal extent: blocked iff strictly inside a footprint that is
         taller than the lower end."""

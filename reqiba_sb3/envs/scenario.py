@@ -197,10 +197,15 @@ class Scenario:
     def los(self) -> BoolArray:
         """Exact line of sight of every BS-UAV link, shape (T, N)."""
         t, n = self.n_steps, self.n_bs
-        a = np.broadcast_to(self.bs_xy[None, :, :], (t, n, 2)).reshape(-1, 2)
-        b = np.broadcast_to(self.trajectory[:, None, :], (t, n, 2)).reshape(-1, 2)
-        out = self.grid.los(a, self.config.bs_height_m, b, self.config.uav_height_m)
-        return _frozen(out.reshape(t, n))
+        cfg = self.config
+        # A BS inside a building (about a sixth of them at the defaults) has no line of sight: its links are
+        # left out of the traversal, which would find them all blocked (BuildingGrid.buried).
+        kept = np.flatnonzero(~self.grid.buried(self.bs_xy, cfg.bs_height_m))
+        a = np.broadcast_to(self.bs_xy[None, kept, :], (t, kept.size, 2)).reshape(-1, 2)
+        b = np.broadcast_to(self.trajectory[:, None, :], (t, kept.size, 2)).reshape(-1, 2)
+        out = np.zeros((t, n), dtype=bool)
+        out[:, kept] = self.grid.los(a, cfg.bs_height_m, b, cfg.uav_height_m).reshape(t, kept.size)
+        return _frozen(out)
 
     @cached_property
     def omni_power_w(self) -> FloatArray:
