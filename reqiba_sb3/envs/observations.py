@@ -179,9 +179,11 @@ class EpisodeObservations:
         for k, v in self.arrays.items():
             obs[k] = v[t].copy()
         info = {k: v[t].copy() for k, v in self.info.items()}
-        if cfg.candidate_rule != "paper" and serving_bs not in ids:
+        serving = ids == serving_bs
+        if cfg.candidate_rule != "paper" and not serving.any():
             self._put_serving_last(t, serving_bs, ids, obs, info)
-        obs["serving"] = (ids == serving_bs).astype(np.float32)
+            serving = ids == serving_bs
+        obs["serving"] = serving.astype(np.float32)
         info["candidate_bs"] = ids
         return StepCandidates(ids, obs, info)
 
