@@ -186,9 +186,9 @@ class BuildingGrid:
         return ~blocked
 
     def buried(self, xy: NDArray[np.float64], height_m: float) -> NDArray[np.bool_]:
-        """Points inside a building: strictly inside its footprint and below its roof, both by more than
-        :data:`_SCREEN_TOLERANCE_M`. Every segment from such a point is blocked (it starts in the building's
-        interior), and :meth:`los` finds exactly that, so a caller may leave such points' segments out.
+        """Points inside a building: strictly inside its footprint and below its roof, both by more than the
+        column screen's tolerance (1e-6 m). Every segment from such a point is blocked (it starts in the
+        building's interior), and :meth:`los` finds exactly that, so a caller may leave such points' segments out.
 
         :param xy: horizontal positions, shape (M, 2) (m).
         :param height_m: their height (m).
