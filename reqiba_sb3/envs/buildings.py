@@ -194,24 +194,23 @@ class BuildingGrid:
         :param height_m: their height (m).
         :return: shape (M,).
         """
-        g, w, pitch, x0, tol = self.gap_m, self.width_m, self.pitch_m, self.origin_m, _SCREEN_TOLERANCE_M
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        i = np.floor((xy - x0) / pitch).astype(np.int64)
-        off = xy - (x0 + i * pitch + g)
-        inside = np.all((i >= 0) & (i < self.n) & (off > tol) & (off < w - tol), axis=1)
-        ic = np.clip(i, 0, self.n - 1)
-        return inside & (self.heights_m[ic[:, 0], ic[:, 1]] > height_m + tol)
+        return self._inside_below_roof(np.asarray(xy, dtype=np.float64).reshape(-1, 2), height_m, _SCREEN_TOLERANCE_M)
 
     def _blocked_vertical(self, xy: NDArray[np.float64], h_low: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Segments with no horizontal extent: blocked iff strictly inside a footprint that is
         taller than the lower end."""
+        return self._inside_below_roof(xy, h_low, 0.0)
+
+    def _inside_below_roof(
+        self, xy: NDArray[np.float64], height_m: NDArray[np.float64] | float, margin_m: float
+    ) -> NDArray[np.bool_]:
+        """Points (M, 2) strictly inside a footprint and below its roof, both by more than ``margin_m`` (m)."""
         g, w, pitch, x0 = self.gap_m, self.width_m, self.pitch_m, self.origin_m
         i = np.floor((xy - x0) / pitch).astype(np.int64)
-        inside_grid = np.all((i >= 0) & (i < self.n), axis=1)
         off = xy - (x0 + i * pitch + g)
-        inside = inside_grid & np.all((off > 0) & (off < w), axis=1)
+        inside = np.all((i >= 0) & (i < self.n) & (off > margin_m) & (off < w - margin_m), axis=1)
         ic = np.clip(i, 0, self.n - 1)
-        return inside & (self.heights_m[ic[:, 0], ic[:, 1]] > h_low)
+        return inside & (self.heights_m[ic[:, 0], ic[:, 1]] > height_m + margin_m)
 
     def _blocked_rays(
         self,
