@@ -265,6 +265,8 @@ class SectorWindows:
         np.put(rank, self._flat_order, np.tile(np.arange(n), steps))
         self._self_pos = 3 * n * np.arange(steps)[:, None] + n + rank
         self._ext_r, self._ext_b = self._in_keys_layout(r), self._in_keys_layout(b)
+        # the BS at each keys position (3 N t + copy N + rank holds order[t, rank])
+        self._ext_ids = np.concatenate([order, order, order], axis=1).ravel()
 
     def _in_keys_layout(self, x: FloatArray) -> FloatArray:
         """Per-step values in the layout of the sorted keys: bearing order, three times, flat."""
@@ -323,8 +325,7 @@ class SectorWindows:
         pos = np.take(self._lo, at) + np.arange(self.width)[:, None]  # (K, M)
         hit = np.flatnonzero(self._hits(pos, at))
         pair = hit - (hit // max(t_idx.size, 1)) * t_idx.size
-        # the BS at keys position 3 N t + (copy) N + rank is order[t, rank]
-        bs = np.take(np.concatenate([self._order, self._order, self._order], axis=1), pos.reshape(-1)[hit], mode="clip")
+        bs = np.take(self._ext_ids, pos.reshape(-1)[hit], mode="clip")
         out = np.zeros((t_idx.size, n), dtype=bool)
         out.reshape(-1)[pair * n + bs] = True
         return out.reshape((*np.shape(t), n))
@@ -392,14 +393,13 @@ class SectorWindows:
         :return: the sums over W_s at those steps, shape of ``t``.
         """
         n = self._order.shape[1]
-        last = 3 * n * self._lo.shape[0] - 1  # the last keys position
         t_idx = np.asarray(t, dtype=np.intp).reshape(-1)
         s_idx = np.asarray(s, dtype=np.intp).reshape(-1)
         at = t_idx * n + s_idx
         pos = np.take(self._lo, at) + np.arange(self.width)[:, None]  # (K, M)
         hit = self._hits(pos, at)
-        # the value at a window position: keys position 3 N t + (copy) N + rank -> BS order[t, rank]
-        value = np.asarray(values, dtype=np.float64)[t_idx, self._order[t_idx, np.minimum(pos, last) % n]]  # (K, M)
+        # the value at a window position: that of its BS (positions past a window's end are masked)
+        value = np.asarray(values, dtype=np.float64)[t_idx, np.take(self._ext_ids, pos, mode="clip")]  # (K, M)
         terms = np.empty((t_idx.size, self.width))
         np.multiply(hit.T, value.T, out=terms)
         return terms.sum(axis=1).reshape(np.shape(t))
