@@ -4,7 +4,9 @@
 # finished point (each is saved as soon as it finishes; a killed run loses only the points running).
 # The script commits nothing: copy each finished stage's outputs into docs/results/ and commit them.
 #
-# Usage:  scripts/seed_sweeps.sh [OUT_DIR]        (default results/sweeps/seeds)
+# Usage:  scripts/seed_sweeps.sh [OUT_DIR]        (default seed_runs: the committed point store)
+#         scripts/seed_sweeps.sh --status [OUT_DIR]   what is finished and what remains, with its CPU
+#                                                     estimate (plans every stage, runs nothing)
 #   WORKERS=2        worker processes (default 2: the project's 2-core machine)
 #   ONLY="height"    the stages to run, of: height others presets (default: all three, in this order)
 #   SMOKE=1          a tiny run at a small size (a few minutes) into OUT_DIR/smoke, to check the script
@@ -29,17 +31,18 @@
 # REQIBA ~47 min; authors preset ~3.3 h. Stages: height ~5 h, others ~10 h, presets ~12.5 h of CPU,
 # about half that in wall time on 2 workers (~14 h in all).
 set -euo pipefail
-OUT=${1:-results/sweeps/seeds}
+STATUS=0
+if [[ "${1:-}" == --status ]]; then STATUS=1; shift; fi
+OUT=${1:-seed_runs}
 WORKERS=${WORKERS:-2}
 ONLY=${ONLY:-"height others presets"}
 REQIBA=${REQIBA:-reqiba}
 SEEDS5="0 1 2 3 4"
 SEEDS3="0 1 2"
 LEARNED="ipnn ipnn:predicted_sinr none raw"
-# >>> LOOKAHEAD: once the look-ahead agent is merged (preset `lookahead`, candidate rule `lookahead` with
-# `lookahead_steps=8`: its preset's scenario, which `reqiba sweep` does not apply by itself), uncomment the
-# lines marked LOOKAHEAD below; it then is the recommended agent of the "others" stage. Its own out-dir: a
-# sweep's CSV holds one preset's runs. <<<
+# The look-ahead agent (preset `lookahead`, candidate rule `lookahead` with `lookahead_steps=8`: its
+# preset's scenario, which `reqiba sweep` does not apply by itself) has its own out-dir: a sweep's CSV
+# holds one preset's runs.
 SMOKE=${SMOKE:-0}
 SMALL=()
 # the smoke run: one or two values per sweep, 3 episodes of 10 steps, 2 held-out episodes, 3 baselines
@@ -52,11 +55,43 @@ if [[ "$SMOKE" == 1 ]]; then
          --hyperparams learning_starts=10 batch_size=8 gradient_steps=1)
 fi
 
+# CPU minutes per point (estimates above, fast preset unless named): by preset and point kind
+cpu_minutes() {  # cpu_minutes PRESET POINT_NAME
+  local preset=$1 point=$2
+  case "$preset:$point" in
+    paper:*train_*) echo 47 ;;
+    authors:*train_*) echo 200 ;;
+    *candidate_rule=lookahead*train_*) echo 3.3 ;;
+    *candidate_rule=predicted_sinr*train_*) echo 3.8 ;;
+    *train_none_*) echo 3 ;;
+    *train_raw_*) echo 5.8 ;;
+    *train_*) echo 2.3 ;;
+    *) echo 0.8 ;;
+  esac
+}
+
+status() {  # status OUT_DIR PRESET SWEEP_ARGS...: finished / remaining points of one sweep and the CPU left
+  local out=$1 preset=$2; shift 2
+  local plan done=0 left=0 minutes=0 line point
+  plan=$("$REQIBA" sweep "$@" --workers 1 --out-dir "$out" --plan 2>&1) || { echo "$plan" >&2; exit 1; }
+  while IFS= read -r line; do
+    case $line in
+      finished*) done=$((done + 1)) ;;
+      "to run"*)
+        left=$((left + 1)); point=${line#to run }
+        minutes=$(awk -v a="$minutes" -v b="$(cpu_minutes "$preset" "$point")" 'BEGIN { print a + b }') ;;
+    esac
+  done <<< "$plan"
+  printf '%-60s %4d finished %4d to run  ~%6.1f h CPU\n' "$out ($preset $1)" "$done" "$left" \
+    "$(awk -v m="$minutes" 'BEGIN { print m / 60 }')"
+}
+
 sweep() {  # sweep OUT_DIR PRESET SWEEP ARGS...: one resumable `reqiba sweep`, niced, logged beside its outputs
   local out=$1 preset=$2 name=$3; shift 3
-  local args=("$name" "$@" --preset "$preset" --eval-episodes 100)
+  local args=("$name" "$@" --preset "$preset" --eval-episodes 100 --no-models --no-tensorboard)
   # shellcheck disable=SC2206  # SMOKE_VALUES holds word lists
   [[ "$SMOKE" == 1 ]] && args+=(--values ${SMOKE_VALUES[$name]} "${SMALL[@]}")
+  if [[ "$STATUS" == 1 ]]; then status "$out" "$preset" "${args[@]}"; return; fi
   mkdir -p "$out"
   echo "== $(date -u +%FT%TZ) reqiba sweep ${args[*]} --workers $WORKERS --out-dir $out" | tee -a "$out/seed_sweeps.log"
   nice -n 5 "$REQIBA" sweep "${args[@]}" --workers "$WORKERS" --out-dir "$out" 2>&1 | tee -a "$out/seed_sweeps.log"
@@ -67,13 +102,13 @@ for stage in $ONLY; do
     height)
       # shellcheck disable=SC2086  # the seed and variant lists are word lists
       sweep "$OUT" fast height --seeds $SEEDS5 --interference $LEARNED --variant-seeds none=0,1,2 raw=0,1,2
-      # LOOKAHEAD: sweep "$OUT/lookahead" lookahead height --seeds $SEEDS5 --interference ipnn:lookahead --env lookahead_steps=8
+      sweep "$OUT/lookahead" lookahead height --seeds $SEEDS5 --interference ipnn:lookahead --env lookahead_steps=8
       ;;
     others)
       for s in bs_density building_density beamwidth handover_penalty turn_probability; do
         # shellcheck disable=SC2086
         sweep "$OUT" fast "$s" --seeds $SEEDS3 --interference $LEARNED --variant-seeds none=0 raw=0
-        # LOOKAHEAD: sweep "$OUT/lookahead" lookahead "$s" --seeds $SEEDS3 --interference ipnn:lookahead --env lookahead_steps=8
+        sweep "$OUT/lookahead" lookahead "$s" --seeds $SEEDS3 --interference ipnn:lookahead --env lookahead_steps=8
       done
       ;;
     presets)
@@ -88,4 +123,4 @@ for stage in $ONLY; do
     *) echo "unknown stage $stage: allowed height others presets" >&2; exit 2 ;;
   esac
 done
-echo "done: outputs under $OUT (copy <sweep>.csv, <sweep>_per_seed.csv, <sweep>.md and the PNGs into docs/results/)"
+[[ "$STATUS" == 1 ]] || echo "done: outputs under $OUT (copy <sweep>.csv, <sweep>_per_seed.csv, <sweep>.md and the PNGs into docs/results/)"
