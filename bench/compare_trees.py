@@ -58,7 +58,7 @@ def run(tree: str, argv: list[str], cwd: str) -> tuple[float, float, str]:
 
 def train_run(tree: str, preset: str, episodes: int, rule: str, seed: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
-        argv = ["-m", "reqiba_sb3.cli", "train", "--preset", preset, "--episodes", str(episodes)]
+        argv = ["-m", "reqiba_sb3.cli.main", "train", "--preset", preset, "--episodes", str(episodes)]
         argv += ["--candidate-rule", rule, "--seed", str(seed), "--no-progress-bar"]
         argv += ["--output", str(Path(tmp) / "model.zip"), "--tensorboard-log", str(Path(tmp) / "tb")]
         load = os.getloadavg()[0]

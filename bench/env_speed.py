@@ -8,7 +8,7 @@ time and of process CPU time (less sensitive to other processes on a shared mach
 reset time. Also times one ``rgb_array`` frame and the load of the machine (``os.getloadavg``).
 
 ``--as-reqiba-command`` first sets the process up as ``reqiba`` commands do
-(:func:`reqiba_sb3.process_setup.set_up_process`), when the tree's package has that set-up; the output
+(:func:`reqiba_sb3.common.process.set_up_process`), when the tree's package has that set-up; the output
 says whether it was applied.
 
     python bench/env_speed.py [--episodes 20] [--runs 5] [--as-reqiba-command]
@@ -67,7 +67,7 @@ def main() -> None:
     setup = "none"
     if args.as_reqiba_command:
         try:
-            from reqiba_sb3.process_setup import set_up_process
+            from reqiba_sb3.common.process import set_up_process
         except ImportError:
             setup = "not in this tree (its reqiba commands have none)"
         else:

@@ -38,7 +38,7 @@ def peak_mb():
 
 what, path, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
 from reqiba_sb3.model_files import load_model
-from reqiba_sb3.yaml_loader import read_mapping_file
+from reqiba_sb3.common.yaml_loader import read_mapping_file
 from reqiba_sb3.ipnn.weights import read_weights
 from reqiba_sb3.baselines.prior.model import PriorClassifier
 read = {"model": load_model, "settings": lambda p: read_mapping_file(p, "settings file"),

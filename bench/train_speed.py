@@ -53,7 +53,7 @@ import reqiba_sb3
 from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.algorithms import replay_bytes_per_transition
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
-from reqiba_sb3.cli_args import parse_assignments
+from reqiba_sb3.cli.args import parse_assignments
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.policies import FROZEN_KEYS, PRECOMPUTED_KEY, ReqibaExtractor
 from reqiba_sb3.training.presets import preset

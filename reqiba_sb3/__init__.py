@@ -6,8 +6,8 @@ torch-based parts (``DoubleDQN``, policies, callbacks) are imported on first att
 
 from __future__ import annotations
 
+from reqiba_sb3.common.lazy import lazy_getattr
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.lazy import lazy_getattr
 from reqiba_sb3.registration import ENV_ID, register_envs
 
 __version__ = "0.1.0"

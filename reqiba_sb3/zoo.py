@@ -7,7 +7,7 @@
 
 Every other argument is rl-zoo3's own (``python -m rl_zoo3.train --help``). Torch runs with
 ``REQIBA_TORCH_THREADS`` threads (default 1: fastest for these small networks); the process is set up
-as ``reqiba`` commands set theirs up (:func:`reqiba_sb3.process_setup.set_up_process`).
+as ``reqiba`` commands set theirs up (:func:`reqiba_sb3.common.process.set_up_process`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"usage: python -m reqiba_sb3.zoo {{{','.join(COMMANDS)}}} [rl-zoo3 arguments]", file=sys.stderr)
         return 2
     command, rest = argv[0], argv[1:]
-    from reqiba_sb3.process_setup import set_up_process
+    from reqiba_sb3.common.process import set_up_process
 
     set_up_process()
     register_algorithms()

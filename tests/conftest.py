@@ -3,7 +3,7 @@
 - ``--runslow`` enables tests marked ``slow``; ``-m "not integration"`` skips the long end-to-end
   tests (training runs, sweeps, subprocess kills), which run by default.
 - ``kill_while_writing``: a process killed (SIGKILL) while it writes a file through
-  ``reqiba_sb3.files.atomic_path`` (the crash-safety tests).
+  ``reqiba_sb3.common.files.atomic_path`` (the crash-safety tests).
 - The small-training fixtures used by the policy, replay-buffer and callback tests: ``small_env_kwargs``,
   ``make_small_env``, ``small_dqn_kwargs``, ``tiny_dqn`` and ``untrained_dqn``. Their numbers are this
   project's test choices (small enough to train in seconds), not the paper's.
@@ -52,7 +52,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 #: with SIGKILL before the temporary is renamed into place.
 KILLED_WRITER = """
 import os, signal, sys
-from reqiba_sb3.files import atomic_path
+from reqiba_sb3.common.files import atomic_path
 with atomic_path(sys.argv[1]) as tmp:
     tmp.write_text(sys.argv[2])
     os.kill(os.getpid(), signal.SIGKILL)

@@ -9,7 +9,7 @@ The convention (what a page's author writes; also in docs/contributing_docs.md):
   ``reqiba ...`` or ``python ...`` command (leading ``NAME=value`` assignments allowed), and runs in the same
   working directory as the page's Python blocks, with the repository's ``zoo_configs/``, ``bench/`` and
   ``docs/`` (the committed results) linked into it: ``reqiba`` in the test's process through the console
-  script's entry point (``reqiba_sb3.cli.main``), ``python`` in a new interpreter.
+  script's entry point (``reqiba_sb3.cli.main.main``), ``python`` in a new interpreter.
 - Other blocks (``text``, ``yaml``, untagged, ...) do not run; an untagged block that starts like a command
   or like Python (``$ ``, ``reqiba ``, ``python ``, ``import ``, ``from ``) is refused: tag it.
 - An HTML comment on the line before a block changes how it runs, one or more directives separated by ``;``::
@@ -237,7 +237,7 @@ def documented_pages() -> list[Path]:
 def command_argv(command: Command, python: str) -> list[str]:
     """The argv of a ``python ...`` command run with the interpreter ``python``."""
     if command.argv[0] == "reqiba":
-        raise ValueError("reqiba commands run in the test's process (reqiba_sb3.cli.main), not as a subprocess")
+        raise ValueError("reqiba commands run in the test's process (reqiba_sb3.cli.main.main), not as a subprocess")
     return [python, *command.argv[1:]]
 
 

@@ -18,9 +18,9 @@ from reqiba_sb3.analysis import (
 )
 from reqiba_sb3.analysis.closest_bs import closest_bs_coverage
 from reqiba_sb3.analysis.los import los_breakpoints_m
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
-from reqiba_sb3.errors import ReqibaValueError
 
 THRESHOLDS_DB = np.arange(-20.0, 41.0, 1.0)
 #: 3x the nodes, 5x shorter panels, 30 halvings towards the array nulls.

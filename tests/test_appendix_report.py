@@ -1,4 +1,4 @@
-"""``reqiba appendix``'s comparison of sweeps with and without fading (reqiba_sb3.experiments.appendix_text)."""
+"""``reqiba appendix``'s comparison of sweeps with and without fading (reqiba_sb3.experiments.appendix.text)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import csv
 
 import pytest
 
-from reqiba_sb3.cli import main
-from reqiba_sb3.experiments.appendix import read_sweep_rows
-from reqiba_sb3.experiments.appendix_text import fading_section
+from reqiba_sb3.cli.main import main
+from reqiba_sb3.experiments.appendix.compute import read_sweep_rows
+from reqiba_sb3.experiments.appendix.text import fading_section
 
 COLUMNS = ("value", "protocol", "scheme", "label", "episodes", "throughput_ratio_of_means",
            "fraction_of_optimum_mean", "handover_rate_per_min_mean")  # fmt: skip

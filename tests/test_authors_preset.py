@@ -12,7 +12,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from reqiba_sb3 import ReqibaConfig
-from reqiba_sb3.hyperparams import check_hyperparams, check_policy_kwargs
+from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
 from reqiba_sb3.policies.frozen_stage import PRECOMPUTED_KEY
 from reqiba_sb3.training import make_model, train
 from reqiba_sb3.training.presets import AUTHORS_SCENARIO, PRESETS, preset_policy_kwargs

@@ -15,8 +15,8 @@ from reqiba_sb3.baselines.prior.dataset import PriorDataset, generate_prior_data
 from reqiba_sb3.baselines.prior.features import n_features, prior_features, proximity
 from reqiba_sb3.baselines.prior.model import PriorClassifier, default_prior_weights_path
 from reqiba_sb3.baselines.prior.train import slot_quality, train_prior
-from reqiba_sb3.cli import main
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.cli.main import main
+from reqiba_sb3.common.errors import ReqibaFileError
 
 CFG = ReqibaConfig()
 

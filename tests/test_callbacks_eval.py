@@ -20,9 +20,9 @@ from tensorboard.plugins.custom_scalar import layout_pb2
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.callbacks import METRIC_KEYS, ReqibaEvalCallback, ReqibaMetricsCallback, eval_tag, missing_tags
+from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY
-from reqiba_sb3.files import atomic_write
 from reqiba_sb3.model_files import load_model, read_model_info
 
 T = 20

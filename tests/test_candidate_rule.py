@@ -332,7 +332,7 @@ def test_bad_rule_and_weights_files_are_refused_naming_the_field(tmp_path: Path)
 
 
 def test_train_and_evaluate_commands_take_the_rule(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from reqiba_sb3.cli import main
+    from reqiba_sb3.cli.main import main
 
     model = tmp_path / "m.zip"
     env = ["--env", "candidate_rule=predicted_sinr", "episode_steps=10", "n_interferers=20"]

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from reqiba_sb3.cli import USAGE_ERROR, main
+from reqiba_sb3.cli.main import USAGE_ERROR, main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -143,7 +143,7 @@ def test_pickled_dataset_files_are_refused_without_a_hint_to_unpickle(tmp_path: 
     import numpy as np
 
     from reqiba_sb3.baselines.prior.dataset import PriorDataset
-    from reqiba_sb3.ipnn.dataset import load_dataset
+    from reqiba_sb3.training.ipnn_dataset import load_dataset
 
     bad = tmp_path / "pickled.npz"
     np.savez(bad, metadata=np.array([{"format": "x"}], dtype=object), features=np.array([object()]))
@@ -203,7 +203,7 @@ def test_debug_shows_the_traceback(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_the_console_script_prints_one_line_and_exits_2(tmp_path: Path) -> None:
     script = Path(sys.executable).parent / "reqiba"
-    command = [str(script)] if script.is_file() else [sys.executable, "-m", "reqiba_sb3.cli"]
+    command = [str(script)] if script.is_file() else [sys.executable, "-m", "reqiba_sb3.cli.main"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     bad = tmp_path / "scenario.yml"
     bad.write_text("uav_height_m: [1\n")
@@ -232,7 +232,7 @@ def test_non_utf8_and_invalid_json_files_name_the_file(tmp_path: Path, capsys: p
 
 
 def test_ctrl_c_is_one_line(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    from reqiba_sb3.training import cli as training_cli
+    from reqiba_sb3.cli import train as training_cli
 
     def interrupted(args: object) -> int:
         raise KeyboardInterrupt

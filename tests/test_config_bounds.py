@@ -18,10 +18,10 @@ from hypothesis import strategies as st
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.config import CANDIDATE_RULES
-from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES, episode_memory_bytes
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES, episode_memory_bytes
 from reqiba_sb3.envs import ReqibaEnv
 from reqiba_sb3.envs.limits import check_channel_limits
-from reqiba_sb3.experiments.definitions import SWEEPS
+from reqiba_sb3.experiments.sweep.definitions import SWEEPS
 
 # (fields, the field the message must name, a fragment of the reason): refused by ReqibaConfig
 MEMORY_REFUSED = [

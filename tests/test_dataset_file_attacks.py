@@ -13,8 +13,8 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.baselines.prior.dataset import PriorDataset
-from reqiba_sb3.errors import ReqibaFileError
-from reqiba_sb3.ipnn.dataset import DATASET_FORMAT, DATASET_VERSION, load_dataset
+from reqiba_sb3.common.errors import ReqibaFileError
+from reqiba_sb3.training.ipnn_dataset import DATASET_FORMAT, DATASET_VERSION, load_dataset
 
 N = 4
 

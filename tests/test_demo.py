@@ -13,10 +13,10 @@ import pytest
 import torch as th
 
 from reqiba_sb3 import DoubleDQN
-from reqiba_sb3.cli import USAGE_ERROR, main
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.cli.main import USAGE_ERROR, main
+from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.evaluation import DEFAULT_SEED, ModelScheme, evaluate_schemes
-from reqiba_sb3.experiments.demo_models import (
+from reqiba_sb3.experiments.demo.models import (
     DEMO_AGENTS,
     SHIPPED_PRESET,
     DemoAgent,

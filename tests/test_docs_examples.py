@@ -64,7 +64,7 @@ def _run_python(block: Block, namespace: dict[str, object]) -> None:
 def _run_reqiba(command: Command, env: dict[str, str]) -> tuple[int, str]:
     """A ``reqiba`` command run in this process through the console script's entry point (no new
     interpreter to start): its exit status and output."""
-    from reqiba_sb3.cli import main
+    from reqiba_sb3.cli.main import main
 
     out = io.StringIO()
     old_env = dict(os.environ)
@@ -109,7 +109,7 @@ def _run_commands(block: Block, commands: list[Command], cwd: Path) -> None:
 
 def _parse_commands(block: Block) -> None:
     """The ``reqiba`` commands of a block parsed by the real parser (no run): flags and values still exist."""
-    from reqiba_sb3.cli import build_parser
+    from reqiba_sb3.cli.main import build_parser
 
     for command in shell_commands(block):
         if command.argv[0] != "reqiba":

@@ -118,11 +118,11 @@ def test_literal_blocks_become_fenced_code() -> None:
 def test_roles_become_optional_cross_references() -> None:
     resolved = {"Episode": "reqiba_sb3.baselines.base.Episode"}
     text = roles_to_autorefs(
-        "See :class:`Episode` and :func:`~reqiba_sb3.variants.learned_label`.", lambda t: resolved.get(t, t)
+        "See :class:`Episode` and :func:`~reqiba_sb3.config.variants.learned_label`.", lambda t: resolved.get(t, t)
     )
     assert text == (
         'See <autoref identifier="reqiba_sb3.baselines.base.Episode" optional><code>Episode</code></autoref> and '
-        '<autoref identifier="reqiba_sb3.variants.learned_label" optional><code>learned_label</code></autoref>.'
+        '<autoref identifier="reqiba_sb3.config.variants.learned_label" optional><code>learned_label</code></autoref>.'
     )
 
 

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.envs import ReqibaEnv
-from reqiba_sb3.experiments.definitions import SWEEPS
+from reqiba_sb3.experiments.sweep.definitions import SWEEPS
 
 
 def config_of(candidate_rule: str, lookahead_steps: int, episode_steps: int, **fields: float) -> ReqibaConfig:

@@ -13,8 +13,8 @@ import pytest
 
 from reqiba_sb3 import DoubleDQN, ReqibaConfig
 from reqiba_sb3.baselines import Closest, Episode, PolicyScheme, make_baseline, make_env, rollout_slots
+from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.envs import Scenario
-from reqiba_sb3.errors import ReqibaFileError
 from reqiba_sb3.evaluation import (
     EPISODE_COLUMNS,
     SUMMARY_COLUMNS,

@@ -7,7 +7,7 @@ import json
 import re
 
 from reqiba_sb3 import ReqibaConfig
-from reqiba_sb3.cli import main
+from reqiba_sb3.cli.main import main
 from reqiba_sb3.evaluation import EPISODE_COLUMNS, SUMMARY_COLUMNS, evaluate_schemes
 
 FAST = ["--episode-steps", "20", "--area-m", "3000", "--n-interferers", "30", "--no-progress"]

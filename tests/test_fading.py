@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
 from reqiba_sb3.envs.fading import FadingGains, fading_generator, sample_gains
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.evaluation import episode_metrics
 
 SMALL = {"area_m": 2000.0, "episode_steps": 30, "bs_density_per_km2": 8.0, "n_interferers": 40}

@@ -11,7 +11,7 @@ import pytest
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel, los_reference
 from reqiba_sb3.envs.buildings import BuildingGrid
-from reqiba_sb3.ipnn.dataset import (
+from reqiba_sb3.training.ipnn_dataset import (
     TILES_PER_SIDE,
     draw_trial_batch,
     floor_fraction,

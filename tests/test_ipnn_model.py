@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from reqiba_sb3.ipnn.dataset import generate_dataset
-from reqiba_sb3.ipnn.training import evaluate
+from reqiba_sb3.ipnn.network import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 from reqiba_sb3.ipnn.weights import ARCHITECTURE_PRESETS
 from reqiba_sb3.policies import IPNN
-from reqiba_sb3.policies.ipnn import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
+from reqiba_sb3.training.ipnn import evaluate
+from reqiba_sb3.training.ipnn_dataset import generate_dataset
 
 
 @pytest.fixture(scope="module")
@@ -170,7 +170,7 @@ def test_untrained_network_is_far_from_the_target() -> None:
 def test_predictions_track_the_channel_formula(shipped: IPNN) -> None:
     """Far-field LoS predictions versus the analytic power at a few points (main lobe)."""
     from reqiba_sb3.config import ReqibaConfig
-    from reqiba_sb3.ipnn.dataset import target_dbm
+    from reqiba_sb3.training.ipnn_dataset import target_dbm
 
     d = np.array([600.0, 1200.0, 2400.0, 3400.0])
     for h in (50.0, 150.0):

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from reqiba_sb3 import cli
-from reqiba_sb3.ipnn import __main__ as ipnn_main
-from reqiba_sb3.ipnn.dataset import generate_dataset, load_dataset
-from reqiba_sb3.ipnn.dataset_cli import DEFAULT_TRIALS
-from reqiba_sb3.ipnn.training import TrainSettings, band_table, split_indices, train_ipnn
+from reqiba_sb3.cli import ipnn as ipnn_main
+from reqiba_sb3.cli import main as cli
+from reqiba_sb3.cli.ipnn_dataset import DEFAULT_TRIALS
 from reqiba_sb3.ipnn.weights import ARCHITECTURE_PRESETS
 from reqiba_sb3.policies import IPNN
+from reqiba_sb3.training.ipnn import TrainSettings, band_table, split_indices, train_ipnn
+from reqiba_sb3.training.ipnn_dataset import generate_dataset, load_dataset
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,9 @@ import torch
 from safetensors.torch import save_file
 
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.ipnn.network import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 from reqiba_sb3.ipnn.weights import WEIGHTS_VERSION
 from reqiba_sb3.policies import IPNN, IPNNWeightsError, default_weights_path
-from reqiba_sb3.policies.ipnn import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 
 
 def test_shipped_file_is_a_small_safetensors_file_without_pickle() -> None:
@@ -195,7 +195,7 @@ def test_check_weights_file_names_the_field_the_file_and_what_is_allowed(tmp_pat
 
 
 def test_check_weights_file_names_the_differing_field_and_the_command_that_fixes_it(tmp_path) -> None:
-    from reqiba_sb3.ipnn.dataset_cli import parse_overrides
+    from reqiba_sb3.cli.ipnn_dataset import parse_overrides
     from reqiba_sb3.ipnn.weights import check_weights_file
 
     scenario = ReqibaConfig(alpha_los=3.0, beamwidth_deg=30.0)
@@ -246,8 +246,8 @@ def test_write_weights_refuses_tensors_of_another_architecture(tmp_path) -> None
 
 
 def test_one_owner_of_the_format_and_names() -> None:
+    from reqiba_sb3.ipnn import network as ipnn
     from reqiba_sb3.ipnn import weights
-    from reqiba_sb3.policies import ipnn
 
     assert IPNNWeightsError is weights.IPNNWeightsError
     assert default_weights_path is weights.default_weights_path

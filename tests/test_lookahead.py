@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.config_bounds import episode_memory_bytes
+from reqiba_sb3.config.bounds import episode_memory_bytes
 from reqiba_sb3.envs import BuildingGrid, ReqibaEnv, Scenario, channel
 from reqiba_sb3.envs.lookahead import (
     BLOCK_POINTS,

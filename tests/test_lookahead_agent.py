@@ -13,9 +13,11 @@ import torch
 import yaml
 
 from reqiba_sb3.baselines import Episode, IpnnSinr, make_env
-from reqiba_sb3.cli import build_parser
-from reqiba_sb3.cli import main as reqiba_main
+from reqiba_sb3.cli.main import build_parser
+from reqiba_sb3.cli.main import main as reqiba_main
+from reqiba_sb3.cli.train import resolve
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config.variants import learned_label, learned_scheme
 from reqiba_sb3.envs import EPISODE_INFO_KEY, ReqibaEnv
 from reqiba_sb3.envs.lookahead import plan_values
 from reqiba_sb3.envs.observations import LOOKAHEAD_KEY
@@ -25,9 +27,7 @@ from reqiba_sb3.policies import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS
 from reqiba_sb3.policies.lookahead_features import RATE_SCALE
 from reqiba_sb3.training import PRESETS, save_model, train
-from reqiba_sb3.training.cli import resolve
 from reqiba_sb3.training.presets import PRESET_SCENARIOS, preset_scenario
-from reqiba_sb3.variants import learned_label, learned_scheme
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ReqibaConfig(episode_steps=20, area_m=3000.0, lookahead_steps=5, candidate_rule="lookahead")

@@ -16,7 +16,7 @@ from stable_baselines3 import DQN
 
 from reqiba_sb3 import DoubleDQN, ReqibaConfig
 from reqiba_sb3.baselines import make_env
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.evaluation import evaluate_schemes
 from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
 from reqiba_sb3.ipnn.weights import EMBEDDED_PREFIX, read_weights, write_weights
@@ -30,7 +30,7 @@ from reqiba_sb3.model_files import (
     save_model,
     scenario_differences,
 )
-from reqiba_sb3.model_settings import ATTRIBUTE_OF, POLICY_DERIVED, algorithm_keywords
+from reqiba_sb3.model_files.settings import ATTRIBUTE_OF, POLICY_DERIVED, algorithm_keywords
 from reqiba_sb3.policies import ReqibaPolicy, default_weights_path
 from reqiba_sb3.training import make_model
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from model_file_crafting import rewrite, trained_model
 
-import reqiba_sb3.cli as cli
-from reqiba_sb3.errors import ReqibaError
+import reqiba_sb3.cli.main as cli
+from reqiba_sb3.common.errors import ReqibaError
 from reqiba_sb3.model_files import INFO_ENTRY, save_model
 
 

@@ -10,10 +10,10 @@ import torch
 from model_file_crafting import CFG, TINY, observations, q_values, rewrite
 
 from reqiba_sb3 import DoubleDQN, ReqibaConfig
+from reqiba_sb3.ipnn.network import ipnn_digest
 from reqiba_sb3.ipnn.weights import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES, write_weights
 from reqiba_sb3.model_files import ModelFileError, load_model, save_model
 from reqiba_sb3.policies import IPNN
-from reqiba_sb3.policies.ipnn import ipnn_digest
 from reqiba_sb3.training import make_model
 
 #: (features, hidden sizes, activations, BS height of the scenario and of the elevation features)

@@ -13,7 +13,7 @@ import pytest
 from model_file_crafting import CFG, info_of, rewrite, trained_model
 
 from reqiba_sb3 import DoubleDQN
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.model_files import INFO_ENTRY, load_model, save_model
 from reqiba_sb3.policies import default_weights_path
 

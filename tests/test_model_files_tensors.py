@@ -9,7 +9,7 @@ import torch
 from model_file_crafting import rewrite, trained_model
 
 from reqiba_sb3 import DoubleDQN
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.model_files import TENSORS_ENTRY, load_model, save_model
 
 FIRST = "q_net.shared.0.weight"

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from model_file_crafting import CFG, Payload, info_of, observations, q_values, rewrite, torch_payload, trained_model
 
-import reqiba_sb3.model_files as mf
+import reqiba_sb3.model_files.archive as mf
 from reqiba_sb3 import DoubleDQN
 from reqiba_sb3.baselines import make_env
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.model_files import INFO_ENTRY, TENSORS_ENTRY, load_model, save_model
 
 

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-import reqiba_sb3.experiments.store as store_module
+import reqiba_sb3.experiments.sweep.store as store_module
 from reqiba_sb3 import ReqibaConfig
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.common.errors import ReqibaFileError
+from reqiba_sb3.common.yaml_loader import MAX_EXPANDED_NODES, read_mapping_file, safe_load, scalar
 from reqiba_sb3.experiments import DamagedPointError, PointStore, SweepSettings, plan_points
-from reqiba_sb3.yaml_loader import MAX_EXPANDED_NODES, read_mapping_file, safe_load, scalar
 
 SETTINGS = SweepSettings(base=ReqibaConfig(episode_steps=6, n_interferers=10), preset="fast", episodes=4)
 

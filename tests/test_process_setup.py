@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
-from reqiba_sb3 import allocator, cli, process_setup
-from reqiba_sb3.allocator import tune_allocator
-from reqiba_sb3.threads import limit_blas_threads
+from reqiba_sb3.cli import main as cli
+from reqiba_sb3.common import process
+from reqiba_sb3.common.process import limit_blas_threads, tune_allocator
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt is Linux's")
@@ -22,9 +22,9 @@ def test_nothing_is_done_without_a_c_library_that_has_mallopt(monkeypatch: pytes
     def missing(name: str) -> ctypes.CDLL:
         raise OSError(f"{name}: cannot open shared object file")
 
-    monkeypatch.setattr(allocator.ctypes, "CDLL", missing)
+    monkeypatch.setattr(process.ctypes, "CDLL", missing)
     assert tune_allocator() is False
-    monkeypatch.setattr(allocator.sys, "platform", "darwin")
+    monkeypatch.setattr(process.sys, "platform", "darwin")
     assert tune_allocator() is False
 
 
@@ -40,8 +40,8 @@ def test_blas_runs_on_the_threads_it_is_given() -> None:
 
 def test_every_reqiba_command_sets_up_its_process_first(monkeypatch: pytest.MonkeyPatch) -> None:
     calls: list[str] = []
-    monkeypatch.setattr(process_setup, "tune_allocator", lambda: calls.append("allocator") or True)
-    monkeypatch.setattr(process_setup, "limit_blas_threads", lambda n: calls.append(f"blas={n}") or True)
+    monkeypatch.setattr(process, "tune_allocator", lambda: calls.append("allocator") or True)
+    monkeypatch.setattr(process, "limit_blas_threads", lambda n: calls.append(f"blas={n}") or True)
     with pytest.raises(SystemExit):
         cli.main(["--help"])
     assert calls == ["allocator", "blas=1"]

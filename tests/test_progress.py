@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from reqiba_sb3.progress import LogProgress, is_interactive, progress_bar
+from reqiba_sb3.common.progress import LogProgress, is_interactive, progress_bar
 
 
 class FakeTerminal(io.StringIO):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from reqiba_sb3 import ReqibaConfig
-from reqiba_sb3.cli import main
+from reqiba_sb3.cli.main import main
 from reqiba_sb3.experiments import (
     SWEEP_COLUMNS,
     SWEEPS,

@@ -9,7 +9,7 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.experiments import SweepSettings, run_sweeps
-from reqiba_sb3.experiments.backends import ProcessPoolBackend, RayBackend, SerialBackend, make_backend
+from reqiba_sb3.experiments.sweep.backends import ProcessPoolBackend, RayBackend, SerialBackend, make_backend
 
 SETTINGS = SweepSettings(
     base=ReqibaConfig(episode_steps=10, n_interferers=20),

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from reqiba_sb3.files import atomic_path, remove_stale_temporaries, write_text_atomic
+from reqiba_sb3.common.files import atomic_path, remove_stale_temporaries, write_text_atomic
 
 linux_only = pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads the process table from /proc")
 
@@ -79,7 +79,7 @@ def alive(pid: int) -> bool:
 @pytest.mark.integration
 @linux_only
 def test_sigkill_of_the_sweep_leaves_no_worker(tmp_path) -> None:
-    cmd = [sys.executable, "-m", "reqiba_sb3.cli", *SWEEP, "--out-dir", str(tmp_path / "sweep")]
+    cmd = [sys.executable, "-m", "reqiba_sb3.cli.main", *SWEEP, "--out-dir", str(tmp_path / "sweep")]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     workers: dict[int, str] = {}
     try:
@@ -149,7 +149,7 @@ def test_temporaries_of_live_writers_are_kept(tmp_path) -> None:
 
 UMASK_CHECK = """
 import os, sys
-from reqiba_sb3.files import write_text_atomic
+from reqiba_sb3.common.files import write_text_atomic
 os.umask(0o027)
 write_text_atomic(sys.argv[1] + "/atomic.txt", "x")
 with open(sys.argv[1] + "/plain.txt", "w") as f:

@@ -55,7 +55,7 @@ def point_files(out: Path) -> dict[str, Path]:
 @pytest.mark.integration
 def test_killed_sweep_resumes(tmp_path) -> None:
     out = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "reqiba_sb3.cli", *ARGS, "--out-dir", str(out)]
+    cmd = [sys.executable, "-m", "reqiba_sb3.cli.main", *ARGS, "--out-dir", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     try:

@@ -13,7 +13,7 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.baselines import CandidateOptimum, Episode
-from reqiba_sb3.cli import main
+from reqiba_sb3.cli.main import main
 from reqiba_sb3.evaluation import episode_metrics, scheme_ids, scheme_label
 from reqiba_sb3.experiments import PointStore, SweepSettings, aggregate_value, default_learned, plan_points, run_sweeps
 
@@ -267,7 +267,7 @@ def test_predicted_rule_episodes_differ_and_stay_matched(two_rule_sweep) -> None
 
 
 def test_candidate_table_divides_by_the_optimum_of_the_same_episodes(two_rule_sweep) -> None:
-    from reqiba_sb3.experiments.candidate_table import Row, candidate_table
+    from reqiba_sb3.experiments.sweep.candidate_table import Row, candidate_table
 
     out, settings, _ = two_rule_sweep
     rows = (Row("learned", PRED, "ddqn_none_predicted_sinr"), Row("bound", PRED, "optimum_candidates"))

@@ -11,7 +11,7 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.experiments import SweepSettings, run_sweeps
-from reqiba_sb3.experiments.aggregation import (
+from reqiba_sb3.experiments.sweep.aggregation import (
     CI_COLUMNS,
     PER_SEED_COLUMNS,
     SWEEP_COLUMNS,
@@ -166,8 +166,8 @@ def test_two_seed_sweep_writes_one_row_per_seed(tmp_path) -> None:
 def test_plots_shade_the_learned_schemes_ci() -> None:
     from matplotlib.collections import PolyCollection
 
-    from reqiba_sb3.experiments.definitions import SWEEPS
-    from reqiba_sb3.experiments.plots import _figure
+    from reqiba_sb3.experiments.sweep.definitions import SWEEPS
+    from reqiba_sb3.experiments.sweep.plots import _figure
 
     rows = [{**r, "value": v} for v in (20.0, 50.0) for r in aggregate_value(RECORDS) if r["protocol"] == "online"]
     column = "throughput_ratio_of_means"
@@ -219,7 +219,7 @@ def test_variant_seeds_plan_fewer_seeds_for_some_variants() -> None:
 
 
 def test_variant_seeds_on_the_command_line(capsys) -> None:
-    from reqiba_sb3.cli import main
+    from reqiba_sb3.cli.main import main
 
     args = ["sweep", "height", "--values", "20", "--preset", "fast", "--plan", "--out-dir", "/nonexistent"]
     assert main([*args, "--seeds", "0", "1", "--interference", "ipnn", "none", "--variant-seeds", "none=1"]) == 0

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from reqiba_sb3 import ReqibaConfig
-from reqiba_sb3.cli import main
+from reqiba_sb3.cli.main import main
 from reqiba_sb3.experiments import DamagedPointError, PointSpec, PointStore, SweepSettings, plan_points, run_sweeps
 
 ARGS = [

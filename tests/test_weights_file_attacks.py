@@ -13,7 +13,7 @@ from safetensors.numpy import save_file
 
 import reqiba_sb3.ipnn.weights as weights_module
 from reqiba_sb3.baselines.prior.model import PriorClassifier
-from reqiba_sb3.errors import ReqibaFileError
+from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.ipnn.weights import IPNNWeightsError, read_weights
 from reqiba_sb3.policies import IPNN
 

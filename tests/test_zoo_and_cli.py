@@ -14,19 +14,19 @@ import pytest
 import yaml
 
 from reqiba_sb3 import DoubleDQN, ReqibaConfig
-from reqiba_sb3.cli import build_parser
-from reqiba_sb3.cli import main as reqiba_main
-from reqiba_sb3.cli_args import load_config_file, parse_assignments
-from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES, check_replay_memory, transition_bytes
+from reqiba_sb3.algorithms.hyperparams import NoTrainingWarning
+from reqiba_sb3.cli import train as training_cli
+from reqiba_sb3.cli.args import load_config_file, parse_assignments
+from reqiba_sb3.cli.ipnn_dataset import parse_overrides
+from reqiba_sb3.cli.main import build_parser
+from reqiba_sb3.cli.main import main as reqiba_main
+from reqiba_sb3.cli.train import load_settings_file, resolve
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES, check_replay_memory, transition_bytes
+from reqiba_sb3.config.variants import INTERFERENCE_MODES
 from reqiba_sb3.envs import ReqibaEnv
-from reqiba_sb3.hyperparams import NoTrainingWarning
-from reqiba_sb3.ipnn.dataset_cli import parse_overrides
 from reqiba_sb3.policies import IPNNWeightsError, default_weights_path
 from reqiba_sb3.policies.frozen_stage import reduced_space, with_features_key
 from reqiba_sb3.training import PRESETS, make_model, save_model, train
-from reqiba_sb3.training import cli as training_cli
-from reqiba_sb3.training.cli import load_settings_file, resolve
-from reqiba_sb3.variants import INTERFERENCE_MODES
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["-n", "300", "-params", "learning_starts:100", "batch_size:32", "--eval-freq", "-1", "--seed", "0"]
@@ -137,7 +137,7 @@ def test_scientific_notation_is_a_number_everywhere(tmp_path: Path) -> None:
 
 
 def test_the_yaml_loader_imports_without_torch() -> None:
-    code = "import sys, reqiba_sb3.yaml_loader, reqiba_sb3.cli_args; assert 'torch' not in sys.modules"
+    code = "import sys, reqiba_sb3.common.yaml_loader, reqiba_sb3.cli.args; assert 'torch' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=120)
 
 

@@ -3,7 +3,7 @@
 Our docstrings are Sphinx style (``:param:`` fields, parsed by mkdocstrings' ``docstring_style: sphinx``) and
 use three more reStructuredText constructs, which Markdown would show as raw text:
 
-- roles (``:class:`Episode```, ``:func:`~reqiba_sb3.variants.learned_label```) become optional
+- roles (``:class:`Episode```, ``:func:`~reqiba_sb3.config.variants.learned_label```) become optional
   cross-references: a link where the target is in the API reference, plain code otherwise (no warning);
   names are resolved in the scope of the object that holds the docstring;
 - literal blocks (a paragraph ending in ``::`` followed by an indented block) become fenced code blocks;

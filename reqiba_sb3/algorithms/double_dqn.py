@@ -26,7 +26,7 @@ from reqiba_sb3.algorithms.clipping import clip_grad_norm
 from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
 from reqiba_sb3.algorithms.target_cache import TargetQCache
-from reqiba_sb3.config_bounds import check_replay_memory, transition_bytes
+from reqiba_sb3.config.bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
 from reqiba_sb3.policies.q_networks import shares_features
@@ -96,7 +96,7 @@ class DoubleDQN(DQN):
         published code compiles its network with ``loss = 'mse'``).
     :param replay_memory_budget: if set (bytes), refuse with a ``ValueError`` a replay buffer whose
         transitions would need more, before allocating it (``reqiba train`` and
-        :func:`reqiba_sb3.training.make_model` pass :data:`reqiba_sb3.config_bounds.MEMORY_BUDGET_BYTES`);
+        :func:`reqiba_sb3.training.make_model` pass :data:`reqiba_sb3.config.bounds.MEMORY_BUDGET_BYTES`);
         None: no bound, as in SB3.
     :param kwargs: every other ``stable_baselines3.DQN`` argument.
     """

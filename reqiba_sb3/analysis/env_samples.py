@@ -15,9 +15,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import BuildingGrid, Scenario
-from reqiba_sb3.errors import ReqibaValueError
 
 FloatArray = NDArray[np.float64]
 

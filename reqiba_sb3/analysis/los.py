@@ -23,8 +23,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.errors import ReqibaValueError, shorten
 
 FloatArray = NDArray[np.float64]
 

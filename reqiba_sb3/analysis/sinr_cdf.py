@@ -51,9 +51,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
 from reqiba_sb3.analysis.los import los_breakpoints_m, los_probability
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
-from reqiba_sb3.errors import ReqibaValueError, shorten
 
 FloatArray = NDArray[np.float64]
 

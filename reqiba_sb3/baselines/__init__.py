@@ -51,7 +51,7 @@ from reqiba_sb3.baselines.ipnn_sinr import IpnnSinr
 from reqiba_sb3.baselines.lookahead_planner import LookaheadPlanner
 from reqiba_sb3.baselines.optimal import CandidateOptimum, Optimum, optimal_association, sequence_value
 from reqiba_sb3.baselines.prior_supervised import PriorSupervised
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaValueError
 
 #: Registry name -> scheme class (instantiate with no arguments for the default scheme).
 BASELINES: dict[str, type[AssociationScheme]] = {

@@ -18,10 +18,10 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY, EpisodeObservations, ReqibaEnv, Scenario, channel
-from reqiba_sb3.errors import ReqibaValueError
 
 IntArray = NDArray[np.intp]
 FloatArray = NDArray[np.float64]

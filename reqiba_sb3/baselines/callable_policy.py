@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import Episode, PolicyScheme
-from reqiba_sb3.errors import ReqibaValueError, shorten
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 
 #: ``policy(observation, info) -> slot``: the env's observation dict and ``info`` of the decision.
 PolicyFunction = Callable[[dict[str, np.ndarray], dict[str, Any]], Any]

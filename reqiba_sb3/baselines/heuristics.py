@@ -20,9 +20,9 @@ from typing import ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray, SlotScheme
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.envs import channel
-from reqiba_sb3.errors import ReqibaValueError
 
 ANGLE_POOLS = ("initial_candidates", "all")
 

@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.envs.lookahead import plan_values
-from reqiba_sb3.errors import ReqibaValueError
 
 #: Horizon used when neither the scheme nor the scenario (``lookahead_steps``) gives one (ours): on the
 #: validation episodes (reset seeds 1_000_000..1_000_029, Table I) K = 5 / 8 / 10 keep 99.94 / 99.96 /

@@ -20,9 +20,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode
-from reqiba_sb3.checks import check_int, check_number
+from reqiba_sb3.common.checks import check_int, check_number
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.envs import channel
-from reqiba_sb3.errors import ReqibaValueError
 
 IntArray = NDArray[np.intp]
 

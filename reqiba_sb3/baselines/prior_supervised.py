@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import Episode, IntArray, SlotScheme
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaValueError
 
 if TYPE_CHECKING:
     from reqiba_sb3.baselines.prior.model import PriorClassifier

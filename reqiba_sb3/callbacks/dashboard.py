@@ -15,7 +15,7 @@ from typing import Any
 
 from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaValueError
 
 #: Episode-summary keys (of ``info["reqiba_episode"]``) logged by the callbacks, in logging order.
 #: ``steps`` (constant for a configuration) is not logged.

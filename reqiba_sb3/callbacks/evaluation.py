@@ -15,10 +15,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, sync_envs_norm
 
 from reqiba_sb3.callbacks.dashboard import METRIC_KEYS, eval_tag
 from reqiba_sb3.callbacks.metrics import summary_vector
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.envs.reqiba_env import EPISODE_INFO_KEY
-from reqiba_sb3.errors import ReqibaValueError
-from reqiba_sb3.files import atomic_write
 from reqiba_sb3.model_files import save_model
 from reqiba_sb3.registration import ENV_ID
 

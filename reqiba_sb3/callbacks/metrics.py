@@ -20,9 +20,9 @@ from reqiba_sb3.callbacks.dashboard import (
     tensorboard_writer,
     train_tag,
 )
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.envs.reqiba_env import EPISODE_INFO_KEY
-from reqiba_sb3.errors import ReqibaValueError
 
 
 def summary_vector(summary: Mapping[str, Any]) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Progress of ``model.learn`` that suits where it prints (ours; see :mod:`reqiba_sb3.progress`).
+"""Progress of ``model.learn`` that suits where it prints (ours; see :mod:`reqiba_sb3.common.progress`).
 
 :func:`learn_progress_callback` returns Stable-Baselines3's own ``ProgressBarCallback`` (tqdm.rich, what
 ``learn(progress_bar=True)`` shows) in a terminal, and a :class:`LogProgressCallback` (a line every 10 % of
@@ -14,7 +14,7 @@ from typing import IO, Any
 
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 
-from reqiba_sb3.progress import LOG_EVERY, LogProgress, is_interactive
+from reqiba_sb3.common.progress import LOG_EVERY, LogProgress, is_interactive
 
 
 class LogProgressCallback(BaseCallback):

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.errors import ReqibaValueError
 
 #: Columns in the first pass of the vectorised traversal; each later pass doubles it, and rays
 #: already blocked stop early (most rays are blocked next to their low end, many in its own column).

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.config_bounds import BLOCK_BYTES, SINR_BLOCK_STEPS, WINDOW_BYTES
+from reqiba_sb3.config.bounds import BLOCK_BYTES, SINR_BLOCK_STEPS, WINDOW_BYTES
 from reqiba_sb3.envs.ordering import stable_argsort
 from reqiba_sb3.envs.pairwise import column_sums
 
@@ -332,10 +332,10 @@ class SectorWindows:
 
     def block_steps(self) -> int:
         """Steps per block of :meth:`sums`: at least :data:`BLOCK_STEPS`, and as many as keep a block's
-        (K, steps, N) window arrays (:data:`~reqiba_sb3.config_bounds.WINDOW_BYTES` per entry) within the
+        (K, steps, N) window arrays (:data:`~reqiba_sb3.config.bounds.WINDOW_BYTES` per entry) within the
         memory the scenario's budget allows a block of directional SINRs
-        (:data:`~reqiba_sb3.config_bounds.SINR_BLOCK_STEPS` x N x N x
-        :data:`~reqiba_sb3.config_bounds.BLOCK_BYTES`); 35-50 of the 100 steps at the defaults (N ~ 100-130,
+        (:data:`~reqiba_sb3.config.bounds.SINR_BLOCK_STEPS` x N x N x
+        :data:`~reqiba_sb3.config.bounds.BLOCK_BYTES`); 35-50 of the 100 steps at the defaults (N ~ 100-130,
         K ~ 30)."""
         n = self._lo.shape[1]
         fit = (SINR_BLOCK_STEPS * n * BLOCK_BYTES) // max(WINDOW_BYTES * self.width, 1)

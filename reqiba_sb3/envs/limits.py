@@ -9,7 +9,7 @@ configuration and, to find the allowed limit, on copies of it with one field cha
   excursion) must fit a float32 (:data:`MAX_LENGTH_M`);
 - the largest sum of received powers, the UAV gain eta
   (:func:`~reqiba_sb3.envs.channel.uav_antenna_gain`) times N BSs
-  (:func:`~reqiba_sb3.config_bounds.bs_count_bound`) times the strongest received power
+  (:func:`~reqiba_sb3.config.bounds.bs_count_bound`) times the strongest received power
   (:func:`~reqiba_sb3.envs.channel.max_omni_power_w`), must stay below :data:`MAX_POWER_W` (1e300 W);
 - the strongest received power must stay above :data:`MIN_POWER_W`, the observation's power
   floor (:data:`~reqiba_sb3.envs.observations.POWER_FLOOR_DBM`, -250 dBm), else every power
@@ -17,11 +17,11 @@ configuration and, to find the allowed limit, on copies of it with one field cha
 - the largest SINR (:func:`~reqiba_sb3.envs.channel.directional_sinr` of the strongest power
   without interference) must stay below :data:`MAX_POWER_W`.
 
-Each refusal is a :class:`~reqiba_sb3.errors.ReqibaValueError` naming the field most responsible,
+Each refusal is a :class:`~reqiba_sb3.common.errors.ReqibaValueError` naming the field most responsible,
 its value and its allowed limit with the other fields as given
-(:func:`reqiba_sb3.config_bounds.refuse`), in well under a second. The env checks at construction;
+(:func:`reqiba_sb3.config.bounds.refuse`), in well under a second. The env checks at construction;
 so do the dataset generators, which build scenarios without an env. The memory of an episode is
-checked by the config itself (:mod:`reqiba_sb3.config_bounds`).
+checked by the config itself (:mod:`reqiba_sb3.config.bounds`).
 """
 
 from __future__ import annotations
@@ -30,12 +30,12 @@ import functools
 
 import numpy as np
 
-from reqiba_sb3.checks import show_number
+from reqiba_sb3.common.checks import show_number
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig, field_defaults
-from reqiba_sb3.config_bounds import bs_count_bound, refuse
+from reqiba_sb3.config.bounds import bs_count_bound, refuse
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.observations import POWER_FLOOR_DBM, distance_bound_m
-from reqiba_sb3.errors import ReqibaValueError
 
 #: Largest channel quantity allowed (W, or linear SINR): far from float64's 1.8e308, sums stay finite.
 MAX_POWER_W = 1e300

@@ -42,9 +42,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from reqiba_sb3.config_bounds import LOOKAHEAD_BLOCK_POINTS
+from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.config.bounds import LOOKAHEAD_BLOCK_POINTS
 from reqiba_sb3.envs import channel
-from reqiba_sb3.errors import ReqibaValueError
 
 # Scenario calls this module (its look-ahead rates and candidates); this module builds the points' worlds
 # with Scenario.at_points, so it imports Scenario for the annotations only.

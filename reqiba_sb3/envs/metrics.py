@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reqiba_sb3.checks import check_int, check_number
+from reqiba_sb3.common.checks import check_int, check_number
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.scenario import Scenario
 

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.envs.metrics import episode_summary
@@ -22,7 +23,6 @@ from reqiba_sb3.envs.observations import (
     power_bound_dbm,
 )
 from reqiba_sb3.envs.scenario import Scenario
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 #: ``info`` key holding the episode summary on the last step.

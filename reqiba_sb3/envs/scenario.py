@@ -12,15 +12,15 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.config_bounds import SINR_BLOCK_STEPS
+from reqiba_sb3.config.bounds import SINR_BLOCK_STEPS
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.fading import FadingGains, sample_gains
 from reqiba_sb3.envs.lookahead import plan_values, predicted_rates
 from reqiba_sb3.envs.ordering import stable_argsort
 from reqiba_sb3.envs.trajectory import sample_trajectory
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
 FloatArray = NDArray[np.float64]

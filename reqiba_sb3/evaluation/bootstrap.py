@@ -40,8 +40,8 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from reqiba_sb3.checks import check_int, check_number
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.common.checks import check_int, check_number
+from reqiba_sb3.common.errors import ReqibaValueError
 
 #: Bootstrap replicates by default.
 DEFAULT_RESAMPLES = 2000

@@ -17,8 +17,8 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from reqiba_sb3.baselines.base import Episode, PolicyScheme
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.ipnn.weights import IPNNWeightsError
 from reqiba_sb3.ipnn.weights import check_config as check_ipnn_config
 from reqiba_sb3.model_files import load_model, load_model_file, model_scenario, scenario_differences
@@ -90,7 +90,7 @@ class ModelScheme(PolicyScheme):
         device: str = "cpu",
     ) -> ModelScheme:
         """Load a model file with :func:`load_model` (no code from the file runs; a bad file raises one
-        :class:`~reqiba_sb3.errors.ReqibaFileError` naming it); the label defaults to the file's stem,
+        :class:`~reqiba_sb3.common.errors.ReqibaFileError` naming it); the label defaults to the file's stem,
         the scenario is the one the file carries."""
         model, info = load_model_file(path, device=device)
         scheme = cls(model, label or Path(path).stem, allow_config_change=allow_config_change, source=path)

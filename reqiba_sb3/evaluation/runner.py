@@ -31,15 +31,15 @@ from reqiba_sb3.baselines import (
     PolicyFunction,
     make_env,
 )
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
+from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
+from reqiba_sb3.common.process import limit_torch_threads
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
-from reqiba_sb3.errors import ReqibaValueError, shorten
 from reqiba_sb3.evaluation.models import ModelScheme, Predictor
 from reqiba_sb3.evaluation.schemes import make_scheme
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
-from reqiba_sb3.files import remove_stale_temporaries, write_text_atomic
-from reqiba_sb3.threads import limit_torch_threads
 
 #: The fields of :class:`~reqiba_sb3.envs.metrics.EpisodeMetrics` (one episode's totals).
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(EpisodeMetrics))
@@ -201,7 +201,7 @@ def evaluate_schemes(
     best = next((s for s in resolved if isinstance(s, Optimum)), None) or (Optimum() if optimum else None)
     iterator: Iterable[int] = seed_list
     if progress:
-        from reqiba_sb3.progress import progress_bar
+        from reqiba_sb3.common.progress import progress_bar
 
         iterator = progress_bar(seed_list, desc="evaluate", unit="episode")
     records: list[dict[str, Any]] = []

@@ -6,8 +6,8 @@ baselines take (the prior classifier's weights file, the random scheme's seed) a
 place. A scheme id in a result table is:
 
 - a baseline's registry name (:data:`reqiba_sb3.baselines.BASELINES`), e.g. ``closest``;
-- a trained variant's :func:`~reqiba_sb3.variants.learned_scheme`, e.g. ``ddqn_ipnn`` or
-  ``ddqn_ipnn_predicted_sinr`` (label :func:`~reqiba_sb3.variants.learned_label`);
+- a trained variant's :func:`~reqiba_sb3.config.variants.learned_scheme`, e.g. ``ddqn_ipnn`` or
+  ``ddqn_ipnn_predicted_sinr`` (label :func:`~reqiba_sb3.config.variants.learned_label`);
 - a candidate-set bound (:data:`CANDIDATE_BOUNDS`) computed for a candidate rule other than the
   paper's: :func:`baseline_scheme`, e.g. ``optimum_candidates_predicted_sinr``, labelled
   "Optimum (predicted-SINR candidates)".
@@ -19,9 +19,9 @@ import os
 from collections.abc import Iterable
 
 from reqiba_sb3.baselines import BASELINES, AssociationScheme, make_baseline
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import CANDIDATE_RULES
-from reqiba_sb3.errors import ReqibaValueError
-from reqiba_sb3.variants import (
+from reqiba_sb3.config.variants import (
     CANDIDATE_RULE_LABELS,
     INTERFERENCE_MODES,
     learned_label,

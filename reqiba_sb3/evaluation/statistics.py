@@ -1,7 +1,7 @@
 """Statistics of per-episode records: the one summary of a scheme's episodes (:func:`summarise`).
 
 ``reqiba evaluate`` (:func:`~reqiba_sb3.evaluation.runner.evaluate_schemes`), the sweeps'
-tables (:func:`~reqiba_sb3.experiments.aggregation.aggregate_value`), the sweeps' HParams sessions
+tables (:func:`~reqiba_sb3.experiments.sweep.aggregation.aggregate_value`), the sweeps' HParams sessions
 and the demo all summarise a scheme's episodes with :func:`summarise`, into the
 :data:`STAT_COLUMNS`. Its inputs are per-episode records that carry the scheme's ratios to a
 reference scheme and to the optimum played on the same episode (:func:`ratios`).
@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from reqiba_sb3.checks import check_number
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.common.checks import check_number
+from reqiba_sb3.common.errors import ReqibaValueError
 
 #: Columns of :func:`summarise` (units: throughputs and rates in bit/s/Hz summed over an episode,
 #: handover rates in 1/min, SINR in dB; ratios are dimensionless).

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from reqiba_sb3.files import write_text_atomic
+from reqiba_sb3.common.files import write_text_atomic
 
 
 def csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:

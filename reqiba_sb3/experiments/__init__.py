@@ -2,7 +2,7 @@
 
 - :func:`run_sweeps`: sweeps of :data:`SWEEPS` (UAV height, BS density, building density,
   beamwidth, handover penalty, turn probability), resumable point by point, on a local process
-  pool or Ray (:mod:`reqiba_sb3.experiments.backends`); CSV (:data:`SWEEP_COLUMNS`), Markdown and
+  pool or Ray (:mod:`reqiba_sb3.experiments.sweep.backends`); CSV (:data:`SWEEP_COLUMNS`), Markdown and
   PNG outputs; with several training seeds, a per-seed CSV (:data:`PER_SEED_COLUMNS`) and bootstrap CIs over
   seeds and episodes (:data:`CI_COLUMNS`).
 - :class:`SweepSettings`: budgets (episodes, last K, held-out episodes, seeds, preset), the learned
@@ -11,14 +11,14 @@
   baselines on them (the paper's online protocol).
 """
 
-from reqiba_sb3.experiments.aggregation import (
+from reqiba_sb3.experiments.sweep.aggregation import (
     CI_COLUMNS,
     PER_SEED_COLUMNS,
     SWEEP_COLUMNS,
     aggregate_value,
     aggregate_value_per_seed,
 )
-from reqiba_sb3.experiments.backends import (
+from reqiba_sb3.experiments.sweep.backends import (
     BACKENDS,
     Backend,
     ProcessPoolBackend,
@@ -26,17 +26,17 @@ from reqiba_sb3.experiments.backends import (
     SerialBackend,
     make_backend,
 )
-from reqiba_sb3.experiments.definitions import NORMALISED_METRICS, PROTOCOLS, SWEEPS, SweepDefinition, get_sweep
-from reqiba_sb3.experiments.points import (
+from reqiba_sb3.experiments.sweep.definitions import NORMALISED_METRICS, PROTOCOLS, SWEEPS, SweepDefinition, get_sweep
+from reqiba_sb3.experiments.sweep.points import (
     POINT_RECORD_FIELDS,
     PointSpec,
     plan_points,
     run_point,
     training_episodes,
 )
-from reqiba_sb3.experiments.settings import SweepSettings, default_learned
-from reqiba_sb3.experiments.store import DamagedPointError, PointStore
-from reqiba_sb3.experiments.sweep import RunReport, SweepResult, run_sweeps
+from reqiba_sb3.experiments.sweep.runner import RunReport, SweepResult, run_sweeps
+from reqiba_sb3.experiments.sweep.settings import SweepSettings, default_learned
+from reqiba_sb3.experiments.sweep.store import DamagedPointError, PointStore
 
 __all__ = [
     "BACKENDS",

@@ -35,11 +35,11 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.baselines import make_env, optimal_association, sequence_value
-from reqiba_sb3.cli_args import parse_assignments
+from reqiba_sb3.cli.args import parse_assignments
+from reqiba_sb3.common.files import write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.evaluation.tables import markdown_table, write_csv_atomic
-from reqiba_sb3.files import write_text_atomic
 
 #: Schemes scored besides the agent (registry names).
 BASELINE_SCHEMES = ("ipnn_sinr", "lookahead_planner")

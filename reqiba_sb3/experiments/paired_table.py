@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.evaluation.statistics import mean_ci
 
 #: The optimum over all BSs, as ``reqiba evaluate`` stores it beside every episode.

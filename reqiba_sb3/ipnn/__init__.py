@@ -1,14 +1,12 @@
-"""The IPNN outside the policy: its weights file format, torch-free inference, and its offline
-training (Monte-Carlo dataset generation and supervised training).
-
-The torch network is :class:`reqiba_sb3.policies.IPNN`; :mod:`reqiba_sb3.ipnn.weights` owns the
-weights file format and :mod:`reqiba_sb3.ipnn.inference` evaluates a file with NumPy. Names are
-imported lazily (importing this package imports neither torch nor the dataset generator).
+"""The IPNN as a model: its weights file format (:mod:`~reqiba_sb3.ipnn.weights`, torch-free), NumPy inference
+(:mod:`~reqiba_sb3.ipnn.inference`, used by the env) and the torch network (:mod:`~reqiba_sb3.ipnn.network`,
+used by the policy). Its offline training (Monte-Carlo dataset, supervised fit) is in
+:mod:`reqiba_sb3.training`. Names are imported lazily (importing this package does not import torch).
 """
 
 from __future__ import annotations
 
-from reqiba_sb3.lazy import lazy_getattr
+from reqiba_sb3.common.lazy import lazy_getattr
 
 _LAZY = {
     "IPNNWeights": "reqiba_sb3.ipnn.weights",
@@ -18,14 +16,7 @@ _LAZY = {
     "read_weights": "reqiba_sb3.ipnn.weights",
     "NumpyIPNN": "reqiba_sb3.ipnn.inference",
     "load_numpy_ipnn": "reqiba_sb3.ipnn.inference",
-    "IPNNDataset": "reqiba_sb3.ipnn.dataset",
-    "generate_dataset": "reqiba_sb3.ipnn.dataset",
-    "load_dataset": "reqiba_sb3.ipnn.dataset",
-    "save_dataset": "reqiba_sb3.ipnn.dataset",
-    "IPNNTrainResult": "reqiba_sb3.ipnn.training",
-    "TrainSettings": "reqiba_sb3.ipnn.training",
-    "evaluate": "reqiba_sb3.ipnn.training",
-    "train_ipnn": "reqiba_sb3.ipnn.training",
+    "IPNN": "reqiba_sb3.ipnn.network",
 }
 
 

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.ipnn.weights import (
     DISTANCE_REF_M,
     EMBEDDED_PREFIX,

@@ -18,11 +18,11 @@ the version, the architecture, the tensor names, shapes and dtypes against it an
 value is finite; :func:`check_config` compares the training config with a scenario on
 :data:`CHANNEL_FIELDS`. Both the torch module and :class:`reqiba_sb3.ipnn.inference.NumpyIPNN`
 read files through this module. Every error is an :class:`IPNNWeightsError` (a
-:class:`~reqiba_sb3.errors.ReqibaFileError`) that names the file, the problem and what is allowed.
+:class:`~reqiba_sb3.common.errors.ReqibaFileError`) that names the file, the problem and what is allowed.
 
 A file is read within :data:`MAX_WEIGHTS_BYTES` and its tensors' names, dtypes and shapes are
 checked against its architecture from the safetensors header, before any tensor is allocated
-(:mod:`reqiba_sb3.file_reading`). Weights embedded in a model file are never written to disk:
+(:mod:`reqiba_sb3.common.file_reading`). Weights embedded in a model file are never written to disk:
 :func:`register_embedded` checks them and keeps them in memory under a reference
 ``embedded-sha256:<digest of the bytes>``, which ``ipnn_weights`` may then name like a path.
 
@@ -45,10 +45,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
+from reqiba_sb3.common.file_reading import parse_json, read_bytes, safetensors_header
+from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError, shorten
-from reqiba_sb3.file_reading import parse_json, read_bytes, safetensors_header
-from reqiba_sb3.files import atomic_write
 
 #: Format tag and version of the metadata (a file of another version is refused).
 WEIGHTS_FORMAT = "reqiba-ipnn-weights"

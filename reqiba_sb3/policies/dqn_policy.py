@@ -12,7 +12,7 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
 
-from reqiba_sb3.errors import ReqibaValueError, shorten
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FrozenStage, with_features_key, with_precomputed_key
 from reqiba_sb3.policies.optimizers import FlatAdam

@@ -56,13 +56,13 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch.nn import functional as F
 
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.config import ReqibaConfig, field_defaults
+from reqiba_sb3.config.variants import INTERFERENCE_MODES, check_interference
 from reqiba_sb3.envs.observations import LOOKAHEAD_KEY
-from reqiba_sb3.errors import ReqibaValueError, shorten
+from reqiba_sb3.ipnn.network import IPNN, ipnn_digest
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FROZEN_KEYS, PRECOMPUTED_KEY
-from reqiba_sb3.policies.ipnn import IPNN, ipnn_digest
 from reqiba_sb3.policies.lookahead_features import lookahead_features
-from reqiba_sb3.variants import INTERFERENCE_MODES, check_interference
 
 __all__ = [
     "FROZEN_KEYS",
@@ -236,7 +236,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
 
     def check_ipnn_loaded(self) -> None:
         """Check, once, that an IPNN rebuilt from ``saved_ipnn`` holds the recorded tensors (its
-        digest, :func:`~reqiba_sb3.policies.ipnn.ipnn_digest`); :meth:`interference_dbm` calls it
+        digest, :func:`~reqiba_sb3.ipnn.network.ipnn_digest`); :meth:`interference_dbm` calls it
         before the IPNN first runs.
 
         :raises ReqibaValueError: the digest differs (the state dict was not loaded, or holds others).

@@ -38,7 +38,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaValueError
 
 #: Observation keys read only by the frozen stage (F, L and the mask); a reduced observation lacks them.
 FROZEN_KEYS: tuple[str, ...] = ("interferer_distance_m", "interferer_los", "interferer_mask")

@@ -82,7 +82,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from reqiba_sb3.errors import ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaValueError
 
 #: preset name -> (episodes, DoubleDQN keyword arguments)
 PRESETS: dict[str, tuple[int, dict[str, Any]]] = {

@@ -1,8 +1,8 @@
 """Training REQIBA and its ablations on ``Reqiba-v0`` (the Python API behind ``reqiba train``).
 
 A learned variant is named by its interference input, ``interference`` ("ipnn" = REQIBA, "none",
-"raw"; :mod:`reqiba_sb3.variants`). Before anything is built, the DoubleDQN keywords and policy
-kwargs are checked (:mod:`reqiba_sb3.hyperparams`), the REQIBA extractor is given the
+"raw"; :mod:`reqiba_sb3.config.variants`). Before anything is built, the DoubleDQN keywords and policy
+kwargs are checked (:mod:`reqiba_sb3.algorithms.hyperparams`), the REQIBA extractor is given the
 scenario config so that IPNN weights trained for another channel are refused
 (:class:`~reqiba_sb3.policies.IPNNWeightsError`), the replay buffer must fit the memory budget,
 and a run too short for a single gradient step warns (:class:`NoTrainingWarning`).
@@ -21,22 +21,22 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from reqiba_sb3 import model_files
 from reqiba_sb3.algorithms import DoubleDQN, ReqibaVecEnv
-from reqiba_sb3.callbacks import ReqibaMetricsCallback
-from reqiba_sb3.callbacks.progress import learn_progress_callback
-from reqiba_sb3.checks import check_int
-from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.config_bounds import MEMORY_BUDGET_BYTES
-from reqiba_sb3.errors import ReqibaValueError
-from reqiba_sb3.hyperparams import (
+from reqiba_sb3.algorithms.hyperparams import (
     check_hyperparams,
     check_policy_kwargs,
     warn_if_untrained,
 )
+from reqiba_sb3.callbacks import ReqibaMetricsCallback
+from reqiba_sb3.callbacks.progress import learn_progress_callback
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.process import limit_torch_threads
+from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.config.variants import check_interference
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.policies.extractors import ReqibaExtractor
-from reqiba_sb3.threads import limit_torch_threads
 from reqiba_sb3.training.presets import preset, preset_policy_kwargs
-from reqiba_sb3.variants import check_interference
 
 
 @dataclass
@@ -71,7 +71,7 @@ def make_model(
         ``config.ipnn_weights``) and refuses IPNN weights trained for another channel.
     :param preset_name: hyperparameter preset (:mod:`reqiba_sb3.training.presets`).
     :param interference: the learned variant: "ipnn" (REQIBA), "none" or "raw" (the paper's
-        ablations), see :mod:`reqiba_sb3.variants`.
+        ablations), see :mod:`reqiba_sb3.config.variants`.
     :param seed: seed of the model and of the envs (env i is seeded ``seed + i``), >= 0.
     :param n_envs: parallel envs (in-process :class:`~reqiba_sb3.algorithms.ReqibaVecEnv`, SB3's
         ``DummyVecEnv`` without its per-step copy of the infos), >= 1.
@@ -135,7 +135,7 @@ def train(
     ``tensorboard_log`` is set) by a :class:`ReqibaMetricsCallback`. The model is saved atomically
     to ``output`` (a temporary file renamed into place), so a failed run leaves no partial file.
     A run that ends before its first gradient step (``episodes * episode_steps`` not past
-    ``learning_starts``) warns with :class:`~reqiba_sb3.hyperparams.NoTrainingWarning`.
+    ``learning_starts``) warns with :class:`~reqiba_sb3.algorithms.hyperparams.NoTrainingWarning`.
 
     :param config: scenario configuration.
     :param episodes: training episodes (summed over envs), >= 1; None for the preset's number.

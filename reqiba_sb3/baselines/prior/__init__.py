@@ -10,7 +10,7 @@ The torch-based modules are imported on first attribute access.
 
 from __future__ import annotations
 
-from reqiba_sb3.lazy import lazy_getattr
+from reqiba_sb3.common.lazy import lazy_getattr
 
 _LAZY = {
     "PriorClassifier": "reqiba_sb3.baselines.prior.model",

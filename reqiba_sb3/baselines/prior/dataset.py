@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from reqiba_sb3.baselines.prior.features import prior_features
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
+from reqiba_sb3.common.file_reading import read_npz
+from reqiba_sb3.common.files import atomic_path
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
 from reqiba_sb3.envs.limits import check_channel_limits
-from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError
-from reqiba_sb3.file_reading import read_npz
-from reqiba_sb3.files import atomic_path
 
 _ARRAYS = ("features", "labels", "candidate_sinr", "trial", "height_m")
 #: Largest total of a prior dataset's arrays read (bytes, decompressed; ours).
@@ -123,7 +123,7 @@ def generate_prior_dataset(
         )
     trials = range(n_scenarios)
     if progress:
-        from reqiba_sb3.progress import progress_bar
+        from reqiba_sb3.common.progress import progress_bar
 
         trials = progress_bar(trials, desc="prior dataset", unit="scenario")
     feats, labels, sinrs, trial_ids, heights = [], [], [], [], []

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
 
 #: Distance scale d0 of the proximity transform (m).
 PROXIMITY_SCALE_M = 100.0

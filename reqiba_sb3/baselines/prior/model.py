@@ -20,10 +20,10 @@ import torch
 from torch import nn
 
 from reqiba_sb3.baselines.prior.features import n_features, prior_features
-from reqiba_sb3.checks import check_int
-from reqiba_sb3.errors import ReqibaFileError, ReqibaValueError, shorten
-from reqiba_sb3.file_reading import json_object, read_bytes, safetensors_header
-from reqiba_sb3.files import atomic_path
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
+from reqiba_sb3.common.file_reading import json_object, read_bytes, safetensors_header
+from reqiba_sb3.common.files import atomic_path
 
 #: Metadata key of the JSON record in the safetensors header, and the record's format tag.
 METADATA_KEY = "reqiba"

@@ -11,9 +11,9 @@ from torch import nn
 
 from reqiba_sb3.baselines.prior.dataset import PriorDataset
 from reqiba_sb3.baselines.prior.model import PriorClassifier
-from reqiba_sb3.checks import check_int, check_number
-from reqiba_sb3.errors import ReqibaValueError
-from reqiba_sb3.threads import limit_torch_threads
+from reqiba_sb3.common.checks import check_int, check_number
+from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.process import limit_torch_threads
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,218 @@
+"""``reqiba appendix``: the paper's Appendix checked and measured, written to ``sinr_cdf.md`` + two PNGs.
+
+Sections of the report (every number computed here; the seeds are fixed by :class:`AppendixSettings`):
+
+1. The analytic CDF (:func:`reqiba_sb3.analysis.sinr_cdf`) against a Monte Carlo of the same model
+   (:func:`reqiba_sb3.analysis.sample_sinr`) on the heights x serving distances x LoS/NLoS x
+   (m_LoS, m_NLoS) grid of the tests.
+2. The analytic CDF against the env's own world (its building grid blocks links together, its BSs
+   fill a square): the SINR of the env's links near the serving distance (measured, not asserted).
+3. The ITU-R P.1410 LoS probability against the LoS fraction of the env's building grid per band.
+4. Coverage probability of closest-BS association against height, analytic and in the env.
+5. Optionally, a sweep CSV of REQIBA and the baselines trained and scored with fading on, compared
+   with one without fading: does REQIBA keep its gain?
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reqiba_sb3.analysis import empirical_cdf, los_probability, sample_sinr, sinr_cdf
+from reqiba_sb3.analysis.closest_bs import closest_bs_coverage
+from reqiba_sb3.analysis.env_samples import empirical_los_fraction, env_closest_sinr, env_link_sinr
+from reqiba_sb3.common.errors import ReqibaFileError
+from reqiba_sb3.common.files import write_text_atomic
+from reqiba_sb3.config import ReqibaConfig
+
+
+@dataclass(frozen=True)
+class AppendixSettings:
+    """What ``reqiba appendix`` computes (defaults: the committed ``docs/results/sinr_cdf.md``).
+
+    :param base: the scenario (Table I); its height is replaced by each height below.
+    :param heights_m: UAV heights of the CDF grid (m).
+    :param distances_m: serving distances of the CDF grid (m).
+    :param shapes: (m_LoS, m_NLoS) pairs of the CDF grid.
+    :param thresholds_db: SINR thresholds of the CDFs (dB).
+    :param draws: Monte Carlo draws per case.
+    :param env_scenes: env scenes per height for the env-grid CDFs (section 2).
+    :param env_tolerance_m: half-width of the serving-distance band of the env's links (m).
+    :param los_scenes: building grids per height for the LoS fractions (section 3).
+    :param los_pairs: links per grid.
+    :param los_band_m: width of the distance bands of section 3 (m).
+    :param coverage_heights_m: heights of the coverage curve (section 4) (m).
+    :param coverage_thresholds_db: thresholds of the coverage curve (dB).
+    :param coverage_scenes: env scenes per height of the coverage curve.
+    :param seed: the seed of every generator (each case derives its own from it).
+    """
+
+    base: ReqibaConfig = field(default_factory=ReqibaConfig)
+    heights_m: tuple[float, ...] = (20.0, 100.0, 200.0)
+    distances_m: tuple[float, ...] = (150.0, 600.0)
+    shapes: tuple[tuple[int, int], ...] = ((1, 1), (2, 2), (10, 1))
+    thresholds_db: tuple[float, ...] = tuple(float(x) for x in range(-20, 41))
+    draws: int = 40_000
+    env_scenes: int = 300
+    env_tolerance_m: float = 10.0
+    los_scenes: int = 40
+    los_pairs: int = 20_000
+    los_band_m: float = 100.0
+    coverage_heights_m: tuple[float, ...] = (20.0, 40.0, 60.0, 80.0, 100.0, 125.0, 150.0, 200.0, 250.0, 300.0)
+    coverage_thresholds_db: tuple[float, ...] = (0.0, 10.0)
+    coverage_scenes: int = 100
+    seed: int = 0
+
+    def config(self, height_m: float, fading: bool = False) -> ReqibaConfig:
+        """The base scenario at a height; with Nakagami fading of m = (10, 1) (the analytic defaults) if ``fading``."""
+        return self.base.replace(
+            uav_height_m=height_m, fading="nakagami" if fading else "none", nakagami_m_los=10.0, nakagami_m_nlos=1.0
+        )
+
+
+@dataclass
+class AppendixResults:
+    """The computed tables (rows are plain dicts) and curves of the report."""
+
+    cdf_rows: list[dict[str, Any]]
+    env_rows: list[dict[str, Any]]
+    los_rows: list[dict[str, Any]]
+    coverage_rows: list[dict[str, Any]]
+    curves: dict[tuple[float, float, bool], dict[str, np.ndarray]]
+
+
+def compute(settings: AppendixSettings, progress: bool = False) -> AppendixResults:
+    """Every table and curve of the report (minutes of CPU at the defaults)."""
+    say = print if progress else (lambda *_: None)
+    y = np.asarray(settings.thresholds_db)
+    cdf_rows: list[dict[str, Any]] = []
+    curves: dict[tuple[float, float, bool], dict[str, np.ndarray]] = {}
+    for i, height in enumerate(settings.heights_m):
+        say(f"analytic and Monte Carlo CDFs at {height:g} m")
+        cfg = settings.config(height)
+        for j, r_s in enumerate(settings.distances_m):
+            for los in (True, False):
+                for k, (m_los, m_nlos) in enumerate(settings.shapes):
+                    kw = {"serving_distance_m": r_s, "serving_los": los, "m_los": m_los, "m_nlos": m_nlos}
+                    rng = np.random.default_rng([settings.seed, i, j, int(los), k])
+                    analytic = sinr_cdf(y, cfg, **kw)
+                    mc = empirical_cdf(sample_sinr(cfg, **kw, n_draws=settings.draws, rng=rng), y)
+                    cdf_rows.append({"height": height, "distance": r_s, "los": los, "m": (m_los, m_nlos),
+                                     "gap": float(np.abs(analytic - mc).max())})  # fmt: skip
+                    if (m_los, m_nlos) == (10, 1):
+                        curves[height, r_s, los] = {"analytic": analytic, "monte_carlo": mc}
+    env_rows = _env_rows(settings, curves, say)
+    los_rows = _los_rows(settings, say)
+    coverage_rows = _coverage_rows(settings, say)
+    return AppendixResults(cdf_rows, env_rows, los_rows, coverage_rows, curves)
+
+
+def _env_rows(settings: AppendixSettings, curves: dict, say: Any) -> list[dict[str, Any]]:
+    rows = []
+    y = np.asarray(settings.thresholds_db)
+    for i, height in enumerate(settings.heights_m):
+        say(f"env links at {height:g} m ({settings.env_scenes} scenes)")
+        samples = env_link_sinr(
+            settings.config(height, fading=True),
+            distances_m=settings.distances_m,
+            tolerance_m=settings.env_tolerance_m,
+            n_scenes=settings.env_scenes,
+            seed=settings.seed + 1000 + i,
+        )
+        for (r_s, los), (sinr, distance) in samples.items():
+            row = {"height": height, "distance": r_s, "los": los, "samples": int(sinr.size)}
+            if sinr.size:
+                env = empirical_cdf(sinr, y)
+                band = band_cdf(y, settings.config(height), distance, los)
+                curves[height, r_s, los].update(env=env, band=band)
+                row.update(
+                    max_gap=float(np.abs(curves[height, r_s, los]["analytic"] - env).max()),
+                    band_gap=float(np.abs(band - env).max()),
+                    mean_band_gap=float(np.abs(band - env).mean()),
+                )
+            rows.append(row)
+    return rows
+
+
+def band_cdf(
+    thresholds_db: np.ndarray, config: ReqibaConfig, distances_m: np.ndarray, los: bool, bin_m: float = 1.0
+) -> np.ndarray:
+    """The analytic CDF (m = (10, 1)) averaged over the serving distances of a set of links (binned to
+    ``bin_m``): the analytic counterpart of the env's CDF over a band of distances."""
+    bins = np.round(np.asarray(distances_m) / bin_m) * bin_m
+    centres, counts = np.unique(bins, return_counts=True)
+    total = np.zeros(len(thresholds_db))
+    for r, n in zip(centres, counts, strict=True):
+        total += n * sinr_cdf(thresholds_db, config, serving_distance_m=float(r), serving_los=los)
+    return total / counts.sum()
+
+
+def _los_rows(settings: AppendixSettings, say: Any) -> list[dict[str, Any]]:
+    rows = []
+    half_side = 500.0  # the UAV's positions: the central square where the env's trajectories run
+    top = settings.base.area_m / 2.0 - half_side * math.sqrt(2.0)
+    edges = np.arange(0.0, top + 1e-9, settings.los_band_m)
+    for i, height in enumerate(settings.heights_m):
+        say(f"LoS fraction of the env's grid at {height:g} m")
+        cfg = settings.config(height)
+        fraction, counts = empirical_los_fraction(
+            cfg,
+            edges,
+            n_scenes=settings.los_scenes,
+            pairs_per_scene=settings.los_pairs,
+            seed=settings.seed + 2000 + i,
+            uav_half_side_m=half_side,
+        )
+        for lo, hi, f, n in zip(edges[:-1], edges[1:], fraction, counts, strict=True):
+            itu = float(los_probability(np.linspace(lo, hi, 2001), cfg).mean())  # r is uniform in the band
+            rows.append({"height": height, "band": (lo, hi), "env": float(f), "itu": itu, "links": int(n)})
+    return rows
+
+
+def _coverage_rows(settings: AppendixSettings, say: Any) -> list[dict[str, Any]]:
+    rows = []
+    y = np.asarray(settings.coverage_thresholds_db)
+    for i, height in enumerate(settings.coverage_heights_m):
+        say(f"closest-BS coverage at {height:g} m")
+        analytic = closest_bs_coverage(y, settings.config(height))
+        sinr = env_closest_sinr(
+            settings.config(height, fading=True), n_scenes=settings.coverage_scenes, seed=settings.seed + 3000 + i
+        )
+        env = 1.0 - empirical_cdf(sinr, y)
+        rows.append({"height": height, "analytic": analytic, "env": env, "samples": int(sinr.size)})
+    return rows
+
+
+# ------------------------------------------------------------------------------------------ fading sweep
+def read_sweep_rows(path: str | Path, value: float) -> dict[tuple[str, str], dict[str, str]]:
+    """``(protocol, scheme) -> row`` of a ``reqiba sweep`` CSV at one value of the swept field."""
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if math.isclose(float(r["value"]), value)]
+    if not rows:
+        raise ReqibaFileError(f"{path}: no row at value {value:g}")
+    return {(r["protocol"], r["scheme"]): r for r in rows}
+
+
+# ------------------------------------------------------------------------------------------ report
+def write_report(
+    out_dir: str | Path,
+    settings: AppendixSettings,
+    results: AppendixResults,
+    fading_markdown: str | None = None,
+) -> dict[str, Path]:
+    """Write ``sinr_cdf.md``, ``sinr_cdf.png`` and ``coverage_vs_height.png`` into ``out_dir``."""
+    from reqiba_sb3.experiments.appendix.plots import plot_cdfs, plot_coverage
+    from reqiba_sb3.experiments.appendix.text import render
+
+    out = Path(out_dir)
+    paths = {
+        "cdf_png": plot_cdfs(out / "sinr_cdf.png", settings, results),
+        "coverage_png": plot_coverage(out / "coverage_vs_height.png", settings, results),
+    }
+    paths["markdown"] = write_text_atomic(out / "sinr_cdf.md", render(settings, results, fading_markdown))
+    return paths

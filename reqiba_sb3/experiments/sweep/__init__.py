@@ -1,0 +1,2 @@
+"""Parameter sweeps (``reqiba sweep``): definitions, settings, points and their store, backends, aggregation,
+plots and the tables read from finished points."""
