@@ -86,7 +86,7 @@ def test_bad_hyperparameters_are_refused_before_training(
 @pytest.mark.parametrize(
     ("argv", "fragments"),
     [
-        (["--n-envs", "0"], ["n_envs=0 is invalid: allowed an integer >= 1"]),
+        (["--n-envs", "0"], ["n_envs=0 is invalid: allowed an integer in 1..256"]),
         (["--episodes", "0"], ["episodes=0 is invalid: allowed an integer >= 1"]),
         (["--seed", "-1"], ["seed=-1 is invalid: allowed an integer >= 0"]),
         (["--eval-freq", "-5"], ["eval_freq=-5 is invalid"]),

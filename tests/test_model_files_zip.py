@@ -100,7 +100,7 @@ def test_a_corrupt_deflate_stream_is_one_line(saved, tmp_path: Path) -> None:
 def test_too_many_entries_are_refused_before_the_directory_is_read(saved, tmp_path: Path) -> None:
     _, path = saved
     crafted = rewrite(path, tmp_path / "many.zip", entries={f"junk/{i}": b"" for i in range(100)})
-    with pytest.raises(ReqibaFileError, match=r"lists 108 entries: allowed <= 64"):
+    with pytest.raises(ReqibaFileError, match=r"lists more than 64 entries: allowed <= 64"):
         load_model(crafted)
 
 

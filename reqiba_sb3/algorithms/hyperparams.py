@@ -144,25 +144,37 @@ def _loss(name: str, value: Any) -> str:
 def _device(name: str, value: Any) -> Any:
     import torch
 
+    allowed = '"auto", "cpu" or "cuda[:N]" (SB3 falls back to the CPU without CUDA), or "mps" where available'
     if isinstance(value, torch.device):
-        return value
+        value = str(value)
     if not isinstance(value, str):
-        raise _invalid(name, value, 'a torch device name, e.g. "cpu", "cuda" or "auto"')
+        raise _invalid(name, value, allowed)
     if value != "auto":
         try:
-            torch.device(value)
-        except (RuntimeError, ValueError):
-            raise _invalid(name, value, 'a torch device name, e.g. "cpu", "cuda" or "auto"') from None
+            kind = torch.device(value).type
+        except (RuntimeError, ValueError, TypeError):
+            raise _invalid(name, value, allowed) from None
+        mps = getattr(torch.backends, "mps", None)
+        if kind not in ("cpu", "cuda") and not (kind == "mps" and mps is not None and mps.is_available()):
+            raise _invalid(name, value, allowed)  # meta, xla, mps without its backend, ...: tracebacks later
     return value
 
 
 _INF = math.inf
+#: Largest minibatch (ours): a batch of 2**16 default observations takes about 100 MB per copy.
+MAX_BATCH_SIZE = 2**16
+#: Most layers and widest layer of ``net_arch`` / ``stream_arch`` (ours; the networks' bytes are then measured
+#: on the meta device against the memory budget, :mod:`reqiba_sb3.model_files.size`).
+MAX_LAYERS = 64
+MAX_WIDTH = 2**20
+#: Largest n-step return horizon (ours): far above any discount's useful horizon.
+MAX_N_STEPS = 10_000
 #: name -> checker(name, value) -> normalised value. SB3's own constraints, made explicit.
 CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "learning_rate": _learning_rate,
     "buffer_size": _number("int", 1, _INF),
     "learning_starts": _number("int", 0, _INF),
-    "batch_size": _number("int", 1, _INF),
+    "batch_size": _number("int", 1, MAX_BATCH_SIZE),
     "tau": _number("float", 0.0, 1.0, False, True),
     "gamma": _number("float", 0.0, 1.0),
     "train_freq": _train_freq,
@@ -170,7 +182,7 @@ CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "replay_buffer_class": _optional_class,
     "replay_buffer_kwargs": _optional_mapping,
     "optimize_memory_usage": _boolean,
-    "n_steps": _number("int", 1, _INF),
+    "n_steps": _number("int", 1, MAX_N_STEPS),
     "target_update_interval": _number("int", 1, _INF),
     "exploration_fraction": _number("float", 0.0, 1.0, False, True),
     "exploration_initial_eps": _number("float", 0.0, 1.0),
@@ -248,10 +260,16 @@ def check_policy_kwargs(policy_kwargs: Mapping[str, Any] | None) -> dict[str, An
         value = out.get(name)
         ok = value is None or (
             isinstance(value, list | tuple)
-            and all(isinstance(w, int | np.integer) and not isinstance(w, bool) and w >= 1 for w in value)
+            and len(value) <= MAX_LAYERS
+            and all(isinstance(w, int | np.integer) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH for w in value)
         )
         if not ok:
-            raise _invalid(f"policy_kwargs {name}", value, "null or a list of layer widths (integers >= 1)")
+            raise _invalid(
+                f"policy_kwargs {name}", value, f"null or a list of at most {MAX_LAYERS} layer widths in 1..{MAX_WIDTH}"
+            )
+    for name in ("optimizer_kwargs", "features_extractor_kwargs"):
+        if out.get(name) is not None and not isinstance(out[name], Mapping):
+            raise _invalid(f"policy_kwargs {name}", out[name], "null or a mapping of keyword arguments")
     if "dueling" in out:
         out["dueling"] = _boolean("policy_kwargs dueling", out["dueling"])
     if "architecture" in out:

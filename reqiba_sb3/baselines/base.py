@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.checks import check_seed
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY, EpisodeObservations, ReqibaEnv, Scenario, channel
@@ -66,7 +66,7 @@ class Episode:
         :param env: the environment to use; a new :func:`make_env` if None.
         """
         env = _checked_env(config, env)
-        seed = check_int("seed", seed, 0)
+        seed = check_seed("seed", seed)
         env.reset(seed=seed)
         inner = env.unwrapped
         return cls(inner.scenario, int(inner.initial_bs), seed, env, given_scenario=False)
@@ -83,7 +83,7 @@ class Episode:
         if not isinstance(scenario, Scenario):
             raise ReqibaValueError(f"scenario must be a reqiba_sb3.envs.Scenario, got {type(scenario).__name__}")
         env = _checked_env(scenario.config, env)
-        seed = check_int("seed", seed, 0)
+        seed = check_seed("seed", seed)
         env.reset(seed=seed, options={"scenario": scenario})
         return cls(scenario, int(env.unwrapped.initial_bs), seed, env, given_scenario=True)
 

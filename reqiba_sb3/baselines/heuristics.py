@@ -20,7 +20,7 @@ from typing import ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray, SlotScheme
-from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.checks import check_seed
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.envs import channel
 
@@ -98,7 +98,7 @@ class RandomAssociation(SlotScheme):
     name: ClassVar[str] = "random"
 
     def __init__(self, seed: int = 0) -> None:
-        self.seed = check_int("seed", seed, 0)
+        self.seed = check_seed("seed", seed)
 
     def select_slots(self, episode: Episode) -> IntArray:
         rng = np.random.default_rng([self.seed, episode.seed])

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from reqiba_sb3.baselines import BASELINES
 from reqiba_sb3.cli.args import add_config_arguments, config_values
-from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.checks import check_int, check_seed
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import writable_dir
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
@@ -32,7 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="[LABEL=]PATH",
-        help="a trained SB3 model .zip to evaluate (repeatable); the label defaults to the file stem",
+        help="a trained SB3 model .zip to evaluate (repeatable); the label defaults to the file stem "
+        "(a PATH that exists is taken whole, '=' included)",
     )
     parser.add_argument("--episodes", type=int, default=100, help="held-out episodes (default 100)")
     parser.add_argument(
@@ -51,6 +52,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
 
 
+def model_spec(spec: str) -> tuple[str | None, str]:
+    """``(label, path)`` of a ``--model [LABEL=]PATH`` value: the whole value when it names an existing file
+    (a path may hold ``=``, e.g. ``runs/lr=1e-3/model.zip``), else the label before the first ``=``.
+
+    :param spec: the value given to ``--model``.
+    """
+    if Path(spec).is_file():
+        return None, spec
+    label, sep, path = spec.partition("=")
+    return (label or None, path) if sep else (None, spec)
+
+
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.baselines import available_baselines
     from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
@@ -61,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     values = config_values(args)
     writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it
     check_int("--episodes", args.episodes, 1)
-    check_int("--seed", args.seed, 0)
+    check_seed("--seed", args.seed, max(args.episodes, 1))
+    check_seed("--random-seed", args.random_seed)
     names = available_baselines() if args.schemes is None else [n for n in args.schemes if n != "none"]
     unknown = sorted(set(names) - set(BASELINES))
     if unknown:
@@ -69,10 +83,8 @@ def run(args: argparse.Namespace) -> int:
     schemes = make_schemes(names, prior_weights=args.prior_weights, random_seed=args.random_seed)
     models = []
     for spec in args.model:
-        label, sep, path = spec.partition("=")
-        if not sep:
-            label, path = "", spec
-        models.append(ModelScheme.from_file(path, label or None))
+        label, path = model_spec(spec)
+        models.append(ModelScheme.from_file(path, label))
     if not schemes and not models:
         raise ReqibaValueError("nothing to evaluate: give --schemes and/or --model")
     # A model plays the scenario it was trained on; the scenario flags may change it only with

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, TextIO
 
-from reqiba_sb3.common.errors import ReqibaError
+from reqiba_sb3.common.errors import ReqibaError, one_line
 from reqiba_sb3.common.process import set_up_process
 
 #: subcommand -> (module, one-line help)
@@ -93,12 +94,18 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def error_text(err: BaseException) -> str:
-    """The exception's message on one line (``MemoryError`` gets a hint; empty messages name the type)."""
+    """The exception's message on one line of at most :data:`~reqiba_sb3.common.errors.MAX_MESSAGE_CHARS`
+    characters, control characters escaped (``MemoryError`` gets a hint; an ``OSError`` names its file;
+    empty messages name the type)."""
     if isinstance(err, MemoryError):
-        detail = " ".join(str(err).split())
+        detail = one_line(str(err), 120)
         return f"out of memory{': ' + detail if detail else ''} (use a smaller scenario or --hyperparams buffer_size)"
-    text = " ".join(str(err).split())
-    return text or type(err).__name__
+    text = str(err)
+    if isinstance(err, OSError) and err.filename is not None:
+        name = os.fsdecode(err.filename) if isinstance(err.filename, bytes | os.PathLike) else str(err.filename)
+        if name not in text:  # "[Errno 27] File too large" alone does not say which file
+            text = f"{name}: {err.strerror or text}"
+    return one_line(text) or type(err).__name__
 
 
 @contextmanager

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.cli.args import add_field_arguments, field_values, parse_assignments
-from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.checks import MAX_SEED, check_int
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
-from reqiba_sb3.common.files import writable_dir
+from reqiba_sb3.common.files import remove_stale_temporaries, writable_dir
 from reqiba_sb3.common.yaml_loader import read_mapping_file
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_label
@@ -73,10 +73,11 @@ def load_settings_file(path: str | os.PathLike[str] | None) -> dict[str, Any]:
             )
     seeds = data.get("eval_seeds")
     if seeds is not None and not (
-        isinstance(seeds, list) and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds)
+        isinstance(seeds, list)
+        and all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x <= MAX_SEED for x in seeds)
     ):
         raise ReqibaFileError(
-            f"settings file {path}: eval_seeds={shorten(seeds)} is invalid: allowed a list of integers >= 0"
+            f"settings file {path}: eval_seeds={shorten(seeds)} is invalid: allowed a list of integers in 0..{MAX_SEED}"
         )
     return data
 
@@ -100,6 +101,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--tensorboard-log", help="TensorBoard directory (default: runs)")
     parser.add_argument("--output", help="model path (default: models/reqiba_<interference>_seed<seed>.zip)")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing model file that the settings file's `output` names (--output always replaces)",
+    )
     parser.add_argument("--eval-freq", type=int, help="evaluate the greedy policy every N steps (0: never)")
     parser.add_argument("--no-progress-bar", action="store_true", help="hide the progress bar")
     add_field_arguments(parser.add_argument_group("scenario", "ReqibaConfig fields (override --config and --env)"))
@@ -125,6 +131,12 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
     eval_freq = 0 if merged["eval_freq"] is None else merged["eval_freq"]
     check_int("eval_freq", eval_freq, 0, note="(0: never)")
     output = merged["output"] or f"models/reqiba_{interference}_seed{seed}.zip"
+    if args.output is None and s.get("output") is not None and not getattr(args, "overwrite", False):
+        if os.path.lexists(output):  # a received settings file may name any file of yours
+            raise ReqibaFileError(
+                f"settings file {args.config}: output={shorten(output)} exists: refused (a settings file never "
+                "replaces a file): pass --output PATH (or --overwrite) to write there"
+            )
     return {
         "config": ReqibaConfig.from_dict(env),
         "preset_name": preset_name,
@@ -162,6 +174,9 @@ def run(args: argparse.Namespace) -> int:
     check_hyperparams({**preset(settings["preset_name"])[1], **settings["overrides"]})
     check_policy_kwargs(settings["policy_kwargs"])
     check_output(settings["output"])
+    model_dir = Path(settings["output"]).parent
+    for path in remove_stale_temporaries(model_dir, recursive=False):
+        print(f"removed {path}, left by an interrupted run")
     callbacks = []
     if eval_freq > 0:
         kwargs = {"eval_seeds": eval_seeds} if eval_seeds else {}

@@ -136,3 +136,19 @@ def check_int(
         allowed = f"None or {allowed}" if allow_none else allowed
         raise ReqibaValueError(f"{name}={show_number(value)} is invalid: allowed {allowed}{' ' + note if note else ''}")
     return int(value)
+
+
+#: Largest seed (NumPy's legacy seeding, which SB3's ``set_random_seed`` uses, takes seeds below 2**32).
+MAX_SEED = 2**32 - 1
+
+
+def check_seed(name: str, value: Any, count: int = 1) -> int:
+    """``value`` as an ``int`` if it is a seed such that the ``count`` seeds ``value .. value + count - 1``
+    (e.g. one per env or per episode) are all in ``0..MAX_SEED``.
+
+    :param name: the argument, for the message.
+    :param value: the first seed.
+    :param count: how many consecutive seeds are used (>= 1).
+    :raises ReqibaValueError: naming the argument, the value and the allowed range.
+    """
+    return int(check_int(name, value, 0, MAX_SEED - max(int(count), 1) + 1, note=f"({count} seed(s) from it < 2**32)"))

@@ -16,14 +16,39 @@ This module imports nothing from the package (every module may raise these).
 
 from __future__ import annotations
 
-__all__ = ["ReqibaError", "ReqibaFileError", "ReqibaValueError", "shorten"]
+__all__ = [
+    "MAX_MESSAGE_CHARS",
+    "MAX_SHOWN_CHARS",
+    "ReqibaError",
+    "ReqibaFileError",
+    "ReqibaValueError",
+    "cut",
+    "one_line",
+    "shorten",
+]
 
 #: Longest excerpt of a user's value shown in an error message (characters).
-MAX_SHOWN_CHARS = 200
+MAX_SHOWN_CHARS = 120
+#: Longest message of a :class:`ReqibaError` (characters): a longer one keeps its start (the file or field)
+#: and its end (what is allowed, the command that fixes it), the middle cut. Values echoed are cut first, to
+#: :data:`MAX_SHOWN_CHARS` each (:func:`shorten`), so what a crafted input controls stays under 300 characters;
+#: this cap bounds the rest (long paths, lists of allowed names).
+MAX_MESSAGE_CHARS = 1000
+#: Characters of a cut message kept at its end.
+_TAIL_CHARS = 300
 
 
 class ReqibaError(Exception):
-    """Base class of the errors a user's input can cause (never raised itself)."""
+    """Base class of the errors a user's input can cause (never raised itself).
+
+    The message is made one line (whitespace runs become one space, control characters escaped) and
+    cut to :data:`MAX_MESSAGE_CHARS` (:func:`one_line`): the one place every error message is bounded.
+    """
+
+    def __init__(self, *args: object) -> None:
+        if args and isinstance(args[0], str):
+            args = (one_line(args[0]), *args[1:])
+        super().__init__(*args)
 
 
 class ReqibaValueError(ReqibaError, ValueError):
@@ -47,3 +72,30 @@ def shorten(value: object, limit: int = MAX_SHOWN_CHARS) -> str:
     if len(text) <= limit:
         return text
     return f"{text[:limit]}... ({len(text)} characters)"
+
+
+def cut(text: str, limit: int = MAX_SHOWN_CHARS) -> str:
+    """``text`` (a message part, e.g. a library's error message) on one line, cut to ``limit`` characters.
+
+    :param text: any text.
+    :param limit: most characters kept.
+    """
+    flat = " ".join(str(text).split())
+    return flat if len(flat) <= limit else f"{flat[:limit]}... ({len(flat)} characters)"
+
+
+def one_line(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """``message`` on one printable line of at most ``limit`` characters: whitespace runs become one
+    space, other control characters (terminal escapes) are escaped, and a longer message keeps its
+    start and its last 80 characters around `` ... ``.
+
+    :param message: an error message.
+    :param limit: most characters.
+    """
+    flat = " ".join(message.split())
+    if not flat.isprintable():
+        flat = "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+    if len(flat) <= limit:
+        return flat
+    head = limit - _TAIL_CHARS - 5
+    return f"{flat[:head]} ... {flat[-_TAIL_CHARS:]}"

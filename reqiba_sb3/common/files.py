@@ -38,6 +38,11 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, out)
+    except OSError as err:
+        if err.filename is not None or err.errno is None:
+            raise
+        # "[Errno 27] File too large" from a write names no file: name the one being written
+        raise type(err)(err.errno, err.strerror, str(out)) from None
     finally:
         if os.path.lexists(tmp):
             os.unlink(tmp)
@@ -56,6 +61,33 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], object]) -
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8", newline=""))
+
+
+def refuse_symlinks(root: str | os.PathLike[str], path: str | os.PathLike[str]) -> Path:
+    """``path``, refused when it or a directory between ``root`` and it is a symbolic link, so that what is
+    written under ``root`` stays under it (a link planted in a shared output directory would redirect the
+    writes elsewhere).
+
+    :param root: the output directory (itself may be a link: the user named it).
+    :param path: a file to be written under ``root``.
+    :raises ReqibaFileError: naming the link.
+    """
+    from reqiba_sb3.common.errors import ReqibaFileError
+
+    base, target = Path(root), Path(path)
+    try:
+        parts = target.relative_to(base).parts
+    except ValueError:
+        raise ReqibaFileError(f"{target} is not inside the output directory {base}") from None
+    current = base
+    for part in parts:
+        current = current / part
+        if current.is_symlink():
+            raise ReqibaFileError(
+                f"{current} is a symbolic link: files under {base} are written only through real directories "
+                "(remove the link, or give another output directory)"
+            )
+    return target
 
 
 def writable_dir(path: str | os.PathLike[str], what: str) -> Path:

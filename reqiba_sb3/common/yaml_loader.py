@@ -9,9 +9,14 @@ a string: nothing is evaluated).
 
 Bounds (ours): a file is read within :data:`MAX_FILE_BYTES`; a document whose aliases expand to
 more than :data:`MAX_EXPANDED_NODES` nodes (a "billion laughs" file: a few hundred bytes of nested
-aliases standing for millions of values) or that refers to itself is refused before any value is
-built, and so is one nested deeper than Python can read. Errors of :func:`read_mapping_file` are
-one :class:`~reqiba_sb3.common.errors.ReqibaFileError` naming the file, values cut by
+aliases standing for millions of values), that refers to itself, or that nests deeper than
+:data:`MAX_DEPTH` is refused before any value is built. Every error a tag's constructor raises
+(``!!float abc``, ``2020-13-45``, an integer of 5000 digits, ``!!timestamp x``, ``!!int 0xZZ``,
+``!!bool maybe``) is one ``yaml.YAMLError`` naming the line. The values of a file are plain data,
+what JSON holds (strings, integers of at most 64 bits, floats, booleans, null, lists, mappings with
+string keys): a date, a set or binary is refused naming its key, so every settings file can be
+recorded in a model file. Errors of :func:`read_mapping_file` are one
+:class:`~reqiba_sb3.common.errors.ReqibaFileError` naming the file, values cut by
 :func:`~reqiba_sb3.common.errors.shorten`.
 
 This module imports neither torch nor the rest of the package (only :mod:`reqiba_sb3.common.errors` and
@@ -27,15 +32,28 @@ from typing import Any
 
 import yaml
 
-from reqiba_sb3.common.errors import ReqibaFileError
-from reqiba_sb3.common.file_reading import parse_json, read_bytes
+from reqiba_sb3.common.errors import ReqibaFileError, cut, shorten
+from reqiba_sb3.common.file_reading import MAX_JSON_DEPTH, MAX_JSON_INT, parse_json, read_bytes, shown_path
 
-__all__ = ["MAX_EXPANDED_NODES", "MAX_FILE_BYTES", "ReqibaSafeLoader", "read_mapping_file", "safe_load", "scalar"]
+__all__ = [
+    "MAX_DEPTH",
+    "MAX_EXPANDED_NODES",
+    "MAX_FILE_BYTES",
+    "ReqibaSafeLoader",
+    "plain_data_problem",
+    "read_mapping_file",
+    "safe_load",
+    "scalar",
+]
 
 #: Largest settings or config file read (bytes).
 MAX_FILE_BYTES = 2**20
 #: Most nodes a YAML document may stand for once its aliases are expanded.
 MAX_EXPANDED_NODES = 100_000
+#: Deepest nesting of lists and mappings (as for JSON files).
+MAX_DEPTH = MAX_JSON_DEPTH
+#: What a tag's constructor raises on a value it cannot read (PyYAML lets them through).
+_CONSTRUCTOR_ERRORS = (ValueError, TypeError, AttributeError, OverflowError, IndexError, KeyError, ArithmeticError)
 
 _FLOAT_TAG = "tag:yaml.org,2002:float"
 #: YAML 1.1 floats (PyYAML's) plus YAML 1.2 core-schema floats (an exponent without a dot or sign).
@@ -51,7 +69,22 @@ _FLOAT_RE = re.compile(
 
 
 class ReqibaSafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` whose floats follow YAML 1.2 (``8e-13`` is a float, not a string)."""
+    """``yaml.SafeLoader`` whose floats follow YAML 1.2 (``8e-13`` is a float, not a string), and whose
+    constructors' errors are ``yaml.YAMLError`` naming the line."""
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep)
+        except yaml.YAMLError:
+            raise
+        except _CONSTRUCTOR_ERRORS as err:
+            value = node.value if isinstance(node, yaml.ScalarNode) else f"<{type(node).__name__}>"
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                f"cannot read {node.tag.rsplit(':', 1)[-1]} {shorten(value, 60)}: {cut(str(err), 80)}",
+                node.start_mark,
+            ) from None
 
 
 # Replace (not append to) SafeLoader's float resolver, in this subclass only.
@@ -82,8 +115,10 @@ def safe_load(text: str) -> Any:
 
 
 def _check_expansion(root: yaml.Node) -> None:
-    """Refuse a node graph standing for more than :data:`MAX_EXPANDED_NODES` nodes, or a cyclic one."""
+    """Refuse a node graph standing for more than :data:`MAX_EXPANDED_NODES` nodes, a cyclic one, or
+    one nested deeper than :data:`MAX_DEPTH`."""
     size: dict[int, int] = {}
+    depth: dict[int, int] = {}
     open_nodes: set[int] = set()
     stack: list[tuple[yaml.Node, bool]] = [(root, False)]
     while stack:
@@ -92,6 +127,10 @@ def _check_expansion(root: yaml.Node) -> None:
         if closing:
             open_nodes.discard(id(node))
             size[id(node)] = min(MAX_EXPANDED_NODES + 1, 1 + sum(size[id(c)] for c in children))
+            nested = isinstance(node, yaml.CollectionNode)
+            depth[id(node)] = max((depth[id(c)] for c in children), default=0) + nested
+            if depth[id(node)] > MAX_DEPTH:
+                raise yaml.YAMLError(f"the document is nested deeper than can be read (allowed <= {MAX_DEPTH} levels)")
         elif id(node) in open_nodes:
             raise yaml.YAMLError("the document refers to itself through an alias")
         elif id(node) not in size:
@@ -100,6 +139,43 @@ def _check_expansion(root: yaml.Node) -> None:
             stack.extend((c, False) for c in children)
     if size[id(root)] > MAX_EXPANDED_NODES:
         raise yaml.YAMLError(f"the document's aliases expand to more than {MAX_EXPANDED_NODES} values")
+
+
+def plain_data_problem(value: Any, where: str = "") -> str | None:
+    """What keeps ``value`` from being plain data (JSON's: strings, 64-bit integers, floats, booleans,
+    null, lists, mappings with string keys), naming the key; None when it is plain data.
+
+    :param value: a value read from YAML (at most :data:`MAX_DEPTH` deep).
+    :param where: the key path so far, for the message.
+    """
+    if value is None or isinstance(value, str | bool | float):
+        return None
+    if isinstance(value, int):
+        return (
+            None
+            if abs(value) <= MAX_JSON_INT
+            else f"{where or 'the value'}: integer {shorten(value, 40)} does not fit in 64 bits"
+        )
+    if isinstance(value, list):
+        for i, item in enumerate(value):
+            problem = plain_data_problem(item, f"{where}[{i}]")
+            if problem:
+                return problem
+        return None
+    if isinstance(value, dict):
+        for key, item in value.items():
+            if not isinstance(key, str):
+                return (
+                    f"{where or 'the document'}: key {shorten(key, 60)} is a {type(key).__name__}: allowed string keys"
+                )
+            problem = plain_data_problem(item, f"{where}.{key}" if where else key)
+            if problem:
+                return problem
+        return None
+    return (
+        f"{where or 'the value'}={shorten(value, 60)} is a {type(value).__name__}: allowed plain data (strings, "
+        "numbers, booleans, null, lists, mappings)"
+    )
 
 
 def _children(node: yaml.Node) -> list[yaml.Node]:
@@ -116,9 +192,10 @@ def scalar(text: str) -> Any:
     :param text: the text after ``=``.
     """
     try:
-        return safe_load(text)
+        value = safe_load(text)
     except yaml.YAMLError:
         return text
+    return text if plain_data_problem(value) else value
 
 
 def read_mapping_file(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
@@ -147,6 +224,9 @@ def read_mapping_file(path: str | os.PathLike[str], what: str) -> dict[str, Any]
         return {}
     if not isinstance(data, dict):
         raise ReqibaFileError(f"{what} {p} must hold a mapping (KEY: VALUE lines), got a {type(data).__name__}")
+    problem = plain_data_problem(data)
+    if problem:
+        raise ReqibaFileError(f"{what} {shown_path(p)}: {problem}")
     return data
 
 

@@ -148,6 +148,12 @@ class ReqibaConfig:
                 f"bs_density_per_km2={self.bs_density_per_km2!r} gives {expected_bs:g} base stations on average in "
                 f"area_m={self.area_m!r}: allowed bs_density_per_km2 * area_km2 >= n_candidates={self.n_candidates}"
             )
+        if round(self.area_m / self.building_pitch_m) < 1:  # the ITU-R P.1410 grid needs one cell per side
+            raise ReqibaValueError(
+                f"building_density_per_km2={self.building_density_per_km2!r} gives a building pitch of "
+                f"{self.building_pitch_m:g} m, so no building cell in area_m={self.area_m!r}: allowed "
+                f"building_density_per_km2 > {(500.0 / self.area_m) ** 2:g} (one cell of the building grid per side)"
+            )
         half_path = 0.5 * (self.episode_steps - 1) * self.uav_speed_mps * self.step_s
         if half_path > self.area_m / 2:
             raise ReqibaValueError(

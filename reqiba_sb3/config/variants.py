@@ -17,7 +17,7 @@ raw       the interferer matrices F, L and the mask, no IPNN   "DDQN (With Int.)
 
 from __future__ import annotations
 
-from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.config import CANDIDATE_RULES
 
 #: Interference inputs of the features extractor: the one name of each learned variant.
@@ -41,8 +41,8 @@ LEARNED_RULE_LABELS: dict[str, str] = {"lookahead": "look-ahead"}
 
 def check_interference(interference: str) -> str:
     """``interference`` if it is one of :data:`INTERFERENCE_MODES`, else ``ValueError`` naming it."""
-    if interference not in INTERFERENCE_MODES:
-        raise ReqibaValueError(f"interference={interference!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
+    if not isinstance(interference, str) or interference not in INTERFERENCE_MODES:
+        raise ReqibaValueError(f"interference={shorten(interference)} is invalid: allowed {list(INTERFERENCE_MODES)}")
     return interference
 
 

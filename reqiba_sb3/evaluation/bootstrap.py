@@ -40,7 +40,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from reqiba_sb3.common.checks import check_int, check_number
+from reqiba_sb3.common.checks import check_int, check_number, check_seed
 from reqiba_sb3.common.errors import ReqibaValueError
 
 #: Bootstrap replicates by default.
@@ -94,7 +94,7 @@ def bootstrap_ci(
         raise ReqibaValueError("values holds an infinite entry: allowed finite numbers or NaN (left out)")
     check_number("level", level, "float", 0.0, 1.0, False, False)
     check_int("n_resamples", n_resamples, 1)
-    check_int("seed", seed, 0)
+    check_seed("seed", seed)
     rng = np.random.default_rng(seed)
     groups, episodes, columns = x.shape
     finite = np.isfinite(x)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.common.files import write_text_atomic
+from reqiba_sb3.common.text import csv_cell, markdown_cell
 
 
 def csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
@@ -31,7 +32,10 @@ def write_csv_atomic(path: str | os.PathLike[str], rows: Sequence[Mapping[str, A
 
 
 def markdown_table(header: Sequence[str], body: Sequence[Sequence[str]], align_right_from: int = 1) -> str:
-    """A GitHub-flavoured Markdown table; columns from ``align_right_from`` on are right-aligned."""
+    """A GitHub-flavoured Markdown table; columns from ``align_right_from`` on are right-aligned; every cell
+    neutralised (:func:`~reqiba_sb3.common.text.markdown_cell`: a ``|`` in a file name stays in its cell)."""
+    header = [markdown_cell(str(h)) for h in header]
+    body = [[markdown_cell(str(c)) for c in row] for row in body]
     widths = [max(len(str(h)), *(len(str(r[i])) for r in body)) if body else len(str(h)) for i, h in enumerate(header)]
 
     def line(cells: Sequence[str]) -> str:
@@ -70,4 +74,6 @@ def _csv_value(value: Any) -> Any:
         return repr(float(value))
     if isinstance(value, np.integer):
         return int(value)
+    if isinstance(value, str):  # a label from a file name: no formula, no control character, UTF-8
+        return csv_cell(value)
     return value

@@ -36,6 +36,7 @@ import numpy as np
 
 from reqiba_sb3.baselines import make_env, optimal_association, sequence_value
 from reqiba_sb3.cli.args import parse_assignments
+from reqiba_sb3.common.file_reading import MAX_JSON_BYTES, json_object, read_bytes
 from reqiba_sb3.common.files import write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
@@ -225,7 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for seed in args.train_seeds:
             path = runs_dir / f"{case_name(height, q)}_seed{seed}.json"
             if path.exists():
-                record = json.loads(path.read_text())
+                record = json_object(read_bytes(path, MAX_JSON_BYTES, "record file"), f"record file {path}")
             elif args.table_only:
                 continue
             else:

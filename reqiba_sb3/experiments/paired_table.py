@@ -10,7 +10,6 @@ minute. Used for the discount-factor check of REQIBA over predicted-SINR candida
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 from collections.abc import Sequence
@@ -18,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
+from reqiba_sb3.common.file_reading import read_csv
 from reqiba_sb3.evaluation.statistics import mean_ci
 
 #: The optimum over all BSs, as ``reqiba evaluate`` stores it beside every episode.
@@ -51,18 +51,19 @@ def read_episodes(path: str) -> dict[str, dict[int, dict[str, float]]]:
 
     :param path: the file written by ``reqiba evaluate``.
     """
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise ReqibaFileError(f"episodes file not found: {path}") from None
-    needed = {"scheme", "seed", "throughput", "handover_rate_per_min", OPTIMUM_COLUMN}
-    if not rows or not needed <= set(rows[0]):
-        raise ReqibaFileError(f"{path} is not an episodes.csv of reqiba evaluate: needs columns {sorted(needed)}")
+    if not os.path.lexists(path):
+        raise ReqibaFileError(f"episodes file not found: {path}")
+    needed = ("seed", "throughput", "handover_rate_per_min", OPTIMUM_COLUMN)
+    rows = read_csv(path, "episodes file", required=("scheme",), numeric=needed)
+    if not rows:
+        raise ReqibaFileError(f"episodes file {path} has no rows: expected an episodes.csv of reqiba evaluate")
     out: dict[str, dict[int, dict[str, float]]] = {}
     for row in rows:
-        values = {k: float(v) for k, v in row.items() if k not in ("scheme", "seed")}
-        out.setdefault(row["scheme"], {})[int(row["seed"])] = values
+        seed = row["seed"]
+        if not (seed.is_integer() and 0 <= seed < 2**63):
+            raise ReqibaFileError(f"episodes file {path}: seed={shorten(seed)} is not a seed (an integer >= 0)")
+        values = {k: row[k] for k in needed if k != "seed"}
+        out.setdefault(row["scheme"], {})[int(seed)] = values
     return out
 
 

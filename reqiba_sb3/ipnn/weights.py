@@ -46,7 +46,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
-from reqiba_sb3.common.file_reading import parse_json, read_bytes, safetensors_header
+from reqiba_sb3.common.file_reading import (
+    MAX_METADATA_DEPTH,
+    parse_json,
+    read_bytes,
+    safetensors_header,
+    shown_path,
+)
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 
@@ -311,7 +317,7 @@ def _json_field(path: Path, meta: Mapping[str, str], key: str, default: str | No
     if text is None:
         raise _error(path, f"has no {key!r} metadata")
     try:
-        return parse_json(text, "it")
+        return parse_json(text, "it", depth=MAX_METADATA_DEPTH)
     except ReqibaFileError as exc:
         raise _error(path, f"has invalid {key!r} metadata ({exc})") from None
 
@@ -321,8 +327,9 @@ def _read_file(path: Path) -> bytes:
         raise _error(path, "is a directory" if path.is_dir() else "does not exist")
     try:
         return read_bytes(path, MAX_WEIGHTS_BYTES, "IPNN weights file")
-    except ReqibaFileError:
-        raise _error(path, f"is larger than {MAX_WEIGHTS_BYTES} bytes (or unreadable)") from None
+    except ReqibaFileError as err:  # over the limit, not a regular file, unreadable: the reader's reason
+        text, prefix = str(err), f"IPNN weights file {shown_path(path)} "
+        raise _error(path, text.removeprefix(prefix)) from None
 
 
 def _parse(blob: bytes, path: Path, architecture: Mapping[str, Sequence[Any]] | None) -> IPNNWeights:

@@ -43,8 +43,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
-from reqiba_sb3.common.file_reading import SAFETENSORS_DTYPES, json_object, open_zip, read_member, safetensors_header
+from reqiba_sb3.common.errors import ReqibaError, ReqibaFileError, ReqibaValueError, shorten
+from reqiba_sb3.common.file_reading import (
+    SAFETENSORS_DTYPES,
+    json_object,
+    open_zip,
+    read_member,
+    safetensors_head,
+    safetensors_header,
+)
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
@@ -134,6 +141,36 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
     :raises ReqibaValueError: the scenario is unknown, or a setting has no JSON form (naming it).
     :raises IPNNWeightsError: the scenario's weights file cannot be read (naming the setting).
     """
+    info, entries = _contents(model)
+
+    def write(tmp: str) -> None:
+        model.save(tmp)
+        with zipfile.ZipFile(tmp, mode="a", compression=zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr(INFO_ENTRY, info)
+            for name, blob in entries.items():
+                archive.writestr(name, blob)
+
+    out = Path(path)
+    return atomic_write(out.with_suffix(".zip") if out.suffix == "" else out, write)
+
+
+def check_saveable(model: Any) -> None:
+    """Refuse, before training, a model that :func:`save_model` could not save or :func:`load_model` could
+    not read back: settings with no JSON form, a ``reqiba.json`` over :data:`MAX_INFO_BYTES` or nested
+    deeper than the JSON reader reads, an unreadable weights file.
+
+    :param model: a :class:`~reqiba_sb3.DoubleDQN` whose scenario is known.
+    :raises ReqibaValueError: naming what cannot be saved.
+    """
+    info, _ = _contents(model)
+    try:
+        json_object(info, f"the model's {INFO_ENTRY}", True, MAX_INFO_BYTES)
+    except ReqibaFileError as err:
+        raise ReqibaValueError(f"{err}: the model could not be saved and read back; refused before training") from None
+
+
+def _contents(model: Any) -> tuple[str, dict[str, bytes]]:
+    """``reqiba.json``'s text and the other entries :func:`save_model` adds."""
     from safetensors.torch import save
 
     from reqiba_sb3.model_files.settings import algorithm_record, policy_record
@@ -154,25 +191,19 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
         item = EmbeddedFile("config.ipnn_weights", config.ipnn_weights, hashlib.sha256(blob).hexdigest())
         entries[item.entry] = blob
         embedded.append({"field": item.field, "source": item.source, "sha256": item.sha256})
-    info = {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "config": config.to_dict(),
-        "interference": interference,
-        "algorithm": algorithm_record(model),
-        "policy": policy_record(model.policy),
-        "embedded_files": embedded,
-    }
-
-    def write(tmp: str) -> None:
-        model.save(tmp)
-        with zipfile.ZipFile(tmp, mode="a", compression=zipfile.ZIP_DEFLATED) as archive:
-            archive.writestr(INFO_ENTRY, json.dumps(info, indent=1, sort_keys=True))
-            for name, blob in entries.items():
-                archive.writestr(name, blob)
-
-    out = Path(path)
-    return atomic_write(out.with_suffix(".zip") if out.suffix == "" else out, write)
+    try:
+        info = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "config": config.to_dict(),
+            "interference": interference,
+            "algorithm": algorithm_record(model),
+            "policy": policy_record(model.policy),
+            "embedded_files": embedded,
+        }
+        return json.dumps(info, indent=1, sort_keys=True), entries
+    except (RecursionError, ValueError, TypeError) as err:
+        raise ReqibaValueError(f"the model's settings have no JSON form: {type(err).__name__}: {err}") from None
 
 
 # ------------------------------------------------------------------------------------------- reading
@@ -269,26 +300,39 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
     from reqiba_sb3.envs.reqiba_env import ReqibaEnv
     from reqiba_sb3.model_files.settings import algorithm_from_record, policy_from_record
-    from reqiba_sb3.model_files.size import check_policy_size
+    from reqiba_sb3.model_files.size import check_bytes, check_optimizer, meta_policy, module_bytes
 
     p = Path(path)
     where = f"model file {p}"
     with open_zip(p, "model file", MAX_MEMBERS) as archive:
         info = _read_info(archive, p)
-        blob = read_member(archive, TENSORS_ENTRY, MAX_TENSORS_BYTES, where)
+        blob = read_member(
+            archive, TENSORS_ENTRY, MAX_TENSORS_BYTES, where, safetensors_head(f"{where}: entry {TENSORS_ENTRY!r}")
+        )
     header, _ = safetensors_header(blob, f"{where}: entry {TENSORS_ENTRY!r}")
     settings = f"{where}: {INFO_ENTRY}"
     algorithm, algorithm_kwargs = algorithm_from_record(info.algorithm, settings)
     policy, policy_kwargs = policy_from_record(info.policy, settings, info.config)
     held = sum(SAFETENSORS_DTYPES[dtype] * math.prod(shape) for dtype, shape in header.values())
-    check_policy_size(policy, policy_kwargs, info.config, held, settings)
     env = ReqibaEnv(info.config)
+    # Built on the meta device first (no storage): its state dict must be the file's, and fit the budget.
+    try:
+        meta = meta_policy(policy, env.observation_space, env.action_space, policy_kwargs)
+    except ReqibaError as err:
+        raise ModelFileError(f"{settings}: {err}") from None
+    _check_header(meta, header, f"{where}: entry {TENSORS_ENTRY!r}")
+    try:
+        check_bytes(module_bytes(meta), MEMORY_BUDGET_BYTES, settings, held_bytes=held)
+        check_optimizer(policy_kwargs, settings)
+    except ReqibaError as err:
+        raise ModelFileError(str(err)) from None
+    del meta
     try:
         model = algorithm(
             policy, env, policy_kwargs=policy_kwargs, device=device, replay_memory_budget=MEMORY_BUDGET_BYTES,
             **algorithm_kwargs,
         )  # fmt: skip
-    except (TypeError, ValueError, AssertionError) as err:
+    except (TypeError, ValueError, AssertionError, RuntimeError, NotImplementedError, KeyError) as err:
         raise ModelFileError(f"{settings}: the settings do not build a model: {_cut(str(err))}") from None
     _set_tensors(model.policy, header, blob, f"{where}: entry {TENSORS_ENTRY!r}")
     _probe(model, env, where)
@@ -302,13 +346,7 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
     import torch as th
     from safetensors.torch import load
 
-    expected = {k: (_DTYPE_NAMES.get(str(v.dtype).removeprefix("torch."), str(v.dtype)), tuple(v.shape))
-                for k, v in policy.state_dict().items()}  # fmt: skip
-    if dict(header) != expected:
-        missing, unexpected = sorted(set(expected) - set(header)), sorted(set(header) - set(expected))
-        problems = ([f"missing {missing}"] if missing else []) + ([f"unexpected {unexpected}"] if unexpected else [])
-        problems += [f"{k} is {header[k]}, expected {v}" for k, v in expected.items() if header.get(k, v) != v]
-        raise ModelFileError(f"{where} does not match the model its settings build: {_cut('; '.join(problems))}")
+    _check_header(policy, header, where)
     try:
         tensors = load(blob)
     except Exception as err:  # safetensors' own error types
@@ -322,6 +360,17 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
             getattr(net.features_extractor, "check_ipnn_loaded", lambda: None)()
         except ValueError as err:
             raise ModelFileError(f"{where}: {err}") from None
+
+
+def _check_header(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]], where: str) -> None:
+    """Refuse tensors whose names, dtypes and shapes are not the policy's state dict (a meta-device one will do)."""
+    expected = {k: (_DTYPE_NAMES.get(str(v.dtype).removeprefix("torch."), str(v.dtype)), tuple(v.shape))
+                for k, v in policy.state_dict().items()}  # fmt: skip
+    if dict(header) != expected:
+        missing, unexpected = sorted(set(expected) - set(header)), sorted(set(header) - set(expected))
+        problems = ([f"missing {missing}"] if missing else []) + ([f"unexpected {unexpected}"] if unexpected else [])
+        problems += [f"{k} is {header[k]}, expected {v}" for k, v in expected.items() if header.get(k, v) != v]
+        raise ModelFileError(f"{where} does not match the model its settings build: {_cut('; '.join(problems))}")
 
 
 def _probe(model: Any, env: Any, where: str) -> None:

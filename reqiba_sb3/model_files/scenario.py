@@ -12,13 +12,13 @@ import dataclasses
 import functools
 import hashlib
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.common.errors import ReqibaValueError, shorten
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
+from reqiba_sb3.common.file_reading import read_bytes
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
-from reqiba_sb3.ipnn.weights import EMBEDDED_PREFIX, default_weights_path
+from reqiba_sb3.ipnn.weights import EMBEDDED_PREFIX, MAX_WEIGHTS_BYTES, default_weights_path
 
 __all__ = ["attach_scenario", "model_scenario", "scenario_differences", "shipped_weights_digest"]
 
@@ -82,11 +82,13 @@ def _weights_digest(value: str | None) -> str:
         return value.removeprefix(EMBEDDED_PREFIX)
     if value is None:
         return shipped_weights_digest()
-    p = Path(value)
-    return hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else f"missing:{value}"
+    try:  # within the weights file's limit, regular files only (a FIFO or /proc file is not opened)
+        return hashlib.sha256(read_bytes(value, MAX_WEIGHTS_BYTES, "IPNN weights file")).hexdigest()
+    except ReqibaFileError:
+        return f"unreadable:{value}"
 
 
 @functools.cache
 def shipped_weights_digest() -> str:
     """SHA-256 (hex) of the IPNN weights file shipped with the package."""
-    return hashlib.sha256(default_weights_path().read_bytes()).hexdigest()
+    return hashlib.sha256(read_bytes(default_weights_path(), MAX_WEIGHTS_BYTES, "IPNN weights file")).hexdigest()

@@ -1,96 +1,158 @@
-"""How many bytes the networks of a model file's settings take, estimated before anything is built.
+"""How many bytes a policy takes, measured before it is allocated: the policy is built on torch's meta device.
 
-A model file's JSON gives the layer widths of its Q-networks and its IPNN; a crafted file may give
-huge ones (``net_arch: [16000, 16000]`` is 2 GB of float32 weights). :func:`policy_bytes` counts,
-from the settings alone, the float32 parameters of the dense layers the policy builds (the online
-and the target network, each with its IPNN): the Q-head of :class:`~reqiba_sb3.policies.ReqibaPolicy`
-(dueling: shared layers, then a value and an advantage stream; or a plain MLP) on the features of
-:class:`~reqiba_sb3.policies.ReqibaExtractor`. The loader refuses a file whose estimate exceeds the
-memory budget (:data:`reqiba_sb3.config.bounds.MEMORY_BUDGET_BYTES`, the one every config is held
-to) or the tensors the file holds, before it builds the model.
+A model file's JSON, a settings file or ``train(policy_kwargs=...)`` gives the layer widths of the
+Q-networks and of the IPNN, the features extractor (``ReqibaExtractor``, SB3's ``FlattenExtractor`` or
+``CombinedExtractor``) and the head (``architecture``); a crafted or mistyped value may describe
+gigabytes (``net_arch: [16000, 16000]`` is 2 GB of float32 weights, a ``FlattenExtractor`` on the
+interferer lists of a large scenario 30 GB). :func:`policy_bytes` does not estimate from the settings:
+it builds the very policy class with the very keyword arguments on the ``meta`` device (tensors with
+shapes and dtypes but no storage: microseconds, no memory) and sums the bytes of its parameters and
+buffers (the online and the target network, each with its IPNN). So no extractor, head or option
+can escape the count. The optimizer is replaced by SGD for that build (it allocates nothing on
+construction; the optimizer settings are checked on their own, :func:`check_optimizer`).
 
-The estimate must stay a lower bound of the real state dict: an option that builds fewer weights
-than ``net_arch``/``stream_arch`` describe has to be counted here (the round-trip tests of
-``tests/test_model_files.py`` fail otherwise). Ours, like the limits of :mod:`reqiba_sb3.model_files`.
+:func:`check_policy_size` refuses settings whose policy exceeds a budget (the memory budget every
+config is held to, :data:`reqiba_sb3.config.bounds.MEMORY_BUDGET_BYTES`, and for a model file the
+bytes of tensors it holds). Training holds gradients and the optimizer's moments too:
+:data:`TRAINING_COPIES` copies of the networks must fit. Ours, like the limits of
+:mod:`reqiba_sb3.model_files`.
 """
 
 from __future__ import annotations
 
-import inspect
-import itertools
-from collections.abc import Mapping, Sequence
+import warnings
+from collections.abc import Callable, Mapping
 from typing import Any
 
-from reqiba_sb3.common.errors import ReqibaFileError
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.common.errors import ReqibaError, ReqibaFileError, ReqibaValueError, cut
 
-#: Bytes of one float32 parameter.
-_FLOAT_BYTES = 4
+__all__ = [
+    "TRAINING_COPIES",
+    "check_optimizer",
+    "check_policy_size",
+    "meta_policy",
+    "module_bytes",
+    "policy_bytes",
+]
+
+#: Copies of the policy's bytes that training holds: the networks, the gradients and Adam's two moments.
+TRAINING_COPIES = 4
+#: Exceptions torch and the policy constructors raise on settings they cannot build.
+_BUILD_ERRORS = (TypeError, ValueError, AssertionError, RuntimeError, NotImplementedError, KeyError, IndexError)
 
 
-def dense_parameters(widths: Sequence[int]) -> int:
-    """Weights and biases of a chain of dense layers ``widths[0] -> widths[1] -> ...``."""
-    return sum((a + 1) * b for a, b in itertools.pairwise(widths))
+def meta_policy(policy_class: type, observation_space: Any, action_space: Any, policy_kwargs: Mapping[str, Any]) -> Any:
+    """``policy_class(observation_space, action_space, ..., **policy_kwargs)`` built on the meta device: its
+    parameters and buffers have shapes and dtypes but no storage (nothing is allocated for them).
 
+    :param policy_class: the policy class to build (an SB3 ``BasePolicy`` subclass).
+    :param observation_space: the env's observation space.
+    :param action_space: the env's action space.
+    :param policy_kwargs: checked keyword arguments (classes already decoded).
+    :raises ReqibaValueError: the constructors refuse the settings (one line: the constructor's message).
+    """
+    import torch as th
 
-def features_dim(interference: str | None, n_candidates: int, n_interferers: int) -> int:
-    """The width of :class:`~reqiba_sb3.policies.ReqibaExtractor`'s features (at least; 1 for another extractor)."""
-    zeta, xi = n_candidates, n_interferers
-    return {"ipnn": 3 * zeta + 2, "none": 2 * zeta + 2, "raw": 2 * zeta + 2 + 3 * zeta * xi}.get(interference or "", 1)
+    kwargs = {**policy_kwargs, "optimizer_class": th.optim.SGD}
+    kwargs.pop("optimizer_kwargs", None)
+    meta = type(f"Meta{policy_class.__name__}", (policy_class,), {"device": property(lambda self: th.device("meta"))})
+    try:
+        with warnings.catch_warnings(), th.device("meta"):
+            warnings.simplefilter("ignore")  # "copying from a non-meta parameter ... is a no-op"
+            return meta(observation_space, action_space, _constant, **kwargs)
+    except _BUILD_ERRORS as err:
+        detail = str(err) if isinstance(err, ReqibaError) else f"{type(err).__name__}: {cut(str(err), 150)}"
+        raise ReqibaValueError(f"the settings do not build a model: {detail}") from None
 
 
 def policy_bytes(
-    policy_kwargs: Mapping[str, Any], n_candidates: int, n_interferers: int, dueling_default: bool = True
+    policy_class: type, observation_space: Any, action_space: Any, policy_kwargs: Mapping[str, Any]
 ) -> int:
-    """Bytes of the online and target networks (float32) that ``policy_kwargs`` describe, at least
-    (a width list not given counts as no layer).
+    """Bytes of the parameters and buffers of the policy :func:`meta_policy` builds.
 
-    :param policy_kwargs: checked policy keyword arguments (``net_arch``, ``stream_arch``, ``dueling``,
-        ``features_extractor_kwargs`` with ``interference`` and ``saved_ipnn``).
-    :param n_candidates: zeta, the number of actions.
-    :param n_interferers: xi.
-    :param dueling_default: whether the policy's head is dueling when ``dueling`` is not given
-        (ReqibaPolicy's is; SB3's DQN policies have none).
+    Parameters as :func:`meta_policy`.
     """
-    extractor = policy_kwargs.get("features_extractor_kwargs") or {}
-    interference = extractor.get("interference", "ipnn")
-    width = features_dim(interference, n_candidates, n_interferers)
-    dueling = bool(policy_kwargs.get("dueling", dueling_default))
-    shared = [width, *(policy_kwargs.get("net_arch") or [])]
-    count = dense_parameters(shared)
-    if dueling:
-        stream = list(policy_kwargs.get("stream_arch") or [])
-        count += dense_parameters([shared[-1], *stream, 1]) + dense_parameters([shared[-1], *stream, n_candidates])
-    else:
-        count += dense_parameters([shared[-1], n_candidates])
-    record = extractor.get("saved_ipnn")
-    if interference == "ipnn" and isinstance(record, Mapping) and isinstance(record.get("architecture"), Mapping):
-        hidden = record["architecture"].get("hidden_sizes")
-        if isinstance(hidden, list) and all(isinstance(h, int) and h > 0 for h in hidden):
-            count += dense_parameters([3, *hidden, 1])
-    return 2 * _FLOAT_BYTES * count
+    return module_bytes(meta_policy(policy_class, observation_space, action_space, policy_kwargs))
+
+
+def module_bytes(module: Any) -> int:
+    """Bytes of a module's parameters and buffers (each tensor counted once)."""
+    seen: dict[int, Any] = {}
+    for tensor in (*module.parameters(), *module.buffers()):
+        seen.setdefault(id(tensor), tensor)
+    return sum(t.numel() * t.element_size() for t in seen.values())
+
+
+def _constant(_: float) -> float:
+    return 1e-3
 
 
 def check_policy_size(
-    policy_class: type, policy_kwargs: Mapping[str, Any], config: ReqibaConfig, held_bytes: int, where: str
-) -> None:
-    """Refuse settings whose networks (:func:`policy_bytes`) exceed the tensors a file holds or the memory budget.
+    policy_class: type,
+    policy_kwargs: Mapping[str, Any],
+    env: Any,
+    budget: int,
+    where: str,
+    held_bytes: int | None = None,
+    copies: int = 1,
+) -> int:
+    """Refuse settings whose policy (:func:`policy_bytes`, times ``copies``) exceeds ``budget`` or the
+    tensors a model file holds.
 
-    :param policy_class: the policy to build (its ``dueling`` default decides the head when not given).
+    :param policy_class: the policy to build.
     :param policy_kwargs: its checked keyword arguments.
-    :param config: the scenario (zeta, xi).
-    :param held_bytes: bytes of the tensors the file holds.
-    :param where: the file, for the message.
-    :raises ReqibaFileError: naming both sizes.
+    :param env: the env (its observation and action spaces).
+    :param budget: most bytes allowed (times ``copies``).
+    :param where: the file or the setting, for the message.
+    :param held_bytes: bytes of the tensors a model file holds (None: not from a file).
+    :param copies: copies of the networks that will be held (:data:`TRAINING_COPIES` for training).
+    :return: the policy's bytes.
+    :raises ReqibaFileError: (``held_bytes`` given) naming both sizes; else :class:`ReqibaValueError`.
     """
-    from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
+    error: Callable[[str], Exception] = ReqibaFileError if held_bytes is not None else ReqibaValueError
+    try:
+        need = policy_bytes(policy_class, env.observation_space, env.action_space, policy_kwargs)
+    except ReqibaValueError as err:
+        raise error(f"{where}: {err}") from None
+    return check_bytes(need, budget, where, held_bytes, copies)
 
-    dueling = inspect.signature(policy_class.__init__).parameters.get("dueling")
-    default = dueling is not None and dueling.default is True
-    need = policy_bytes(policy_kwargs, config.n_candidates, config.n_interferers, default)
-    if need > min(held_bytes, MEMORY_BUDGET_BYTES):
-        raise ReqibaFileError(
-            f"{where}: the policy settings describe networks of at least {need} bytes, more than the "
-            f"{held_bytes} bytes of tensors the file holds or the {MEMORY_BUDGET_BYTES}-byte memory budget: "
-            "refused before building them"
+
+def check_bytes(need: int, budget: int, where: str, held_bytes: int | None = None, copies: int = 1) -> int:
+    """Refuse networks of ``need`` bytes (times ``copies``) over ``budget`` or over ``held_bytes``.
+
+    Parameters as :func:`check_policy_size`.
+    """
+    error: Callable[[str], Exception] = ReqibaFileError if held_bytes is not None else ReqibaValueError
+    if held_bytes is not None and need > held_bytes:
+        raise error(
+            f"{where}: the policy settings describe networks of {need} bytes, more than the {held_bytes} bytes "
+            "of tensors the file holds: refused before building them"
         )
+    if need * copies > budget:
+        times = f" x {copies} (networks, gradients, optimizer state)" if copies > 1 else ""
+        raise error(
+            f"{where}: the policy settings describe networks of {need} bytes{times}, more than the {budget}-byte "
+            "memory budget: refused before building them (smaller net_arch, stream_arch or IPNN hidden sizes)"
+        )
+    return need
+
+
+def check_optimizer(policy_kwargs: Mapping[str, Any], where: str) -> None:
+    """Build the policy's optimizer over one CPU parameter, so options torch refuses (``fused`` with
+    ``foreach`` or ``differentiable``, unknown keywords, a negative ``lr``) are one line before training.
+
+    :param policy_kwargs: checked policy keyword arguments (``optimizer_class``, ``optimizer_kwargs``).
+    :param where: the setting or file, for the message.
+    :raises ReqibaValueError: naming the optimizer and torch's message.
+    """
+    import torch as th
+
+    cls = policy_kwargs.get("optimizer_class", th.optim.Adam)
+    options = dict(policy_kwargs.get("optimizer_kwargs") or {})
+    try:
+        cls([th.zeros(1, requires_grad=True)], lr=1e-3, **options)
+    except _BUILD_ERRORS as err:
+        raise ReqibaValueError(
+            f"{where}: optimizer {getattr(cls, '__name__', cls)} refuses optimizer_kwargs {cut(repr(options), 100)}: "
+            f"{type(err).__name__}: {cut(str(err), 120)}"
+        ) from None

@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 from reqiba_sb3.common.checks import check_int, check_number
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
-from reqiba_sb3.common.file_reading import json_object, read_npz
+from reqiba_sb3.common.file_reading import MAX_METADATA_DEPTH, json_object, read_npz
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
@@ -381,7 +381,7 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
         arrays = read_npz(path, ("metadata", *_ARRAYS), MAX_DATASET_BYTES, "IPNN dataset file")
     except ReqibaFileError as err:
         raise ReqibaFileError(f"{err} (unreadable: allowed a file written by `reqiba ipnn-dataset`)") from None
-    meta = json_object(str(arrays.pop("metadata").reshape(())), f"{where}: metadata")
+    meta = json_object(str(arrays.pop("metadata").reshape(())), f"{where}: metadata", depth=MAX_METADATA_DEPTH)
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
         raise ReqibaFileError(
             f"{where} has format {shorten(meta.get('format'))} version {shorten(meta.get('version'))}, "

@@ -28,15 +28,21 @@ from reqiba_sb3.algorithms.hyperparams import (
 )
 from reqiba_sb3.callbacks import ReqibaMetricsCallback
 from reqiba_sb3.callbacks.progress import learn_progress_callback
-from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.checks import check_int, check_seed
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.process import limit_torch_threads
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES, episode_memory_bytes
 from reqiba_sb3.config.variants import check_interference
 from reqiba_sb3.ipnn.inference import check_scenario_weights
+from reqiba_sb3.model_files.archive import check_saveable
+from reqiba_sb3.model_files.size import TRAINING_COPIES, check_optimizer, check_policy_size
+from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.training.presets import preset, preset_policy_kwargs
+
+#: Most parallel training envs (ours: far above the cores of a machine; each env holds its episode).
+MAX_N_ENVS = 256
 
 
 @dataclass
@@ -85,8 +91,8 @@ def make_model(
     :raises IPNNWeightsError: the IPNN weights were trained for another channel than ``config``'s.
     """
     interference = check_interference(interference)
-    check_int("n_envs", n_envs, 1)
-    check_int("seed", seed, 0)
+    check_n_envs(n_envs, config)
+    check_seed("seed", seed, n_envs)
     check_scenario_weights(config)  # the scenario's file (the extractor checks its own against the channel)
     _, kwargs = preset(preset_name)
     kwargs = check_hyperparams({**kwargs, **(overrides or {})})
@@ -96,6 +102,9 @@ def make_model(
     env = make_vec_env(
         "reqiba_sb3:Reqiba-v0", n_envs=n_envs, seed=seed, env_kwargs=config.to_dict(), vec_env_cls=ReqibaVecEnv
     )
+    # The networks measured on the meta device (whatever the extractor and head), before any is allocated.
+    check_policy_size(ReqibaPolicy, pk, env, MEMORY_BUDGET_BYTES, "policy_kwargs", copies=TRAINING_COPIES)
+    check_optimizer(pk, "policy_kwargs")
     # DoubleDQN decides what its replay buffer stores, and refuses one above the budget before allocating it.
     model = DoubleDQN(
         "ReqibaPolicy",
@@ -152,7 +161,7 @@ def train(
     default_episodes, preset_kwargs = preset(preset_name)
     episodes = default_episodes if episodes is None else episodes
     check_int("episodes", episodes, 1)
-    check_int("n_envs", n_envs, 1)
+    check_n_envs(n_envs, config)
     checked = check_hyperparams({**preset_kwargs, **(overrides or {})})
     warn_if_untrained(checked, episodes, config.episode_steps, n_envs)
     model = make_model(
@@ -166,6 +175,8 @@ def train(
         policy_kwargs=policy_kwargs,
         verbose=verbose,
     )
+    if output is not None:  # a model whose settings cannot be saved is refused now, not after training
+        check_saveable(model)
     metrics = ReqibaMetricsCallback()
     with limit_torch_threads(torch_threads):
         model.learn(
@@ -178,6 +189,24 @@ def train(
     if output is not None:
         result.model_path = save_model(model, output)
     return result
+
+
+def check_n_envs(n_envs: Any, config: ReqibaConfig) -> int:
+    """``n_envs`` if it is in ``1..MAX_N_ENVS`` and its episodes fit the memory budget together.
+
+    :param n_envs: parallel training envs (each holds its episode's arrays).
+    :param config: the scenario (:func:`~reqiba_sb3.config.bounds.episode_memory_bytes`).
+    :raises ReqibaValueError: naming ``n_envs``, its value and the largest allowed.
+    """
+    check_int("n_envs", n_envs, 1, MAX_N_ENVS)
+    per_env = episode_memory_bytes(config)
+    if n_envs * per_env > MEMORY_BUDGET_BYTES:
+        most = max(1, int(MEMORY_BUDGET_BYTES // per_env))
+        raise ReqibaValueError(
+            f"n_envs={n_envs} is invalid: {n_envs} episodes of {per_env:.3g} bytes each exceed the "
+            f"{MEMORY_BUDGET_BYTES}-byte memory budget: allowed n_envs <= {most} for this scenario"
+        )
+    return int(n_envs)
 
 
 def _is_reqiba_extractor(pk: dict[str, Any]) -> bool:

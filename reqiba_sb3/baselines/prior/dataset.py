@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from reqiba_sb3.baselines.prior.features import prior_features
-from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.checks import check_int, check_seed
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.common.file_reading import read_npz
 from reqiba_sb3.common.files import atomic_path
@@ -114,7 +114,7 @@ def generate_prior_dataset(
     """
     check_int("n_scenarios", n_scenarios, 1)
     check_int("positions_per_scenario", positions_per_scenario, 1, config.episode_steps)
-    check_int("seed", seed, 0)
+    check_seed("seed", seed)
     check_int("n_nearest", n_nearest, 1, config.n_interferers)
     if not (0.0 < height_min_m <= height_max_m) or not np.isfinite(height_max_m):
         raise ReqibaValueError(

@@ -22,7 +22,7 @@ from torch import nn
 from reqiba_sb3.baselines.prior.features import n_features, prior_features
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
-from reqiba_sb3.common.file_reading import json_object, read_bytes, safetensors_header
+from reqiba_sb3.common.file_reading import MAX_METADATA_DEPTH, json_object, read_bytes, safetensors_header
 from reqiba_sb3.common.files import atomic_path
 
 #: Metadata key of the JSON record in the safetensors header, and the record's format tag.
@@ -145,7 +145,9 @@ class PriorClassifier(nn.Module):
             raise ReqibaFileError(f"{p} is not a valid safetensors file: {err}") from None
         if METADATA_KEY not in meta:
             raise ReqibaFileError(f"{p} has no '{METADATA_KEY}' JSON metadata: not a prior-classifier file")
-        record = json_object(meta[METADATA_KEY], f"{p}: '{METADATA_KEY}' metadata", allow_nan=True)
+        record = json_object(
+            meta[METADATA_KEY], f"{p}: '{METADATA_KEY}' metadata", allow_nan=True, depth=MAX_METADATA_DEPTH
+        )
         if record.get("format") != FORMAT or record.get("version") != FORMAT_VERSION:
             raise ReqibaFileError(
                 f"{p} holds format={shorten(record.get('format'))} version={shorten(record.get('version'))}: "

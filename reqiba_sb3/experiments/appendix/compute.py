@@ -15,7 +15,6 @@ Sections of the report (every number computed here; the seeds are fixed by :clas
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,7 @@ from reqiba_sb3.analysis import empirical_cdf, los_probability, sample_sinr, sin
 from reqiba_sb3.analysis.closest_bs import closest_bs_coverage
 from reqiba_sb3.analysis.env_samples import empirical_los_fraction, env_closest_sinr, env_link_sinr
 from reqiba_sb3.common.errors import ReqibaFileError
+from reqiba_sb3.common.file_reading import read_csv
 from reqiba_sb3.common.files import write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 
@@ -191,8 +191,8 @@ def _coverage_rows(settings: AppendixSettings, say: Any) -> list[dict[str, Any]]
 # ------------------------------------------------------------------------------------------ fading sweep
 def read_sweep_rows(path: str | Path, value: float) -> dict[tuple[str, str], dict[str, str]]:
     """``(protocol, scheme) -> row`` of a ``reqiba sweep`` CSV at one value of the swept field."""
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = [r for r in csv.DictReader(f) if math.isclose(float(r["value"]), value)]
+    table = read_csv(path, "sweep CSV", required=("protocol", "scheme"), numeric=("value",))
+    rows = [r for r in table if math.isclose(r["value"], value)]
     if not rows:
         raise ReqibaFileError(f"{path}: no row at value {value:g}")
     return {(r["protocol"], r["scheme"]): r for r in rows}

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError
+from reqiba_sb3.common.file_reading import MAX_JSON_BYTES, parse_json, read_bytes
 from reqiba_sb3.common.files import atomic_write, write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import learned_label
@@ -164,7 +165,7 @@ def read_provenance(agent: DemoAgent, directory: str | Path = SHIPPED_DIR) -> di
     """
     path, model = provenance_path(agent, directory), shipped_model_path(agent, directory)
     try:
-        record = json.loads(path.read_text(encoding="utf-8"))
+        record = parse_json(read_bytes(path, MAX_JSON_BYTES, "provenance file"), f"provenance file {path}")
         blob = model.read_bytes()
     except (OSError, ValueError) as err:
         raise ReqibaFileError(

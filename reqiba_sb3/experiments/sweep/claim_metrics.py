@@ -17,12 +17,12 @@ MoR is the ratio of the two schemes' MoRs (the CSV holds no per-episode values).
 from __future__ import annotations
 
 import argparse
-import csv
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.file_reading import read_csv
 from reqiba_sb3.evaluation.tables import fmt, markdown_table
 from reqiba_sb3.experiments.sweep.definitions import PROTOCOLS
 
@@ -84,8 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--versus", nargs="*", default=[], help="schemes compared with (the best of them by each)")
     parser.add_argument("--protocol", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS))
     args = parser.parse_args(argv)
-    with open(args.csv, newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
+    rows = read_csv(args.csv, "sweep CSV", required=("protocol", "scheme"), numeric=("value", *STATISTICS.values()))
     print(markdown(claim_rows(rows, args.scheme, args.versus, args.protocol)), end="")
     return 0
 

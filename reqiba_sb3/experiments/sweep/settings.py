@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from reqiba_sb3.baselines import BASELINES, available_baselines
-from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.checks import check_int, check_seed
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import CANDIDATE_RULES, ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_scheme
@@ -83,8 +83,8 @@ class SweepSettings:
         object.__setattr__(self, "episodes", episodes)
         object.__setattr__(self, "last_k", last_k)
         check_int("eval_episodes", self.eval_episodes, 0)
-        check_int("eval_seed", self.eval_seed, 0)
-        check_int("random_seed", self.random_seed, 0)
+        check_seed("eval_seed", self.eval_seed)
+        check_seed("random_seed", self.random_seed)
         object.__setattr__(self, "seeds", _checked_seeds("seeds", self.seeds))
         object.__setattr__(self, "interference", _checked_learned(self.interference, self.base.candidate_rule))
         object.__setattr__(self, "variant_seeds", self._checked_variant_seeds())
