@@ -157,12 +157,12 @@ def test_pickled_dataset_files_are_refused_without_a_hint_to_unpickle(tmp_path: 
 def test_too_short_a_run_warns_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "m.zip"
     argv = ["train", "--episodes", "3", "--env", "episode_steps=20", "--output", str(out), "--no-progress-bar"]
-    assert main([*argv, "--tensorboard-log", str(tmp_path / "tb")]) == 0  # paper preset: learning_starts=2048
+    assert main([*argv, "--tensorboard-log", str(tmp_path / "tb")]) == 0  # fast preset: learning_starts=1000
     err = capsys.readouterr().err
     warnings = [line for line in err.splitlines() if "warning" in line]
     assert warnings == [
         "reqiba train: warning: no gradient step will happen (60 env steps (3 episodes x 20 steps) do not pass "
-        "learning_starts=2048; train for at least 103 episodes or lower learning_starts): the saved model is untrained"
+        "learning_starts=1000; train for at least 51 episodes or lower learning_starts): the saved model is untrained"
     ], err
     assert out.is_file()
 

@@ -286,6 +286,15 @@ def test_cli_errors_and_list(capsys, tmp_path) -> None:
     assert "20, 50, 100, 150, 200" in listed[0] and "uav_height_m" in listed[0]
 
 
+def test_sweep_and_train_default_to_the_same_preset() -> None:
+    from reqiba_sb3.cli.main import build_parser
+    from reqiba_sb3.cli.train import resolve
+
+    sweep = build_parser(["sweep"]).parse_args(["sweep", "height"])
+    assert sweep.preset == resolve(build_parser(["train"]).parse_args(["train"]))["preset_name"] == "fast"
+    assert build_parser(["sweep"]).parse_args(["sweep", "height", "--preset", "paper"]).preset == "paper"
+
+
 def test_plan_lists_points(capsys, tmp_path) -> None:
     args = [
         "sweep",

@@ -106,6 +106,37 @@ def test_reqiba_train_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert list((tmp_path / "tb").glob("reqiba_ipnn_*/events.out.tfevents.*"))
 
 
+def test_reqiba_train_defaults_to_the_fast_preset_and_says_what_it_costs(capsys: pytest.CaptureFixture[str]) -> None:
+    from reqiba_sb3.cli.main import build_parser
+    from reqiba_sb3.cli.train import resolve
+    from reqiba_sb3.training.presets import estimated_seconds, format_duration
+
+    parser = build_parser(["train"])
+    settings = resolve(parser.parse_args(["train"]))
+    assert (settings["preset_name"], settings["preset_defaulted"]) == ("fast", True)
+    settings = resolve(parser.parse_args(["train", "--preset", "paper"]))
+    assert (settings["preset_name"], settings["preset_defaulted"]) == ("paper", False)
+    # 500 fast episodes at 0.18 s, 2000 paper episodes at 0.75 s; halved with 50-step episodes.
+    assert estimated_seconds("fast", 500) == pytest.approx(90.0)
+    assert estimated_seconds("paper", 2000, episode_steps=50) == pytest.approx(750.0)
+    assert [format_duration(s) for s in (42.4, 90.0, 1500.0, 11_880.0)] == ["42 s", "1.5 min", "25.0 min", "3.3 h"]
+    # A refusal comes before anything is printed.
+    assert reqiba_main(["train", "--episodes", "1", "--env", "episode_steps=5", "--output", "/dev/null/m.zip"]) == 2
+    assert "Training" not in capsys.readouterr().out
+
+
+def test_reqiba_train_prints_preset_episodes_and_estimate_first(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["train", "--episodes", "2", "--env", "episode_steps=10", "--no-progress-bar"]
+    assert reqiba_main([*argv, "--output", str(tmp_path / "m.zip"), "--tensorboard-log", str(tmp_path / "tb")]) == 0
+    first, second = capsys.readouterr().out.splitlines()[:2]
+    assert first.startswith("Training REQIBA (IPNN+DDQN) (fast preset, 2 episodes, seed 0) on Reqiba-v0"), first
+    # fast: 0.18 s per 100-decision episode -> 2 x 10 decisions = 0.036 s; paper: 2000 x 0.075 s = 150 s
+    assert second.startswith("Estimated time: about 0 s on a 2-core machine"), second
+    assert "the default preset (--preset paper: the paper's Table II, 2000 episodes, ~2.5 min)" in second, second
+
+
 def test_reqiba_train_rejects_bad_settings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # One line each, status 2 (tests/test_cli_errors.py has the other cases).
     bad = tmp_path / "bad.yml"

@@ -5,7 +5,7 @@
     reqiba sweep height --preset fast --episodes 300 --last-k 200 --eval-episodes 50
     reqiba sweep height --values 20 100 200 --seeds 0 1 --backend ray --address auto
     reqiba sweep height --seeds 0 1 2 3 4 --variant-seeds none=0,1,2 raw=0,1,2   # fewer for the ablations
-    reqiba sweep all                                  # every sweep at the paper's protocol
+    reqiba sweep all --preset paper                   # every sweep at the paper's protocol
     reqiba sweep --list                               # the sweeps and their default values
 
 Writes into ``--out-dir`` (default ``results/sweeps``): ``<sweep>.csv`` (one row per value x scheme x
@@ -30,6 +30,10 @@ from reqiba_sb3.experiments.sweep.definitions import NORMALISED_METRICS, PROTOCO
 from reqiba_sb3.experiments.sweep.settings import default_learned
 from reqiba_sb3.training.presets import PRESETS
 
+#: The preset of ``reqiba sweep`` without ``--preset``: the same as ``reqiba train``'s (ours); ``--preset paper``
+#: runs the paper's protocol (2000 training episodes, the mean of the last 1500).
+DEFAULT_PRESET = "fast"
+
 #: ``--interference`` values: a mode (trained under the scenario's candidate rule) or ``MODE:RULE``.
 INTERFERENCE_CHOICES: tuple[str, ...] = (
     *INTERFERENCE_MODES,
@@ -42,7 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--list", action="store_true", help="list the sweeps and their default values, then exit")
     parser.add_argument("--values", type=float, nargs="+", default=None, help="values of the swept field (one sweep)")
     budget = parser.add_argument_group("budget")
-    budget.add_argument("--preset", choices=list(PRESETS), default="paper", help="training preset (default paper)")
+    budget.add_argument(
+        "--preset",
+        choices=list(PRESETS),
+        default=DEFAULT_PRESET,
+        help=f"training preset (default {DEFAULT_PRESET}, as reqiba train; paper: the paper's protocol, 2000 episodes)",
+    )
     budget.add_argument("--episodes", type=int, default=None, help="training episodes per point (default: preset's)")
     budget.add_argument(
         "--last-k", type=int, default=None, help="online protocol: mean over the last K training episodes (default 3/4)"
@@ -155,6 +164,7 @@ def run(args: argparse.Namespace) -> int:
                         state, damage = store.state(spec)
                         print(f"{state:9s} {spec.name}" + (f"  ({damage})" if damage else ""))
         return 0
+    print(f"Sweeping {', '.join(names)}: {settings.budget_text()}", flush=True)
     start = time.perf_counter()
     report = run_sweeps(
         names,

@@ -32,7 +32,7 @@ from reqiba_sb3.common.files import writable_dir
 from reqiba_sb3.common.yaml_loader import read_mapping_file
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_label
-from reqiba_sb3.training.presets import PRESETS, preset_scenario
+from reqiba_sb3.training.presets import PRESETS, estimated_seconds, format_duration, preset, preset_scenario
 
 FILE_KEYS = (
     "env",
@@ -51,6 +51,9 @@ FILE_KEYS = (
 #: Old settings-file keys and their new names.
 RENAMED_KEYS = {"variant": "interference"}
 _MAPPING_KEYS = ("env", "hyperparams", "policy_kwargs")
+#: The preset of ``reqiba train`` without ``--preset`` (ours: as good as ``paper`` on held-out episodes at a
+#: sixth of its time, docs/training.md); ``--preset paper`` is the paper's Table II.
+DEFAULT_PRESET = "fast"
 
 
 def load_settings_file(path: str | os.PathLike[str] | None) -> dict[str, Any]:
@@ -85,7 +88,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", help="YAML/JSON settings file (see the module docstring)")
     parser.add_argument("--env", nargs="*", metavar="FIELD=VALUE", help="ReqibaConfig fields, e.g. uav_height_m=50")
     parser.add_argument(
-        "--preset", choices=list(PRESETS), help="hyperparameter preset, with its scenario fields if any (default paper)"
+        "--preset",
+        choices=list(PRESETS),
+        help="hyperparameter preset, with its scenario fields if any (default fast: ~1.5 min; paper: the paper's "
+        "Table II and 2000 episodes, ~25 min)",
     )
     parser.add_argument(
         "--interference",
@@ -106,8 +112,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
-    """Merge the settings file and the flags into the arguments of :func:`train` (plus ``eval_freq``
-    and ``eval_seeds``)."""
+    """Merge the settings file and the flags into the arguments of :func:`train` (plus ``eval_freq``,
+    ``eval_seeds`` and ``preset_defaulted``: no preset given, :data:`DEFAULT_PRESET` used)."""
     s = load_settings_file(args.config)
     hyper = dict(s.get("hyperparams") or {})
     hyper.update(parse_assignments(args.hyperparams, "--hyperparams"))
@@ -115,7 +121,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
     pick["tensorboard_log"] = args.tensorboard_log
     pick["output"] = args.output
     merged = {k: (v if v is not None else s.get(k)) for k, v in pick.items()}
-    preset_name = merged["preset"] or "paper"
+    preset_name = merged["preset"] or DEFAULT_PRESET
     env = preset_scenario(preset_name)  # a preset may carry scenario fields; everything below overrides them
     env.update(s.get("env") or {})
     env.update(parse_assignments(args.env, "--env"))
@@ -138,6 +144,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
         "output": output,
         "eval_freq": eval_freq,
         "eval_seeds": s.get("eval_seeds"),
+        "preset_defaulted": merged["preset"] is None,
     }
 
 
@@ -152,12 +159,12 @@ def check_output(path: str | os.PathLike[str]) -> None:
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
     from reqiba_sb3.callbacks import ReqibaEvalCallback
-    from reqiba_sb3.training.presets import preset
     from reqiba_sb3.training.train import train
 
     settings = resolve(args)
     eval_freq = settings.pop("eval_freq")
     eval_seeds = settings.pop("eval_seeds")
+    defaulted = settings.pop("preset_defaulted")
     # Checked again by train(); here so that nothing is printed or built before a refusal.
     check_hyperparams({**preset(settings["preset_name"])[1], **settings["overrides"]})
     check_policy_kwargs(settings["policy_kwargs"])
@@ -179,7 +186,15 @@ def run(args: argparse.Namespace) -> int:
     changed = {k: v for k, v in cfg.to_dict().items() if v != defaults[k]}
     where = f"paper defaults except {changed}" if changed else "paper defaults (Table I)"
     label = learned_label(settings["interference"], cfg.candidate_rule)
-    print(f"Training {label} ({settings['preset_name']} preset, seed {settings['seed']}) on Reqiba-v0, {where}")
+    name = settings["preset_name"]
+    episodes = preset(name)[0] if settings["episodes"] is None else settings["episodes"]
+    estimate = format_duration(estimated_seconds(name, episodes, cfg.episode_steps))
+    print(f"Training {label} ({name} preset, {episodes} episodes, seed {settings['seed']}) on Reqiba-v0, {where}")
+    note = ""
+    if defaulted:
+        paper = format_duration(estimated_seconds("paper", preset("paper")[0], cfg.episode_steps))
+        note = f"; the default preset (--preset paper: the paper's Table II, {preset('paper')[0]} episodes, ~{paper})"
+    print(f"Estimated time: about {estimate} on a 2-core machine (a busy one takes longer){note}", flush=True)
     start = time.perf_counter()
     result = train(
         **settings,

@@ -154,6 +154,38 @@ PRESET_POLICY_KWARGS: dict[str, dict[str, Any]] = {
 AUTHORS_SCENARIO: dict[str, Any] = {"episode_steps": 99, "fixed_heading": True}
 
 
+#: preset name -> seconds per training episode of 100 decisions, REQIBA on the default scenario, one torch
+#: thread, measured on this project's 2-core machine (ours; docs/training.md "Time per training seed"): ``fast``
+#: 500 episodes in 72-110 s, ``paper`` 60 episodes in 40-53 s, ``lookahead`` 500 in 281 s, ``authors`` 129 ms
+#: per env step. Used only for the estimate ``reqiba train`` prints before it starts.
+PRESET_SECONDS_PER_EPISODE: dict[str, float] = {"fast": 0.18, "paper": 0.75, "lookahead": 0.56, "authors": 12.9}
+
+
+def estimated_seconds(name: str, episodes: int, episode_steps: int = 100) -> float:
+    """Estimated training time (s) of ``episodes`` episodes of ``episode_steps`` decisions with preset ``name``:
+    :data:`PRESET_SECONDS_PER_EPISODE` scaled by the episode length (a machine as fast as ours; a busy one
+    takes longer).
+
+    :param name: preset name.
+    :param episodes: training episodes.
+    :param episode_steps: decisions per episode (the scenario's ``episode_steps``).
+    """
+    preset(name)  # validates the name
+    return PRESET_SECONDS_PER_EPISODE[name] * episodes * episode_steps / 100
+
+
+def format_duration(seconds: float) -> str:
+    """``42 s``, ``1.5 min``, ``3.3 h``: a duration rounded for an estimate.
+
+    :param seconds: the duration (s).
+    """
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def preset_policy_kwargs(name: str, given: dict[str, Any] | None = None) -> dict[str, Any]:
     """The preset's :data:`PRESET_POLICY_KWARGS` with ``given`` on top (``features_extractor_kwargs`` merged
     key by key); a copy."""
