@@ -43,7 +43,7 @@ if TYPE_CHECKING:  # both import torch: imported when the demo runs
     from reqiba_sb3.evaluation import EvaluationResult, ModelScheme
     from reqiba_sb3.training import TrainResult
 
-#: Held-out episodes of the first comparison (ours: ~20 s of evaluation on a 2-core machine).
+#: Held-out episodes of the first comparison (ours: few, so that the first table comes quickly).
 FIRST_EPISODES = 20
 _PROTOCOL = "normalised = mean of per-episode ratios to closest BS, ± = 95% CI half-width"
 
