@@ -72,7 +72,10 @@ def static_episode() -> Episode:
 
 @pytest.fixture
 def moving_episode() -> Episode:
-    return Episode.from_scenario(Scenario.from_arrays(MOVING, MOVING_BS, NO_BUILDINGS, MOVING_TRAJ))
+    # the UAV starts flying along +x (its initial heading, an input: never taken from the first move)
+    return Episode.from_scenario(
+        Scenario.from_arrays(MOVING, MOVING_BS, NO_BUILDINGS, MOVING_TRAJ, initial_heading_rad=0.0)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +132,8 @@ def test_angle_follows_the_heading_of_a_turning_path() -> None:
     traj = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [100.0, 200.0], [100.0, 300.0]])
     bs = np.array([[900.0, 0.0], [100.0, 900.0], [-50.0, 0.0]])
     ep = Episode.from_scenario(Scenario.from_arrays(cfg, bs, NO_BUILDINGS, traj))
-    assert ep.scenario.headings.tolist() == pytest.approx([0.0, 0.0, math.pi / 2, math.pi / 2, math.pi / 2])
+    assert math.isnan(ep.scenario.headings[0])  # unknown: no initial heading given (not the first move's)
+    assert ep.scenario.headings[1:].tolist() == pytest.approx([0.0, math.pi / 2, math.pi / 2, math.pi / 2])
     assert AngleAlignment(pool="all").associate(ep).tolist() == [1] * 5
 
 

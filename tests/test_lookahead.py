@@ -44,7 +44,7 @@ def hand_scenario() -> Scenario:
     rng = np.random.default_rng(0)
     n = BuildingGrid.dimensions(cfg)[2]
     bs = rng.uniform(-1400, 1400, size=(30, 2))
-    return Scenario.from_arrays(cfg, bs, rng.rayleigh(20.0, size=(n, n)), hand_trajectory())
+    return Scenario.from_arrays(cfg, bs, rng.rayleigh(20.0, size=(n, n)), hand_trajectory(), initial_heading_rad=0.0)
 
 
 # ---------------------------------------------------------------------- extrapolation by hand
@@ -146,6 +146,50 @@ def test_no_observation_depends_on_the_path_after_the_decision(rule: str) -> Non
             np.testing.assert_array_equal(obs_a[key], obs_b[key], err_msg=f"{key} at decision {t}")
     later = run_a[t_split + 1][0][LOOKAHEAD_KEY], run_b[t_split + 1][0][LOOKAHEAD_KEY]
     assert not np.array_equal(*later)  # after the split the worlds (and the UAV's knowledge) differ
+
+
+def test_a_hand_built_world_without_an_initial_heading_extrapolates_no_motion_at_t0(hand_scenario: Scenario) -> None:
+    sc = hand_scenario
+    unknown = Scenario.from_arrays(sc.config, sc.bs_xy, sc.grid.heights_m, sc.trajectory)
+    assert math.isnan(unknown.headings[0])  # not the direction of the first (future) move p_1 - p_0
+    np.testing.assert_array_equal(unknown.headings[1:], sc.headings[1:])
+    v = decision_velocities(unknown)
+    assert v[0].tolist() == [0.0, 0.0] and v[1:] == pytest.approx(decision_velocities(sc)[1:])
+    assert np.all(extrapolated_points(unknown, 4)[0] == sc.trajectory[0])  # every point of t = 0 is p_0
+    with pytest.raises(ValueError, match="initial_heading_rad=nan is invalid"):
+        Scenario.from_arrays(sc.config, sc.bs_xy, sc.grid.heights_m, sc.trajectory, initial_heading_rad=math.nan)
+
+
+def split_at_start(cfg: ReqibaConfig, **heading: float) -> tuple[Scenario, Scenario]:
+    """Two hand-built worlds with the same BSs, buildings and start p_0; from p_1 on, A flies along +x
+    and B along +y (they share nothing of the path but its start)."""
+    base = Scenario.generate(cfg.replace(turn_probability=0.0, fixed_heading=True), np.random.default_rng(7))
+    p0 = base.trajectory[0]
+    steps = np.arange(cfg.episode_steps)[:, None] * cfg.uav_speed_mps * cfg.step_s
+    a, b = p0 + steps * np.array([1.0, 0.0]), p0 + steps * np.array([0.0, 1.0])
+    worlds = [Scenario.from_arrays(cfg, base.bs_xy, base.grid.heights_m, t, **heading) for t in (a, b)]
+    return worlds[0], worlds[1]
+
+
+@pytest.mark.parametrize("rule", ["lookahead", "predicted_sinr", "paper"])
+def test_worlds_split_at_t0_give_identical_first_observations(rule: str) -> None:
+    cfg = ReqibaConfig(**SMALL, lookahead_steps=6, candidate_rule=rule, initial_association="random")
+    for heading in ({}, {"initial_heading_rad": 1.0}):  # unknown, or the same explicit initial heading
+        world_a, world_b = split_at_start(cfg, **heading)
+        assert np.array_equal(world_a.trajectory[0], world_b.trajectory[0])
+        assert np.all(world_a.trajectory[1:] != world_b.trajectory[1:])
+        (obs_a, ids_a), (obs_b, ids_b) = (observations_of(cfg, w, 0)[0] for w in (world_a, world_b))
+        np.testing.assert_array_equal(ids_a, ids_b)
+        assert obs_a.keys() == obs_b.keys()
+        for key in obs_a:
+            np.testing.assert_array_equal(obs_a[key], obs_b[key], err_msg=f"{key} at t = 0, {heading or 'unknown'}")
+    if rule == "lookahead":  # the test has teeth: a t = 0 heading taken from each world's first move leaks
+        a, b = (
+            Scenario.from_arrays(cfg, w.bs_xy, w.grid.heights_m, w.trajectory, initial_heading_rad=h)
+            for w, h in zip(split_at_start(cfg), (0.0, math.pi / 2), strict=True)
+        )
+        leaked = [observations_of(cfg, w, 0)[0][0][LOOKAHEAD_KEY] for w in (a, b)]
+        assert not np.array_equal(*leaked)
 
 
 # ---------------------------------------------------------------------- the observation

@@ -72,9 +72,14 @@ class AngleAlignment(AssociationScheme):
         self.pool = pool
 
     def misalignment_rad(self, episode: Episode) -> np.ndarray:
-        """Mean absolute angle between the bearing to each BS and the heading, shape (N,) (rad)."""
+        """Mean absolute angle between the bearing to each BS and the heading, shape (N,) (rad), over the
+        steps whose heading is known (a hand-built world may leave the initial heading unknown: NaN); 0 for
+        every BS if none is."""
         sc = episode.scenario
-        return np.abs(channel.wrap_angle(sc.bearing_rad - sc.headings[:, None])).mean(axis=0)
+        known = np.isfinite(sc.headings)
+        if not known.any():
+            return np.zeros(sc.n_bs)
+        return np.abs(channel.wrap_angle(sc.bearing_rad[known] - sc.headings[known, None])).mean(axis=0)
 
     def associate(self, episode: Episode) -> IntArray:
         score = self.misalignment_rad(episode)

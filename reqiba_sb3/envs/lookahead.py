@@ -3,9 +3,9 @@
 
 At decision t the UAV knows its position p_t, its last position p_{t-1} (hence its current velocity
 ``v_t = (p_t - p_{t-1}) / step_s``; at t = 0 the initial heading ``Scenario.headings[0]`` and speed
-``uav_speed_mps``), the BS map, the building map and the IPNN. It extrapolates its position along
-the current velocity, ``p_t + k * step_s * v_t`` for k = 0..K-1, and predicts there the rate
-``log2(1 + est_j)`` of every BS j, ``est_j`` being the predicted directional SINR of the
+``uav_speed_mps``, or no motion if that heading is unknown), the BS map, the building map and the IPNN.
+It extrapolates its position along the current velocity, ``p_t + k * step_s * v_t`` for k = 0..K-1,
+and predicts there the rate ``log2(1 + est_j)`` of every BS j, ``est_j`` being the predicted directional SINR of the
 predicted-SINR candidate stage (``Scenario.predicted_sinr``) with the geometry of that point:
 horizontal distances, exact line of sight through the building grid, the illuminated sector and
 its xi closest BSs. Whose each choice is (all ours):
@@ -28,10 +28,12 @@ the scenario itself: the points are the trajectory of a :class:`~reqiba_sb3.envs
 with the same BSs and buildings. The shared points differ from ``p_t + k * step_s * v_t`` by rounding
 only (at most ``T * step_s * SAME_VELOCITY_REL * speed``: micrometres).
 
-Only the past, bit for bit. A line's points are computed in blocks of :data:`BLOCK_POINTS` points
+Only the past. A line's points are computed in blocks of :data:`BLOCK_POINTS` points
 (m = 1..8, 9..16, ...), each block on its own: its values depend on the line's first decision
 (position and velocity) and the maps only, never on how long the line turns out to be nor on other
 lines (floating-point sums and matrix products depend on the batch they are computed in, to ~1e-7).
+The k = 0 rates come from the episode's own predicted SINR, computed over all its steps: a world of
+another length rounds them differently (docs/lookahead.md, ``bench/batch_rounding.py``).
 """
 
 from __future__ import annotations
@@ -65,13 +67,14 @@ def decision_velocities(scenario: Scenario) -> FloatArray:
     """The UAV's current velocity at each decision, shape (T, 2) (m/s).
 
     ``v_t = (p_t - p_{t-1}) / step_s`` for t >= 1; ``v_0`` = ``uav_speed_mps`` along the initial
-    heading ``scenario.headings[0]``.
+    heading ``scenario.headings[0]``, or 0 if it is unknown (NaN, a hand-built world without one): the
+    look-ahead at t = 0 then extrapolates no motion (every point is p_0), and never uses the first move.
     """
     cfg = scenario.config
     p = scenario.trajectory
     v = np.empty_like(p)
     h0 = float(scenario.headings[0])
-    v[0] = cfg.uav_speed_mps * np.array([np.cos(h0), np.sin(h0)])
+    v[0] = cfg.uav_speed_mps * np.array([np.cos(h0), np.sin(h0)]) if np.isfinite(h0) else 0.0
     v[1:] = np.diff(p, axis=0) / cfg.step_s
     return v
 

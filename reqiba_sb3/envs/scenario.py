@@ -7,6 +7,7 @@ first use and cached. Units: metres, radians, watts; SINR values are linear.
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 
 import numpy as np
@@ -50,7 +51,12 @@ class Scenario:
     :param bs_xy: BS horizontal positions, shape (N, 2) (m).
     :param grid: the building grid.
     :param trajectory: UAV horizontal positions, shape (T, 2) (m).
-    :param headings: UAV heading at each step, shape (T,) (rad); derived from the trajectory if None.
+    :param headings: UAV heading at each step, shape (T,) (rad): ``headings[t]`` is the direction of the move
+        into position t, ``headings[0]`` the heading the UAV starts with (NaN: unknown). None: from the
+        trajectory's past moves only (:func:`headings_from_moves`), with the initial heading
+        ``initial_heading_rad``.
+    :param initial_heading_rad: the heading at t = 0 when ``headings`` is None (rad; None: unknown, NaN in
+        :attr:`headings`). Never taken from ``p_1 - p_0``: that is the first *future* move.
     :param fading: the Nakagami-m power gains of every link (:mod:`~reqiba_sb3.envs.fading`), shape
         (T, N); required when ``config.fading == "nakagami"``, None (no fading) otherwise.
     """
@@ -63,12 +69,20 @@ class Scenario:
         trajectory: FloatArray,
         headings: FloatArray | None = None,
         fading: FadingGains | None = None,
+        *,
+        initial_heading_rad: float | None = None,
     ) -> None:
         self.config = config
         self.bs_xy = _frozen(bs_xy, copy=True)
         self.grid = grid
         self.trajectory = _frozen(trajectory, copy=True)
-        self.headings = _frozen(headings if headings is not None else _headings_of(self.trajectory), copy=True)
+        if headings is None:
+            headings = headings_from_moves(self.trajectory, initial_heading_rad)
+        elif initial_heading_rad is not None:
+            raise ReqibaValueError(
+                "give headings or initial_heading_rad, not both (headings[0] is the initial heading)"
+            )
+        self.headings = _frozen(headings, copy=True)
         self.fading = _checked_fading(config, fading, (self.n_steps, self.n_bs))
         self._lookahead_rates: dict[int, FloatArray] = {}  # horizon -> (T, K, N), see lookahead_rates()
 
@@ -101,8 +115,14 @@ class Scenario:
         building_heights: FloatArray,
         trajectory: FloatArray,
         fading_gains: FloatArray | None = None,
+        initial_heading_rad: float | None = None,
     ) -> Scenario:
         """A scenario from explicit arrays (checked, with errors naming the argument).
+
+        The heading at step t >= 1 is the direction of the move ``p_t - p_{t-1}`` (the past); the heading at
+        t = 0 is ``initial_heading_rad``, an input: unknown (NaN) if None, never the direction of the first
+        move ``p_1 - p_0``, which lies in the future at t = 0 (the look-ahead then extrapolates no motion at
+        t = 0, :func:`~reqiba_sb3.envs.lookahead.decision_velocities`).
 
         :param config: the configuration (grid geometry, heights, channel parameters).
         :param bs_xy: BS positions inside the area, shape (N, 2) (m); N >= n_candidates/2 (paper rule)
@@ -111,6 +131,7 @@ class Scenario:
         :param trajectory: UAV positions inside the area, shape (episode_steps, 2) (m).
         :param fading_gains: power gain of every link (step, BS), shape (episode_steps, N), finite and
             >= 0: required when ``config.fading == "nakagami"`` and refused otherwise.
+        :param initial_heading_rad: the UAV's heading at t = 0 (rad, finite; None: unknown).
         """
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
@@ -151,7 +172,15 @@ class Scenario:
                     f"of power gains >= 0, got shape {gains.shape}"
                 )
             fading = FadingGains.of_links(gains)
-        return cls(config, bs, BuildingGrid.from_config(config, heights), traj, fading=fading)
+        if initial_heading_rad is not None and not (
+            isinstance(initial_heading_rad, int | float) and np.isfinite(initial_heading_rad)
+        ):
+            raise ReqibaValueError(
+                f"initial_heading_rad={initial_heading_rad!r} is invalid: allowed a finite angle in rad, "
+                "or None (unknown)"
+            )
+        grid = BuildingGrid.from_config(config, heights)
+        return cls(config, bs, grid, traj, fading=fading, initial_heading_rad=initial_heading_rad)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -542,9 +571,9 @@ def _checked_fading(config: ReqibaConfig, fading: FadingGains | None, shape: tup
     return fading
 
 
-def _headings_of(trajectory: FloatArray) -> FloatArray:
+def headings_from_moves(trajectory: FloatArray, initial_heading_rad: float | None = None) -> FloatArray:
+    """Headings (T,) (rad) known from the past: ``headings[t]`` = direction of ``p_t - p_{t-1}`` for t >= 1,
+    ``headings[0]`` = ``initial_heading_rad`` (NaN if None: unknown, not the first future move's)."""
     d = np.diff(trajectory, axis=0)
-    if d.shape[0] == 0:
-        return np.zeros(trajectory.shape[0])
-    h = np.arctan2(d[:, 1], d[:, 0])
-    return np.concatenate([h[:1], h])
+    first = math.nan if initial_heading_rad is None else float(initial_heading_rad)
+    return np.concatenate([[first], np.arctan2(d[:, 1], d[:, 0])])
