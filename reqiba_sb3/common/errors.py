@@ -10,6 +10,8 @@ bug and keeps its traceback. Both classes are ``ValueError`` subclasses, so code
 - :class:`ReqibaFileError`: a file the user gave cannot be used (a model, IPNN weights, settings,
   a dataset, a sweep point file): missing pieces, damage, sizes over the limits, values of the
   wrong type; the message names the file and what is wrong.
+- :class:`ReqibaExtraError`: a feature needs an optional extra that is not installed (``zoo``, ``ray``,
+  ``docs``); the message names the feature, the extra and the ``pip install`` line. An ``ImportError``.
 
 This module imports nothing from the package (every module may raise these).
 """
@@ -20,6 +22,7 @@ __all__ = [
     "MAX_MESSAGE_CHARS",
     "MAX_SHOWN_CHARS",
     "ReqibaError",
+    "ReqibaExtraError",
     "ReqibaFileError",
     "ReqibaValueError",
     "cut",
@@ -57,6 +60,10 @@ class ReqibaValueError(ReqibaError, ValueError):
 
 class ReqibaFileError(ReqibaError, ValueError):
     """A file given by the user cannot be used; the message names the file and what is wrong."""
+
+
+class ReqibaExtraError(ReqibaError, ImportError):
+    """A feature needs an optional extra that is not installed; the message names the extra."""
 
 
 def shorten(value: object, limit: int = MAX_SHOWN_CHARS) -> str:
