@@ -30,20 +30,18 @@ Two loaders (ours; the choice is the user's; docs/model_files.md says more):
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import math
 import os
 import re
-import textwrap
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.common.errors import ReqibaError, ReqibaFileError, ReqibaValueError, shorten
+from reqiba_sb3.common.errors import ReqibaError, ReqibaFileError, ReqibaValueError, cut, shorten
 from reqiba_sb3.common.file_reading import (
     SAFETENSORS_DTYPES,
     json_object,
@@ -82,7 +80,6 @@ MAX_EMBEDDED_BYTES = MAX_WEIGHTS_BYTES
 #: safetensors name of each torch dtype.
 _DTYPE_NAMES = {"float32": "F32", "float64": "F64", "float16": "F16", "bfloat16": "BF16", "int64": "I64"}
 _SHA256 = re.compile(r"[0-9a-f]{64}")
-_cut = functools.partial(textwrap.shorten, width=300, placeholder=" ...")  # a message's text, cut
 _TRUSTED_HINT = "if you trust the file, load it with reqiba_sb3.DoubleDQN.load(path), which runs code the file holds"
 
 
@@ -320,12 +317,12 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
         meta = meta_policy(policy, env.observation_space, env.action_space, policy_kwargs)
     except ReqibaError as err:
         raise ModelFileError(f"{settings}: {err}") from None
-    _check_header(meta, header, f"{where}: entry {TENSORS_ENTRY!r}")
-    try:
+    try:  # the size first: settings describing gigabytes are named as such, not as a mismatch of names
         check_bytes(module_bytes(meta), MEMORY_BUDGET_BYTES, settings, held_bytes=held)
         check_optimizer(policy_kwargs, settings)
     except ReqibaError as err:
         raise ModelFileError(str(err)) from None
+    _check_header(meta, header, f"{where}: entry {TENSORS_ENTRY!r}")
     del meta
     try:
         model = algorithm(
@@ -333,7 +330,7 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
             **algorithm_kwargs,
         )  # fmt: skip
     except (TypeError, ValueError, AssertionError, RuntimeError, NotImplementedError, KeyError) as err:
-        raise ModelFileError(f"{settings}: the settings do not build a model: {_cut(str(err))}") from None
+        raise ModelFileError(f"{settings}: the settings do not build a model: {cut(str(err), 150)}") from None
     _set_tensors(model.policy, header, blob, f"{where}: entry {TENSORS_ENTRY!r}")
     _probe(model, env, where)
     model.reqiba_config = info.config.to_dict()
@@ -350,7 +347,7 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
     try:
         tensors = load(blob)
     except Exception as err:  # safetensors' own error types
-        raise ModelFileError(f"{where} is damaged ({_cut(str(err))})") from None
+        raise ModelFileError(f"{where} is damaged ({cut(str(err), 150)})") from None
     bad = sorted(k for k, v in tensors.items() if v.is_floating_point() and not bool(th.isfinite(v).all()))
     if bad:
         raise ModelFileError(f"{where} has non-finite values in {shorten(bad)}")
@@ -370,7 +367,7 @@ def _check_header(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]]
         missing, unexpected = sorted(set(expected) - set(header)), sorted(set(header) - set(expected))
         problems = ([f"missing {missing}"] if missing else []) + ([f"unexpected {unexpected}"] if unexpected else [])
         problems += [f"{k} is {header[k]}, expected {v}" for k, v in expected.items() if header.get(k, v) != v]
-        raise ModelFileError(f"{where} does not match the model its settings build: {_cut('; '.join(problems))}")
+        raise ModelFileError(f"{where} does not match the model its settings build: {cut('; '.join(problems), 100)}")
 
 
 def _probe(model: Any, env: Any, where: str) -> None:
