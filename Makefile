@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	# CPU build of torch first (a plain `torch` requirement would pull a multi-GB CUDA build)
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e ".[dev,zoo,ray,docs]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,zoo,ray,docs,fleet]"
 	touch $(STAMP)
 
 install: $(STAMP)
