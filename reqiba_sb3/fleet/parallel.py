@@ -24,7 +24,7 @@ from reqiba_sb3.envs.observations import StepCandidates
 from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.fleet.config import FleetConfig, split_fields
 from reqiba_sb3.fleet.metrics import fleet_metrics
-from reqiba_sb3.fleet.sharing import other_loads, shares
+from reqiba_sb3.fleet.sharing import other_loads
 from reqiba_sb3.fleet.world import FleetWorld
 
 #: Observation key added to ``Reqiba-v0``'s: per candidate, the other fleet UAVs that BS served at t-1.
@@ -163,33 +163,36 @@ class FleetParallelEnv(ParallelEnv):
             )
         cfg = self.config
         t = self._t
-        slots = [self._slot(a, actions[a]) for a in self.agents]
-        bs = np.array([int(c.ids[s]) for c, s in zip(self._current, slots, strict=True)], dtype=np.intp)
-        sinr = [float(c.info["candidate_sinr"][s]) for c, s in zip(self._current, slots, strict=True)]
-        handover = bs != self._serving
-        share = shares(bs)
+        tau = cfg.handover_penalty
+        equal = self.fleet.sharing == "equal"
+        bs, sinr = [], []
+        for agent, current in zip(self.agents, self._current, strict=True):
+            slot = self._slot(agent, actions[agent])
+            bs.append(int(current.ids[slot]))
+            sinr.append(float(current.info["candidate_sinr"][slot]))
+        previous = self._serving.tolist()
+        share = [bs.count(b) for b in bs]
         rewards = {}
         step_info = []
         for i, agent in enumerate(self.agents):
             rate = math.log2(1.0 + sinr[i])  # channel.rate on a Python float, as Reqiba-v0
-            shared = rate if self.fleet.sharing == "none" else rate / int(share[i])
-            reward = shared * (cfg.handover_penalty if handover[i] else 1.0)
-            rewards[agent] = float(reward)
-            self._rewards[i, t], self._sinr[i, t], self._handover[i, t] = reward, sinr[i], handover[i]
+            handover = bs[i] != previous[i]
+            shared = rate / share[i] if equal else rate
+            reward = shared * (tau if handover else 1.0)
+            rewards[agent] = reward
+            self._rewards[i, t], self._sinr[i, t], self._handover[i, t] = reward, sinr[i], handover
             sinr_db = 10.0 * math.log10(sinr[i]) if sinr[i] > 0 else -math.inf
-            step_info.append(
-                {"bs_id": int(bs[i]), "handover": bool(handover[i]), "sinr_db": sinr_db, "rate": rate, "step": t + 1}
-            )
-        self._serving = bs
+            step_info.append({"bs_id": bs[i], "handover": handover, "sinr_db": sinr_db, "rate": rate, "step": t + 1})
+        self._serving = np.array(bs, dtype=np.intp)
         self._t = t + 1
         terminated = self._t >= cfg.episode_steps
         nxt = t if terminated else self._t
-        self._current = [ep.step(nxt, int(b)) for ep, b in zip(self._episodes, bs, strict=True)]
-        fleet_sum = float(sum(rewards.values()))
+        self._current = [ep.step(nxt, b) for ep, b in zip(self._episodes, bs, strict=True)]
+        fleet_sum = sum(rewards.values())
         infos = {}
         for i, agent in enumerate(self.agents):
-            info = dict(self._current[i].info)
-            info.update(step_info[i], share=int(share[i]), fleet_sum=fleet_sum)
+            info = self._current[i].info  # a fresh dict of this step (EpisodeObservations.step)
+            info.update(step_info[i], share=share[i], fleet_sum=fleet_sum)
             infos[agent] = info
         if terminated:
             totals = fleet_metrics(self._rewards, self._handover, cfg.step_s).to_dict()
@@ -229,12 +232,16 @@ class FleetParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ internals
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
+        if len(self._current) == 1:
+            loads = [np.zeros(self.config.n_candidates, dtype=np.float32)]
+        else:
+            loads = other_loads(np.stack([c.ids for c in self._current]), self._serving)
         out = {}
         for i, agent in enumerate(self.possible_agents):
-            obs = dict(self._current[i].observation)
-            obs[LOAD_KEY] = other_loads(self._current[i].ids, self._serving, i)
+            obs = self._current[i].observation  # a fresh dict of this step (EpisodeObservations.step)
+            obs[LOAD_KEY] = loads[i]
             out[agent] = obs
-        return out if self.agents else {a: out[a] for a in self.possible_agents}
+        return out
 
     def _agent_index(self, agent: str) -> int:
         try:
@@ -244,6 +251,8 @@ class FleetParallelEnv(ParallelEnv):
 
     def _slot(self, agent: str, action: Any) -> int:
         zeta = self.config.n_candidates
+        if type(action) in _PLAIN_INTEGERS and 0 <= action < zeta:
+            return int(action)
         a = action
         if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
             a = a.reshape(()).item()
@@ -260,6 +269,10 @@ class FleetParallelEnv(ParallelEnv):
         if not 0 <= slot < zeta:
             raise ReqibaValueError(f"action of {agent}={slot} is out of range: allowed 0..{zeta - 1}")
         return slot
+
+
+#: Action types taken as they are when in range (``bool`` is refused by the general path).
+_PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.intp})
 
 
 def parallel_env(n_uavs: int = 3, **fields: Any) -> FleetParallelEnv:

@@ -29,16 +29,17 @@ def shares(bs_ids: ArrayLike) -> IntArray:
     return (s[..., :, None] == s[..., None, :]).sum(axis=-1)
 
 
-def other_loads(candidate_bs: ArrayLike, serving: ArrayLike, uav: int) -> NDArray[np.float32]:
-    """Per candidate, how many of the *other* fleet UAVs that BS serves (the observation's ``fleet_load``).
+def other_loads(candidate_bs: ArrayLike, serving: ArrayLike) -> NDArray[np.float32]:
+    """Per UAV and candidate, how many of the *other* fleet UAVs that BS serves (the observation's ``fleet_load``).
 
-    :param candidate_bs: the BS of each of UAV ``uav``'s candidate slots, shape (zeta,).
+    :param candidate_bs: the BS of each UAV's candidate slots, shape (N, zeta).
     :param serving: the BS serving each fleet UAV, shape (N,).
-    :param uav: the index of the observing UAV (excluded from the count).
-    :return: shape (zeta,), float32 counts in 0..N-1.
+    :return: shape (N, zeta), float32 counts in 0..N-1 (UAV i itself is not counted in row i).
     """
-    others = np.delete(np.asarray(serving), uav)
-    return (np.asarray(candidate_bs)[:, None] == others[None, :]).sum(axis=1).astype(np.float32)
+    ids = np.asarray(candidate_bs)
+    s = np.asarray(serving)
+    everyone = (ids[:, :, None] == s[None, None, :]).sum(axis=2)
+    return (everyone - (ids == s[:, None])).astype(np.float32)
 
 
 def shared_rewards(rates: ArrayLike, bs_ids: ArrayLike, handover: ArrayLike, tau: float, sharing: str) -> FloatArray:
