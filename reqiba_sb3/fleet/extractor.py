@@ -17,11 +17,9 @@ import torch
 from gymnasium import spaces
 
 from reqiba_sb3.fleet.parallel import LOAD_KEY
+from reqiba_sb3.fleet.sequential import CHOSEN_KEY
 from reqiba_sb3.policies import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY
-
-#: Key of the centralised controller's observation: per candidate, the UAVs already decided this step on that BS.
-CHOSEN_KEY = "fleet_chosen"
 
 
 class FleetExtractor(ReqibaExtractor):
