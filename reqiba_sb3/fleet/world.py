@@ -20,8 +20,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from gymnasium.utils import seeding
 from numpy.typing import ArrayLike, NDArray
 
+from reqiba_sb3.checks import check_int
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.fading import FadingGains, sample_gains
@@ -88,6 +90,17 @@ class FleetWorld:
         scenarios = batched_scenarios(config, leader.bs_xy, leader.grid, flights, fading)
         initial = np.array([initial_association(sc, rng) for sc in scenarios], dtype=np.intp)
         return cls(fleet, scenarios, initial)
+
+    @classmethod
+    def from_seed(cls, config: ReqibaConfig, fleet: FleetConfig, seed: int) -> FleetWorld:
+        """The world the fleet env's ``reset(seed=seed)`` draws (Gymnasium's seeding of the generator).
+
+        :param config: the scenario.
+        :param fleet: the fleet fields.
+        :param seed: the reset seed (an int >= 0).
+        """
+        rng, _ = seeding.np_random(check_int("seed", seed, 0))
+        return cls.generate(config, fleet, rng)
 
     @classmethod
     def from_arrays(
