@@ -25,12 +25,12 @@ from pathlib import Path
 from typing import Any
 
 from reqiba_sb3.baselines import make_baseline
+from reqiba_sb3.common.files import write_text_atomic
+from reqiba_sb3.common.process import limit_torch_threads
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.files import write_text_atomic
 from reqiba_sb3.fleet import FleetConfig, FleetWorld
 from reqiba_sb3.fleet.evaluation import fraction_summary
 from reqiba_sb3.fleet.schemes import FleetGreedy, FleetLookaheadPlanner, FleetOptimum, Independent, score
-from reqiba_sb3.threads import limit_torch_threads
 
 TEST_SEED0 = 2_000_000
 FLEET = FleetConfig(n_uavs=3, formation_spread_m=50.0, turns="formation", sharing="equal")

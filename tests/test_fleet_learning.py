@@ -12,12 +12,12 @@ pytest.importorskip("supersuit")
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.baselines import make_baseline
+from reqiba_sb3.common.process import limit_torch_threads
 from reqiba_sb3.fleet import FleetConfig, FleetWorld
 from reqiba_sb3.fleet.centralised_policy import make_centralised_model
 from reqiba_sb3.fleet.schemes import FleetScheme, Independent, score
 from reqiba_sb3.fleet.sequential import CentralisedPolicyScheme
 from reqiba_sb3.fleet.shared_policy import SharedPolicyScheme, make_shared_model
-from reqiba_sb3.threads import limit_torch_threads
 
 CFG = ReqibaConfig(episode_steps=20, candidate_rule="predicted_sinr")
 FLEET = FleetConfig(n_uavs=3, formation_spread_m=50.0)

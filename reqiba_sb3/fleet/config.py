@@ -18,9 +18,9 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from reqiba_sb3.checks import check_int, check_number
+from reqiba_sb3.common.checks import check_int, check_number
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.errors import ReqibaValueError
 
 #: The allowed values of :attr:`FleetConfig.sharing`.
 SHARING_RULES = ("equal", "none")

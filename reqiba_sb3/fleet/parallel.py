@@ -17,11 +17,11 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY, EpisodeObservations, ReqibaEnv
 from reqiba_sb3.envs.metrics import episode_summary
 from reqiba_sb3.envs.observations import StepCandidates
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.fleet.config import FleetConfig, split_fields
 from reqiba_sb3.fleet.metrics import fleet_metrics
 from reqiba_sb3.fleet.sharing import other_loads

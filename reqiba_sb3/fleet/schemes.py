@@ -29,10 +29,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.baselines import AssociationScheme, Episode, PolicyScheme
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.envs import ReqibaEnv, channel
 from reqiba_sb3.envs.lookahead import plan_values
 from reqiba_sb3.envs.metrics import handover_flags
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.fleet.joint_dp import MAX_JOINT_STATES, JointPlan, joint_optimum, unique_options
 from reqiba_sb3.fleet.metrics import FleetMetrics, fleet_metrics
 from reqiba_sb3.fleet.sharing import fleet_rewards

@@ -27,10 +27,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, channel
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.fleet.config import FleetConfig, split_fields
 from reqiba_sb3.fleet.metrics import fleet_metrics
 from reqiba_sb3.fleet.parallel import FLEET_EPISODE_KEY, LOAD_KEY, FleetParallelEnv

@@ -23,12 +23,12 @@ import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import ArrayLike, NDArray
 
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.fading import FadingGains, sample_gains
 from reqiba_sb3.envs.scenario import Scenario
-from reqiba_sb3.errors import ReqibaValueError
 from reqiba_sb3.fleet.config import FleetConfig
 from reqiba_sb3.fleet.formation import follower_flight, follower_offset
 
