@@ -13,6 +13,7 @@ from pathlib import Path
 
 from reqiba_sb3.baselines import BASELINES
 from reqiba_sb3.cli.args import add_config_arguments, config_values
+from reqiba_sb3.cli.fleet import add_fleet_arguments
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import writable_dir
@@ -49,6 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="evaluate --model files on a scenario other than the one they were trained on (the scenario flags)",
     )
     add_config_arguments(parser)
+    add_fleet_arguments(parser, learned=False)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,6 +62,13 @@ def run(args: argparse.Namespace) -> int:
 
     values = config_values(args)
     writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it
+    if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
+        from reqiba_sb3.cli.fleet import run_evaluate
+        from reqiba_sb3.config import ReqibaConfig
+
+        config = ReqibaConfig.from_dict(values)
+        check_scenario_weights(config)
+        return run_evaluate(args, config)
     check_int("--episodes", args.episodes, 1)
     check_int("--seed", args.seed, 0)
     names = available_baselines() if args.schemes is None else [n for n in args.schemes if n != "none"]

@@ -38,7 +38,12 @@ INTERFERENCE_CHOICES: tuple[str, ...] = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("sweeps", nargs="*", metavar="SWEEP", help=f"sweep(s) to run: {', '.join(SWEEPS)}, or 'all'")
+    parser.add_argument(
+        "sweeps",
+        nargs="*",
+        metavar="SWEEP",
+        help=f"sweep(s) to run: {', '.join(SWEEPS)}, or 'all'; or fleet_size alone (a fleet of UAVs, no training)",
+    )
     parser.add_argument("--list", action="store_true", help="list the sweeps and their default values, then exit")
     parser.add_argument("--values", type=float, nargs="+", default=None, help="values of the swept field (one sweep)")
     budget = parser.add_argument_group("budget")
@@ -79,6 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--workers", type=int, default=None, help="processes / Ray CPUs (default: all cores; 1: serial)")
     run.add_argument("--address", default=None, help="Ray cluster address (e.g. auto, ray://host:10001)")
     run.add_argument("--out-dir", type=Path, default=Path("results/sweeps"), help="output directory")
+    parser.add_argument(
+        "--formation-spread-m", type=float, default=None, help="fleet_size only: one spread (default 50 200 1000 m)"
+    )
     run.add_argument("--plan", action="store_true", help="list the points and which are finished, then exit")
     run.add_argument("--no-models", action="store_true", help="do not keep the trained models")
     run.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
@@ -118,6 +126,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"{d.name:17s} {d.field:25s} values {values:28s} ({d.figures})")
         return 0
     names = list(SWEEPS) if args.sweeps == ["all"] else list(args.sweeps)
+    if "fleet_size" in names:  # the fleet sweep (reqiba_sb3.cli.fleet): its own protocol, no training
+        if names != ["fleet_size"]:
+            raise ReqibaValueError(f"fleet_size runs alone, not with {[n for n in names if n != 'fleet_size']}")
+        from reqiba_sb3.cli.fleet import run_sweep
+
+        return run_sweep(args, config_from_args(args))
     if not names:
         raise ReqibaValueError(f"no sweep given: allowed {', '.join(SWEEPS)} or 'all' (see --list)")
     unknown = [n for n in names if n not in SWEEPS]

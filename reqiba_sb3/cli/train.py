@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from reqiba_sb3.cli.args import add_field_arguments, field_values, parse_assignments
+from reqiba_sb3.cli.fleet import add_fleet_arguments
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
 from reqiba_sb3.common.files import writable_dir
@@ -103,6 +104,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-freq", type=int, help="evaluate the greedy policy every N steps (0: never)")
     parser.add_argument("--no-progress-bar", action="store_true", help="hide the progress bar")
     add_field_arguments(parser.add_argument_group("scenario", "ReqibaConfig fields (override --config and --env)"))
+    add_fleet_arguments(parser, learned=True)
 
 
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
@@ -155,6 +157,13 @@ def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.training.presets import preset
     from reqiba_sb3.training.train import train
 
+    if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
+        from reqiba_sb3.cli.fleet import run_train
+
+        settings = resolve(args)
+        if args.output is None:
+            settings["output"] = f"models/fleet_{args.fleet_mode}_n{args.fleet}_seed{settings['seed']}.zip"
+        return run_train(args, settings)
     settings = resolve(args)
     eval_freq = settings.pop("eval_freq")
     eval_seeds = settings.pop("eval_seeds")
