@@ -103,6 +103,7 @@ nav:
           - "Appendix: the SINR CDF": results/sinr_cdf.md
           - "Predicted-SINR candidates: discount 0.5": results/predicted_gamma.md
       - "Look-ahead: planning along the current velocity": lookahead.md
+      - "Fleets: several UAVs on a joint mission": fleet.md
       - Benchmarks: benchmarks.md
   - Reproducing the paper:
       - Overview, protocol and summary: reproduction.md

@@ -145,6 +145,7 @@ def run_train(args: argparse.Namespace, settings: dict[str, Any]) -> int:
         model.learn(steps, callback=FleetMetricsCallback(), tb_log_name=f"fleet_{args.fleet_mode}")
         seconds = time.perf_counter() - start
         output = Path(settings["output"])
+        output.parent.mkdir(parents=True, exist_ok=True)
         model.save(output)
         rows: list[dict] = []
         if eval_episodes:
