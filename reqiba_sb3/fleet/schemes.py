@@ -157,18 +157,29 @@ def candidate_options(world: FleetWorld, rates: str = "true") -> tuple[IntArray,
 class FleetGreedy(FleetScheme):
     """Per step, the joint assignment maximising the shared sum of IPNN-predicted rates (no handover term).
 
-    :param max_states: the largest joint grid searched exactly per step (K^N).
+    Exact over the UAVs' candidates while K^N <= ``max_states``; above, each UAV keeps its k best candidates by
+    predicted rate at each step, k = floor(max_states ** (1/N)) (ours).
+
+    :param max_states: the largest joint grid searched per step (K^N).
     """
 
     name: ClassVar[str] = "fleet_greedy"
 
-    def __init__(self, max_states: int = MAX_JOINT_STATES) -> None:
+    def __init__(self, max_states: int = PLANNER_MAX_STATES) -> None:
         self.max_states = max_states
 
     def associate(self, world: FleetWorld) -> IntArray:
         ids, rates = candidate_options(world, "predicted")
+        n, _, k = ids.shape
+        keep = min(k, max(1, math.floor(self.max_states ** (1.0 / n) + 1e-9)))
+        if keep < k:  # the best `keep` options of each UAV and step (padding, -1, has rate 0 and sorts last)
+            order = np.argsort(np.where(ids >= 0, -rates, np.inf), axis=2, kind="stable")[:, :, :keep]
+            ids = np.take_along_axis(ids, order, axis=2)
+            rates = np.take_along_axis(rates, order, axis=2)
         # With tau = 1 the joint DP has no coupling between steps: it is the per-step joint argmax.
-        return joint_optimum(ids, rates, world.initial_bs, 1.0, world.fleet.sharing, self.max_states).bs_ids
+        return joint_optimum(
+            ids, rates, world.initial_bs, 1.0, world.fleet.sharing, max(self.max_states, keep**n)
+        ).bs_ids
 
 
 class FleetOptimum(FleetScheme):

@@ -36,7 +36,7 @@ def sweep_schemes() -> dict[str, FleetScheme]:
     """The schemes of the sweep, by label."""
     return {
         "fleet_lookahead_planner": FleetLookaheadPlanner(),
-        "fleet_greedy": FleetGreedy(max_states=SWEEP_MAX_STATES),
+        "fleet_greedy": FleetGreedy(),
         "independent lookahead_planner": Independent(make_baseline("lookahead_planner")),
     }
 
