@@ -5,7 +5,8 @@ candidate slots cap every policy at ~70% of the all-BS optimum at 100 m, docs/mo
 independent all-BS planner even exceeds the slot-restricted fleet optimum), at ``--heights`` (m); 3 UAVs,
 ``formation_spread_m=50``, formation turns, ``sharing="equal"``. Held-out (test) episodes: the worlds of reset
 seeds 2_000_000 .. 2_000_000 + episodes - 1 (:meth:`FleetWorld.from_seed`). Learned modes: training seeds
-0, 1, 2 (``--train-seeds``), the ``fast`` preset's hyperparameters with ``--train-episodes`` fleet episodes
+0, 1, 2 (``--train-seeds``), the ``fast`` preset's hyperparameters with ``--train-episodes`` (centralised) and
+``--shared-train-episodes`` (shared) fleet episodes
 (online worlds drawn by the training env from the model's seed), greedy actions at evaluation. Non-learned
 schemes are deterministic (one value, reported as such). Fractions: ratio of means over the episodes per
 training seed, then the mean over seeds and a two-level bootstrap 95% CI (reqiba_sb3.fleet.evaluation).
@@ -13,7 +14,8 @@ training seed, then the mean over seeds and a two-level bootstrap 95% CI (reqiba
 Resumable: every (height, scheme, training seed) result is a JSON file in ``--out``/runs; a finished one is
 skipped. The summary goes to ``--out``/quality.json and quality.csv.
 
-    nice -n 10 python scripts/fleet_quality.py --out docs/results/fleet [--episodes 30] [--train-episodes 120]
+    nice -n 10 python scripts/fleet_quality.py --out docs/results/fleet [--episodes 30]
+        [--train-episodes 60] [--shared-train-episodes 30]
 """
 
 from __future__ import annotations
@@ -85,9 +87,12 @@ def run(args: argparse.Namespace) -> None:
             if train_seed is None:
                 scheme = fixed_schemes()[name]
             else:
-                scheme, seconds = learned_scheme(name, config, train_seed, args.train_episodes)
+                budget = args.train_episodes if name == "fleet_centralised_reqiba" else args.shared_train_episodes
+                scheme, seconds = learned_scheme(name, config, train_seed, budget)
             totals = [score(w, scheme.associate(w)).to_dict() for w in worlds]
             record = {"scheme": name, "train_seed": train_seed, "train_seconds": seconds, "episodes": totals}
+            if train_seed is not None:
+                record["train_episodes"] = budget
             write_text_atomic(path, json.dumps(record))
             print(f"h={height:g} {tag} done", flush=True)
     summarise(out, args, seeds)
@@ -102,7 +107,10 @@ def summarise(out: Path, args: argparse.Namespace, seeds: list[int]) -> None:
             "fleet": FLEET.to_dict(),
             "learned": {
                 "preset": "fast",
-                "train_episodes": args.train_episodes,
+                "train_episodes": {
+                    "fleet_centralised_reqiba": args.train_episodes,
+                    "fleet_shared_reqiba": args.shared_train_episodes,
+                },
                 "train_seeds": args.train_seeds,
                 "protocol": "online worlds from the model's seed; greedy actions at evaluation",
             },
@@ -149,7 +157,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True)
     parser.add_argument("--episodes", type=int, default=30)
-    parser.add_argument("--train-episodes", type=int, default=120)
+    parser.add_argument("--train-episodes", type=int, default=60, help="fleet episodes, centralised mode")
+    parser.add_argument("--shared-train-episodes", type=int, default=30, help="fleet episodes, shared mode")
     parser.add_argument("--train-seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--heights", type=float, nargs="+", default=[20.0, 100.0])
     parser.add_argument(
