@@ -1,6 +1,6 @@
 """Benchmark of the fleet env: fleet steps per second for N = 1, 3, 6 beside Reqiba-v0's steps per second.
 
-A fleet step decides every UAV once; the issue's target is that one fleet step costs at most N single-UAV
+A fleet step decides every UAV once; the target is that one fleet step costs at most N single-UAV
 steps. Single process, random actions, resets included (the world and every UAV's episode arrays are built at
 reset), paper candidate rule and ``predicted_sinr``; median of ``--runs`` runs of ``--episodes`` episodes, wall
 and process-CPU time, plus the machine's load (``os.getloadavg``). Prints JSON.

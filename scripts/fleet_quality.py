@@ -1,4 +1,4 @@
-"""Quality of the fleet schemes (issue 35, point 4): held-out episodes, 3 UAVs in formation (spread 50 m).
+"""Quality of the fleet schemes: held-out episodes, 3 UAVs in formation (spread 50 m).
 
 Protocol (every number names it): scenario Table I with ``candidate_rule="predicted_sinr"`` (the paper's
 candidate slots cap every policy at ~70% of the all-BS optimum at 100 m, docs/model.md; under them an

@@ -1,5 +1,5 @@
 """Learned fleet REQIBA learns: both decision modes beat their untrained selves and a blind baseline on fixed
-validation seeds after a small budget (the full-budget numbers: docs/results/fleet/)."""
+validation seeds after a small budget (the full-budget protocol: scripts/fleet_quality.py)."""
 
 from __future__ import annotations
 

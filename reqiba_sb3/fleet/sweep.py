@@ -1,4 +1,4 @@
-"""The sweep over fleet size and formation spread (issue 35): the non-learned fleet schemes on held-out episodes.
+"""The sweep over fleet size and formation spread: the non-learned fleet schemes on held-out episodes.
 
 For every fleet size N and spread, the same held-out worlds (reset seeds ``seed .. seed + episodes - 1``,
 :meth:`~reqiba_sb3.fleet.world.FleetWorld.from_seed`) are played by ``fleet_lookahead_planner``,
@@ -24,7 +24,7 @@ from reqiba_sb3.fleet.config import FleetConfig
 from reqiba_sb3.fleet.schemes import FleetGreedy, FleetLookaheadPlanner, FleetOptimum, FleetScheme, Independent, score
 from reqiba_sb3.fleet.world import FleetWorld
 
-#: The issue's fleet sizes and spreads (m).
+#: The sweep's fleet sizes and spreads (m).
 DEFAULT_SIZES = (1, 2, 3, 4, 6)
 DEFAULT_SPREADS = (50.0, 200.0, 1000.0)
 #: Joint states solved exactly in the sweep (ours: 10^4 keeps N <= 4 exact at zeta = 10 and the bound of N = 6
