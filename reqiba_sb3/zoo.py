@@ -15,6 +15,8 @@ from __future__ import annotations
 import os
 import sys
 
+from reqiba_sb3.common.process import set_up_process
+
 #: algorithm name on the rl-zoo3 command line -> "module:class"
 ZOO_ALGOS = {"double_dqn": "reqiba_sb3.algorithms:DoubleDQN"}
 COMMANDS = ("train", "enjoy")
@@ -37,8 +39,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"usage: python -m reqiba_sb3.zoo {{{','.join(COMMANDS)}}} [rl-zoo3 arguments]", file=sys.stderr)
         return 2
     command, rest = argv[0], argv[1:]
-    from reqiba_sb3.common.process import set_up_process
-
     set_up_process()
     register_algorithms()
     import torch

@@ -18,8 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from reqiba_sb3.algorithms import DoubleDQN
+from reqiba_sb3.algorithms.double_dqn import EXPLORATION_SCHEDULES, LOSSES
 from reqiba_sb3.common.checks import check_number, range_text
 from reqiba_sb3.common.errors import ReqibaValueError, shorten
+from reqiba_sb3.policies.dqn_policy import ARCHITECTURES, ReqibaPolicy
 
 #: Keyword arguments that ``make_model``/``train`` set themselves, and where to set them instead.
 RESERVED: dict[str, str] = {
@@ -42,8 +45,6 @@ def allowed_hyperparams() -> list[str]:
     """Names accepted as DoubleDQN overrides: DoubleDQN's and SB3 DQN's keyword arguments, minus
     :data:`RESERVED`."""
     from stable_baselines3 import DQN
-
-    from reqiba_sb3.algorithms import DoubleDQN
 
     names: set[str] = set()
     for cls in (DoubleDQN, DQN):
@@ -126,7 +127,6 @@ def _optional_mapping(name: str, value: Any) -> Any:
 
 
 def _schedule(name: str, value: Any) -> str:
-    from reqiba_sb3.algorithms.double_dqn import EXPLORATION_SCHEDULES
 
     if value not in EXPLORATION_SCHEDULES:
         raise _invalid(name, value, f"one of {list(EXPLORATION_SCHEDULES)}")
@@ -134,7 +134,6 @@ def _schedule(name: str, value: Any) -> str:
 
 
 def _loss(name: str, value: Any) -> str:
-    from reqiba_sb3.algorithms.double_dqn import LOSSES
 
     if value not in LOSSES:
         raise _invalid(name, value, f"one of {list(LOSSES)}")
@@ -222,7 +221,6 @@ def check_hyperparams(kwargs: Mapping[str, Any]) -> dict[str, Any]:
 #: ``ReqibaPolicy`` keyword arguments that a settings file or ``train(policy_kwargs=...)`` may give.
 def allowed_policy_kwargs() -> list[str]:
     """Names of ``ReqibaPolicy``'s keyword arguments (minus the spaces and schedule SB3 passes)."""
-    from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 
     params = inspect.signature(ReqibaPolicy.__init__).parameters
     return sorted(set(params) - {"self", "observation_space", "action_space", "lr_schedule"})
@@ -255,8 +253,6 @@ def check_policy_kwargs(policy_kwargs: Mapping[str, Any] | None) -> dict[str, An
     if "dueling" in out:
         out["dueling"] = _boolean("policy_kwargs dueling", out["dueling"])
     if "architecture" in out:
-        from reqiba_sb3.policies.dqn_policy import ARCHITECTURES
-
         if out["architecture"] not in ARCHITECTURES:
             raise _invalid("policy_kwargs architecture", out["architecture"], f"one of {list(ARCHITECTURES)}")
     extractor_kwargs = out.get("features_extractor_kwargs")

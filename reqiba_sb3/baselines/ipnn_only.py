@@ -34,6 +34,7 @@ class IpnnOnly(SlotScheme):
     def _load(self, config: ReqibaConfig | None) -> Any:
         if self._ipnn is None:
             try:
+                # Imported where used: it imports torch, which importing this module must not (the torch-free import).
                 from reqiba_sb3.policies import IPNN
             except ImportError as err:
                 raise ImportError(

@@ -13,6 +13,7 @@ from reqiba_sb3.baselines.base import Episode, IntArray, SlotScheme
 from reqiba_sb3.common.errors import ReqibaValueError
 
 if TYPE_CHECKING:
+    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.baselines.prior.model import PriorClassifier
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from reqiba_sb3.cli.args import add_config_arguments, config_from_args
 from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.files import writable_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.common.files import writable_dir
+    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.experiments.appendix.compute import compute, read_sweep_rows
     from reqiba_sb3.experiments.appendix.report import write_report
     from reqiba_sb3.experiments.appendix.results import AppendixSettings

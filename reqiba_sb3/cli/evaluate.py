@@ -11,12 +11,15 @@ import argparse
 import time
 from pathlib import Path
 
-from reqiba_sb3.baselines import BASELINES
+from reqiba_sb3.baselines import BASELINES, available_baselines
 from reqiba_sb3.cli.args import add_config_arguments, config_values
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import writable_dir
-from reqiba_sb3.evaluation.runner import DEFAULT_SEED
+from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
+from reqiba_sb3.evaluation.runner import DEFAULT_SEED, evaluate_schemes
+from reqiba_sb3.evaluation.schemes import make_schemes
+from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,11 +55,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.baselines import available_baselines
-    from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
-    from reqiba_sb3.evaluation.runner import evaluate_schemes
-    from reqiba_sb3.evaluation.schemes import make_schemes
-    from reqiba_sb3.ipnn.inference import check_scenario_weights
 
     values = config_values(args)
     writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it

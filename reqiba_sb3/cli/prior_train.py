@@ -13,6 +13,7 @@ import json
 import time
 from pathlib import Path
 
+from reqiba_sb3.baselines.prior.dataset import PriorDataset, generate_prior_dataset
 from reqiba_sb3.cli.args import add_config_arguments, config_from_args
 
 
@@ -34,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.baselines.prior.dataset import PriorDataset, generate_prior_dataset
+    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.baselines.prior.train import train_prior
 
     config = config_from_args(args)

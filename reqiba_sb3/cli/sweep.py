@@ -19,15 +19,18 @@ import argparse
 import time
 from pathlib import Path
 
-from reqiba_sb3.cli.args import add_config_arguments, config_from_args
+from reqiba_sb3.cli.args import add_config_arguments, config_from_args, parse_assignments
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.evaluation.schemes import scheme_ids
 from reqiba_sb3.experiments.sweep.backends import BACKENDS
-from reqiba_sb3.experiments.sweep.definitions import NORMALISED_METRICS, PROTOCOLS, SWEEPS
-from reqiba_sb3.experiments.sweep.settings import default_learned
+from reqiba_sb3.experiments.sweep.definitions import NORMALISED_METRICS, PROTOCOLS, SWEEPS, sweep_values
+from reqiba_sb3.experiments.sweep.points import plan_points
+from reqiba_sb3.experiments.sweep.runner import run_sweeps
+from reqiba_sb3.experiments.sweep.settings import SweepSettings, default_learned
+from reqiba_sb3.experiments.sweep.store import PointStore
 from reqiba_sb3.training.presets import PRESETS
 
 #: The preset of ``reqiba sweep`` without ``--preset``: the same as ``reqiba train``'s (ours); ``--preset paper``
@@ -114,12 +117,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.cli.args import parse_assignments
-    from reqiba_sb3.experiments.sweep.definitions import sweep_values
-    from reqiba_sb3.experiments.sweep.points import plan_points
-    from reqiba_sb3.experiments.sweep.runner import run_sweeps
-    from reqiba_sb3.experiments.sweep.settings import SweepSettings
-    from reqiba_sb3.experiments.sweep.store import PointStore
 
     if args.list:
         for d in SWEEPS.values():

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
+from reqiba_sb3.callbacks import ReqibaEvalCallback
 from reqiba_sb3.cli.args import add_field_arguments, field_values, parse_assignments
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
@@ -33,6 +35,7 @@ from reqiba_sb3.common.yaml_loader import read_mapping_file
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_label
 from reqiba_sb3.training.presets import PRESETS, estimated_seconds, format_duration, preset, preset_scenario
+from reqiba_sb3.training.train import train
 
 FILE_KEYS = (
     "env",
@@ -157,9 +160,6 @@ def check_output(path: str | os.PathLike[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
-    from reqiba_sb3.callbacks import ReqibaEvalCallback
-    from reqiba_sb3.training.train import train
 
     settings = resolve(args)
     eval_freq = settings.pop("eval_freq")

@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config.bounds import LOOKAHEAD_BLOCK_POINTS
 from reqiba_sb3.envs import channel
+from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
 # Scenario calls this module (its look-ahead rates and candidates); this module builds the points' worlds
 # with Scenario.at_points, so it imports Scenario for the annotations only.
@@ -165,7 +166,6 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
     :param scenario: the episode's world (BSs, buildings, config).
     :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
     """
-    from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
     cfg = scenario.config
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)

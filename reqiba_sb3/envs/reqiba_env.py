@@ -22,6 +22,7 @@ from reqiba_sb3.envs.observations import (
     distance_bound_m,
     power_bound_dbm,
 )
+from reqiba_sb3.envs.rendering import ScenarioRenderer
 from reqiba_sb3.envs.scenario import Scenario
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 
@@ -203,7 +204,6 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
             return None
         if self.scenario is None:
             raise RuntimeError("render() called before reset()")
-        from reqiba_sb3.envs.rendering import ScenarioRenderer
 
         if self._renderer is None:
             self._renderer = ScenarioRenderer(human=self.render_mode == "human")

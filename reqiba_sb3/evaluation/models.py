@@ -124,6 +124,7 @@ class ModelScheme(PolicyScheme):
 
         :raises ValueError: (an ``IPNNWeightsError``) on a channel mismatch.
         """
+        # Imported where used: it imports torch, which importing this module must not (the torch-free import).
         from reqiba_sb3.policies.dqn_policy import features_extractor_of
 
         extractor = features_extractor_of(self.model)

@@ -34,6 +34,7 @@ from reqiba_sb3.baselines import (
 from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
 from reqiba_sb3.common.process import limit_torch_threads
+from reqiba_sb3.common.progress import progress_bar
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
 from reqiba_sb3.evaluation.models import ModelScheme, Predictor
@@ -201,8 +202,6 @@ def evaluate_schemes(
     best = next((s for s in resolved if isinstance(s, Optimum)), None) or (Optimum() if optimum else None)
     iterator: Iterable[int] = seed_list
     if progress:
-        from reqiba_sb3.common.progress import progress_bar
-
         iterator = progress_bar(seed_list, desc="evaluate", unit="episode")
     records: list[dict[str, Any]] = []
     threads = torch_threads if any(s.uses_torch for s in resolved) else None

@@ -38,7 +38,10 @@ from reqiba_sb3.baselines import make_env, optimal_association, sequence_value
 from reqiba_sb3.common.files import write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
+from reqiba_sb3.evaluation import episode_metrics, evaluate_schemes
+from reqiba_sb3.evaluation.models import ModelScheme
 from reqiba_sb3.evaluation.tables import markdown_table, write_csv_atomic
+from reqiba_sb3.training import train
 
 #: Schemes scored besides the agent (registry names).
 BASELINE_SCHEMES = ("ipnn_sinr", "lookahead_planner")
@@ -77,8 +80,6 @@ def case_config(height_m: float, turn_probability: float, scenario: Mapping[str,
 
 def held_out_scores(model: Any, config: ReqibaConfig, seeds: Sequence[int]) -> dict[str, dict[str, list[float]]]:
     """Per scheme (the agent, :data:`BASELINE_SCHEMES`): fraction of the optimum and handovers/min per episode."""
-    from reqiba_sb3.evaluation import evaluate_schemes
-    from reqiba_sb3.evaluation.models import ModelScheme
 
     schemes = [*BASELINE_SCHEMES, ModelScheme(model, AGENT, config=config)]
     result = evaluate_schemes(config, schemes, seeds, optimum=True, progress=False)
@@ -96,7 +97,6 @@ def online_fractions(config: ReqibaConfig, seed: int, summaries: Sequence[Mappin
     :raises RuntimeError: a replayed episode's closest-BS throughput differs from the training summary's
         (the replay would not be the training's episodes).
     """
-    from reqiba_sb3.evaluation import episode_metrics
 
     env = make_env(config)
     tau = config.handover_penalty
@@ -122,7 +122,6 @@ def run_case(
     hyperparams: Mapping[str, Any],
 ) -> dict[str, Any]:
     """Train one agent and score it (held-out and online); the JSON record of the run."""
-    from reqiba_sb3.training import train
 
     config = case_config(height_m, turn_probability, scenario)
     start = time.perf_counter()

@@ -47,7 +47,9 @@ from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.common.file_reading import SAFETENSORS_DTYPES, json_object, open_zip, read_member, safetensors_header
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
+from reqiba_sb3.envs.reqiba_env import ReqibaEnv
 from reqiba_sb3.ipnn.weights import (
     MAX_WEIGHTS_BYTES,
     IPNNWeightsError,
@@ -56,6 +58,7 @@ from reqiba_sb3.ipnn.weights import (
     weights_bytes,
 )
 from reqiba_sb3.model_files.scenario import model_scenario, shipped_weights_digest
+from reqiba_sb3.model_files.size import check_policy_size
 
 #: Zip entries written by :func:`save_model`.
 INFO_ENTRY = "reqiba.json"
@@ -136,6 +139,7 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
     """
     from safetensors.torch import save
 
+    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.model_files.settings import algorithm_record, policy_record
 
     config, interference = model_scenario(model)
@@ -266,10 +270,7 @@ def load_model(path: str | os.PathLike[str], device: str = "cpu") -> Any:
 
 def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[Any, ModelFileInfo]:
     """:func:`load_model`, and what the file carries."""
-    from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
-    from reqiba_sb3.envs.reqiba_env import ReqibaEnv
     from reqiba_sb3.model_files.settings import algorithm_from_record, policy_from_record
-    from reqiba_sb3.model_files.size import check_policy_size
 
     p = Path(path)
     where = f"model file {p}"

@@ -44,6 +44,7 @@ def model_scenario(model: Any) -> tuple[ReqibaConfig | None, str | None]:
     config); the interference mode is ``model.reqiba_interference`` or else the REQIBA extractor's.
     Either is None when unknown.
     """
+    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.policies.dqn_policy import features_extractor_of
 
     stored = getattr(model, "reqiba_config", None)

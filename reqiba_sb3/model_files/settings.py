@@ -41,6 +41,7 @@ from torch import nn
 
 from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedReplayBuffer
+from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.policies import ReqibaExtractor, ReqibaPolicy
@@ -190,7 +191,6 @@ def algorithm_from_record(raw: Any, where: str) -> tuple[type[DQN], dict[str, An
     :param where: the file, for messages.
     :raises ReqibaFileError: an unknown class or keyword, a class where none may be, a bad value.
     """
-    from reqiba_sb3.algorithms.hyperparams import check_hyperparams
 
     cls, kwargs = _record(raw, ALGORITHMS, "algorithm", where)
     _refuse_unknown(kwargs, algorithm_keywords(cls), "algorithm", where)
@@ -212,7 +212,6 @@ def policy_from_record(raw: Any, where: str, config: ReqibaConfig) -> tuple[type
     :param config: the loaded scenario (:data:`SCENARIO_KEYWORDS` take its values).
     :raises ReqibaFileError: an unknown class or keyword, a class where none may be, a bad value.
     """
-    from reqiba_sb3.algorithms.hyperparams import check_policy_kwargs
 
     cls, kwargs = _record(raw, POLICIES, "policy", where)
     _refuse_unknown(kwargs, set(inspect.signature(cls.__init__).parameters) - POLICY_DERIVED, "policy", where)

@@ -23,6 +23,7 @@ from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
 
 #: Bytes of one float32 parameter.
 _FLOAT_BYTES = 4
@@ -83,7 +84,6 @@ def check_policy_size(
     :param where: the file, for the message.
     :raises ReqibaFileError: naming both sizes.
     """
-    from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
 
     dueling = inspect.signature(policy_class.__init__).parameters.get("dueling")
     default = dueling is not None and dueling.default is True

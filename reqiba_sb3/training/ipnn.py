@@ -22,6 +22,7 @@ import torch
 
 from reqiba_sb3.common.checks import check_int, check_number
 from reqiba_sb3.common.process import limit_torch_threads
+from reqiba_sb3.common.progress import progress_bar
 from reqiba_sb3.ipnn.network import IPNN
 from reqiba_sb3.ipnn.weights import DEFAULT_ACTIVATIONS, DEFAULT_FEATURES, DEFAULT_HIDDEN_SIZES, USES_BS_HEIGHT
 from reqiba_sb3.training.ipnn_dataset import (
@@ -330,8 +331,6 @@ def _fit(
     history: list[float] = []
     bar = None
     if progress:
-        from reqiba_sb3.common.progress import progress_bar
-
         bar = progress_bar(total=s.max_epochs, desc="IPNN epochs", unit="epoch")
     start = time.perf_counter()
     for epoch in range(s.max_epochs):

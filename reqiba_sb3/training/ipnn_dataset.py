@@ -48,6 +48,7 @@ from reqiba_sb3.common.checks import check_int, check_number
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.common.file_reading import json_object, read_npz
 from reqiba_sb3.common.files import atomic_write
+from reqiba_sb3.common.progress import progress_bar
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
@@ -320,8 +321,6 @@ def generate_dataset(
     parts: list[tuple[FloatArray, NDArray[np.bool_], FloatArray]] = []
     bar = None
     if progress:
-        from reqiba_sb3.common.progress import progress_bar
-
         bar = progress_bar(total=n_trials, desc="IPNN trials", unit="trial")
     done = 0
     while done < n_trials:

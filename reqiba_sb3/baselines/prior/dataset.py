@@ -20,6 +20,7 @@ from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
 from reqiba_sb3.common.file_reading import read_npz
 from reqiba_sb3.common.files import atomic_path
+from reqiba_sb3.common.progress import progress_bar
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EpisodeObservations, Scenario
 from reqiba_sb3.envs.limits import check_channel_limits
@@ -123,8 +124,6 @@ def generate_prior_dataset(
         )
     trials = range(n_scenarios)
     if progress:
-        from reqiba_sb3.common.progress import progress_bar
-
         trials = progress_bar(trials, desc="prior dataset", unit="scenario")
     feats, labels, sinrs, trial_ids, heights = [], [], [], [], []
     for i in trials:

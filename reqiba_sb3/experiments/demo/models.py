@@ -33,12 +33,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from reqiba_sb3 import __version__
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.common.files import atomic_write, write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import learned_label
 from reqiba_sb3.model_files import INFO_ENTRY, TENSORS_ENTRY, WEIGHTS_ENTRY_DIR
+from reqiba_sb3.training import train
 
 if TYPE_CHECKING:  # imports torch: imported when a model is trained
     from reqiba_sb3.training import TrainResult
@@ -119,7 +121,6 @@ class DemoAgent:
         :param tensorboard_log: TensorBoard folder (None: no logs); the run is named :attr:`name`.
         :param progress_bar: show the training's progress.
         """
-        from reqiba_sb3.training import train
 
         return train(
             self.config,
@@ -261,8 +262,6 @@ def _code_version() -> dict[str, Any]:
     """The git commit of the code (and whether the tree had changes), the package and library versions."""
     import stable_baselines3
     import torch
-
-    from reqiba_sb3 import __version__
 
     def git(*args: str) -> str | None:
         try:

@@ -25,8 +25,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from reqiba_sb3.baselines import available_baselines
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.evaluation import (
+    CANDIDATE_BOUNDS,
+    DEFAULT_SEED,
+    EvaluationResult,
+    ModelScheme,
+    baseline_scheme,
+    evaluate_schemes,
+    make_schemes,
+    scheme_label,
+)
 from reqiba_sb3.experiments.demo.models import (
     DEMO_AGENTS,
     REGENERATE_COMMAND,
@@ -88,7 +99,6 @@ def run_demo(settings: DemoSettings) -> int:
         f"[{step}/{n_steps}] Evaluating the trained models, every baseline and the optimum on "
         f"{settings.eval_episodes} held-out episodes"
     )
-    from reqiba_sb3.evaluation import ModelScheme
 
     # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
     trained = [(agent, ModelScheme.from_file(results[agent.name].model_path, agent.title)) for agent in DEMO_AGENTS]
@@ -117,7 +127,6 @@ def print_first_comparison(episodes: int, start: float) -> EvaluationResult:
     :param episodes: held-out episodes (seeds ``DEFAULT_SEED`` onwards).
     :param start: ``time.perf_counter()`` at the start of the demo (the elapsed time is printed).
     """
-    from reqiba_sb3.evaluation import ModelScheme
 
     shipped = []
     for agent in DEMO_AGENTS:
@@ -174,15 +183,6 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
     :param models: (agent, its model scheme) pairs.
     :param seeds: the held-out reset seeds.
     """
-    from reqiba_sb3.baselines import available_baselines
-    from reqiba_sb3.evaluation import (
-        CANDIDATE_BOUNDS,
-        EvaluationResult,
-        baseline_scheme,
-        evaluate_schemes,
-        make_schemes,
-        scheme_label,
-    )
 
     base = ReqibaConfig.paper()
     groups: dict[ReqibaConfig, list[ModelScheme]] = {}
@@ -208,7 +208,6 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
 
 
 def _seeds(episodes: int) -> range:
-    from reqiba_sb3.evaluation import DEFAULT_SEED
 
     return range(DEFAULT_SEED, DEFAULT_SEED + episodes)
 

@@ -43,11 +43,13 @@ from reqiba_sb3.baselines.base import make_env
 from reqiba_sb3.common.process import limit_torch_threads
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import learned_scheme
+from reqiba_sb3.evaluation.models import ModelScheme
 from reqiba_sb3.evaluation.runner import METRIC_FIELDS, evaluate_episode, evaluate_schemes
 from reqiba_sb3.evaluation.schemes import make_schemes
 from reqiba_sb3.evaluation.statistics import summarise, with_ratios
 from reqiba_sb3.experiments.sweep.definitions import SWEEPS, format_value
 from reqiba_sb3.experiments.sweep.settings import SweepSettings
+from reqiba_sb3.training import save_model, train
 from reqiba_sb3.training.presets import preset
 
 #: Fields of a per-episode record in point files: the scheme (a baseline's registry name or a learned
@@ -278,8 +280,6 @@ def _record(
 
 
 def _run_train(spec: PointSpec, config: ReqibaConfig, options: PointOptions) -> PointOutput:
-    from reqiba_sb3.evaluation.models import ModelScheme
-    from reqiba_sb3.training import save_model, train
 
     p = spec.params
     rule = config.candidate_rule

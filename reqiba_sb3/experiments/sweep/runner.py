@@ -48,6 +48,7 @@ from reqiba_sb3.experiments.sweep.definitions import (
     get_sweep,
     sweep_values,
 )
+from reqiba_sb3.experiments.sweep.plots import plot_sweep
 from reqiba_sb3.experiments.sweep.points import PointOptions, PointOutput, PointSpec, plan_points, run_point_task
 from reqiba_sb3.experiments.sweep.settings import SweepSettings
 from reqiba_sb3.experiments.sweep.store import DamagedPointError, PointStore
@@ -350,8 +351,6 @@ def write_sweep_outputs(
             text.append(sweep_markdown(definition, values, rows, prot, metric))
     paths["markdown"] = write_text_atomic(out / f"{stem}.md", "\n".join(text))
     if plot:
-        from reqiba_sb3.experiments.sweep.plots import plot_sweep
-
         paths.update(
             plot_sweep(
                 definition, rows, out, metric=metric, protocol=protocol, schemes=schemes, stem=stem, budget=budget

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from reqiba_sb3.algorithms.hyperparams import check_hyperparams
 from reqiba_sb3.baselines import BASELINES, available_baselines
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
@@ -204,8 +205,6 @@ def _checked_learned(
 def _checked_overrides(preset_name: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
     """DoubleDQN keyword arguments, checked as ``reqiba train`` checks them (names and values, with the
     preset's), before any point runs; the values must also be JSON scalars (they are hashed into points)."""
-    from reqiba_sb3.algorithms.hyperparams import check_hyperparams
-    from reqiba_sb3.training.presets import preset
 
     out = dict(overrides or {})
     for k, v in out.items():
