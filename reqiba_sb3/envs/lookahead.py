@@ -32,27 +32,33 @@ Only the past, bit for bit. A line's points are computed in blocks of :data:`BLO
 (m = 1..8, 9..16, ...), each block on its own: its values depend on the line's first decision
 (position and velocity) and the maps only, never on how long the line turns out to be nor on other
 lines (floating-point sums and matrix products depend on the batch they are computed in, to ~1e-7).
+The geometry and line of sight of the points, elementwise and ray by ray, are computed for many
+blocks at once; the IPNN runs on each block's links in a call of its own (on one BLAS thread,
+:mod:`~reqiba_sb3.envs.blas`), and the sector sums of all blocks run together, each block summed as
+on its own (:class:`~reqiba_sb3.envs.block_windows.BlockSectorWindows`).
+
+The world is read through :class:`LookaheadWorld`, which :class:`~reqiba_sb3.envs.scenario.Scenario`
+implements: this module does not import the scenario (which calls it).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import LOOKAHEAD_BLOCK_POINTS
 from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.blas import one_blas_thread
+from reqiba_sb3.envs.block_windows import BlockSectorWindows
 from reqiba_sb3.errors import ReqibaValueError
-
-# Scenario calls this module (its look-ahead rates and candidates); this module builds the points' worlds
-# with Scenario.at_points, so it imports Scenario for the annotations only.
-if TYPE_CHECKING:
-    from reqiba_sb3.envs.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
 
 #: Two velocities are the same (one straight line) when they differ by at most this fraction of the
 #: speed (or of 1 m/s, if slower): far above rounding (1e-15), far below any turn.
@@ -61,7 +67,70 @@ SAME_VELOCITY_REL = 1e-9
 BLOCK_POINTS = LOOKAHEAD_BLOCK_POINTS
 
 
-def decision_velocities(scenario: Scenario) -> FloatArray:
+class PointWorld(Protocol):
+    """An episode's BSs and buildings seen from given UAV positions (one row per position), as the
+    look-ahead reads them (e.g. the :class:`~reqiba_sb3.envs.scenario.Scenario` of ``at_points``)."""
+
+    @property
+    def horizontal_m(self) -> FloatArray:
+        """Horizontal distance of every BS from every position, shape (M, N) (m)."""
+        ...
+
+    @property
+    def bearing_rad(self) -> FloatArray:
+        """Bearing of every BS seen from every position, shape (M, N) (rad, in (-pi, pi])."""
+        ...
+
+    @property
+    def los(self) -> BoolArray:
+        """Exact line of sight of every (position, BS) link, shape (M, N)."""
+        ...
+
+    @property
+    def predicted_interference_w(self) -> FloatArray:
+        """IPNN-predicted power summed over the xi closest BSs of every BS's sector, shape (M, N) (W)."""
+        ...
+
+
+class LookaheadWorld(Protocol):
+    """What the look-ahead reads of an episode's world (:class:`~reqiba_sb3.envs.scenario.Scenario` has it)."""
+
+    @property
+    def config(self) -> ReqibaConfig:
+        """The scenario configuration."""
+        ...
+
+    @property
+    def trajectory(self) -> FloatArray:
+        """UAV horizontal positions, shape (T, 2) (m)."""
+        ...
+
+    @property
+    def headings(self) -> FloatArray:
+        """UAV heading at each step, shape (T,) (rad)."""
+        ...
+
+    @property
+    def n_steps(self) -> int:
+        """Number of steps T."""
+        ...
+
+    @property
+    def n_bs(self) -> int:
+        """Number of base stations N."""
+        ...
+
+    @property
+    def predicted_sinr(self) -> FloatArray:
+        """Predicted directional SINR of every BS at every step, shape (T, N) (linear)."""
+        ...
+
+    def at_points(self, points: FloatArray) -> PointWorld:
+        """The same BSs and buildings seen from ``points``, shape (M, 2) (m), fade-free."""
+        ...
+
+
+def decision_velocities(scenario: LookaheadWorld) -> FloatArray:
     """The UAV's current velocity at each decision, shape (T, 2) (m/s).
 
     ``v_t = (p_t - p_{t-1}) / step_s`` for t >= 1; ``v_0`` = ``uav_speed_mps`` along the initial
@@ -76,7 +145,7 @@ def decision_velocities(scenario: Scenario) -> FloatArray:
     return v
 
 
-def extrapolated_points(scenario: Scenario, steps: int) -> FloatArray:
+def extrapolated_points(scenario: LookaheadWorld, steps: int) -> FloatArray:
     """The reference extrapolation ``p_t + k * step_s * v_t``, shape (T, steps, 2) (m), k = 0..steps-1.
 
     What :func:`lookahead_points` computes (to rounding), written directly; every row t uses p_t and
@@ -87,7 +156,7 @@ def extrapolated_points(scenario: Scenario, steps: int) -> FloatArray:
     return scenario.trajectory[:, None, :] + (k[None, :, None] * scenario.config.step_s) * v[:, None, :]
 
 
-def line_starts(scenario: Scenario) -> IntArray:
+def line_starts(scenario: LookaheadWorld) -> IntArray:
     """First decision of each straight line of the flight (at the current velocity), ascending, starting with 0.
 
     Decision t starts a new line when its velocity differs from the velocity at the start of the
@@ -120,7 +189,7 @@ class LookaheadPoints:
     index: IntArray
 
 
-def lookahead_points(scenario: Scenario, steps: int) -> LookaheadPoints:
+def lookahead_points(scenario: LookaheadWorld, steps: int) -> LookaheadPoints:
     """The points of every decision's look-ahead of ``steps`` steps (see the module docstring)."""
     steps = _checked_steps(steps)
     t_all = scenario.n_steps
@@ -149,15 +218,16 @@ def lookahead_points(scenario: Scenario, steps: int) -> LookaheadPoints:
     return LookaheadPoints(points, index)
 
 
-def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
+def point_rates(scenario: LookaheadWorld, points: FloatArray) -> FloatArray:
     """Predicted rate ``log2(1 + est_j)`` of every BS at given UAV positions, shape (M, N) (bit/s/Hz).
 
     ``est_j`` is the IPNN-predicted directional SINR with the IPNN-predicted signal power (no power is
     measured at a point not reached; see the module docstring). The geometry and line of sight of every
-    (point, BS) link come from a :class:`Scenario` with the episode's BSs and buildings and the points as
-    its trajectory (each link on its own, in chunks of about T points for memory); the IPNN and the
-    sector sums, whose rounding depends on the batch, run per block of :data:`BLOCK_POINTS` points
-    (rows 0-7, 8-15, ...).
+    (point, BS) link come from ``scenario.at_points`` (each link on its own, in chunks of about T points
+    for memory); the IPNN and the sector sums, whose rounding depends on the batch, run per block of
+    :data:`BLOCK_POINTS` points (rows 0-7, 8-15, ...): the IPNN one block per call, the sums of all the
+    blocks of a chunk together, each block's as on its own
+    (:class:`~reqiba_sb3.envs.block_windows.BlockSectorWindows`).
 
     :param scenario: the episode's world (BSs, buildings, config).
     :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
@@ -171,21 +241,54 @@ def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
     chunk = -(-max(scenario.n_steps, 1) // BLOCK_POINTS) * BLOCK_POINTS
     for c0 in range(0, pts.shape[0], chunk):
         world = scenario.at_points(pts[c0 : c0 + chunk])
-        for b0 in range(0, world.n_steps, BLOCK_POINTS):
-            rows = slice(b0, b0 + BLOCK_POINTS)
-            r, bearing, los = world.horizontal_m[rows], world.bearing_rad[rows], world.los[rows]
-            power = ipnn.power_w(r, los, cfg.uav_height_m)
-            windows = channel.SectorWindows(r, bearing, cfg.height_difference_m, cfg.beamwidth_rad)
-            (interference,), dense = windows.sums_and_overflow([power], cfg.n_interferers)
-            if dense:  # dense maps: only the xi closest of each sector
-                block = scenario.at_points(pts[c0 + b0 : c0 + b0 + BLOCK_POINTS])
-                interference = block.predicted_interference_w
-            est = channel.directional_sinr(power, interference, cfg)
-            out[c0 + b0 : c0 + b0 + BLOCK_POINTS] = channel.rate(est)
+        r, bearing, los = world.horizontal_m, world.bearing_rad, world.los
+        m = r.shape[0]
+        power = np.empty((m, r.shape[1]))
+        with one_blas_thread():
+            for b0 in range(0, m, BLOCK_POINTS):
+                rows = slice(b0, b0 + BLOCK_POINTS)
+                power[rows] = ipnn.power_w(r[rows], los[rows], cfg.uav_height_m)
+        interference, dense = _block_interference(r, bearing, power, cfg)
+        for i in np.flatnonzero(dense).tolist():  # dense maps: only the xi closest of each sector
+            b0 = c0 + i * BLOCK_POINTS
+            interference[i * BLOCK_POINTS : (i + 1) * BLOCK_POINTS] = scenario.at_points(
+                pts[b0 : b0 + BLOCK_POINTS]
+            ).predicted_interference_w
+        est = channel.directional_sinr(power, interference, cfg)
+        out[c0 : c0 + m] = channel.rate(est)
     return out
 
 
-def predicted_rates(scenario: Scenario, steps: int) -> FloatArray:
+def _block_interference(
+    r: FloatArray, bearing: FloatArray, power: FloatArray, cfg: ReqibaConfig
+) -> tuple[FloatArray, BoolArray]:
+    """The predicted powers summed over every BS's whole sector, each block of :data:`BLOCK_POINTS` rows on
+    its own, shape (M, N) (W), and whether each block has a sector of more than xi BSs, shape (blocks,).
+
+    The whole blocks together (:class:`~reqiba_sb3.envs.block_windows.BlockSectorWindows`); a last, partial
+    block (points not from :func:`lookahead_points`) with a :class:`~reqiba_sb3.envs.channel.SectorWindows`.
+    """
+    m = r.shape[0]
+    whole = m - m % BLOCK_POINTS
+    sums, dense = [], []
+    if whole:
+        windows = BlockSectorWindows(
+            r[:whole], bearing[:whole], cfg.height_difference_m, cfg.beamwidth_rad, BLOCK_POINTS
+        )
+        (total,), flags = windows.sums_and_overflow([power[:whole]], cfg.n_interferers)
+        sums.append(total)
+        dense.append(flags)
+    if whole < m:
+        tail = channel.SectorWindows(r[whole:], bearing[whole:], cfg.height_difference_m, cfg.beamwidth_rad)
+        (total,), flag = tail.sums_and_overflow([power[whole:]], cfg.n_interferers)
+        sums.append(total)
+        dense.append(np.array([flag]))
+    if not sums:
+        return np.zeros_like(r), np.zeros(0, dtype=bool)
+    return np.concatenate(sums), np.concatenate(dense)
+
+
+def predicted_rates(scenario: LookaheadWorld, steps: int) -> FloatArray:
     """The look-ahead rates of every BS at every decision, shape (T, steps, N) (bit/s/Hz).
 
     ``[t, 0]`` is ``log2(1 + scenario.predicted_sinr[t])`` (the measured signal, the current

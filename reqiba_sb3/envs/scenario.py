@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config_bounds import SINR_BLOCK_STEPS
 from reqiba_sb3.envs import channel
+from reqiba_sb3.envs.blas import one_blas_thread
 from reqiba_sb3.envs.buildings import BuildingGrid
 from reqiba_sb3.envs.fading import FadingGains, sample_gains
 from reqiba_sb3.envs.lookahead import plan_values, predicted_rates
@@ -371,9 +372,11 @@ class Scenario:
     @cached_property
     def predicted_power_w(self) -> FloatArray:
         """IPNN-predicted omni-equivalent received power of every BS, shape (T, N) (W): the network of
-        ``config.ipnn_weights`` evaluated (with NumPy) on (horizontal distance, LoS, UAV height)."""
+        ``config.ipnn_weights`` evaluated (with NumPy, on one BLAS thread: :mod:`~reqiba_sb3.envs.blas`) on
+        (horizontal distance, LoS, UAV height)."""
         ipnn = load_numpy_ipnn(self.config.ipnn_weights, config=self.config)
-        return _frozen(ipnn.power_w(self.horizontal_m, self.los, self.config.uav_height_m))
+        with one_blas_thread():
+            return _frozen(ipnn.power_w(self.horizontal_m, self.los, self.config.uav_height_m))
 
     @cached_property
     def predicted_interference_w(self) -> FloatArray:
