@@ -144,9 +144,9 @@ class BlockSectorWindows:
             for j0 in range(0, blocks.size, per_pass):
                 group = blocks[j0 : j0 + per_pass]
                 rows = (group[:, None] * p + np.arange(p)).reshape(-1)
-                hit, pos = self._hits(rows, width)
+                hit, pos, terms = self._hits(rows, width)
                 for total, x in zip(sums, ext_values, strict=True):
-                    terms = np.take(x, pos)
+                    np.take(x, pos, out=terms)
                     terms *= hit
                     total[rows] = column_sums(terms.reshape(width, -1)).reshape(rows.size, n)
                 if counts is not None:
@@ -169,19 +169,24 @@ class BlockSectorWindows:
         most = sizes.reshape(self._n_blocks, -1).max(axis=1, initial=0)
         return sums, counted & (most > xi)
 
-    def _hits(self, rows: IntArray, width: int) -> tuple[BoolArray, IntArray]:
-        """Which window entries of the steps ``rows`` (windows of width ``width``) are in W_s, shape (K, R, N), and
-        the entries' positions in the flat keys layout (clipped to their block, as the block's ``take`` clips)."""
+    def _hits(self, rows: IntArray, width: int) -> tuple[BoolArray, IntArray, FloatArray]:
+        """Which window entries of the steps ``rows`` (windows of width ``width``) are in W_s, shape (K, R, N); the
+        entries' positions in the flat keys layout (clipped to their block, as the block's ``take`` clips); and a
+        float64 buffer of that shape (the computations of ``SectorWindows._hits``, written into fewer arrays)."""
         lo = self._lo[rows]
-        local = lo + np.arange(width)[:, None, None]  # positions in the block's keys
-        pos = np.minimum(local, self._size - 1)
+        pos = lo + np.arange(width)[:, None, None]  # positions in the block's keys
+        hit = np.less(pos, self._hi[rows])
+        np.minimum(pos, self._size - 1, out=pos)
         pos += self._base[rows]
         r_j = np.take(self._ext_r, pos)
-        hit = (local < self._hi[rows]) & (r_j >= self._u[rows]) & (r_j <= self._v[rows])
+        test = np.greater_equal(r_j, self._u[rows])
+        hit &= test
+        np.less_equal(r_j, self._v[rows], out=test)
+        hit &= test
         own = (self._self_pos[rows] - lo).reshape(-1)  # s itself, in its own window
         hit.reshape(width, -1)[own, np.arange(own.size)] = False
         edge = self._edge[rows]
         if edge.any():
             bearing = angular_separation(np.take(self._ext_b, pos), self._b[rows]) <= self._half
             hit &= bearing | ~edge
-        return hit, pos
+        return hit, pos, r_j
