@@ -8,8 +8,10 @@ one), in turn:
   of the whole command (imports, model, training, save) and its CPU time (user + system, from
   ``getrusage`` of the child);
 - ``env``: ``bench/env_speed.py --as-reqiba-command`` (of this tree) run against the tree's package:
-  env steps per second, resets included, for each candidate rule, in a process set up as that tree's
-  ``reqiba`` commands set theirs up (a tree without that set-up runs as it is).
+  env steps per second, resets included, for each rule of ``--env-rules``, in a process set up as that
+  tree's ``reqiba`` commands set theirs up (a tree without that set-up runs as it is); with
+  ``--env-setup plain``, in a plain process (a script of your own that makes the env), and with
+  ``--lookahead-steps K`` the look-ahead rule at horizon K (default: its preset's, 8).
 
 Each tree runs with ``PYTHONPATH=<tree>``. The order of the trees alternates between rounds, so that
 drift of a shared machine's load hits both alike. Reported: every run (with the 1-minute load
@@ -19,6 +21,7 @@ of the second tree.
 
     python bench/compare_trees.py --trees /path/base /path/new [--rounds 2] [--what train env]
         [--presets fast] [--episodes fast=500 paper=60] [--rules paper predicted_sinr] [--seed 0]
+        [--env-rules paper predicted_sinr lookahead] [--env-setup reqiba|plain] [--lookahead-steps 8]
 """
 
 from __future__ import annotations
@@ -66,9 +69,14 @@ def train_run(tree: str, preset: str, episodes: int, rule: str, seed: int) -> di
     return {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "load_1min_before": round(load, 2)}
 
 
-def env_run(tree: str, episodes: int, runs: int) -> dict[str, Any]:
+def env_run(
+    tree: str, episodes: int, runs: int, rules: list[str], setup: str, lookahead_steps: int | None
+) -> dict[str, Any]:
     load = os.getloadavg()[0]
-    argv = [str(HERE / "env_speed.py"), "--episodes", str(episodes), "--runs", str(runs), "--as-reqiba-command"]
+    argv = [str(HERE / "env_speed.py"), "--episodes", str(episodes), "--runs", str(runs), "--no-render"]
+    argv += ["--rules", *rules] + (["--as-reqiba-command"] if setup == "reqiba" else [])
+    if lookahead_steps is not None:
+        argv += ["--lookahead-steps", str(lookahead_steps)]
     _, _, out = run(tree, argv, str(HERE))
     result = json.loads(out)
     rules = {rule: r["steps_per_second_median"] for rule, r in result["candidate_rule"].items()}
@@ -87,6 +95,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--env-episodes", type=int, default=20)
     parser.add_argument("--env-runs", type=int, default=5)
+    parser.add_argument("--env-rules", nargs="+", default=["paper", "predicted_sinr", "lookahead"])
+    parser.add_argument("--env-setup", choices=["reqiba", "plain"], default="reqiba")
+    parser.add_argument("--lookahead-steps", type=int, default=None)
     args = parser.parse_args()
     episodes = {k: int(v) for k, v in (item.split("=") for item in args.episodes)}
     trees = [str(Path(t).resolve()) for t in args.trees]
@@ -102,7 +113,9 @@ def main() -> None:
                         print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
         if "env" in args.what:
             for tree in order:
-                row = env_run(tree, args.env_episodes, args.env_runs)
+                row = env_run(
+                    tree, args.env_episodes, args.env_runs, args.env_rules, args.env_setup, args.lookahead_steps
+                )
                 runs.append({"round": round_index, "tree": tree, "what": "env", **row})
                 print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
     summary: dict[str, Any] = {}
@@ -110,7 +123,7 @@ def main() -> None:
         rows = [r for r in runs if r["what"] == what]
         by_tree = {t: [r for r in rows if r["tree"] == t] for t in trees}
         if what == "env":
-            for rule in args.rules:
+            for rule in args.env_rules:
                 for key in ("steps_per_second", "steps_per_cpu_second"):
                     values = {t: [r[key][rule] for r in by_tree[t]] for t in trees}
                     ratios = np.array(values[trees[1]]) / np.array(values[trees[0]])
@@ -134,6 +147,7 @@ def main() -> None:
                 "rounds": args.rounds,
                 "episodes": episodes,
                 "seed": args.seed,
+                "env_setup": args.env_setup,
                 "summary": summary,
                 "runs": runs,
             },

@@ -9,9 +9,16 @@ the look-ahead rates of every BS). The cases, under the
 paper's and the predicted-SINR rule: the default scenario, a dense one (20 BS/km^2, where the
 predicted sums are cut to the xi closest) and a low, turning UAV with a 90 degree beam; and the
 look-ahead (docs/lookahead.md): the ``"lookahead"`` rule with ``lookahead_steps=8`` (the preset's
-scenario), and ``lookahead_steps=8`` under ``predicted_sinr`` on turning flights (``turn_probability=0.5``).
+scenario), and ``lookahead_steps=8`` under ``predicted_sinr`` on turning flights (``turn_probability=0.5``);
+with ``--lookahead-all`` also the ``"lookahead"`` rule at K = 1 and 16, on turning flights, with Nakagami
+fading, on a dense map and at 20 m with a 90 degree beam (:data:`MORE_LOOKAHEAD_CASES`).
 
-    python bench/env_identity.py --trees /path/base /path/new [--episodes 8]
+``--only lookahead`` runs the look-ahead cases only; ``--as-reqiba-command`` plays in processes set up as
+``reqiba`` commands set theirs up (:func:`reqiba_sb3.process_setup.set_up_process`: BLAS on one thread),
+else in plain processes; ``--first-episode`` shifts the reset seeds.
+
+    python bench/env_identity.py --trees /path/base /path/new [--episodes 8] [--only lookahead]
+        [--lookahead-all] [--as-reqiba-command] [--first-episode 0]
 """
 
 from __future__ import annotations
@@ -27,6 +34,10 @@ import gymnasium as gym, numpy as np
 import reqiba_sb3  # noqa: F401  (registers Reqiba-v0)
 from reqiba_sb3.envs import EPISODE_INFO_KEY
 rule, episodes, extra = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
+first, set_up = int(sys.argv[4]), sys.argv[5] == "1"
+if set_up:
+    from reqiba_sb3.process_setup import set_up_process
+    set_up_process()
 env = gym.make("Reqiba-v0", candidate_rule=rule, **extra)
 rng = np.random.default_rng(123)
 digests = {part: hashlib.sha256() for part in PARTS}
@@ -45,7 +56,7 @@ def add_info(info):
     add("info", {k: v for k, v in info.items() if k != EPISODE_INFO_KEY})
     if EPISODE_INFO_KEY in info:
         add("summary", info[EPISODE_INFO_KEY])
-for episode in range(episodes):
+for episode in range(first, first + episodes):
     obs, info = env.reset(seed=episode)
     add("observations", obs); add_info(info)
     world = env.unwrapped.scenario
@@ -76,19 +87,42 @@ LOOKAHEAD_CASES = (
     ("lookahead", "lookahead_k8", '{"lookahead_steps": 8}'),
     ("predicted_sinr", "lookahead_k8_turning", '{"lookahead_steps": 8, "turn_probability": 0.5}'),
 )
+#: More cases of the ``"lookahead"`` rule (``--lookahead-all``): horizons, turns, fading, dense maps, low UAVs.
+MORE_LOOKAHEAD_CASES = (
+    ("lookahead", "lookahead_k1", '{"lookahead_steps": 1}'),
+    ("lookahead", "lookahead_k16", '{"lookahead_steps": 16}'),
+    ("lookahead", "lookahead_k8_turning", '{"lookahead_steps": 8, "turn_probability": 0.5}'),
+    ("lookahead", "lookahead_k8_nakagami", '{"lookahead_steps": 8, "fading": "nakagami"}'),
+    (
+        "lookahead",
+        "lookahead_k8_nakagami_turning",
+        '{"lookahead_steps": 8, "fading": "nakagami", "turn_probability": 0.3}',
+    ),
+    ("lookahead", "lookahead_k8_dense", '{"lookahead_steps": 8, "bs_density_per_km2": 20.0}'),
+    ("lookahead", "lookahead_k8_low_wide", '{"lookahead_steps": 8, "uav_height_m": 20.0, "beamwidth_deg": 90.0}'),
+)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trees", nargs=2, required=True)
     parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--only", choices=["lookahead"], default=None)
+    parser.add_argument("--lookahead-all", action="store_true")
+    parser.add_argument("--as-reqiba-command", action="store_true")
+    parser.add_argument("--first-episode", type=int, default=0)
     args = parser.parse_args()
     cases = [(rule, name, extra) for rule in ("paper", "predicted_sinr") for name, extra in CASES.items()]
-    for rule, name, extra in [*cases, *LOOKAHEAD_CASES]:
+    if args.only == "lookahead":
+        cases = []
+    more = list(MORE_LOOKAHEAD_CASES) if args.lookahead_all else []
+    setup = "1" if args.as_reqiba_command else "0"
+    for rule, name, extra in [*cases, *LOOKAHEAD_CASES, *more]:
         digests, errors = [], []
         for tree in args.trees:
             snippet = f"PARTS = {PARTS!r}\n{PLAY}"
-            done = run_in_tree(tree, snippet, [rule, str(args.episodes), extra], check=False)
+            play = [rule, str(args.episodes), extra, str(args.first_episode), setup]
+            done = run_in_tree(tree, snippet, play, check=False)
             if done.returncode:  # e.g. a tree without the case's fields
                 errors.append(f"{tree}: {(done.stderr.strip().splitlines() or ['?'])[-1]}")
                 continue
@@ -98,7 +132,9 @@ def main() -> None:
         else:
             differ = [part for part in PARTS if digests[0][part] != digests[1][part]]
             verdict = f"DIFFERENT: {', '.join(differ)}" if differ else "identical"
-        print(f"{rule} {name} ({args.episodes} episodes): {verdict}", flush=True)
+        seeds = f"seeds {args.first_episode}-{args.first_episode + args.episodes - 1}"
+        mode = "reqiba set-up" if args.as_reqiba_command else "plain"
+        print(f"{rule} {name} ({args.episodes} episodes, {seeds}, {mode}): {verdict}", flush=True)
 
 
 if __name__ == "__main__":

@@ -9,9 +9,12 @@ reset time. Also times one ``rgb_array`` frame and the load of the machine (``os
 
 ``--as-reqiba-command`` first sets the process up as ``reqiba`` commands do
 (:func:`reqiba_sb3.process_setup.set_up_process`), when the tree's package has that set-up; the output
-says whether it was applied.
+says whether it was applied. Without it the process is a plain one, as a script of your own that calls
+``gymnasium.make("Reqiba-v0")``. ``--rules`` measures some rules only, ``--lookahead-steps`` sets the
+look-ahead rule's horizon (default: the preset's), ``--no-render`` skips the frame timing.
 
     python bench/env_speed.py [--episodes 20] [--runs 5] [--as-reqiba-command]
+        [--rules paper predicted_sinr lookahead] [--lookahead-steps 8] [--no-render]
 """
 
 from __future__ import annotations
@@ -63,7 +66,13 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--as-reqiba-command", action="store_true")
+    parser.add_argument("--rules", nargs="+", choices=CANDIDATE_RULES, default=list(CANDIDATE_RULES))
+    parser.add_argument("--lookahead-steps", type=int, default=None, help="the look-ahead rule's K (preset's: 8)")
+    parser.add_argument("--no-render", action="store_true", help="skip the rgb_array frame timing")
     args = parser.parse_args()
+    rule_fields = {rule: dict(fields) for rule, fields in RULE_FIELDS.items()}
+    if args.lookahead_steps is not None:
+        rule_fields.setdefault("lookahead", {"candidate_rule": "lookahead"})["lookahead_steps"] = args.lookahead_steps
     setup = "none"
     if args.as_reqiba_command:
         try:
@@ -74,29 +83,30 @@ def main() -> None:
             setup = ", ".join(f"{name}: {done}" for name, done in set_up_process().items())
 
     rules = {}
-    for rule in CANDIDATE_RULES:
-        env = gym.make("Reqiba-v0", **{"candidate_rule": rule, **RULE_FIELDS.get(rule, {})})
+    for rule in args.rules:
+        env = gym.make("Reqiba-v0", **{"candidate_rule": rule, **rule_fields.get(rule, {})})
         run_once(env, 2, seed=999)  # warm-up (imports, caches)
         results = [run_once(env, args.episodes, seed=run) for run in range(args.runs)]
         sps = [r[0] for r in results]
         rules[rule] = {
-            **RULE_FIELDS.get(rule, {}),
+            **rule_fields.get(rule, {}),
             "steps_per_second_median": round(float(np.median(sps)), 1),
             "steps_per_second_runs": [round(float(x), 1) for x in sps],
             "steps_per_cpu_second_median": round(float(np.median([r[1] for r in results])), 1),
             "reset_ms_median": round(1e3 * float(np.median([r[2] for r in results])), 2),
         }
 
-    render_env = gym.make("Reqiba-v0", render_mode="rgb_array")
-    render_env.reset(seed=0)
-    render_env.step(0)
-    render_env.render()  # first frame draws the static layer
     frames = []
-    for k in range(20):
-        render_env.step(k % 10)
-        t0 = time.perf_counter()
-        render_env.render()
-        frames.append(time.perf_counter() - t0)
+    if not args.no_render:
+        render_env = gym.make("Reqiba-v0", render_mode="rgb_array")
+        render_env.reset(seed=0)
+        render_env.step(0)
+        render_env.render()  # first frame draws the static layer
+        for k in range(20):
+            render_env.step(k % 10)
+            t0 = time.perf_counter()
+            render_env.render()
+            frames.append(time.perf_counter() - t0)
 
     print(
         json.dumps(
@@ -107,7 +117,7 @@ def main() -> None:
                 "runs": args.runs,
                 "process_setup": setup,
                 "candidate_rule": rules,
-                "render_rgb_array_ms_median": round(1e3 * float(np.median(frames)), 2),
+                "render_rgb_array_ms_median": round(1e3 * float(np.median(frames)), 2) if frames else None,
                 "load_average_1min": round(os.getloadavg()[0], 2),
                 "package": os.path.dirname(os.path.dirname(os.path.abspath(reqiba_sb3.__file__))),
                 "python": platform.python_version(),
