@@ -11,7 +11,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import Scenario, channel
 from reqiba_sb3.envs.blas import one_blas_thread
 from reqiba_sb3.envs.block_windows import BlockSectorWindows
-from reqiba_sb3.envs.lookahead import BLOCK_POINTS, lookahead_points, point_rates
+from reqiba_sb3.envs.lookahead import BLOCK_POINTS, extrapolated_points, lookahead_points, point_rates, predicted_rates
 from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
 
@@ -105,6 +105,29 @@ def test_point_rates_equal_the_block_by_block_reference(fields: dict[str, float]
         assert bits(point_rates(sc, pts)) == bits(reference_point_rates(sc, pts))
         odd = pts[: pts.shape[0] - 3]  # a partial last block (points not from lookahead_points)
         assert bits(point_rates(sc, odd)) == bits(reference_point_rates(sc, odd))
+
+
+@pytest.mark.parametrize("turns", [0.0, 0.3, 1.0])
+def test_the_rates_decisions_read_equal_the_reference_at_every_points_row(turns: float) -> None:
+    """The episode's look-ahead rates (points shared along straight lines, only the points read get a line of
+    sight) equal the block-by-block reference at every point of every line, and a turn starts a new line:
+    every point read lies on the current velocity's extrapolation."""
+    cfg = ReqibaConfig(
+        episode_steps=40, area_m=3000.0, lookahead_steps=8, candidate_rule="lookahead", turn_probability=turns
+    )
+    rng = np.random.default_rng(7)
+    for _ in range(2):
+        sc = Scenario.generate(cfg, rng)
+        shared = lookahead_points(sc, 8)
+        reference = reference_point_rates(sc, shared.points)
+        rates = predicted_rates(sc, 8)
+        read = shared.index >= 0
+        assert bits(rates[read]) == bits(reference[shared.index[read]])
+        assert not np.isnan(rates).any()
+        direct = extrapolated_points(sc, 8)
+        np.testing.assert_allclose(shared.points[shared.index[read]], direct[read], rtol=0, atol=1e-6)
+        if turns == 1.0:  # every decision turns: each starts its own line, its own block of points
+            assert shared.points.shape[0] == BLOCK_POINTS * (sc.n_steps - 1)
 
 
 def test_one_blas_thread_restores_the_process_setting_and_nests() -> None:

@@ -218,7 +218,7 @@ def lookahead_points(scenario: LookaheadWorld, steps: int) -> LookaheadPoints:
     return LookaheadPoints(points, index)
 
 
-def point_rates(scenario: LookaheadWorld, points: FloatArray) -> FloatArray:
+def point_rates(scenario: LookaheadWorld, points: FloatArray, needed: BoolArray | None = None) -> FloatArray:
     """Predicted rate ``log2(1 + est_j)`` of every BS at given UAV positions, shape (M, N) (bit/s/Hz).
 
     ``est_j`` is the IPNN-predicted directional SINR with the IPNN-predicted signal power (no power is
@@ -229,8 +229,12 @@ def point_rates(scenario: LookaheadWorld, points: FloatArray) -> FloatArray:
     blocks of a chunk together, each block's as on its own
     (:class:`~reqiba_sb3.envs.block_windows.BlockSectorWindows`).
 
+    A point's rates depend on its own links only (its block sets the rounding, not the values of the other
+    points), so the points that no decision reads need no line of sight: ``needed`` marks the others.
+
     :param scenario: the episode's world (BSs, buildings, config).
     :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
+    :param needed: the points whose rates are read, shape (M,); the rows of the others are NaN. None: all.
     """
     from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
@@ -241,8 +245,14 @@ def point_rates(scenario: LookaheadWorld, points: FloatArray) -> FloatArray:
     chunk = -(-max(scenario.n_steps, 1) // BLOCK_POINTS) * BLOCK_POINTS
     for c0 in range(0, pts.shape[0], chunk):
         world = scenario.at_points(pts[c0 : c0 + chunk])
-        r, bearing, los = world.horizontal_m, world.bearing_rad, world.los
+        r, bearing = world.horizontal_m, world.bearing_rad
         m = r.shape[0]
+        need = None if needed is None else np.asarray(needed, dtype=bool)[c0 : c0 + m]
+        if need is None or need.all():
+            los = world.los
+        else:  # line of sight of the points read only (the others' rows are dropped below)
+            los = np.zeros(r.shape, dtype=bool)
+            los[need] = scenario.at_points(pts[c0 : c0 + m][need]).los
         power = np.empty((m, r.shape[1]))
         with one_blas_thread():
             for b0 in range(0, m, BLOCK_POINTS):
@@ -256,6 +266,8 @@ def point_rates(scenario: LookaheadWorld, points: FloatArray) -> FloatArray:
             ).predicted_interference_w
         est = channel.directional_sinr(power, interference, cfg)
         out[c0 : c0 + m] = channel.rate(est)
+        if need is not None:
+            out[c0 : c0 + m][~need] = np.nan
     return out
 
 
@@ -303,7 +315,9 @@ def predicted_rates(scenario: LookaheadWorld, steps: int) -> FloatArray:
     rates = np.zeros((scenario.n_steps, steps, scenario.n_bs))
     rates[:, 0] = channel.rate(scenario.predicted_sinr)
     if pts.points.shape[0]:
-        at_points = point_rates(scenario, pts.points)
+        needed = np.zeros(pts.points.shape[0], dtype=bool)
+        needed[pts.index[pts.index >= 0]] = True
+        at_points = point_rates(scenario, pts.points, needed)
         where = pts.index >= 0
         rates[where] = at_points[pts.index[where]]
     return rates
