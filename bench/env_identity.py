@@ -15,10 +15,11 @@ fading, on a dense map and at 20 m with a 90 degree beam (:data:`MORE_LOOKAHEAD_
 
 ``--only lookahead`` runs the look-ahead cases only; ``--as-reqiba-command`` plays in processes set up as
 ``reqiba`` commands set theirs up (:func:`reqiba_sb3.process_setup.set_up_process`: BLAS on one thread),
-else in plain processes; ``--first-episode`` shifts the reset seeds.
+else in plain processes; ``--setups plain reqiba`` sets each tree's on its own (e.g. one tree in both:
+``--trees T T --setups plain reqiba``); ``--first-episode`` shifts the reset seeds.
 
     python bench/env_identity.py --trees /path/base /path/new [--episodes 8] [--only lookahead]
-        [--lookahead-all] [--as-reqiba-command] [--first-episode 0]
+        [--lookahead-all] [--as-reqiba-command | --setups plain|reqiba plain|reqiba] [--first-episode 0]
 """
 
 from __future__ import annotations
@@ -110,18 +111,19 @@ def main() -> None:
     parser.add_argument("--only", choices=["lookahead"], default=None)
     parser.add_argument("--lookahead-all", action="store_true")
     parser.add_argument("--as-reqiba-command", action="store_true")
+    parser.add_argument("--setups", nargs=2, choices=["plain", "reqiba"], default=None)
     parser.add_argument("--first-episode", type=int, default=0)
     args = parser.parse_args()
+    setups = args.setups or ["reqiba" if args.as_reqiba_command else "plain"] * 2
     cases = [(rule, name, extra) for rule in ("paper", "predicted_sinr") for name, extra in CASES.items()]
     if args.only == "lookahead":
         cases = []
     more = list(MORE_LOOKAHEAD_CASES) if args.lookahead_all else []
-    setup = "1" if args.as_reqiba_command else "0"
     for rule, name, extra in [*cases, *LOOKAHEAD_CASES, *more]:
         digests, errors = [], []
-        for tree in args.trees:
+        for tree, setup in zip(args.trees, setups, strict=True):
             snippet = f"PARTS = {PARTS!r}\n{PLAY}"
-            play = [rule, str(args.episodes), extra, str(args.first_episode), setup]
+            play = [rule, str(args.episodes), extra, str(args.first_episode), "1" if setup == "reqiba" else "0"]
             done = run_in_tree(tree, snippet, play, check=False)
             if done.returncode:  # e.g. a tree without the case's fields
                 errors.append(f"{tree}: {(done.stderr.strip().splitlines() or ['?'])[-1]}")
@@ -133,7 +135,7 @@ def main() -> None:
             differ = [part for part in PARTS if digests[0][part] != digests[1][part]]
             verdict = f"DIFFERENT: {', '.join(differ)}" if differ else "identical"
         seeds = f"seeds {args.first_episode}-{args.first_episode + args.episodes - 1}"
-        mode = "reqiba set-up" if args.as_reqiba_command else "plain"
+        mode = " / ".join(setups)
         print(f"{rule} {name} ({args.episodes} episodes, {seeds}, {mode}): {verdict}", flush=True)
 
 
