@@ -14,7 +14,7 @@ with ``--lookahead-all`` also the ``"lookahead"`` rule at K = 1 and 16, on turni
 fading, on a dense map and at 20 m with a 90 degree beam (:data:`MORE_LOOKAHEAD_CASES`).
 
 ``--only lookahead`` runs the look-ahead cases only; ``--as-reqiba-command`` plays in processes set up as
-``reqiba`` commands set theirs up (:func:`reqiba_sb3.process_setup.set_up_process`: BLAS on one thread),
+``reqiba`` commands set theirs up (:func:`reqiba_sb3.common.process.set_up_process`: BLAS on one thread),
 else in plain processes; ``--setups plain reqiba`` sets each tree's on its own (e.g. one tree in both:
 ``--trees T T --setups plain reqiba``); ``--first-episode`` shifts the reset seeds.
 
@@ -37,7 +37,10 @@ from reqiba_sb3.envs import EPISODE_INFO_KEY
 rule, episodes, extra = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
 first, set_up = int(sys.argv[4]), sys.argv[5] == "1"
 if set_up:
-    from reqiba_sb3.process_setup import set_up_process
+    try:
+        from reqiba_sb3.common.process import set_up_process
+    except ImportError:  # a tree from before the package's common/
+        from reqiba_sb3.process_setup import set_up_process
     set_up_process()
 env = gym.make("Reqiba-v0", candidate_rule=rule, **extra)
 rng = np.random.default_rng(123)

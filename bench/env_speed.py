@@ -8,7 +8,7 @@ time and of process CPU time (less sensitive to other processes on a shared mach
 reset time. Also times one ``rgb_array`` frame and the load of the machine (``os.getloadavg``).
 
 ``--as-reqiba-command`` first sets the process up as ``reqiba`` commands do
-(:func:`reqiba_sb3.process_setup.set_up_process`), when the tree's package has that set-up; the output
+(:func:`reqiba_sb3.common.process.set_up_process`), when the tree's package has that set-up; the output
 says whether it was applied. Without it the process is a plain one, as a script of your own that calls
 ``gymnasium.make("Reqiba-v0")``. ``--rules`` measures some rules only, ``--lookahead-steps`` sets the
 look-ahead rule's horizon (default: the preset's), ``--no-render`` skips the frame timing.
@@ -76,8 +76,13 @@ def main() -> None:
     setup = "none"
     if args.as_reqiba_command:
         try:
-            from reqiba_sb3.process_setup import set_up_process
+            from reqiba_sb3.common.process import set_up_process
         except ImportError:
+            try:  # a tree from before the package's common/ (bench/compare_trees.py runs older trees)
+                from reqiba_sb3.process_setup import set_up_process
+            except ImportError:
+                set_up_process = None
+        if set_up_process is None:
             setup = "not in this tree (its reqiba commands have none)"
         else:
             setup = ", ".join(f"{name}: {done}" for name, done in set_up_process().items())

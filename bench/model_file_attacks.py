@@ -1,8 +1,8 @@
 """Crafted files, tried as an attacker would, against the readers of reqiba-sb3: outcome and peak memory.
 
-Crafts each file of issue 19's list in a temporary folder, then reads it in a fresh Python process
-(``load_model``, ``read_mapping_file``, ``read_weights``, ``PriorClassifier.load``) and prints one JSON
-line per file: the outcome (the first 160 characters of the error, or "loaded"), the peak resident
+Crafts each file of :data:`CASES` (the attacks of docs/model_files.md) in a temporary folder, then reads it in a
+fresh Python process (``load_model``, ``read_mapping_file``, ``read_weights``, ``PriorClassifier.load``) and
+prints one JSON line per file: the outcome (the first 160 characters of the error, or "loaded"), the peak resident
 memory of that process before and after the read (``resource.getrusage``, MB; "before" is the
 interpreter with the package imported), the seconds of the read, and whether the read wrote any file.
 The first line is a valid model of the default scenario (``ReqibaConfig()``, the "paper" preset's
@@ -38,7 +38,7 @@ def peak_mb():
 
 what, path, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
 from reqiba_sb3.model_files import load_model
-from reqiba_sb3.yaml_loader import read_mapping_file
+from reqiba_sb3.common.yaml_loader import read_mapping_file
 from reqiba_sb3.ipnn.weights import read_weights
 from reqiba_sb3.baselines.prior.model import PriorClassifier
 read = {"model": load_model, "settings": lambda p: read_mapping_file(p, "settings file"),

@@ -20,9 +20,9 @@ from typing import ClassVar
 import numpy as np
 
 from reqiba_sb3.baselines.base import AssociationScheme, Episode, IntArray, SlotScheme
-from reqiba_sb3.checks import check_int
+from reqiba_sb3.common.checks import check_int
+from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.envs import channel
-from reqiba_sb3.errors import ReqibaValueError
 
 ANGLE_POOLS = ("initial_candidates", "all")
 
@@ -72,9 +72,14 @@ class AngleAlignment(AssociationScheme):
         self.pool = pool
 
     def misalignment_rad(self, episode: Episode) -> np.ndarray:
-        """Mean absolute angle between the bearing to each BS and the heading, shape (N,) (rad)."""
+        """Mean absolute angle between the bearing to each BS and the heading, shape (N,) (rad), over the
+        steps whose heading is known (a hand-built world may leave the initial heading unknown: NaN); 0 for
+        every BS if none is."""
         sc = episode.scenario
-        return np.abs(channel.wrap_angle(sc.bearing_rad - sc.headings[:, None])).mean(axis=0)
+        known = np.isfinite(sc.headings)
+        if not known.any():
+            return np.zeros(sc.n_bs)
+        return np.abs(channel.wrap_angle(sc.bearing_rad[known] - sc.headings[known, None])).mean(axis=0)
 
     def associate(self, episode: Episode) -> IntArray:
         score = self.misalignment_rad(episode)

@@ -3,7 +3,7 @@
 The env evaluates the NumPy IPNN (:mod:`reqiba_sb3.ipnn.inference`) on a few thousand links at a time:
 matrix products far too small for a second OpenBLAS thread to pay. In a process that has not limited
 its BLAS (a plain ``gymnasium.make("Reqiba-v0")``; ``reqiba`` commands and sweep workers run BLAS on
-one thread, :mod:`reqiba_sb3.process_setup`), OpenBLAS starts its threads on those products and they
+one thread, :mod:`reqiba_sb3.common.process`), OpenBLAS starts its threads on those products and they
 spin after each one, so that on a busy machine the whole reset runs several times slower
 (docs/lookahead.md, "Speed"). And its threaded matrix-vector product splits the rows at a place
 that changes the last bits of a few rows of large batches (e.g. 14 404 rows: T x N links), so the

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from reqiba_sb3.config_bounds import BLOCK_BYTES, SINR_BLOCK_STEPS, WINDOW_BYTES
+from reqiba_sb3.config.bounds import BLOCK_BYTES, SINR_BLOCK_STEPS, WINDOW_BYTES
 from reqiba_sb3.envs.channel import SectorWindows, angular_separation, elevation_rad, ring_radii
 from reqiba_sb3.envs.ordering import stable_argsort
 from reqiba_sb3.envs.pairwise import column_sums

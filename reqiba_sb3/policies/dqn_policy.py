@@ -12,7 +12,7 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
 
-from reqiba_sb3.errors import ReqibaValueError, shorten
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY, FrozenStage, with_features_key, with_precomputed_key
 from reqiba_sb3.policies.optimizers import FlatAdam
@@ -149,7 +149,7 @@ class ReqibaPolicy(DQNPolicy):
             if optimizer_class is th.optim.Adam:  # the same updates over flat buffers (ours)
                 optimizer_class = FlatAdam
         # SB3's _build ends with an optimizer over every parameter, replaced below: of the class used here, so
-        # that a FlatAdam run builds no torch Adam (whose first method call imports torch._dynamo, ~1.5-3.5 s;
+        # that a FlatAdam run builds no torch Adam (whose first method call imports torch._dynamo, seconds;
         # reqiba_sb3.policies.optimizers). The class given stays the policy's (saved with the model).
         given = self.optimizer_class
         self.optimizer_class = optimizer_class
