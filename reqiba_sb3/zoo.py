@@ -18,9 +18,14 @@ as ``reqiba`` commands set theirs up (:func:`reqiba_sb3.common.process.set_up_pr
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 from pathlib import Path
+
+from reqiba_sb3.common.errors import ReqibaExtraError
+from reqiba_sb3.common.extras import require
+from reqiba_sb3.common.process import set_up_process
 
 #: algorithm name on the rl-zoo3 command line -> "module:class"
 ZOO_ALGOS = {"double_dqn": "reqiba_sb3.algorithms:DoubleDQN"}
@@ -69,8 +74,6 @@ def _with_shipped_configs(args: list[str]) -> list[str]:
 
 def register_algorithms() -> None:
     """Add the REQIBA algorithms to rl-zoo3's algorithm table (idempotent)."""
-    import importlib
-
     from rl_zoo3.utils import ALGOS
 
     for name, target in ZOO_ALGOS.items():
@@ -92,10 +95,6 @@ def main(argv: list[str] | None = None) -> int:
         for name, path in shipped_configs().items():
             print(f"{name:28s} {path}")
         return 0
-    from reqiba_sb3.common.errors import ReqibaExtraError
-    from reqiba_sb3.common.extras import require
-    from reqiba_sb3.common.process import set_up_process
-
     try:
         require("rl_zoo3", "zoo", f"python -m reqiba_sb3.zoo {command}")
     except ReqibaExtraError as err:

@@ -57,6 +57,7 @@ from reqiba_sb3.config.bounds import LOOKAHEAD_BLOCK_POINTS
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.blas import one_blas_thread
 from reqiba_sb3.envs.block_windows import BlockSectorWindows
+from reqiba_sb3.ipnn.inference import load_numpy_ipnn
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -239,8 +240,6 @@ def point_rates(scenario: LookaheadWorld, points: FloatArray, needed: BoolArray 
     :param points: UAV horizontal positions, shape (M, 2) (m), anywhere (off the area is fine).
     :param needed: the points whose rates are read, shape (M,); the rows of the others are NaN. None: all.
     """
-    from reqiba_sb3.ipnn.inference import load_numpy_ipnn
-
     cfg = scenario.config
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     ipnn = load_numpy_ipnn(cfg.ipnn_weights, config=cfg)
