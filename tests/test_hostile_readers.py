@@ -9,6 +9,7 @@ Python's, safetensors offsets that overlap, extractors the size estimate did not
 from __future__ import annotations
 
 import json
+import re
 import struct
 import tracemalloc
 import zipfile
@@ -51,9 +52,8 @@ def _refused(fn, pattern: str, *args, peak_mb: float = 20.0) -> str:
     err, peak = _peak(fn, *args)
     assert isinstance(err, ReqibaFileError), repr(err)
     text = str(err)
-    assert "\n" not in text and len(text) < 300, text
-    import re
-
+    # under 300 characters besides the paths (the user's own, e.g. a long temporary directory)
+    assert "\n" not in text and len(re.sub(r"/[^\s:']+", "P", text)) < 300, text
     assert re.search(pattern, text), text
     assert peak < peak_mb * 2**20, f"peak {peak / 2**20:.1f} MB"
     return text

@@ -102,7 +102,7 @@ def test_json_that_python_cannot_read_is_one_line(saved, tmp_path: Path) -> None
 def test_huge_networks_are_refused_before_they_are_built(saved, tmp_path: Path) -> None:
     """Each would allocate gigabytes; the size is estimated from the JSON and refused first."""
     _, path = saved
-    before = "refused before building them"
+    before = "refused before building them"  # by the memory budget, or by the file's tensors
     one_line(rewrite(path, tmp_path / "wide.zip", info=policy(net_arch=[16000, 16000])), before)
     one_line(rewrite(path, tmp_path / "streams.zip", info=policy(stream_arch=[50000])), before)
     one_line(rewrite(path, tmp_path / "ipnn.zip", info=ipnn_record(hidden_sizes=[12000, 12000])), before)

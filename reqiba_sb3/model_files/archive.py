@@ -52,7 +52,9 @@ from reqiba_sb3.common.file_reading import (
 )
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
+from reqiba_sb3.envs.reqiba_env import ReqibaEnv
 from reqiba_sb3.ipnn.weights import (
     MAX_WEIGHTS_BYTES,
     IPNNWeightsError,
@@ -61,6 +63,7 @@ from reqiba_sb3.ipnn.weights import (
     weights_bytes,
 )
 from reqiba_sb3.model_files.scenario import model_scenario, shipped_weights_digest
+from reqiba_sb3.model_files.size import check_bytes, check_optimizer, meta_policy, module_bytes
 
 #: Zip entries written by :func:`save_model`.
 INFO_ENTRY = "reqiba.json"
@@ -170,6 +173,7 @@ def _contents(model: Any) -> tuple[str, dict[str, bytes]]:
     """``reqiba.json``'s text and the other entries :func:`save_model` adds."""
     from safetensors.torch import save
 
+    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.model_files.settings import algorithm_record, policy_record
 
     config, interference = model_scenario(model)
@@ -294,10 +298,7 @@ def load_model(path: str | os.PathLike[str], device: str = "cpu") -> Any:
 
 def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[Any, ModelFileInfo]:
     """:func:`load_model`, and what the file carries."""
-    from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
-    from reqiba_sb3.envs.reqiba_env import ReqibaEnv
     from reqiba_sb3.model_files.settings import algorithm_from_record, policy_from_record
-    from reqiba_sb3.model_files.size import check_bytes, check_optimizer, meta_policy, module_bytes
 
     p = Path(path)
     where = f"model file {p}"
@@ -310,15 +311,15 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     settings = f"{where}: {INFO_ENTRY}"
     algorithm, algorithm_kwargs = algorithm_from_record(info.algorithm, settings)
     policy, policy_kwargs = policy_from_record(info.policy, settings, info.config)
-    held = sum(SAFETENSORS_DTYPES[dtype] * math.prod(shape) for dtype, shape in header.values())
     env = ReqibaEnv(info.config)
-    # Built on the meta device first (no storage): its state dict must be the file's, and fit the budget.
+    # Built on the meta device first (no storage): it must fit the budget, and its state dict must be the
+    # file's (so the networks built next hold exactly the bytes of the file's tensors).
     try:
         meta = meta_policy(policy, env.observation_space, env.action_space, policy_kwargs)
     except ReqibaError as err:
         raise ModelFileError(f"{settings}: {err}") from None
     try:  # the size first: settings describing gigabytes are named as such, not as a mismatch of names
-        check_bytes(module_bytes(meta), MEMORY_BUDGET_BYTES, settings, held_bytes=held)
+        check_bytes(module_bytes(meta), MEMORY_BUDGET_BYTES, settings)
         check_optimizer(policy_kwargs, settings)
     except ReqibaError as err:
         raise ModelFileError(str(err)) from None
@@ -367,7 +368,16 @@ def _check_header(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]]
         missing, unexpected = sorted(set(expected) - set(header)), sorted(set(header) - set(expected))
         problems = ([f"missing {missing}"] if missing else []) + ([f"unexpected {unexpected}"] if unexpected else [])
         problems += [f"{k} is {header[k]}, expected {v}" for k, v in expected.items() if header.get(k, v) != v]
-        raise ModelFileError(f"{where} does not match the model its settings build: {cut('; '.join(problems), 100)}")
+        need = module_bytes(policy)
+        held = sum(SAFETENSORS_DTYPES.get(dtype, 1) * math.prod(shape) for dtype, shape in header.values())
+        size = (
+            f" (networks of {need} bytes, the file's tensors {held}: refused before building them)"
+            if need > held
+            else ""
+        )
+        raise ModelFileError(
+            f"{where} does not match the model its settings build{size}: {cut('; '.join(problems), 100)}"
+        )
 
 
 def _probe(model: Any, env: Any, where: str) -> None:

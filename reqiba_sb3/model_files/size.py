@@ -60,9 +60,12 @@ def meta_policy(policy_class: type, observation_space: Any, action_space: Any, p
         with warnings.catch_warnings(), th.device("meta"):
             warnings.simplefilter("ignore")  # "copying from a non-meta parameter ... is a no-op"
             return meta(observation_space, action_space, _constant, **kwargs)
+    except ReqibaError:
+        raise  # the project's own check (e.g. IPNN weights of another channel) says it best
     except _BUILD_ERRORS as err:
-        detail = str(err) if isinstance(err, ReqibaError) else f"{type(err).__name__}: {cut(str(err), 150)}"
-        raise ReqibaValueError(f"the settings do not build a model: {detail}") from None
+        raise ReqibaValueError(
+            f"the settings do not build a model: {type(err).__name__}: {cut(str(err), 150)}"
+        ) from None
 
 
 def policy_bytes(

@@ -33,6 +33,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from reqiba_sb3 import __version__
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.common.file_reading import MAX_JSON_BYTES, parse_json, read_bytes
@@ -40,6 +41,7 @@ from reqiba_sb3.common.files import atomic_write, write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import learned_label
 from reqiba_sb3.model_files import INFO_ENTRY, TENSORS_ENTRY, WEIGHTS_ENTRY_DIR
+from reqiba_sb3.training import train
 
 if TYPE_CHECKING:  # imports torch: imported when a model is trained
     from reqiba_sb3.training import TrainResult
@@ -120,7 +122,6 @@ class DemoAgent:
         :param tensorboard_log: TensorBoard folder (None: no logs); the run is named :attr:`name`.
         :param progress_bar: show the training's progress.
         """
-        from reqiba_sb3.training import train
 
         return train(
             self.config,
@@ -262,8 +263,6 @@ def _code_version() -> dict[str, Any]:
     """The git commit of the code (and whether the tree had changes), the package and library versions."""
     import stable_baselines3
     import torch
-
-    from reqiba_sb3 import __version__
 
     def git(*args: str) -> str | None:
         try:
