@@ -31,7 +31,8 @@ def damaged(tmp_path: Path, text: str, match: str) -> str:
 
 
 def test_point_file_attacks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    damaged(tmp_path, "[" * 200_000, r"unreadable \(it is not valid JSON: nested deeper than can be read \(allowed <= 64 levels\)\)")
+    deep = r"unreadable \(it is not valid JSON: nested deeper than can be read \(allowed <= 64 levels\)\)"
+    damaged(tmp_path, "[" * 200_000, deep)
     big = '{"spec": SPEC, "seconds": 1' + "0" * 400 + ', "files": [], "records": []}'
     damaged(tmp_path, big, r"does not fit in 64 bits")
     nan = '{"spec": SPEC, "seconds": NaN, "files": [], "records": []}'
