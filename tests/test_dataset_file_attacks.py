@@ -120,4 +120,52 @@ def test_prior_dataset_attacks(tmp_path: Path) -> None:
     )
     refused(npz(tmp_path / "l.npz", **{**good, "trial": lying_header((10**12,))}), r"bytes of data for its shape", load)
     refused(npz(tmp_path / "n.npz", **{**good, "height_m": np.zeros(N + 2)}), r"different numbers of samples", load)
-    refused(npz(tmp_path / "s.npz", **{**good, "labels": np.array(5)}), r"different numbers of samples", load)
+    refused(
+        npz(tmp_path / "s.npz", **{**good, "labels": np.array(5)}),
+        r"array .labels. has dtype int64 and shape \(\): allowed numbers of 1 dimension",
+        load,
+    )
+
+
+def npy_of_shape(shape: tuple[int, ...]) -> bytes:
+    """A .npy whose header declares ``shape`` (any integers, e.g. negative ones) float64, and no data."""
+    header = repr({"descr": "<f8", "fortran_order": False, "shape": shape}).encode()
+    header += b" " * (-(len(header) + 11) % 64) + b"\n"
+    return b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header
+
+
+# F14: arrays and metadata of the wrong shape or range were tracebacks (ValueError, IndexError) before
+def test_ipnn_dataset_metadata_and_shapes_of_the_wrong_kind(tmp_path: Path) -> None:
+    two = np.array([json.dumps({"format": DATASET_FORMAT}), "x"])
+    refused(npz(tmp_path / "m.npz", **ipnn_arrays(metadata=two)), r"metadata is an array of shape \(2,\).*allowed one")
+    refused(npz(tmp_path / "f.npz", **ipnn_arrays(metadata=np.array(3.0))), r"dtype float64: allowed one JSON string")
+    for shape in ((-1, -1), (-4,), (2,) * 9):
+        refused(
+            npz(tmp_path / "s.npz", **ipnn_arrays(height_m=npy_of_shape(shape))), r"has the shape .*allowed at most"
+        )
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        (
+            {"features": np.zeros(N, np.float32)},
+            r"array 'features' has dtype float32 and shape \(4,\): allowed numbers of 2",
+        ),
+        ({"candidate_sinr": np.zeros(N)}, r"array 'candidate_sinr' .* allowed numbers of 2"),
+        ({"labels": np.full(N, 2)}, r"labels must be integers in 0..1 \(a slot of candidate_sinr\)"),
+        ({"labels": np.full(N, -1)}, r"labels must be integers in 0..1"),
+        ({"labels": np.zeros(N)}, r"labels must be integers"),
+        ({"features": np.full((N, 3), np.nan, np.float32)}, r"'features' has non-finite values"),
+        ({"trial": npy_of_shape((-1, -1))}, r"has the shape \(-1, -1\)"),
+    ],
+)
+def test_prior_dataset_content_is_checked_on_load(tmp_path: Path, changes: dict, match: str) -> None:
+    good = {
+        "features": np.zeros((N, 3), dtype=np.float32),
+        "labels": np.zeros(N, dtype=np.int64),
+        "candidate_sinr": np.zeros((N, 2)),
+        "trial": np.zeros(N, dtype=np.int64),
+        "height_m": np.zeros(N),
+    }
+    refused(npz(tmp_path / "bad.npz", **{**good, **changes}), match, PriorDataset.load)

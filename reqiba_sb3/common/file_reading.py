@@ -89,6 +89,8 @@ MAX_METADATA_DEPTH = 32
 MAX_ZIP_DIRECTORY_BYTES = 2**20
 #: Largest safetensors header (bytes): a model's takes a few KB (safetensors itself refuses headers over 100 MB).
 MAX_SAFETENSORS_HEADER_BYTES = 16 * 2**20
+#: Most dimensions of an ``.npy`` array (NumPy's own limit is 64; what the project writes has at most 2).
+_MAX_NDIM = 8
 #: Read granularity of zip members (bytes).
 _CHUNK = 1 << 20
 #: Compression methods read: stored and deflate (what SB3 and numpy write).
@@ -548,6 +550,10 @@ def _npy_array(blob: bytes, where: str) -> np.ndarray:
         raise ReqibaFileError(f"{where} is not a plain .npy array ({shorten(str(err))})") from None
     if dtype.hasobject:
         raise ReqibaFileError(f"{where} is not a file of plain arrays (pickled data is never loaded): it holds objects")
+    if len(shape) > _MAX_NDIM or not all(isinstance(d, int) and d >= 0 for d in shape):
+        raise ReqibaFileError(
+            f"{where} has the shape {shorten(shape, 60)}: allowed at most {_MAX_NDIM} dimensions, each >= 0"
+        )
     count, offset = math.prod(shape), fh.tell()
     if (len(blob) - offset) != count * dtype.itemsize:
         raise ReqibaFileError(f"{where} has {len(blob) - offset} bytes of data for its shape {shorten(shape)}")

@@ -53,7 +53,10 @@ def read_episodes(path: str) -> dict[str, dict[int, dict[str, float]]]:
     if not os.path.lexists(path):
         raise ReqibaFileError(f"episodes file not found: {path}")
     needed = ("seed", "throughput", "handover_rate_per_min", OPTIMUM_COLUMN)
-    rows = read_csv(path, "episodes file", required=("scheme",), numeric=needed)
+    try:
+        rows = read_csv(path, "episodes file", required=("scheme",), numeric=needed)
+    except ReqibaFileError as err:
+        raise ReqibaFileError(f"{err} (it is not an episodes.csv of reqiba evaluate)") from None
     if not rows:
         raise ReqibaFileError(f"episodes file {path} has no rows: expected an episodes.csv of reqiba evaluate")
     out: dict[str, dict[int, dict[str, float]]] = {}

@@ -380,7 +380,13 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
         arrays = read_npz(path, ("metadata", *_ARRAYS), MAX_DATASET_BYTES, "IPNN dataset file")
     except ReqibaFileError as err:
         raise ReqibaFileError(f"{err} (unreadable: allowed a file written by `reqiba ipnn-dataset`)") from None
-    meta = json_object(str(arrays.pop("metadata").reshape(())), f"{where}: metadata", depth=MAX_METADATA_DEPTH)
+    metadata = arrays.pop("metadata")
+    if metadata.shape != () or metadata.dtype.kind != "U":
+        raise ReqibaFileError(
+            f"{where}: metadata is an array of shape {metadata.shape} and dtype {metadata.dtype}: allowed one "
+            "JSON string (shape ())"
+        )
+    meta = json_object(str(metadata), f"{where}: metadata", depth=MAX_METADATA_DEPTH)
     if meta.get("format") != DATASET_FORMAT or meta.get("version") not in READABLE_DATASET_VERSIONS:
         raise ReqibaFileError(
             f"{where} has format {shorten(meta.get('format'))} version {shorten(meta.get('version'))}, "

@@ -17,7 +17,7 @@ import numpy as np
 
 from reqiba_sb3.baselines.prior.features import prior_features
 from reqiba_sb3.common.checks import check_int, check_seed
-from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.common.file_reading import read_npz
 from reqiba_sb3.common.files import atomic_path
 from reqiba_sb3.common.progress import progress_bar
@@ -86,10 +86,39 @@ class PriorDataset:
             raise ReqibaFileError(
                 f"{err} (not a readable .npz prior dataset: allowed a prior dataset written by `reqiba prior-train`)"
             ) from None
-        n = arrays["labels"].shape[0] if arrays["labels"].ndim else -1
-        if any(a.ndim == 0 or a.shape[0] != n or a.dtype.kind not in "biuf" for a in arrays.values()):
-            raise ReqibaFileError(f"{p}: arrays have different numbers of samples (or are not numbers)")
-        return cls(**arrays)
+        return cls(**check_prior_arrays(arrays, f"prior dataset {p}"))
+
+
+#: Dimensions of each array of a prior dataset: (n, n_inputs), (n,), (n, zeta), (n,), (n,).
+_NDIM = {"features": 2, "labels": 1, "candidate_sinr": 2, "trial": 1, "height_m": 1}
+
+
+def check_prior_arrays(arrays: dict[str, np.ndarray], where: str) -> dict[str, np.ndarray]:
+    """``arrays`` if they are a prior dataset: numbers, the dimensions of :data:`_NDIM`, one length ``n``,
+    finite features, integer labels that index a slot (``0 <= label < zeta``).
+
+    :param arrays: the arrays read from a file.
+    :param where: the file, for messages.
+    :raises ReqibaFileError: naming the array and what is allowed.
+    """
+    for name, ndim in _NDIM.items():
+        a = arrays[name]
+        if a.dtype.kind not in "biuf" or a.ndim != ndim:
+            raise ReqibaFileError(
+                f"{where}: array {name!r} has dtype {a.dtype} and shape {shorten(a.shape, 60)}: allowed numbers "
+                f"of {ndim} dimension(s)"
+            )
+    n = arrays["labels"].shape[0]
+    odd = [k for k, a in arrays.items() if a.shape[0] != n]
+    if odd:
+        raise ReqibaFileError(f"{where}: arrays {odd} have different numbers of samples than labels ({n})")
+    zeta = arrays["candidate_sinr"].shape[1]
+    labels = arrays["labels"]
+    if labels.dtype.kind not in "iu" or (n and (int(labels.min()) < 0 or int(labels.max()) >= zeta)):
+        raise ReqibaFileError(f"{where}: labels must be integers in 0..{zeta - 1} (a slot of candidate_sinr)")
+    if not bool(np.isfinite(arrays["features"]).all()):
+        raise ReqibaFileError(f"{where}: array 'features' has non-finite values")
+    return arrays
 
 
 def generate_prior_dataset(
