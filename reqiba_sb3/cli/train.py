@@ -141,6 +141,14 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
     seed = 0 if merged["seed"] is None else merged["seed"]
     eval_freq = 0 if merged["eval_freq"] is None else merged["eval_freq"]
     check_int("eval_freq", eval_freq, 0, note="(0: never)")
+    if merged["episodes"] is not None:  # a settings file's value may be anything
+        check_int("episodes", merged["episodes"], 1)
+    for key in ("preset", "interference", "tensorboard_log", "output"):
+        if merged[key] is not None and not isinstance(merged[key], str):
+            raise ReqibaFileError(
+                f"settings file {args.config}: {key}={shorten(merged[key])} is a {type(merged[key]).__name__}: "
+                "allowed a string"
+            )
     output = merged["output"] or f"models/reqiba_{interference}_seed{seed}.zip"
     if args.output is None and s.get("output") is not None and not getattr(args, "overwrite", False):
         if os.path.lexists(output):  # a received settings file may name any file of yours

@@ -21,6 +21,7 @@ from __future__ import annotations
 __all__ = [
     "MAX_MESSAGE_CHARS",
     "MAX_SHOWN_CHARS",
+    "MAX_WORD_CHARS",
     "ReqibaError",
     "ReqibaExtraError",
     "ReqibaFileError",
@@ -37,6 +38,8 @@ MAX_SHOWN_CHARS = 120
 #: :data:`MAX_SHOWN_CHARS` each (:func:`shorten`), so what a crafted input controls stays under 300 characters;
 #: this cap bounds the rest (long paths, lists of allowed names).
 MAX_MESSAGE_CHARS = 1000
+#: Longest word of a message (characters): a longer one (a value echoed whole) is cut by :func:`one_line`.
+MAX_WORD_CHARS = 200
 #: Characters of a cut message kept at its end.
 _TAIL_CHARS = 300
 
@@ -93,13 +96,18 @@ def cut(text: str, limit: int = MAX_SHOWN_CHARS) -> str:
 
 def one_line(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
     """``message`` on one printable line of at most ``limit`` characters: whitespace runs become one
-    space, other control characters (terminal escapes) are escaped, and a longer message keeps its
-    start and its last 80 characters around `` ... ``.
+    space, other control characters (terminal escapes) are escaped, every word longer than
+    :data:`MAX_WORD_CHARS` (a value echoed whole, a crafted path) keeps its first 100 and last 30
+    characters, and a longer message keeps its start and its last :data:`_TAIL_CHARS` characters
+    around `` ... ``.
 
     :param message: an error message.
     :param limit: most characters.
     """
-    flat = " ".join(message.split())
+    words = message.split()
+    if any(len(w) > MAX_WORD_CHARS for w in words):
+        words = [w if len(w) <= MAX_WORD_CHARS else f"{w[:100]}...({len(w)} characters)...{w[-30:]}" for w in words]
+    flat = " ".join(words)
     if not flat.isprintable():
         flat = "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
     if len(flat) <= limit:

@@ -323,8 +323,8 @@ def _json_field(path: Path, meta: Mapping[str, str], key: str, default: str | No
 
 
 def _read_file(path: Path) -> bytes:
-    if not path.is_file():
-        raise _error(path, "is a directory" if path.is_dir() else "does not exist")
+    if not os.path.lexists(path):  # anything else (a directory, a FIFO, /proc, /dev): the reader's reason
+        raise _error(path, "does not exist")
     try:
         return read_bytes(path, MAX_WEIGHTS_BYTES, "IPNN weights file")
     except ReqibaFileError as err:  # over the limit, not a regular file, unreadable: the reader's reason

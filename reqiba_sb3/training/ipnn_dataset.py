@@ -374,7 +374,7 @@ def load_dataset(path: str | os.PathLike[str]) -> IPNNDataset:
     """
     path = Path(path)
     where = f"IPNN dataset file '{path}'"
-    if not path.is_file():
+    if not os.path.lexists(path):  # anything else (a directory, a FIFO, /proc): the reader's reason
         raise ReqibaFileError(f"{where} does not exist")
     try:
         arrays = read_npz(path, ("metadata", *_ARRAYS), MAX_DATASET_BYTES, "IPNN dataset file")

@@ -78,7 +78,7 @@ class PriorDataset:
             its arrays differ in length; one line naming the file.
         """
         p = Path(path)
-        if not p.is_file():
+        if not os.path.lexists(p):  # anything else (a directory, a FIFO, /proc): the reader's reason
             raise ReqibaFileError(f"prior dataset not found: {p}")
         try:
             arrays = read_npz(p, _ARRAYS, MAX_PRIOR_DATASET_BYTES, "prior dataset")

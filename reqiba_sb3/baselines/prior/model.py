@@ -136,7 +136,7 @@ class PriorClassifier(nn.Module):
         from safetensors.torch import load
 
         p = default_prior_weights_path() if path is None else Path(path)
-        if not p.is_file():
+        if not os.path.lexists(p):  # anything else (a directory, a FIFO, /proc): the reader's reason
             raise ReqibaFileError(f"prior classifier weights not found: {p}")
         blob = read_bytes(p, MAX_PRIOR_WEIGHTS_BYTES, "prior classifier weights")
         try:
