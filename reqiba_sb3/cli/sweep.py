@@ -21,7 +21,7 @@ from pathlib import Path
 
 from reqiba_sb3.cli.args import add_config_arguments, config_from_args
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.config import CANDIDATE_RULES, CandidateRule
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.evaluation.schemes import scheme_ids
@@ -57,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MODE[:RULE]=S,S,...",
         help="training seeds of some learned variants instead of --seeds, e.g. none=0,1,2 raw=0",
     )
-    default = " ".join(mode if rule == "paper" else f"{mode}:{rule}" for mode, rule in default_learned())
+    default = " ".join(mode if rule is CandidateRule.PAPER else f"{mode}:{rule}" for mode, rule in default_learned())
     budget.add_argument(
         "--interference",
         nargs="*",

@@ -9,21 +9,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any
 
-import numpy as np
-
-from reqiba_sb3.common.checks import check_number
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config.bounds import check_memory
+from reqiba_sb3.config.candidate_rule import CANDIDATE_RULES, CandidateRule
+from reqiba_sb3.config.field_rules import Choice, Flag, Number, OptionalPath, positive, rule_of, setting
 
 INITIAL_ASSOCIATIONS = ("random", "closest", "strongest")
-#: How the zeta candidate slots are chosen at each step: the paper's (Section IV.A), the
-#: predicted-SINR stage (ours; docs/model.md §9, §11) or the look-ahead plan (ours; docs/lookahead.md).
-CANDIDATE_RULES = ("paper", "predicted_sinr", "lookahead")
 #: Fast fading of every link's power (the paper's Appendix): none (the paper's Section III) or Nakagami-m.
 FADING_MODELS = ("none", "nakagami")
 
@@ -32,7 +28,8 @@ FADING_MODELS = ("none", "nakagami")
 class ReqibaConfig:
     """Scenario of the paper (Section III, Table I) plus the REQIBA sizes of Table II.
 
-    A pure value object: it reads no file. Every field is validated at construction; an invalid
+    A pure value object: it reads no file. Every field is declared once, with its default and the rule
+    of what it accepts (:mod:`reqiba_sb3.config.field_rules`), and validated at construction; an invalid
     value raises :class:`~reqiba_sb3.common.errors.ReqibaValueError` (a ``ValueError``) naming the field,
     the value and the allowed range. So is the whole, by arithmetic on the fields: a config whose
     episode would need more memory than :data:`~reqiba_sb3.config.bounds.MEMORY_BUDGET_BYTES`
@@ -75,7 +72,7 @@ class ReqibaConfig:
         SINR, no duplicates, the serving BS always keeps a slot; ours, docs/model.md §11) or "lookahead"
         (the zeta BSs with the highest predicted value of a ``lookahead_steps``-step plan that switches
         to them now, no duplicates, the serving BS always keeps a slot; ours, docs/lookahead.md; needs
-        ``lookahead_steps >= 1``).
+        ``lookahead_steps >= 1``). Given by name or as a ``CandidateRule``; stored as the ``CandidateRule``.
     :param fading: "none" (the paper's Section III: no fast fading; default) or "nakagami": every
         link's power (serving and interferers) at every step times an independent Gamma(m, 1/m)
         gain, the Nakagami-m fading of the paper's Appendix (:mod:`reqiba_sb3.envs.fading`). The
@@ -90,47 +87,47 @@ class ReqibaConfig:
         observation (``candidate_lookahead_rate``, ours: docs/lookahead.md); 0: no look-ahead.
     """
 
-    area_m: float = 5000.0
-    carrier_hz: float = 2e9
-    building_density_per_km2: float = 300.0
-    building_coverage: float = 0.5
-    building_height_scale_m: float = 20.0
-    uav_speed_mps: float = 10.0
-    alpha_los: float = 2.1
-    alpha_nlos: float = 4.0
-    bs_power_w: float = 40.0
-    near_field_loss_db: float = -38.4
-    bs_antenna_elements: int = 8
-    noise_w: float = 8e-13
-    handover_penalty: float = 0.5
-    bs_height_m: float = 30.0
-    bs_density_per_km2: float = 5.0
-    uav_height_m: float = 100.0
-    beamwidth_deg: float = 45.0
-    episode_steps: int = 100
-    step_s: float = 1.0
-    n_candidates: int = 10
-    n_interferers: int = 125
-    turn_probability: float = 0.0
-    fixed_heading: bool = False
-    initial_association: str = "random"
-    candidate_rule: str = "paper"
-    fading: str = "none"
-    nakagami_m_los: float = 10.0
-    nakagami_m_nlos: float = 1.0
-    ipnn_weights: str | None = None
-    lookahead_steps: int = 0
+    area_m: float = setting(5000.0, positive())
+    carrier_hz: float = setting(2e9, positive())
+    building_density_per_km2: float = setting(300.0, positive())
+    building_coverage: float = setting(0.5, Number("float", 0.0, 1.0, False, False))
+    building_height_scale_m: float = setting(20.0, Number("float", 0.0))
+    uav_speed_mps: float = setting(10.0, Number("float", 0.0))
+    alpha_los: float = setting(2.1, positive())
+    alpha_nlos: float = setting(4.0, positive())
+    bs_power_w: float = setting(40.0, positive())
+    near_field_loss_db: float = setting(-38.4, Number("float", -math.inf, 0.0, False, True))
+    bs_antenna_elements: int = setting(8, Number("int", 1))
+    noise_w: float = setting(8e-13, positive())
+    handover_penalty: float = setting(0.5, Number("float", 0.0, 1.0, True, True))
+    bs_height_m: float = setting(30.0, positive())
+    bs_density_per_km2: float = setting(5.0, positive())
+    uav_height_m: float = setting(100.0, positive())
+    beamwidth_deg: float = setting(45.0, Number("float", 0.0, 90.0, False, True))
+    episode_steps: int = setting(100, Number("int", 1))
+    step_s: float = setting(1.0, positive())
+    n_candidates: int = setting(10, Number("int", 2))
+    n_interferers: int = setting(125, Number("int", 1))
+    turn_probability: float = setting(0.0, Number("float", 0.0, 1.0, True, True))
+    fixed_heading: bool = setting(False, Flag())
+    initial_association: str = setting("random", Choice(INITIAL_ASSOCIATIONS))
+    candidate_rule: CandidateRule = setting(CandidateRule.PAPER, Choice(CANDIDATE_RULES, CandidateRule))
+    fading: str = setting("none", Choice(FADING_MODELS))
+    nakagami_m_los: float = setting(10.0, positive())
+    nakagami_m_nlos: float = setting(1.0, positive())
+    ipnn_weights: str | None = setting(None, OptionalPath())
+    lookahead_steps: int = setting(0, Number("int", 0))
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            # validated and normalised (ints stored as int, floats as float)
-            object.__setattr__(self, f.name, _validate(f.name, getattr(self, f.name)))
+            # validated and normalised (ints stored as int, floats as float, the candidate rule as its enum)
+            object.__setattr__(self, f.name, rule_of(f).check(f.name, getattr(self, f.name)))
         if self.n_candidates % 2:
             raise ReqibaValueError(
                 f"n_candidates={self.n_candidates!r} is invalid: it must be even "
                 "(zeta/2 closest + zeta/2 strongest candidates)"
             )
-        if self.candidate_rule == "lookahead" and self.lookahead_steps < 1:
+        if self.candidate_rule.plans_ahead and self.lookahead_steps < 1:
             raise ReqibaValueError(
                 f"candidate_rule='lookahead' with lookahead_steps={self.lookahead_steps!r} is invalid: the "
                 "look-ahead candidates need lookahead_steps >= 1"
@@ -201,8 +198,8 @@ class ReqibaConfig:
         return cls()
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain ``dict`` of the fields (YAML/JSON friendly)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        """Plain ``dict`` of the fields (YAML/JSON friendly: the candidate rule as its ``str`` value)."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ReqibaConfig:
@@ -218,73 +215,18 @@ class ReqibaConfig:
         return ReqibaConfig.from_dict({**self.to_dict(), **changes})
 
 
-_INF = math.inf
-# field: (kind, low, high, low_inclusive, high_inclusive)
-_RULES: dict[str, tuple[str, float, float, bool, bool]] = {
-    "area_m": ("float", 0.0, _INF, False, False),
-    "carrier_hz": ("float", 0.0, _INF, False, False),
-    "building_density_per_km2": ("float", 0.0, _INF, False, False),
-    "building_coverage": ("float", 0.0, 1.0, False, False),
-    "building_height_scale_m": ("float", 0.0, _INF, True, False),
-    "uav_speed_mps": ("float", 0.0, _INF, True, False),
-    "alpha_los": ("float", 0.0, _INF, False, False),
-    "alpha_nlos": ("float", 0.0, _INF, False, False),
-    "bs_power_w": ("float", 0.0, _INF, False, False),
-    "near_field_loss_db": ("float", -_INF, 0.0, False, True),
-    "bs_antenna_elements": ("int", 1, _INF, True, False),
-    "noise_w": ("float", 0.0, _INF, False, False),
-    "handover_penalty": ("float", 0.0, 1.0, True, True),
-    "bs_height_m": ("float", 0.0, _INF, False, False),
-    "bs_density_per_km2": ("float", 0.0, _INF, False, False),
-    "uav_height_m": ("float", 0.0, _INF, False, False),
-    "beamwidth_deg": ("float", 0.0, 90.0, False, True),
-    "episode_steps": ("int", 1, _INF, True, False),
-    "step_s": ("float", 0.0, _INF, False, False),
-    "n_candidates": ("int", 2, _INF, True, False),
-    "n_interferers": ("int", 1, _INF, True, False),
-    "turn_probability": ("float", 0.0, 1.0, True, True),
-    "fixed_heading": ("bool", 0, 0, True, True),
-    "initial_association": ("str", 0, 0, True, True),
-    "candidate_rule": ("str", 0, 0, True, True),
-    "fading": ("str", 0, 0, True, True),
-    "nakagami_m_los": ("float", 0.0, _INF, False, False),
-    "nakagami_m_nlos": ("float", 0.0, _INF, False, False),
-    "ipnn_weights": ("path", 0, 0, True, True),
-    "lookahead_steps": ("int", 0, _INF, True, False),
-}
-#: Allowed values of the ``"str"`` fields.
-FIELD_CHOICES: dict[str, tuple[str, ...]] = {
-    "initial_association": INITIAL_ASSOCIATIONS,
-    "candidate_rule": CANDIDATE_RULES,
-    "fading": FADING_MODELS,
-}
-
-
 @functools.cache
 def field_defaults() -> dict[str, Any]:
     """The default value of every field (the paper's Tables I and II); do not modify the dict."""
     return {f.name: f.default for f in dataclasses.fields(ReqibaConfig)}
 
 
-def _validate(name: str, value: Any) -> Any:
-    """Check one field; return it normalised to its kind (raise ``ReqibaValueError`` otherwise)."""
-    kind, low, high, low_inc, high_inc = _RULES[name]
-    if kind == "bool":
-        if not isinstance(value, bool | np.bool_):
-            raise ReqibaValueError(f"{name}={value!r} is invalid: allowed values are True or False")
-        return bool(value)
-    if kind == "str":
-        if value not in FIELD_CHOICES[name]:
-            raise ReqibaValueError(f"{name}={value!r} is invalid: allowed values are {list(FIELD_CHOICES[name])}")
-        return str(value)
-    if kind == "path":
-        if value is None:
-            return None
-        if isinstance(value, os.PathLike):
-            value = os.fspath(value)
-        if not isinstance(value, str) or not value:
-            raise ReqibaValueError(
-                f"{name}={value!r} is invalid: allowed None (the shipped file) or the path of a weights file"
-            )
-        return value
-    return check_number(name, value, kind, low, high, low_inc, high_inc)
+#: Allowed values of the fields that take one of a few names.
+FIELD_CHOICES: dict[str, tuple[str, ...]] = {
+    f.name: rule.values for f in dataclasses.fields(ReqibaConfig) if isinstance(rule := rule_of(f), Choice)
+}
+
+
+def _plain(value: Any) -> Any:
+    """A field's value as a plain Python value (an enum as its value)."""
+    return value.value if isinstance(value, Enum) else value

@@ -18,7 +18,7 @@ raw       the interferer matrices F, L and the mask, no IPNN   "DDQN (With Int.)
 from __future__ import annotations
 
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.config.candidate_rule import CandidateRule
 
 #: Interference inputs of the features extractor: the one name of each learned variant.
 INTERFERENCE_MODES: tuple[str, ...] = ("ipnn", "none", "raw")
@@ -28,15 +28,6 @@ INTERFERENCE_LABELS: dict[str, str] = {
     "none": "DDQN (No Int.)",
     "raw": "DDQN (With Int.)",
 }
-#: What the candidates of each ``ReqibaConfig.candidate_rule`` are, in labels.
-CANDIDATE_RULE_LABELS: dict[str, str] = {
-    "paper": "paper candidates",
-    "predicted_sinr": "predicted-SINR candidates",
-    "lookahead": "look-ahead candidates",
-}
-#: Learned variants named otherwise than by their candidates: under the look-ahead rule the agent also
-#: reads the look-ahead rates (docs/lookahead.md), e.g. "REQIBA (look-ahead)".
-LEARNED_RULE_LABELS: dict[str, str] = {"lookahead": "look-ahead"}
 
 
 def check_interference(interference: str) -> str:
@@ -46,34 +37,32 @@ def check_interference(interference: str) -> str:
     return interference
 
 
-def learned_scheme(interference: str, candidate_rule: str = "paper") -> str:
+def learned_scheme(interference: str, candidate_rule: CandidateRule | str = CandidateRule.PAPER) -> str:
     """Scheme id of a trained variant in result tables, e.g. ``ddqn_ipnn``, ``ddqn_ipnn_predicted_sinr``,
     ``ddqn_ipnn_lookahead`` (the look-ahead agent, docs/lookahead.md).
 
     :param interference: the extractor's interference mode.
-    :param candidate_rule: the training scenario's ``candidate_rule``.
+    :param candidate_rule: the training scenario's ``candidate_rule`` (a rule or its name).
     """
     check_interference(interference)
-    if candidate_rule not in CANDIDATE_RULES:
-        raise ReqibaValueError(f"candidate_rule={candidate_rule!r} is invalid: allowed {list(CANDIDATE_RULES)}")
-    return f"ddqn_{interference}" if candidate_rule == "paper" else f"ddqn_{interference}_{candidate_rule}"
+    return f"ddqn_{interference}{CandidateRule.parse(candidate_rule).scheme_suffix}"
 
 
-def learned_label(interference: str, candidate_rule: str = "paper") -> str:
+def learned_label(interference: str, candidate_rule: CandidateRule | str = CandidateRule.PAPER) -> str:
     """Display name of a trained variant, e.g. ``REQIBA (IPNN+DDQN)``, ``REQIBA (predicted-SINR candidates)``,
     ``REQIBA (look-ahead)``."""
-    learned_scheme(interference, candidate_rule)  # validates both
-    if candidate_rule == "paper":
+    check_interference(interference)
+    rule = CandidateRule.parse(candidate_rule)
+    if rule is CandidateRule.PAPER:
         return INTERFERENCE_LABELS[interference]
-    suffix = LEARNED_RULE_LABELS.get(candidate_rule, CANDIDATE_RULE_LABELS[candidate_rule])
     if interference == "ipnn":
-        return f"REQIBA ({suffix})"
-    return f"{INTERFERENCE_LABELS[interference][:-1]}, {suffix})"
+        return f"REQIBA ({rule.learned_label})"
+    return f"{INTERFERENCE_LABELS[interference][:-1]}, {rule.learned_label})"
 
 
-def parse_learned_scheme(scheme: str) -> tuple[str, str] | None:
+def parse_learned_scheme(scheme: str) -> tuple[str, CandidateRule] | None:
     """``(interference, candidate_rule)`` of a scheme id made by :func:`learned_scheme`, or None."""
-    for rule in CANDIDATE_RULES:
+    for rule in CandidateRule:
         for mode in INTERFERENCE_MODES:
             if scheme == learned_scheme(mode, rule):
                 return mode, rule

@@ -154,7 +154,7 @@ class EpisodeObservations:
             "candidate_distance_m": distance.astype(np.float32).astype(np.float64),
             "candidate_omni_sinr": np.take_along_axis(sc.omni_sinr, cand, axis=1),
         }
-        if cfg.candidate_rule != "paper":
+        if cfg.candidate_rule.predicts:
             info["candidate_predicted_sinr"] = np.take_along_axis(sc.predicted_sinr, cand, axis=1)
         return cls(sc, cand, arrays, info)
 
@@ -180,7 +180,7 @@ class EpisodeObservations:
             obs[k] = v[t].copy()
         info = {k: v[t].copy() for k, v in self.info.items()}
         serving = ids == serving_bs
-        if cfg.candidate_rule != "paper" and not serving.any():
+        if cfg.candidate_rule.distinct and not serving.any():
             self._put_serving_last(t, serving_bs, ids, obs, info)
             serving = ids == serving_bs
         obs["serving"] = serving.astype(np.float32)

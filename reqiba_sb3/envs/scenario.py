@@ -17,8 +17,9 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.bounds import SINR_BLOCK_STEPS
 from reqiba_sb3.envs import channel
 from reqiba_sb3.envs.buildings import BuildingGrid
+from reqiba_sb3.envs.candidates import candidate_ids, needed_base_stations
 from reqiba_sb3.envs.fading import FadingGains, sample_gains
-from reqiba_sb3.envs.lookahead import plan_values, predicted_rates
+from reqiba_sb3.envs.lookahead import predicted_rates
 from reqiba_sb3.envs.ordering import stable_argsort
 from reqiba_sb3.envs.trajectory import sample_trajectory
 from reqiba_sb3.ipnn.inference import load_numpy_ipnn
@@ -115,9 +116,9 @@ class Scenario:
         bs = np.asarray(bs_xy, dtype=np.float64)
         if bs.ndim != 2 or bs.shape[1] != 2 or not np.all(np.isfinite(bs)):
             raise ReqibaValueError(f"bs_xy must be a finite (N, 2) array of positions in m, got shape {bs.shape}")
-        needed = config.n_candidates if config.candidate_rule != "paper" else config.n_candidates // 2
+        needed = needed_base_stations(config.candidate_rule, config.n_candidates)
         if bs.shape[0] < needed:
-            what = "n_candidates" if config.candidate_rule != "paper" else "n_candidates/2"
+            what = "n_candidates" if config.candidate_rule.distinct else "n_candidates/2"
             raise ReqibaValueError(
                 f"bs_xy has {bs.shape[0]} base stations: at least {what} = {needed} are needed to fill the "
                 f"candidate slots of candidate_rule={config.candidate_rule!r}"
@@ -246,32 +247,15 @@ class Scenario:
 
     @cached_property
     def candidate_ids(self) -> IntArray:
-        """Candidate BS of each slot, shape (T, zeta), by the config's ``candidate_rule``.
-
-        - ``"paper"``: slots 0..zeta/2-1 the closest BSs by distance, slots zeta/2.. the strongest
-          by omni power, both in order (duplicates kept, as in the paper and the authors' code).
-        - ``"predicted_sinr"``: the zeta BSs with the highest :attr:`predicted_sinr`, best first
-          (ties: lower id first), no duplicates (ours; docs/model.md §11). The env additionally keeps
-          the serving BS in the last slot when it is not among them (not part of this array).
-        - ``"lookahead"``: the zeta BSs with the highest value of the best ``lookahead_steps``-step plan
-          over the IPNN-predicted rates along the current velocity that switches to them now
-          (:func:`~reqiba_sb3.envs.lookahead.plan_values`), best first (ties: lower id first), no
-          duplicates; the env keeps the serving slot likewise (ours, docs/lookahead.md).
-        """
-        zeta = self.config.n_candidates
-        if self.config.candidate_rule == "predicted_sinr":
-            return _frozen(stable_argsort(-self.predicted_sinr)[:, :zeta])
-        if self.config.candidate_rule == "lookahead":
-            switch = plan_values(self.lookahead_rates(), self.config.handover_penalty).switch
-            return _frozen(stable_argsort(-switch)[:, :zeta])
-        half = zeta // 2
-        return _frozen(np.concatenate([self.distance_order[:, :half], self.power_order[:, :half]], axis=1))
+        """Candidate BS of each slot, shape (T, zeta), by the config's ``candidate_rule``
+        (:func:`reqiba_sb3.envs.candidates.candidate_ids`: the rules and their ties)."""
+        return _frozen(candidate_ids(self))
 
     @cached_property
     def closest_sinr(self) -> FloatArray:
         """Directional SINR of the closest BS at each step, shape (T,) (linear)."""
-        if self.config.candidate_rule == "paper":
-            return _frozen(self.candidate_sinr[:, 0])  # slot 0 is the closest BS
+        if not self.config.candidate_rule.distinct:
+            return _frozen(self.candidate_sinr[:, 0])  # the paper's rule: slot 0 is the closest BS
         return _frozen(self.directional_sinr_at(np.arange(self.n_steps), self.closest_ids))
 
     def candidates(self, t: int) -> IntArray:

@@ -19,10 +19,8 @@ import os
 from collections.abc import Iterable
 
 from reqiba_sb3.baselines import BASELINES, AssociationScheme, make_baseline
-from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.config import CandidateRule
 from reqiba_sb3.config.variants import (
-    CANDIDATE_RULE_LABELS,
     INTERFERENCE_MODES,
     learned_label,
     learned_scheme,
@@ -73,17 +71,14 @@ def make_schemes(
     return [make_scheme(n, prior_weights=prior_weights, random_seed=random_seed) for n in names]
 
 
-def baseline_scheme(name: str, candidate_rule: str = "paper") -> str:
+def baseline_scheme(name: str, candidate_rule: CandidateRule | str = CandidateRule.PAPER) -> str:
     """Scheme id of baseline ``name`` scored on episodes of a scenario with ``candidate_rule``.
 
     The bounds of :data:`CANDIDATE_BOUNDS` get the rule as a suffix unless it is the paper's
     (``optimum_candidates_predicted_sinr``); every other baseline keeps its name.
     """
-    if candidate_rule not in CANDIDATE_RULES:
-        raise ReqibaValueError(f"candidate_rule={candidate_rule!r} is invalid: allowed {list(CANDIDATE_RULES)}")
-    if name in CANDIDATE_BOUNDS and candidate_rule != "paper":
-        return f"{name}_{candidate_rule}"
-    return name
+    rule = CandidateRule.parse(candidate_rule)
+    return f"{name}{rule.scheme_suffix}" if name in CANDIDATE_BOUNDS else name
 
 
 def scheme_label(scheme: str) -> str:
@@ -92,19 +87,19 @@ def scheme_label(scheme: str) -> str:
     if learned is not None:
         return learned_label(*learned)
     for name in CANDIDATE_BOUNDS:
-        for rule in CANDIDATE_RULES:
-            if rule != "paper" and scheme == baseline_scheme(name, rule):
-                return f"{BASELINE_LABELS[name].removesuffix(' (candidates)')} ({CANDIDATE_RULE_LABELS[rule]})"
+        for rule in CandidateRule:
+            if rule is not CandidateRule.PAPER and scheme == baseline_scheme(name, rule):
+                return f"{BASELINE_LABELS[name].removesuffix(' (candidates)')} ({rule.label})"
     return BASELINE_LABELS.get(scheme, scheme)
 
 
 def scheme_ids() -> list[str]:
     """Every scheme id a result table can hold, in table order: the learned variants (paper rule first),
     then the baselines, each bound followed by its other-rule ids."""
-    learned = [learned_scheme(mode, rule) for rule in CANDIDATE_RULES for mode in INTERFERENCE_MODES]
+    learned = [learned_scheme(mode, rule) for rule in CandidateRule for mode in INTERFERENCE_MODES]
     baselines = [
-        baseline_scheme(name, rule) if name in CANDIDATE_BOUNDS else name
+        baseline_scheme(name, rule)
         for name in BASELINES
-        for rule in (CANDIDATE_RULES if name in CANDIDATE_BOUNDS else ("paper",))
+        for rule in (CandidateRule if name in CANDIDATE_BOUNDS else (CandidateRule.PAPER,))
     ]
     return [*learned, *baselines]

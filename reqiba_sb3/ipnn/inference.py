@@ -229,7 +229,7 @@ def check_scenario_weights(config: ReqibaConfig) -> None:
         ``lookahead_steps``).
     :raises IPNNWeightsError: as :func:`load_numpy_ipnn` (a ``ValueError`` naming ``ipnn_weights``).
     """
-    env_uses_ipnn = config.candidate_rule != "paper" or config.lookahead_steps > 0
+    env_uses_ipnn = config.candidate_rule.predicts or config.lookahead_steps > 0
     if not env_uses_ipnn and config.ipnn_weights is None:
         return  # nothing of this scenario needs the IPNN (the shipped file is checked by the tests)
     load_numpy_ipnn(config.ipnn_weights, config=config if env_uses_ipnn else None)

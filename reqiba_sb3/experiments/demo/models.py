@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.common.files import atomic_write, write_text_atomic
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config import CandidateRule, ReqibaConfig
 from reqiba_sb3.config.variants import learned_label
 from reqiba_sb3.model_files import INFO_ENTRY, TENSORS_ENTRY, WEIGHTS_ENTRY_DIR
 
@@ -142,8 +142,10 @@ class DemoAgent:
 #: recommended agent: REQIBA with look-ahead, the ``lookahead`` preset, docs/lookahead.md).
 DEMO_AGENTS: tuple[DemoAgent, ...] = (
     DemoAgent("reqiba"),
-    DemoAgent("reqiba_predicted_sinr", env={"candidate_rule": "predicted_sinr"}),
-    DemoAgent("reqiba_lookahead", env={"lookahead_steps": 8, "candidate_rule": "lookahead"}, preset="lookahead"),
+    DemoAgent("reqiba_predicted_sinr", env={"candidate_rule": CandidateRule.PREDICTED_SINR}),
+    DemoAgent(
+        "reqiba_lookahead", env={"lookahead_steps": 8, "candidate_rule": CandidateRule.LOOKAHEAD}, preset="lookahead"
+    ),
 )
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from reqiba_sb3.baselines import BASELINES
 from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.config import CandidateRule
 from reqiba_sb3.evaluation.bootstrap import bootstrap_ci
 from reqiba_sb3.evaluation.schemes import CANDIDATE_BOUNDS, baseline_scheme, scheme_ids, scheme_label
 from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, summarise, with_ratios
@@ -63,7 +64,7 @@ def aggregate_value(
     records: Sequence[Mapping[str, Any]],
     reference: str = "closest",
     online_episodes: Iterable[int] | None = None,
-    candidate_rule: str = "paper",
+    candidate_rule: CandidateRule = CandidateRule.PAPER,
 ) -> list[dict[str, Any]]:
     """Per (protocol, scheme) rows of the records of one value (all its points, every training seed
     pooled), with the bootstrap CIs of the module docstring.
@@ -103,7 +104,7 @@ def aggregate_value_per_seed(
     records: Sequence[Mapping[str, Any]],
     reference: str = "closest",
     online_episodes: Iterable[int] | None = None,
-    candidate_rule: str = "paper",
+    candidate_rule: CandidateRule = CandidateRule.PAPER,
 ) -> list[dict[str, Any]]:
     """Per (protocol, scheme, training seed) rows (:data:`PER_SEED_COLUMNS` minus the sweep's columns)
     of the records of one value; arguments as :func:`aggregate_value`. Seeds in increasing order; a
@@ -123,7 +124,7 @@ def _row_groups(
     records: Sequence[Mapping[str, Any]],
     reference: str,
     online_episodes: Iterable[int] | None,
-    candidate_rule: str,
+    candidate_rule: CandidateRule,
 ) -> list[tuple[dict[str, Any], SeedGroups, bool]]:
     """(row head, its records by training seed, whether the scheme is learned) per (protocol, scheme),
     in the rows' order; each record with its ratios to the reference and the optimum
@@ -217,7 +218,7 @@ def index_episodes(records: Iterable[Mapping[str, Any]]) -> dict[EpisodeKey, dic
     return by_episode
 
 
-def _row_scheme(record: Mapping[str, Any], candidate_rule: str) -> str | None:
+def _row_scheme(record: Mapping[str, Any], candidate_rule: CandidateRule) -> str | None:
     """The record's row id, or None if it only serves as a reference."""
     if record["scheme"] not in BASELINES:
         return record["scheme"]

@@ -19,13 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config import CandidateRule, ReqibaConfig
 from reqiba_sb3.experiments.sweep.definitions import format_value, get_sweep, sweep_values
 from reqiba_sb3.experiments.sweep.points import plan_points
 from reqiba_sb3.experiments.sweep.settings import SweepSettings
 from reqiba_sb3.experiments.sweep.store import PointStore
 
-PREDICTED = "predicted_sinr"
+PREDICTED = CandidateRule.PREDICTED_SINR
+PAPER = CandidateRule.PAPER
 
 
 @dataclass(frozen=True)
@@ -38,20 +39,20 @@ class Row:
     """
 
     label: str
-    candidate_rule: str
+    candidate_rule: CandidateRule
     scheme: str
 
 
 #: The rows of docs/results/beyond_the_paper.md.
 ROWS: tuple[Row, ...] = (
-    Row("REQIBA, paper candidates (the paper's)", "paper", "ddqn_ipnn"),
+    Row("REQIBA, paper candidates (the paper's)", PAPER, "ddqn_ipnn"),
     Row("REQIBA, predicted-SINR candidates (ours)", PREDICTED, "ddqn_ipnn_predicted_sinr"),
     Row("`ipnn_sinr`: greedy predicted SINR, all BSs (ours)", PREDICTED, "ipnn_sinr"),
-    Row("Genie greedy, paper candidates", "paper", "genie_greedy"),
+    Row("Genie greedy, paper candidates", PAPER, "genie_greedy"),
     Row("Genie greedy, predicted-SINR candidates", PREDICTED, "genie_greedy"),
-    Row("Optimum over the paper candidates", "paper", "optimum_candidates"),
+    Row("Optimum over the paper candidates", PAPER, "optimum_candidates"),
     Row("Optimum over the predicted-SINR candidates", PREDICTED, "optimum_candidates"),
-    Row("Optimum over all BSs", "paper", "optimum"),
+    Row("Optimum over all BSs", PAPER, "optimum"),
 )
 
 
@@ -97,7 +98,7 @@ def candidate_table(
     vals = sweep_values(definition, values, settings.base)
     store = PointStore(out_dir)
 
-    def mean(v: float, rule: str, scheme: str, column: str = "throughput") -> float:
+    def mean(v: float, rule: CandidateRule, scheme: str, column: str = "throughput") -> float:
         cfg = settings.base.replace(**{definition.field: v, "candidate_rule": rule})
         return held_out_means(store, cfg, settings, scheme, column)
 

@@ -41,7 +41,7 @@ from typing import Any
 from reqiba_sb3.baselines import Closest, Episode, Optimum
 from reqiba_sb3.baselines.base import make_env
 from reqiba_sb3.common.process import limit_torch_threads
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config import CandidateRule, ReqibaConfig
 from reqiba_sb3.config.variants import learned_scheme
 from reqiba_sb3.evaluation.runner import METRIC_FIELDS, evaluate_episode, evaluate_schemes
 from reqiba_sb3.evaluation.schemes import make_schemes
@@ -262,13 +262,13 @@ def _schemes(params: Mapping[str, Any]) -> list[Any]:
 
 
 def _record(
-    rec: Mapping[str, Any], protocol: str, rule: str, train_seed: int | None, episode: int, scheme: str
+    rec: Mapping[str, Any], protocol: str, rule: CandidateRule, train_seed: int | None, episode: int, scheme: str
 ) -> dict[str, Any]:
     """A :data:`POINT_RECORD_FIELDS` dict from an evaluation record or an env episode summary."""
     return {
         "scheme": scheme,
         "protocol": protocol,
-        "candidate_rule": rule,
+        "candidate_rule": rule.value,  # records are plain data (point files)
         "train_seed": train_seed,
         "episode": int(episode),
         **{k: float(rec[k]) for k in METRIC_FIELDS},

@@ -9,18 +9,18 @@ from typing import Any
 from reqiba_sb3.baselines import BASELINES, available_baselines
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import CANDIDATE_RULES, ReqibaConfig
+from reqiba_sb3.config import CANDIDATE_RULES, CandidateRule, ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_scheme
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.training.presets import PRESETS, preset
 
 #: A learned variant of a sweep: (interference mode, ``candidate_rule`` of the scenario it trains on).
-LearnedVariant = tuple[str, str]
+LearnedVariant = tuple[str, CandidateRule]
 #: The candidate rule REQIBA is also trained under by default (ours, beyond the paper: docs/model.md §11).
-EXTRA_RULE = "predicted_sinr"
+EXTRA_RULE = CandidateRule.PREDICTED_SINR
 
 
-def default_learned(candidate_rule: str = "paper") -> tuple[LearnedVariant, ...]:
+def default_learned(candidate_rule: CandidateRule = CandidateRule.PAPER) -> tuple[LearnedVariant, ...]:
     """The learned variants of a sweep by default: REQIBA and both ablations under the scenario's
     ``candidate_rule``, plus REQIBA under ``"predicted_sinr"`` (ours; docs/model.md §11)."""
     pairs = [(mode, candidate_rule) for mode in INTERFERENCE_MODES] + [("ipnn", EXTRA_RULE)]
@@ -106,7 +106,7 @@ class SweepSettings:
         """The training seeds of a learned variant (its ``variant_seeds`` entry, else ``seeds``)."""
         return self.variant_seeds.get(variant, self.seeds)  # type: ignore[call-overload, no-any-return]
 
-    def online_seeds(self, candidate_rule: str) -> tuple[int, ...]:
+    def online_seeds(self, candidate_rule: CandidateRule) -> tuple[int, ...]:
         """The seeds whose training episodes the online baselines of ``candidate_rule`` are scored on: every
         seed of its learned variants (in order of first use), ``seeds`` if it has none."""
         seeds = [s for v in self.learned if v[1] == candidate_rule for s in self.seeds_of(v)]
@@ -172,7 +172,7 @@ def _checked_seeds(name: str, seeds: Any) -> tuple[int, ...]:
 
 
 def _checked_learned(
-    interference: tuple[str | LearnedVariant, ...] | None, candidate_rule: str
+    interference: tuple[str | tuple[str, str], ...] | None, candidate_rule: CandidateRule
 ) -> tuple[LearnedVariant, ...]:
     """The learned variants as distinct ``(interference, candidate_rule)`` pairs (a bare mode takes the
     scenario's rule), each checked."""
@@ -195,7 +195,7 @@ def _checked_learned(
                 f"interference={list(interference)!r} is invalid: {item!r} is not a mode of {list(INTERFERENCE_MODES)} "
                 f"or an (interference, candidate_rule) pair with a rule of {list(CANDIDATE_RULES)}"
             )
-        pairs.append((str(mode), str(rule)))
+        pairs.append((str(mode), CandidateRule(rule)))
     if len(set(pairs)) != len(pairs):
         raise ReqibaValueError(f"interference={list(interference)!r} is invalid: repeated variant(s)")
     return tuple(pairs)
