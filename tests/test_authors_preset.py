@@ -64,7 +64,7 @@ def test_the_authors_architecture_refuses_other_layer_settings() -> None:
 def test_the_authors_preset_reaches_the_model() -> None:
     config = TINY.replace(noise_w=1e-12)
     model = make_model(config, preset_name="authors")
-    episodes, kwargs = PRESETS["authors"]
+    episodes, kwargs = PRESETS["authors"].episodes, PRESETS["authors"].hyperparams
     assert episodes == 1000
     got = {
         "learning_starts": model.learning_starts,

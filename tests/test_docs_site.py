@@ -23,13 +23,15 @@ def test_the_table_has_one_row_per_field_in_order_with_its_default() -> None:
     fields = dataclasses.fields(ReqibaConfig)
     assert [r[0] for r in rows] == [f.name for f in fields]
     defaults = ReqibaConfig().to_dict()
-    for (name, _, default, _, meaning), field in zip(rows, fields, strict=True):
+    for (name, type_text, default, _, meaning), field in zip(rows, fields, strict=True):
         shown = f"{defaults[name]:g}" if isinstance(defaults[name], float) else repr(defaults[name])
         assert default == shown, name
-        assert meaning and str(field.type).startswith(("float", "int", "bool", "str")), name
+        assert meaning and type_text.startswith(("float", "int", "bool", "str")), name
+        assert field.type == type_text or type_text == f"str ({field.type})", name
     table = config_table_markdown().splitlines()
     assert len(table) == 2 + len(fields) and table[0].startswith("| field | type | default | allowed |")
     assert any("`ipnn_weights` | str \\| None |" in line for line in table)  # the union's bar escaped
+    assert any("`candidate_rule` | str (CandidateRule) | `'paper'` |" in line for line in table)
 
 
 def test_the_documented_ranges_are_what_the_config_accepts() -> None:

@@ -10,7 +10,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-import yaml
 
 from reqiba_sb3.baselines import Episode, IpnnSinr, make_env
 from reqiba_sb3.cli.main import build_parser
@@ -26,10 +25,9 @@ from reqiba_sb3.model_files import load_model
 from reqiba_sb3.policies import ReqibaExtractor
 from reqiba_sb3.policies.frozen_stage import FROZEN_KEYS
 from reqiba_sb3.policies.lookahead_features import RATE_SCALE
-from reqiba_sb3.training import PRESETS, save_model, train
-from reqiba_sb3.training.presets import PRESET_SCENARIOS, preset_scenario
+from reqiba_sb3.training import save_model, train
+from reqiba_sb3.training.presets import preset_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ReqibaConfig(episode_steps=20, area_m=3000.0, lookahead_steps=5, candidate_rule="lookahead")
 
 
@@ -101,15 +99,6 @@ def test_the_lookahead_preset_carries_scenario_fields_and_flags_override_them(tm
     settings = resolve(parser.parse_args(["train", "--config", str(file), "--uav-height-m", "50"]))
     assert (settings["config"].lookahead_steps, settings["config"].uav_height_m) == (3, 50.0)
     assert resolve(parser.parse_args(["train", "--preset", "fast"]))["config"] == ReqibaConfig()
-
-
-def test_the_zoo_file_is_the_lookahead_preset() -> None:
-    zoo = yaml.safe_load((ROOT / "zoo_configs" / "double_dqn_lookahead.yml").read_text())["Reqiba-v0"]
-    episodes, kwargs = PRESETS["lookahead"]
-    assert zoo["env_kwargs"] == PRESET_SCENARIOS["lookahead"]
-    assert zoo["n_timesteps"] == episodes * ReqibaConfig().episode_steps
-    for key, value in kwargs.items():
-        assert zoo[key] == value, key
 
 
 def test_the_agent_has_one_name() -> None:

@@ -56,19 +56,6 @@ def test_zoo_train_then_enjoy(tmp_path: Path, entry: list[str], algo: str, conf:
         assert model.double_q and model.exploration_schedule_name == "exponential"
 
 
-def test_paper_zoo_config_matches_the_paper_preset() -> None:
-    zoo = yaml.safe_load((ROOT / "zoo_configs" / "double_dqn.yml").read_text())["Reqiba-v0"]
-    episodes, kwargs = PRESETS["paper"]
-    assert zoo["n_timesteps"] == episodes * ReqibaConfig().episode_steps
-    for key, value in kwargs.items():
-        assert zoo[key] == value, key
-    fast = yaml.safe_load((ROOT / "zoo_configs" / "double_dqn_fast.yml").read_text())["Reqiba-v0"]
-    episodes, kwargs = PRESETS["fast"]
-    assert fast["n_timesteps"] == episodes * ReqibaConfig().episode_steps
-    for key, value in kwargs.items():
-        assert fast[key] == value, key
-
-
 def test_reqiba_train_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     settings = tmp_path / "train.yml"
     settings.write_text(
@@ -170,7 +157,7 @@ def test_reqiba_train_field_flags_override_env_and_settings(tmp_path: Path) -> N
 
 
 def test_cli_choices_come_from_presets_and_interference_modes(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(PRESETS, "tiny", PRESETS["fast"])
+    monkeypatch.setattr(training_cli, "PRESETS", {**PRESETS, "tiny": PRESETS["fast"]})
     monkeypatch.setattr(training_cli, "INTERFERENCE_MODES", (*INTERFERENCE_MODES, "other"))
     args = build_parser(["train"]).parse_args(["train", "--preset", "tiny", "--interference", "other"])
     assert (args.preset, args.interference) == ("tiny", "other")

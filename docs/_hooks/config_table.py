@@ -2,7 +2,8 @@
 
 Each row comes from the code, so the table cannot drift from it:
 
-- name, type and default: ``dataclasses.fields(ReqibaConfig)``;
+- name, type and default: ``dataclasses.fields(ReqibaConfig)`` (a field stored as a ``str`` enum, given by its
+  name: ``str (CandidateRule)``);
 - allowed values: what the config's own check says when handed a value no field accepts
   (:func:`allowed_text`; the first thing to adapt if the checks move or gain a function that describes them);
 - description: the field's ``:param name:`` entry in the ``ReqibaConfig`` docstring.
@@ -11,6 +12,7 @@ Each row comes from the code, so the table cannot drift from it:
 from __future__ import annotations
 
 import dataclasses
+import enum
 import re
 from typing import Any
 
@@ -86,6 +88,8 @@ def config_rows() -> list[tuple[str, str, str, str, str]]:
         if field.name not in docs:
             raise RuntimeError(f"ReqibaConfig field {field.name!r} has no ':param {field.name}:' in the docstring")
         type_text = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", str(field.type))
+        if isinstance(field.default, enum.StrEnum):  # given by name, stored as the enum
+            type_text = f"str ({type(field.default).__name__})"
         rows.append((field.name, type_text, _default_text(field.default), allowed_text(field.name), docs[field.name]))
     return rows
 

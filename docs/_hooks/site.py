@@ -33,12 +33,18 @@ log = logging.getLogger("mkdocs.hooks.reqiba")
 #: while its first module cannot be found (a package another branch is adding).
 API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
     ("Environment", "env", ("reqiba_sb3.envs.reqiba_env", "reqiba_sb3.registration"), False),
-    ("Scenario config", "config", ("reqiba_sb3.config", "reqiba_sb3.config.bounds"), False),
+    (
+        "Scenario config",
+        "config",
+        ("reqiba_sb3.config", "reqiba_sb3.config.field_rules", "reqiba_sb3.config.bounds"),
+        False,
+    ),
     (
         "Scenario and channel",
         "scenario",
         (
             "reqiba_sb3.envs.scenario",
+            "reqiba_sb3.envs.candidates",
             "reqiba_sb3.envs.channel",
             "reqiba_sb3.envs.buildings",
             "reqiba_sb3.envs.trajectory",

@@ -150,17 +150,19 @@ def check_output(path: str | os.PathLike[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
+    from reqiba_sb3.algorithms.hyperparams import warn_if_untrained
     from reqiba_sb3.callbacks import ReqibaEvalCallback
-    from reqiba_sb3.training.presets import preset
-    from reqiba_sb3.training.train import train
+    from reqiba_sb3.training.train import plan_training, run_training
 
     settings = resolve(args)
     eval_freq = settings.pop("eval_freq")
     eval_seeds = settings.pop("eval_seeds")
-    # Checked again by train(); here so that nothing is printed or built before a refusal.
-    check_hyperparams({**preset(settings["preset_name"])[1], **settings["overrides"]})
-    check_policy_kwargs(settings["policy_kwargs"])
+    # Every argument checked once, before anything is printed or built.
+    plan = plan_training(
+        settings["config"],
+        **{k: settings[k] for k in ("preset_name", "interference", "seed", "n_envs", "episodes", "overrides")},
+        policy_kwargs=settings["policy_kwargs"],
+    )
     check_output(settings["output"])
     callbacks = []
     if eval_freq > 0:
@@ -180,9 +182,12 @@ def run(args: argparse.Namespace) -> int:
     where = f"paper defaults except {changed}" if changed else "paper defaults (Table I)"
     label = learned_label(settings["interference"], cfg.candidate_rule)
     print(f"Training {label} ({settings['preset_name']} preset, seed {settings['seed']}) on Reqiba-v0, {where}")
+    warn_if_untrained(plan.hyperparams, plan.episodes, cfg.episode_steps, plan.n_envs)
     start = time.perf_counter()
-    result = train(
-        **settings,
+    result = run_training(
+        plan,
+        tensorboard_log=settings["tensorboard_log"],
+        output=settings["output"],
         callbacks=callbacks,
         progress_bar=not args.no_progress_bar,
         tb_log_name=f"reqiba_{settings['interference']}",

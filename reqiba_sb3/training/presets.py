@@ -2,15 +2,17 @@
 
 ``paper`` follows the paper where it says something (Table II, Table I and Algorithm 1), the
 authors' published code where the paper's Algorithm 1 and that code differ, and is ours where
-both are silent; the zoo file ``zoo_configs/double_dqn.yml`` holds the same values (a test checks
-it). ``fast`` is ours. ``authors`` follows the authors' published code (``REQIBAEvaluation.R`` of
+both are silent. ``fast`` is ours. ``authors`` follows the authors' published code (``REQIBAEvaluation.R`` of
 their public repository, docs/reproduction/authors_code.md) wherever it can be set here, including
-their Q-network and state scaling (:data:`PRESET_POLICY_KWARGS`). ``lookahead`` (ours,
+their Q-network and state scaling (its :attr:`Preset.policy_kwargs`). ``lookahead`` (ours,
 docs/lookahead.md) trains the look-ahead agent: beyond the paper, its settings were chosen on
 declared validation seeds. Episode counts assume one env.
 
-A preset may carry scenario fields (:data:`PRESET_SCENARIOS`): ``reqiba train --preset NAME`` starts
-from them, and the settings file's ``env``, ``--env`` and the field flags override them.
+Every preset is one frozen :class:`Preset` in one table, :data:`PRESETS`; the zoo file of a preset
+(``zoo_configs/double_dqn.yml`` for ``paper``, ...: :attr:`Preset.zoo_file`) holds the same values, which a
+test checks (:meth:`Preset.zoo_entry`). A preset may carry scenario fields (:attr:`Preset.scenario`):
+``reqiba train --preset NAME`` starts from them, and the settings file's ``env``, ``--env`` and the field
+flags override them.
 
 =============  ============================================  ==========================================
 preset         scenario fields                               hyperparameters
@@ -80,101 +82,166 @@ kept (Keras clips nothing).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
-
-#: preset name -> (episodes, DoubleDQN keyword arguments)
-PRESETS: dict[str, tuple[int, dict[str, Any]]] = {
-    # Whose each value is: see the module docstring's table.
-    "paper": (
-        2000,  # paper: Table I, 2000 MC trials of one episode
-        {
-            "learning_rate": 1e-3,  # ours (Keras' Adam default; the paper gives none)
-            "gamma": 0.1,  # paper: Table II
-            "buffer_size": 10_000,  # paper: Table II
-            "batch_size": 2048,  # paper: Table II
-            "learning_starts": 2048,  # paper: Algorithm 1 trains once the replay holds one batch
-            "train_freq": 1,  # paper: Algorithm 1, a training step per env step
-            "gradient_steps": 1,  # paper: Algorithm 1
-            "target_update_episodes": 5,  # authors' published code (Algorithm 1: every episode)
-            "exploration_schedule": "exponential",  # epsilon x decay per finished episode: authors' code
-            "exploration_initial_eps": 1.0,  # paper: Table II
-            "exploration_final_eps": 0.001,  # paper: Table II
-            "exploration_decay": 0.995,  # paper: Table II (per episode as in the authors' code, not per step)
-        },
-    ),
-    # Ours: the same algorithm with ~16x less compute per episode and 4x fewer episodes: smaller
-    # batches, a gradient step every 4 env steps, faster epsilon decay.
-    "fast": (
-        500,
-        {
-            "learning_rate": 1e-3,
-            "gamma": 0.1,
-            "buffer_size": 10_000,
-            "batch_size": 256,
-            "learning_starts": 1000,
-            "train_freq": 4,
-            "gradient_steps": 1,
-            "target_update_episodes": 5,
-            "exploration_schedule": "exponential",
-            "exploration_initial_eps": 1.0,
-            "exploration_final_eps": 0.001,
-            "exploration_decay": 0.98,
-        },
-    ),
-}
-#: preset name -> the ReqibaConfig fields it sets (a preset may carry scenario fields; flags override them).
-PRESET_SCENARIOS: dict[str, dict[str, Any]] = {
-    "lookahead": {"lookahead_steps": 8, "candidate_rule": "lookahead"},
-}
+from reqiba_sb3.config import CandidateRule
 
 
-# Ours (docs/lookahead.md): the look-ahead agent, "fast" with the discount chosen on the validation
-# seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029; 100 m): gamma 0.5 / 0.8 / 0.9 kept
-# 99.01 / 99.58 / 99.55% of the exact optimum (docs/results/lookahead/validation/).
-PRESETS["lookahead"] = (500, {**PRESETS["fast"][1], "gamma": 0.8})
+@dataclass(frozen=True)
+class Preset:
+    """One hyperparameter preset: what ``train(preset_name=name)`` and ``reqiba train --preset NAME`` use.
 
-PRESETS["authors"] = (
-    1000,  # authors' code: MCtrials = 1000
+    Read-only: its mappings cannot be changed; the methods return copies.
+
+    :param name: the preset's name.
+    :param episodes: training episodes (one env).
+    :param hyperparams: :class:`~reqiba_sb3.algorithms.DoubleDQN` keyword arguments.
+    :param scenario: the ``ReqibaConfig`` fields it sets (flags and settings files override them).
+    :param policy_kwargs: ``ReqibaPolicy`` keyword arguments it sets (merged under the caller's).
+    :param zoo_file: the rl-zoo3 file under ``zoo_configs/`` that holds the same values, or None.
+    """
+
+    name: str
+    episodes: int
+    hyperparams: Mapping[str, Any]
+    scenario: Mapping[str, Any] = field(default_factory=dict)
+    policy_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    zoo_file: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("hyperparams", "scenario", "policy_kwargs"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    def hyperparams_with(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The preset's DoubleDQN keyword arguments with ``overrides`` on top (a copy, not checked)."""
+        return {**self.hyperparams, **(overrides or {})}
+
+    def scenario_fields(self) -> dict[str, Any]:
+        """The ``ReqibaConfig`` fields the preset sets (a copy; empty for most presets)."""
+        return dict(self.scenario)
+
+    def policy_kwargs_with(self, given: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The preset's policy kwargs with ``given`` on top, ``features_extractor_kwargs`` merged key by key
+        (a copy, not checked)."""
+        ours = _thawed(self.policy_kwargs)
+        given = dict(given or {})
+        out = {**ours, **given}
+        extractor = {**ours.get("features_extractor_kwargs", {}), **(given.get("features_extractor_kwargs") or {})}
+        if extractor:
+            out["features_extractor_kwargs"] = extractor
+        return out
+
+    def zoo_entry(self, episode_steps: int) -> dict[str, Any]:
+        """What the ``Reqiba-v0`` entry of :attr:`zoo_file` sets besides its ``policy`` and ``callback``:
+        ``env_kwargs`` (the scenario fields, if any), ``n_timesteps`` and the hyperparameters.
+
+        :param episode_steps: decisions per episode of the scenario (``ReqibaConfig.episode_steps``).
+        """
+        env = {"env_kwargs": self.scenario_fields()} if self.scenario else {}
+        return {**env, "n_timesteps": self.episodes * episode_steps, **self.hyperparams}
+
+
+def _frozen(values: Mapping[str, Any]) -> Mapping[str, Any]:
+    """A read-only copy of ``values``, nested mappings included."""
+    return MappingProxyType({k: _frozen(v) if isinstance(v, Mapping) else v for k, v in values.items()})
+
+
+def _thawed(values: Mapping[str, Any]) -> dict[str, Any]:
+    """A plain copy of a :func:`_frozen` mapping, nested mappings included."""
+    return {k: _thawed(v) if isinstance(v, Mapping) else v for k, v in values.items()}
+
+
+# Whose each value is: see the module docstring's table.
+_PAPER_HYPERPARAMS: Mapping[str, Any] = MappingProxyType(
     {
-        **PRESETS["paper"][1],
-        "learning_starts": 10_000,  # authors' code: MIN_REPLAY_MEMORY_SIZE
-        "gradient_steps": 20,  # authors' code: fit(..., epochs = 20) per env step (see the docstring)
-        "loss": "mse",  # authors' code: compile(loss = 'mse')
-    },
+        "learning_rate": 1e-3,  # ours (Keras' Adam default; the paper gives none)
+        "gamma": 0.1,  # paper: Table II
+        "buffer_size": 10_000,  # paper: Table II
+        "batch_size": 2048,  # paper: Table II
+        "learning_starts": 2048,  # paper: Algorithm 1 trains once the replay holds one batch
+        "train_freq": 1,  # paper: Algorithm 1, a training step per env step
+        "gradient_steps": 1,  # paper: Algorithm 1
+        "target_update_episodes": 5,  # authors' published code (Algorithm 1: every episode)
+        "exploration_schedule": "exponential",  # epsilon x decay per finished episode: authors' code
+        "exploration_initial_eps": 1.0,  # paper: Table II
+        "exploration_final_eps": 0.001,  # paper: Table II
+        "exploration_decay": 0.995,  # paper: Table II (per episode as in the authors' code, not per step)
+    }
+)
+# Ours: the same algorithm with ~16x less compute per episode and 4x fewer episodes: smaller
+# batches, a gradient step every 4 env steps, faster epsilon decay.
+_FAST_HYPERPARAMS: Mapping[str, Any] = MappingProxyType(
+    {
+        **_PAPER_HYPERPARAMS,
+        "batch_size": 256,
+        "learning_starts": 1000,
+        "train_freq": 4,
+        "exploration_decay": 0.98,
+    }
 )
 
-#: preset name -> ReqibaPolicy keyword arguments it sets (merged under the caller's ``policy_kwargs``).
-PRESET_POLICY_KWARGS: dict[str, dict[str, Any]] = {
-    "authors": {"architecture": "authors", "features_extractor_kwargs": {"scaling": "authors"}},
-}
+#: preset name -> :class:`Preset`: every preset, in the order the command line lists them. Read-only.
+PRESETS: Mapping[str, Preset] = MappingProxyType(
+    {
+        p.name: p
+        for p in (
+            Preset("paper", 2000, _PAPER_HYPERPARAMS, zoo_file="double_dqn.yml"),  # paper: Table I, 2000 MC trials
+            Preset("fast", 500, _FAST_HYPERPARAMS, zoo_file="double_dqn_fast.yml"),
+            # Ours (docs/lookahead.md): the look-ahead agent, "fast" with the discount chosen on the validation
+            # seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029; 100 m): gamma 0.5 / 0.8 / 0.9
+            # kept 99.01 / 99.58 / 99.55% of the exact optimum (docs/results/lookahead/validation/).
+            Preset(
+                "lookahead",
+                500,
+                {**_FAST_HYPERPARAMS, "gamma": 0.8},
+                scenario={"lookahead_steps": 8, "candidate_rule": CandidateRule.LOOKAHEAD},
+                zoo_file="double_dqn_lookahead.yml",
+            ),
+            Preset(
+                "authors",
+                1000,  # authors' code: MCtrials = 1000
+                {
+                    **_PAPER_HYPERPARAMS,
+                    "learning_starts": 10_000,  # authors' code: MIN_REPLAY_MEMORY_SIZE
+                    "gradient_steps": 20,  # authors' code: fit(..., epochs = 20) per env step (see the docstring)
+                    "loss": "mse",  # authors' code: compile(loss = 'mse')
+                },
+                policy_kwargs={"architecture": "authors", "features_extractor_kwargs": {"scaling": "authors"}},
+            ),
+        )
+    }
+)
 #: The scenario fields of the authors' published code that ``ReqibaConfig`` has (``--env`` assignments):
 #: 99 decisions per episode (``for(j in 1:(steps-1))`` with ``steps = 100``), flight along the x axis.
-AUTHORS_SCENARIO: dict[str, Any] = {"episode_steps": 99, "fixed_heading": True}
+AUTHORS_SCENARIO: Mapping[str, Any] = MappingProxyType({"episode_steps": 99, "fixed_heading": True})
 
 
-def preset_policy_kwargs(name: str, given: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The preset's :data:`PRESET_POLICY_KWARGS` with ``given`` on top (``features_extractor_kwargs`` merged
-    key by key); a copy."""
-    preset(name)  # validates the name
-    ours = PRESET_POLICY_KWARGS.get(name, {})
-    out = {**ours, **(given or {})}
-    extractor = {**ours.get("features_extractor_kwargs", {}), **((given or {}).get("features_extractor_kwargs") or {})}
-    if extractor:
-        out["features_extractor_kwargs"] = extractor
-    return out
+def get_preset(name: str) -> Preset:
+    """The preset named ``name``: the one check of a preset name.
+
+    :raises ReqibaValueError: ``preset=<name> is unknown: allowed [...]``.
+    """
+    found = PRESETS.get(name)
+    if found is None:
+        raise ReqibaValueError(f"preset={name!r} is unknown: allowed {sorted(PRESETS)}")
+    return found
 
 
 def preset(name: str) -> tuple[int, dict[str, Any]]:
     """(episodes, DoubleDQN kwargs) of a preset (a copy)."""
-    if name not in PRESETS:
-        raise ReqibaValueError(f"preset={name!r} is unknown: allowed {sorted(PRESETS)}")
-    episodes, kwargs = PRESETS[name]
-    return episodes, dict(kwargs)
+    found = get_preset(name)
+    return found.episodes, found.hyperparams_with()
+
+
+def preset_policy_kwargs(name: str, given: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The preset's policy kwargs with ``given`` on top (:meth:`Preset.policy_kwargs_with`); a copy."""
+    return get_preset(name).policy_kwargs_with(given)
 
 
 def preset_scenario(name: str) -> dict[str, Any]:
     """The ``ReqibaConfig`` fields a preset sets (a copy; empty for most presets)."""
-    preset(name)  # validates the name
-    return dict(PRESET_SCENARIOS.get(name, {}))
+    return get_preset(name).scenario_fields()

@@ -36,7 +36,7 @@ from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
 from reqiba_sb3.config.variants import check_interference
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 from reqiba_sb3.policies.extractors import ReqibaExtractor
-from reqiba_sb3.training.presets import preset, preset_policy_kwargs
+from reqiba_sb3.training.presets import Preset, get_preset
 
 
 @dataclass
@@ -51,6 +51,97 @@ class TrainResult:
     model: DoubleDQN
     episodes: list[dict[str, float]] = field(default_factory=list)
     model_path: Path | None = None
+
+
+@dataclass(frozen=True)
+class TrainingPlan:
+    """The checked arguments of one training run (:func:`plan_training`): what :func:`build_model` and
+    :func:`run_training` build and run from, without checking them again.
+
+    :param config: scenario configuration of the training envs.
+    :param preset: the hyperparameter preset.
+    :param interference: the learned variant (:mod:`reqiba_sb3.config.variants`).
+    :param seed: seed of the model and of the envs (env i is seeded ``seed + i``).
+    :param n_envs: parallel envs.
+    :param episodes: training episodes (summed over envs).
+    :param hyperparams: the checked DoubleDQN keyword arguments (the preset's with the overrides).
+    :param policy_kwargs: the checked ``ReqibaPolicy`` keyword arguments (with the REQIBA extractor's
+        interference mode, IPNN weights and scenario when it is the extractor).
+    """
+
+    config: ReqibaConfig
+    preset: Preset
+    interference: str
+    seed: int
+    n_envs: int
+    episodes: int
+    hyperparams: dict[str, Any]
+    policy_kwargs: dict[str, Any]
+
+
+def plan_training(
+    config: ReqibaConfig,
+    *,
+    preset_name: str = "paper",
+    interference: str = "ipnn",
+    seed: int = 0,
+    n_envs: int = 1,
+    episodes: int | None = None,
+    overrides: dict[str, Any] | None = None,
+    policy_kwargs: dict[str, Any] | None = None,
+) -> TrainingPlan:
+    """Check every argument of a training run once, before anything is built.
+
+    Parameters as in :func:`make_model` and :func:`train` (``episodes``: None for the preset's).
+
+    :raises ValueError: a bad argument, or a replay buffer over the memory budget.
+    :raises IPNNWeightsError: the scenario's IPNN weights file is unreadable or trained for another channel.
+    """
+    interference = check_interference(interference)
+    found = get_preset(preset_name)
+    episodes = found.episodes if episodes is None else episodes
+    check_int("episodes", episodes, 1)
+    check_int("n_envs", n_envs, 1)
+    check_int("seed", seed, 0)
+    hyperparams = check_hyperparams(found.hyperparams_with(overrides))
+    check_scenario_weights(config)  # the scenario's file (the extractor checks its own against the channel)
+    pk = check_policy_kwargs(found.policy_kwargs_with(policy_kwargs))
+    if _is_reqiba_extractor(pk):
+        pk = _reqiba_extractor_kwargs(pk, interference, config)
+    return TrainingPlan(config, found, interference, seed, n_envs, episodes, hyperparams, pk)
+
+
+def build_model(
+    plan: TrainingPlan, *, tensorboard_log: str | os.PathLike[str] | None = None, verbose: int = 0
+) -> DoubleDQN:
+    """The :class:`DoubleDQN` of a checked plan (:func:`make_model` without the checks).
+
+    :param plan: the run's checked arguments (:func:`plan_training`).
+    :param tensorboard_log: TensorBoard directory (None: no TensorBoard).
+    :param verbose: SB3 verbosity.
+    """
+    env = make_vec_env(
+        "reqiba_sb3:Reqiba-v0",
+        n_envs=plan.n_envs,
+        seed=plan.seed,
+        env_kwargs={"config": plan.config},
+        vec_env_cls=ReqibaVecEnv,
+    )
+    # DoubleDQN decides what its replay buffer stores, and refuses one above the budget before allocating it.
+    model = DoubleDQN(
+        "ReqibaPolicy",
+        env,
+        replay_memory_budget=MEMORY_BUDGET_BYTES,
+        policy_kwargs=plan.policy_kwargs,
+        seed=plan.seed,
+        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
+        verbose=verbose,
+        **plan.hyperparams,
+    )
+    model_files.attach_scenario(
+        model, plan.config, plan.interference
+    )  # saved with the model (evaluation rebuilds the env)
+    return model
 
 
 def make_model(
@@ -79,36 +170,21 @@ def make_model(
     :param overrides: DoubleDQN keyword arguments replacing the preset's (checked: unknown names
         and values of the wrong type or range are refused).
     :param policy_kwargs: extra ``ReqibaPolicy`` keyword arguments (checked likewise), over those the
-        preset sets (:data:`~reqiba_sb3.training.presets.PRESET_POLICY_KWARGS`).
+        preset sets (:attr:`~reqiba_sb3.training.presets.Preset.policy_kwargs`).
     :param verbose: SB3 verbosity.
     :raises ValueError: a bad argument, or a replay buffer over the memory budget.
     :raises IPNNWeightsError: the IPNN weights were trained for another channel than ``config``'s.
     """
-    interference = check_interference(interference)
-    check_int("n_envs", n_envs, 1)
-    check_int("seed", seed, 0)
-    check_scenario_weights(config)  # the scenario's file (the extractor checks its own against the channel)
-    _, kwargs = preset(preset_name)
-    kwargs = check_hyperparams({**kwargs, **(overrides or {})})
-    pk = check_policy_kwargs(preset_policy_kwargs(preset_name, policy_kwargs))
-    if _is_reqiba_extractor(pk):
-        pk = _reqiba_extractor_kwargs(pk, interference, config)
-    env = make_vec_env(
-        "reqiba_sb3:Reqiba-v0", n_envs=n_envs, seed=seed, env_kwargs=config.to_dict(), vec_env_cls=ReqibaVecEnv
-    )
-    # DoubleDQN decides what its replay buffer stores, and refuses one above the budget before allocating it.
-    model = DoubleDQN(
-        "ReqibaPolicy",
-        env,
-        replay_memory_budget=MEMORY_BUDGET_BYTES,
-        policy_kwargs=pk,
+    plan = plan_training(
+        config,
+        preset_name=preset_name,
+        interference=interference,
         seed=seed,
-        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
-        verbose=verbose,
-        **kwargs,
+        n_envs=n_envs,
+        overrides=overrides,
+        policy_kwargs=policy_kwargs,
     )
-    model_files.attach_scenario(model, config, interference)  # saved with the model (evaluation rebuilds the env)
-    return model
+    return build_model(plan, tensorboard_log=tensorboard_log, verbose=verbose)
 
 
 def train(
@@ -148,28 +224,50 @@ def train(
 
     Other parameters as in :func:`make_model`.
     """
-    interference = check_interference(interference)
-    default_episodes, preset_kwargs = preset(preset_name)
-    episodes = default_episodes if episodes is None else episodes
-    check_int("episodes", episodes, 1)
-    check_int("n_envs", n_envs, 1)
-    checked = check_hyperparams({**preset_kwargs, **(overrides or {})})
-    warn_if_untrained(checked, episodes, config.episode_steps, n_envs)
-    model = make_model(
+    plan = plan_training(
         config,
         preset_name=preset_name,
         interference=interference,
         seed=seed,
         n_envs=n_envs,
-        tensorboard_log=tensorboard_log,
+        episodes=episodes,
         overrides=overrides,
         policy_kwargs=policy_kwargs,
+    )
+    warn_if_untrained(plan.hyperparams, plan.episodes, config.episode_steps, n_envs)
+    return run_training(
+        plan,
+        tensorboard_log=tensorboard_log,
+        tb_log_name=tb_log_name,
+        output=output,
+        callbacks=callbacks,
+        progress_bar=progress_bar,
+        torch_threads=torch_threads,
         verbose=verbose,
     )
+
+
+def run_training(
+    plan: TrainingPlan,
+    *,
+    tensorboard_log: str | os.PathLike[str] | None = None,
+    tb_log_name: str = "reqiba",
+    output: str | os.PathLike[str] | None = None,
+    callbacks: Sequence[BaseCallback] = (),
+    progress_bar: bool = False,
+    torch_threads: int | None = 1,
+    verbose: int = 0,
+) -> TrainResult:
+    """:func:`train` of a checked plan (:func:`plan_training`): no check again, and no
+    :class:`~reqiba_sb3.algorithms.hyperparams.NoTrainingWarning` (the caller warns where it wants).
+
+    Parameters as in :func:`train`.
+    """
+    model = build_model(plan, tensorboard_log=tensorboard_log, verbose=verbose)
     metrics = ReqibaMetricsCallback()
     with limit_torch_threads(torch_threads):
         model.learn(
-            total_timesteps=episodes * config.episode_steps,
+            total_timesteps=plan.episodes * plan.config.episode_steps,
             callback=[metrics, *callbacks, *([learn_progress_callback()] if progress_bar else [])],
             tb_log_name=tb_log_name,
             progress_bar=False,  # the callback above: SB3's bar, or plain lines off a terminal

@@ -48,7 +48,7 @@ from reqiba_sb3.evaluation.schemes import make_schemes
 from reqiba_sb3.evaluation.statistics import summarise, with_ratios
 from reqiba_sb3.experiments.sweep.definitions import SWEEPS, format_value
 from reqiba_sb3.experiments.sweep.settings import SweepSettings
-from reqiba_sb3.training.presets import preset
+from reqiba_sb3.training.presets import PRESETS
 
 #: Fields of a per-episode record in point files: the scheme (a baseline's registry name or a learned
 #: variant's :func:`~reqiba_sb3.config.variants.learned_scheme` id), the protocol, the ``candidate_rule`` of the
@@ -354,7 +354,7 @@ def _write_hparams(tb_dir: Path, spec: PointSpec, records: Sequence[Mapping[str,
     from torch.utils.tensorboard.summary import hparams
 
     p = spec.params
-    algo = {**preset(p["preset"])[1], **p["overrides"]}
+    algo = PRESETS[p["preset"]].hyperparams_with(p["overrides"])  # the point's preset and overrides, checked
     hp: dict[str, Any] = {k: spec.config[k] for k in _HPARAM_FIELDS}
     hp.update(interference=p["interference"], seed=p["seed"], preset=p["preset"], episodes=p["episodes"])
     hp.update({k: algo[k] for k in _HPARAM_KEYS if isinstance(algo.get(k), int | float | str | bool)})

@@ -12,7 +12,7 @@ from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import CANDIDATE_RULES, CandidateRule, ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_scheme
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
-from reqiba_sb3.training.presets import PRESETS, preset
+from reqiba_sb3.training.presets import Preset, get_preset
 
 #: A learned variant of a sweep: (interference mode, ``candidate_rule`` of the scenario it trains on).
 LearnedVariant = tuple[str, CandidateRule]
@@ -74,9 +74,8 @@ class SweepSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.base, ReqibaConfig):
             raise ReqibaValueError(f"base={self.base!r} is invalid: expected a ReqibaConfig")
-        if self.preset not in PRESETS:
-            raise ReqibaValueError(f"preset={self.preset!r} is unknown: allowed {sorted(PRESETS)}")
-        episodes = preset(self.preset)[0] if self.episodes is None else check_int("episodes", self.episodes, 1)
+        found = get_preset(self.preset)
+        episodes = found.episodes if self.episodes is None else check_int("episodes", self.episodes, 1)
         last_k = max(1, (3 * episodes) // 4) if self.last_k is None else check_int("last_k", self.last_k, 1)
         if last_k > episodes:
             raise ReqibaValueError(f"last_k={last_k} is out of range: allowed 1..episodes={episodes}")
@@ -93,7 +92,7 @@ class SweepSettings:
         if bad or len(set(schemes)) != len(schemes):
             raise ReqibaValueError(f"schemes={list(schemes)!r} is invalid: allowed distinct names of {list(BASELINES)}")
         object.__setattr__(self, "schemes", schemes)
-        object.__setattr__(self, "overrides", _checked_overrides(self.preset, self.overrides))
+        object.__setattr__(self, "overrides", _checked_overrides(found, self.overrides))
         if self.prior_weights is not None:
             object.__setattr__(self, "prior_weights", str(self.prior_weights))
 
@@ -201,15 +200,14 @@ def _checked_learned(
     return tuple(pairs)
 
 
-def _checked_overrides(preset_name: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
+def _checked_overrides(found: Preset, overrides: Mapping[str, Any]) -> dict[str, Any]:
     """DoubleDQN keyword arguments, checked as ``reqiba train`` checks them (names and values, with the
     preset's), before any point runs; the values must also be JSON scalars (they are hashed into points)."""
     from reqiba_sb3.algorithms.hyperparams import check_hyperparams
-    from reqiba_sb3.training.presets import preset
 
     out = dict(overrides or {})
     for k, v in out.items():
         if not isinstance(v, bool | int | float | str | type(None)):
             raise ReqibaValueError(f"overrides[{k!r}]={v!r} is invalid: allowed a number, string, bool or None")
-    check_hyperparams({**preset(preset_name)[1], **out})
+    check_hyperparams(found.hyperparams_with(out))
     return out
