@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 import yaml
 
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.training.presets import PRESETS, get_preset, preset, preset_policy_kwargs, preset_scenario
-
-ZOO_DIR = Path(__file__).resolve().parents[1] / "zoo_configs"
+from reqiba_sb3.zoo import CONFIG_DIR as ZOO_DIR
 #: What a zoo file sets beyond the preset: how rl-zoo3 builds the policy and the metrics callback.
 ZOO_ONLY = {"policy": "ReqibaPolicy", "callback": ["reqiba_sb3.callbacks.ReqibaMetricsCallback"]}
 

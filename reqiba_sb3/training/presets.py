@@ -9,7 +9,7 @@ docs/lookahead.md) trains the look-ahead agent: beyond the paper, its settings w
 declared validation seeds. Episode counts assume one env.
 
 Every preset is one frozen :class:`Preset` in one table, :data:`PRESETS`; the zoo file of a preset
-(``zoo_configs/double_dqn.yml`` for ``paper``, ...: :attr:`Preset.zoo_file`) holds the same values, which a
+(``reqiba_sb3/zoo_configs/double_dqn.yml`` for ``paper``, ...: :attr:`Preset.zoo_file`) holds the same values, which a
 test checks (:meth:`Preset.zoo_entry`). A preset may carry scenario fields (:attr:`Preset.scenario`):
 ``reqiba train --preset NAME`` starts from them, and the settings file's ``env``, ``--env`` and the field
 flags override them.
@@ -100,14 +100,18 @@ class Preset:
     :param name: the preset's name.
     :param episodes: training episodes (one env).
     :param hyperparams: :class:`~reqiba_sb3.algorithms.DoubleDQN` keyword arguments.
+    :param seconds_per_episode: measured training time (s) per episode of 100 decisions, REQIBA on the default
+        scenario, one torch thread, on this project's 2-core machine (ours; docs/training.md "Time per training
+        seed"). Used only for the estimate ``reqiba train`` prints before it starts.
     :param scenario: the ``ReqibaConfig`` fields it sets (flags and settings files override them).
     :param policy_kwargs: ``ReqibaPolicy`` keyword arguments it sets (merged under the caller's).
-    :param zoo_file: the rl-zoo3 file under ``zoo_configs/`` that holds the same values, or None.
+    :param zoo_file: the rl-zoo3 file under ``reqiba_sb3/zoo_configs/`` that holds the same values, or None.
     """
 
     name: str
     episodes: int
     hyperparams: Mapping[str, Any]
+    seconds_per_episode: float
     scenario: Mapping[str, Any] = field(default_factory=dict)
     policy_kwargs: Mapping[str, Any] = field(default_factory=dict)
     zoo_file: str | None = None
@@ -134,6 +138,16 @@ class Preset:
         if extractor:
             out["features_extractor_kwargs"] = extractor
         return out
+
+    def estimated_seconds(self, episodes: int, episode_steps: int = 100) -> float:
+        """Estimated training time (s) of ``episodes`` episodes of ``episode_steps`` decisions:
+        :attr:`seconds_per_episode` scaled by the episode length (a machine as fast as ours; a busy one takes
+        longer).
+
+        :param episodes: training episodes.
+        :param episode_steps: decisions per episode (the scenario's ``episode_steps``).
+        """
+        return self.seconds_per_episode * episodes * episode_steps / 100
 
     def zoo_entry(self, episode_steps: int) -> dict[str, Any]:
         """What the ``Reqiba-v0`` entry of :attr:`zoo_file` sets besides its ``policy`` and ``callback``:
@@ -185,12 +199,14 @@ _FAST_HYPERPARAMS: Mapping[str, Any] = MappingProxyType(
 )
 
 #: preset name -> :class:`Preset`: every preset, in the order the command line lists them. Read-only.
+#: Seconds per episode (ours, measured on the 2-core machine, docs/training.md): ``fast`` 500 episodes in 72-110 s,
+#: ``paper`` 60 episodes in 40-53 s, ``lookahead`` 500 in 281 s, ``authors`` 129 ms per env step.
 PRESETS: Mapping[str, Preset] = MappingProxyType(
     {
         p.name: p
         for p in (
-            Preset("paper", 2000, _PAPER_HYPERPARAMS, zoo_file="double_dqn.yml"),  # paper: Table I, 2000 MC trials
-            Preset("fast", 500, _FAST_HYPERPARAMS, zoo_file="double_dqn_fast.yml"),
+            Preset("paper", 2000, _PAPER_HYPERPARAMS, seconds_per_episode=0.75, zoo_file="double_dqn.yml"),  # paper: Table I, 2000 MC trials
+            Preset("fast", 500, _FAST_HYPERPARAMS, seconds_per_episode=0.18, zoo_file="double_dqn_fast.yml"),
             # Ours (docs/lookahead.md): the look-ahead agent, "fast" with the discount chosen on the validation
             # seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029; 100 m): gamma 0.5 / 0.8 / 0.9
             # kept 99.01 / 99.58 / 99.55% of the exact optimum (docs/results/lookahead/validation/).
@@ -198,6 +214,7 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                 "lookahead",
                 500,
                 {**_FAST_HYPERPARAMS, "gamma": 0.8},
+                seconds_per_episode=0.56,
                 scenario={"lookahead_steps": 8, "candidate_rule": CandidateRule.LOOKAHEAD},
                 zoo_file="double_dqn_lookahead.yml",
             ),
@@ -210,6 +227,7 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                     "gradient_steps": 20,  # authors' code: fit(..., epochs = 20) per env step (see the docstring)
                     "loss": "mse",  # authors' code: compile(loss = 'mse')
                 },
+                seconds_per_episode=12.9,
                 policy_kwargs={"architecture": "authors", "features_extractor_kwargs": {"scaling": "authors"}},
             ),
         )
@@ -229,6 +247,28 @@ def get_preset(name: str) -> Preset:
     if found is None:
         raise ReqibaValueError(f"preset={name!r} is unknown: allowed {sorted(PRESETS)}")
     return found
+
+
+def estimated_seconds(name: str, episodes: int, episode_steps: int = 100) -> float:
+    """Estimated training time (s) of preset ``name``: :meth:`Preset.estimated_seconds`.
+
+    :param name: preset name.
+    :param episodes: training episodes.
+    :param episode_steps: decisions per episode (the scenario's ``episode_steps``).
+    """
+    return get_preset(name).estimated_seconds(episodes, episode_steps)
+
+
+def format_duration(seconds: float) -> str:
+    """``42 s``, ``1.5 min``, ``3.3 h``: a duration rounded for an estimate.
+
+    :param seconds: the duration (s).
+    """
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def preset(name: str) -> tuple[int, dict[str, Any]]:
