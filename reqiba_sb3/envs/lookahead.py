@@ -39,88 +39,22 @@ another length rounds them differently (docs/lookahead.md, ``bench/batch_roundin
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.bounds import LOOKAHEAD_BLOCK_POINTS
 from reqiba_sb3.envs import channel
 
+# Scenario calls this module (its look-ahead rates and candidates); this module builds the points' worlds
+# with Scenario.at_points, so it imports Scenario for the annotations only.
+if TYPE_CHECKING:
+    from reqiba_sb3.envs.scenario import Scenario
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
-BoolArray = NDArray[np.bool_]
-
-
-class PointsWorld(Protocol):
-    """What :func:`point_rates` reads of the world whose trajectory is a block of look-ahead points
-    (:meth:`Scenario.at_points <reqiba_sb3.envs.scenario.Scenario.at_points>` builds it)."""
-
-    @property
-    def n_steps(self) -> int:
-        """Points, T."""
-        ...
-
-    @property
-    def horizontal_m(self) -> FloatArray:
-        """Horizontal UAV-BS distance, shape (T, N) (m)."""
-        ...
-
-    @property
-    def bearing_rad(self) -> FloatArray:
-        """Bearing of every BS from the UAV, shape (T, N) (rad)."""
-        ...
-
-    @property
-    def los(self) -> BoolArray:
-        """Line of sight of every link, shape (T, N)."""
-        ...
-
-    @property
-    def predicted_interference_w(self) -> FloatArray:
-        """IPNN-predicted interference of every BS's sector, shape (T, N) (W)."""
-        ...
-
-
-class LookaheadWorld(Protocol):
-    """What the look-ahead reads of an episode's world (:class:`~reqiba_sb3.envs.scenario.Scenario` has it;
-    a Protocol, so that this module, which the scenario calls, does not import it)."""
-
-    @property
-    def config(self) -> ReqibaConfig:
-        """The scenario configuration."""
-        ...
-
-    @property
-    def trajectory(self) -> FloatArray:
-        """UAV horizontal positions, shape (T, 2) (m)."""
-        ...
-
-    @property
-    def headings(self) -> FloatArray:
-        """Heading of each decision, shape (T,) (rad; NaN where unknown)."""
-        ...
-
-    @property
-    def n_steps(self) -> int:
-        """Decisions, T."""
-        ...
-
-    @property
-    def n_bs(self) -> int:
-        """Base stations, N."""
-        ...
-
-    @property
-    def predicted_sinr(self) -> FloatArray:
-        """IPNN-predicted directional SINR of every BS, shape (T, N) (linear)."""
-        ...
-
-    def at_points(self, points: FloatArray) -> PointsWorld:
-        """The same BSs and buildings with ``points`` (shape (M, 2), m) as the trajectory."""
-        ...
 
 #: Two velocities are the same (one straight line) when they differ by at most this fraction of the
 #: speed (or of 1 m/s, if slower): far above rounding (1e-15), far below any turn.
@@ -129,7 +63,7 @@ SAME_VELOCITY_REL = 1e-9
 BLOCK_POINTS = LOOKAHEAD_BLOCK_POINTS
 
 
-def decision_velocities(scenario: LookaheadWorld) -> FloatArray:
+def decision_velocities(scenario: Scenario) -> FloatArray:
     """The UAV's current velocity at each decision, shape (T, 2) (m/s).
 
     ``v_t = (p_t - p_{t-1}) / step_s`` for t >= 1; ``v_0`` = ``uav_speed_mps`` along the initial
@@ -145,7 +79,7 @@ def decision_velocities(scenario: LookaheadWorld) -> FloatArray:
     return v
 
 
-def extrapolated_points(scenario: LookaheadWorld, steps: int) -> FloatArray:
+def extrapolated_points(scenario: Scenario, steps: int) -> FloatArray:
     """The reference extrapolation ``p_t + k * step_s * v_t``, shape (T, steps, 2) (m), k = 0..steps-1.
 
     What :func:`lookahead_points` computes (to rounding), written directly; every row t uses p_t and
@@ -156,7 +90,7 @@ def extrapolated_points(scenario: LookaheadWorld, steps: int) -> FloatArray:
     return scenario.trajectory[:, None, :] + (k[None, :, None] * scenario.config.step_s) * v[:, None, :]
 
 
-def line_starts(scenario: LookaheadWorld) -> IntArray:
+def line_starts(scenario: Scenario) -> IntArray:
     """First decision of each straight line of the flight (at the current velocity), ascending, starting with 0.
 
     Decision t starts a new line when its velocity differs from the velocity at the start of the
@@ -189,7 +123,7 @@ class LookaheadPoints:
     index: IntArray
 
 
-def lookahead_points(scenario: LookaheadWorld, steps: int) -> LookaheadPoints:
+def lookahead_points(scenario: Scenario, steps: int) -> LookaheadPoints:
     """The points of every decision's look-ahead of ``steps`` steps (see the module docstring)."""
     steps = _checked_steps(steps)
     t_all = scenario.n_steps
@@ -218,12 +152,12 @@ def lookahead_points(scenario: LookaheadWorld, steps: int) -> LookaheadPoints:
     return LookaheadPoints(points, index)
 
 
-def point_rates(scenario: LookaheadWorld, points: FloatArray) -> FloatArray:
+def point_rates(scenario: Scenario, points: FloatArray) -> FloatArray:
     """Predicted rate ``log2(1 + est_j)`` of every BS at given UAV positions, shape (M, N) (bit/s/Hz).
 
     ``est_j`` is the IPNN-predicted directional SINR with the IPNN-predicted signal power (no power is
     measured at a point not reached; see the module docstring). The geometry and line of sight of every
-    (point, BS) link come from a :class:`~reqiba_sb3.envs.scenario.Scenario` with the episode's BSs and buildings and the points as
+    (point, BS) link come from a :class:`Scenario` with the episode's BSs and buildings and the points as
     its trajectory (each link on its own, in chunks of about T points for memory); the IPNN and the
     sector sums, whose rounding depends on the batch, run per block of :data:`BLOCK_POINTS` points
     (rows 0-7, 8-15, ...).
@@ -254,7 +188,7 @@ def point_rates(scenario: LookaheadWorld, points: FloatArray) -> FloatArray:
     return out
 
 
-def predicted_rates(scenario: LookaheadWorld, steps: int) -> FloatArray:
+def predicted_rates(scenario: Scenario, steps: int) -> FloatArray:
     """The look-ahead rates of every BS at every decision, shape (T, steps, N) (bit/s/Hz).
 
     ``[t, 0]`` is ``log2(1 + scenario.predicted_sinr[t])`` (the measured signal, the current
