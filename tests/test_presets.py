@@ -8,6 +8,7 @@ import yaml
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.training.presets import PRESETS, get_preset, preset, preset_policy_kwargs, preset_scenario
 from reqiba_sb3.zoo import CONFIG_DIR as ZOO_DIR
+
 #: What a zoo file sets beyond the preset: how rl-zoo3 builds the policy and the metrics callback.
 ZOO_ONLY = {"policy": "ReqibaPolicy", "callback": ["reqiba_sb3.callbacks.ReqibaMetricsCallback"]}
 

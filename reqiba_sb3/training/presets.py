@@ -205,7 +205,8 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
     {
         p.name: p
         for p in (
-            Preset("paper", 2000, _PAPER_HYPERPARAMS, seconds_per_episode=0.75, zoo_file="double_dqn.yml"),  # paper: Table I, 2000 MC trials
+            # paper: Table I, 2000 MC trials
+            Preset("paper", 2000, _PAPER_HYPERPARAMS, seconds_per_episode=0.75, zoo_file="double_dqn.yml"),
             Preset("fast", 500, _FAST_HYPERPARAMS, seconds_per_episode=0.18, zoo_file="double_dqn_fast.yml"),
             # Ours (docs/lookahead.md): the look-ahead agent, "fast" with the discount chosen on the validation
             # seeds (training seeds 100, 101; reset seeds 1_000_000..1_000_029; 100 m): gamma 0.5 / 0.8 / 0.9
