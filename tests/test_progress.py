@@ -92,17 +92,54 @@ def test_every_outside_zero_one_is_refused() -> None:
         LogProgress(total=10, every=0)
 
 
-def test_learn_reports_every_tenth_of_the_steps_in_a_log(make_small_env, tiny_dqn) -> None:
-    from stable_baselines3.common.callbacks import ProgressBarCallback
+def test_time_left_is_the_rate_since_the_restart(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A warm-up of 100 units in 1 s, then 100 units in 10 s: the estimate is 800 units at 0.1 s each."""
+    clock = [0.0]
+    monkeypatch.setattr("reqiba_sb3.common.progress.time.monotonic", lambda: clock[0])
+    bar = LogProgress(total=1000, file=io.StringIO())
+    clock[0], bar.n = 1.0, 100
+    assert bar.seconds_left() == pytest.approx(9.0)  # 900 units at the warm-up's 0.01 s: far too short
+    bar.restart_rate()
+    clock[0], bar.n = 11.0, 200
+    assert bar.seconds_left() == pytest.approx(80.0)
+    bar.update(0)
+    clock[0] = 12.0
+    bar.n = 1000
+    assert bar.seconds_left() is None  # done
 
-    from reqiba_sb3.callbacks.progress import LogProgressCallback, learn_progress_callback
 
-    assert isinstance(learn_progress_callback(FakeTerminal()), ProgressBarCallback)
-    out = io.StringIO()
-    callback = learn_progress_callback(out)
-    assert isinstance(callback, LogProgressCallback)
+def test_learn_reports_every_tenth_of_the_steps_on_stderr(
+    make_small_env, tiny_dqn, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from reqiba_sb3.callbacks.progress import LearnProgressCallback, learn_progress_callback
+
+    callback = learn_progress_callback()
+    assert isinstance(callback, LearnProgressCallback)
     model = tiny_dqn(make_small_env())
     model.learn(total_timesteps=200, callback=callback, progress_bar=False)
-    lines = out.getvalue().splitlines()
-    assert _percentages(out.getvalue()) == [10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = err.splitlines()
+    assert _percentages(err) == [10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
     assert lines[0].startswith("training: 10% (20/200 steps), ")
+
+
+def test_learn_restarts_the_estimate_when_the_warm_up_ends(make_small_env, tiny_dqn) -> None:
+    from reqiba_sb3.callbacks.progress import LearnProgressCallback
+
+    model = tiny_dqn(make_small_env())
+    model.learning_starts = 50
+    callback = LearnProgressCallback(file=io.StringIO())
+    model.learn(total_timesteps=200, callback=callback, progress_bar=False)
+    assert callback.bar._rate_n == 50  # the rate of the estimate counts from the first gradient step on
+
+
+def test_a_terminal_gets_the_same_live_bar_for_training(make_small_env, tiny_dqn) -> None:
+    from tqdm.auto import tqdm
+
+    from reqiba_sb3.callbacks.progress import LearnProgressCallback
+
+    term = FakeTerminal()
+    callback = LearnProgressCallback(file=term)
+    tiny_dqn(make_small_env()).learn(total_timesteps=50, callback=callback, progress_bar=False)
+    assert isinstance(callback.bar, tqdm) and "training" in term.getvalue() and "\r" in term.getvalue()

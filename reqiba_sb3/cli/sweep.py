@@ -179,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
         plot_protocol=args.plot_protocol,
         plot_schemes=args.plot_schemes,
         plot=not args.no_plots,
+        progress=True,
     )
     for result in report.results:
         print()

@@ -1,9 +1,15 @@
 """Progress bars that suit where they print (ours).
 
-In a terminal (or a Jupyter notebook) a live tqdm bar, as before. Anywhere else (a log file, CI, a pipe) a
-live bar writes one carriage-return update per step into the file; there :class:`LogProgress` writes one
-plain line every 10 % of the total instead, e.g. ``evaluate: 30% (30/100 episodes), 4.1 s elapsed, ~9.6 s
-left``.
+One style for every command (train, evaluate, sweep, demo, the IPNN and prior trainings), always on standard
+error so that standard output holds only the results: in a terminal (or a Jupyter notebook) a live tqdm bar.
+Anywhere else (a log file, CI, a pipe) a live bar writes one carriage-return update per step into the file;
+there :class:`LogProgress` writes one plain line every 10 % of the total instead, e.g. ``evaluate: 30% (30/100
+episodes), 4.1 s elapsed, ~9.6 s left``.
+
+The time left is the remaining units at the rate measured since :meth:`LogProgress.restart_rate` (by default
+since the start): a run whose first units are quicker than the rest (DQN's random warm-up steps before
+``learning_starts``, with no gradient step) restarts it when the slow part begins, so that its estimate is not
+too short (tqdm's live bar smooths its rate over the recent updates instead).
 
 - :func:`progress_bar`: a tqdm-compatible factory (``for x in progress_bar(xs, desc=...)``, or
   ``bar = progress_bar(total=n)`` with ``update``/``set_postfix``/``close``).
@@ -91,6 +97,8 @@ class LogProgress(Iterable[T]):
         self.start = time.monotonic()
         self._printed_step = 0
         self._closed = False
+        self._rate_n: float = 0
+        self._rate_start = self.start
 
     def __iter__(self) -> Iterator[T]:
         if self.iterable is None:
@@ -111,6 +119,19 @@ class LogProgress(Iterable[T]):
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def restart_rate(self) -> None:
+        """Measure the rate of the time-left estimate from now on (the units so far ran at another pace)."""
+        self._rate_n = self.n
+        self._rate_start = time.monotonic()
+
+    def seconds_left(self) -> float | None:
+        """The estimated time left (s): the remaining units at the rate since :meth:`restart_rate` (None: no
+        total, done, or no unit since)."""
+        done = self.n - self._rate_n
+        if not self.total or not 0 < self.n < self.total or done <= 0:
+            return None
+        return (time.monotonic() - self._rate_start) * (self.total - self.n) / done
+
     def _line(self) -> str:
         elapsed = time.monotonic() - self.start
         units = f"{self.unit}s" if self.n != 1 else self.unit
@@ -118,8 +139,9 @@ class LogProgress(Iterable[T]):
         head = f"{self.desc}: " if self.desc else ""
         if self.total:
             line = f"{head}{100 * self.n / self.total:.0f}% ({n}/{self.total:g} {units}), {_duration(elapsed)} elapsed"
-            if 0 < self.n < self.total:
-                line += f", ~{_duration(elapsed * (self.total - self.n) / self.n)} left"
+            left = self.seconds_left()
+            if left is not None:
+                line += f", ~{_duration(left)} left"
         else:
             line = f"{head}{n} {units} in {_duration(elapsed)}"
         return line + (f", {self.postfix}" if self.postfix else "")
@@ -158,11 +180,14 @@ class LogProgress(Iterable[T]):
             self._write()
 
 
-def progress_bar(iterable: Iterable[T] | None = None, *, file: IO[str] | None = None, **kwargs: Any) -> Any:
+def progress_bar(
+    iterable: Iterable[T] | None = None, *, file: IO[str] | None = None, every: float = LOG_EVERY, **kwargs: Any
+) -> Any:
     """A live tqdm bar where it suits (:func:`is_interactive`), else a :class:`LogProgress`.
 
     :param iterable: what to iterate over (optional).
     :param file: where to write (default: standard error, as tqdm).
+    :param every: for :class:`LogProgress`: fraction of the total between two lines.
     :param kwargs: tqdm's arguments (``total``, ``desc``, ``unit``, ``disable``, ...).
     :return: a ``tqdm.auto.tqdm`` or a :class:`LogProgress`; both iterate, ``update``, ``set_postfix``
         and ``close``.
@@ -170,5 +195,11 @@ def progress_bar(iterable: Iterable[T] | None = None, *, file: IO[str] | None = 
     if is_interactive(file):
         from tqdm.auto import tqdm
 
-        return tqdm(iterable, file=file, **kwargs)
-    return LogProgress(iterable, file=file, **kwargs)
+        return tqdm(iterable, file=sys.stderr if file is None else file, **kwargs)
+    return LogProgress(iterable, file=file, every=every, **kwargs)
+
+
+def restart_rate(bar: Any) -> None:
+    """:meth:`LogProgress.restart_rate` of ``bar`` (a tqdm bar smooths its rate itself: nothing to do)."""
+    if isinstance(bar, LogProgress):
+        bar.restart_rate()

@@ -262,5 +262,4 @@ def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dic
     ax3.invert_yaxis()
     ax3.set_xlabel("handovers per minute")
     ax3.set_title("Handover rate")
-    fig.tight_layout()
     fig.savefig(path, format="png")

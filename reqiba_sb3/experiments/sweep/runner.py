@@ -28,6 +28,7 @@ from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
+from reqiba_sb3.common.progress import progress_bar
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.evaluation.schemes import scheme_label
@@ -105,6 +106,7 @@ def run_sweeps(
     plot_schemes: Sequence[str] | None = None,
     plot: bool = True,
     log: Callable[[str], None] = print,
+    progress: bool = False,
 ) -> RunReport:
     """Run sweeps (their points deduplicated and run together), then write their tables and plots.
 
@@ -126,6 +128,8 @@ def run_sweeps(
     :param plot_schemes: schemes drawn (default: :data:`reqiba_sb3.experiments.sweep.plots.DEFAULT_PLOT_SCHEMES`).
     :param plot: write the PNG plots.
     :param log: progress messages.
+    :param progress: a progress bar over the points to compute, with the time left, on standard error
+        (:func:`reqiba_sb3.common.progress.progress_bar`).
     :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
     """
     settings = settings or SweepSettings()
@@ -137,7 +141,7 @@ def run_sweeps(
     store = PointStore(out_dir)
     finished = load_finished(store, unique.values(), log)
     pending = [s for n, s in unique.items() if n not in finished]
-    ran = run_points(pending, store, finished, settings, backend, workers, address, log)
+    ran = run_points(pending, store, finished, settings, backend, workers, address, log, progress=progress)
     results = []
     for d in defs:
         rows, per_seed = sweep_rows(d, plan[d.name], finished, settings, reference)
@@ -248,9 +252,11 @@ def run_points(
     workers: int | None,
     address: str | None,
     log: Callable[[str], None],
+    *,
+    progress: bool = False,
 ) -> dict[str, float]:
     """Compute the ``pending`` points on the backend, saving each (and adding it to ``finished``) as
-    soon as it finishes.
+    soon as it finishes; with ``progress``, a bar over the points on standard error.
 
     :return: name -> run time (s) of the points computed.
     :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
@@ -261,12 +267,14 @@ def run_points(
     failures: dict[str, BaseException] = {}
     owned = isinstance(backend, str)
     runner = make_backend(backend, workers, address) if isinstance(backend, str) else backend
+    bar = progress_bar(total=len(pending), desc="sweep", unit="point", disable=not progress)
     try:
         log(f"running {len(pending)} point(s) on {runner.describe()}")
         options = PointOptions(settings.tensorboard, settings.save_models, int(settings.last_k or 1))
         start = time.perf_counter()
         for count, (i, out) in enumerate(runner.run(run_point_task, [(s, options) for s in pending]), start=1):
             name = pending[i].name
+            bar.update(1)
             if isinstance(out, BaseException):
                 failures[name] = out
                 log(f"[{count}/{len(pending)}] FAILED {name}: {type(out).__name__}: {out}")
@@ -279,6 +287,7 @@ def run_points(
                 f"({time.perf_counter() - start:.0f} s elapsed)"
             )
     finally:
+        bar.close()
         if owned:
             runner.close()
     if failures:
