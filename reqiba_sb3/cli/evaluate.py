@@ -11,12 +11,16 @@ import argparse
 import time
 from pathlib import Path
 
-from reqiba_sb3.baselines import BASELINES
+from reqiba_sb3.baselines import BASELINES, available_baselines
 from reqiba_sb3.cli.args import add_config_arguments, config_values
+from reqiba_sb3.cli.fleet import add_fleet_arguments
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import writable_dir
-from reqiba_sb3.evaluation.runner import DEFAULT_SEED
+from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
+from reqiba_sb3.evaluation.runner import DEFAULT_SEED, evaluate_schemes
+from reqiba_sb3.evaluation.schemes import make_schemes
+from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -49,17 +53,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="evaluate --model files on a scenario other than the one they were trained on (the scenario flags)",
     )
     add_config_arguments(parser)
+    add_fleet_arguments(parser, learned=False)
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.baselines import available_baselines
-    from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
-    from reqiba_sb3.evaluation.runner import evaluate_schemes
-    from reqiba_sb3.evaluation.schemes import make_schemes
-    from reqiba_sb3.ipnn.inference import check_scenario_weights
 
     values = config_values(args)
     writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it
+    if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
+        from reqiba_sb3.cli.fleet import run_evaluate
+        from reqiba_sb3.config import ReqibaConfig
+
+        config = ReqibaConfig.from_dict(values)
+        check_scenario_weights(config)
+        return run_evaluate(args, config)
     check_int("--episodes", args.episodes, 1)
     check_int("--seed", args.seed, 0)
     names = available_baselines() if args.schemes is None else [n for n in args.schemes if n != "none"]

@@ -25,7 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
+from reqiba_sb3.callbacks import ReqibaEvalCallback
 from reqiba_sb3.cli.args import add_field_arguments, field_values, parse_assignments
+from reqiba_sb3.cli.fleet import add_fleet_arguments
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
 from reqiba_sb3.common.files import writable_dir
@@ -33,6 +36,7 @@ from reqiba_sb3.common.yaml_loader import read_mapping_file
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_label
 from reqiba_sb3.training.presets import PRESETS, estimated_seconds, format_duration, preset, preset_scenario
+from reqiba_sb3.training.train import train
 
 FILE_KEYS = (
     "env",
@@ -109,6 +113,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-freq", type=int, help="evaluate the greedy policy every N steps (0: never)")
     parser.add_argument("--no-progress-bar", action="store_true", help="hide the progress bar")
     add_field_arguments(parser.add_argument_group("scenario", "ReqibaConfig fields (override --config and --env)"))
+    add_fleet_arguments(parser, learned=True)
 
 
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
@@ -157,10 +162,14 @@ def check_output(path: str | os.PathLike[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
-    from reqiba_sb3.callbacks import ReqibaEvalCallback
-    from reqiba_sb3.training.train import train
 
+    if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
+        from reqiba_sb3.cli.fleet import run_train
+
+        settings = resolve(args)
+        if args.output is None:
+            settings["output"] = f"models/fleet_{args.fleet_mode}_n{args.fleet}_seed{settings['seed']}.zip"
+        return run_train(args, settings)
     settings = resolve(args)
     eval_freq = settings.pop("eval_freq")
     eval_seeds = settings.pop("eval_seeds")
