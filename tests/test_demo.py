@@ -100,7 +100,14 @@ def test_demo_prints_the_first_comparison_of_the_shipped_models(
 def test_demo_trains_and_evaluates_every_agent(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["demo", "--episodes", "3", "--eval-episodes", "2", "--first-episodes", "0", "--out-dir", str(tmp_path)]
     assert main(argv) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
+    # no library warning (matplotlib's "The figure layout has changed to tight", ...) reaches the user (the CLI
+    # prints one as "reqiba demo: warning: ..."); ours for 3 episodes too few to learn from is expected
+    warned = [line for line in err.splitlines() if "warning:" in line and "no gradient step will happen" not in line]
+    assert warned == []
+    # the progress of training and evaluation is on standard error, in one style; the results on standard output
+    assert "training: 100% (" in err and "evaluate: 100% (" in err
+    assert "training:" not in out and "evaluate:" not in out
     n = len(DEMO_AGENTS) + 2
     assert out.splitlines()[0].startswith(f"[1/{n}] Training {DEMO_AGENTS[0].title}")
     assert f"[{n}/{n}] Plotting" in out

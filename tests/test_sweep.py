@@ -3,7 +3,9 @@ and clear errors on bad inputs."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import math
 import re
@@ -53,9 +55,18 @@ def read_csv(path) -> list[dict[str, str]]:
 def tiny_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     logs: list[str] = []
-    report = run_sweeps(
-        ["height"], values={"height": [50, 150]}, settings=tiny_settings(), out_dir=out, workers=1, log=logs.append
-    )
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        report = run_sweeps(
+            ["height"],
+            values={"height": [50, 150]},
+            settings=tiny_settings(),
+            out_dir=out,
+            workers=1,
+            log=logs.append,
+            progress=True,
+        )
+    logs.append(f"stderr: {err.getvalue()}")
     return out, report, logs
 
 
@@ -84,6 +95,14 @@ def test_tiny_sweep_outputs(tiny_sweep) -> None:
     assert "IPNN+DDQN" in md and "| Optimum" in md and "held-out" in md
     assert "Budget: preset fast, 6 training episodes per point (online: the last 4), held-out: 3 episodes, 1 seed" in md
     assert not [p for p in out.rglob(".*")]  # no temporary files left behind
+
+
+def test_the_sweep_progress_is_on_stderr_in_the_style_of_every_command(tiny_sweep) -> None:
+    *_, logs = tiny_sweep
+    err = logs[-1].removeprefix("stderr: ")
+    # the bar counts the points (value x training seed) and ends at 100%, with the time left before that
+    assert re.search(r"^sweep: 100% \((\d+)/\1 points\), [\d.]+ s elapsed$", err, re.M), err
+    assert re.search(r"^sweep: \d+% \(\d+/\d+ points\), .* left$", err, re.M), err
 
 
 def test_held_out_plots_and_other_references_are_written_beside(tiny_sweep) -> None:

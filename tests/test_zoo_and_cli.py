@@ -131,10 +131,14 @@ def test_reqiba_train_prints_preset_episodes_and_estimate_first(
     argv = ["train", "--episodes", "2", "--env", "episode_steps=10", "--no-progress-bar"]
     assert reqiba_main([*argv, "--output", str(tmp_path / "m.zip"), "--tensorboard-log", str(tmp_path / "tb")]) == 0
     first, second = capsys.readouterr().out.splitlines()[:2]
-    assert first.startswith("Training REQIBA (IPNN+DDQN) (fast preset, 2 episodes, seed 0) on Reqiba-v0"), first
+    assert first.startswith("Training REQIBA (IPNN+DDQN) (fast preset, the default; 2 episodes, seed 0)"), first
     # fast: 0.18 s per 100-decision episode -> 2 x 10 decisions = 0.036 s; paper: 2000 x 0.075 s = 150 s
     assert second.startswith("Estimated time: about 0 s on a 2-core machine"), second
-    assert "the default preset (--preset paper: the paper's Table II, 2000 episodes, ~2.5 min)" in second, second
+    assert second.endswith("; --preset paper (the paper's Table II, 2000 episodes) takes about 2.5 min"), second
+    assert reqiba_main([*argv, "--preset", "fast", "--output", str(tmp_path / "m.zip")]) == 0
+    first, second = capsys.readouterr().out.splitlines()[:2]
+    assert first.startswith("Training REQIBA (IPNN+DDQN) (fast preset; 2 episodes, seed 0)"), first
+    assert "--preset paper" not in second, second
 
 
 def test_reqiba_train_rejects_bad_settings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

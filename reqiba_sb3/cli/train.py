@@ -198,11 +198,12 @@ def run(args: argparse.Namespace) -> int:
     name = settings["preset_name"]
     episodes = preset(name)[0] if settings["episodes"] is None else settings["episodes"]
     estimate = format_duration(estimated_seconds(name, episodes, cfg.episode_steps))
-    print(f"Training {label} ({name} preset, {episodes} episodes, seed {settings['seed']}) on Reqiba-v0, {where}")
+    which = f"{name} preset, the default" if defaulted else f"{name} preset"
+    print(f"Training {label} ({which}; {episodes} episodes, seed {settings['seed']}) on Reqiba-v0, {where}")
     note = ""
     if defaulted:
         paper = format_duration(estimated_seconds("paper", preset("paper")[0], cfg.episode_steps))
-        note = f"; the default preset (--preset paper: the paper's Table II, {preset('paper')[0]} episodes, ~{paper})"
+        note = f"; --preset paper (the paper's Table II, {preset('paper')[0]} episodes) takes about {paper}"
     print(f"Estimated time: about {estimate} on a 2-core machine (a busy one takes longer){note}", flush=True)
     start = time.perf_counter()
     result = train(
