@@ -173,3 +173,32 @@ def test_bias_added_on_long_rows_is_the_plain_addition(m: int, k: int) -> None:
     expected = y + c
     _add_bias(y, c)
     assert y.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize(("m", "n", "rows"), [(104, 126, 8), (13, 77, 8), (40, 1, 3), (7, 300, 16), (5, 9, 1)])
+def test_power_in_blocks_equals_one_call_per_block_bit_for_bit(m: int, n: int, rows: int) -> None:
+    """The look-ahead's points: the products of each block of rows as in a call of its own (their rounding
+    depends on the batch), the elementwise operations over all blocks together; a last, shorter block too."""
+    rng = np.random.default_rng(m * n + rows)
+    distance = rng.uniform(0.0, 5000.0, size=(m, n))
+    if m % 2:
+        distance[:, : n // 3] = 0.0  # zero distances (a BS right below the UAV)
+    los = rng.random((m, n)) < 0.3
+    net = load_numpy_ipnn()
+    for height in (100.0, rng.uniform(10.0, 300.0, size=(m, 1))):
+        want = np.concatenate(
+            [
+                net.power_w(distance[i : i + rows], los[i : i + rows], np.broadcast_to(height, (m, 1))[i : i + rows])
+                for i in range(0, m, rows)
+            ]
+        )
+        got = net.power_w_in_blocks(distance, los, height, rows)
+        assert got.shape == (m, n) and got.tobytes() == want.tobytes()
+    whole = net.power_w(distance, los, 100.0)  # one call of all rows: the same values to float32 rounding
+    np.testing.assert_allclose(net.power_w_in_blocks(distance, los, 100.0, rows), whole, rtol=1e-5)
+
+
+@pytest.mark.parametrize("rows", [0, -1, 2.0, True])
+def test_power_in_blocks_names_a_bad_block_size(rows: object) -> None:
+    with pytest.raises(ValueError, match=r"rows=.* is invalid: allowed an integer >= 1"):
+        load_numpy_ipnn().power_w_in_blocks(np.ones((4, 3)), np.ones((4, 3)), 100.0, rows)  # type: ignore[arg-type]

@@ -35,9 +35,10 @@ lines (floating-point sums and matrix products depend on the batch they are comp
 The k = 0 rates come from the episode's own predicted SINR, computed over all its steps: a world of
 another length rounds them differently (docs/lookahead.md, ``bench/batch_rounding.py``).
 The geometry and line of sight of the points, elementwise and ray by ray, are computed for many
-blocks at once; the IPNN runs on each block's links in a call of its own (on one BLAS thread,
-:mod:`~reqiba_sb3.envs.blas`), and the sector sums of all blocks run together, each block summed as
-on its own (:class:`~reqiba_sb3.envs.block_windows.BlockSectorWindows`).
+blocks at once; the IPNN runs its matrix products on each block's links on their own (on one BLAS
+thread, :mod:`~reqiba_sb3.envs.blas`) and its elementwise operations on all blocks together
+(:meth:`~reqiba_sb3.ipnn.inference.NumpyIPNN.power_w_in_blocks`), and the sector sums of all blocks
+run together, each block summed as on its own (:class:`~reqiba_sb3.envs.block_windows.BlockSectorWindows`).
 
 The world is read through :class:`LookaheadWorld`, which :class:`~reqiba_sb3.envs.scenario.Scenario`
 implements: this module does not import the scenario (which calls it).
@@ -169,14 +170,16 @@ def line_starts(scenario: LookaheadWorld) -> IntArray:
     """
     v = decision_velocities(scenario)
     starts = [0]
-    ref = v[0]
-    tol = SAME_VELOCITY_REL * max(float(np.hypot(*ref)), 1.0)
-    for t in range(1, v.shape[0]):
-        if float(np.hypot(*(v[t] - ref))) > tol:
-            starts.append(t)
-            ref = v[t]
-            tol = SAME_VELOCITY_REL * max(float(np.hypot(*ref)), 1.0)
-    return np.asarray(starts, dtype=np.intp)
+    s = 0
+    while True:  # one vectorised comparison per line: the first later decision off the line's velocity
+        ref = v[s]
+        tol = SAME_VELOCITY_REL * max(float(np.hypot(ref[0], ref[1])), 1.0)
+        off = v[s + 1 :] - ref
+        far = np.flatnonzero(np.hypot(off[:, 0], off[:, 1]) > tol)
+        if not far.size:
+            return np.asarray(starts, dtype=np.intp)
+        s += 1 + int(far[0])
+        starts.append(s)
 
 
 @dataclass(frozen=True)
@@ -229,7 +232,7 @@ def point_rates(scenario: LookaheadWorld, points: FloatArray, needed: BoolArray 
     measured at a point not reached; see the module docstring). The geometry and line of sight of every
     (point, BS) link come from ``scenario.at_points`` (each link on its own, in chunks of about T points
     for memory); the IPNN and the sector sums, whose rounding depends on the batch, run per block of
-    :data:`BLOCK_POINTS` points (rows 0-7, 8-15, ...): the IPNN one block per call, the sums of all the
+    :data:`BLOCK_POINTS` points (rows 0-7, 8-15, ...): the IPNN's products one block at a time, the sums of all the
     blocks of a chunk together, each block's as on its own
     (:class:`~reqiba_sb3.envs.block_windows.BlockSectorWindows`).
 
@@ -255,11 +258,8 @@ def point_rates(scenario: LookaheadWorld, points: FloatArray, needed: BoolArray 
         else:  # line of sight of the points read only (the others' rows are dropped below)
             los = np.zeros(r.shape, dtype=bool)
             los[need] = scenario.at_points(pts[c0 : c0 + m][need]).los
-        power = np.empty((m, r.shape[1]))
-        with one_blas_thread():
-            for b0 in range(0, m, BLOCK_POINTS):
-                rows = slice(b0, b0 + BLOCK_POINTS)
-                power[rows] = ipnn.power_w(r[rows], los[rows], cfg.uav_height_m)
+        with one_blas_thread():  # the products of each block as in a call of its own
+            power = ipnn.power_w_in_blocks(r, los, cfg.uav_height_m, BLOCK_POINTS)
         interference, dense = _block_interference(r, bearing, power, cfg)
         for i in np.flatnonzero(dense).tolist():  # dense maps: only the xi closest of each sector
             b0 = c0 + i * BLOCK_POINTS

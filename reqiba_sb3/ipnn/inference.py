@@ -67,6 +67,18 @@ def _add_bias(x: NDArray[np.float32], c: NDArray[np.float32]) -> None:
     x[full:] += c
 
 
+def _matmul_in_blocks(x: NDArray[np.float32], a: NDArray[np.float32], block: int) -> NDArray[np.float32]:
+    """``x @ a`` computed as one product per block of ``block`` rows of x (the rows of each block as in its own
+    call, the same bits); ``block`` >= the rows of x: one product."""
+    m = x.shape[0]
+    if block >= m or block < 1:
+        return x @ a
+    out = np.empty((m, a.shape[1]), dtype=x.dtype)
+    for b0 in range(0, m, block):
+        out[b0 : b0 + block] = x[b0 : b0 + block] @ a
+    return out
+
+
 def _compose(weights: IPNNWeights) -> list[tuple[NDArray[np.float32], NDArray[np.float32], str]]:
     """Affine maps ``x -> x @ A + c`` (A: (in, out)) with the activation after each, applied to the
     scaled features.
@@ -136,6 +148,25 @@ class NumpyIPNN:
         :return: float64 array of the broadcast shape (dBm).
         :raises ValueError: a distance that is negative or not finite, or a height that is not finite.
         """
+        return self._power_dbm(distance_m, los, height_m, None)
+
+    def power_dbm_in_blocks(self, distance_m: ArrayLike, los: ArrayLike, height_m: ArrayLike, rows: int) -> FloatArray:
+        """:meth:`power_dbm` of each block of ``rows`` consecutive rows (along the first axis) on its own: the
+        same values, bit for bit, as one ``power_dbm`` call per block, with one matrix product per block and
+        layer (whose rounding depends on the batch: OpenBLAS picks its kernel by size) and every elementwise
+        operation (features, biases, activations) over all the blocks at once (ours; the look-ahead's points,
+        :mod:`reqiba_sb3.envs.lookahead`).
+
+        :param distance_m: horizontal distances (m), shape (M, ...); ``los`` and ``height_m`` broadcastable with it.
+        :param rows: rows per block (>= 1); the last block may be shorter.
+        :return: float64 array of the broadcast shape (dBm).
+        """
+        if isinstance(rows, bool) or not isinstance(rows, int) or rows < 1:
+            raise ReqibaValueError(f"rows={rows!r} is invalid: allowed an integer >= 1 (rows per block)")
+        return self._power_dbm(distance_m, los, height_m, rows)
+
+    def _power_dbm(self, distance_m: ArrayLike, los: ArrayLike, height_m: ArrayLike, rows: int | None) -> FloatArray:
+        """:meth:`power_dbm` (``rows`` None) or :meth:`power_dbm_in_blocks` (matrix products per ``rows`` rows)."""
         r, flag, h = np.broadcast_arrays(
             np.asarray(distance_m, dtype=np.float64),
             np.asarray(los, dtype=np.float64),
@@ -157,8 +188,10 @@ class NumpyIPNN:
         x = np.empty((r.size, N_FEATURES), dtype=_F32)
         for k, feature in enumerate(features):
             x[:, k] = (feature - self._shift[k]) / self._scale[k]
+        # the entries of each block of rows (its links) are consecutive in the flat arrays
+        per_block = r.size if rows is None or not shape else rows * (r.size // shape[0] if shape[0] else 0)
         for a, c, act in self._maps:
-            x = x @ a
+            x = _matmul_in_blocks(x, a, per_block)
             _add_bias(x, c)
             if act != "linear":
                 x = _ACTIVATIONS[act](x)
@@ -167,6 +200,11 @@ class NumpyIPNN:
     def power_w(self, distance_m: ArrayLike, los: ArrayLike, height_m: ArrayLike) -> FloatArray:
         """Predicted omni-equivalent received power (W); see :meth:`power_dbm`."""
         return 10.0 ** ((self.power_dbm(distance_m, los, height_m) - 30.0) / 10.0)
+
+    def power_w_in_blocks(self, distance_m: ArrayLike, los: ArrayLike, height_m: ArrayLike, rows: int) -> FloatArray:
+        """Predicted omni-equivalent received power (W) of each block of ``rows`` rows on its own, as one
+        :meth:`power_w` call per block (bit for bit); see :meth:`power_dbm_in_blocks`."""
+        return 10.0 ** ((self.power_dbm_in_blocks(distance_m, los, height_m, rows) - 30.0) / 10.0)
 
     def __repr__(self) -> str:
         return f"NumpyIPNN(path='{self.path}', architecture={self.architecture})"
