@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +39,32 @@ _SCREEN_TOLERANCE_M = 1e-6
 #: rows of rays within the padding are >= 0, where NumPy's float-to-int truncation is floor (rays reaching
 #: beyond it, far beside the grid, have their rows clipped to the -inf rows next to the grid).
 _ROW_SHIFT = 64
+
+
+class _ColumnScreen(NamedTuple):
+    """The column screen of the walking rays of :meth:`BuildingGrid._blocked_rays`, per walking ray (its index k
+    into these arrays), each quantity affine in the column counter j as ``x_a + x_b * j``."""
+
+    #: the walking rays: indices into the per-ray arrays
+    alive: NDArray[np.intp]
+    #: the first on-grid column of the ray (along u), and the number of its on-grid columns
+    c_lo: NDArray[np.int64]
+    span: NDArray[np.int64]
+    #: its direction along u (+1 or -1): column j is ``c_lo + rstep * j``
+    rstep: NDArray[np.int64]
+    #: the ray's height where it enters column j's footprints, less the tolerance (m); at j = 0 ``z_first``
+    z_first: NDArray[np.float64]
+    z_a: NDArray[np.float64]
+    z_b: NDArray[np.float64]
+    #: the float row numbers (shifted by _ROW_SHIFT) of the first and the last row touched in column j
+    first_a: NDArray[np.float64]
+    last_a: NDArray[np.float64]
+    row_b: NDArray[np.float64]
+    #: the offset of column j in the screen's flat table of rows
+    column_a: NDArray[np.int64]
+    column_b: NDArray[np.int64]
+    #: whether some ray's rows reach beyond the table's padding (then rows are clipped to it)
+    clip_rows: bool
 
 
 @dataclass(frozen=True)
@@ -234,11 +261,37 @@ class BuildingGrid:
         be taller than the ray where it enters the footprints (the ray rises, so it is lowest there;
         :data:`_SCREEN_TOLERANCE_M` lower). Only the pairs that pass it get the exact interval test
         (:meth:`_blocked_in_columns`), which alone decides. Along a ray the screen's quantities are
-        affine in the column counter j, so a pass evaluates them as ``a + b * j`` per ray.
+        affine in the column counter j, so a pass evaluates them as ``a + b * j`` per ray
+        (:meth:`_column_screen`, walked by :meth:`_walk_columns`).
         """
-        n, pitch, x0, g, w = self.n, self.pitch_m, self.origin_m, self.gap_m, self.width_m
-        m = u0.shape[0]
-        blocked = np.zeros(m, dtype=bool)
+        blocked = np.zeros(u0.shape[0], dtype=bool)
+        step, c_first, k_lo, k_hi = self._column_ranges(u0, du, h0, dh)
+        alive = np.flatnonzero(k_hi > k_lo)
+        if not alive.size:
+            return blocked
+        c_lo = c_first[alive] + step[alive] * k_lo[alive]
+        span = k_hi[alive] - k_lo[alive]
+        screen = self._column_screen(alive, c_lo, span, u0, v0, du, dv, h0, dh, swapped)
+        self._walk_columns(screen, blocked, u0, v0, du, dv, h0, dh, swapped)
+        return blocked
+
+    def _column_ranges(
+        self,
+        u0: NDArray[np.float64],
+        du: NDArray[np.float64],
+        h0: NDArray[np.float64] | float,
+        dh: NDArray[np.float64] | float,
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+        """The building columns each ray of :meth:`_blocked_rays` may be blocked in.
+
+        A conservative range from the ray's start cell to where it rises above the tallest roof (exact
+        interval tests discard extras): column ``c = c_first + step * k`` for k = 0 .. count - 1, of which
+        k = ``k_lo`` .. ``k_hi`` - 1 are on the grid (none for rays at or above the tallest roof).
+
+        :return: ``(step, c_first, k_lo, k_hi)``, each shape (M,): the direction along u (+1 or -1), the
+            start column, and the first and one past the last counter k on the grid.
+        """
+        n, pitch, x0 = self.n, self.pitch_m, self.origin_m
         heights_flat = self.heights_m.reshape(-1)  # index i*n + j, i along x
         h_max = float(heights_flat.max()) if heights_flat.size else 0.0
         # Beyond s_stop the ray is higher than every building: only [0, s_stop] can block.
@@ -246,7 +299,6 @@ class BuildingGrid:
             s_stop = np.where(dh > 0, (h_max - h0) / dh, 1.0)
         s_stop = np.clip(s_stop, 0.0, 1.0)
         u_end = u0 + s_stop * du
-        # Conservative column range from the start cell (exact interval tests discard extras).
         step = np.sign(du).astype(np.int64)
         c_first = np.floor((u0 - x0) / pitch).astype(np.int64)
         count = np.abs(np.floor((u_end - x0) / pitch).astype(np.int64) - c_first) + 1
@@ -255,19 +307,31 @@ class BuildingGrid:
             count[above] = 0
         elif above:
             count[:] = 0
-        # Columns k = k_lo .. k_hi - 1 of that range are on the grid (c = c_first + step * k in [0, n)).
         forward = step > 0
         k_lo = np.maximum(np.where(forward, -c_first, c_first - n + 1), 0)
         k_hi = np.minimum(count, np.where(forward, n - c_first, c_first + 1))
-        alive = np.flatnonzero(k_hi > k_lo)
-        if not alive.size:
-            return blocked
-        # The screen of the walking rays, column c = c_lo + step * j (j = 0 .. span - 1), as a + b * j:
+        return step, c_first, k_lo, k_hi
+
+    def _column_screen(
+        self,
+        alive: NDArray[np.intp],
+        c_lo: NDArray[np.int64],
+        span: NDArray[np.int64],
+        u0: NDArray[np.float64],
+        v0: NDArray[np.float64],
+        du: NDArray[np.float64],
+        dv: NDArray[np.float64],
+        h0: NDArray[np.float64] | float,
+        dh: NDArray[np.float64] | float,
+        swapped: NDArray[np.bool_],
+    ) -> _ColumnScreen:
+        """The screen of the walking rays ``alive`` (indices into the per-ray arrays), over their on-grid
+        columns ``c = c_lo + step * j`` (j = 0 .. span - 1), as ``a + b * j`` per ray (:class:`_ColumnScreen`).
+        """
+        n, pitch, x0, g, w = self.n, self.pitch_m, self.origin_m, self.gap_m, self.width_m
         ru0, rv0, rdu, rdv = (x[alive] for x in (u0, v0, du, dv))
         rh0, rdh = _pick(h0, alive), _pick(dh, alive)
-        rstep = step[alive]
-        c_lo = c_first[alive] + rstep * k_lo[alive]
-        span = k_hi[alive] - k_lo[alive]
+        rstep = np.sign(du[alive]).astype(np.int64)
         ds = pitch / np.abs(rdu)  # the ray's parameter per column
         # where it enters the footprints of column c_lo: u = x0 + c P + g going forward, + W going back
         s_in = (x0 + c_lo * pitch + np.where(rstep > 0, g, g + w) - ru0) / rdu
@@ -286,7 +350,6 @@ class BuildingGrid:
         first_a = (v_in + np.minimum(fp_dv, 0.0) - slack - (x0 + g + w)) / pitch + (1.0 + _ROW_SHIFT)
         last_a = (v_in + np.maximum(fp_dv, 0.0) + slack - (x0 + g)) / pitch + _ROW_SHIFT
         row_b = rdv * ds / pitch
-        table = self._screen_rows().reshape(-1)
         rows_per_column = n + 2 * _ROW_SHIFT  # rows -_ROW_SHIFT .. n + _ROW_SHIFT - 1 (-inf off the grid)
         column_a = np.where(swapped[alive], n * rows_per_column, 0) + c_lo * rows_per_column
         column_b = rstep * rows_per_column
@@ -294,6 +357,28 @@ class BuildingGrid:
         end = (span - 1).astype(np.float64)
         reach = (first_a, first_a + row_b * end, last_a, last_a + row_b * end)
         clip_rows = min(float(x.min()) for x in reach) < 0.0 or max(float(x.max()) for x in reach) >= rows_per_column
+        return _ColumnScreen(
+            alive, c_lo, span, rstep, z_first, z_a, z_b, first_a, last_a, row_b, column_a, column_b, clip_rows
+        )
+
+    def _walk_columns(
+        self,
+        screen: _ColumnScreen,
+        blocked: NDArray[np.bool_],
+        u0: NDArray[np.float64],
+        v0: NDArray[np.float64],
+        du: NDArray[np.float64],
+        dv: NDArray[np.float64],
+        h0: NDArray[np.float64] | float,
+        dh: NDArray[np.float64] | float,
+        swapped: NDArray[np.bool_],
+    ) -> None:
+        """Walk the screen's rays along their columns in passes, setting ``blocked`` (shape (M,)) of each ray
+        that the exact test (:meth:`_blocked_in_columns`) finds blocked in a column that passes the screen.
+        """
+        n, s = self.n, screen
+        alive, span = s.alive, s.span
+        table = self._screen_rows().reshape(-1)
         live = np.arange(alive.size)  # walking rays, indices into the per-walking-ray arrays
         j0 = 0
         chunk = _FIRST_CHUNK_COLUMNS
@@ -302,25 +387,25 @@ class BuildingGrid:
         while live.size:
             chunk = min(chunk, int(span[live].max()) - j0)
             js = (j0 + np.arange(chunk))[:, None]
-            column = column_b[live] * js
-            column += column_a[live]  # table offset of the column
-            rise = row_b[live] * js
-            first = np.add(rise, first_a[live])
-            rise += last_a[live]
+            column = s.column_b[live] * js
+            column += s.column_a[live]  # table offset of the column
+            rise = s.row_b[live] * js
+            first = np.add(rise, s.first_a[live])
+            rise += s.last_a[live]
             taller = np.empty(first.shape)
             for row_f in (first, rise):  # the first row, then the last row
                 row = row_f.astype(np.int64)
-                if clip_rows:
+                if s.clip_rows:
                     np.clip(row, _ROW_SHIFT - 1, _ROW_SHIFT + n, out=row)
                 row += column
                 if row_f is first:
                     np.take(table, row, out=taller, mode="clip")
                 else:
                     np.maximum(taller, np.take(table, row, mode="clip"), out=taller)
-            z = z_b[live] * js
-            z += z_a[live]
+            z = s.z_b[live] * js
+            z += s.z_a[live]
             if j0 == 0:
-                z[0] = z_first[live]
+                z[0] = s.z_first[live]
             candidates = np.flatnonzero(taller > z)
             if candidates.size:
                 walking = live[candidates % live.size]
@@ -328,12 +413,12 @@ class BuildingGrid:
                 in_span = j < span[walking]
                 walking, j = walking[in_span], j[in_span]
                 ray = alive[walking]
-                hit = self._blocked_in_columns(c_lo[walking] + rstep[walking] * j, ray, u0, v0, du, dv, h0, dh, swapped)
+                cols = s.c_lo[walking] + s.rstep[walking] * j
+                hit = self._blocked_in_columns(cols, ray, u0, v0, du, dv, h0, dh, swapped)
                 blocked[ray[hit]] = True
             j0 += chunk
             chunk *= 2  # rays still walking after the first columns are mostly clear: take longer strides
             live = live[~blocked[alive[live]] & (span[live] > j0)]
-        return blocked
 
     def _blocked_in_columns(
         self,
