@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -137,6 +137,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             and isinstance(stage, FrozenStage)
             and getattr(stage, "feature_cacheable", False)
         ):
+            # the FrozenStage protocol leaves features_dim out (a feature_cacheable stage is an SB3 extractor)
             space = with_features_key(space, stage.features_dim)  # type: ignore[attr-defined]
         return space
 
@@ -155,6 +156,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             )
         return reduce_observations(self.frozen_stage, obs)
 
+    # SB3's DictReplayBuffer.add and _get_samples take dict observations, ReplayBuffer's arrays (SB3 ignores it too)
     def add(  # type: ignore[override]
         self,
         obs: dict[str, np.ndarray],
@@ -191,13 +193,16 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
         if features is None:
             with th.no_grad():
                 tensors = {key: th.as_tensor(value, dtype=th.float32) for key, value in stacked.items()}
+                # the FrozenStage protocol leaves __call__ out (a feature_cacheable stage is an SB3 extractor)
                 features = self.frozen_stage(tensors).cpu().numpy()  # type: ignore[operator]
         if len(batches) == 1:
             return [{**batches[0], FEATURES_KEY: features}]
         bounds = np.cumsum([len(next(iter(batch.values()))) for batch in batches])[:-1]
         return [{**batch, FEATURES_KEY: part} for batch, part in zip(batches, np.split(features, bounds), strict=True)]
 
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
+    def _get_samples(  # type: ignore[override]  # (as add)
+        self, batch_inds: np.ndarray, env: VecNormalize | None = None
+    ) -> DictReplayBufferSamples:
         # The stored features are what the Q-network reads: a sample holds only them, unless it is
         # normalised (VecNormalize acts on the observation's arrays; the extractor then runs on them).
         if self.stores_features and env is None:
@@ -239,7 +244,8 @@ def gather_samples(
     def take(stored: np.ndarray) -> np.ndarray:
         return stored.reshape(-1, *stored.shape[2:]).take(flat, axis=0)
 
-    buffer.last_sampled_rows = flat  # read by TargetQCache
+    # read by TargetQCache; our buffers declare it, SB3's DictReplayBuffer (also gathered from) does not
+    buffer.last_sampled_rows = flat  # type: ignore[attr-defined]
     names = list(buffer.observations) if keys is None else list(keys)
     obs = buffer._normalize_obs({key: take(buffer.observations[key]) for key in names}, env)
     next_obs = buffer._normalize_obs({key: take(buffer.next_observations[key]) for key in names}, env)
@@ -349,7 +355,7 @@ class TrimmedReplayBuffer(DictReplayBuffer):
         return width
 
     def _grow(self, needed: int) -> None:
-        xi = self.observation_space[self.trimmed_keys[0]].shape[-1]
+        xi = cast(spaces.Box, self.observation_space[self.trimmed_keys[0]]).shape[-1]  # the interferer keys are Boxes
         width = min(xi, -(-needed // self.WIDTH_STEP) * self.WIDTH_STEP)
         filled = self.buffer_size if self.full else self.pos
         for stored in (self.observations, self.next_observations):
@@ -360,6 +366,7 @@ class TrimmedReplayBuffer(DictReplayBuffer):
                 stored[key] = new
         self.width = width
 
+    # SB3's DictReplayBuffer.add and _get_samples take dict observations, ReplayBuffer's arrays (SB3 ignores it too)
     def add(  # type: ignore[override]
         self,
         obs: dict[str, np.ndarray],
@@ -378,7 +385,9 @@ class TrimmedReplayBuffer(DictReplayBuffer):
         self.write_count[self.pos] += 1
         super().add(obs, next_obs, action, reward, done, infos)
 
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
+    def _get_samples(  # type: ignore[override]  # (as add)
+        self, batch_inds: np.ndarray, env: VecNormalize | None = None
+    ) -> DictReplayBufferSamples:
         return gather_samples(self, batch_inds, env)
 
     def bytes_per_transition(self) -> float:

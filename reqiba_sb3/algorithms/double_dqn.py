@@ -7,7 +7,7 @@ import io
 import pathlib
 from collections.abc import Iterable
 from functools import partial
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import torch as th
@@ -18,6 +18,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.dqn.policies import DQNPolicy
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
@@ -25,11 +27,11 @@ from reqiba_sb3.algorithms.buffers import FrozenFeatureReplayBuffer, TrimmedRepl
 from reqiba_sb3.algorithms.clipping import clip_grad_norm
 from reqiba_sb3.algorithms.episode_stage import EpisodeStageCache
 from reqiba_sb3.algorithms.exploration import ExponentialEpsilon
-from reqiba_sb3.algorithms.target_cache import TargetQCache
+from reqiba_sb3.algorithms.target_cache import CountedReplayBuffer, TargetQCache
 from reqiba_sb3.config.bounds import check_replay_memory, transition_bytes
 from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.frozen_stage import FrozenStage, is_reduced, reduce_observations
-from reqiba_sb3.policies.q_networks import shares_features
+from reqiba_sb3.policies.q_networks import ReqibaQNetwork, shares_features
 
 EXPLORATION_SCHEDULES = ("linear", "exponential")
 #: TD losses: SB3's Huber (``smooth_l1_loss``) or the mean squared error of the authors' published code.
@@ -105,7 +107,7 @@ class DoubleDQN(DQN):
 
     def __init__(
         self,
-        policy: str | type[BasePolicy],
+        policy: str | type[DQNPolicy],
         env: GymEnv | str,
         learning_rate: float | Schedule = 1e-3,
         *,
@@ -160,7 +162,7 @@ class DoubleDQN(DQN):
         chosen_class = self.replay_buffer_class
         build_buffer = self.replay_buffer is None
         if build_buffer:
-            self.replay_buffer = _BUFFER_AFTER_POLICY  # type: ignore[assignment]
+            self.replay_buffer = _BUFFER_AFTER_POLICY  # type: ignore[assignment]  # a placeholder, not a buffer
         super()._setup_model()
         stage: FrozenStage | None = getattr(self.policy, "frozen_stage", None)
         keys: tuple[str, ...] | None = getattr(self.policy, "observation_keys", None)
@@ -229,15 +231,20 @@ class DoubleDQN(DQN):
     # ------------------------------------------------------------------ rollouts
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
         result = super()._setup_learn(*args, **kwargs)
-        stage = self._rollout_stage
-        if stage is not None and self._last_obs is not None and not is_reduced(self._last_obs):
+        stage, last = self._rollout_stage, self._last_obs
+        if stage is not None and isinstance(last, dict) and not is_reduced(last):  # a stage needs Dict observations
             cache = self._episode_stage(stage)
             if cache is None:
-                self._last_obs = reduce_observations(stage, self._last_obs)  # type: ignore[arg-type]
+                last = reduce_observations(stage, last)
             else:  # observations of a reset: every env begins an episode
-                self._last_obs = cache.begin(self.env, self._last_obs)  # type: ignore[arg-type]
-            (self._last_obs,) = self._attach_features(self._last_obs)  # type: ignore[arg-type]
+                last = cache.begin(self._vec_env(), last)
+            (self._last_obs,) = self._attach_features(last)
         return result
+
+    def _vec_env(self) -> VecEnv:
+        """The training env (SB3 types it optional: set once learning starts, where this is called)."""
+        assert self.env is not None
+        return self.env
 
     def _attach_features(self, *batches: dict[str, np.ndarray]) -> list[dict[str, np.ndarray]]:
         """Batches of reduced observations plus the extractor's output (:data:`FEATURES_KEY`) when the buffer
@@ -245,9 +252,9 @@ class DoubleDQN(DQN):
         arrive, then read by the next action (the extractor returns them as they are) and stored with the
         transition (ours; the same values as the extractor run on them later)."""
         buffer = self.replay_buffer
-        if not getattr(buffer, "stores_features", False):
+        if not isinstance(buffer, FrozenFeatureReplayBuffer) or not buffer.stores_features:
             return list(batches)
-        return buffer.with_features(*batches)  # type: ignore[union-attr]
+        return buffer.with_features(*batches)
 
     def predict(
         self,
@@ -261,7 +268,7 @@ class DoubleDQN(DQN):
         :meth:`ReqibaPolicy.greedy_actions` instead of SB3's generic observation handling."""
         greedy = getattr(self.policy, "greedy_actions", None)
         batch = _batch_size(observation, self.policy.observation_space) if greedy is not None else None
-        if batch is None:
+        if greedy is None or batch is None:
             return super().predict(observation, state, episode_start, deterministic)
         if not deterministic and np.random.rand() < self.exploration_rate:  # noqa: NPY002  (SB3's draw)
             return np.array([self.action_space.sample() for _ in range(batch)]), state
@@ -293,8 +300,8 @@ class DoubleDQN(DQN):
                 terminal = reduce_observations(stage, {k: np.stack([end[k] for end in ends]) for k in ends[0]})
                 reduced_ends = {i: {k: v[row] for k, v in terminal.items()} for row, i in enumerate(finished)}
         else:
-            ends = {i: infos[i]["terminal_observation"] for i in finished}
-            new_obs, reduced_ends = cache.arrivals(self.env, new_obs, dones, ends)  # type: ignore[arg-type]
+            ends_by_env = {i: infos[i]["terminal_observation"] for i in finished}
+            new_obs, reduced_ends = cache.arrivals(self._vec_env(), new_obs, dones, ends_by_env)
         new_obs, reduced_ends = self._arrivals_with_features(new_obs, reduced_ends)
         # SB3's _store_transition (tests/test_sb3_copies.py watches it) for Dict observations without
         # VecNormalize (there is none when observations are reduced here), with the terminal
@@ -307,8 +314,9 @@ class DoubleDQN(DQN):
             for i, terminal_obs in reduced_ends.items():
                 for key in next_obs:
                     next_obs[key][i] = terminal_obs[key]
+        # SB3's ReplayBuffer.add is typed for arrays; this buffer is a DictReplayBuffer (reduced Dict observations)
         replay_buffer.add(self._last_original_obs, next_obs, buffer_action, reward, dones, infos)  # type: ignore[arg-type]
-        self._last_obs = new_obs  # type: ignore[assignment]
+        self._last_obs = new_obs
 
     def _arrivals_with_features(
         self, new_obs: dict[str, np.ndarray], ends: dict[int, dict[str, np.ndarray]]
@@ -355,10 +363,11 @@ class DoubleDQN(DQN):
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         with th.no_grad():
             if shares_features(self.q_net, self.q_net_target):  # extract the batch's features once
-                features = self.q_net.features(replay_data.next_observations)
+                q_net, q_net_target = cast(ReqibaQNetwork, self.q_net), cast(ReqibaQNetwork, self.q_net_target)
+                features = q_net.features(replay_data.next_observations)
                 if next_q_target is None:
-                    next_q_target = self.q_net_target.q_values(features)
-                next_q_online = partial(self.q_net.q_values, features)
+                    next_q_target = q_net_target.q_values(features)
+                next_q_online = partial(q_net.q_values, features)
             else:
                 if next_q_target is None:
                     next_q_target = self.q_net_target(replay_data.next_observations)
@@ -378,8 +387,9 @@ class DoubleDQN(DQN):
         trainable = [p for group in self.policy.optimizer.param_groups for p in group["params"]]
         cache = self._target_q_cache(batch_size)
         losses = []
+        assert self.replay_buffer is not None  # built by _setup_model
         for _ in range(gradient_steps):
-            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             next_q_target = None if cache is None else cache.target_q(self.q_net_target)
             target_q_values = self.td_targets(replay_data, next_q_target)
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
@@ -411,7 +421,9 @@ class DoubleDQN(DQN):
             return None
         cache = self._target_cache
         if cache is None or cache.buffer is not buffer or cache.batch_size != batch_size:
-            cache = self._target_cache = TargetQCache(buffer, int(self.action_space.n), batch_size)  # type: ignore[arg-type, attr-defined]
+            # usable: the buffer counts its writes; DQN accepts Discrete action spaces only
+            n_actions = int(cast(spaces.Discrete, self.action_space).n)
+            cache = self._target_cache = TargetQCache(cast(CountedReplayBuffer, buffer), n_actions, batch_size)
         return cache
 
     # ------------------------------------------------------------------ persistence
@@ -435,7 +447,8 @@ class DoubleDQN(DQN):
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         super().load_replay_buffer(path, truncate_last_traj)
         if isinstance(self.replay_buffer, FrozenFeatureReplayBuffer):
-            self.replay_buffer.set_frozen_stage(self.policy.frozen_stage)
+            stage: FrozenStage = getattr(self.policy, "frozen_stage", None)
+            self.replay_buffer.set_frozen_stage(stage)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_epsilon", "_stage_cache", "_target_cache"]

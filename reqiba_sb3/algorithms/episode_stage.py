@@ -178,5 +178,6 @@ class EpisodeStageCache:
             for k, value in zip(missing, computed[PRECOMPUTED_KEY], strict=True):
                 output[k] = value
         reduced = {key: value for key, value in obs.items() if key not in self.stage.frozen_keys}
+        # output is typed list[ndarray | None]: every None was filled in above
         reduced[PRECOMPUTED_KEY] = np.stack(output).astype(np.float32, copy=False)  # type: ignore[arg-type]
         return reduced

@@ -24,15 +24,32 @@ env step and a batch meets one of the few newest about every third step, which t
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import DictReplayBuffer
 from torch import nn
 
 from reqiba_sb3.policies.frozen_stage import FEATURES_KEY
 
 #: Rows of a refresh pass when that gives the values of a ``batch_size`` pass (``TargetQCache._pass_size``).
 SMALL_PASS_ROWS = 64
+
+
+class CountedReplayBuffer(Protocol):
+    """What :class:`TargetQCache` reads of a replay buffer: SB3's ``DictReplayBuffer`` attributes and the write
+    counts of ours (:class:`~reqiba_sb3.algorithms.FrozenFeatureReplayBuffer`,
+    :class:`~reqiba_sb3.algorithms.TrimmedReplayBuffer`)."""
+
+    buffer_size: int
+    n_envs: int
+    pos: int
+    full: bool
+    next_observations: dict[str, np.ndarray]
+    #: writes per slot, shape (buffer_size,)
+    write_count: np.ndarray
+    #: the rows ``slot * n_envs + env`` of the last sample
+    last_sampled_rows: np.ndarray
 
 
 class TargetQCache:
@@ -46,7 +63,7 @@ class TargetQCache:
     :param batch_size: rows per forward pass of the target network (the training batch size).
     """
 
-    def __init__(self, buffer: DictReplayBuffer, n_actions: int, batch_size: int) -> None:
+    def __init__(self, buffer: CountedReplayBuffer, n_actions: int, batch_size: int) -> None:
         self.buffer = buffer
         self.batch_size = int(batch_size)
         rows = buffer.buffer_size * buffer.n_envs
@@ -83,10 +100,12 @@ class TargetQCache:
             self._tensors = [*q_net_target.parameters(), *q_net_target.buffers()]
             self._tensors_of = q_net_target
             self._snapshot = None
-        tensors = self._tensors
-        same = self._snapshot is not None and len(tensors) == len(self._snapshot)
-        if same:
-            same = all(th.equal(now, then) for now, then in zip(tensors, self._snapshot, strict=True))  # type: ignore[arg-type]
+        tensors, snapshot = self._tensors, self._snapshot
+        same = (
+            snapshot is not None
+            and len(tensors) == len(snapshot)
+            and all(th.equal(now, then) for now, then in zip(tensors, snapshot, strict=True))
+        )
         if not same:
             self._stamp[:] = -1
             self._snapshot = [tensor.detach().clone() for tensor in tensors]

@@ -33,7 +33,7 @@ class ReqibaVecEnv(DummyVecEnv):
         # SB3's DummyVecEnv.step_wait (stable-baselines3 2.9; tests/test_sb3_copies.py watches it)
         # with list(...) in place of deepcopy(...) of the infos.
         for env_idx in range(self.num_envs):
-            obs, self.buf_rews[env_idx], terminated, truncated, self.buf_infos[env_idx] = self.envs[env_idx].step(  # type: ignore[assignment]
+            obs, self.buf_rews[env_idx], terminated, truncated, self.buf_infos[env_idx] = self.envs[env_idx].step(
                 self.actions[env_idx]
             )
             self.buf_dones[env_idx] = terminated or truncated

@@ -46,7 +46,7 @@ def los_breakpoints_m(config: ReqibaConfig, max_distance_m: float) -> FloatArray
     :param max_distance_m: largest distance of interest (m).
     """
     step = 1.0 / _crossings_per_m(config)
-    return step * np.arange(1, math.ceil(max_distance_m / step))
+    return step * np.arange(1, math.ceil(max_distance_m / step), dtype=np.float64)
 
 
 def los_probability(horizontal_m: ArrayLike, config: ReqibaConfig) -> FloatArray:

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -194,9 +195,9 @@ def sinr_cdf(
     return out.reshape(y_db.shape)
 
 
-def coverage_probability(threshold_db: ArrayLike, config: ReqibaConfig, **kwargs: object) -> FloatArray:
+def coverage_probability(threshold_db: ArrayLike, config: ReqibaConfig, **kwargs: Any) -> FloatArray:
     """``P(SINR >= y) = 1 - sinr_cdf(threshold_db, config, **kwargs)`` (same arguments as :func:`sinr_cdf`)."""
-    return 1.0 - sinr_cdf(threshold_db, config, **kwargs)  # type: ignore[arg-type]
+    return 1.0 - sinr_cdf(threshold_db, config, **kwargs)
 
 
 def _cdf(w: FloatArray, m_s: int, types: tuple, noise_w: float) -> FloatArray:
@@ -225,13 +226,12 @@ def _cdf(w: FloatArray, m_s: int, types: tuple, noise_w: float) -> FloatArray:
     # One scale c per threshold with b_n <= c^n for every factor: the scaled q_k stay <= 1.
     n = np.arange(1, order + 1)
     with np.errstate(divide="ignore"):
-        log_scale = np.max([(np.log(b) / n).max(axis=1, initial=-np.inf) for b in factors], axis=0)
+        log_scale: FloatArray = np.max([(np.log(b) / n).max(axis=1, initial=-np.inf) for b in factors], axis=0)
     log_scale = np.where(np.isfinite(log_scale), log_scale, 0.0)
     scale_n = np.exp(-log_scale[:, None] * n)
-    total = None
-    for b in factors:
-        q = _scaled_derivatives(b * scale_n)
-        total = q if total is None else _cauchy(total, q)
+    total = _scaled_derivatives(factors[0] * scale_n)
+    for b in factors[1:]:
+        total = _cauchy(total, _scaled_derivatives(b * scale_n))
     with np.errstate(divide="ignore"):
         log_sum = logsumexp(np.log(total) + log_scale[:, None] * np.arange(m_s), axis=1)
     return -np.expm1(np.minimum(psi + log_sum, 0.0))
@@ -257,16 +257,23 @@ def _cauchy(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def _shape(name: str, value: object) -> int:
-    integer = isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
-    if not integer or not 1 <= int(value) <= MAX_SHAPE:  # type: ignore[arg-type]
+    if (
+        isinstance(value, bool | np.bool_)
+        or not isinstance(value, int | np.integer)
+        or not 1 <= int(value) <= MAX_SHAPE
+    ):
         raise ReqibaValueError(
             f"{name}={shorten(value)} is invalid: the analytic CDF needs an integer Nakagami shape in 1..{MAX_SHAPE}"
         )
-    return int(value)  # type: ignore[arg-type]
+    return int(value)
 
 
 def _distance(name: str, value: object) -> float:
-    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool | np.bool_)
-    if not ok or not math.isfinite(float(value)) or float(value) < 0:  # type: ignore[arg-type]
+    if (
+        isinstance(value, bool | np.bool_)
+        or not isinstance(value, int | float | np.integer | np.floating)
+        or not math.isfinite(float(value))
+        or float(value) < 0
+    ):
         raise ReqibaValueError(f"{name}={shorten(value)} is invalid: allowed a finite distance >= 0 m")
-    return float(value)  # type: ignore[arg-type]
+    return float(value)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import gymnasium as gym
 import numpy as np
@@ -68,7 +68,8 @@ class Episode:
         env = _checked_env(config, env)
         seed = check_int("seed", seed, 0)
         env.reset(seed=seed)
-        inner = env.unwrapped
+        inner = _reqiba_env(env)
+        assert inner.scenario is not None  # reset() built it
         return cls(inner.scenario, int(inner.initial_bs), seed, env, given_scenario=False)
 
     @classmethod
@@ -85,7 +86,7 @@ class Episode:
         env = _checked_env(scenario.config, env)
         seed = check_int("seed", seed, 0)
         env.reset(seed=seed, options={"scenario": scenario})
-        return cls(scenario, int(env.unwrapped.initial_bs), seed, env, given_scenario=True)
+        return cls(scenario, int(_reqiba_env(env).initial_bs), seed, env, given_scenario=True)
 
     @property
     def config(self) -> ReqibaConfig:
@@ -103,9 +104,10 @@ class Episode:
             out = self.env.reset(seed=self.seed, options={"scenario": self.scenario})
         else:
             out = self.env.reset(seed=self.seed)
-        if int(self.env.unwrapped.initial_bs) != self.initial_bs:
+        found = int(_reqiba_env(self.env).initial_bs)
+        if found != self.initial_bs:
             raise RuntimeError(
-                f"env.reset(seed={self.seed}) gave initial BS {self.env.unwrapped.initial_bs}, expected "
+                f"env.reset(seed={self.seed}) gave initial BS {found}, expected "
                 f"{self.initial_bs}: the environment is not deterministic under its seed"
             )
         return out
@@ -240,6 +242,11 @@ def rollout_slots(episode: Episode, slots: IntArray) -> Rollout:
             return int(actions[self._t - 1])
 
     return _Fixed().rollout(episode)
+
+
+def _reqiba_env(env: gym.Env) -> ReqibaEnv:
+    """The ``Reqiba-v0`` env inside ``env``'s wrappers (:func:`_checked_env` checked its config)."""
+    return cast(ReqibaEnv, env.unwrapped)
 
 
 def _checked_env(config: ReqibaConfig, env: gym.Env | None) -> gym.Env:

@@ -150,6 +150,7 @@ class ReqibaEvalCallback(EvalCallback):
                 warn=self.warn,
                 callback=collect,
             )
+            # with return_episode_rewards=True SB3 returns lists (typed as a union with two floats)
             rewards.extend(float(r) for r in ep_rewards)  # type: ignore[union-attr]
             lengths.extend(int(n) for n in ep_lengths)  # type: ignore[union-attr]
         table = np.stack(rows)
@@ -206,7 +207,7 @@ class ReqibaEvalCallback(EvalCallback):
         self.evaluations_length.append(results["lengths"].tolist())
         for key in METRIC_KEYS:
             self.evaluations_metrics[key].append(results[key])
-        arrays = {
+        arrays: dict[str, Any] = {  # Any: NumPy's stubs match **arrays against savez's allow_pickle: bool
             "timesteps": np.array(self.evaluations_timesteps),
             "seeds": np.array(self.eval_seeds),
             "results": np.array(self.evaluations_results),

@@ -133,7 +133,7 @@ class ReqibaMetricsCallback(BaseCallback):
     def _on_step(self) -> bool:
         dones: Sequence[bool] = self.locals["dones"]
         infos: Sequence[dict[str, Any]] = self.locals["infos"]
-        ended = [infos[i] for i in np.flatnonzero(dones)]
+        ended = [infos[i] for i in np.flatnonzero(dones).tolist()]
         if not ended:
             return True
         step = self.num_timesteps

@@ -19,7 +19,7 @@ agrees with it exactly and is what the environment uses.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -79,6 +79,8 @@ class BuildingGrid:
     pitch_m: float
     width_m: float
     heights_m: NDArray[np.float64]
+    #: the column screen's table (:meth:`_screen_rows`), built on first use
+    _tables: dict[str, NDArray[np.float64]] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         h = np.asarray(self.heights_m, dtype=np.float64)
@@ -89,7 +91,6 @@ class BuildingGrid:
         h = h.copy()
         h.setflags(write=False)
         object.__setattr__(self, "heights_m", h)
-        object.__setattr__(self, "_tables", {})  # the column screen's table (_screen_rows), on first use
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -171,8 +172,8 @@ class BuildingGrid:
         # over long axes, slowly over a last axis of length 2). Heights given as two numbers (the
         # env's) stay numbers: the same values in every operation, without arrays of them.
         x0, y0, x1, y1 = a_xy[:, 0], a_xy[:, 1], b_xy[:, 0], b_xy[:, 1]
-        h0: NDArray[np.float64] | np.float64
-        h1: NDArray[np.float64] | np.float64
+        h0: NDArray[np.float64] | float
+        h1: NDArray[np.float64] | float
         if np.ndim(a_height_m) == 0 and np.ndim(b_height_m) == 0:
             h0, h1 = np.float64(a_height_m), np.float64(b_height_m)  # NumPy's float rules (errstate)
             if h1 < h0:
@@ -223,7 +224,7 @@ class BuildingGrid:
         """
         return self._inside_below_roof(np.asarray(xy, dtype=np.float64).reshape(-1, 2), height_m, _SCREEN_TOLERANCE_M)
 
-    def _blocked_vertical(self, xy: NDArray[np.float64], h_low: NDArray[np.float64]) -> NDArray[np.bool_]:
+    def _blocked_vertical(self, xy: NDArray[np.float64], h_low: NDArray[np.float64] | float) -> NDArray[np.bool_]:
         """Segments with no horizontal extent: blocked iff strictly inside a footprint that is
         taller than the lower end."""
         return self._inside_below_roof(xy, h_low, 0.0)

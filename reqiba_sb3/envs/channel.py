@@ -97,7 +97,7 @@ def omni_power_w(
     """
     r = np.asarray(horizontal_m, dtype=np.float64)
     if uav_height_m is None:
-        dgamma: ArrayLike = config.height_difference_m
+        dgamma: FloatArray | float = config.height_difference_m
     else:
         dgamma = np.asarray(uav_height_m, dtype=np.float64) - config.bs_height_m
     alpha = np.where(np.asarray(los, dtype=bool), config.alpha_los, config.alpha_nlos)
@@ -185,7 +185,7 @@ def illuminated_mask(
 
 
 def _in_ring_sector(
-    r: FloatArray, b: FloatArray, u: ArrayLike, v: ArrayLike, b_s: ArrayLike, half_rad: float
+    r: FloatArray, b: FloatArray, u: FloatArray | float, v: FloatArray | float, b_s: ArrayLike, half_rad: float
 ) -> NDArray[np.bool_]:
     """The test of W_s (s itself included): ``u <= r <= v`` and within ``half_rad`` of the bearing ``b_s``."""
     return (r >= u) & (r <= v) & (angular_separation(b, b_s) <= half_rad)

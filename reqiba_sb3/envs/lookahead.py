@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config.bounds import LOOKAHEAD_BLOCK_POINTS
@@ -224,7 +224,7 @@ class PlanValues:
         return np.where(same, self.stay, self.switch)
 
 
-def plan_values(rates: FloatArray, tau: float) -> PlanValues:
+def plan_values(rates: ArrayLike, tau: float) -> PlanValues:
     """Exact values of the best plans over K steps of rates with the handover penalty (ours).
 
     The dynamic program of the exact optimum (``reqiba_sb3.baselines.optimal``) over a window:

@@ -3,15 +3,19 @@ serving link and the illuminated ring sector (a shapely polygon). Units: metres.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import shapely
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
+from shapely.geometry.base import BaseGeometry
 
 from reqiba_sb3.envs.channel import elevation_rad, ring_radii
 from reqiba_sb3.envs.scenario import Scenario
+
+if TYPE_CHECKING:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 _RASTER_PX = 600
 
@@ -23,9 +27,10 @@ def sector_polygon(
     outer_m: float,
     beamwidth_rad: float,
     clip_m: float,
-) -> shapely.Polygon:
+) -> BaseGeometry:
     """The ring sector ``inner <= r <= outer``, ``|angle - bearing| <= beamwidth/2`` around the UAV,
-    clipped to the square ``[-clip_m, clip_m]^2`` (an infinite outer radius is clipped too)."""
+    clipped to the square ``[-clip_m, clip_m]^2`` (an infinite outer radius is clipped too): a polygon, or a
+    collection of them where the clip cuts it, or empty."""
     centre = shapely.Point(*uav_xy)
     reach = 4.0 * clip_m + float(np.hypot(*uav_xy))
     outer = min(outer_m, reach)
@@ -75,6 +80,11 @@ class ScenarioRenderer:
         self._dynamic: list[Any] = []
         self._background: Any = None
 
+    def _canvas(self) -> FigureCanvasAgg:
+        """The figure's canvas: Agg's off-screen one, or the window's (pyplot's interactive backends draw with
+        Agg too: blitting and ``buffer_rgba``)."""
+        return cast("FigureCanvasAgg", self._fig.canvas)
+
     def _draw_static(self, sc: Scenario) -> None:
         ax = self._ax
         ax.clear()
@@ -95,8 +105,9 @@ class ScenarioRenderer:
         ax.set_xlim(-half, half)
         ax.set_ylim(-half, half)
         ax.set_axis_off()
-        self._fig.canvas.draw()
-        self._background = self._fig.canvas.copy_from_bbox(self._fig.bbox)
+        canvas = self._canvas()
+        canvas.draw()
+        self._background = canvas.copy_from_bbox(self._fig.bbox)
         self._scenario_id = id(sc)
 
     def draw(self, sc: Scenario, t: int, serving: int) -> NDArray[np.uint8]:
@@ -139,13 +150,13 @@ class ScenarioRenderer:
         )
         self._dynamic.append(ax.scatter([uav[0]], [uav[1]], s=50, c="black", marker="o", zorder=6))
         # Blit: restore the cached static layer and draw only this step's artists on top.
-        canvas = self._fig.canvas
+        canvas = self._canvas()
         canvas.restore_region(self._background)
         for artist in sorted(self._dynamic, key=lambda a: a.get_zorder()):
             ax.draw_artist(artist)
         if self.human:
             canvas.blit(self._fig.bbox)
-        frame = np.asarray(self._fig.canvas.buffer_rgba())[..., :3].copy()
+        frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
         if self.human:
             import matplotlib.pyplot as plt
 

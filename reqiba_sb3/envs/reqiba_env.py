@@ -121,7 +121,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self.config = config
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(config.n_candidates)
-        self.observation_space = _observation_space(config)
+        # gymnasium types spaces.Dict as a Space of dict[str, Space], not of the dicts of arrays it samples
+        self.observation_space = _observation_space(config)  # type: ignore[assignment]
         self.scenario: Scenario | None = None
         self._t = 0
         self._done = True
@@ -170,7 +171,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
             raise RuntimeError("step() called on a finished episode (or before reset()): call reset() first")
         slot = self._slot(action)
         t = self._t
-        current = self._current
+        current, episode, scenario = self._current, self._episode, self.scenario
+        assert current is not None and episode is not None and scenario is not None  # reset() set them (not _done)
         bs = int(current.ids[slot])
         handover = bs != self._serving
         sinr = float(current.info["candidate_sinr"][slot])
@@ -181,8 +183,8 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self._sinr[t], self._handover[t] = sinr, handover
         self._t = t + 1
         terminated = self._t >= self.config.episode_steps
-        self._current = self._episode.step(t if terminated else self._t, self._serving)
-        info = dict(self._current.info)
+        self._current = current = episode.step(t if terminated else self._t, self._serving)
+        info = dict(current.info)
         info.update(
             bs_id=bs,
             handover=bool(handover),
@@ -192,10 +194,10 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         )
         if terminated:
             self._done = True
-            info[EPISODE_INFO_KEY] = episode_summary(self.scenario, self._sinr, self._handover, self._initial_bs)
+            info[EPISODE_INFO_KEY] = episode_summary(scenario, self._sinr, self._handover, self._initial_bs)
         if self.render_mode == "human":
             self.render()
-        return self._current.observation, float(reward), terminated, False, info
+        return current.observation, float(reward), terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

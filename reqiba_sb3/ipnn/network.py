@@ -75,6 +75,12 @@ class IPNN(nn.Module):
         (30 m). Must match the config the network is trained on and saved with.
     """
 
+    # The affine scaling buffers (register_buffer in __init__), declared for the type checker.
+    input_shift: torch.Tensor
+    input_scale: torch.Tensor
+    output_shift: torch.Tensor
+    output_scale: torch.Tensor
+
     def __init__(
         self,
         hidden_sizes: Sequence[int] = DEFAULT_HIDDEN_SIZES,
@@ -117,7 +123,7 @@ class IPNN(nn.Module):
         }
 
     @classmethod
-    def from_architecture(cls, architecture: Mapping[str, Any]) -> IPNN:
+    def from_architecture(cls, architecture: object) -> IPNN:
         """A fresh network of an architecture record (:attr:`architecture`; tensors still to be set).
 
         The one constructor of every IPNN read back (:meth:`load`, a saved policy's extractor).

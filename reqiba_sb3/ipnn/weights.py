@@ -40,7 +40,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 from numpy.typing import NDArray
@@ -208,7 +208,7 @@ def check_architecture(
     }
 
 
-def _finite_nonnegative(x: Any) -> bool:
+def _finite_nonnegative(x: Any) -> TypeGuard[int | float]:
     if isinstance(x, bool) or not isinstance(x, int | float):
         return False
     try:
@@ -217,7 +217,7 @@ def _finite_nonnegative(x: Any) -> bool:
         return False
 
 
-def architecture_from(spec: Mapping[str, Any]) -> dict[str, Any]:
+def architecture_from(spec: object) -> dict[str, Any]:
     """:func:`check_architecture` of a mapping with the keys of :attr:`IPNN.architecture
     <reqiba_sb3.policies.IPNN.architecture>` (``features`` and ``bs_height_m`` optional): the one
     reading of an architecture record (weights files, the record a saved policy carries).

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -105,6 +105,7 @@ class ReqibaPolicy(DQNPolicy):
                 raise ReqibaValueError(
                     f"architecture='authors' sets {clash} itself ({ {k: theirs[k] for k in clash} }): leave them out"
                 )
+            # theirs is a dict of mixed values, so each value is typed object
             net_arch, stream_arch, activation_fn, dueling = theirs.values()  # type: ignore[assignment]
             self._head_activation_fn = AUTHORS_HEAD
         # Set before DQNPolicy.__init__, which builds the networks.
@@ -158,6 +159,7 @@ class ReqibaPolicy(DQNPolicy):
         finally:
             self.optimizer_class = given
         # Rebuild the optimizer over the trainable parameters only (the IPNN is frozen).
+        # a torch.optim.Optimizer subclass, which takes lr (the base class's constructor takes defaults instead)
         self.optimizer = optimizer_class(  # type: ignore[call-arg]
             self.trainable_parameters(), lr=lr_schedule(1), **kwargs
         )
@@ -248,7 +250,7 @@ class ReqibaPolicy(DQNPolicy):
         What :class:`~reqiba_sb3.DoubleDQN` reduces observations with and hands the replay buffer.
         """
         extractor = self.q_net.features_extractor
-        return extractor if getattr(extractor, "has_frozen_stage", False) else None
+        return cast(FrozenStage, extractor) if getattr(extractor, "has_frozen_stage", False) else None
 
     @property
     def observation_keys(self) -> tuple[str, ...] | None:

@@ -231,7 +231,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         self.check_ipnn_loaded()
         with torch.no_grad():
             height = observations["height_m"].reshape(-1, 1, 1)
-            power_w = self.ipnn.interference_w(*(observations[k] for k in FROZEN_KEYS), height)
+            distance, los, mask = (observations[k] for k in FROZEN_KEYS)
+            power_w = self.ipnn.interference_w(distance, los, mask, height)
             return _log_power_w(power_w)
 
     def check_ipnn_loaded(self) -> None:
@@ -278,9 +279,10 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         if not self.feature_cacheable or self.lookahead_steps or PRECOMPUTED_KEY not in observations:
             return None
         arrays = {key: np.asarray(observations[key]).astype(np.float32, copy=False) for key in self.reduced_keys}
+        # the methods of forward on float32 NumPy arrays (typed for torch tensors): the same operations
         height, rest = self._base_parts(arrays)  # type: ignore[arg-type]
         interference = self._interference_feature(arrays[PRECOMPUTED_KEY])  # type: ignore[arg-type]
-        return np.concatenate([height, interference, *rest], axis=1)  # type: ignore[list-item]
+        return np.concatenate([height, interference, *rest], axis=1)
 
     def _interference_feature(self, i_dbm: torch.Tensor) -> torch.Tensor:
         """i_zeta's features from i_zeta in dBm (the module docstring)."""
@@ -300,6 +302,7 @@ class ReqibaExtractor(BaseFeaturesExtractor):
             i_dbm = observations.get(PRECOMPUTED_KEY)
             if i_dbm is None:
                 i_dbm = self.interference_dbm(observations)
+                assert i_dbm is not None  # interference="ipnn" builds an IPNN in __init__
             parts.append(self._interference_feature(i_dbm))
         parts += rest
         if self.interference == "raw":
@@ -408,7 +411,7 @@ def _lookahead_steps(space: spaces.Dict, zeta: int) -> int:
     """K of the space's look-ahead rates (shape (zeta, K)), 0 without them."""
     if LOOKAHEAD_KEY not in space.spaces:
         return 0
-    shape = tuple(space[LOOKAHEAD_KEY].shape)
+    shape = _shape(space[LOOKAHEAD_KEY])
     if len(shape) != 2 or shape[0] != zeta or shape[1] < 1:
         raise ReqibaValueError(
             f"observation_space[{LOOKAHEAD_KEY!r}] has shape {shape}, expected ({zeta}, K) with K >= 1"
@@ -440,11 +443,21 @@ def _check_space(space: spaces.Space, interference: str) -> tuple[int, int]:
     missing = [k for k in needed if k not in space.spaces]
     if missing:
         raise ReqibaValueError(f"observation_space lacks the key(s) {missing} needed by interference={interference!r}")
-    zeta = space["signal_power_dbm"].shape[0]
-    xi = space["interferer_distance_m"].shape[-1] if "interferer_distance_m" in space.spaces else 0
-    shapes = {"height_m": (1,), "final_step": (1,), "signal_power_dbm": (zeta,), "serving": (zeta,)}
+    zeta = _shape(space["signal_power_dbm"])[0]
+    xi = _shape(space["interferer_distance_m"])[-1] if "interferer_distance_m" in space.spaces else 0
+    shapes: dict[str, tuple[int, ...]] = {
+        "height_m": (1,),
+        "final_step": (1,),
+        "signal_power_dbm": (zeta,),
+        "serving": (zeta,),
+    }
     shapes.update({k: (zeta, xi) for k in FROZEN_KEYS if k in needed})
     for key, shape in shapes.items():
-        if tuple(space[key].shape) != shape:
+        if _shape(space[key]) != shape:
             raise ReqibaValueError(f"observation_space[{key!r}] has shape {space[key].shape}, expected {shape}")
     return zeta, xi
+
+
+def _shape(space: spaces.Space) -> tuple[int, ...]:
+    """A space's shape, ``()`` for a space without one (gymnasium's is ``None`` there)."""
+    return tuple(space.shape or ())

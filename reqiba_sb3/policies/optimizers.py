@@ -37,7 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch.optim.optimizer import (
@@ -75,6 +75,7 @@ _USE_GRAD_CODE = _use_grad_for_differentiable(_probe).__code__
 def _undecorated(method: Callable[..., Any]) -> Callable[..., Any]:
     """``method``'s body without ``torch._disable_dynamo`` (the module docstring); other methods as they are."""
     code = getattr(method, "__code__", None)
+    # torch's decorators wrap with functools.wraps, which sets __wrapped__ (Callable does not declare it)
     return method.__wrapped__ if code is _DISABLE_DYNAMO_CODE else method  # type: ignore[attr-defined]
 
 
@@ -83,11 +84,11 @@ def _adam_step(optimizer: torch.optim.Adam, closure: Callable[[], float] | None)
     without the graph breaks of its grad-mode decorator (the module docstring): the same grad mode, the same body."""
     step = torch.optim.Adam.step
     if getattr(step, "hooked", False):  # torch wraps an optimizer class's step with its hooks once
-        step = step.__wrapped__  # type: ignore[attr-defined]
+        step = step.__wrapped__  # type: ignore[attr-defined]  # functools.wraps sets it (Callable does not declare it)
     if getattr(step, "__code__", None) is not _USE_GRAD_CODE:
         return step(optimizer, closure)
     with torch.set_grad_enabled(optimizer.defaults["differentiable"]):
-        return step.__wrapped__(optimizer, closure)  # type: ignore[attr-defined]
+        return step.__wrapped__(optimizer, closure)  # type: ignore[attr-defined]  # as above: functools.wraps
 
 
 @dataclass
@@ -139,6 +140,7 @@ class FlatAdam(torch.optim.Adam):
         """torch's ``load_state_dict``; the flat buffers are rebuilt from the loaded state at the next step."""
         _undecorated(torch.optim.Optimizer.load_state_dict)(self, state_dict)
 
+    # torch declares step as two overloads (no closure -> None, a closure -> its float); this is their union
     def step(self, closure: Callable[[], float] | None = None) -> float | None:  # type: ignore[override]
         """One Adam step (torch's, through the flat buffers where that is the same bit for bit), with torch's
         step hooks and profiler record when any hook is registered or a profiler runs."""
@@ -149,7 +151,7 @@ class FlatAdam(torch.optim.Adam):
     # torch's Optimizer wraps an optimizer class's step, once, with its hooks and a profiler record_function
     # (~35 us a call on the machine of docs/benchmarks.md, with nothing listening); it leaves a step marked
     # "hooked" alone: this one calls that wrapper only when something listens.
-    step.hooked = True  # type: ignore[attr-defined]
+    step.hooked = True  # type: ignore[attr-defined]  # torch's marker on a function object (functions declare none)
 
     def zero_grad(self, set_to_none: bool = True) -> None:
         """torch's ``zero_grad``; with ``set_to_none`` and nothing listening, without its profiler record."""
@@ -175,10 +177,11 @@ class FlatAdam(torch.optim.Adam):
         # torch's _multi_tensor_adam on [flat buffers] + [the other tensors], operation for operation
         steps = [self.state[p]["step"] for p in layout.params]
         torch._foreach_add_(steps, torch.tensor(1.0), alpha=1.0)
+        # p.grad is typed Tensor | None: _flat_layout returns a layout only when every parameter has its grad
         torch.cat([p.grad.reshape(-1) for p in layout.flat], out=layout.grads)  # type: ignore[union-attr]
         torch.cat([p.reshape(-1) for p in layout.flat], out=layout.values)
         values = [layout.values, *layout.other]
-        grads = [layout.grads, *(p.grad for p in layout.other)]
+        grads = cast(list[torch.Tensor], [layout.grads, *(p.grad for p in layout.other)])  # all set (as above)
         exp_avgs = [layout.exp_avg, *(self.state[p]["exp_avg"] for p in layout.other)]
         exp_avg_sqs = [layout.exp_avg_sq, *(self.state[p]["exp_avg_sq"] for p in layout.other)]
         torch._foreach_lerp_(exp_avgs, grads, 1 - beta1)
@@ -216,8 +219,11 @@ class FlatAdam(torch.optim.Adam):
             return None
         params: list[torch.Tensor] = group["params"]
         layout = self._layout
-        same = layout is not None and layout.ids == tuple(map(id, params))
-        if same and self._state_pointers(layout.flat) == layout.state_pointers:  # type: ignore[union-attr]
+        if (
+            layout is not None
+            and layout.ids == tuple(map(id, params))
+            and self._state_pointers(layout.flat) == layout.state_pointers
+        ):
             return layout if all(p.grad is not None for p in params) else None
         self._layout = layout = self._build_layout(params)
         return layout

@@ -5,7 +5,7 @@ nonzero feature columns when the extractor can give them (:func:`mlp_on_features
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import torch as th
 from gymnasium import spaces
@@ -87,24 +87,27 @@ def run_sequential(mlp: nn.Sequential, x: th.Tensor) -> th.Tensor:
     :param x: its input.
     """
     layers = list(mlp._modules.values())
-    if hooked(mlp) or any(hooked(layer) for layer in layers):  # type: ignore[arg-type]
+    if hooked(mlp) or any(hooked(layer) for layer in layers):
         return mlp(x)
     for layer in layers:
         kind = type(layer)
         if kind is nn.Linear:
-            parameters = layer._parameters  # type: ignore[union-attr]
+            parameters = layer._parameters
+            # _parameters is typed dict[str, Parameter | None]; a Linear's holds its weight (the bias may be None)
             x = F.linear(x, parameters["weight"], parameters["bias"])  # type: ignore[arg-type]
         elif kind is nn.ReLU:
-            x = F.relu(x, inplace=layer.inplace)  # type: ignore[union-attr]
+            # kind is nn.ReLU, whose inplace is a bool (mypy reads it through nn.Module.__getattr__)
+            x = F.relu(x, inplace=layer.inplace)  # type: ignore[arg-type]
         else:
-            x = layer.forward(x)  # type: ignore[union-attr]
+            x = layer.forward(x)
     return x
 
 
 def mlp_on_features(mlp: nn.Sequential, features: Features) -> th.Tensor:
     """``mlp(x)`` for the features ``x`` given by :func:`features_for` (exactly ``mlp(x)`` for a vector)."""
     if isinstance(features, tuple):
-        return run_sequential(mlp[1:], first_layer_on_columns(mlp[0], *features))
+        # nn.Sequential.__getitem__ is typed Sequential | Module for slices and indices alike
+        return run_sequential(cast(nn.Sequential, mlp[1:]), first_layer_on_columns(cast(nn.Linear, mlp[0]), *features))
     return run_sequential(mlp, features)
 
 

@@ -265,7 +265,7 @@ def _train(s: TrainSettings, dataset: IPNNDataset | None, progress: bool, log: A
     start = time.perf_counter()
     held = held_out_set(dataset, s.held_out_trials, s.seed, progress=progress)
     held_out_s = round(time.perf_counter() - start, 2)
-    record = {
+    record: dict[str, Any] = {
         "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(s).items()},
         "seed": s.seed,
         "dataset": {**dataset.metadata(), "config": None},

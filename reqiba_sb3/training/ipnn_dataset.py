@@ -271,7 +271,7 @@ def draw_trial_batch(
     grid = BuildingGrid(pitch, width, heights)
     tile = np.arange(n)
     # Centre of tile (a, b) = centre of the single-scenario grid placed at cells [a*cells, (a+1)*cells).
-    centre = grid.origin_m + (np.stack([tile // k, tile % k], axis=1) + 0.5) * cells * pitch
+    centre = np.asarray(grid.origin_m + (np.stack([tile // k, tile % k], axis=1) + 0.5) * cells * pitch, np.float64)
     half = config.area_m / 2.0
     offset = rng.uniform(-half, half, size=(n, 2))  # a random PPP base station is uniform in the area
     h = rng.uniform(height_range_m[0], height_range_m[1], size=n)

@@ -49,6 +49,10 @@ class PriorClassifier(nn.Module):
     :param hidden: width of the two hidden layers (500 in the prior paper).
     """
 
+    # The standardisation buffers (register_buffer in __init__), declared for the type checker.
+    feature_mean: torch.Tensor
+    feature_std: torch.Tensor
+
     def __init__(self, n_candidates: int = 10, n_nearest: int = 5, hidden: int = 500) -> None:
         super().__init__()
         for name, value, low in (("n_candidates", n_candidates, 2), ("n_nearest", n_nearest, 1), ("hidden", hidden, 1)):
@@ -151,7 +155,7 @@ class PriorClassifier(nn.Module):
                 f"{p} holds format={shorten(record.get('format'))} version={shorten(record.get('version'))}: "
                 f"expected format={FORMAT!r} version={FORMAT_VERSION}"
             )
-        sizes = {k: record.get(k) for k in ("n_candidates", "n_nearest", "hidden")}
+        sizes: dict[str, Any] = {k: record.get(k) for k in ("n_candidates", "n_nearest", "hidden")}
         if (
             any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in sizes.values())
             or sizes["n_candidates"] < 2
@@ -184,7 +188,7 @@ class PriorClassifier(nn.Module):
 def _layout(n_candidates: int, n_nearest: int, hidden: int) -> dict[str, tuple[int, ...]]:
     """Tensor names and shapes of a :class:`PriorClassifier` (its ``state_dict``)."""
     size = n_features(n_candidates, n_nearest)
-    shapes = {"feature_mean": (size,), "feature_std": (size,)}
+    shapes: dict[str, tuple[int, ...]] = {"feature_mean": (size,), "feature_std": (size,)}
     for i, (a, b) in enumerate([(size, hidden), (hidden, hidden), (hidden, n_candidates)]):
         shapes[f"net.{2 * i}.weight"], shapes[f"net.{2 * i}.bias"] = (b, a), (b,)
     return shapes
