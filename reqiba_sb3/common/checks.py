@@ -43,7 +43,7 @@ def show_number(value: Any) -> str:
     if isinstance(value, int | np.integer) and not isinstance(value, bool) and abs(int(value)) >= _HUGE_INT:
         digits = str(abs(int(value)))
         return f"{'-' if value < 0 else ''}{digits[0]}.{digits[1:3]}e+{len(digits) - 1}"
-    if isinstance(value, float | np.floating) and value != 0 and (abs(value) >= 1e6 or abs(value) < 1e-3):
+    if isinstance(value, float | np.floating) and value != 0 and not 1e-3 <= abs(float(value)) < 1e6:
         return f"{float(value):.4g}"
     return shorten(value)
 

@@ -31,7 +31,7 @@ import zipfile
 import zlib
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -230,8 +230,7 @@ def safetensors_header(blob: bytes, where: str) -> tuple[dict[str, tuple[str, tu
     for name, entry in header.items():
         ok = isinstance(entry, dict) and entry.get("dtype") in SAFETENSORS_DTYPES
         shape, offsets = (entry.get("shape"), entry.get("data_offsets")) if ok else (None, None)
-        ok = ok and _ints(shape) and _ints(offsets) and len(offsets) == 2 and offsets[0] <= offsets[1] <= data_len
-        if not ok:
+        if not (ok and _ints(shape) and _ints(offsets) and len(offsets) == 2 and offsets[0] <= offsets[1] <= data_len):
             raise ReqibaFileError(f"{where} is truncated or not a safetensors file (tensor {shorten(name)})")
         if offsets[1] - offsets[0] != math.prod(shape) * SAFETENSORS_DTYPES[entry["dtype"]]:
             raise ReqibaFileError(f"{where}: tensor {shorten(name)} has {offsets[1] - offsets[0]} bytes for its shape")
@@ -239,7 +238,7 @@ def safetensors_header(blob: bytes, where: str) -> tuple[dict[str, tuple[str, tu
     return entries, metadata
 
 
-def _ints(value: Any) -> bool:
+def _ints(value: Any) -> TypeGuard[list[int]]:
     """A list of integers >= 0."""
     return isinstance(value, list) and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in value)
 

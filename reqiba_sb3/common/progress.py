@@ -86,7 +86,7 @@ class LogProgress(Iterable[T]):
         self.file = file
         self.every = every
         self.disable = disable
-        self.n = 0
+        self.n: float = 0
         self.postfix = ""
         self.start = time.monotonic()
         self._printed_step = 0

@@ -106,13 +106,15 @@ def joint_optimum(
         raise ReqibaValueError(
             f"the joint state grid has K^N = {k}^{n} = {k**n} states: allowed at most max_states={max_states}"
         )
-    values = []
-    value = None
+    values: list[FloatArray] = []
+    value: FloatArray = np.zeros(())  # V_0, set at t = 0
     for t in range(steps):
         stage = _stage(ids[:, t], rates[:, t], sharing)  # c_i(s'), shape (N, K, ..., K)
         valid = _valid(ids[:, t])
         if t == 0:
-            value = sum(np.where(_along(ids[i, 0] == init[i], i, n), stage[i], tau * stage[i]) for i in range(n))
+            value = np.asarray(
+                sum(np.where(_along(ids[i, 0] == init[i], i, n), stage[i], tau * stage[i]) for i in range(n))
+            )
         else:
             value = _step(value, ids[:, t - 1], ids[:, t], stage, tau)
         value = np.where(valid, value, -np.inf)

@@ -285,8 +285,10 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     check_policy_size(policy, policy_kwargs, info.config, held, settings)
     env = ReqibaEnv(info.config)
     try:
-        model = algorithm(
-            policy, env, policy_kwargs=policy_kwargs, device=device, replay_memory_budget=MEMORY_BUDGET_BYTES,
+        model: Any = algorithm(  # Any: it carries the scenario attributes set below
+            policy, env, policy_kwargs=policy_kwargs, device=device,
+            # ignore: SB3's DQN (ALGORITHMS names it) takes no budget: its files are refused just below
+            replay_memory_budget=MEMORY_BUDGET_BYTES,  # type: ignore[call-arg]
             **algorithm_kwargs,
         )  # fmt: skip
     except (TypeError, ValueError, AssertionError) as err:

@@ -48,6 +48,7 @@ def model_scenario(model: Any) -> tuple[ReqibaConfig | None, str | None]:
     from reqiba_sb3.policies.dqn_policy import features_extractor_of
 
     stored = getattr(model, "reqiba_config", None)
+    config: ReqibaConfig | None
     if isinstance(stored, ReqibaConfig | Mapping):
         config = stored if isinstance(stored, ReqibaConfig) else ReqibaConfig.from_dict(stored)
     else:

@@ -36,7 +36,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer
 from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import TrainFreq
 from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule
-from stable_baselines3.dqn.policies import MultiInputPolicy
+from stable_baselines3.dqn.policies import DQNPolicy, MultiInputPolicy
 from torch import nn
 
 from reqiba_sb3.algorithms import DoubleDQN
@@ -50,7 +50,7 @@ from reqiba_sb3.policies import ReqibaExtractor, ReqibaPolicy
 #: algorithm, and the replay buffer bounded by the memory budget).
 ALGORITHMS: dict[str, type[DQN]] = {"DoubleDQN": DoubleDQN, "DQN": DQN}
 #: Policies a model file may name.
-POLICIES: dict[str, type[nn.Module]] = {"ReqibaPolicy": ReqibaPolicy, "MultiInputPolicy": MultiInputPolicy}
+POLICIES: dict[str, type[DQNPolicy]] = {"ReqibaPolicy": ReqibaPolicy, "MultiInputPolicy": MultiInputPolicy}
 #: Keyword arguments whose value is a class, and the classes each may name (by ``__name__``).
 CLASSES: dict[str, tuple[type, ...]] = {
     "activation_fn": (nn.ReLU, nn.Tanh, nn.LeakyReLU, nn.ELU, nn.GELU, nn.SiLU, nn.Sigmoid, nn.Identity),
@@ -116,7 +116,7 @@ def algorithm_keywords(cls: type) -> list[str]:
     names: set[str] = set()
     for klass in cls.__mro__:
         if "__init__" in vars(klass):
-            names.update(inspect.signature(klass.__init__).parameters)
+            names.update(inspect.signature(vars(klass)["__init__"]).parameters)
         if klass is DQN:
             break
     return sorted(names - NOT_RECORDED)
@@ -204,7 +204,7 @@ def algorithm_from_record(raw: Any, where: str) -> tuple[type[DQN], dict[str, An
     return (DoubleDQN, {**kwargs, "double_q": False}) if cls is DQN else (cls, kwargs)
 
 
-def policy_from_record(raw: Any, where: str, config: ReqibaConfig) -> tuple[type[nn.Module], dict[str, Any]]:
+def policy_from_record(raw: Any, where: str, config: ReqibaConfig) -> tuple[type[DQNPolicy], dict[str, Any]]:
     """The policy class and its checked keyword arguments, the extractor's scenario keywords replaced.
 
     :param raw: the ``policy`` value of a model file's JSON.
@@ -214,7 +214,7 @@ def policy_from_record(raw: Any, where: str, config: ReqibaConfig) -> tuple[type
     """
 
     cls, kwargs = _record(raw, POLICIES, "policy", where)
-    _refuse_unknown(kwargs, set(inspect.signature(cls.__init__).parameters) - POLICY_DERIVED, "policy", where)
+    _refuse_unknown(kwargs, set(inspect.signature(cls).parameters) - POLICY_DERIVED, "policy", where)
     try:
         kwargs = check_policy_kwargs(kwargs)
     except ValueError as err:

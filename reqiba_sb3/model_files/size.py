@@ -85,7 +85,7 @@ def check_policy_size(
     :raises ReqibaFileError: naming both sizes.
     """
 
-    dueling = inspect.signature(policy_class.__init__).parameters.get("dueling")
+    dueling = inspect.signature(policy_class).parameters.get("dueling")
     default = dueling is not None and dueling.default is True
     need = policy_bytes(policy_kwargs, config.n_candidates, config.n_interferers, default)
     if need > min(held_bytes, MEMORY_BUDGET_BYTES):
