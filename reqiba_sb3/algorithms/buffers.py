@@ -141,7 +141,7 @@ class FrozenFeatureReplayBuffer(DictReplayBuffer):
             space = with_features_key(space, stage.features_dim)  # type: ignore[attr-defined]
         return space
 
-    def set_frozen_stage(self, frozen_stage: FrozenStage) -> None:
+    def set_frozen_stage(self, frozen_stage: FrozenStage | None) -> None:
         """Hand the stage again after unpickling (a saved buffer does not keep it; cf. HER's ``set_env``)."""
         self.frozen_stage = frozen_stage
 

@@ -447,7 +447,7 @@ class DoubleDQN(DQN):
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         super().load_replay_buffer(path, truncate_last_traj)
         if isinstance(self.replay_buffer, FrozenFeatureReplayBuffer):
-            stage: FrozenStage = getattr(self.policy, "frozen_stage", None)
+            stage: FrozenStage | None = getattr(self.policy, "frozen_stage", None)
             self.replay_buffer.set_frozen_stage(stage)
 
     def _excluded_save_params(self) -> list[str]:

@@ -224,11 +224,11 @@ def _cdf(w: FloatArray, m_s: int, types: tuple, noise_w: float) -> FloatArray:
                 b[:, n - 1] = t @ density
         factors.append(b)
     # One scale c per threshold with b_n <= c^n for every factor: the scaled q_k stay <= 1.
-    n = np.arange(1, order + 1)
+    powers = np.arange(1, order + 1)
     with np.errstate(divide="ignore"):
-        log_scale: FloatArray = np.max([(np.log(b) / n).max(axis=1, initial=-np.inf) for b in factors], axis=0)
+        log_scale: FloatArray = np.max([(np.log(b) / powers).max(axis=1, initial=-np.inf) for b in factors], axis=0)
     log_scale = np.where(np.isfinite(log_scale), log_scale, 0.0)
-    scale_n = np.exp(-log_scale[:, None] * n)
+    scale_n = np.exp(-log_scale[:, None] * powers)
     total = _scaled_derivatives(factors[0] * scale_n)
     for b in factors[1:]:
         total = _cauchy(total, _scaled_derivatives(b * scale_n))

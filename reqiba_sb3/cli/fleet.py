@@ -150,7 +150,9 @@ def run_train(args: argparse.Namespace, settings: dict[str, Any]) -> int:
         rows: list[dict] = []
         if eval_episodes:
             if args.fleet_mode == "centralised":
-                scheme = CentralisedPolicyScheme(model, args.decision_delay_steps)
+                scheme: CentralisedPolicyScheme | SharedPolicyScheme = CentralisedPolicyScheme(
+                    model, args.decision_delay_steps
+                )
             else:
                 scheme = SharedPolicyScheme(model)
             rows = _evaluate(

@@ -128,8 +128,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.list:
         for d in SWEEPS.values():
-            values = ", ".join(f"{v:g}" for v in d.values)
-            print(f"{d.name:17s} {d.field:25s} values {values:28s} ({d.figures})")
+            shown = ", ".join(f"{v:g}" for v in d.values)
+            print(f"{d.name:17s} {d.field:25s} values {shown:28s} ({d.figures})")
         return 0
     names = list(SWEEPS) if args.sweeps == ["all"] else list(args.sweeps)
     if "fleet_size" in names:  # the fleet sweep (reqiba_sb3.cli.fleet): its own protocol, no training

@@ -67,7 +67,8 @@ def tune_allocator(
 @contextlib.contextmanager
 def limit_torch_threads(n: int | None) -> Iterator[None]:
     """Run the body with ``torch.set_num_threads(n)`` (``None``: leave it alone), then restore it."""
-    if check_int("torch_threads", n, 1, allow_none=True) is None:
+    n = check_int("torch_threads", n, 1, allow_none=True)
+    if n is None:
         yield
         return
     import torch

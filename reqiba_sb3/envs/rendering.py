@@ -34,7 +34,7 @@ def sector_polygon(
     centre = shapely.Point(*uav_xy)
     reach = 4.0 * clip_m + float(np.hypot(*uav_xy))
     outer = min(outer_m, reach)
-    ring = centre.buffer(outer, quad_segs=32)
+    ring: BaseGeometry = centre.buffer(outer, quad_segs=32)
     if inner_m > 0:
         ring = ring.difference(centre.buffer(inner_m, quad_segs=32))
     angles = bearing_rad + np.linspace(-beamwidth_rad / 2, beamwidth_rad / 2, 33)

@@ -105,6 +105,9 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}  # noqa: RUF012
+    action_space: spaces.Discrete
+    # ignore: gymnasium types spaces.Dict as a Space of dict[str, Space], not of the dicts of arrays it samples
+    observation_space: spaces.Dict  # type: ignore[assignment]
 
     def __init__(self, config: ReqibaConfig | None = None, render_mode: str | None = None, **kwargs: Any) -> None:
         if config is not None and kwargs:
@@ -122,8 +125,7 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self.config = config
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(config.n_candidates)
-        # gymnasium types spaces.Dict as a Space of dict[str, Space], not of the dicts of arrays it samples
-        self.observation_space = _observation_space(config)  # type: ignore[assignment]
+        self.observation_space = _observation_space(config)
         self.scenario: Scenario | None = None
         self._t = 0
         self._done = True

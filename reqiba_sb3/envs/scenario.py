@@ -11,7 +11,7 @@ import math
 from functools import cached_property
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
@@ -112,10 +112,10 @@ class Scenario:
     def from_arrays(
         cls,
         config: ReqibaConfig,
-        bs_xy: FloatArray,
-        building_heights: FloatArray,
-        trajectory: FloatArray,
-        fading_gains: FloatArray | None = None,
+        bs_xy: ArrayLike,
+        building_heights: ArrayLike,
+        trajectory: ArrayLike,
+        fading_gains: ArrayLike | None = None,
         initial_heading_rad: float | None = None,
     ) -> Scenario:
         """A scenario from explicit arrays (checked, with errors naming the argument).

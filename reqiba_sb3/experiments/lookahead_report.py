@@ -40,6 +40,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.evaluation import episode_metrics, evaluate_schemes
 from reqiba_sb3.evaluation.models import ModelScheme
+from reqiba_sb3.evaluation.runner import SchemeSpec
 from reqiba_sb3.evaluation.tables import markdown_table, write_csv_atomic
 from reqiba_sb3.training import train
 
@@ -81,7 +82,7 @@ def case_config(height_m: float, turn_probability: float, scenario: Mapping[str,
 def held_out_scores(model: Any, config: ReqibaConfig, seeds: Sequence[int]) -> dict[str, dict[str, list[float]]]:
     """Per scheme (the agent, :data:`BASELINE_SCHEMES`): fraction of the optimum and handovers/min per episode."""
 
-    schemes = [*BASELINE_SCHEMES, ModelScheme(model, AGENT, config=config)]
+    schemes: list[SchemeSpec] = [*BASELINE_SCHEMES, ModelScheme(model, AGENT, config=config)]
     result = evaluate_schemes(config, schemes, seeds, optimum=True, progress=False)
     out: dict[str, dict[str, list[float]]] = {}
     for r in result.records:
@@ -104,6 +105,7 @@ def online_fractions(config: ReqibaConfig, seed: int, summaries: Sequence[Mappin
     for i, summary in enumerate(summaries):
         env.reset(seed=seed if i == 0 else None)
         sc, initial = env.scenario, env.initial_bs
+        assert sc is not None  # reset() built it
         closest = episode_metrics(sc, sc.closest_ids, initial, tau).throughput
         if not math.isclose(closest, summary["closest_throughput"], rel_tol=1e-9, abs_tol=1e-9):
             raise RuntimeError(f"training episode {i} of seed {seed} could not be replayed (closest throughput)")

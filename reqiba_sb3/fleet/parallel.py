@@ -197,9 +197,9 @@ class FleetParallelEnv(ParallelEnv):
         if terminated:
             totals = fleet_metrics(self._rewards, self._handover, cfg.step_s).to_dict()
             for i, agent in enumerate(self.agents):
-                sc = self.world.scenarios[i]
+                sc = self._world.scenarios[i]
                 infos[agent][EPISODE_INFO_KEY] = episode_summary(
-                    sc, self._sinr[i], self._handover[i], int(self.world.initial_bs[i])
+                    sc, self._sinr[i], self._handover[i], int(self._world.initial_bs[i])
                 )
                 infos[agent][FLEET_EPISODE_KEY] = totals
         observations = self._observations()
@@ -231,9 +231,16 @@ class FleetParallelEnv(ParallelEnv):
         return list(self._current)
 
     # ------------------------------------------------------------------ internals
+    @property
+    def _world(self) -> FleetWorld:
+        """The world of the episode being played (set by ``reset``)."""
+        if self.world is None:
+            raise RuntimeError("no episode is being played: call reset() first")
+        return self.world
+
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         if len(self._current) == 1:
-            loads = [np.zeros(self.config.n_candidates, dtype=np.float32)]
+            loads: list[np.ndarray] | np.ndarray = [np.zeros(self.config.n_candidates, dtype=np.float32)]
         else:
             loads = other_loads(np.stack([c.ids for c in self._current]), self._serving)
         out = {}

@@ -56,6 +56,9 @@ class CentralisedFleetEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     """
 
     metadata = {"render_modes": []}  # noqa: RUF012
+    action_space: spaces.Discrete
+    # ignore: gymnasium types spaces.Dict as a Space of dict[str, Space], not of the dicts of arrays it samples
+    observation_space: spaces.Dict  # type: ignore[assignment]
 
     def __init__(
         self,
@@ -114,7 +117,7 @@ class CentralisedFleetEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         k, t = self._k, self._t
         slot = self._parallel._slot(f"uav_{k}", action)  # the fleet env's action check and message
         bs = int(self._current.ids[slot])
-        sc = self.world.scenarios[k]
+        sc = self._world.scenarios[k]
         rate = float(channel.rate(sc.directional_sinr_at(np.asarray(t), np.asarray(bs))))
         before = self._partial_value()
         self._chosen.append(bs)
@@ -123,7 +126,7 @@ class CentralisedFleetEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         reward = self._partial_value() - before
         info: dict[str, Any] = {"uav": k, "step": t, "bs_id": bs}
         self._k += 1
-        if self._k == self.world.n_uavs:  # the step is decided: play it
+        if self._k == self._world.n_uavs:  # the step is decided: play it
             cfg = self.config
             step_rewards = shared_rewards(
                 self._rates, self._chosen, self._handover, cfg.handover_penalty, self.fleet.sharing
@@ -132,7 +135,7 @@ class CentralisedFleetEnv(gym.Env[dict[str, np.ndarray], np.int64]):
             self._serving = np.array(self._chosen, dtype=np.intp)
             self._chosen, self._rates, self._handover = [], [], []
             self._k, self._t = 0, t + 1
-        terminated = self._t >= self.world.n_steps
+        terminated = self._t >= self._world.n_steps
         if terminated:
             self._done = True
             info[FLEET_EPISODE_KEY] = fleet_metrics(self._rewards, self._flags, self.config.step_s).to_dict()
@@ -146,6 +149,13 @@ class CentralisedFleetEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         """Every UAV's BS at every decided step so far, shape (N, T) (a copy)."""
         return self._bs.copy()
 
+    @property
+    def _world(self) -> FleetWorld:
+        """The world of the episode being played (set by ``reset``)."""
+        if self.world is None:
+            raise RuntimeError("no episode is being played: call reset() first")
+        return self.world
+
     def _partial_value(self) -> float:
         if not self._chosen:
             return 0.0
@@ -158,7 +168,7 @@ class CentralisedFleetEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         current = self._episodes[k].step(seen, int(self._serving[k]))
         self._current = current
         obs = current.observation
-        obs["final_step"] = np.array([1.0 if t == self.world.n_steps - 1 else 0.0], dtype=np.float32)
+        obs["final_step"] = np.array([1.0 if t == self._world.n_steps - 1 else 0.0], dtype=np.float32)
         others = np.delete(self._serving, k)
         obs[LOAD_KEY] = (current.ids[:, None] == others[None, :]).sum(axis=1).astype(np.float32)
         chosen = np.asarray(self._chosen, dtype=np.intp)

@@ -42,7 +42,12 @@ def compute(settings: AppendixSettings, progress: bool = False) -> AppendixResul
         for j, r_s in enumerate(settings.distances_m):
             for los in (True, False):
                 for k, (m_los, m_nlos) in enumerate(settings.shapes):
-                    kw = {"serving_distance_m": r_s, "serving_los": los, "m_los": m_los, "m_nlos": m_nlos}
+                    kw: dict[str, Any] = {
+                        "serving_distance_m": r_s,
+                        "serving_los": los,
+                        "m_los": m_los,
+                        "m_nlos": m_nlos,
+                    }
                     rng = np.random.default_rng([settings.seed, i, j, int(los), k])
                     analytic = sinr_cdf(y, cfg, **kw)
                     mc = empirical_cdf(sample_sinr(cfg, **kw, n_draws=settings.draws, rng=rng), y)

@@ -38,6 +38,7 @@ from reqiba_sb3.evaluation import (
     make_schemes,
     scheme_label,
 )
+from reqiba_sb3.evaluation.runner import SchemeSpec
 from reqiba_sb3.experiments.demo.models import (
     DEMO_AGENTS,
     REGENERATE_COMMAND,
@@ -101,7 +102,11 @@ def run_demo(settings: DemoSettings) -> int:
     )
 
     # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
-    trained = [(agent, ModelScheme.from_file(results[agent.name].model_path, agent.title)) for agent in DEMO_AGENTS]
+    trained = []
+    for agent in DEMO_AGENTS:
+        saved = results[agent.name].model_path
+        assert saved is not None  # train_agents saves every model
+        trained.append((agent, ModelScheme.from_file(saved, agent.title)))
     evaluation = evaluate_agents(trained, _seeds(settings.eval_episodes))
     paths = evaluation.write(out / "evaluation")
     print()
@@ -192,11 +197,12 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
     main = evaluate_schemes(base, [*own, *make_schemes(available_baselines())], seeds, progress=True)
     parts = []
     for config, schemes in groups.items():
-        bounds = {
+        bounds: dict[str, SchemeSpec] = {
             scheme_label(baseline_scheme(n, config.candidate_rule)): s
             for n, s in zip(CANDIDATE_BOUNDS, make_schemes(CANDIDATE_BOUNDS), strict=True)
         }
-        parts.append(evaluate_schemes(config, {**{s.label: s for s in schemes}, **bounds}, seeds, progress=True))
+        named: dict[str, SchemeSpec] = {**{s.label: s for s in schemes}, **bounds}
+        parts.append(evaluate_schemes(config, named, seeds, progress=True))
     k = len(own)
     return EvaluationResult(
         base,

@@ -11,6 +11,7 @@ global backend switch, no display needed) and written atomically.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -135,7 +136,7 @@ def plot_sweep(
         fig = _figure(definition, mine, names, col, band_col, ylabel, title, reference_line)
         suffix = "throughput" if kind == "throughput_png" else "handovers"
         paths[kind] = atomic_write(
-            out / f"{prefix}_{suffix}.png", lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi)
+            out / f"{prefix}_{suffix}.png", functools.partial(fig.savefig, format="png", dpi=dpi)
         )
     return paths
 

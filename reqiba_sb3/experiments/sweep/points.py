@@ -225,6 +225,7 @@ def training_episodes(config: ReqibaConfig, seed: int, indices: Iterable[int]) -
         for k in range(wanted[-1] + 1 if wanted else 0):
             env.reset(seed=seed if k == 0 else None)
             if k in wanted:
+                assert env.scenario is not None  # reset() built it
                 yield Episode(env.scenario, int(env.initial_bs), k, env, given_scenario=True)
     finally:
         env.close()

@@ -105,7 +105,7 @@ class SweepSettings:
 
     def seeds_of(self, variant: LearnedVariant) -> tuple[int, ...]:
         """The training seeds of a learned variant (its ``variant_seeds`` entry, else ``seeds``)."""
-        return self.variant_seeds.get(variant, self.seeds)  # type: ignore[call-overload, no-any-return]
+        return self.variant_seeds.get(variant, self.seeds)
 
     def online_seeds(self, candidate_rule: str) -> tuple[int, ...]:
         """The seeds whose training episodes the online baselines of ``candidate_rule`` are scored on: every

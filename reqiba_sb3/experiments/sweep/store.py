@@ -20,7 +20,7 @@ from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
 from reqiba_sb3.common.file_reading import parse_json, read_bytes
-from reqiba_sb3.common.files import atomic_write, write_text_atomic
+from reqiba_sb3.common.files import write_bytes_atomic, write_text_atomic
 from reqiba_sb3.experiments.sweep.definitions import PROTOCOLS
 from reqiba_sb3.experiments.sweep.points import POINT_RECORD_FIELDS, PointOutput, PointSpec
 
@@ -81,7 +81,7 @@ class PointStore:
         point counts as finished only once everything it produced is in place)."""
         for rel, blob in output.files.items():
             target = self.out_dir / rel
-            atomic_write(target, lambda tmp, b=blob: Path(tmp).write_bytes(b))
+            write_bytes_atomic(target, blob)
         records = ",\n".join("  " + json.dumps(r) for r in output.records)
         text = (
             f'{{\n "spec": {json.dumps(output.spec.identity())},\n "seconds": {output.seconds!r},\n'
