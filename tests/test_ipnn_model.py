@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from reqiba_sb3.ipnn.network import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
-from reqiba_sb3.ipnn.weights import ARCHITECTURE_PRESETS
+from reqiba_sb3.ipnn.weights import ARCHITECTURE_PRESETS, PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
 from reqiba_sb3.policies import IPNN
 from reqiba_sb3.training.ipnn import evaluate
 from reqiba_sb3.training.ipnn_dataset import generate_dataset

@@ -11,8 +11,7 @@ import torch
 from safetensors.torch import save_file
 
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.ipnn.network import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES
-from reqiba_sb3.ipnn.weights import WEIGHTS_VERSION
+from reqiba_sb3.ipnn.weights import PAPER_ACTIVATIONS, PAPER_HIDDEN_SIZES, WEIGHTS_VERSION
 from reqiba_sb3.policies import IPNN, IPNNWeightsError, default_weights_path
 
 

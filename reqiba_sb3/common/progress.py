@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sized
 from typing import IO, Any, TypeVar
 
 T = TypeVar("T")
@@ -77,8 +77,8 @@ class LogProgress(Iterable[T]):
     ) -> None:
         if not 0 < every <= 1:
             raise ValueError(f"every={every!r} is invalid: allowed a fraction in (0, 1]")
-        if total is None and iterable is not None and hasattr(iterable, "__len__"):
-            total = len(iterable)  # type: ignore[arg-type]
+        if total is None and isinstance(iterable, Sized):
+            total = len(iterable)
         self.iterable = iterable
         self.total = total
         self.desc = desc

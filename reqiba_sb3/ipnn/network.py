@@ -35,17 +35,13 @@ from torch import nn
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.ipnn.weights import (  # noqa: F401  (PAPER_*, CHANNEL_FIELDS, IPNNWeightsError re-exported)
-    CHANNEL_FIELDS,
+from reqiba_sb3.ipnn.weights import (
     DEFAULT_ACTIVATIONS,
     DEFAULT_FEATURES,
     DEFAULT_HIDDEN_SIZES,
     DISTANCE_REF_M,
     N_FEATURES,
-    PAPER_ACTIVATIONS,
-    PAPER_HIDDEN_SIZES,
     USES_BS_HEIGHT,
-    IPNNWeightsError,
     architecture_from,
     check_architecture,
     default_weights_path,

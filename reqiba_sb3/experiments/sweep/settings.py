@@ -101,6 +101,7 @@ class SweepSettings:
     @property
     def learned(self) -> tuple[LearnedVariant, ...]:
         """The learned variants as ``(interference, candidate_rule)`` pairs."""
+        # the field is typed as given (bare modes too); __post_init__ replaced it with checked pairs
         return tuple(self.interference or ())  # type: ignore[arg-type]
 
     def seeds_of(self, variant: LearnedVariant) -> tuple[int, ...]:
