@@ -251,7 +251,7 @@ def test_one_owner_of_the_format_and_names() -> None:
     assert IPNNWeightsError is weights.IPNNWeightsError
     assert default_weights_path is weights.default_weights_path
     assert tuple(ipnn.ACTIVATIONS) == weights.ACTIVATION_NAMES
-    assert ipnn.CHANNEL_FIELDS is weights.CHANNEL_FIELDS
+    assert not hasattr(ipnn, "CHANNEL_FIELDS") and not hasattr(ipnn, "PAPER_HIDDEN_SIZES")  # no re-exports
     assert not hasattr(ipnn, "_read_safetensors") and not hasattr(ipnn, "_check_config")
 
 
