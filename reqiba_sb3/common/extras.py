@@ -6,8 +6,9 @@ extra      what needs it                               modules
 =========  ==========================================  ============================================
 ``zoo``    ``python -m reqiba_sb3.zoo`` (rl-zoo3)      ``rl_zoo3``
 ``ray``    ``reqiba sweep --backend ray``              ``ray``
+``fleet``  ``reqiba train --fleet N`` and the like    ``pettingzoo``, ``supersuit``
 ``docs``   ``make docs`` (the documentation site)      ``mkdocs``, ``material``, ``mkdocstrings``
-``dev``    the test suite                              ``pytest``, ``hypothesis``, ``sybil``
+``dev``    the test suite, ``make lint``               ``pytest``, ``hypothesis``, ``sybil``, ``mypy``
 =========  ==========================================  ============================================
 """
 
@@ -22,8 +23,9 @@ from reqiba_sb3.common.errors import ReqibaExtraError
 EXTRAS: dict[str, tuple[str, ...]] = {
     "zoo": ("rl_zoo3",),
     "ray": ("ray",),
+    "fleet": ("pettingzoo", "supersuit"),
     "docs": ("mkdocs", "material", "mkdocstrings"),
-    "dev": ("pytest", "hypothesis", "sybil"),
+    "dev": ("pytest", "hypothesis", "sybil", "mypy"),
 }
 
 
