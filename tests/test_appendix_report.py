@@ -10,14 +10,14 @@ from reqiba_sb3.cli.main import main
 from reqiba_sb3.experiments.appendix.compute import read_sweep_rows
 from reqiba_sb3.experiments.appendix.text import fading_section
 
-COLUMNS = ("value", "protocol", "scheme", "label", "episodes", "throughput_ratio_of_means",
-           "fraction_of_optimum_mean", "handover_rate_per_min_mean")  # fmt: skip
+COLUMNS = ("value", "protocol", "scheme", "label", "episodes", "normalised_throughput_ratio_of_means",
+           "fraction_of_optimum_ratio_of_means", "handover_rate_per_min_mean")  # fmt: skip
 
 
 def _rows(ratios: dict[str, float]) -> dict[tuple[str, str], dict[str, str]]:
     return {
-        (protocol, scheme): {"label": scheme.upper(), "episodes": "7", "throughput_ratio_of_means": str(r),
-                             "fraction_of_optimum_mean": str(r / 3), "handover_rate_per_min_mean": "2.5"}
+        (protocol, scheme): {"label": scheme.upper(), "episodes": "7", "normalised_throughput_ratio_of_means": str(r),
+                             "fraction_of_optimum_ratio_of_means": str(r / 3), "handover_rate_per_min_mean": "2.5"}
         for protocol in ("online", "heldout")
         for scheme, r in ratios.items()
     }  # fmt: skip
@@ -34,7 +34,7 @@ def test_the_answer_names_reqiba_against_closest_and_the_best_heuristic() -> Non
     assert "with fading, REQIBA = 1.650 x closest BS and 1.500 x the best heuristic (OMNI_SINR)" in text
     assert text.count("REQIBA's gain over the best heuristic changes by +7.1%.") == 2  # 1.5 / 1.4
     assert "Held-out: without fading" in text
-    assert "| DDQN_IPNN | 1.750 | 1.650 | 0.583 | 0.550 | 2.50 | 2.50 |" in text
+    assert "| DDQN_IPNN | 0.583 | 0.550 | 2.50 | 2.50 | 1.750 | 1.650 |" in text
     assert text.count("episodes per cell ['7']") == 2
     assert "DDQN_NONE" not in text  # schemes missing from a sweep are left out
 
@@ -47,7 +47,10 @@ def test_read_sweep_rows(tmp_path) -> None:
         w.writerow(["100.0", "online", "closest", "Closest BS", "3", "1.0", "0.4", "2.0"])
         w.writerow(["50.0", "online", "closest", "Closest BS", "3", "1.0", "0.5", "2.0"])
     rows = read_sweep_rows(path, 100)
-    assert set(rows) == {("online", "closest")} and rows["online", "closest"]["fraction_of_optimum_mean"] == "0.4"
+    assert (
+        set(rows) == {("online", "closest")}
+        and rows["online", "closest"]["fraction_of_optimum_ratio_of_means"] == "0.4"
+    )
     with pytest.raises(ValueError, match="no row at value 20"):
         read_sweep_rows(path, 20)
 

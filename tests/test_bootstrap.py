@@ -1,6 +1,6 @@
 """The two-level (seeds, then episodes) percentile bootstrap of ``reqiba_sb3.evaluation.bootstrap``:
-hand-checkable cases, the episode-level fallback, the crossed design, determinism, and the counting
-shortcut against a direct gather of the same draws."""
+hand-checkable cases, the episode-level fallback, the crossed design, determinism, the counting
+shortcut against a direct gather of the same draws, and the statistic per seed then averaged."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from reqiba_sb3.evaluation.bootstrap import bootstrap_ci
+from reqiba_sb3.evaluation.bootstrap import bootstrap_ci, group_estimate
 
 
 def mean_of_column0(means: np.ndarray) -> np.ndarray:
@@ -86,7 +86,8 @@ def test_counts_equal_a_direct_gather_of_the_same_draws() -> None:
         g = rng.integers(0, 3, size=(b, 3, 1))
         e = rng.integers(0, 25, size=(b, 1 if shared else 3, 25))
         drawn = x[g, e]  # (b, 3, 25, 2)
-        stats = np.nanmean(drawn[..., 0], axis=(1, 2)) / np.nanmean(drawn[..., 1], axis=(1, 2))
+        # per drawn seed its ratio of means, then the mean over the drawn seeds
+        stats = (np.nanmean(drawn[..., 0], axis=2) / np.nanmean(drawn[..., 1], axis=2)).mean(axis=1)
         expected = np.percentile(stats, [2.5, 97.5])
         got = ci(x, ratio_of_means, shared_episodes=shared, n_resamples=b, seed=11)
         assert got == pytest.approx(tuple(expected), rel=1e-12)
@@ -108,3 +109,15 @@ def test_bad_inputs_are_refused() -> None:
         bootstrap_ci(np.ones((1, 2, 1)), mean_of_column0, level=1.0)
     with pytest.raises(ValueError, match=r"statistic returned shape"):
         bootstrap_ci(np.ones((1, 2, 1)), lambda m: m[:, 0])
+
+
+def test_a_ratio_is_taken_per_seed_then_averaged_not_pooled() -> None:
+    # seed 0: throughputs 1, 3 over references 1, 1 -> 2; seed 1: 10 over 20 -> 0.5; mean of the two: 1.25
+    # (pooling the episodes would give (1 + 3 + 10 + 10) / (1 + 1 + 20 + 20) = 0.571)
+    x = np.array([[[1.0, 1.0], [3.0, 1.0]], [[10.0, 20.0], [10.0, 20.0]]])
+    assert group_estimate(x, ratio_of_means)[0] == pytest.approx(1.25)
+    low, high = ci(x, ratio_of_means, n_resamples=4000)
+    # replicates: both draws of seed 1 -> 0.5; both of seed 0 -> its episode ratios 1..3; mixed ones between
+    assert low == pytest.approx(0.5) and 2.0 < high <= 3.0
+    # seed 0 kept alone: the ratio of means of its drawn episodes (1, 2 or 3), never a mean of ratios
+    assert ci(x[:1], ratio_of_means, n_resamples=4000) == (1.0, 3.0)

@@ -13,8 +13,8 @@ def row(scheme, rom, mor, value="100.0", protocol="online"):
         "protocol": protocol,
         "value": value,
         "scheme": scheme,
-        "throughput_ratio_of_means": str(rom),
-        "normalised_throughput_mean": str(mor),
+        "normalised_throughput_ratio_of_means": str(rom),
+        "normalised_throughput_mean_of_ratios": str(mor),
     }
 
 

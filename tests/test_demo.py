@@ -44,7 +44,7 @@ def test_shipped_models_match_their_provenance_and_beat_closest(agent: DemoAgent
     assert record["train_command"].startswith(f"reqiba train --preset {preset} --seed 0")
     result = evaluate_schemes(agent.config, {"shipped": ModelScheme(model), "closest": "closest"}, HELD_OUT)
     # a trained policy: 1.74x (paper candidates) and 2.5x (predicted-SINR) the closest BS over 100 episodes
-    assert result.row("shipped")["throughput_ratio_of_means"] > 1.4
+    assert result.row("shipped")["normalised_throughput_ratio_of_means"] > 1.4
 
 
 def test_regenerating_is_deterministic_and_keeps_what_the_policy_needs(tmp_path: Path) -> None:

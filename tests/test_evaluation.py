@@ -154,44 +154,32 @@ def test_student_t_quantiles_and_mean_ci() -> None:
 
 
 def test_aggregate_records_by_hand() -> None:
-    base = dict(rate=1.0, handovers=1, mean_sinr_db=0.0, steps=10, closest_throughput=1.0, optimum_throughput=2.0)
+    base = dict(rate=1.0, handovers=1, mean_sinr_db=0.0, steps=10)
     records = [
-        dict(
-            base,
-            scheme="a",
-            seed=0,
-            throughput=2.0,
-            handover_rate_per_min=6.0,
-            normalised_throughput=2.0,
-            fraction_of_optimum=0.5,
-        ),
-        dict(
-            base,
-            scheme="a",
-            seed=1,
-            throughput=4.0,
-            handover_rate_per_min=12.0,
-            normalised_throughput=1.0,
-            fraction_of_optimum=1.0,
-        ),
-        dict(
-            base,
-            scheme="b",
-            seed=0,
-            throughput=1.0,
-            handover_rate_per_min=0.0,
-            normalised_throughput=1.0,
-            fraction_of_optimum=math.nan,
-        ),
-    ]
+        dict(base, scheme="a", seed=0, throughput=2.0, handover_rate_per_min=6.0, closest_throughput=1.0,
+             optimum_throughput=4.0),
+        dict(base, scheme="a", seed=1, throughput=4.0, handover_rate_per_min=12.0, closest_throughput=4.0,
+             optimum_throughput=5.0),
+        dict(base, scheme="b", seed=0, throughput=1.0, handover_rate_per_min=0.0, closest_throughput=1.0,
+             optimum_throughput=math.nan),
+    ]  # fmt: skip
     rows = aggregate_records(records)
     assert [r["scheme"] for r in rows] == ["a", "b"]
     a = rows[0]
-    assert a["episodes"] == 2 and a["throughput_mean"] == 3.0 and a["normalised_throughput_mean"] == 1.5
-    assert a["throughput_ci95"] == pytest.approx(12.7062047 * math.sqrt(2.0) / math.sqrt(2), rel=1e-6)
-    assert a["handover_rate_per_min_mean"] == 9.0 and a["fraction_of_optimum_mean"] == 0.75
-    assert a["normalised_throughput_median"] == 1.5 and a["throughput_ratio_of_means"] == 3.0
-    assert math.isnan(rows[1]["fraction_of_optimum_mean"]) and math.isnan(rows[1]["throughput_ci95"])
+    assert a["episodes"] == 2 and a["throughput_mean"] == 3.0 and a["handover_rate_per_min_mean"] == 9.0
+    # ratios of means over the same episodes: 6 / 9 of the optimum, 6 / 5 of the closest BS
+    assert a["fraction_of_optimum_ratio_of_means"] == pytest.approx(6 / 9)
+    assert a["normalised_throughput_ratio_of_means"] == pytest.approx(6 / 5)
+    # the extras: per-episode ratios 2/4, 4/5 and 2/1, 4/4
+    assert a["fraction_of_optimum_mean_of_ratios"] == pytest.approx(0.65)
+    assert a["normalised_throughput_mean_of_ratios"] == 1.5 and a["normalised_throughput_median_of_ratios"] == 1.5
+    # bootstrap over the 2 episodes: means 2, 3, 3, 4 -> the 95% interval spans 2..4
+    assert (a["throughput_mean_ci95_low"], a["throughput_mean_ci95_high"]) == (2.0, 4.0)
+    assert a["fraction_of_optimum_ratio_of_means_ci95_low"] == pytest.approx(2 / 4)
+    assert a["fraction_of_optimum_ratio_of_means_ci95_high"] == pytest.approx(4 / 5)
+    b = rows[1]
+    assert math.isnan(b["fraction_of_optimum_ratio_of_means"]) and math.isnan(b["fraction_of_optimum_mean_of_ratios"])
+    assert b["throughput_mean_ci95_low"] == b["throughput_mean"] == b["throughput_mean_ci95_high"] == 1.0
     assert set(a) == set(SUMMARY_COLUMNS)
 
 
@@ -221,9 +209,11 @@ def test_confidence_intervals_shrink_with_more_episodes() -> None:
     few = evaluate_schemes(SMALL, ["omni_sinr", "random"], range(100, 104), optimum=False)
     many = evaluate_schemes(SMALL, ["omni_sinr", "random"], range(100, 136), optimum=False)
     for scheme in ("omni_sinr", "random"):
-        for key in ("normalised_throughput_ci95", "throughput_ci95", "handover_rate_per_min_ci95"):
-            assert many.row(scheme)[key] < 0.6 * few.row(scheme)[key], (scheme, key)
-    assert math.isnan(few.row("random")["fraction_of_optimum_mean"])  # optimum=False
+        for key in ("normalised_throughput_ratio_of_means", "throughput_mean", "handover_rate_per_min_mean"):
+            small, large = (r.row(scheme)[f"{key}_ci95_high"] - r.row(scheme)[f"{key}_ci95_low"] for r in (many, few))
+            assert small < 0.7 * large, (scheme, key)  # 9x the episodes: 1/3 in theory
+            assert many.row(scheme)[f"{key}_ci95_low"] <= many.row(scheme)[key] <= many.row(scheme)[f"{key}_ci95_high"]
+    assert math.isnan(few.row("random")["fraction_of_optimum_ratio_of_means"])  # optimum=False
 
 
 def test_evaluate_schemes_bad_input() -> None:

@@ -40,8 +40,8 @@ def test_evaluate_writes_tables(tmp_path, capsys) -> None:
     assert list(summary[0]) == list(SUMMARY_COLUMNS)
     assert [r["scheme"] for r in summary] == ["closest", "random", "optimum"]
     assert all(r["episodes"] == "3" for r in summary)
-    assert float(summary[0]["normalised_throughput_mean"]) == 1.0
-    assert float(summary[2]["fraction_of_optimum_mean"]) == 1.0
+    assert float(summary[0]["normalised_throughput_mean_of_ratios"]) == 1.0
+    assert float(summary[2]["fraction_of_optimum_mean_of_ratios"]) == 1.0
     episodes = read_csv(out / "episodes.csv")
     assert list(episodes[0]) == list(EPISODE_COLUMNS) and len(episodes) == 9
     assert sorted({int(r["seed"]) for r in episodes}) == [40, 41, 42]

@@ -6,7 +6,6 @@ import csv
 from pathlib import Path
 
 import pytest
-from scipy import stats
 
 from reqiba_sb3.experiments.paired_table import main, paired_rows, read_episodes
 
@@ -46,25 +45,29 @@ def test_fractions_ratios_and_paired_ci_match_hand_computed_values(three_episode
     assert a.episodes == 3
     assert a.fraction_of_optimum == pytest.approx(540 / 600)
     assert a.ratio_to_reference == pytest.approx(540 / 480)
-    # differences 10, 20, 30: mean 20, sd 10, half-width t(0.975, 2) * 10 / sqrt(3), over the ref's mean 160
-    half = stats.t.ppf(0.975, 2) * 10.0 / 3**0.5
-    assert a.difference_ci == pytest.approx(((20 - half) / 160, (20 + half) / 160))
+    # "a" is 9/8 of "ref" on every episode: any paired draw of episodes gives 9/8, an interval of no width
+    assert a.ratio_ci == pytest.approx((9 / 8, 9 / 8))
     assert a.handovers_per_min == pytest.approx(4.0)
-    # "b" is paired on the two seeds both played: 260 vs the ref's 240 there
+    # "b" is paired on the two seeds both played: 260 vs the ref's 240 there; its draws: 60/80, 200/160, 260/240
     b = rows["b"]
     assert b.episodes == 2
     assert b.ratio_to_reference == pytest.approx(260 / 240)
     assert b.fraction_of_optimum == pytest.approx(260 / 300)
-    # the reference against itself: ratio 1, an empty interval at 0
+    assert b.ratio_ci == pytest.approx((60 / 80, 200 / 160))
+    # the reference against itself: ratio 1, an empty interval at 1
     assert rows["ref"].ratio_to_reference == pytest.approx(1.0)
-    assert rows["ref"].difference_ci == (0.0, 0.0)
+    assert rows["ref"].ratio_ci == (1.0, 1.0)
 
 
 def test_cli_prints_a_line_per_scenario_and_scheme(three_episodes: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main([str(three_episodes), "--reference", "ref", "--labels", "150 m"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 2 + 3
-    assert "| 150 m | a | 3 | 0.900 | 1.1250 |" in out[3]
+    assert len(out) == 2 + 3 + 2
+    assert out[0].startswith(
+        "| scenario | scheme | episodes | throughput (bit/s/Hz) | throughput / optimum (ratio of means)"
+    )
+    assert "| 150 m | a | 3 | 180.0 [" in out[3] and "| 0.900 [" in out[3] and "| 1.1250 |" in out[3]
+    assert out[-1].startswith("[low, high] = 95% percentile-bootstrap interval")
 
 
 def test_unknown_reference_and_bad_file_are_one_clear_error(

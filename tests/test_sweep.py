@@ -73,10 +73,13 @@ def test_tiny_sweep_outputs(tiny_sweep) -> None:
     for r in rows:
         assert int(r["episodes"]) == (4 if r["protocol"] == "online" else 3)  # last K x 1 seed / held-out seeds
         if r["scheme"] == "closest":
-            assert float(r["normalised_throughput_mean"]) == 1.0 and float(r["throughput_ratio_of_means"]) == 1.0
+            assert (
+                float(r["normalised_throughput_mean_of_ratios"]) == 1.0
+                and float(r["normalised_throughput_ratio_of_means"]) == 1.0
+            )
         if r["scheme"] == "optimum":
-            assert float(r["fraction_of_optimum_mean"]) == pytest.approx(1.0, abs=1e-12)
-        assert 0.0 <= float(r["fraction_of_optimum_mean"]) <= 1.0 + 1e-12  # the optimum bounds every scheme
+            assert float(r["fraction_of_optimum_mean_of_ratios"]) == pytest.approx(1.0, abs=1e-12)
+        assert 0.0 <= float(r["fraction_of_optimum_mean_of_ratios"]) <= 1.0 + 1e-12  # the optimum bounds every scheme
     for kind in ("throughput_png", "handovers_png"):
         data = report.results[0].paths[kind].read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
@@ -111,7 +114,7 @@ def test_held_out_plots_and_other_references_are_written_beside(tiny_sweep) -> N
     )
     assert not prior.ran and prior.results[0].paths["csv"] == out / "height_vs_omni_sinr.csv"
     rows = read_csv(out / "height_vs_omni_sinr.csv")
-    assert {float(r["throughput_ratio_of_means"]) for r in rows if r["scheme"] == "omni_sinr"} == {1.0}
+    assert {float(r["normalised_throughput_ratio_of_means"]) for r in rows if r["scheme"] == "omni_sinr"} == {1.0}
     assert (out / "height.csv").is_file() and (out / "height_throughput.png").is_file()  # the closest-BS ones stay
 
 
@@ -131,10 +134,10 @@ def test_learned_rows_are_the_last_k_training_episodes(tiny_sweep) -> None:
     thr = np.array([r["throughput"] for r in last])
     closest = np.array([r["closest_throughput"] for r in last])
     assert row["throughput_mean"] == pytest.approx(thr.mean(), rel=1e-12)
-    assert row["normalised_throughput_mean"] == pytest.approx(np.mean(thr / closest), rel=1e-12)
-    assert row["throughput_ratio_of_means"] == pytest.approx(thr.sum() / closest.sum(), rel=1e-12)
+    assert row["normalised_throughput_mean_of_ratios"] == pytest.approx(np.mean(thr / closest), rel=1e-12)
+    assert row["normalised_throughput_ratio_of_means"] == pytest.approx(thr.sum() / closest.sum(), rel=1e-12)
     # the optimum of those training episodes comes from the baselines point: it bounds the agent
-    assert 0.0 < row["fraction_of_optimum_mean"] < 1.0
+    assert 0.0 < row["fraction_of_optimum_mean_of_ratios"] < 1.0
 
 
 def test_tensorboard_hparams_session(tiny_sweep) -> None:
@@ -150,7 +153,7 @@ def test_tensorboard_hparams_session(tiny_sweep) -> None:
     hp = start.session_start_info.hparams
     assert hp["uav_height_m"].number_value == 150.0 and hp["interference"].string_value == "ipnn"
     assert hp["batch_size"].number_value == 16 and hp["preset"].string_value == "fast"
-    assert "online/throughput_ratio_of_means" in acc.Tags()["scalars"]
+    assert "online/normalised_throughput_ratio_of_means" in acc.Tags()["scalars"]
     assert (out / "models" / spec.group / f"{spec.stem}.zip").stat().st_size > 0
 
 
@@ -175,7 +178,7 @@ def test_rerun_reuses_every_point(tiny_sweep) -> None:
         log=logs.append,
     )
     row = next(r for r in by_random.results[0].rows if r["scheme"] == "random" and r["protocol"] == "online")
-    assert by_random.ran == {} and row["normalised_throughput_mean"] == 1.0 and row["reference"] == "random"
+    assert by_random.ran == {} and row["normalised_throughput_mean_of_ratios"] == 1.0 and row["reference"] == "random"
 
 
 def record(scheme, episode, thr, closest, optimum=math.nan, protocol="online", train_seed=0, ho=3.0, rule="paper"):
@@ -209,16 +212,25 @@ def test_aggregation_hand_computed() -> None:
     rows = {r["scheme"]: r for r in aggregate_value(recs, online_episodes=[7, 8])}
     agent = rows["ddqn_ipnn"]
     assert agent["episodes"] == 2
-    assert agent["normalised_throughput_mean"] == pytest.approx(1.5)  # mean of 20/10 and 20/20
-    assert agent["normalised_throughput_median"] == pytest.approx(1.5)
-    assert agent["throughput_ratio_of_means"] == pytest.approx(40.0 / 30.0)
-    assert agent["fraction_of_optimum_mean"] == pytest.approx(0.5)  # the optimum comes from the baselines' records
+    assert agent["normalised_throughput_mean_of_ratios"] == pytest.approx(1.5)  # mean of 20/10 and 20/20
+    assert agent["normalised_throughput_median_of_ratios"] == pytest.approx(1.5)
+    assert agent["normalised_throughput_ratio_of_means"] == pytest.approx(40.0 / 30.0)
+    assert agent["fraction_of_optimum_mean_of_ratios"] == pytest.approx(
+        0.5
+    )  # the optimum comes from the baselines' records
     assert agent["handover_rate_per_min_mean"] == pytest.approx(3.0)
-    # 95% CI of (2, 1): t_{0.975, 1} * std / sqrt(2) = 12.706 * 0.7071 / 1.4142
-    assert agent["normalised_throughput_ci95"] == pytest.approx(12.7062 * 0.5, rel=1e-4)
+    # 95% bootstrap interval over the 2 episodes (ratios 2 and 1): both drawn once -> 40/30, twice -> 2 or 1
+    assert (
+        agent["normalised_throughput_mean_of_ratios_ci95_low"],
+        agent["normalised_throughput_mean_of_ratios_ci95_high"],
+    ) == (1, 2)
+    assert (
+        agent["normalised_throughput_ratio_of_means_ci95_low"],
+        agent["normalised_throughput_ratio_of_means_ci95_high"],
+    ) == (1, 2)
     by_opt = {r["scheme"]: r for r in aggregate_value(recs, "optimum", [7, 8])}
-    assert by_opt["ddqn_ipnn"]["normalised_throughput_mean"] == pytest.approx(0.5)
-    assert by_opt["optimum"]["normalised_throughput_mean"] == 1.0
+    assert by_opt["ddqn_ipnn"]["normalised_throughput_mean_of_ratios"] == pytest.approx(0.5)
+    assert by_opt["optimum"]["normalised_throughput_mean_of_ratios"] == 1.0
     bad = [*recs[:2], record("closest", 7, 10.0, 11.0, 40.0)]  # another episode under the same key
     with pytest.raises(RuntimeError, match="not the same"):
         aggregate_value(bad, online_episodes=[7, 8])

@@ -121,17 +121,23 @@ def test_aggregation_compares_each_rule_with_its_own_episodes() -> None:
     ]
     assert list(rows) == [s for s in scheme_ids() if s in rows]  # the one table order
     paper, pred = rows["ddqn_ipnn"], rows["ddqn_ipnn_predicted_sinr"]
-    assert paper["normalised_throughput_mean"] == 2.0 and paper["fraction_of_optimum_mean"] == 0.5
-    assert pred["normalised_throughput_mean"] == 3.0 and pred["fraction_of_optimum_mean"] == 24.0 / 32.0
+    assert paper["normalised_throughput_mean_of_ratios"] == 2.0 and paper["fraction_of_optimum_mean_of_ratios"] == 0.5
+    assert (
+        pred["normalised_throughput_mean_of_ratios"] == 3.0
+        and pred["fraction_of_optimum_mean_of_ratios"] == 24.0 / 32.0
+    )
     assert pred["candidate_rule"] == PRED and pred["label"] == "REQIBA (predicted-SINR candidates)"
     bound = rows["optimum_candidates_predicted_sinr"]
-    assert bound["label"] == "Optimum (predicted-SINR candidates)" and bound["normalised_throughput_mean"] == 3.75
+    assert (
+        bound["label"] == "Optimum (predicted-SINR candidates)"
+        and bound["normalised_throughput_mean_of_ratios"] == 3.75
+    )
     assert rows["genie_greedy_predicted_sinr"]["label"] == "Genie greedy (predicted-SINR candidates)"
     # the scenario's baselines are the paper rule's; the other rule's only serve as references
     assert rows["closest"]["throughput_mean"] == 10.0 and rows["optimum"]["throughput_mean"] == 40.0
     by_genie = {r["scheme"]: r for r in aggregate_value(RECORDS, reference="genie_greedy")}
-    assert by_genie["ddqn_ipnn_predicted_sinr"]["normalised_throughput_mean"] == 24.0 / 30.0
-    assert by_genie["ddqn_ipnn"]["normalised_throughput_mean"] == 1.0
+    assert by_genie["ddqn_ipnn_predicted_sinr"]["normalised_throughput_mean_of_ratios"] == 24.0 / 30.0
+    assert by_genie["ddqn_ipnn"]["normalised_throughput_mean_of_ratios"] == 1.0
     # a scenario whose own rule is the predicted one: its closest and optimum rows are that rule's
     own = {r["scheme"]: r for r in aggregate_value(RECORDS, candidate_rule=PRED)}
     assert own["closest"]["throughput_mean"] == 8.0 and own["optimum"]["throughput_mean"] == 32.0
@@ -188,7 +194,7 @@ def test_tiny_sweep_with_both_rules(two_rule_sweep) -> None:
     ]
     assert [(r["protocol"], r["scheme"]) for r in rows] == [(p, s) for p in ("online", "heldout") for s in expected]
     assert {r["scheme"] for r in rows if r["candidate_rule"] == PRED} == {s for s in expected if s.endswith(PRED)}
-    assert all(float(r["fraction_of_optimum_mean"]) <= 1.0 + 1e-12 for r in rows)
+    assert all(float(r["fraction_of_optimum_mean_of_ratios"]) <= 1.0 + 1e-12 for r in rows)
     md = (out / "height.md").read_text()
     assert "DDQN (No Int., predicted-SINR candidates)" in md and "Optimum (predicted-SINR candidates)" in md
     # the predicted-rule variant is normalised by closest BS on the predicted-rule config's own episodes
@@ -200,7 +206,7 @@ def test_tiny_sweep_with_both_rules(two_rule_sweep) -> None:
     closest = {r["episode"]: r["throughput"] for r in store.load(online).records if r["scheme"] == "closest"}
     row = next(r for r in rows if r["scheme"] == "ddqn_none_predicted_sinr" and r["protocol"] == "online")
     expected_ratio = sum(r["throughput"] for r in mine) / sum(closest[r["episode"]] for r in mine)
-    assert float(row["throughput_ratio_of_means"]) == pytest.approx(expected_ratio, rel=1e-12)
+    assert float(row["normalised_throughput_ratio_of_means"]) == pytest.approx(expected_ratio, rel=1e-12)
     assert json.loads(store.path(train).read_text())["spec"]["config"]["candidate_rule"] == PRED
 
 
@@ -287,6 +293,7 @@ def test_candidate_table_divides_by_the_optimum_of_the_same_episodes(two_rule_sw
     learned = mean("ddqn_none_predicted_sinr") / mean("optimum")
     lines = table.splitlines()
     handovers = mean("ddqn_none_predicted_sinr", "handover_rate_per_min")
-    assert lines[2] == f"| learned | {learned:.3f} | {handovers:.1f} |"
-    assert lines[3].startswith(f"| bound | {mean('optimum_candidates') / mean('optimum'):.3f} |")
+    assert lines[0].startswith("throughput / optimum (ratio of means) per value")
+    assert lines[4].startswith(f"| learned | {learned:.3f} [") and lines[4].endswith(f"] | {handovers:.1f} |")
+    assert lines[5].startswith(f"| bound | {mean('optimum_candidates') / mean('optimum'):.3f}")
     assert 0.0 < learned <= 1.0 + 1e-12

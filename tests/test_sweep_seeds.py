@@ -12,7 +12,6 @@ import pytest
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.experiments import SweepSettings, run_sweeps
 from reqiba_sb3.experiments.sweep.aggregation import (
-    CI_COLUMNS,
     PER_SEED_COLUMNS,
     SWEEP_COLUMNS,
     aggregate_value,
@@ -56,25 +55,47 @@ RECORDS = [
 def test_pooled_rows_count_seeds_and_their_ci_spans_the_seeds() -> None:
     rows = {(r["protocol"], r["scheme"]): r for r in aggregate_value(RECORDS)}
     learned = rows[("online", "ddqn_ipnn")]
-    assert learned["training_seeds"] == 2 and learned["episodes"] == 2
-    assert learned["throughput_mean"] == 20.0 and learned["throughput_ratio_of_means"] == 2.0
+    assert learned["training_seeds"] == 2 and learned["episodes"] == 1  # per seed
+    assert learned["throughput_mean"] == 20.0 and learned["normalised_throughput_ratio_of_means"] == 2.0
     # one episode per seed: drawing 2 of the 2 seeds gives 10, 20 or 30 (1/4, 1/2, 1/4): the CI is the seeds
     assert (learned["throughput_mean_ci95_low"], learned["throughput_mean_ci95_high"]) == (10.0, 30.0)
-    assert (learned["throughput_ratio_of_means_ci95_low"], learned["throughput_ratio_of_means_ci95_high"]) == (1, 3)
-    assert (learned["normalised_throughput_mean_ci95_low"], learned["normalised_throughput_mean_ci95_high"]) == (1, 3)
+    assert (
+        learned["normalised_throughput_ratio_of_means_ci95_low"],
+        learned["normalised_throughput_ratio_of_means_ci95_high"],
+    ) == (1, 3)
+    assert (
+        learned["normalised_throughput_mean_of_ratios_ci95_low"],
+        learned["normalised_throughput_mean_of_ratios_ci95_high"],
+    ) == (1, 3)
     assert (learned["handover_rate_per_min_mean_ci95_low"], learned["handover_rate_per_min_mean_ci95_high"]) == (3, 9)
     held = rows[("heldout", "ddqn_ipnn")]
     assert held["training_seeds"] == 2 and (held["throughput_mean_ci95_low"], held["throughput_mean_ci95_high"]) == (
         12.0,
         20.0,
     )
-    assert (held["throughput_ratio_of_means_ci95_low"], held["throughput_ratio_of_means_ci95_high"]) == (1.5, 2.5)
+    assert (
+        held["normalised_throughput_ratio_of_means_ci95_low"],
+        held["normalised_throughput_ratio_of_means_ci95_high"],
+    ) == (1.5, 2.5)
     # baselines: deterministic given the episodes, resampled within each seed's episodes only
     for key in (("online", "closest"), ("online", "optimum"), ("heldout", "optimum")):
         row = rows[key]
         assert row["training_seeds"] is None
         assert row["throughput_mean_ci95_low"] == row["throughput_mean"] == row["throughput_mean_ci95_high"]
-    assert set(SWEEP_COLUMNS) >= set(learned) and set(CI_COLUMNS) <= set(learned)
+    assert set(SWEEP_COLUMNS) >= set(learned)
+
+
+def test_ratios_of_means_are_per_seed_then_averaged_over_the_seeds() -> None:
+    records = [
+        rec("ddqn_ipnn", 0, 7, 10.0, 5.0),
+        rec("closest", 0, 7, 5.0, 5.0),
+        rec("ddqn_ipnn", 1, 7, 30.0, 20.0),
+        rec("closest", 1, 7, 20.0, 20.0),
+    ]
+    row = next(r for r in aggregate_value(records) if r["scheme"] == "ddqn_ipnn")
+    # seed 0: 10 / 5 = 2, seed 1: 30 / 20 = 1.5 -> 1.75 (pooling would give 40 / 25 = 1.6)
+    assert row["normalised_throughput_ratio_of_means"] == pytest.approx(1.75)
+    assert row["fraction_of_optimum_ratio_of_means"] == pytest.approx((10 / 50 + 30 / 50) / 2)
 
 
 def test_per_seed_rows_summarise_each_seed() -> None:
@@ -92,7 +113,9 @@ def test_per_seed_rows_summarise_each_seed() -> None:
         ("heldout", "closest", None, 8.0),
         ("heldout", "optimum", None, 40.0),
     ]
-    assert rows[1]["throughput_ratio_of_means"] == 3.0 and rows[1]["fraction_of_optimum_mean"] == 0.6
+    assert (
+        rows[1]["normalised_throughput_ratio_of_means"] == 3.0 and rows[1]["fraction_of_optimum_ratio_of_means"] == 0.6
+    )
     assert set(rows[0]) == set(PER_SEED_COLUMNS) - {"sweep", "parameter", "value"}
 
 
@@ -170,7 +193,7 @@ def test_plots_shade_the_learned_schemes_ci() -> None:
     from reqiba_sb3.experiments.sweep.plots import _figure
 
     rows = [{**r, "value": v} for v in (20.0, 50.0) for r in aggregate_value(RECORDS) if r["protocol"] == "online"]
-    column = "throughput_ratio_of_means"
+    column = "normalised_throughput_ratio_of_means"
     fig = _figure(SWEEPS["height"], rows, ["ddqn_ipnn", "closest"], column, column, "y", "t", True)
     (band,) = [c for c in fig.axes[0].collections if isinstance(c, PolyCollection)]  # the learned scheme only
     ys = band.get_paths()[0].vertices[:, 1]

@@ -2,9 +2,10 @@
 
 - :func:`episode_metrics`: the one metric function (scenario, BS sequence, initial association, tau),
   owned by :mod:`reqiba_sb3.envs.metrics` (the env's episode summary is the same function).
-- :func:`summarise`: the one summary of a scheme's per-episode records (:data:`STAT_COLUMNS`), used
-  by evaluation, sweeps, their HParams sessions and the demo; :func:`mean_ci` (Student-t intervals);
-  :func:`bootstrap_ci` (percentile bootstrap over training seeds, then episodes: the sweeps' CIs).
+- :func:`summarise`: the one summary rule of every result table (:data:`STAT_COLUMNS`): per training
+  seed the ratios of means over its episodes, across seeds their mean, with :func:`bootstrap_ci`'s 95%
+  interval (training seeds drawn, then episodes); used by evaluation, the demo, the sweeps and their
+  HParams sessions, the look-ahead report and the paired and candidate tables.
 - :func:`make_schemes`: the one factory of baselines from names and options; :func:`scheme_label`:
   the display label of any result-table scheme id.
 - :func:`evaluate_schemes`: every scheme on the same seeds -> :class:`EvaluationResult` with
@@ -36,11 +37,13 @@ from reqiba_sb3.evaluation.schemes import (
     scheme_ids,
     scheme_label,
 )
-from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, mean_ci, summarise
+from reqiba_sb3.evaluation.statistics import CI_NOTE, COLUMN_TITLES, STAT_COLUMNS, column_title, mean_ci, summarise
 
 __all__ = [
     "BASELINE_LABELS",
     "CANDIDATE_BOUNDS",
+    "CI_NOTE",
+    "COLUMN_TITLES",
     "DEFAULT_SEED",
     "EPISODE_COLUMNS",
     "METRIC_FIELDS",
@@ -52,6 +55,7 @@ __all__ = [
     "aggregate_records",
     "baseline_scheme",
     "bootstrap_ci",
+    "column_title",
     "episode_metrics",
     "evaluate_schemes",
     "load_model",

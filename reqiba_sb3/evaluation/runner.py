@@ -38,8 +38,8 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
 from reqiba_sb3.evaluation.models import ModelScheme, Predictor
 from reqiba_sb3.evaluation.schemes import make_scheme
-from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, ratios, summarise
-from reqiba_sb3.evaluation.tables import fmt, fmt_ci, markdown_table, write_csv_atomic
+from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, column_title, ratios, summarise
+from reqiba_sb3.evaluation.tables import fmt, fmt_interval, markdown_table, write_csv_atomic
 
 #: The fields of :class:`~reqiba_sb3.envs.metrics.EpisodeMetrics` (one episode's totals).
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(EpisodeMetrics))
@@ -260,8 +260,8 @@ def evaluate_episode(
 
 def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[str] | None = None) -> list[dict]:
     """Per-scheme :data:`SUMMARY_COLUMNS` rows of per-episode records: the
-    :func:`~reqiba_sb3.evaluation.statistics.summarise` of each scheme's records (normalised by their
-    ``closest_throughput``).
+    :func:`~reqiba_sb3.evaluation.statistics.summarise` of each scheme's records (one model or baseline: one
+    group, its episodes resampled; normalised by their ``closest_throughput``).
 
     :param records: dicts with :data:`EPISODE_COLUMNS`.
     :param schemes: order of the rows (default: order of first appearance).
@@ -272,31 +272,34 @@ def aggregate_records(records: Sequence[Mapping[str, Any]], schemes: Sequence[st
         mine = [r for r in records if r["scheme"] == name]
         if not mine:
             raise ReqibaValueError(f"no records for scheme {name!r}")
-        rows.append({"scheme": name, **summarise(mine)})
+        rows.append({"scheme": name, **summarise([mine])})
     return rows
 
 
-def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
-    """Markdown table of aggregated rows (means ± 95% CI half-widths)."""
+def summary_markdown(rows: Sequence[Mapping[str, Any]], reference: str = "closest BS") -> str:
+    """Markdown table of aggregated rows: the robust statistics first (throughput, fraction of the optimum
+    as a ratio of means, handovers per minute), then the throughput over ``reference`` as a ratio of means
+    with the median of per-episode ratios beside it; every statistic with its 95% bootstrap interval
+    (:data:`~reqiba_sb3.evaluation.statistics.CI_NOTE`)."""
     header = [
         "scheme",
         "episodes",
-        "throughput (bit/s/Hz)",
-        "normalised vs closest",
-        "median normalised",
-        "handovers / min",
-        "fraction of optimum",
-        "mean SINR (dB)",
+        column_title("throughput_mean"),
+        column_title("fraction_of_optimum_ratio_of_means"),
+        column_title("handover_rate_per_min_mean"),
+        column_title("normalised_throughput_ratio_of_means", reference),
+        column_title("normalised_throughput_median_of_ratios", reference),
+        column_title("mean_sinr_db_mean"),
     ]
     body = [
         [
             str(r["scheme"]),
             str(r["episodes"]),
-            fmt_ci(r["throughput_mean"], r["throughput_ci95"], 1),
-            fmt_ci(r["normalised_throughput_mean"], r["normalised_throughput_ci95"]),
-            fmt(r["normalised_throughput_median"]),
-            fmt_ci(r["handover_rate_per_min_mean"], r["handover_rate_per_min_ci95"], 2),
-            fmt_ci(r["fraction_of_optimum_mean"], r["fraction_of_optimum_ci95"]),
+            fmt_interval(r, "throughput_mean", 1),
+            fmt_interval(r, "fraction_of_optimum_ratio_of_means", 3),
+            fmt_interval(r, "handover_rate_per_min_mean", 2),
+            fmt_interval(r, "normalised_throughput_ratio_of_means", 3),
+            fmt(r["normalised_throughput_median_of_ratios"]),
             fmt(r["mean_sinr_db_mean"], 2),
         ]
         for r in rows

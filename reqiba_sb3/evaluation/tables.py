@@ -56,11 +56,21 @@ def fmt(value: float, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
-def fmt_ci(mean: float, half: float, digits: int = 3) -> str:
-    """``mean ± half`` (or just the mean when the half-width is NaN)."""
-    if half is None or (isinstance(half, float) and math.isnan(half)):
-        return fmt(mean, digits)
-    return f"{fmt(mean, digits)} ± {fmt(half, digits)}"
+def fmt_interval(row: Mapping[str, Any], name: str, digits: int = 3) -> str:
+    """``value [low, high]`` of statistic ``name`` of a summary row (its ``_ci95_low``/``_ci95_high``
+    columns), or just the value when the interval is missing or has no width (a single episode)."""
+    value = row[name]
+    low, high = row.get(f"{name}_ci95_low"), row.get(f"{name}_ci95_high")
+    if low is None or high is None or _missing(low) or _missing(high) or (low == high == value):
+        return fmt(value, digits)
+    return f"{fmt(value, digits)} [{fmt(low, digits)}, {fmt(high, digits)}]"
+
+
+def _missing(value: Any) -> bool:
+    try:
+        return math.isnan(float(value))
+    except (TypeError, ValueError):
+        return True
 
 
 def _csv_value(value: Any) -> Any:

@@ -3,8 +3,9 @@
 - :func:`run_sweeps`: sweeps of :data:`SWEEPS` (UAV height, BS density, building density,
   beamwidth, handover penalty, turn probability), resumable point by point, on a local process
   pool or Ray (:mod:`reqiba_sb3.experiments.sweep.backends`); CSV (:data:`SWEEP_COLUMNS`), Markdown and
-  PNG outputs; with several training seeds, a per-seed CSV (:data:`PER_SEED_COLUMNS`) and bootstrap CIs over
-  seeds and episodes (:data:`CI_COLUMNS`).
+  PNG outputs; a per-seed CSV (:data:`PER_SEED_COLUMNS`); every row by the one summary rule
+  (:func:`~reqiba_sb3.evaluation.statistics.summarise`: per seed ratios of means, their mean over the seeds,
+  two-level bootstrap intervals).
 - :class:`SweepSettings`: budgets (episodes, last K, held-out episodes, seeds, preset), the learned
   variants (``interference``: modes or (mode, candidate rule) pairs) and the baselines.
 - :func:`training_episodes`: the episodes a training run of a given seed plays, for scoring the
@@ -12,7 +13,6 @@
 """
 
 from reqiba_sb3.experiments.sweep.aggregation import (
-    CI_COLUMNS,
     PER_SEED_COLUMNS,
     SWEEP_COLUMNS,
     aggregate_value,
@@ -40,7 +40,6 @@ from reqiba_sb3.experiments.sweep.store import DamagedPointError, PointStore
 
 __all__ = [
     "BACKENDS",
-    "CI_COLUMNS",
     "NORMALISED_METRICS",
     "PER_SEED_COLUMNS",
     "POINT_RECORD_FIELDS",

@@ -1,8 +1,10 @@
 """Paired comparison of schemes from ``reqiba evaluate`` outputs (``episodes.csv``), one directory per
-scenario: each scheme's mean throughput as a fraction of the exact optimum's on the same episodes, its
-ratio to a reference scheme with the 95% CI of the paired per-episode difference, and its handovers per
-minute. Used for the discount-factor check of REQIBA over predicted-SINR candidates
-(docs/results/predicted_gamma.md); nothing is recomputed.
+scenario, each row by the one summary rule (:func:`~reqiba_sb3.evaluation.statistics.summarise`): each
+scheme's throughput, its fraction of the exact optimum and its ratio to a reference scheme (ratios of means
+over the episodes both played), its handovers per minute, each with its 95% bootstrap interval over the
+episodes (resampled together for the scheme and the reference: a paired interval). Used for the
+discount-factor check of REQIBA over predicted-SINR candidates (docs/results/predicted_gamma.md); nothing is
+recomputed.
 
     python -m reqiba_sb3.experiments.paired_table DIR [DIR ...] --reference ipnn_sinr [--labels 20 50 ...]
 """
@@ -15,11 +17,11 @@ import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-
-import numpy as np
+from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
-from reqiba_sb3.evaluation.statistics import mean_ci
+from reqiba_sb3.evaluation.statistics import CI_NOTE, column_title, summarise
+from reqiba_sb3.evaluation.tables import fmt_interval
 
 #: The optimum over all BSs, as ``reqiba evaluate`` stores it beside every episode.
 OPTIMUM_COLUMN = "optimum_throughput"
@@ -30,20 +32,37 @@ class PairedRow:
     """One scheme in one scenario.
 
     :param scheme: the scheme's label in ``episodes.csv``.
-    :param episodes: number of episodes.
-    :param fraction_of_optimum: mean throughput / mean exact-optimum throughput on the same episodes.
-    :param ratio_to_reference: mean throughput / the reference scheme's mean throughput.
-    :param difference_ci: (low, high) of the 95% CI of the mean paired difference (scheme - reference),
-        as a fraction of the reference's mean throughput.
-    :param handovers_per_min: mean handover rate (1/min).
+    :param episodes: number of episodes (those the scheme and the reference both played).
+    :param stats: its :data:`~reqiba_sb3.evaluation.statistics.STAT_COLUMNS`, the reference scheme's
+        throughput as the reference (``normalised_throughput_*``: scheme / reference).
     """
 
     scheme: str
     episodes: int
-    fraction_of_optimum: float
-    ratio_to_reference: float
-    difference_ci: tuple[float, float]
-    handovers_per_min: float
+    stats: dict[str, Any]
+
+    @property
+    def fraction_of_optimum(self) -> float:
+        """Sum of its throughput / sum of the exact optimum's on the same episodes."""
+        return float(self.stats["fraction_of_optimum_ratio_of_means"])
+
+    @property
+    def ratio_to_reference(self) -> float:
+        """Sum of its throughput / sum of the reference's on the same episodes."""
+        return float(self.stats["normalised_throughput_ratio_of_means"])
+
+    @property
+    def ratio_ci(self) -> tuple[float, float]:
+        """The 95% bootstrap interval of :attr:`ratio_to_reference` (episodes drawn for both schemes at once)."""
+        s = self.stats
+        return float(s["normalised_throughput_ratio_of_means_ci95_low"]), float(
+            s["normalised_throughput_ratio_of_means_ci95_high"]
+        )
+
+    @property
+    def handovers_per_min(self) -> float:
+        """Mean handover rate (1/min)."""
+        return float(self.stats["handover_rate_per_min_mean"])
 
 
 def read_episodes(path: str) -> dict[str, dict[int, dict[str, float]]]:
@@ -78,45 +97,46 @@ def paired_rows(episodes: dict[str, dict[int, dict[str, float]]], reference: str
     rows = []
     for scheme, by_seed in episodes.items():
         seeds = sorted(set(by_seed) & set(ref))
-        x = np.array([by_seed[s]["throughput"] for s in seeds])
-        y = np.array([ref[s]["throughput"] for s in seeds])
-        optimum = np.array([by_seed[s][OPTIMUM_COLUMN] for s in seeds])
-        diff, half = mean_ci(x - y)
-        scale = float(np.mean(y))
-        low, high = (diff - half) / scale, (diff + half) / scale
-        if math.isnan(half):  # a scheme compared with itself, or a single episode
-            low = high = diff / scale
-        rows.append(
-            PairedRow(
-                scheme=scheme,
-                episodes=len(seeds),
-                fraction_of_optimum=float(np.mean(x) / np.mean(optimum)),
-                ratio_to_reference=float(np.mean(x) / scale),
-                difference_ci=(low, high),
-                handovers_per_min=float(np.mean([by_seed[s]["handover_rate_per_min"] for s in seeds])),
-            )
-        )
+        records = [
+            {
+                "rate": by_seed[s].get("rate", math.nan),
+                "handovers": by_seed[s].get("handovers", math.nan),
+                "mean_sinr_db": by_seed[s].get("mean_sinr_db", math.nan),
+                **by_seed[s],
+                "reference_throughput": ref[s]["throughput"],
+            }
+            for s in seeds
+        ]
+        rows.append(PairedRow(scheme, len(seeds), summarise([records], reference="reference_throughput")))
     return rows
 
 
 def markdown(tables: Sequence[tuple[str, list[PairedRow]]], reference: str) -> str:
-    """A markdown table, one line per (scenario, scheme).
+    """A markdown table, one line per (scenario, scheme), robust statistics first, with the intervals.
 
     :param tables: (scenario label, its rows).
     :param reference: the reference scheme's label, for the header.
     """
+    titles = [
+        column_title("throughput_mean"),
+        column_title("fraction_of_optimum_ratio_of_means"),
+        column_title("handover_rate_per_min_mean"),
+        column_title("normalised_throughput_ratio_of_means", reference),
+    ]
     lines = [
-        f"| scenario | scheme | episodes | fraction of optimum | / {reference} | paired 95% CI | handovers/min |",
+        "| scenario | scheme | episodes | " + " | ".join(titles) + " |",
         "|---|---|--:|--:|--:|--:|--:|",
     ]
     for label, rows in tables:
         for r in rows:
-            ci = f"[{100 * r.difference_ci[0]:+.2f}%, {100 * r.difference_ci[1]:+.2f}%]"
-            lines.append(
-                f"| {label} | {r.scheme} | {r.episodes} | {r.fraction_of_optimum:.3f} | "
-                f"{r.ratio_to_reference:.4f} | {ci} | {r.handovers_per_min:.2f} |"
-            )
-    return "\n".join(lines)
+            cells = [
+                fmt_interval(r.stats, "throughput_mean", 1),
+                fmt_interval(r.stats, "fraction_of_optimum_ratio_of_means", 3),
+                fmt_interval(r.stats, "handover_rate_per_min_mean", 2),
+                fmt_interval(r.stats, "normalised_throughput_ratio_of_means", 4),
+            ]
+            lines.append(f"| {label} | {r.scheme} | {r.episodes} | " + " | ".join(cells) + " |")
+    return "\n".join([*lines, "", f"{CI_NOTE}; the interval of / {reference} is paired (the same episode draws)."])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

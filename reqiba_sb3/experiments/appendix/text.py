@@ -202,8 +202,9 @@ def fading_section(
         lines += [
             f"**{what}; episodes per cell {sorted(episodes)}**",
             "",
-            "| scheme | norm. throughput, no fading | with fading | fraction of optimum, no fading | with fading "
-            "| handovers/min, no fading | with fading |",
+            "| scheme | throughput / optimum (ratio of means), no fading | with fading "
+            "| handovers / min, no fading | with fading | throughput / closest BS (ratio of means), no fading "
+            "| with fading |",
             "|---|---:|---:|---:|---:|---:|---:|",
         ]
         for scheme in COMPARED:
@@ -211,12 +212,12 @@ def fading_section(
             if a is None or b is None:
                 continue
             cells = [
-                _num(a["throughput_ratio_of_means"]),
-                _num(b["throughput_ratio_of_means"]),
-                _num(a["fraction_of_optimum_mean"]),
-                _num(b["fraction_of_optimum_mean"]),
+                _num(a["fraction_of_optimum_ratio_of_means"]),
+                _num(b["fraction_of_optimum_ratio_of_means"]),
                 _num(a["handover_rate_per_min_mean"], 2),
                 _num(b["handover_rate_per_min_mean"], 2),
+                _num(a["normalised_throughput_ratio_of_means"]),
+                _num(b["normalised_throughput_ratio_of_means"]),
             ]
             lines.append(f"| {a['label']} | " + " | ".join(cells) + " |")
         lines += ["", _answer(protocol, fading, reference), ""]
@@ -226,9 +227,9 @@ def fading_section(
 def _answer(protocol: str, fading: Mapping, reference: Mapping) -> str:
     parts, gains = [], []
     for name, rows in (("without fading", reference), ("with fading", fading)):
-        reqiba = float(rows[protocol, "ddqn_ipnn"]["throughput_ratio_of_means"])
-        best = max(HEURISTICS, key=lambda s: float(rows[protocol, s]["throughput_ratio_of_means"]))
-        gain = reqiba / float(rows[protocol, best]["throughput_ratio_of_means"])
+        reqiba = float(rows[protocol, "ddqn_ipnn"]["normalised_throughput_ratio_of_means"])
+        best = max(HEURISTICS, key=lambda s: float(rows[protocol, s]["normalised_throughput_ratio_of_means"]))
+        gain = reqiba / float(rows[protocol, best]["normalised_throughput_ratio_of_means"])
         gains.append(gain)
         parts.append(
             f"{name}, REQIBA = {reqiba:.3f} x closest BS and {gain:.3f} x the best heuristic "

@@ -45,7 +45,7 @@ if TYPE_CHECKING:  # both import torch: imported when the demo runs
 
 #: Held-out episodes of the first comparison (ours: ~20 s of evaluation on a 2-core machine).
 FIRST_EPISODES = 20
-_PROTOCOL = "normalised = mean of per-episode ratios to closest BS, ± = 95% CI half-width"
+
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -215,10 +215,12 @@ def _seeds(episodes: int) -> range:
 
 
 def _protocol(evaluation: EvaluationResult, models: str) -> str:
+    from reqiba_sb3.evaluation.statistics import CI_NOTE
+
     seeds = evaluation.seeds
     return (
         f"held-out: {len(seeds)} episodes (reset seeds {seeds[0]}..{seeds[-1]}, never trained on); {models}; "
-        f"{_PROTOCOL}"
+        f"ratios of means over the same episodes; {CI_NOTE}"
     )
 
 
@@ -252,7 +254,7 @@ def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dic
     ax1.set_title("Training (online, exploring)")
     labels = [str(r["scheme"]) for r in rows]
     ypos = np.arange(len(labels))
-    ax2.barh(ypos, [r["throughput_ratio_of_means"] for r in rows], color="tab:blue")
+    ax2.barh(ypos, [r["normalised_throughput_ratio_of_means"] for r in rows], color="tab:blue")
     ax2.axvline(1.0, color="black", lw=0.8)
     ax2.set_yticks(ypos, labels)
     ax2.invert_yaxis()

@@ -1,9 +1,9 @@
 """Aggregation of a sweep value's per-episode records into :data:`SWEEP_COLUMNS` rows (protocol x
-scheme, every training seed pooled) and :data:`PER_SEED_COLUMNS` rows (protocol x scheme x training seed).
+scheme, over the training seeds) and :data:`PER_SEED_COLUMNS` rows (protocol x scheme x training seed).
 
-Each row is :func:`~reqiba_sb3.evaluation.statistics.summarise` of one scheme's episodes, each episode
-normalised by the reference scheme and the optimum played on that same episode. The pooled rows add
-95% bootstrap CIs (:data:`CI_STATISTICS`, :func:`~reqiba_sb3.evaluation.bootstrap.bootstrap_ci`):
+Each row is :func:`~reqiba_sb3.evaluation.statistics.summarise` of one scheme's episodes grouped by training
+seed, each episode normalised by the reference scheme and the optimum played on that same episode: per
+seed the ratios of means, across seeds their mean, with 95% bootstrap intervals:
 
 - a learned scheme's over its training seeds and episodes (two-level: the seeds drawn, then the
   episodes of each drawn seed; online every seed has its own training episodes, held-out every seed
@@ -11,6 +11,8 @@ normalised by the reference scheme and the optimum played on that same episode. 
   episodes only;
 - a baseline's over episodes only: it is deterministic given the episodes, so its online episodes
   (those of every training seed's episode sequence) are resampled within each seed's sequence.
+
+A per-seed row is the same summary of one seed's episodes (its interval over those episodes).
 """
 
 from __future__ import annotations
@@ -19,34 +21,23 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
 from reqiba_sb3.baselines import BASELINES
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.evaluation.bootstrap import bootstrap_ci
 from reqiba_sb3.evaluation.schemes import CANDIDATE_BOUNDS, baseline_scheme, scheme_ids, scheme_label
-from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, summarise, with_ratios
+from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, summarise
 from reqiba_sb3.experiments.sweep.definitions import PROTOCOLS
 
-#: Statistics of a pooled row with a bootstrap 95% CI (columns ``<statistic>_ci95_low`` / ``_high``).
-CI_STATISTICS: tuple[str, ...] = (
-    "throughput_mean",
-    "throughput_ratio_of_means",
-    "normalised_throughput_mean",
-    "handover_rate_per_min_mean",
-)
-CI_COLUMNS: tuple[str, ...] = tuple(f"{s}_ci95_{end}" for s in CI_STATISTICS for end in ("low", "high"))
 _HEAD = ("sweep", "parameter", "value", "protocol", "scheme", "label", "candidate_rule", "reference")
-#: Columns of the sweep CSV (one row per value x protocol x scheme, every training seed pooled): where
-#: the row is, which scheme (id and label) and the reference its ``normalised_*`` columns divide by, the
+#: Columns of the sweep CSV (one row per value x protocol x scheme, over the training seeds): where the
+#: row is, which scheme (id and label) and the reference its ``normalised_*`` columns divide by, the
 #: number of training seeds of a learned row (empty for baselines), then
-#: :data:`~reqiba_sb3.evaluation.statistics.STAT_COLUMNS` (``*_ci95``: 95% Student-t half-widths over the
-#: pooled episodes, ignoring seeds) and :data:`CI_COLUMNS` (bootstrap bounds over seeds and episodes).
-SWEEP_COLUMNS: tuple[str, ...] = (*_HEAD, "training_seeds", *STAT_COLUMNS, *CI_COLUMNS)
+#: :data:`~reqiba_sb3.evaluation.statistics.STAT_COLUMNS` (per seed, then the mean over the seeds; ``*_ci95_low``
+#: / ``*_ci95_high``: the two-level bootstrap interval of the module docstring).
+SWEEP_COLUMNS: tuple[str, ...] = (*_HEAD, "training_seeds", *STAT_COLUMNS)
 #: Columns of the per-seed CSV (one row per value x protocol x scheme x training seed): as
 #: :data:`SWEEP_COLUMNS` with ``training_seed`` (the model's seed, or for an online baseline the seed
-#: whose training episodes it played; empty for held-out baselines, whose episodes no seed owns) and
-#: no bootstrap columns.
+#: whose training episodes it played; empty for held-out baselines, whose episodes no seed owns); its
+#: intervals are over that seed's episodes.
 PER_SEED_COLUMNS: tuple[str, ...] = (*_HEAD, "training_seed", *STAT_COLUMNS)
 
 EpisodeKey = tuple[str, str, int | None, int]
@@ -65,8 +56,8 @@ def aggregate_value(
     online_episodes: Iterable[int] | None = None,
     candidate_rule: str = "paper",
 ) -> list[dict[str, Any]]:
-    """Per (protocol, scheme) rows of the records of one value (all its points, every training seed
-    pooled), with the bootstrap CIs of the module docstring.
+    """Per (protocol, scheme) rows of the records of one value (all its points, over the training seeds),
+    with the bootstrap intervals of the module docstring.
 
     Every episode is matched across schemes by :func:`episode_key`, so the reference and the optimum
     of a learned scheme's episode come from the baselines scored on that same episode of the same
@@ -87,15 +78,14 @@ def aggregate_value(
     """
     rows = []
     for head, by_seed, learned in _row_groups(records, reference, online_episodes, candidate_rule):
-        pooled = [r for rs in by_seed.values() for r in rs]
-        rows.append(
-            {
-                **head,
-                "training_seeds": len(by_seed) if learned else None,
-                **summarise(pooled, [r["reference_throughput"] for r in pooled]),
-                **_bootstrap_columns(head, by_seed, learned),
-            }
+        _check_episodes(head, by_seed)
+        stats = summarise(
+            list(by_seed.values()),
+            reference="reference_throughput",
+            resample_groups=learned,
+            shared_episodes=head["protocol"] == "heldout",
         )
+        rows.append({**head, "training_seeds": len(by_seed) if learned else None, **stats})
     return rows
 
 
@@ -111,11 +101,11 @@ def aggregate_value_per_seed(
     rows = []
     for head, by_seed, _ in _row_groups(records, reference, online_episodes, candidate_rule):
         for seed, rs in by_seed.items():
-            rows.append({**head, "training_seed": seed, **summarise(rs, [r["reference_throughput"] for r in rs])})
+            rows.append({**head, "training_seed": seed, **summarise([rs], reference="reference_throughput")})
     return rows
 
 
-#: A row's records (with ``reference_throughput`` and the ratios), by training seed (None: held-out baselines).
+#: A row's records (with ``reference_throughput`` and the optimum's), by training seed (None: held-out baselines).
 SeedGroups = dict[int | None, list[dict[str, Any]]]
 
 
@@ -126,8 +116,8 @@ def _row_groups(
     candidate_rule: str,
 ) -> list[tuple[dict[str, Any], SeedGroups, bool]]:
     """(row head, its records by training seed, whether the scheme is learned) per (protocol, scheme),
-    in the rows' order; each record with its ratios to the reference and the optimum
-    (:func:`with_ratios`) and its ``reference_throughput``, sorted by episode within its seed."""
+    in the rows' order; each record with the ``reference_throughput`` and ``optimum_throughput`` of its
+    episode, sorted by episode within its seed."""
     keep = None if online_episodes is None else set(online_episodes)
     recs = [r for r in records if r["protocol"] != "online" or keep is None or r["episode"] in keep]
     episodes = index_episodes(recs)
@@ -144,8 +134,10 @@ def _row_groups(
             refs = [_reference(episodes[episode_key(r)], reference, r) for r in rs]
             optima = [episodes[episode_key(r)]["optimum"] for r in rs]
             by_seed: SeedGroups = {}
-            for r, ref in zip(with_ratios(rs, refs, optima), refs, strict=True):
-                by_seed.setdefault(r["train_seed"], []).append({**r, "reference_throughput": ref})
+            for r, ref, opt in zip(rs, refs, optima, strict=True):
+                by_seed.setdefault(r["train_seed"], []).append(
+                    {**r, "reference_throughput": ref, "optimum_throughput": opt}
+                )
             head = {
                 "protocol": protocol,
                 "scheme": scheme,
@@ -162,35 +154,16 @@ def _seed_order(seed: int | None) -> int:
     return -1 if seed is None else seed
 
 
-#: Per-episode columns the bootstrap resamples, and how :data:`CI_STATISTICS` follow from their means.
-_EPISODE_COLUMNS = ("throughput", "reference_throughput", "normalised_throughput", "handover_rate_per_min")
-
-
-def _ci_statistics(means: np.ndarray) -> np.ndarray:
-    """:data:`CI_STATISTICS` of column means of :data:`_EPISODE_COLUMNS`, shape (B, 4) -> (B, 4)."""
-    thr, ref, ratio, handovers = means.T
-    rom = np.divide(thr, ref, out=np.full(thr.shape, np.nan), where=ref > 0)
-    return np.stack([thr, rom, ratio, handovers], axis=1)
-
-
-def _bootstrap_columns(head: Mapping[str, Any], by_seed: SeedGroups, learned: bool) -> dict[str, float]:
-    """The :data:`CI_COLUMNS` of one pooled row (see the module docstring)."""
+def _check_episodes(head: Mapping[str, Any], by_seed: SeedGroups) -> None:
+    """Every seed of a row has as many episodes, and held out the same ones (the bootstrap's designs)."""
     sizes = {len(rs) for rs in by_seed.values()}
     if len(sizes) != 1:
         raise RuntimeError(
             f"row {head['protocol']} {head['scheme']}: training seeds with different episode counts "
             f"{ {s: len(rs) for s, rs in by_seed.items()} }: the bootstrap needs as many per seed"
         )
-    shared = head["protocol"] == "heldout"
-    if shared and len({tuple(r["episode"] for r in rs) for rs in by_seed.values()}) != 1:
+    if head["protocol"] == "heldout" and len({tuple(r["episode"] for r in rs) for rs in by_seed.values()}) != 1:
         raise RuntimeError(f"row heldout {head['scheme']}: the training seeds were scored on different episodes")
-    values = np.array([[[r[c] for c in _EPISODE_COLUMNS] for r in rs] for rs in by_seed.values()], dtype=np.float64)
-    low, high = bootstrap_ci(values, _ci_statistics, resample_groups=learned, shared_episodes=shared)
-    out = {}
-    for i, name in enumerate(CI_STATISTICS):
-        out[f"{name}_ci95_low"] = float(low[i])
-        out[f"{name}_ci95_high"] = float(high[i])
-    return out
 
 
 def index_episodes(records: Iterable[Mapping[str, Any]]) -> dict[EpisodeKey, dict[str, Any]]:

@@ -1,5 +1,6 @@
 """Both normalised-throughput statistics of a claim from a sweep CSV: the ratio of means (RoM,
-``throughput_ratio_of_means``) and the mean of per-episode ratios (MoR, ``normalised_throughput_mean``),
+``normalised_throughput_ratio_of_means``) and the mean of per-episode ratios (MoR,
+``normalised_throughput_mean_of_ratios``),
 for a scheme and, optionally, its gain over the best of other schemes by each statistic.
 
 The paper does not say which statistic it plots (docs/reproduction/ambiguities.md, A12); the verdict rule
@@ -27,7 +28,10 @@ from reqiba_sb3.evaluation.tables import fmt, markdown_table
 from reqiba_sb3.experiments.sweep.definitions import PROTOCOLS
 
 #: Statistic name -> its sweep CSV column.
-STATISTICS: dict[str, str] = {"RoM": "throughput_ratio_of_means", "MoR": "normalised_throughput_mean"}
+STATISTICS: dict[str, str] = {
+    "RoM": "normalised_throughput_ratio_of_means",
+    "MoR": "normalised_throughput_mean_of_ratios",
+}
 
 
 def claim_rows(

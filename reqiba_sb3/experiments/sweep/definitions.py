@@ -69,9 +69,9 @@ SWEEPS: dict[str, SweepDefinition] = {
 PROTOCOLS = ("online", "heldout")
 #: Which normalised-throughput column a plot or table shows.
 NORMALISED_METRICS: dict[str, str] = {
-    "ratio_of_means": "throughput_ratio_of_means",
-    "mean": "normalised_throughput_mean",
-    "median": "normalised_throughput_median",
+    "ratio_of_means": "normalised_throughput_ratio_of_means",
+    "mean": "normalised_throughput_mean_of_ratios",
+    "median": "normalised_throughput_median_of_ratios",
 }
 
 

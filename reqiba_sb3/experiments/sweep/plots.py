@@ -1,9 +1,9 @@
 """Sweep plots in the style of the paper's figures: one line with markers per scheme against the
 swept parameter, normalised throughput in one PNG and handover rate in another. A learned scheme's
-line is its value over every training seed pooled (the mean over seeds: each seed has as many
-episodes), with a shaded band (``fill_between``) between the bounds of its 95% bootstrap CI over
-training seeds and episodes (:data:`~reqiba_sb3.experiments.sweep.aggregation.CI_COLUMNS`); the
-baselines' lines have no band (their CIs over episodes are in the CSV).
+line is its value over the training seeds (per seed, then the mean over the seeds), with a shaded
+band (``fill_between``) between the bounds of its 95% bootstrap interval over training seeds and
+episodes (the ``*_ci95_low`` / ``*_ci95_high`` columns); the baselines' lines have no band (their
+intervals over episodes are in the CSV).
 
 Rendered with matplotlib's Agg canvas through :class:`matplotlib.figure.Figure` (no pyplot, no
 global backend switch, no display needed) and written atomically.
@@ -129,7 +129,7 @@ def plot_sweep(
     if budget:
         title += f"\n{budget}"
     if any(r.get("training_seeds") is not None for r in mine if r["scheme"] in names):
-        title += "\nshaded: 95% CI of the learned schemes over training seeds and episodes (bootstrap)"
+        title += "\nshaded: 95% bootstrap interval of the learned schemes (training seeds, then episodes)"
     paths = {}
     for kind, col, ylabel, band_col, reference_line in specs:
         fig = _figure(definition, mine, names, col, band_col, ylabel, title, reference_line)

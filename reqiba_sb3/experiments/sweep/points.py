@@ -45,7 +45,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import learned_scheme
 from reqiba_sb3.evaluation.runner import METRIC_FIELDS, evaluate_episode, evaluate_schemes
 from reqiba_sb3.evaluation.schemes import make_schemes
-from reqiba_sb3.evaluation.statistics import summarise, with_ratios
+from reqiba_sb3.evaluation.statistics import summarise
 from reqiba_sb3.experiments.sweep.definitions import SWEEPS, format_value
 from reqiba_sb3.experiments.sweep.settings import SweepSettings
 from reqiba_sb3.training.presets import preset
@@ -363,15 +363,14 @@ def _write_hparams(tb_dir: Path, spec: PointSpec, records: Sequence[Mapping[str,
     for protocol, recs in (("online", online), ("heldout", [r for r in records if r["protocol"] == "heldout"])):
         if not recs:
             continue
-        closest = [r["closest_throughput"] for r in recs]
-        stats = summarise(with_ratios(recs, closest, [r["optimum_throughput"] for r in recs]), closest)
+        stats = summarise([recs], n_resamples=1)  # the point estimates only (the HParams tab shows no CI)
         for key in (
             "throughput_mean",
-            "normalised_throughput_mean",
-            "normalised_throughput_median",
-            "throughput_ratio_of_means",
+            "fraction_of_optimum_ratio_of_means",
             "handover_rate_per_min_mean",
-            "fraction_of_optimum_mean",
+            "normalised_throughput_ratio_of_means",
+            "normalised_throughput_median_of_ratios",
+            "normalised_throughput_mean_of_ratios",
         ):
             if math.isfinite(stats[key]):
                 metrics[f"{protocol}/{key}"] = float(stats[key])

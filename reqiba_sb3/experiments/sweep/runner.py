@@ -31,7 +31,8 @@ from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.evaluation.schemes import scheme_label
-from reqiba_sb3.evaluation.tables import fmt, markdown_table, write_csv_atomic
+from reqiba_sb3.evaluation.statistics import CI_NOTE, column_title
+from reqiba_sb3.evaluation.tables import fmt, fmt_interval, markdown_table, write_csv_atomic
 from reqiba_sb3.experiments.sweep.aggregation import (
     PER_SEED_COLUMNS,
     SWEEP_COLUMNS,
@@ -372,7 +373,9 @@ def sweep_markdown(
     protocol: str = "online",
     metric: str = "ratio_of_means",
 ) -> str:
-    """Two Markdown tables (schemes x values): normalised throughput (``metric``) and handovers/min."""
+    """Four Markdown tables (schemes x values), robust statistics first: throughput, throughput / optimum
+    (ratio of means), handovers per minute, then the throughput over the reference (``metric``); each cell
+    the statistic and its 95% bootstrap interval (:data:`~reqiba_sb3.evaluation.statistics.CI_NOTE`)."""
     mine = [r for r in rows if r["protocol"] == protocol]
     if not mine:
         return ""
@@ -380,18 +383,27 @@ def sweep_markdown(
     cell = {(r["scheme"], r["value"]): r for r in mine}
     header = ["scheme", *(format_value(float(v)) for v in values)]
     what = {"online": "online (training episodes, last K)", "heldout": "held-out (greedy, held-out seeds)"}[protocol]
-    ref = mine[0]["reference"]
+    ref = scheme_label(str(mine[0]["reference"]))
     episodes = sorted({int(r["episodes"]) for r in mine})
+    seeds = sorted({int(r["training_seeds"]) for r in mine if r.get("training_seeds") not in (None, "")})
+    where = f"episodes per seed {episodes}" + (f", training seeds of the learned rows {seeds}" if seeds else "")
+    normalised = NORMALISED_METRICS[metric]
     out = []
-    for title, column, digits in (
-        (f"normalised throughput vs {ref} ({metric.replace('_', ' ')})", NORMALISED_METRICS[metric], 3),
-        ("handovers per minute", "handover_rate_per_min_mean", 2),
+    for column, digits in (
+        ("throughput_mean", 1),
+        ("fraction_of_optimum_ratio_of_means", 3),
+        ("handover_rate_per_min_mean", 2),
+        (normalised, 3),
     ):
-        body = [
-            [scheme_label(s), *(fmt(cell[(s, v)][column], digits) if (s, v) in cell else "-" for v in values)]
-            for s in schemes
-        ]
-        out.append(
-            f"**{definition.field}: {title}, {what}; episodes per cell {episodes}**\n\n" + markdown_table(header, body)
-        )
-    return "\n".join(out)
+        body = [[scheme_label(s), *(_cell(cell.get((s, v)), column, digits) for v in values)] for s in schemes]
+        title = column_title(column, ref)
+        out.append(f"**{definition.field}: {title}, {what}; {where}**\n\n" + markdown_table(header, body))
+    return f"{CI_NOTE}.\n\n" + "\n".join(out)
+
+
+def _cell(row: Mapping[str, Any] | None, column: str, digits: int) -> str:
+    if row is None:
+        return "-"
+    if f"{column}_ci95_low" in row:
+        return fmt_interval(row, column, digits)
+    return fmt(row[column], digits)
