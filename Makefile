@@ -29,7 +29,7 @@ demo: $(STAMP)
 
 # Regenerate the models `reqiba demo` ships (reqiba_sb3/data/: fast preset, seed 0; a few minutes per model).
 demo-models: $(STAMP)
-	$(BIN)/python -m reqiba_sb3.experiments.demo.models
+	$(BIN)/python -m reqiba_sb3.cli.demo_models
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

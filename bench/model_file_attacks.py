@@ -1,8 +1,8 @@
 """Crafted files, tried as an attacker would, against the readers of reqiba-sb3: outcome and peak memory.
 
-Crafts each file of issue 19's list in a temporary folder, then reads it in a fresh Python process
-(``load_model``, ``read_mapping_file``, ``read_weights``, ``PriorClassifier.load``) and prints one JSON
-line per file: the outcome (the first 160 characters of the error, or "loaded"), the peak resident
+Crafts each file of :data:`CASES` (the attacks of docs/model_files.md) in a temporary folder, then reads it in a
+fresh Python process (``load_model``, ``read_mapping_file``, ``read_weights``, ``PriorClassifier.load``) and
+prints one JSON line per file: the outcome (the first 160 characters of the error, or "loaded"), the peak resident
 memory of that process before and after the read (``resource.getrusage``, MB; "before" is the
 interpreter with the package imported), the seconds of the read, and whether the read wrote any file.
 The first line is a valid model of the default scenario (``ReqibaConfig()``, the "paper" preset's

@@ -22,7 +22,7 @@
 #            the ablations with 1 (their rows say training_seeds=1). The Table I points are the height
 #            stage's (same out-dir, same budget), so they are reused.
 #   presets  REQIBA at 100 m, 3 seeds, presets authors, paper (2000 episodes) and fast, each into
-#            OUT_DIR/presets/<preset> (item 6 of issue 17: "paper" beside "fast" on the same seeds).
+#            OUT_DIR/presets/<preset> ("paper" beside "fast" on the same seeds).
 #
 # CPU time (measured on the 2-core machine: bench/train_speed.py gives 2.2 / 14 / 129 ms of CPU per
 # env step for fast / paper / authors; the point times of the committed one-seed sweeps): per training

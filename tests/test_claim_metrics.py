@@ -1,11 +1,12 @@
-"""``python -m reqiba_sb3.experiments.sweep.claim_metrics``: both normalised-throughput statistics of a claim
+"""``python -m reqiba_sb3.cli.claim_metrics``: both normalised-throughput statistics of a claim
 and the gain over the best of other schemes by each (hand-computed rows)."""
 
 from __future__ import annotations
 
 import pytest
 
-from reqiba_sb3.experiments.sweep.claim_metrics import claim_rows, main
+from reqiba_sb3.cli.claim_metrics import main
+from reqiba_sb3.experiments.sweep.claim_metrics import claim_rows
 
 
 def row(scheme, rom, mor, value="100.0", protocol="online"):

@@ -138,4 +138,4 @@ def test_the_home_page_shows_the_readme_headline_table() -> None:
     root = Path(__file__).resolve().parents[1]
     readme = _headline_rows(root / "README.md")
     assert len(readme) >= 6 and readme == _headline_rows(root / "docs" / "index.md")
-    assert (root / "README.md").read_text(encoding="utf-8").count("\n") <= 200  # issue 22: a five-minute README
+    assert (root / "README.md").read_text(encoding="utf-8").count("\n") <= 200  # a five-minute README

@@ -66,7 +66,7 @@ def test_aggregate_interference_matches_the_true_sum() -> None:
     assert err.size >= 1000
     assert median <= 0.5
     assert p90 <= 1.0
-    for e in errors.values():  # issue 9's target: p90 <= 1 dB at 20 m; the shipped IPNN meets it at every height
+    for e in errors.values():  # target (docs/ipnn.md): p90 <= 1 dB at 20 m; the shipped IPNN meets it at every height
         assert np.median(np.abs(e)) <= 0.5
         assert np.percentile(np.abs(e), 90) <= 1.0
     assert np.percentile(np.abs(errors[20.0]), 90) <= 1.0

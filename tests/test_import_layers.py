@@ -1,8 +1,5 @@
-"""The package's imports run one way: no module imports itself through others, lazy imports included.
-
-The layers, bottom up: ``errors``, ``checks``, ``config_bounds``, ``config`` (a value object) <-
-``ipnn.weights``, ``ipnn.inference`` (the IPNN file, torch-free) <- ``envs`` <- everything else
-(``ipnn.dataset`` and ``ipnn.training`` simulate with the env's channel, so they sit above it).
+"""The package's imports run one way: no module imports itself through others (lazy and type-only imports
+included), and no package imports one of a higher tier (:data:`TIERS`, CONTRIBUTING.md's Layout).
 """
 
 from __future__ import annotations
@@ -28,6 +25,28 @@ def module_names() -> dict[str, Path]:
     return out
 
 
+#: The package's tiers, bottom up: a package imports only packages of lower tiers (and its own modules).
+#: ``(root)`` is ``reqiba_sb3/__init__.py``, the facade that names the public API.
+TIERS: tuple[tuple[str, ...], ...] = (
+    ("common",),
+    ("config",),
+    ("ipnn",),
+    ("envs", "registration"),
+    ("policies", "analysis"),
+    ("algorithms", "baselines"),
+    ("model_files",),
+    ("callbacks",),
+    ("evaluation", "training"),
+    ("experiments", "fleet"),
+    ("cli", "zoo", "(root)"),
+)
+
+
+def _all_imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
+    """Every import statement, those under ``if TYPE_CHECKING:`` included."""
+    return [node for node in ast.walk(tree) if isinstance(node, ast.Import | ast.ImportFrom)]
+
+
 def _runtime_imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
     """Every import statement that can run, at module level or inside functions (lazy imports), but
     not those under ``if TYPE_CHECKING:``."""
@@ -47,9 +66,9 @@ def _runtime_imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
     return found
 
 
-def import_graph() -> dict[str, set[str]]:
+def import_graph(type_only: bool = False) -> dict[str, set[str]]:
     """Module -> the package modules importing it runs (a module's own parent packages left out:
-    they are initialised before it)."""
+    they are initialised before it); with ``type_only``, also those it imports for type checking."""
     modules = module_names()
 
     def targets(name: str) -> set[str]:
@@ -59,7 +78,8 @@ def import_graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for name, path in modules.items():
         edges: set[str] = set()
-        for node in _runtime_imports(ast.parse(path.read_text(encoding="utf-8"))):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in _all_imports(tree) if type_only else _runtime_imports(tree):
             if isinstance(node, ast.Import):
                 for alias in node.names:
                     edges |= targets(alias.name)
@@ -81,10 +101,39 @@ def reachable(graph: dict[str, set[str]], start: str) -> set[str]:
     return seen
 
 
-def test_no_module_imports_itself_through_others() -> None:
-    graph = import_graph()
+#: Circles tied only by type-only imports that are still to be cut (each entry names its modules).
+_KNOWN_TYPE_ONLY_CIRCLES = {"reqiba_sb3.envs.lookahead", "reqiba_sb3.envs.scenario"}
+
+
+@pytest.mark.parametrize("type_only", [False, True], ids=["runtime", "type-only included"])
+def test_no_module_imports_itself_through_others(type_only: bool) -> None:
+    graph = import_graph(type_only)
     circles = sorted(name for name in graph if name in reachable(graph, name))
+    if type_only:
+        circles = sorted(set(circles) - _KNOWN_TYPE_ONLY_CIRCLES)
     assert circles == [], f"modules on an import circle: {circles}"
+
+
+def _package(module: str) -> str:
+    parts = module.split(".")
+    return "(root)" if len(parts) == 1 else parts[1]
+
+
+def test_every_package_has_a_tier() -> None:
+    tiers = {name for tier in TIERS for name in tier}
+    missing = sorted({_package(m) for m in module_names()} - tiers)
+    assert missing == [], f"packages without a tier in TIERS: {missing}"
+
+
+def test_no_package_imports_a_higher_or_equal_tier() -> None:
+    tier = {name: i for i, names in enumerate(TIERS) for name in names}
+    wrong = sorted(
+        f"{module} -> {target}"
+        for module, targets in import_graph(type_only=True).items()
+        for target in targets
+        if _package(module) != _package(target) and tier[_package(target)] >= tier[_package(module)]
+    )
+    assert wrong == [], "imports that run up (or across) the tiers:\n" + "\n".join(wrong)
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from reqiba_sb3.experiments.paired_table import main, paired_rows, read_episodes
+from reqiba_sb3.cli.paired_table import main
+from reqiba_sb3.experiments.paired_table import paired_rows, read_episodes
 
 COLUMNS = ("scheme", "seed", "throughput", "handover_rate_per_min", "optimum_throughput")
 

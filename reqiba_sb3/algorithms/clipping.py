@@ -1,7 +1,7 @@
 """Gradient-norm clipping: ``torch.nn.utils.clip_grad_norm_`` without its per-call grouping, the same operations.
 
-torch groups the gradients by device and dtype at every call (Python bookkeeping of ~0.1 ms on the machine of
-docs/benchmarks.md for the 10 tensors of the REQIBA Q-network), then runs, for the one group of CPU float32
+torch groups the gradients by device and dtype at every call (Python bookkeeping at every gradient step,
+measured in docs/benchmarks.md for the 10 tensors of the REQIBA Q-network), then runs, for the one group of CPU float32
 gradients that a DoubleDQN gradient step has: the 2-norm of each gradient (``_foreach_norm``), the 2-norm of
 their stack, ``max_norm / (norm + 1e-6)`` clamped at 1, and one ``_foreach_mul_``. :func:`clip_grad_norm`
 runs those operations directly when the gradients form that one group, and calls torch's function otherwise

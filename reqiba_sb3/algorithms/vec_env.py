@@ -3,7 +3,7 @@
 SB3's ``DummyVecEnv.step_wait`` returns ``deepcopy(self.buf_infos)`` so that an env that reuses its
 ``info`` dict (or the arrays in it) between steps cannot change what an earlier step returned.
 ``Reqiba-v0`` builds a fresh ``info`` dict, with fresh arrays, at every step and reset, so the copy
-only costs time: about a third of a ``Reqiba-v0`` step (five per-candidate arrays and a dozen
+only costs time: a large part of a ``Reqiba-v0`` step (five per-candidate arrays and a dozen
 entries per step). :class:`ReqibaVecEnv` returns a new list of the same dicts instead: the same
 values, as a new list, with no copying; and it copies the observation arrays with ``np.copy``
 instead of ``copy.deepcopy`` (ours). :func:`reqiba_sb3.training.make_model` uses it.

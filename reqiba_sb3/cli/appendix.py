@@ -39,7 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from reqiba_sb3.common.files import writable_dir
-    from reqiba_sb3.experiments.appendix.compute import AppendixSettings, compute, read_sweep_rows, write_report
+    from reqiba_sb3.experiments.appendix.compute import compute, read_sweep_rows
+    from reqiba_sb3.experiments.appendix.report import write_report
+    from reqiba_sb3.experiments.appendix.results import AppendixSettings
     from reqiba_sb3.experiments.appendix.text import fading_section
 
     for name in ("draws", "env_scenes", "los_scenes", "coverage_scenes"):

@@ -25,7 +25,7 @@ from reqiba_sb3.common.process import set_up_process
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": (
-        "reqiba_sb3.experiments.demo.run",
+        "reqiba_sb3.cli.demo",
         "main job: the shipped models against every baseline, then train REQIBA, evaluate it, plot",
     ),
     "train": ("reqiba_sb3.cli.train", "train a (Double) DQN policy on Reqiba-v0"),

@@ -10,13 +10,15 @@ bug and keeps its traceback. Both classes are ``ValueError`` subclasses, so code
 - :class:`ReqibaFileError`: a file the user gave cannot be used (a model, IPNN weights, settings,
   a dataset, a sweep point file): missing pieces, damage, sizes over the limits, values of the
   wrong type; the message names the file and what is wrong.
+- :class:`ReqibaExtraError`: a feature needs an optional extra that is not installed (``zoo``, ``ray``,
+  ``docs``); the message names the feature, the extra and the ``pip install`` line. An ``ImportError``.
 
 This module imports nothing from the package (every module may raise these).
 """
 
 from __future__ import annotations
 
-__all__ = ["ReqibaError", "ReqibaFileError", "ReqibaValueError", "shorten"]
+__all__ = ["ReqibaError", "ReqibaExtraError", "ReqibaFileError", "ReqibaValueError", "shorten"]
 
 #: Longest excerpt of a user's value shown in an error message (characters).
 MAX_SHOWN_CHARS = 200
@@ -32,6 +34,10 @@ class ReqibaValueError(ReqibaError, ValueError):
 
 class ReqibaFileError(ReqibaError, ValueError):
     """A file given by the user cannot be used; the message names the file and what is wrong."""
+
+
+class ReqibaExtraError(ReqibaError, ImportError):
+    """A feature needs an optional extra that is not installed; the message names the extra."""
 
 
 def shorten(value: object, limit: int = MAX_SHOWN_CHARS) -> str:

@@ -29,7 +29,7 @@ from reqiba_sb3.config import ReqibaConfig
 
 #: Columns in the first pass of the vectorised traversal; each later pass doubles it, and rays
 #: already blocked stop early (most rays are blocked next to their low end, many in its own column).
-#: Measured (docs/benchmarks.md): 1 is the fastest of 1-4 in every scenario tried, 1.2-2.6x faster than 3.
+#: Measured (docs/benchmarks.md): 1 is the fastest of 1-4 in every scenario tried.
 _FIRST_CHUNK_COLUMNS = 1
 #: Slack of the column screen (m): rows within it of the ray's v-range count as touched, and the ray is
 #: taken this much lower (scaled by its heights), far above float64 rounding at the grid's scale.

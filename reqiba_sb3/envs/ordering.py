@@ -1,8 +1,8 @@
 """Orders of per-step rows with ties broken by index: ``np.argsort(x, axis=-1, kind="stable")``, faster (ours).
 
 The env sorts rows of about a hundred values many times per reset (BSs by distance, by power, by
-bearing, by predicted SINR). NumPy's stable sort of such rows takes about 2.5 times as long as its
-default sort (introsort). A row without ties has a single sorting permutation, which both sorts
+bearing, by predicted SINR). NumPy's stable sort of such rows is much slower than its
+default sort (introsort; docs/benchmarks.md). A row without ties has a single sorting permutation, which both sorts
 find; :func:`stable_argsort` therefore sorts with the faster one and checks the sorted rows for
 ties (and for NaN, which equals nothing and would hide them), and sorts again with the stable sort
 when it finds any. The result is always the stable sort's.

@@ -17,25 +17,24 @@ optimum, the across-seed 95% CI (Student t over the seeds) of the paired differe
 go to ``<out-dir>/records/<case>_seed<s>.json`` as it finishes, so an interrupted report resumes (and
 ``--table-only`` tabulates the runs of several processes)::
 
-    python -m reqiba_sb3.experiments.lookahead_report --out-dir docs/results/lookahead/test \\
+    python -m reqiba_sb3.cli.lookahead_report --out-dir docs/results/lookahead/test \\
         --train-seeds 0 1 2 --eval-seed 2000000 --eval-episodes 100 --heights 20 50 100 150 200 \\
         --turn-cases 100:0.5
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from reqiba_sb3.baselines import make_env, optimal_association, sequence_value
-from reqiba_sb3.cli.args import parse_assignments
 from reqiba_sb3.common.files import write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
@@ -46,6 +45,24 @@ BASELINE_SCHEMES = ("ipnn_sinr", "lookahead_planner")
 AGENT = "agent"
 #: Fraction of the training episodes the online protocol skips (the first quarter: mostly exploration).
 ONLINE_SKIP = 0.25
+
+
+@dataclass(frozen=True)
+class ReportSettings:
+    """What every run of a report shares.
+
+    :param preset: the training preset (``lookahead`` by default in the command).
+    :param episodes: training episodes (None: the preset's).
+    :param eval_seed: the first held-out reset seed.
+    :param eval_episodes: held-out episodes per run.
+    :param command: the command line that reproduces the report (written under the table).
+    """
+
+    preset: str
+    episodes: int | None
+    eval_seed: int
+    eval_episodes: int
+    command: str
 
 
 def case_name(height_m: float, turn_probability: float) -> str:
@@ -100,7 +117,7 @@ def run_case(
     height_m: float,
     turn_probability: float,
     seed: int,
-    args: argparse.Namespace,
+    settings: ReportSettings,
     scenario: Mapping[str, Any],
     hyperparams: Mapping[str, Any],
 ) -> dict[str, Any]:
@@ -109,9 +126,11 @@ def run_case(
 
     config = case_config(height_m, turn_probability, scenario)
     start = time.perf_counter()
-    result = train(config, preset_name=args.preset, episodes=args.episodes, seed=seed, overrides=dict(hyperparams))
+    result = train(
+        config, preset_name=settings.preset, episodes=settings.episodes, seed=seed, overrides=dict(hyperparams)
+    )
     train_s = time.perf_counter() - start
-    seeds = range(args.eval_seed, args.eval_seed + args.eval_episodes)
+    seeds = range(settings.eval_seed, settings.eval_seed + settings.eval_episodes)
     held_out = held_out_scores(result.model, config, seeds)
     online = online_fractions(config, seed, result.episodes)
     skip = int(len(online) * ONLINE_SKIP)
@@ -120,7 +139,7 @@ def run_case(
         "uav_height_m": height_m,
         "turn_probability": turn_probability,
         "train_seed": seed,
-        "preset": args.preset,
+        "preset": settings.preset,
         "episodes": len(result.episodes),
         "hyperparams": dict(hyperparams),
         "scenario": config.to_dict(),
@@ -176,7 +195,7 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def write_table(out_dir: Path, records: Sequence[Mapping[str, Any]], args: argparse.Namespace) -> None:
+def write_table(out_dir: Path, records: Sequence[Mapping[str, Any]], settings: ReportSettings) -> None:
     rows = table_rows(records)
     if not rows:
         return
@@ -184,52 +203,48 @@ def write_table(out_dir: Path, records: Sequence[Mapping[str, Any]], args: argpa
     first = records[0]
     head = (
         f"# Look-ahead: agent vs planner vs ipnn_sinr (% of the exact optimum)\n\n"
-        f"Preset `{args.preset}` (episodes {first['episodes']}, hyperparameter overrides {first['hyperparams']}); "
+        f"Preset `{settings.preset}` (episodes {first['episodes']}, hyperparameter overrides {first['hyperparams']}); "
         f"training seeds per case in the table; held-out = reset seeds {first['eval_seeds'][0]}.."
         f"{first['eval_seeds'][1]} "
-        f"({args.eval_episodes} episodes, the same for every scheme); online = the agent's last "
+        f"({settings.eval_episodes} episodes, the same for every scheme); online = the agent's last "
         f"{100 * (1 - ONLINE_SKIP):g}% training episodes. Means over the training seeds; ci95 = 95% Student-t "
         "half-width over the seeds of the paired difference agent - ipnn_sinr (points of the optimum); "
         "agent_over_ipnn_sinr_pct = mean over the seeds of agent / ipnn_sinr - 1 (fractions of the optimum).\n"
-        "Reproduce: `" + " ".join(args.command) + "`\n\n"
+        "Reproduce: `" + settings.command + "`\n\n"
     )
     columns = list(rows[0])
     body = [[str(r[c]) for c in columns] for r in rows]
     write_text_atomic(out_dir / "table.md", head + markdown_table(columns, body, align_right_from=1))
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out-dir", type=Path, required=True)
-    parser.add_argument("--train-seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--eval-seed", type=int, default=2_000_000)
-    parser.add_argument("--eval-episodes", type=int, default=100)
-    parser.add_argument("--heights", type=float, nargs="*", default=[20.0, 50.0, 100.0, 150.0, 200.0])
-    parser.add_argument("--turn-cases", nargs="*", default=["100:0.5"], metavar="HEIGHT:Q")
-    parser.add_argument("--preset", default="lookahead")
-    parser.add_argument("--episodes", type=int, default=None, help="training episodes (default: the preset's)")
-    parser.add_argument("--env", nargs="*", default=[], metavar="FIELD=VALUE", help="scenario fields over the preset's")
-    parser.add_argument("--hyperparams", nargs="*", default=[], metavar="NAME=VALUE")
-    parser.add_argument("--table-only", action="store_true", help="tabulate the finished runs, train nothing")
-    args = parser.parse_args(argv)
-    args.command = ["python -m reqiba_sb3.experiments.lookahead_report", *(argv if argv is not None else _argv())]
-    from reqiba_sb3.training.presets import preset_scenario
+def run_report(
+    out_dir: Path,
+    cases: Sequence[tuple[float, float]],
+    train_seeds: Sequence[int],
+    settings: ReportSettings,
+    scenario: Mapping[str, Any],
+    hyperparams: Mapping[str, Any],
+    *,
+    table_only: bool = False,
+) -> list[dict[str, Any]]:
+    """Train and score every (case, training seed) not yet in ``<out_dir>/records`` (each record written as
+    it finishes), then write the table; the records of the table.
 
-    scenario = {**preset_scenario(args.preset), **parse_assignments(args.env, "--env")}
-    hyperparams = parse_assignments(args.hyperparams, "--hyperparams")
-    cases = [(h, 0.0) for h in args.heights] + [tuple(float(x) for x in c.split(":")) for c in args.turn_cases]
-    runs_dir = args.out_dir / "records"
+    :param cases: (UAV height in m, turn probability) pairs.
+    :param table_only: tabulate the finished runs, train nothing.
+    """
+    runs_dir = out_dir / "records"
     runs_dir.mkdir(parents=True, exist_ok=True)
     records = []
     for height, q in cases:
-        for seed in args.train_seeds:
+        for seed in train_seeds:
             path = runs_dir / f"{case_name(height, q)}_seed{seed}.json"
             if path.exists():
                 record = json.loads(path.read_text())
-            elif args.table_only:
+            elif table_only:
                 continue
             else:
-                record = run_case(height, q, seed, args, scenario, hyperparams)
+                record = run_case(height, q, seed, settings, scenario, hyperparams)
                 write_text_atomic(path, json.dumps(record, indent=1) + "\n")
             records.append(record)
             print(
@@ -239,15 +254,5 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"({record['train_seconds']:.0f} s)",
                 flush=True,
             )
-            write_table(args.out_dir, records, args)
-    return 0
-
-
-def _argv() -> list[str]:
-    import sys
-
-    return sys.argv[1:]
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+            write_table(out_dir, records, settings)
+    return records

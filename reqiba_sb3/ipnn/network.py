@@ -190,7 +190,7 @@ class IPNN(nn.Module):
         flag = torch.as_tensor(los, dtype=dtype, device=device)
         real = torch.as_tensor(mask, device=device) > 0.5
         h = torch.as_tensor(height_m, dtype=dtype, device=device)
-        try:  # NumPy's shape arithmetic: torch.broadcast_shapes imports torch's symbolic shapes (sympy), ~0.7 s
+        try:  # NumPy's shape arithmetic: torch.broadcast_shapes imports torch's symbolic shapes (sympy), slowly
             shape = np.broadcast_shapes(d.shape, flag.shape, real.shape, h.shape)
         except ValueError:
             raise ReqibaValueError(

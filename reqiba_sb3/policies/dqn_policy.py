@@ -149,7 +149,7 @@ class ReqibaPolicy(DQNPolicy):
             if optimizer_class is th.optim.Adam:  # the same updates over flat buffers (ours)
                 optimizer_class = FlatAdam
         # SB3's _build ends with an optimizer over every parameter, replaced below: of the class used here, so
-        # that a FlatAdam run builds no torch Adam (whose first method call imports torch._dynamo, ~1.5-3.5 s;
+        # that a FlatAdam run builds no torch Adam (whose first method call imports torch._dynamo, seconds;
         # reqiba_sb3.policies.optimizers). The class given stays the policy's (saved with the model).
         given = self.optimizer_class
         self.optimizer_class = optimizer_class

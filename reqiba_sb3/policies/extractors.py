@@ -269,8 +269,8 @@ class ReqibaExtractor(BaseFeaturesExtractor):
         :meth:`_interference_feature`), whose subtractions and divisions NumPy runs in float32 with the constants
         rounded to float32 as torch does, and IEEE arithmetic rounds alike in both libraries
         (tests/test_frozen_stage.py checks it). None where it does not apply: the authors' scaling (logarithms),
-        the look-ahead features (sums and maxima in torch) and the ablations. Ours: one observation costs ~10 us
-        here against ~80 us through torch's small operations, once per env step in training.
+        the look-ahead features (sums and maxima in torch) and the ablations. Ours: one observation costs several
+        times less here than through torch's small operations (docs/benchmarks.md), once per env step in training.
 
         :param observations: :attr:`reduced_keys` -> arrays with a leading batch axis (B, ...).
         :return: features, shape (B, features_dim), float32; or None.

@@ -1,8 +1,8 @@
 """Adam whose update runs over a few flat buffers instead of one tensor at a time, bit for bit torch's Adam.
 
 On CPU, torch's ``foreach`` Adam calls its element-wise kernels once per parameter tensor (the foreach ops'
-slow path): for the REQIBA Q-network's 10 small tensors that is ~80 kernel calls per gradient step, ~0.3 ms
-of call overhead against a few microseconds of arithmetic. :class:`FlatAdam` keeps the first and second
+slow path): for the REQIBA Q-network's 10 small tensors that is ~80 kernel calls per gradient step, whose
+call overhead dwarfs the arithmetic (docs/benchmarks.md). :class:`FlatAdam` keeps the first and second
 moments of every parameter whose size is a multiple of :data:`ALIGNMENT` elements in one flat buffer each
 (the optimizer state holds views of them), gathers those parameters and their gradients into two more flat
 buffers, runs the very same foreach operations (lerp, mul, addcmul, sqrt, div, add, addcdiv) on the flat
@@ -20,13 +20,13 @@ step, which builds the state) takes torch's own ``Adam.step``. tests/test_optimi
 and compares every parameter and moment.
 
 torch wraps every optimizer's ``step`` with its step hooks and a profiler ``record_function``, and opens one in
-``zero_grad`` too: ~35 us each per gradient step on the machine of docs/benchmarks.md, with nothing listening.
+``zero_grad`` too: a cost at every gradient step even with nothing listening (docs/benchmarks.md).
 :class:`FlatAdam` goes through them only when a step hook is registered or torch's profiler runs.
 
 torch also marks ``Optimizer``'s ``add_param_group``, ``zero_grad``, ``state_dict`` and ``load_state_dict``
 for ``torch.compile`` to leave alone (``torch._disable_dynamo``) and ``Adam.step`` with graph breaks: marks
 that do nothing outside ``torch.compile``, but the first call of each imports ``torch._dynamo`` (with sympy
-and torch.fx), ~1.5-3.5 s per process on the machine of docs/benchmarks.md, a large part of a short
+and torch.fx), seconds per process (docs/benchmarks.md), a large part of a short
 ``reqiba train`` run. :class:`FlatAdam` calls those methods' undecorated bodies (their ``__wrapped__``; the
 grad mode of ``step`` set as its decorator sets it), so building, stepping, saving and loading it imports no
 ``torch._dynamo``. Under ``torch.compile`` (which nothing here uses) it is therefore not excluded from
@@ -147,7 +147,7 @@ class FlatAdam(torch.optim.Adam):
         return self._step(closure)
 
     # torch's Optimizer wraps an optimizer class's step, once, with its hooks and a profiler record_function
-    # (~35 us a call on the machine of docs/benchmarks.md, with nothing listening); it leaves a step marked
+    # (a cost at every call, with nothing listening: docs/benchmarks.md); it leaves a step marked
     # "hooked" alone: this one calls that wrapper only when something listens.
     step.hooked = True  # type: ignore[attr-defined]
 

@@ -80,7 +80,7 @@ def run_sequential(mlp: nn.Sequential, x: th.Tensor) -> th.Tensor:
     values and autograd graph; ours). ``nn.Linear`` and ``nn.ReLU`` layers (exactly those classes) run as
     ``F.linear`` on the layer's current weight and bias and ``F.relu``, what their ``forward`` does, without
     its frame and attribute look-ups; any other layer through its ``forward``. A pass of the dueling head
-    costs ~60 us less than through the modules' ``forward`` on the machine of docs/benchmarks.md (a greedy
+    is measurably faster than through the modules' ``forward`` (docs/benchmarks.md; a greedy
     action at every env step, 3-4 passes per gradient step). With a hook anywhere it is ``mlp(x)``.
 
     :param mlp: a ``nn.Sequential`` of layers.

@@ -43,7 +43,7 @@ DISTANCE_BANDS_M: tuple[tuple[float, float], ...] = (
     (300.0, 1000.0),
     (1000.0, 3500.0),
 )
-#: BS horizontal distance range of the held-out set (m): uniform in it (ours, issue 9's targets).
+#: BS horizontal distance range of the held-out set (m): uniform in it (ours, the accuracy targets of docs/ipnn.md).
 HELD_OUT_DISTANCE_M: tuple[float, float] = (5.0, 3500.0)
 #: The held-out set of training seed ``s`` is drawn with seed ``HELD_OUT_SEED_OFFSET + s``.
 HELD_OUT_SEED_OFFSET = 1_000_003

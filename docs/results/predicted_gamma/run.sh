@@ -24,5 +24,5 @@ done
 # the paper's REQIBA (paper candidates, gamma 0.1) on the same fresh seeds at 100 m
 [ -f fresh_paper_100/summary.csv ] || $R evaluate --model reqiba_paper="$(ls "$M"/table1/train_ipnn_seed0_*.zip)" \
     --schemes closest --episodes 100 --seed 3000000 --out-dir fresh_paper_100 --no-progress > eval_paper_100.log 2>&1
-python -m reqiba_sb3.experiments.paired_table fresh_20 fresh_50 fresh_100 fresh_150 fresh_200 \
+python -m reqiba_sb3.cli.paired_table fresh_20 fresh_50 fresh_100 fresh_150 fresh_200 \
     --reference ipnn_sinr --labels "20 m" "50 m" "100 m" "150 m" "200 m"

@@ -14,7 +14,7 @@ import numpy as np
 from reqiba_sb3.common.files import atomic_write
 
 if TYPE_CHECKING:
-    from reqiba_sb3.experiments.appendix.compute import AppendixResults, AppendixSettings
+    from reqiba_sb3.experiments.appendix.results import AppendixResults, AppendixSettings
 
 #: (serving distance index, LoS) -> colour
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from reqiba_sb3.experiments.appendix.compute import AppendixResults, AppendixSettings
+    from reqiba_sb3.experiments.appendix.results import AppendixResults, AppendixSettings
 
 #: The four heuristics of the paper's Section VII ("best heuristic" is the best of them).
 HEURISTICS = ("closest", "omni_sinr", "mean_distance", "angle")

@@ -14,20 +14,18 @@ in ``reqiba_sb3/data/`` (:data:`SHIPPED_DIR`), so the demo prints a first compar
 Regenerate them (nothing is downloaded; the same call the demo makes to train, so the demo's freshly
 trained models are these again)::
 
-    python -m reqiba_sb3.experiments.demo.models [--agents NAME ...] [--out-dir reqiba_sb3/data] [--episodes N]
+    python -m reqiba_sb3.cli.demo_models [--agents NAME ...] [--out-dir reqiba_sb3/data] [--episodes N]
 
 The settings (preset ``fast``, seed 0, 500 episodes) are ours: the demo's defaults.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import hashlib
 import json
 import platform
 import subprocess
-import sys
 import tempfile
 import time
 import zipfile
@@ -51,7 +49,7 @@ SHIPPED_DIR = Path(__file__).resolve().parents[2] / "data"
 SHIPPED_PRESET = "fast"
 SHIPPED_SEED = 0
 #: The command that regenerates the shipped models.
-REGENERATE_COMMAND = "python -m reqiba_sb3.experiments.demo.models"
+REGENERATE_COMMAND = "python -m reqiba_sb3.cli.demo_models"
 #: Format of the provenance files.
 PROVENANCE_FORMAT = "reqiba-sb3 demo model provenance"
 _ROOT = Path(__file__).resolve().parents[3]
@@ -283,18 +281,3 @@ def _code_version() -> dict[str, Any]:
         "stable_baselines3": stable_baselines3.__version__,
         "python": platform.python_version(),
     }
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog=REGENERATE_COMMAND, description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out-dir", type=Path, default=SHIPPED_DIR, help=f"default: {SHIPPED_DIR}")
-    parser.add_argument("--episodes", type=int, default=None, help="training episodes (default: the preset's)")
-    names = [a.name for a in DEMO_AGENTS]
-    parser.add_argument("--agents", nargs="+", choices=names, default=names, help="the agents (default: all)")
-    args = parser.parse_args(argv)
-    regenerate([a for a in DEMO_AGENTS if a.name in args.agents], out_dir=args.out_dir, episodes=args.episodes)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -17,17 +17,15 @@ An agent added to ``DEMO_AGENTS`` gets a row in both tables (the first one once 
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from reqiba_sb3.common.checks import check_int
-from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.common.files import atomic_write, writable_dir
+from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.experiments.demo.models import (
     DEMO_AGENTS,
@@ -37,67 +35,67 @@ from reqiba_sb3.experiments.demo.models import (
     read_provenance,
     shipped_model_path,
 )
-from reqiba_sb3.training.presets import PRESETS
 
 if TYPE_CHECKING:  # both import torch: imported when the demo runs
     from reqiba_sb3.evaluation import EvaluationResult, ModelScheme
     from reqiba_sb3.training import TrainResult
 
-#: Held-out episodes of the first comparison (ours: ~20 s of evaluation on a 2-core machine).
+#: Held-out episodes of the first comparison (ours: few, so that the first table comes quickly).
 FIRST_EPISODES = 20
 
 
+@dataclass(frozen=True)
+class DemoSettings:
+    """What ``reqiba demo`` runs (checked by the command).
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", choices=list(PRESETS), default="fast", help="training preset (default: fast)")
-    parser.add_argument("--episodes", type=int, help="training episodes (default: the preset's)")
-    parser.add_argument("--eval-episodes", type=int, default=100, help="held-out evaluation episodes (default: 100)")
-    parser.add_argument(
-        "--first-episodes",
-        type=int,
-        default=FIRST_EPISODES,
-        help=f"held-out episodes of the first comparison of the shipped models (default: {FIRST_EPISODES}; 0: none)",
-    )
-    parser.add_argument("--no-train", action="store_true", help="stop after the first comparison")
-    parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
-    parser.add_argument("--out-dir", default="results/demo", help="output folder (default: results/demo)")
+    :param preset: training preset of the agents that have none of their own.
+    :param episodes: training episodes (None: the preset's).
+    :param eval_episodes: held-out episodes of the final evaluation (>= 1).
+    :param first_episodes: held-out episodes of the first comparison of the shipped models (0: none).
+    :param no_train: stop after the first comparison.
+    :param seed: the training seed.
+    :param out_dir: the output folder (writable).
+    """
+
+    preset: str = "fast"
+    episodes: int | None = None
+    eval_episodes: int = 100
+    first_episodes: int = FIRST_EPISODES
+    no_train: bool = False
+    seed: int = 0
+    out_dir: Path = Path("results/demo")
 
 
-def run(args: argparse.Namespace) -> int:
-    check_int("--eval-episodes", args.eval_episodes, 1)
-    check_int("--first-episodes", args.first_episodes, 0)
-    check_int("--episodes", args.episodes, 1, allow_none=True, note="(or leave it out: the preset's)")
-    if args.no_train and args.first_episodes == 0:
-        raise ReqibaValueError("--no-train with --first-episodes 0 leaves nothing to do: give --first-episodes N")
-    out = Path(args.out_dir)
-    writable_dir(out, "--out-dir")
+def run_demo(settings: DemoSettings) -> int:
+    """Run the demo (the module docstring says what it does); 0 when done."""
+    out = Path(settings.out_dir)
     start = time.perf_counter()
-    first = 1 if args.first_episodes else 0
-    n_steps = first if args.no_train else first + len(DEMO_AGENTS) + 2
+    first = 1 if settings.first_episodes else 0
+    n_steps = first if settings.no_train else first + len(DEMO_AGENTS) + 2
     if first:
         print(
             f"[1/{n_steps}] The models shipped with the package, every baseline and the optimum on "
-            f"{args.first_episodes} held-out episodes"
+            f"{settings.first_episodes} held-out episodes"
         )
-        print_first_comparison(args.first_episodes, start)
-    if args.no_train:
+        print_first_comparison(settings.first_episodes, start)
+    if settings.no_train:
         return 0
 
-    results = train_agents(DEMO_AGENTS, args, out, first_step=first + 1, n_steps=n_steps)
+    results = train_agents(DEMO_AGENTS, settings, out, first_step=first + 1, n_steps=n_steps)
     step = first + len(DEMO_AGENTS) + 1
     print(
         f"[{step}/{n_steps}] Evaluating the trained models, every baseline and the optimum on "
-        f"{args.eval_episodes} held-out episodes"
+        f"{settings.eval_episodes} held-out episodes"
     )
     from reqiba_sb3.evaluation import ModelScheme
 
     # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
     trained = [(agent, ModelScheme.from_file(results[agent.name].model_path, agent.title)) for agent in DEMO_AGENTS]
-    evaluation = evaluate_agents(trained, _seeds(args.eval_episodes))
+    evaluation = evaluate_agents(trained, _seeds(settings.eval_episodes))
     paths = evaluation.write(out / "evaluation")
     print()
     print(evaluation.to_markdown())
-    print(_protocol(evaluation, f"models trained here: preset {args.preset!r}, seed {args.seed}"))
+    print(_protocol(evaluation, f"models trained here: preset {settings.preset!r}, seed {settings.seed}"))
     print()
 
     print(f"[{n_steps}/{n_steps}] Plotting")
@@ -138,7 +136,7 @@ def print_first_comparison(episodes: int, start: float) -> EvaluationResult:
 
 
 def train_agents(
-    agents: Sequence[DemoAgent], args: argparse.Namespace, out: Path, *, first_step: int, n_steps: int
+    agents: Sequence[DemoAgent], settings: DemoSettings, out: Path, *, first_step: int, n_steps: int
 ) -> dict[str, TrainResult]:
     """Train each agent on its scenario, saved to ``<out>/<name>.zip`` with its TensorBoard logs.
 
@@ -147,13 +145,13 @@ def train_agents(
     results = {}
     for step, agent in enumerate(agents, start=first_step):
         where = "the default scenario (Table I)" + (f" with {_fields(agent.env)}" if agent.env else "")
-        preset = agent.preset or args.preset
-        print(f"[{step}/{n_steps}] Training {agent.title} on {where}, preset {preset!r}, seed {args.seed}")
+        preset = agent.preset or settings.preset
+        print(f"[{step}/{n_steps}] Training {agent.title} on {where}, preset {preset!r}, seed {settings.seed}")
         t0 = time.perf_counter()
         results[agent.name] = agent.train(
-            args.preset,
-            args.seed,
-            args.episodes,
+            settings.preset,
+            settings.seed,
+            settings.episodes,
             output=out / f"{agent.name}.zip",
             tensorboard_log=out / "tensorboard",
             progress_bar=True,

@@ -179,12 +179,9 @@ class RayBackend(Backend):
     name = "ray"
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
-        try:
-            import ray
-        except ImportError as err:
-            raise ImportError(
-                f"--backend ray needs Ray, which could not be imported ({err}): pip install 'reqiba-sb3[ray]'"
-            ) from err
+        from reqiba_sb3.common.extras import require
+
+        ray = require("ray", "ray", "--backend ray")
         self._ray = ray
         self._started = False
         if num_cpus is not None:

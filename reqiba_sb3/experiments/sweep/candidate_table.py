@@ -8,12 +8,11 @@ association, differ) and divided by the optimum scored on those very episodes: p
 ratio of mean throughputs over the held-out episodes, their mean over the seeds, with the 95% bootstrap
 interval. Nothing is recomputed.
 
-    python -m reqiba_sb3.experiments.sweep.candidate_table results/sweeps height --preset fast --eval-episodes 100
+    python -m reqiba_sb3.cli.candidate_table results/sweeps height --preset fast --eval-episodes 100
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 from collections.abc import Sequence
@@ -138,23 +137,3 @@ def candidate_table(
     lines.append("| throughput: REQIBA predicted / REQIBA paper | " + " | ".join(f"{x:.2f}x" for x in paper) + " | |")
     lines.append("| throughput: REQIBA predicted / `ipnn_sinr` | " + " | ".join(f"{x:.3f}" for x in greedy) + " | |")
     return "\n".join(lines) + "\n"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("out_dir", help="the sweep's output directory")
-    parser.add_argument("sweep", help="the sweep's name (e.g. height)")
-    parser.add_argument("--preset", default="paper")
-    parser.add_argument("--episodes", type=int, default=None)
-    parser.add_argument("--last-k", type=int, default=None)
-    parser.add_argument("--eval-episodes", type=int, default=100)
-    args = parser.parse_args(argv)
-    settings = SweepSettings(
-        preset=args.preset, episodes=args.episodes, last_k=args.last_k, eval_episodes=args.eval_episodes
-    )
-    print(candidate_table(args.out_dir, args.sweep, settings), end="")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

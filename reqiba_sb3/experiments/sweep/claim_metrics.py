@@ -6,7 +6,7 @@ for a scheme and, optionally, its gain over the best of other schemes by each st
 The paper does not say which statistic it plots (docs/reproduction/ambiguities.md, A12); the verdict rule
 of docs/reproduction.md judges every normalised-throughput claim on both, so both must be quoted::
 
-    python -m reqiba_sb3.experiments.sweep.claim_metrics docs/results/height.csv --scheme ddqn_ipnn \\
+    python -m reqiba_sb3.cli.claim_metrics docs/results/height.csv --scheme ddqn_ipnn \\
         --versus closest omni_sinr mean_distance angle
 
 prints, per protocol and value, the scheme's RoM and MoR, the best of ``--versus`` by each statistic
@@ -17,10 +17,7 @@ MoR is the ratio of the two schemes' MoRs (the CSV holds no per-episode values).
 
 from __future__ import annotations
 
-import argparse
-import csv
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
@@ -79,20 +76,3 @@ def markdown(rows: Sequence[Mapping[str, Any]]) -> str:
             line += [r["RoM best"], f"{100 * r['RoM gain']:+.1f}%", r["MoR best"], f"{100 * r['MoR gain']:+.1f}%"]
         body.append(line)
     return markdown_table(header, body, align_right_from=2)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("csv", type=Path, help="a sweep CSV (reqiba sweep's <sweep>.csv)")
-    parser.add_argument("--scheme", required=True, help="the scheme of the claim, e.g. ddqn_ipnn")
-    parser.add_argument("--versus", nargs="*", default=[], help="schemes compared with (the best of them by each)")
-    parser.add_argument("--protocol", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS))
-    args = parser.parse_args(argv)
-    with open(args.csv, newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    print(markdown(claim_rows(rows, args.scheme, args.versus, args.protocol)), end="")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

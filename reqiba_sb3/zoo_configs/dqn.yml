@@ -2,8 +2,11 @@
 # Q-head (no dueling head, vanilla targets, linear epsilon: those need reqiba_sb3.zoo and
 # zoo_configs/double_dqn.yml):
 #   python -m rl_zoo3.train --algo dqn --env Reqiba-v0 --gym-packages reqiba_sb3 -conf zoo_configs/dqn.yml
-# The replay buffer stores the raw observations (~30 KB per transition). Values are the fast preset's
-# (ours) where stock DQN has them; the linear epsilon and the 500-step target update are ours too.
+# The replay buffer stores the raw observations (~30 KB per transition), so every gradient step runs the
+# frozen IPNN again on the 2 x 256 sampled observations: ~15-30 env steps/s on a 2-core machine (50 000
+# steps: 30-55 min), ~30x slower than double_dqn_fast.yml, which caches the IPNN's output (docs/rl_zoo.md).
+# For comparisons with stock SB3 code, not for training. Values are the fast preset's (ours) where stock DQN
+# has them; the linear epsilon and the 500-step target update are ours too.
 Reqiba-v0:
   n_timesteps: 50000
   policy: 'MultiInputPolicy'
