@@ -25,6 +25,7 @@ from reqiba_sb3.evaluation import (
     load_model,
     mean_ci,
     served_sinr,
+    summarise,
 )
 from reqiba_sb3.model_files import save_model
 
@@ -261,3 +262,29 @@ def test_trained_model_scheme(tmp_path, untrained_dqn: Callable[[gym.Env], Doubl
         scheme.rollout(Episode.from_seed(SMALL, 0))  # n_interferers differs
     with pytest.raises(ValueError, match="predict"):
         ModelScheme(object())
+
+
+def test_summarise_takes_ratios_per_training_seed_then_their_mean() -> None:
+    def rec(thr: float, closest: float, opt: float) -> dict[str, float]:
+        return dict(throughput=thr, rate=thr, handovers=1, handover_rate_per_min=6.0, mean_sinr_db=0.0,
+                    closest_throughput=closest, optimum_throughput=opt)  # fmt: skip
+
+    # seed 0: 1 + 3 over closest 1 + 1 -> 2, over optima 2 + 6 -> 0.5; seed 1: 10 + 10 over 20 + 20 -> 0.5,
+    # over optima 10 + 30 -> 0.5; pooling every episode would give 24 / 42 of the closest BS
+    seed0 = [rec(1.0, 1.0, 2.0), rec(3.0, 1.0, 6.0)]
+    seed1 = [rec(10.0, 20.0, 10.0), rec(10.0, 20.0, 30.0)]
+    row = summarise([seed0, seed1], shared_episodes=False)
+    assert row["episodes"] == 2
+    assert row["normalised_throughput_ratio_of_means"] == pytest.approx((2.0 + 0.5) / 2)
+    assert row["fraction_of_optimum_ratio_of_means"] == pytest.approx(0.5)
+    assert row["throughput_mean"] == pytest.approx((2.0 + 10.0) / 2)
+    # the extra, named as such: per-episode ratios 1, 3 and 0.5, 0.5 -> per seed 2 and 0.5 -> 1.25
+    assert row["normalised_throughput_mean_of_ratios"] == pytest.approx(1.25)
+    # seeds drawn, then episodes: seed 1 drawn twice gives 0.5; seed 0 twice with both draws of episode 2, 3
+    assert row["normalised_throughput_ratio_of_means_ci95_low"] == pytest.approx(0.5)
+    assert 2.0 <= row["normalised_throughput_ratio_of_means_ci95_high"] <= 3.0
+    # a baseline's seeds kept (resample_groups=False): the interval never reaches a seed-1-only replicate
+    kept = summarise([seed0, seed1], resample_groups=False)
+    assert kept["normalised_throughput_ratio_of_means_ci95_low"] > 0.5
+    with pytest.raises(ValueError, match="different episode counts"):
+        summarise([seed0, seed1[:1]])

@@ -20,6 +20,7 @@ from reqiba_sb3.common.files import writable_dir
 from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED, evaluate_schemes
 from reqiba_sb3.evaluation.schemes import make_schemes
+from reqiba_sb3.evaluation.statistics import CI_NOTE
 from reqiba_sb3.ipnn.inference import check_scenario_weights
 
 
@@ -96,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     print(result.to_markdown(), end="")
     print(
         f"\n{args.episodes} held-out episodes (seeds {args.seed}..{args.seed + args.episodes - 1}) in {seconds:.1f} s; "
-        "normalised = mean of per-episode ratios to closest BS, ± = 95% CI half-width"
+        f"ratios of means over the same episodes; {CI_NOTE}"
     )
     for kind, path in paths.items():
         print(f"{kind}: {path}")

@@ -10,6 +10,7 @@ which the sweeps and the demo reuse.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
 import os
@@ -31,15 +32,23 @@ from reqiba_sb3.baselines import (
     PolicyFunction,
     make_env,
 )
-from reqiba_sb3.common.errors import ReqibaValueError, shorten
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
 from reqiba_sb3.common.process import limit_torch_threads
 from reqiba_sb3.common.progress import progress_bar
+from reqiba_sb3.common.provenance import (
+    PROVENANCE_COLUMNS,
+    provenance_fields,
+    provenance_line,
+    provenance_record,
+    with_provenance,
+    write_provenance_record,
+)
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.metrics import EpisodeMetrics, episode_metrics
 from reqiba_sb3.evaluation.models import ModelScheme, Predictor
 from reqiba_sb3.evaluation.schemes import make_scheme
-from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, column_title, ratios, summarise
+from reqiba_sb3.evaluation.statistics import STAT_COLUMNS, SUMMARY_RULE, column_title, ratios, summarise
 from reqiba_sb3.evaluation.tables import fmt, fmt_interval, markdown_table, write_csv_atomic
 
 #: The fields of :class:`~reqiba_sb3.envs.metrics.EpisodeMetrics` (one episode's totals).
@@ -79,6 +88,7 @@ class EvaluationResult:
     :param schemes: scheme labels, in evaluation order.
     :param records: one dict per (scheme, episode) with :data:`EPISODE_COLUMNS`.
     :param rows: one dict per scheme with :data:`SUMMARY_COLUMNS`.
+    :param optimum: whether the exact optimum was computed (its throughput is NaN otherwise).
     """
 
     config: ReqibaConfig
@@ -86,6 +96,7 @@ class EvaluationResult:
     schemes: tuple[str, ...]
     records: list[dict[str, Any]] = field(repr=False)
     rows: list[dict[str, Any]] = field(repr=False)
+    optimum: bool = True
 
     def row(self, scheme: str) -> dict[str, Any]:
         """The aggregated row of one scheme (by label)."""
@@ -104,19 +115,114 @@ class EvaluationResult:
         """The summary table (Markdown)."""
         return summary_markdown(self.rows)
 
-    def write(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
-        """Write ``summary.csv``, ``summary.md`` and ``episodes.csv`` into ``out_dir`` (atomically; temporary
-        files that killed runs left there are removed first).
+    def settings(self) -> dict[str, Any]:
+        """What determines this result (hashed into its provenance): the scenario, the held-out seeds, the
+        schemes' labels and whether the optimum was computed."""
+        return evaluation_settings(self.config, self.seeds, self.schemes, self.optimum)
 
-        :return: kind ("summary_csv", "summary_md", "episodes_csv") -> path.
+    def write(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+        """Write ``summary.csv``, ``summary.md``, ``episodes.csv`` and ``provenance.json`` into ``out_dir``
+        (atomically; temporary files that killed runs left there are removed first). The CSVs end with the
+        :data:`~reqiba_sb3.common.provenance.PROVENANCE_COLUMNS`, ``summary.md`` with its provenance line.
+
+        :return: kind ("summary_csv", "summary_md", "episodes_csv", "provenance") -> path.
         """
         out = Path(out_dir)
         remove_stale_temporaries(out, recursive=False)  # left by a run killed while writing here
-        return {
-            "summary_csv": write_csv_atomic(out / "summary.csv", self.rows, SUMMARY_COLUMNS),
-            "summary_md": write_text_atomic(out / "summary.md", self.to_markdown()),
-            "episodes_csv": write_csv_atomic(out / "episodes.csv", self.records, EPISODE_COLUMNS),
-        }
+        return write_evaluation(out, self.settings(), self.records, self.rows)
+
+
+#: Behaviour of ``reqiba evaluate``'s numbers as the settings hash sees it (bump ``format`` when the
+#: per-episode records change meaning).
+EVALUATION_BEHAVIOUR: dict[str, Any] = {
+    "records": {"format": 1, "columns": list(EPISODE_COLUMNS)},
+    "summary": SUMMARY_RULE,
+}
+#: Columns of the written ``summary.csv`` and ``episodes.csv``.
+SUMMARY_FILE_COLUMNS: tuple[str, ...] = (*SUMMARY_COLUMNS, *PROVENANCE_COLUMNS)
+EPISODE_FILE_COLUMNS: tuple[str, ...] = (*EPISODE_COLUMNS, *PROVENANCE_COLUMNS)
+
+
+def evaluation_settings(
+    config: ReqibaConfig | Mapping[str, Any], seeds: Sequence[int], schemes: Sequence[str], optimum: bool
+) -> dict[str, Any]:
+    """The settings an evaluation's provenance hashes (seeds as first, last and count)."""
+    seeds = list(seeds)
+    return {
+        "config": config.to_dict() if isinstance(config, ReqibaConfig) else dict(config),
+        "seeds": {"first": seeds[0], "last": seeds[-1], "count": len(seeds)} if seeds else {},
+        "schemes": list(schemes),
+        "optimum": bool(optimum),
+    }
+
+
+def write_evaluation(
+    out: Path,
+    settings: Mapping[str, Any],
+    records: Sequence[Mapping[str, Any]],
+    rows: Sequence[Mapping[str, Any]],
+    *,
+    rebuilt: bool = False,
+) -> dict[str, Path]:
+    """The files of :meth:`EvaluationResult.write` from settings, records and rows.
+
+    :param rebuilt: the summary of a committed ``<out>/episodes.csv`` (:func:`rebuild_summary`): that
+        file is left as it is and named as the input (its SHA-256) in ``provenance.json``.
+    """
+    fields = provenance_fields(settings, EVALUATION_BEHAVIOUR)
+    files: dict[str, Sequence[str]] = {"summary.csv": SUMMARY_FILE_COLUMNS, "summary.md": []}
+    if not rebuilt:
+        files["episodes.csv"] = EPISODE_FILE_COLUMNS
+    paths = {
+        "summary_csv": write_csv_atomic(out / "summary.csv", with_provenance(rows, fields), SUMMARY_FILE_COLUMNS),
+        "summary_md": write_text_atomic(
+            out / "summary.md", summary_markdown(rows) + "\n" + provenance_line(fields) + "\n"
+        ),
+    }
+    if not rebuilt:
+        paths["episodes_csv"] = write_csv_atomic(
+            out / "episodes.csv", with_provenance(records, fields), EPISODE_FILE_COLUMNS
+        )
+    inputs = [out / "episodes.csv"] if rebuilt else []
+    record = provenance_record("evaluate", settings, EVALUATION_BEHAVIOUR, files, inputs)
+    paths["provenance"] = write_provenance_record(out, record)
+    return paths
+
+
+def rebuild_summary(out_dir: str | os.PathLike[str], config: ReqibaConfig) -> dict[str, Path]:
+    """Rebuild ``summary.csv``, ``summary.md`` and ``provenance.json`` of a ``reqiba evaluate`` directory from
+    its ``episodes.csv`` by today's summary rule (nothing is played again).
+
+    :param config: the scenario the episodes were played on (the settings hash covers it).
+    """
+    out = Path(out_dir)
+    records = read_records(out / "episodes.csv")
+    labels = list(dict.fromkeys(r["scheme"] for r in records))
+    seeds = list(dict.fromkeys(r["seed"] for r in records))
+    optimum = any(math.isfinite(r["optimum_throughput"]) for r in records)
+    rows = aggregate_records(records, labels)
+    return write_evaluation(out, evaluation_settings(config, seeds, labels, optimum), records, rows, rebuilt=True)
+
+
+def read_records(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The per-episode records of an ``episodes.csv`` written by ``reqiba evaluate`` (with or without the
+    provenance columns): every :data:`EPISODE_COLUMNS` field, numbers as numbers.
+
+    :raises ReqibaFileError: a missing file or one without those columns.
+    """
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except FileNotFoundError:
+        raise ReqibaFileError(f"episodes file not found: {path}") from None
+    if not rows or not set(EPISODE_COLUMNS) <= set(rows[0]):
+        missing = sorted(set(EPISODE_COLUMNS) - set(rows[0] if rows else ()))
+        raise ReqibaFileError(f"{path} is not an episodes.csv of reqiba evaluate: missing columns {missing}")
+    ints = {"seed", "handovers", "steps"}
+    return [
+        {c: (r[c] if c == "scheme" else int(r[c]) if c in ints else float(r[c] or "nan")) for c in EPISODE_COLUMNS}
+        for r in rows
+    ]
 
 
 def resolve_schemes(schemes: Iterable[SchemeSpec] | Mapping[str, SchemeSpec]) -> list[AssociationScheme]:
@@ -213,7 +319,7 @@ def evaluate_schemes(
     finally:
         env.close()
     labels = tuple(s.label for s in resolved)
-    return EvaluationResult(config, tuple(seed_list), labels, records, aggregate_records(records, labels))
+    return EvaluationResult(config, tuple(seed_list), labels, records, aggregate_records(records, labels), best is not None)
 
 
 def evaluate_episode(

@@ -90,6 +90,17 @@ CI_NOTE = (
     "episodes within each drawn seed; one seed or a baseline: the episodes only)"
 )
 
+#: The summary rule as the settings hash of a results file sees it (:mod:`reqiba_sb3.common.provenance`):
+#: change the rule, its columns or its bootstrap, and every results file made by the old rule is stale.
+SUMMARY_RULE: dict[str, Any] = {
+    "rule": "per training seed ratios of means over its episodes; mean over the seeds; two-level percentile bootstrap",
+    "format": 1,
+    "columns": list(STAT_COLUMNS),
+    "resamples": DEFAULT_RESAMPLES,
+    "level": 0.95,
+    "bootstrap_seed": DEFAULT_BOOTSTRAP_SEED,
+}
+
 #: Per-episode fields :func:`summarise` reads from each record (besides the reference's and the optimum's).
 RECORD_FIELDS: tuple[str, ...] = ("throughput", "rate", "handovers", "handover_rate_per_min", "mean_sinr_db")
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
+from reqiba_sb3.common.provenance import PROVENANCE_COLUMNS
 from reqiba_sb3.evaluation.statistics import CI_NOTE, column_title, summarise
 from reqiba_sb3.evaluation.tables import fmt_interval
 
@@ -78,7 +79,7 @@ def read_episodes(path: str) -> dict[str, dict[int, dict[str, float]]]:
         raise ReqibaFileError(f"{path} is not an episodes.csv of reqiba evaluate: needs columns {sorted(needed)}")
     out: dict[str, dict[int, dict[str, float]]] = {}
     for row in rows:
-        values = {k: float(v) for k, v in row.items() if k not in ("scheme", "seed")}
+        values = {k: float(v) for k, v in row.items() if k not in ("scheme", "seed", *PROVENANCE_COLUMNS)}
         out.setdefault(row["scheme"], {})[int(row["seed"])] = values
     return out
 

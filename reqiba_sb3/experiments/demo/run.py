@@ -30,6 +30,7 @@ from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.evaluation import (
     CANDIDATE_BOUNDS,
+    CI_NOTE,
     DEFAULT_SEED,
     EvaluationResult,
     ModelScheme,
@@ -203,6 +204,7 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
         (*main.schemes[:k], *(s for p in parts for s in p.schemes), *main.schemes[k:]),
         [*main.records, *(r for p in parts for r in p.records)],
         [*main.rows[:k], *(r for p in parts for r in p.rows), *main.rows[k:]],
+        main.optimum,
     )
 
 
@@ -212,8 +214,6 @@ def _seeds(episodes: int) -> range:
 
 
 def _protocol(evaluation: EvaluationResult, models: str) -> str:
-    from reqiba_sb3.evaluation.statistics import CI_NOTE
-
     seeds = evaluation.seeds
     return (
         f"held-out: {len(seeds)} episodes (reset seeds {seeds[0]}..{seeds[-1]}, never trained on); {models}; "

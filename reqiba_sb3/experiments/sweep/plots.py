@@ -62,9 +62,9 @@ STYLES: dict[str, tuple[str, str, str]] = {
     "optimum": ("dimgray", "", "--"),
 }
 _METRIC_TITLES = {
-    "ratio_of_means": "mean throughput / mean {ref} throughput",
-    "mean": "mean of per-episode ratios to {ref}",
-    "median": "median of per-episode ratios to {ref}",
+    "ratio_of_means": "throughput / {ref} (ratio of means)",
+    "mean": "throughput / {ref} (mean of ratios)",
+    "median": "throughput / {ref} (median of ratios)",
 }
 
 
