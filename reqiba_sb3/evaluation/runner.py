@@ -319,7 +319,8 @@ def evaluate_schemes(
     finally:
         env.close()
     labels = tuple(s.label for s in resolved)
-    return EvaluationResult(config, tuple(seed_list), labels, records, aggregate_records(records, labels), best is not None)
+    rows = aggregate_records(records, labels)
+    return EvaluationResult(config, tuple(seed_list), labels, records, rows, best is not None)
 
 
 def evaluate_episode(
