@@ -8,7 +8,9 @@ import re
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.cli.main import main
+from reqiba_sb3.common.provenance import PROVENANCE_COLUMNS, settings_hash
 from reqiba_sb3.evaluation import EPISODE_COLUMNS, SUMMARY_COLUMNS, evaluate_schemes
+from reqiba_sb3.evaluation.runner import EVALUATION_BEHAVIOUR, rebuild_summary
 
 FAST = ["--episode-steps", "20", "--area-m", "3000", "--n-interferers", "30", "--no-progress"]
 
@@ -37,16 +39,24 @@ def test_evaluate_writes_tables(tmp_path, capsys) -> None:
     assert main(args) == 0
     printed = capsys.readouterr().out
     summary = read_csv(out / "summary.csv")
-    assert list(summary[0]) == list(SUMMARY_COLUMNS)
+    assert list(summary[0]) == [*SUMMARY_COLUMNS, *PROVENANCE_COLUMNS]
     assert [r["scheme"] for r in summary] == ["closest", "random", "optimum"]
     assert all(r["episodes"] == "3" for r in summary)
     assert float(summary[0]["normalised_throughput_mean_of_ratios"]) == 1.0
     assert float(summary[2]["fraction_of_optimum_mean_of_ratios"]) == 1.0
     episodes = read_csv(out / "episodes.csv")
-    assert list(episodes[0]) == list(EPISODE_COLUMNS) and len(episodes) == 9
+    assert list(episodes[0]) == [*EPISODE_COLUMNS, *PROVENANCE_COLUMNS] and len(episodes) == 9
     assert sorted({int(r["seed"]) for r in episodes}) == [40, 41, 42]
     md = (out / "summary.md").read_text()
-    assert md.splitlines()[0].startswith("| scheme") and "| optimum" in md and md in printed
+    table, line = md.rstrip("\n").rsplit("\n", 1)
+    assert md.splitlines()[0].startswith("| scheme") and "| optimum" in md and table in printed
+    # provenance: every file names the version, the commit and the hash of the settings in provenance.json
+    record = json.loads((out / "provenance.json").read_text())
+    assert record["settings_hash"] == settings_hash(record["settings"], EVALUATION_BEHAVIOUR)
+    assert record["settings"]["seeds"] == {"first": 40, "last": 42, "count": 3}
+    assert record["files"]["summary.csv"] == list(summary[0])
+    assert {r["settings_hash"] for r in summary + episodes} == {record["settings_hash"]}
+    assert line == f"Provenance: reqiba-sb3 {record['package_version']}, commit {record['commit']}, settings hash {record['settings_hash']}."
     assert "seeds 40..42" in printed
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
 
@@ -55,6 +65,16 @@ def test_evaluate_writes_tables(tmp_path, capsys) -> None:
     api = evaluate_schemes(cfg, ["closest", "random", "optimum"], [40, 41, 42])
     for row, api_row in zip(summary, api.rows, strict=True):
         assert float(row["throughput_mean"]) == api_row["throughput_mean"]
+
+    # the summary rebuilt from episodes.csv alone is the same, with the same settings hash
+    before = (out / "summary.csv").read_text()
+    rebuild_summary(out, cfg)
+    assert (out / "summary.csv").read_text() == before
+    rebuilt = json.loads((out / "provenance.json").read_text())
+    assert rebuilt["settings_hash"] == record["settings_hash"] and "episodes.csv" in rebuilt["inputs"]
+    # another scenario is another hash
+    rebuild_summary(out, cfg.replace(uav_height_m=50.0))
+    assert json.loads((out / "provenance.json").read_text())["settings_hash"] != record["settings_hash"]
 
 
 def test_evaluate_config_file_and_flag_override(tmp_path) -> None:
@@ -137,4 +157,4 @@ def test_evaluate_removes_what_a_killed_run_left(tmp_path, kill_while_writing) -
     assert (
         main(["evaluate", "--schemes", "closest", "--episodes", "1", "--no-optimum", "--out-dir", str(out), *FAST]) == 0
     )
-    assert sorted(p.name for p in out.iterdir()) == ["episodes.csv", "summary.csv", "summary.md"]
+    assert sorted(p.name for p in out.iterdir()) == ["episodes.csv", "provenance.json", "summary.csv", "summary.md"]
