@@ -56,7 +56,8 @@ def test_evaluate_writes_tables(tmp_path, capsys) -> None:
     assert record["settings"]["seeds"] == {"first": 40, "last": 42, "count": 3}
     assert record["files"]["summary.csv"] == list(summary[0])
     assert {r["settings_hash"] for r in summary + episodes} == {record["settings_hash"]}
-    assert line == f"Provenance: reqiba-sb3 {record['package_version']}, commit {record['commit']}, settings hash {record['settings_hash']}."
+    version, commit, digest = record["package_version"], record["commit"], record["settings_hash"]
+    assert line == f"Provenance: reqiba-sb3 {version}, commit {commit}, settings hash {digest}."
     assert "seeds 40..42" in printed
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
 
