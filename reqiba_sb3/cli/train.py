@@ -28,6 +28,7 @@ import numpy as np
 from reqiba_sb3.algorithms.hyperparams import warn_if_untrained
 from reqiba_sb3.callbacks import ReqibaEvalCallback
 from reqiba_sb3.cli.args import add_field_arguments, field_values, parse_assignments
+from reqiba_sb3.cli.fleet import add_fleet_arguments
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
 from reqiba_sb3.common.files import writable_dir
@@ -112,6 +113,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-freq", type=int, help="evaluate the greedy policy every N steps (0: never)")
     parser.add_argument("--no-progress-bar", action="store_true", help="hide the progress bar")
     add_field_arguments(parser.add_argument_group("scenario", "ReqibaConfig fields (override --config and --env)"))
+    add_fleet_arguments(parser, learned=True)
 
 
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
@@ -160,6 +162,13 @@ def check_output(path: str | os.PathLike[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
+        from reqiba_sb3.cli.fleet import run_train
+
+        settings = resolve(args)
+        if args.output is None:
+            settings["output"] = f"models/fleet_{args.fleet_mode}_n{args.fleet}_seed{settings['seed']}.zip"
+        return run_train(args, settings)
     settings = resolve(args)
     eval_freq = settings.pop("eval_freq")
     eval_seeds = settings.pop("eval_seeds")
@@ -190,12 +199,13 @@ def run(args: argparse.Namespace) -> int:
     label = learned_label(settings["interference"], cfg.candidate_rule)
     name = plan.preset.name
     estimate = format_duration(plan.preset.estimated_seconds(plan.episodes, cfg.episode_steps))
-    print(f"Training {label} ({name} preset, {plan.episodes} episodes, seed {plan.seed}) on Reqiba-v0, {where}")
+    which = f"{name} preset, the default" if defaulted else f"{name} preset"
+    print(f"Training {label} ({which}; {plan.episodes} episodes, seed {plan.seed}) on Reqiba-v0, {where}")
     note = ""
     if defaulted:
         paper = PRESETS["paper"]
         paper_time = format_duration(paper.estimated_seconds(paper.episodes, cfg.episode_steps))
-        note = f"; the default preset (--preset paper: the paper's Table II, {paper.episodes} episodes, ~{paper_time})"
+        note = f"; --preset paper (the paper's Table II, {paper.episodes} episodes) takes about {paper_time}"
     print(f"Estimated time: about {estimate} on a 2-core machine (a busy one takes longer){note}", flush=True)
     warn_if_untrained(plan.hyperparams, plan.episodes, cfg.episode_steps, plan.n_envs)
     start = time.perf_counter()

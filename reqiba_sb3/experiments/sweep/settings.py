@@ -63,8 +63,9 @@ class SweepSettings:
     eval_episodes: int = 100
     eval_seed: int = DEFAULT_SEED
     seeds: tuple[int, ...] = (0,)
-    interference: tuple[str | LearnedVariant, ...] | None = None
-    variant_seeds: Mapping[str | LearnedVariant, tuple[int, ...]] = field(default_factory=dict)
+    # As given (a rule by its name or as a CandidateRule); __post_init__ turns them into LearnedVariants.
+    interference: tuple[str | tuple[str, str], ...] | None = None
+    variant_seeds: Mapping[str | tuple[str, str], tuple[int, ...]] = field(default_factory=dict)
     schemes: tuple[str, ...] | None = None
     overrides: Mapping[str, Any] = field(default_factory=dict)
     prior_weights: str | None = None
@@ -100,11 +101,12 @@ class SweepSettings:
     @property
     def learned(self) -> tuple[LearnedVariant, ...]:
         """The learned variants as ``(interference, candidate_rule)`` pairs."""
+        # the field is typed as given (bare modes too); __post_init__ replaced it with checked pairs
         return tuple(self.interference or ())  # type: ignore[arg-type]
 
     def seeds_of(self, variant: LearnedVariant) -> tuple[int, ...]:
         """The training seeds of a learned variant (its ``variant_seeds`` entry, else ``seeds``)."""
-        return self.variant_seeds.get(variant, self.seeds)  # type: ignore[call-overload, no-any-return]
+        return self.variant_seeds.get(variant, self.seeds)
 
     def online_seeds(self, candidate_rule: CandidateRule) -> tuple[int, ...]:
         """The seeds whose training episodes the online baselines of ``candidate_rule`` are scored on: every
@@ -183,6 +185,8 @@ def _checked_learned(
             f"interference={interference!r} is invalid: expected a list of modes or (mode, rule) pairs"
         )
     pairs = []
+    mode: object
+    rule: object
     for item in interference:
         if isinstance(item, str):
             mode, rule = item, candidate_rule
