@@ -6,7 +6,7 @@ extra      what needs it                               modules
 =========  ==========================================  ============================================
 ``zoo``    ``python -m reqiba_sb3.zoo`` (rl-zoo3)      ``rl_zoo3``
 ``ray``    ``reqiba sweep --backend ray``              ``ray``
-``fleet``  ``reqiba train --fleet N`` and the like    ``pettingzoo``, ``supersuit``
+``fleet``  ``reqiba train --fleet N`` and the like     ``pettingzoo``, ``supersuit``
 ``docs``   ``make docs`` (the documentation site)      ``mkdocs``, ``material``, ``mkdocstrings``
 ``dev``    the test suite, ``make lint``               ``pytest``, ``hypothesis``, ``sybil``, ``mypy``
 =========  ==========================================  ============================================
