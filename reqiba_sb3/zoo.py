@@ -74,6 +74,8 @@ def _with_shipped_configs(args: list[str]) -> list[str]:
 
 def register_algorithms() -> None:
     """Add the REQIBA algorithms to rl-zoo3's algorithm table (idempotent)."""
+    # Imported where used: rl-zoo3 (the optional zoo extra) and torch, which importing this module must not
+    # (``python -m reqiba_sb3.zoo`` names the missing extra in one line).
     from rl_zoo3.utils import ALGOS
 
     for name, target in ZOO_ALGOS.items():

@@ -44,6 +44,8 @@ class NoTrainingWarning(UserWarning):
 def allowed_hyperparams() -> list[str]:
     """Names accepted as DoubleDQN overrides: DoubleDQN's and SB3 DQN's keyword arguments, minus
     :data:`RESERVED`."""
+    # Imported where used: SB3 and torch, which importing this module must not (``reqiba_sb3.cli.args``
+    # reads the allowed names without torch: the torch-free import).
     from stable_baselines3 import DQN
 
     names: set[str] = set()

@@ -40,6 +40,7 @@ class PriorSupervised(SlotScheme):
     def classifier(self) -> PriorClassifier:
         """The classifier (loaded from :attr:`weights` on first access)."""
         if self._classifier is None:
+            # Imported where used: it imports torch, which importing this module must not (the torch-free import).
             from reqiba_sb3.baselines.prior.model import PriorClassifier
 
             self._classifier = PriorClassifier.load(self.weights)

@@ -13,6 +13,7 @@ import re
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+from stable_baselines3 import A2C, DQN, PPO
 from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 
 from reqiba_sb3.common.errors import ReqibaValueError
@@ -188,8 +189,6 @@ def algorithm_tags(model: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
     :param model: the SB3 algorithm instance.
     :return: ``(exploration_tags, loss_tags)``.
     """
-    from stable_baselines3 import A2C, DQN, PPO
-
     exploration = (EXPLORATION_TAG,) if isinstance(model, DQN) else ()
     if isinstance(model, DQN | PPO):
         loss: tuple[str, ...] = ("train/loss",)

@@ -13,10 +13,11 @@ from pathlib import Path
 
 from reqiba_sb3.baselines import BASELINES, available_baselines
 from reqiba_sb3.cli.args import add_config_arguments, config_values
-from reqiba_sb3.cli.fleet import add_fleet_arguments
+from reqiba_sb3.cli.fleet import add_fleet_arguments, run_evaluate
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import writable_dir
+from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.evaluation.models import ModelScheme, describe_scenario, evaluation_config
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED, evaluate_schemes
 from reqiba_sb3.evaluation.schemes import make_schemes
@@ -62,9 +63,6 @@ def run(args: argparse.Namespace) -> int:
     values = config_values(args)
     writable_dir(args.out_dir, "--out-dir")  # before the evaluation, not after it
     if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
-        from reqiba_sb3.cli.fleet import run_evaluate
-        from reqiba_sb3.config import ReqibaConfig
-
         config = ReqibaConfig.from_dict(values)
         check_scenario_weights(config)
         return run_evaluate(args, config)

@@ -51,6 +51,8 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, learned: bool) -> None:
 
 def fleet_config(args: argparse.Namespace) -> Any:
     """The :class:`~reqiba_sb3.fleet.FleetConfig` of the flags."""
+    # Imported where used: reqiba_sb3.fleet needs the optional fleet extra (pettingzoo, supersuit) and
+    # torch, which the commands without --fleet (and their --help) must not.
     from reqiba_sb3.fleet import FleetConfig
 
     given = {

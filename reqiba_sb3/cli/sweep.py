@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from reqiba_sb3.cli.args import add_config_arguments, config_from_args, parse_assignments
+from reqiba_sb3.cli.fleet import run_sweep as run_fleet_sweep
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import CANDIDATE_RULES
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
@@ -135,9 +136,7 @@ def run(args: argparse.Namespace) -> int:
     if "fleet_size" in names:  # the fleet sweep (reqiba_sb3.cli.fleet): its own protocol, no training
         if names != ["fleet_size"]:
             raise ReqibaValueError(f"fleet_size runs alone, not with {[n for n in names if n != 'fleet_size']}")
-        from reqiba_sb3.cli.fleet import run_sweep
-
-        return run_sweep(args, config_from_args(args))
+        return run_fleet_sweep(args, config_from_args(args))
     if not names:
         raise ReqibaValueError(f"no sweep given: allowed {', '.join(SWEEPS)} or 'all' (see --list)")
     unknown = [n for n in names if n not in SWEEPS]

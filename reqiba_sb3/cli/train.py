@@ -28,7 +28,7 @@ import numpy as np
 from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
 from reqiba_sb3.callbacks import ReqibaEvalCallback
 from reqiba_sb3.cli.args import add_field_arguments, field_values, parse_assignments
-from reqiba_sb3.cli.fleet import add_fleet_arguments
+from reqiba_sb3.cli.fleet import add_fleet_arguments, run_train
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
 from reqiba_sb3.common.files import writable_dir
@@ -164,8 +164,6 @@ def check_output(path: str | os.PathLike[str]) -> None:
 def run(args: argparse.Namespace) -> int:
 
     if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
-        from reqiba_sb3.cli.fleet import run_train
-
         settings = resolve(args)
         if args.output is None:
             settings["output"] = f"models/fleet_{args.fleet_mode}_n{args.fleet}_seed{settings['seed']}.zip"

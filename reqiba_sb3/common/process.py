@@ -29,6 +29,8 @@ import ctypes.util
 import sys
 from collections.abc import Iterator
 
+from threadpoolctl import threadpool_info, threadpool_limits
+
 from reqiba_sb3.common.checks import check_int
 
 #: ``mallopt`` parameters (glibc's ``malloc.h``)
@@ -71,6 +73,7 @@ def limit_torch_threads(n: int | None) -> Iterator[None]:
     if n is None:
         yield
         return
+    # Imported where used: torch, which importing this module must not (the torch-free import).
     import torch
 
     previous = torch.get_num_threads()
@@ -89,8 +92,6 @@ def limit_blas_threads(n: int = 1) -> bool:
     :return: True when a BLAS library was found and limited.
     """
     check_int("blas_threads", n, 1)
-    from threadpoolctl import threadpool_info, threadpool_limits
-
     threadpool_limits(limits=n, user_api="blas")
     return any(info.get("user_api") == "blas" for info in threadpool_info())
 

@@ -19,6 +19,8 @@ import time
 from collections.abc import Iterable, Iterator, Sized
 from typing import IO, Any, TypeVar
 
+from tqdm.auto import tqdm
+
 T = TypeVar("T")
 
 #: Fraction of the total between two lines of :class:`LogProgress`.
@@ -168,7 +170,5 @@ def progress_bar(iterable: Iterable[T] | None = None, *, file: IO[str] | None = 
         and ``close``.
     """
     if is_interactive(file):
-        from tqdm.auto import tqdm
-
         return tqdm(iterable, file=file, **kwargs)
     return LogProgress(iterable, file=file, **kwargs)

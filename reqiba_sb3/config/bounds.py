@@ -46,6 +46,8 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+import numpy as np
+
 from reqiba_sb3.common.checks import show_number
 from reqiba_sb3.common.errors import ReqibaValueError
 
@@ -99,8 +101,6 @@ def transition_bytes(stored_space: Any) -> int:
 
     :param stored_space: the space of the stored observations (a ``gymnasium.spaces.Dict`` or Box).
     """
-    import numpy as np
-
     parts = stored_space.spaces.values() if hasattr(stored_space, "spaces") else [stored_space]
     obs = sum(int(np.prod(s.shape)) * np.dtype(s.dtype).itemsize for s in parts)
     return 2 * obs + 8 + 3 * 4

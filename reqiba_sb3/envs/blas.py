@@ -20,6 +20,8 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
+from threadpoolctl import ThreadpoolController
+
 _LOCK = threading.Lock()
 #: [number of blocks inside one_blas_thread, the limiter that restores the process's setting]
 _STATE: list[Any] = [0, None]
@@ -28,8 +30,6 @@ _STATE: list[Any] = [0, None]
 @functools.cache
 def _blas_controller() -> Any:
     """threadpoolctl's view of the BLAS libraries loaded in this process (NumPy's is loaded by now)."""
-    from threadpoolctl import ThreadpoolController
-
     return ThreadpoolController().select(user_api="blas")
 
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from reqiba_sb3.common.errors import ReqibaValueError
@@ -535,8 +536,6 @@ def los_reference(
     building is taller than the lower of the two ray heights at the ends of that part. Same
     arguments and result as :meth:`BuildingGrid.los`.
     """
-    import shapely
-
     a_xy = np.asarray(a_xy, dtype=np.float64).reshape(-1, 2)
     b_xy = np.asarray(b_xy, dtype=np.float64).reshape(-1, 2)
     m = a_xy.shape[0]

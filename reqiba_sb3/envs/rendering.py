@@ -3,19 +3,17 @@ serving link and the illuminated ring sector (a shapely polygon). Units: metres.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
 import numpy as np
 import shapely
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from shapely.geometry.base import BaseGeometry
 
 from reqiba_sb3.envs.channel import elevation_rad, ring_radii
 from reqiba_sb3.envs.scenario import Scenario
-
-if TYPE_CHECKING:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 _RASTER_PX = 600
 
@@ -66,13 +64,12 @@ class ScenarioRenderer:
     def __init__(self, human: bool = False) -> None:
         self.human = human
         if human:
+            # Imported where used: pyplot picks a GUI backend, which only the "human" render mode wants.
             import matplotlib.pyplot as plt
 
             self._fig = plt.figure(figsize=(6, 6), dpi=100)
             plt.ion()
         else:
-            from matplotlib.backends.backend_agg import FigureCanvasAgg
-
             self._fig = Figure(figsize=(6, 6), dpi=100)
             FigureCanvasAgg(self._fig)
         self._ax = self._fig.add_axes((0.0, 0.0, 1.0, 1.0))

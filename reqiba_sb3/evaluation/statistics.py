@@ -232,7 +232,9 @@ def mean_ci(values: ArrayLike, level: float = 0.95) -> tuple[float, float]:
         return math.nan, math.nan
     if x.size == 1:
         return float(x[0]), math.nan
-    from scipy import stats  # imported on first use: scipy.stats takes about a second to import
+    # Imported where used: scipy.stats takes about a second to import, which importing the evaluation
+    # package (for every ``reqiba`` command and the torch-free import) must not.
+    from scipy import stats
 
     quantile = float(stats.t.ppf(0.5 + level / 2.0, x.size - 1))
     return float(np.mean(x)), quantile * float(np.std(x, ddof=1)) / math.sqrt(x.size)

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from reqiba_sb3.baselines import make_env, optimal_association, sequence_value
 from reqiba_sb3.common.files import write_text_atomic
@@ -154,8 +155,6 @@ def run_case(
 
 def _t_ci(values: Sequence[float]) -> float:
     """Half-width of the 95% Student-t CI of the mean of ``values`` (NaN for fewer than 2)."""
-    from scipy import stats
-
     x = np.asarray(values, dtype=np.float64)
     if x.size < 2:
         return math.nan

@@ -35,6 +35,7 @@ from reqiba_sb3.envs.lookahead import plan_values
 from reqiba_sb3.envs.metrics import handover_flags
 from reqiba_sb3.fleet.joint_dp import MAX_JOINT_STATES, JointPlan, joint_optimum, unique_options
 from reqiba_sb3.fleet.metrics import FleetMetrics, fleet_metrics
+from reqiba_sb3.fleet.parallel import LOAD_KEY, FleetParallelEnv
 from reqiba_sb3.fleet.sharing import fleet_rewards
 from reqiba_sb3.fleet.world import FleetWorld
 
@@ -113,8 +114,6 @@ def uav_episodes(world: FleetWorld) -> list[Episode]:
 
 
 def _policy_rollout(scheme: PolicyScheme, world: FleetWorld, episodes: list[Episode]) -> IntArray:
-    from reqiba_sb3.fleet.parallel import LOAD_KEY, FleetParallelEnv
-
     for ep in episodes:
         scheme.start_episode(ep)
     env = FleetParallelEnv(world.config, world.fleet)

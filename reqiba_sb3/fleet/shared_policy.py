@@ -21,6 +21,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import supersuit as ss
+from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from reqiba_sb3.algorithms import DoubleDQN
 from reqiba_sb3.config import ReqibaConfig
@@ -39,8 +41,6 @@ def shared_vec_env(config: ReqibaConfig, fleet: FleetConfig, n_worlds: int = 1) 
     :param fleet: the fleet fields.
     :param n_worlds: fleet envs run side by side (each its own world).
     """
-    import supersuit as ss
-
     vec = ss.pettingzoo_env_to_vec_env_v1(FleetParallelEnv(config, fleet))
     sb3 = ss.concat_vec_envs_v1(vec, n_worlds, num_cpus=0, base_class="stable_baselines3")
     return _seeded(sb3.venv)
@@ -51,7 +51,6 @@ def _seeded(concat: Any) -> Any:
     ``ConcatVecEnv``, which has none (SuperSuit 3.11), so ``DoubleDQN(seed=...)`` would fail; here ``seed`` is kept
     for the next ``reset``, as SB3's own VecEnvs do, and passed to ``ConcatVecEnv.reset(seed=...)`` (world i gets
     ``seed + i``)."""
-    from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
     class SeededSB3VecEnv(SB3VecEnvWrapper):
         def __init__(self, venv: Any) -> None:

@@ -96,6 +96,8 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> dict[str, Path]:
     writer.writeheader()
     writer.writerows(rows)
     csv_path = write_text_atomic(out_dir / "fleet_size.csv", buf.getvalue())
+    # Imported where used: pyplot after choosing the Agg backend, which importing this module must not do
+    # to the caller's matplotlib.
     import matplotlib
 
     matplotlib.use("Agg")

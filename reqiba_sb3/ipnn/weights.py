@@ -44,6 +44,7 @@ from typing import Any, TypeGuard
 
 import numpy as np
 from numpy.typing import NDArray
+from safetensors.numpy import load, save_file
 
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.common.file_reading import parse_json, read_bytes, safetensors_header
@@ -360,8 +361,6 @@ def _parse(blob: bytes, path: Path, architecture: Mapping[str, Sequence[Any]] | 
         )
     _check_wanted(path, arch, architecture)
     _check_tensors(path, arch, header)
-    from safetensors.numpy import load
-
     try:
         tensors = load(blob)
     except Exception as exc:  # safetensors raises its own error types for what the header check let through
@@ -568,8 +567,6 @@ def write_weights(
     :raises ValueError: tensors that do not match the architecture, or elevation features whose BS
         height is not the config's.
     """
-    from safetensors.numpy import save_file
-
     arch = architecture_from(architecture)
     if arch["bs_height_m"] is not None and arch["bs_height_m"] != config.bs_height_m:
         raise ReqibaValueError(

@@ -137,9 +137,10 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
     :raises ReqibaValueError: the scenario is unknown, or a setting has no JSON form (naming it).
     :raises IPNNWeightsError: the scenario's weights file cannot be read (naming the setting).
     """
+    # Imported where used: torch and the modules that import it, which importing this module must not
+    # (the torch-free import).
     from safetensors.torch import save
 
-    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.model_files.settings import algorithm_record, policy_record
 
     config, interference = model_scenario(model)

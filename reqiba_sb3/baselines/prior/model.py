@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from safetensors.torch import load, save_file
 from torch import nn
 
 from reqiba_sb3.baselines.prior.features import n_features, prior_features
@@ -109,8 +110,6 @@ class PriorClassifier(nn.Module):
         :param path: destination file.
         :param metadata: JSON-serialisable training record merged into the stored metadata.
         """
-        from safetensors.torch import save_file
-
         record = {**self.metadata, **dict(metadata or {})}
         record.update(
             format=FORMAT,
@@ -137,8 +136,6 @@ class PriorClassifier(nn.Module):
             valid metadata, of another format, not of the layout, or holds non-finite values; one
             line naming the file.
         """
-        from safetensors.torch import load
-
         p = default_prior_weights_path() if path is None else Path(path)
         if not p.is_file():
             raise ReqibaFileError(f"prior classifier weights not found: {p}")

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from reqiba_sb3.common.files import atomic_write
 
@@ -23,8 +24,6 @@ _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 def plot_cdfs(path: Path, settings: AppendixSettings, results: AppendixResults, dpi: int = 120) -> Path:
     """One panel per height: analytic CDFs (lines), Monte Carlo (markers), the env's links (dashed) and
     the analytic CDF averaged over those links' distances (dotted)."""
-    from matplotlib.figure import Figure
-
     heights = settings.heights_m
     fig = Figure(figsize=(4.2 * len(heights), 4.2), layout="constrained")
     axes = fig.subplots(1, len(heights), sharey=True, squeeze=False)[0]
@@ -57,8 +56,6 @@ def plot_cdfs(path: Path, settings: AppendixSettings, results: AppendixResults, 
 
 def plot_coverage(path: Path, settings: AppendixSettings, results: AppendixResults, dpi: int = 120) -> Path:
     """Closest-BS coverage probability against height: analytic (lines) and the env (markers)."""
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(6.4, 4.4), layout="constrained")
     ax = fig.add_subplot()
     heights = [r["height"] for r in results.coverage_rows]

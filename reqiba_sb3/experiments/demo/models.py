@@ -260,6 +260,8 @@ def regenerate(
 
 def _code_version() -> dict[str, Any]:
     """The git commit of the code (and whether the tree had changes), the package and library versions."""
+    # Imported where used: SB3 and torch, which importing this module must not (``reqiba demo`` reads the
+    # shipped models' provenance without torch).
     import stable_baselines3
     import torch
 

@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from reqiba_sb3.baselines import available_baselines
 from reqiba_sb3.common.files import atomic_write
@@ -238,9 +240,6 @@ def _rolling(values: np.ndarray, window: int) -> np.ndarray:
 
 def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dict[str, Any]], path: str) -> None:
     """Training curves (left) and the held-out comparison of every scheme (right)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(15, 5.5), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     ax1, ax2, ax3 = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.3, 1, 0.7]})

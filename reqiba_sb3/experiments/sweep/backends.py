@@ -31,6 +31,7 @@ from typing import Any, TypeVar
 
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.extras import require
 from reqiba_sb3.common.process import set_up_process
 
 T = TypeVar("T")
@@ -122,6 +123,8 @@ def _init_worker(parent_pid: int) -> None:
     exit_with_parent(parent_pid)
     set_up_process()  # as the reqiba command (one BLAS thread: NumPy is loaded, OMP_NUM_THREADS is too late for it)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    # Imported where used: after OMP_NUM_THREADS is set (torch reads it on import), and torch is what
+    # importing this module must not load (the torch-free import).
     import torch
 
     torch.set_num_threads(1)
@@ -179,8 +182,6 @@ class RayBackend(Backend):
     name = "ray"
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
-        from reqiba_sb3.common.extras import require
-
         ray = require("ray", "ray", "--backend ray")
         self._ray = ray
         self._started = False

@@ -17,6 +17,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from matplotlib.figure import Figure
+
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.evaluation.schemes import scheme_label
@@ -151,8 +153,6 @@ def _figure(
     title: str,
     reference_line: bool,
 ) -> Any:
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(8.0, 4.8), layout="constrained")
     ax = fig.add_subplot()
     for scheme in names:

@@ -351,6 +351,8 @@ _HPARAM_KEYS = ("learning_rate", "gamma", "batch_size", "buffer_size", "train_fr
 
 def _write_hparams(tb_dir: Path, spec: PointSpec, records: Sequence[Mapping[str, Any]], last_k: int) -> None:
     """An HParams session (TensorBoard's HParams tab) with the point's hyperparameters and final metrics."""
+    # Imported where used: torch (and TensorBoard's writer), which importing this module must not: a sweep
+    # is planned and resumed without torch (the torch-free import).
     from torch.utils.tensorboard import SummaryWriter
     from torch.utils.tensorboard.summary import hparams
 
