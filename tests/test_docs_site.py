@@ -3,17 +3,24 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import importlib.util
 import math
+import pkgutil
 import re
 import sys
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
+import reqiba_sb3
 from reqiba_sb3 import ReqibaConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "_hooks"))
 from config_table import config_rows, config_table_markdown, param_docs
+
+HOOKS = Path(__file__).resolve().parents[1] / "docs" / "_hooks"
 
 _INTERVAL = re.compile(r"^an? (?:number|integer) in ([\[(])(\S+), (\S+)([\])])$")
 
@@ -139,3 +146,37 @@ def test_the_home_page_shows_the_readme_headline_table() -> None:
     readme = _headline_rows(root / "README.md")
     assert len(readme) >= 6 and readme == _headline_rows(root / "docs" / "index.md")
     assert (root / "README.md").read_text(encoding="utf-8").count("\n") <= 200  # a five-minute README
+
+
+def _site_hooks() -> ModuleType:
+    """docs/_hooks/site.py, imported under another name (``site`` is the standard library's)."""
+    pytest.importorskip("mkdocs")
+    spec = importlib.util.spec_from_file_location("reqiba_docs_site_hooks", HOOKS / "site.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_module_is_on_an_api_page_or_left_out_with_a_reason() -> None:
+    hooks = _site_hooks()
+    modules = ["reqiba_sb3", *(info.name for info in pkgutil.walk_packages(reqiba_sb3.__path__, "reqiba_sb3."))]
+    listed = {m for _, _, names, optional in hooks.API_PAGES for m in names if not optional or m in modules}
+    assert not listed - set(modules), "API_PAGES names modules that do not exist"
+    on_page = set(listed)
+    for name in listed:  # a listed package's page shows what its __all__ re-exports
+        package = importlib.import_module(name)
+        if hasattr(package, "__path__"):
+            on_page |= {getattr(getattr(package, n), "__module__", name) for n in getattr(package, "__all__", ())}
+
+    def left_out(module: str) -> bool:
+        return any(module == k or (k.endswith(".") and module.startswith(k)) for k in hooks.NOT_IN_API)
+
+    def gathers_names(module: str) -> bool:  # a package __init__ whose modules are on pages
+        return any(shown.startswith(module + ".") for shown in on_page)
+
+    missing = [m for m in modules if m not in on_page and not left_out(m) and not gathers_names(m)]
+    assert not missing, f"on no API page (docs/_hooks/site.py: add to API_PAGES or NOT_IN_API): {missing}"
+    for key, reason in hooks.NOT_IN_API.items():
+        assert reason and any(m == key or (key.endswith(".") and m.startswith(key)) for m in modules), key
+        assert not any(m in on_page for m in modules if m == key or m.startswith(key)), f"{key} is on a page"

@@ -30,10 +30,22 @@ from mkdocs.structure.pages import Page
 log = logging.getLogger("mkdocs.hooks.reqiba")
 
 #: (title, page name, modules, optional). Add a line to add a page; ``optional=True`` leaves the page out
-#: while its first module cannot be found (a package another branch is adding).
+#: while its first module cannot be found (a package another branch is adding). Every module of the package is
+#: on a page (listed, or re-exported by a listed package's ``__all__``) or in :data:`NOT_IN_API`
+#: (``tests/test_docs_site.py`` checks it).
 API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
-    ("Environment", "env", ("reqiba_sb3.envs.reqiba_env", "reqiba_sb3.registration"), False),
-    ("Scenario config", "config", ("reqiba_sb3.config", "reqiba_sb3.config.bounds"), False),
+    (
+        "Environment",
+        "env",
+        ("reqiba_sb3.envs.reqiba_env", "reqiba_sb3.registration", "reqiba_sb3.envs.rendering"),
+        False,
+    ),
+    (
+        "Scenario config",
+        "config",
+        ("reqiba_sb3.config", "reqiba_sb3.config.bounds", "reqiba_sb3.config.variants"),
+        False,
+    ),
     (
         "Scenario and channel",
         "scenario",
@@ -43,6 +55,10 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
             "reqiba_sb3.envs.buildings",
             "reqiba_sb3.envs.trajectory",
             "reqiba_sb3.envs.observations",
+            "reqiba_sb3.envs.fading",
+            "reqiba_sb3.envs.limits",
+            "reqiba_sb3.envs.ordering",
+            "reqiba_sb3.envs.pairwise",
         ),
         False,
     ),
@@ -57,7 +73,14 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
     (
         "DoubleDQN",
         "double_dqn",
-        ("reqiba_sb3.algorithms.double_dqn", "reqiba_sb3.algorithms.exploration", "reqiba_sb3.algorithms.clipping"),
+        (
+            "reqiba_sb3.algorithms.double_dqn",
+            "reqiba_sb3.algorithms.exploration",
+            "reqiba_sb3.algorithms.clipping",
+            "reqiba_sb3.algorithms.hyperparams",
+            "reqiba_sb3.algorithms.episode_stage",
+            "reqiba_sb3.algorithms.target_cache",
+        ),
         False,
     ),
     ("Replay buffers", "buffers", ("reqiba_sb3.algorithms.buffers",), False),
@@ -67,7 +90,18 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
         ("reqiba_sb3.callbacks.metrics", "reqiba_sb3.callbacks.dashboard", "reqiba_sb3.callbacks.evaluation"),
         False,
     ),
-    ("Baselines", "baselines", ("reqiba_sb3.baselines",), False),
+    (
+        "Baselines",
+        "baselines",
+        (
+            "reqiba_sb3.baselines",
+            "reqiba_sb3.baselines.prior.model",
+            "reqiba_sb3.baselines.prior.features",
+            "reqiba_sb3.baselines.prior.dataset",
+            "reqiba_sb3.baselines.prior.train",
+        ),
+        False,
+    ),
     (
         "Look-ahead",
         "lookahead",
@@ -92,7 +126,12 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
         ),
         False,
     ),
-    ("Training", "training", ("reqiba_sb3.training.presets", "reqiba_sb3.training.train"), False),
+    (
+        "Training",
+        "training",
+        ("reqiba_sb3.training.presets", "reqiba_sb3.training.train", "reqiba_sb3.algorithms.vec_env"),
+        False,
+    ),
     (
         "Sweeps",
         "sweeps",
@@ -100,10 +139,22 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
             "reqiba_sb3.experiments.sweep.settings",
             "reqiba_sb3.experiments.sweep.runner",
             "reqiba_sb3.experiments.sweep.definitions",
+            "reqiba_sb3.experiments.sweep.points",
             "reqiba_sb3.experiments.sweep.store",
             "reqiba_sb3.experiments.sweep.aggregation",
             "reqiba_sb3.experiments.sweep.claim_metrics",
+            "reqiba_sb3.experiments.sweep.plots",
             "reqiba_sb3.experiments.sweep.backends",
+        ),
+        False,
+    ),
+    (
+        "Result tables",
+        "result_tables",
+        (
+            "reqiba_sb3.experiments.paired_table",
+            "reqiba_sb3.experiments.sweep.candidate_table",
+            "reqiba_sb3.experiments.lookahead_report",
         ),
         False,
     ),
@@ -113,23 +164,64 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
         ("reqiba_sb3.experiments.demo.run", "reqiba_sb3.experiments.demo.models"),
         False,
     ),
-    ("Analysis", "analysis", ("reqiba_sb3.analysis",), True),
     (
-        "IPNN weights and inference",
+        "Analysis",
+        "analysis",
+        ("reqiba_sb3.analysis", "reqiba_sb3.analysis.closest_bs", "reqiba_sb3.analysis.env_samples"),
+        False,
+    ),
+    (
+        "Appendix report",
+        "appendix",
+        (
+            "reqiba_sb3.experiments.appendix.results",
+            "reqiba_sb3.experiments.appendix.compute",
+            "reqiba_sb3.experiments.appendix.report",
+            "reqiba_sb3.experiments.appendix.text",
+            "reqiba_sb3.experiments.appendix.plots",
+        ),
+        False,
+    ),
+    (
+        "IPNN weights, inference and training",
         "ipnn",
-        ("reqiba_sb3.ipnn.weights", "reqiba_sb3.ipnn.inference", "reqiba_sb3.training.ipnn_dataset"),
+        (
+            "reqiba_sb3.ipnn.weights",
+            "reqiba_sb3.ipnn.inference",
+            "reqiba_sb3.training.ipnn_dataset",
+            "reqiba_sb3.training.ipnn",
+        ),
         False,
     ),
-    ("Model files", "model_files", ("reqiba_sb3.model_files",), False),
-    ("Errors and files", "errors", ("reqiba_sb3.common.errors", "reqiba_sb3.common.files"), False),
-    ("Progress bars", "progress", ("reqiba_sb3.common.progress", "reqiba_sb3.callbacks.progress"), False),
     (
-        "Threads and allocator",
-        "process_setup",
-        ("reqiba_sb3.common.process", "reqiba_sb3.common.process", "reqiba_sb3.common.process"),
+        "Model files",
+        "model_files",
+        ("reqiba_sb3.model_files", "reqiba_sb3.model_files.settings", "reqiba_sb3.model_files.size"),
         False,
     ),
+    (
+        "Errors, checks and files",
+        "errors",
+        (
+            "reqiba_sb3.common.errors",
+            "reqiba_sb3.common.checks",
+            "reqiba_sb3.common.files",
+            "reqiba_sb3.common.file_reading",
+            "reqiba_sb3.common.yaml_loader",
+        ),
+        False,
+    ),
+    ("Progress bars", "progress", ("reqiba_sb3.common.progress", "reqiba_sb3.callbacks.progress"), False),
+    ("Threads and allocator", "process_setup", ("reqiba_sb3.common.process",), False),
 ]
+#: Modules deliberately on no API page (a name ending in "." stands for every module under it), with the reason.
+#: A package's ``__init__`` needs no entry when a module under it is on a page: it only gathers their names.
+NOT_IN_API: dict[str, str] = {
+    "reqiba_sb3": "the package root re-exports names documented on their modules' pages",
+    "reqiba_sb3.cli.": "the command line: `reqiba --help` and the user pages document it; its functions are no API",
+    "reqiba_sb3.zoo": "the rl-zoo3 entry point, a command: the rl-zoo3 page documents it",
+    "reqiba_sb3.common.lazy": "the packages' lazy-import machinery (PEP 562), nothing to call",
+}
 API_SECTION = "API reference"
 API_DIR = "api"
 #: Pages another part of the project writes; their nav entry is dropped while the file does not exist.

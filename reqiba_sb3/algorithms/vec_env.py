@@ -26,7 +26,7 @@ class ReqibaVecEnv(DummyVecEnv):
     Only for envs that return a new ``info`` dict at every ``step`` and ``reset`` and never modify one
     they returned (``Reqiba-v0`` and SB3's ``Monitor`` around it); otherwise use ``DummyVecEnv``.
 
-    :param env_fns: functions that build the envs, as for ``DummyVecEnv``.
+    Built as a ``DummyVecEnv`` is, from ``env_fns``: functions that build the envs.
     """
 
     def step_wait(self) -> VecEnvStepReturn:
