@@ -22,7 +22,10 @@ TRAIN = r"""
 import hashlib, json, sys, warnings
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.training import train
-from reqiba_sb3.algorithms.hyperparams import allowed_hyperparams
+try:
+    from reqiba_sb3.algorithms.hyperparams import allowed_hyperparams
+except ImportError:  # a tree from before the layout (hyperparams at the package root)
+    from reqiba_sb3.hyperparams import allowed_hyperparams
 preset, rule, episodes, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 defaults = sys.argv[5] == "1"
 per_step = not defaults and "frozen_stage_per_episode" in allowed_hyperparams()

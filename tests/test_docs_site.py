@@ -169,8 +169,8 @@ def test_every_module_is_on_an_api_page_or_left_out_with_a_reason() -> None:
         if hasattr(package, "__path__"):
             on_page |= {getattr(getattr(package, n), "__module__", name) for n in getattr(package, "__all__", ())}
 
-    def left_out(module: str) -> bool:
-        return any(module == k or (k.endswith(".") and module.startswith(k)) for k in hooks.NOT_IN_API)
+    def left_out(module: str) -> bool:  # "pkg." stands for pkg and every module under it
+        return any(module in (k, k.rstrip(".")) or (k.endswith(".") and module.startswith(k)) for k in hooks.NOT_IN_API)
 
     def gathers_names(module: str) -> bool:  # a package __init__ whose modules are on pages
         return any(shown.startswith(module + ".") for shown in on_page)
@@ -178,5 +178,6 @@ def test_every_module_is_on_an_api_page_or_left_out_with_a_reason() -> None:
     missing = [m for m in modules if m not in on_page and not left_out(m) and not gathers_names(m)]
     assert not missing, f"on no API page (docs/_hooks/site.py: add to API_PAGES or NOT_IN_API): {missing}"
     for key, reason in hooks.NOT_IN_API.items():
-        assert reason and any(m == key or (key.endswith(".") and m.startswith(key)) for m in modules), key
-        assert not any(m in on_page for m in modules if m == key or m.startswith(key)), f"{key} is on a page"
+        under = [m for m in modules if m in (key, key.rstrip(".")) or (key.endswith(".") and m.startswith(key))]
+        assert reason and under, f"NOT_IN_API names {key}, which is no module"
+        assert not any(m in on_page for m in under), f"{key} is on a page"

@@ -208,13 +208,15 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
             "reqiba_sb3.common.files",
             "reqiba_sb3.common.file_reading",
             "reqiba_sb3.common.yaml_loader",
+            "reqiba_sb3.common.extras",
         ),
         False,
     ),
     ("Progress bars", "progress", ("reqiba_sb3.common.progress", "reqiba_sb3.callbacks.progress"), False),
     ("Threads and allocator", "process_setup", ("reqiba_sb3.common.process",), False),
 ]
-#: Modules deliberately on no API page (a name ending in "." stands for every module under it), with the reason.
+#: Modules deliberately on no API page (a name ending in "." stands for the package and every module under it),
+#: with the reason.
 #: A package's ``__init__`` needs no entry when a module under it is on a page: it only gathers their names.
 NOT_IN_API: dict[str, str] = {
     "reqiba_sb3": "the package root re-exports names documented on their modules' pages",

@@ -155,9 +155,8 @@ AUTHORS_SCENARIO: dict[str, Any] = {"episode_steps": 99, "fixed_heading": True}
 
 
 #: preset name -> seconds per training episode of 100 decisions, REQIBA on the default scenario, one torch
-#: thread, measured on this project's 2-core machine (ours; docs/training.md "Time per training seed"): ``fast``
-#: 500 episodes in 72-110 s, ``paper`` 60 episodes in 40-53 s, ``lookahead`` 500 in 281 s, ``authors`` 129 ms
-#: per env step. Used only for the estimate ``reqiba train`` prints before it starts.
+#: thread, on this project's 2-core machine (ours; the measurements are in docs/training.md, "Presets").
+#: Used only for the estimate ``reqiba train`` prints before it starts.
 PRESET_SECONDS_PER_EPISODE: dict[str, float] = {"fast": 0.18, "paper": 0.75, "lookahead": 0.56, "authors": 12.9}
 
 
