@@ -181,3 +181,19 @@ def test_every_module_is_on_an_api_page_or_left_out_with_a_reason() -> None:
         under = [m for m in modules if m in (key, key.rstrip(".")) or (key.endswith(".") and m.startswith(key))]
         assert reason and under, f"NOT_IN_API names {key}, which is no module"
         assert not any(m in on_page for m in under), f"{key} is on a page"
+
+
+def test_the_contributing_layout_names_every_folder_and_module() -> None:
+    """CONTRIBUTING.md's Layout block follows the tree: each package folder as ``name/``, each module by name."""
+    root = Path(__file__).resolve().parents[1]
+    section = (root / "CONTRIBUTING.md").read_text(encoding="utf-8").split("## Layout", 1)[1].split("\n## ", 1)[0]
+    block = section.split("```text", 1)[1].split("```", 1)[0]
+    package = root / "reqiba_sb3"
+    missing = []
+    for path in sorted(package.rglob("*.py")):
+        if path.name == "__init__.py":
+            if path.parent != package and f"{path.parent.name}/" not in block:
+                missing.append(f"{path.parent.relative_to(root)}/")
+        elif not re.search(rf"\b{re.escape(path.stem)}\b", block):
+            missing.append(str(path.relative_to(root)))
+    assert not missing, f"CONTRIBUTING.md's Layout does not name: {missing}"
