@@ -25,6 +25,8 @@ import time
 from collections.abc import Iterable, Iterator, Sized
 from typing import IO, Any, TypeVar
 
+from tqdm.auto import tqdm
+
 T = TypeVar("T")
 
 #: Fraction of the total between two lines of :class:`LogProgress`.
@@ -193,8 +195,6 @@ def progress_bar(
         and ``close``.
     """
     if is_interactive(file):
-        from tqdm.auto import tqdm
-
         return tqdm(iterable, file=sys.stderr if file is None else file, **kwargs)
     return LogProgress(iterable, file=file, every=every, **kwargs)
 
