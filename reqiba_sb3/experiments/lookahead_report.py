@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from reqiba_sb3.baselines import make_env, optimal_association, sequence_value
 from reqiba_sb3.common.file_reading import MAX_JSON_BYTES, json_object, read_bytes
@@ -41,6 +42,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.evaluation import episode_metrics, evaluate_schemes
 from reqiba_sb3.evaluation.models import ModelScheme
+from reqiba_sb3.evaluation.runner import SchemeSpec
 from reqiba_sb3.evaluation.tables import markdown_table, write_csv_atomic
 from reqiba_sb3.training import train
 
@@ -82,7 +84,7 @@ def case_config(height_m: float, turn_probability: float, scenario: Mapping[str,
 def held_out_scores(model: Any, config: ReqibaConfig, seeds: Sequence[int]) -> dict[str, dict[str, list[float]]]:
     """Per scheme (the agent, :data:`BASELINE_SCHEMES`): fraction of the optimum and handovers/min per episode."""
 
-    schemes = [*BASELINE_SCHEMES, ModelScheme(model, AGENT, config=config)]
+    schemes: list[SchemeSpec] = [*BASELINE_SCHEMES, ModelScheme(model, AGENT, config=config)]
     result = evaluate_schemes(config, schemes, seeds, optimum=True, progress=False)
     out: dict[str, dict[str, list[float]]] = {}
     for r in result.records:
@@ -105,6 +107,7 @@ def online_fractions(config: ReqibaConfig, seed: int, summaries: Sequence[Mappin
     for i, summary in enumerate(summaries):
         env.reset(seed=seed if i == 0 else None)
         sc, initial = env.scenario, env.initial_bs
+        assert sc is not None  # reset() built it
         closest = episode_metrics(sc, sc.closest_ids, initial, tau).throughput
         if not math.isclose(closest, summary["closest_throughput"], rel_tol=1e-9, abs_tol=1e-9):
             raise RuntimeError(f"training episode {i} of seed {seed} could not be replayed (closest throughput)")
@@ -153,8 +156,6 @@ def run_case(
 
 def _t_ci(values: Sequence[float]) -> float:
     """Half-width of the 95% Student-t CI of the mean of ``values`` (NaN for fewer than 2)."""
-    from scipy import stats
-
     x = np.asarray(values, dtype=np.float64)
     if x.size < 2:
         return math.nan

@@ -171,9 +171,10 @@ def check_saveable(model: Any) -> None:
 
 def _contents(model: Any) -> tuple[str, dict[str, bytes]]:
     """``reqiba.json``'s text and the other entries :func:`save_model` adds."""
+    # Imported where used: torch and the modules that import it, which importing this module must not
+    # (the torch-free import).
     from safetensors.torch import save
 
-    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.model_files.settings import algorithm_record, policy_record
 
     config, interference = model_scenario(model)
@@ -326,8 +327,10 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     _check_header(meta, header, f"{where}: entry {TENSORS_ENTRY!r}")
     del meta
     try:
-        model = algorithm(
-            policy, env, policy_kwargs=policy_kwargs, device=device, replay_memory_budget=MEMORY_BUDGET_BYTES,
+        model: Any = algorithm(  # Any: it carries the scenario attributes set below
+            policy, env, policy_kwargs=policy_kwargs, device=device,
+            # ignore: SB3's DQN (ALGORITHMS names it) takes no budget: its files are refused just below
+            replay_memory_budget=MEMORY_BUDGET_BYTES,  # type: ignore[call-arg]
             **algorithm_kwargs,
         )  # fmt: skip
     except (TypeError, ValueError, AssertionError, RuntimeError, NotImplementedError, KeyError) as err:

@@ -24,12 +24,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from reqiba_sb3.baselines import available_baselines
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.evaluation import (
     CANDIDATE_BOUNDS,
+    CI_NOTE,
     DEFAULT_SEED,
     EvaluationResult,
     ModelScheme,
@@ -38,6 +41,7 @@ from reqiba_sb3.evaluation import (
     make_schemes,
     scheme_label,
 )
+from reqiba_sb3.evaluation.runner import SchemeSpec
 from reqiba_sb3.experiments.demo.models import (
     DEMO_AGENTS,
     REGENERATE_COMMAND,
@@ -53,7 +57,6 @@ if TYPE_CHECKING:  # both import torch: imported when the demo runs
 
 #: Held-out episodes of the first comparison (ours: few, so that the first table comes quickly).
 FIRST_EPISODES = 20
-_PROTOCOL = "normalised = mean of per-episode ratios to closest BS, ± = 95% CI half-width"
 
 
 @dataclass(frozen=True)
@@ -101,7 +104,11 @@ def run_demo(settings: DemoSettings) -> int:
     )
 
     # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
-    trained = [(agent, ModelScheme.from_file(results[agent.name].model_path, agent.title)) for agent in DEMO_AGENTS]
+    trained = []
+    for agent in DEMO_AGENTS:
+        saved = results[agent.name].model_path
+        assert saved is not None  # train_agents saves every model
+        trained.append((agent, ModelScheme.from_file(saved, agent.title)))
     evaluation = evaluate_agents(trained, _seeds(settings.eval_episodes))
     paths = evaluation.write(out / "evaluation")
     print()
@@ -192,11 +199,12 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
     main = evaluate_schemes(base, [*own, *make_schemes(available_baselines())], seeds, progress=True)
     parts = []
     for config, schemes in groups.items():
-        bounds = {
+        bounds: dict[str, SchemeSpec] = {
             scheme_label(baseline_scheme(n, config.candidate_rule)): s
             for n, s in zip(CANDIDATE_BOUNDS, make_schemes(CANDIDATE_BOUNDS), strict=True)
         }
-        parts.append(evaluate_schemes(config, {**{s.label: s for s in schemes}, **bounds}, seeds, progress=True))
+        named: dict[str, SchemeSpec] = {**{s.label: s for s in schemes}, **bounds}
+        parts.append(evaluate_schemes(config, named, seeds, progress=True))
     k = len(own)
     return EvaluationResult(
         base,
@@ -204,6 +212,7 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
         (*main.schemes[:k], *(s for p in parts for s in p.schemes), *main.schemes[k:]),
         [*main.records, *(r for p in parts for r in p.records)],
         [*main.rows[:k], *(r for p in parts for r in p.rows), *main.rows[k:]],
+        main.optimum,
     )
 
 
@@ -216,7 +225,7 @@ def _protocol(evaluation: EvaluationResult, models: str) -> str:
     seeds = evaluation.seeds
     return (
         f"held-out: {len(seeds)} episodes (reset seeds {seeds[0]}..{seeds[-1]}, never trained on); {models}; "
-        f"{_PROTOCOL}"
+        f"ratios of means over the same episodes; {CI_NOTE}"
     )
 
 
@@ -231,9 +240,6 @@ def _rolling(values: np.ndarray, window: int) -> np.ndarray:
 
 def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dict[str, Any]], path: str) -> None:
     """Training curves (left) and the held-out comparison of every scheme (right)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(15, 5.5), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     ax1, ax2, ax3 = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.3, 1, 0.7]})
@@ -250,7 +256,7 @@ def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dic
     ax1.set_title("Training (online, exploring)")
     labels = [str(r["scheme"]) for r in rows]
     ypos = np.arange(len(labels))
-    ax2.barh(ypos, [r["throughput_ratio_of_means"] for r in rows], color="tab:blue")
+    ax2.barh(ypos, [r["normalised_throughput_ratio_of_means"] for r in rows], color="tab:blue")
     ax2.axvline(1.0, color="black", lw=0.8)
     ax2.set_yticks(ypos, labels)
     ax2.invert_yaxis()
@@ -261,5 +267,4 @@ def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dic
     ax3.invert_yaxis()
     ax3.set_xlabel("handovers per minute")
     ax3.set_title("Handover rate")
-    fig.tight_layout()
     fig.savefig(path, format="png")

@@ -41,16 +41,16 @@ from typing import Any
 from reqiba_sb3.baselines import Closest, Episode, Optimum
 from reqiba_sb3.baselines.base import make_env
 from reqiba_sb3.common.process import limit_torch_threads
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config import CandidateRule, ReqibaConfig
 from reqiba_sb3.config.variants import learned_scheme
 from reqiba_sb3.evaluation.models import ModelScheme
 from reqiba_sb3.evaluation.runner import METRIC_FIELDS, evaluate_episode, evaluate_schemes
 from reqiba_sb3.evaluation.schemes import make_schemes
-from reqiba_sb3.evaluation.statistics import summarise, with_ratios
+from reqiba_sb3.evaluation.statistics import summarise
 from reqiba_sb3.experiments.sweep.definitions import SWEEPS, format_value
 from reqiba_sb3.experiments.sweep.settings import SweepSettings
 from reqiba_sb3.training import save_model, train
-from reqiba_sb3.training.presets import preset
+from reqiba_sb3.training.presets import PRESETS
 
 #: Fields of a per-episode record in point files: the scheme (a baseline's registry name or a learned
 #: variant's :func:`~reqiba_sb3.config.variants.learned_scheme` id), the protocol, the ``candidate_rule`` of the
@@ -225,6 +225,7 @@ def training_episodes(config: ReqibaConfig, seed: int, indices: Iterable[int]) -
         for k in range(wanted[-1] + 1 if wanted else 0):
             env.reset(seed=seed if k == 0 else None)
             if k in wanted:
+                assert env.scenario is not None  # reset() built it
                 yield Episode(env.scenario, int(env.initial_bs), k, env, given_scenario=True)
     finally:
         env.close()
@@ -264,13 +265,13 @@ def _schemes(params: Mapping[str, Any]) -> list[Any]:
 
 
 def _record(
-    rec: Mapping[str, Any], protocol: str, rule: str, train_seed: int | None, episode: int, scheme: str
+    rec: Mapping[str, Any], protocol: str, rule: CandidateRule, train_seed: int | None, episode: int, scheme: str
 ) -> dict[str, Any]:
     """A :data:`POINT_RECORD_FIELDS` dict from an evaluation record or an env episode summary."""
     return {
         "scheme": scheme,
         "protocol": protocol,
-        "candidate_rule": rule,
+        "candidate_rule": rule.value,  # records are plain data (point files)
         "train_seed": train_seed,
         "episode": int(episode),
         **{k: float(rec[k]) for k in METRIC_FIELDS},
@@ -280,7 +281,6 @@ def _record(
 
 
 def _run_train(spec: PointSpec, config: ReqibaConfig, options: PointOptions) -> PointOutput:
-
     p = spec.params
     rule = config.candidate_rule
     scheme = learned_scheme(p["interference"], rule)
@@ -350,11 +350,13 @@ _HPARAM_KEYS = ("learning_rate", "gamma", "batch_size", "buffer_size", "train_fr
 
 def _write_hparams(tb_dir: Path, spec: PointSpec, records: Sequence[Mapping[str, Any]], last_k: int) -> None:
     """An HParams session (TensorBoard's HParams tab) with the point's hyperparameters and final metrics."""
+    # Imported where used: torch (and TensorBoard's writer), which importing this module must not: a sweep
+    # is planned and resumed without torch (the torch-free import).
     from torch.utils.tensorboard import SummaryWriter
     from torch.utils.tensorboard.summary import hparams
 
     p = spec.params
-    algo = {**preset(p["preset"])[1], **p["overrides"]}
+    algo = PRESETS[p["preset"]].hyperparams_with(p["overrides"])  # the point's preset and overrides, checked
     hp: dict[str, Any] = {k: spec.config[k] for k in _HPARAM_FIELDS}
     hp.update(interference=p["interference"], seed=p["seed"], preset=p["preset"], episodes=p["episodes"])
     hp.update({k: algo[k] for k in _HPARAM_KEYS if isinstance(algo.get(k), int | float | str | bool)})
@@ -363,15 +365,14 @@ def _write_hparams(tb_dir: Path, spec: PointSpec, records: Sequence[Mapping[str,
     for protocol, recs in (("online", online), ("heldout", [r for r in records if r["protocol"] == "heldout"])):
         if not recs:
             continue
-        closest = [r["closest_throughput"] for r in recs]
-        stats = summarise(with_ratios(recs, closest, [r["optimum_throughput"] for r in recs]), closest)
+        stats = summarise([recs], n_resamples=1)  # the point estimates only (the HParams tab shows no CI)
         for key in (
             "throughput_mean",
-            "normalised_throughput_mean",
-            "normalised_throughput_median",
-            "throughput_ratio_of_means",
+            "fraction_of_optimum_ratio_of_means",
             "handover_rate_per_min_mean",
-            "fraction_of_optimum_mean",
+            "normalised_throughput_ratio_of_means",
+            "normalised_throughput_median_of_ratios",
+            "normalised_throughput_mean_of_ratios",
         ):
             if math.isfinite(stats[key]):
                 metrics[f"{protocol}/{key}"] = float(stats[key])

@@ -28,10 +28,12 @@ from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
+from reqiba_sb3.common.progress import progress_bar
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.evaluation.schemes import scheme_label
-from reqiba_sb3.evaluation.tables import fmt, markdown_table, write_csv_atomic
+from reqiba_sb3.evaluation.statistics import CI_NOTE, column_title
+from reqiba_sb3.evaluation.tables import fmt, fmt_interval, markdown_table, write_csv_atomic
 from reqiba_sb3.experiments.sweep.aggregation import (
     PER_SEED_COLUMNS,
     SWEEP_COLUMNS,
@@ -106,6 +108,7 @@ def run_sweeps(
     plot_schemes: Sequence[str] | None = None,
     plot: bool = True,
     log: Callable[[str], None] = print,
+    progress: bool = False,
 ) -> RunReport:
     """Run sweeps (their points deduplicated and run together), then write their tables and plots.
 
@@ -127,6 +130,8 @@ def run_sweeps(
     :param plot_schemes: schemes drawn (default: :data:`reqiba_sb3.experiments.sweep.plots.DEFAULT_PLOT_SCHEMES`).
     :param plot: write the PNG plots.
     :param log: progress messages.
+    :param progress: a progress bar over the points to compute, with the time left, on standard error
+        (:func:`reqiba_sb3.common.progress.progress_bar`).
     :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
     """
     settings = settings or SweepSettings()
@@ -138,7 +143,7 @@ def run_sweeps(
     store = PointStore(out_dir)
     finished = load_finished(store, unique.values(), log)
     pending = [s for n, s in unique.items() if n not in finished]
-    ran = run_points(pending, store, finished, settings, backend, workers, address, log)
+    ran = run_points(pending, store, finished, settings, backend, workers, address, log, progress=progress)
     results = []
     for d in defs:
         rows, per_seed = sweep_rows(d, plan[d.name], finished, settings, reference)
@@ -249,9 +254,11 @@ def run_points(
     workers: int | None,
     address: str | None,
     log: Callable[[str], None],
+    *,
+    progress: bool = False,
 ) -> dict[str, float]:
     """Compute the ``pending`` points on the backend, saving each (and adding it to ``finished``) as
-    soon as it finishes.
+    soon as it finishes; with ``progress``, a bar over the points on standard error.
 
     :return: name -> run time (s) of the points computed.
     :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
@@ -262,12 +269,14 @@ def run_points(
     failures: dict[str, BaseException] = {}
     owned = isinstance(backend, str)
     runner = make_backend(backend, workers, address) if isinstance(backend, str) else backend
+    bar = progress_bar(total=len(pending), desc="sweep", unit="point", disable=not progress)
     try:
         log(f"running {len(pending)} point(s) on {runner.describe()}")
         options = PointOptions(settings.tensorboard, settings.save_models, int(settings.last_k or 1))
         start = time.perf_counter()
         for count, (i, out) in enumerate(runner.run(run_point_task, [(s, options) for s in pending]), start=1):
             name = pending[i].name
+            bar.update(1)
             if isinstance(out, BaseException):
                 failures[name] = out
                 log(f"[{count}/{len(pending)}] FAILED {name}: {type(out).__name__}: {out}")
@@ -280,6 +289,7 @@ def run_points(
                 f"({time.perf_counter() - start:.0f} s elapsed)"
             )
     finally:
+        bar.close()
         if owned:
             runner.close()
     if failures:
@@ -371,7 +381,9 @@ def sweep_markdown(
     protocol: str = "online",
     metric: str = "ratio_of_means",
 ) -> str:
-    """Two Markdown tables (schemes x values): normalised throughput (``metric``) and handovers/min."""
+    """Four Markdown tables (schemes x values), robust statistics first: throughput, throughput / optimum
+    (ratio of means), handovers per minute, then the throughput over the reference (``metric``); each cell
+    the statistic and its 95% bootstrap interval (:data:`~reqiba_sb3.evaluation.statistics.CI_NOTE`)."""
     mine = [r for r in rows if r["protocol"] == protocol]
     if not mine:
         return ""
@@ -379,18 +391,27 @@ def sweep_markdown(
     cell = {(r["scheme"], r["value"]): r for r in mine}
     header = ["scheme", *(format_value(float(v)) for v in values)]
     what = {"online": "online (training episodes, last K)", "heldout": "held-out (greedy, held-out seeds)"}[protocol]
-    ref = mine[0]["reference"]
+    ref = scheme_label(str(mine[0]["reference"]))
     episodes = sorted({int(r["episodes"]) for r in mine})
+    seeds = sorted({int(r["training_seeds"]) for r in mine if r.get("training_seeds") not in (None, "")})
+    where = f"episodes per seed {episodes}" + (f", training seeds of the learned rows {seeds}" if seeds else "")
+    normalised = NORMALISED_METRICS[metric]
     out = []
-    for title, column, digits in (
-        (f"normalised throughput vs {ref} ({metric.replace('_', ' ')})", NORMALISED_METRICS[metric], 3),
-        ("handovers per minute", "handover_rate_per_min_mean", 2),
+    for column, digits in (
+        ("throughput_mean", 1),
+        ("fraction_of_optimum_ratio_of_means", 3),
+        ("handover_rate_per_min_mean", 2),
+        (normalised, 3),
     ):
-        body = [
-            [scheme_label(s), *(fmt(cell[(s, v)][column], digits) if (s, v) in cell else "-" for v in values)]
-            for s in schemes
-        ]
-        out.append(
-            f"**{definition.field}: {title}, {what}; episodes per cell {episodes}**\n\n" + markdown_table(header, body)
-        )
-    return "\n".join(out)
+        body = [[scheme_label(s), *(_cell(cell.get((s, v)), column, digits) for v in values)] for s in schemes]
+        title = column_title(column, ref)
+        out.append(f"**{definition.field}: {title}, {what}; {where}**\n\n" + markdown_table(header, body))
+    return f"{CI_NOTE}.\n\n" + "\n".join(out)
+
+
+def _cell(row: Mapping[str, Any] | None, column: str, digits: int) -> str:
+    if row is None:
+        return "-"
+    if f"{column}_ci95_low" in row:
+        return fmt_interval(row, column, digits)
+    return fmt(row[column], digits)

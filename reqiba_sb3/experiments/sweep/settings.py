@@ -10,18 +10,18 @@ from reqiba_sb3.algorithms.hyperparams import check_hyperparams
 from reqiba_sb3.baselines import BASELINES, available_baselines
 from reqiba_sb3.common.checks import check_int, check_seed
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import CANDIDATE_RULES, ReqibaConfig
+from reqiba_sb3.config import CANDIDATE_RULES, CandidateRule, ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_scheme
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
-from reqiba_sb3.training.presets import PRESETS, preset
+from reqiba_sb3.training.presets import Preset, get_preset
 
 #: A learned variant of a sweep: (interference mode, ``candidate_rule`` of the scenario it trains on).
-LearnedVariant = tuple[str, str]
+LearnedVariant = tuple[str, CandidateRule]
 #: The candidate rule REQIBA is also trained under by default (ours, beyond the paper: docs/model.md §11).
-EXTRA_RULE = "predicted_sinr"
+EXTRA_RULE = CandidateRule.PREDICTED_SINR
 
 
-def default_learned(candidate_rule: str = "paper") -> tuple[LearnedVariant, ...]:
+def default_learned(candidate_rule: CandidateRule = CandidateRule.PAPER) -> tuple[LearnedVariant, ...]:
     """The learned variants of a sweep by default: REQIBA and both ablations under the scenario's
     ``candidate_rule``, plus REQIBA under ``"predicted_sinr"`` (ours; docs/model.md §11)."""
     pairs = [(mode, candidate_rule) for mode in INTERFERENCE_MODES] + [("ipnn", EXTRA_RULE)]
@@ -63,8 +63,9 @@ class SweepSettings:
     eval_episodes: int = 100
     eval_seed: int = DEFAULT_SEED
     seeds: tuple[int, ...] = (0,)
-    interference: tuple[str | LearnedVariant, ...] | None = None
-    variant_seeds: Mapping[str | LearnedVariant, tuple[int, ...]] = field(default_factory=dict)
+    # As given (a rule by its name or as a CandidateRule); __post_init__ turns them into LearnedVariants.
+    interference: tuple[str | tuple[str, str], ...] | None = None
+    variant_seeds: Mapping[str | tuple[str, str], tuple[int, ...]] = field(default_factory=dict)
     schemes: tuple[str, ...] | None = None
     overrides: Mapping[str, Any] = field(default_factory=dict)
     prior_weights: str | None = None
@@ -75,9 +76,8 @@ class SweepSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.base, ReqibaConfig):
             raise ReqibaValueError(f"base={self.base!r} is invalid: expected a ReqibaConfig")
-        if self.preset not in PRESETS:
-            raise ReqibaValueError(f"preset={self.preset!r} is unknown: allowed {sorted(PRESETS)}")
-        episodes = preset(self.preset)[0] if self.episodes is None else check_int("episodes", self.episodes, 1)
+        found = get_preset(self.preset)
+        episodes = found.episodes if self.episodes is None else check_int("episodes", self.episodes, 1)
         last_k = max(1, (3 * episodes) // 4) if self.last_k is None else check_int("last_k", self.last_k, 1)
         if last_k > episodes:
             raise ReqibaValueError(f"last_k={last_k} is out of range: allowed 1..episodes={episodes}")
@@ -94,20 +94,21 @@ class SweepSettings:
         if bad or len(set(schemes)) != len(schemes):
             raise ReqibaValueError(f"schemes={list(schemes)!r} is invalid: allowed distinct names of {list(BASELINES)}")
         object.__setattr__(self, "schemes", schemes)
-        object.__setattr__(self, "overrides", _checked_overrides(self.preset, self.overrides))
+        object.__setattr__(self, "overrides", _checked_overrides(found, self.overrides))
         if self.prior_weights is not None:
             object.__setattr__(self, "prior_weights", str(self.prior_weights))
 
     @property
     def learned(self) -> tuple[LearnedVariant, ...]:
         """The learned variants as ``(interference, candidate_rule)`` pairs."""
+        # the field is typed as given (bare modes too); __post_init__ replaced it with checked pairs
         return tuple(self.interference or ())  # type: ignore[arg-type]
 
     def seeds_of(self, variant: LearnedVariant) -> tuple[int, ...]:
         """The training seeds of a learned variant (its ``variant_seeds`` entry, else ``seeds``)."""
-        return self.variant_seeds.get(variant, self.seeds)  # type: ignore[call-overload, no-any-return]
+        return self.variant_seeds.get(variant, self.seeds)
 
-    def online_seeds(self, candidate_rule: str) -> tuple[int, ...]:
+    def online_seeds(self, candidate_rule: CandidateRule) -> tuple[int, ...]:
         """The seeds whose training episodes the online baselines of ``candidate_rule`` are scored on: every
         seed of its learned variants (in order of first use), ``seeds`` if it has none."""
         seeds = [s for v in self.learned if v[1] == candidate_rule for s in self.seeds_of(v)]
@@ -173,7 +174,7 @@ def _checked_seeds(name: str, seeds: Any) -> tuple[int, ...]:
 
 
 def _checked_learned(
-    interference: tuple[str | LearnedVariant, ...] | None, candidate_rule: str
+    interference: tuple[str | tuple[str, str], ...] | None, candidate_rule: CandidateRule
 ) -> tuple[LearnedVariant, ...]:
     """The learned variants as distinct ``(interference, candidate_rule)`` pairs (a bare mode takes the
     scenario's rule), each checked."""
@@ -184,6 +185,8 @@ def _checked_learned(
             f"interference={interference!r} is invalid: expected a list of modes or (mode, rule) pairs"
         )
     pairs = []
+    mode: object
+    rule: object
     for item in interference:
         if isinstance(item, str):
             mode, rule = item, candidate_rule
@@ -196,13 +199,13 @@ def _checked_learned(
                 f"interference={list(interference)!r} is invalid: {item!r} is not a mode of {list(INTERFERENCE_MODES)} "
                 f"or an (interference, candidate_rule) pair with a rule of {list(CANDIDATE_RULES)}"
             )
-        pairs.append((str(mode), str(rule)))
+        pairs.append((str(mode), CandidateRule(rule)))
     if len(set(pairs)) != len(pairs):
         raise ReqibaValueError(f"interference={list(interference)!r} is invalid: repeated variant(s)")
     return tuple(pairs)
 
 
-def _checked_overrides(preset_name: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
+def _checked_overrides(found: Preset, overrides: Mapping[str, Any]) -> dict[str, Any]:
     """DoubleDQN keyword arguments, checked as ``reqiba train`` checks them (names and values, with the
     preset's), before any point runs; the values must also be JSON scalars (they are hashed into points)."""
 
@@ -210,5 +213,5 @@ def _checked_overrides(preset_name: str, overrides: Mapping[str, Any]) -> dict[s
     for k, v in out.items():
         if not isinstance(v, bool | int | float | str | type(None)):
             raise ReqibaValueError(f"overrides[{k!r}]={v!r} is invalid: allowed a number, string, bool or None")
-    check_hyperparams({**preset(preset_name)[1], **out})
+    check_hyperparams(found.hyperparams_with(out))
     return out
