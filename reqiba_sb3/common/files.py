@@ -18,6 +18,8 @@ import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from reqiba_sb3.common.errors import ReqibaFileError
+
 #: Name of a temporary file of :func:`atomic_path`: dot, target name, writer's pid, random tag, ``.tmp``, suffix.
 _TEMP_NAME = re.compile(r"^\.(?P<target>.+)\.(?P<pid>\d+)-[0-9a-f]{8}\.tmp(?P<suffix>\.[^.]*)?$")
 
@@ -77,8 +79,6 @@ def refuse_symlinks(root: str | os.PathLike[str], path: str | os.PathLike[str]) 
     :param path: a file to be written under ``root``.
     :raises ReqibaFileError: naming the link.
     """
-    from reqiba_sb3.common.errors import ReqibaFileError
-
     base, target = Path(root), Path(path)
     try:
         parts = target.relative_to(base).parts

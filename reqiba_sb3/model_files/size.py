@@ -51,6 +51,7 @@ def meta_policy(policy_class: type, observation_space: Any, action_space: Any, p
     :param policy_kwargs: checked keyword arguments (classes already decoded).
     :raises ReqibaValueError: the constructors refuse the settings (one line: the constructor's message).
     """
+    # Imported where used: torch, which importing this module must not (the torch-free import).
     import torch as th
 
     kwargs = {**policy_kwargs, "optimizer_class": th.optim.SGD}
@@ -148,6 +149,7 @@ def check_optimizer(policy_kwargs: Mapping[str, Any], where: str) -> None:
     :param where: the setting or file, for the message.
     :raises ReqibaValueError: naming the optimizer and torch's message.
     """
+    # Imported where used: torch, which importing this module must not (the torch-free import).
     import torch as th
 
     cls = policy_kwargs.get("optimizer_class", th.optim.Adam)
