@@ -68,7 +68,7 @@ CASES: dict[str, tuple[Callable[[dict[str, Any]], None], str]] = {
     "class elsewhere": (algo(learning_rate={"class": "ReLU"}), r"learning_rate=\{'class': 'ReLU'\} is not allowed"),
     "class not a name": (policy(activation_fn={"class": [1]}), r"activation_fn=\{'class': \[1\]\} is not allowed"),
     "net_arch type": (policy(net_arch=["wide"]), r"policy_kwargs net_arch=\['wide'\] is invalid"),
-    "interference": (extractor(interference="psychic"), r"do not build a model: interference='psychic' is invalid"),
+    "interference": (extractor(interference="psychic"), r"reqiba.json: interference='psychic' is invalid"),
     "top interference": (lambda i: i.update(interference="psychic"), r"interference='psychic' is invalid"),
     "saved_ipnn junk": (extractor(saved_ipnn="x"), r"saved_ipnn='x' is invalid"),
     "ipnn features": (ipnn_record(features="telepathy"), r"features='telepathy' is invalid"),

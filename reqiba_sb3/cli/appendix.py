@@ -19,6 +19,7 @@ from pathlib import Path
 
 from reqiba_sb3.cli.args import add_config_arguments, config_from_args
 from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.file_reading import MAX_JSON_BYTES, read_bytes
 from reqiba_sb3.common.files import writable_dir
 
 
@@ -78,8 +79,9 @@ def run(args: argparse.Namespace) -> int:
 def sweep_budget(csv_path: Path) -> str:
     """The ``Budget:`` sentence of the sweep's Markdown beside its CSV, or a note that it is missing."""
     md = csv_path.with_suffix(".md")
-    if md.is_file():
-        for line in md.read_text(encoding="utf-8").splitlines():
+    if md.is_file():  # a regular file (not a FIFO), read within a bound
+        text = read_bytes(md, MAX_JSON_BYTES, "sweep Markdown").decode("utf-8", errors="replace")
+        for line in text.splitlines():
             if line.startswith("Budget:"):
                 return line.removeprefix("Budget:").strip().rstrip(".")
     return "budget not recorded"

@@ -7,6 +7,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+from reqiba_sb3.cli.main import USAGE_ERROR, USER_ERRORS, error_text
 from reqiba_sb3.experiments.sweep.claim_metrics import claim_rows, markdown, read_sweep_csv
 from reqiba_sb3.experiments.sweep.definitions import PROTOCOLS
 
@@ -18,8 +19,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--versus", nargs="*", default=[], help="schemes compared with (the best of them by each)")
     parser.add_argument("--protocol", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS))
     args = parser.parse_args(argv)
-    rows = read_sweep_csv(args.csv)
-    print(markdown(claim_rows(rows, args.scheme, args.versus, args.protocol)), end="")
+    try:
+        rows = read_sweep_csv(args.csv)
+        print(markdown(claim_rows(rows, args.scheme, args.versus, args.protocol)), end="")
+    except USER_ERRORS as err:  # one line, as from the reqiba command
+        parser.exit(USAGE_ERROR, f"{parser.prog}: error: {error_text(err)}\n")
     return 0
 
 

@@ -89,8 +89,8 @@ def run(args: argparse.Namespace) -> int:
     schemes = make_schemes(names, prior_weights=args.prior_weights, random_seed=args.random_seed)
     models = []
     for spec in args.model:
-        label, path = model_spec(spec)
-        models.append(ModelScheme.from_file(path, label))
+        label, model_path = model_spec(spec)
+        models.append(ModelScheme.from_file(model_path, label))
     if not schemes and not models:
         raise ReqibaValueError("nothing to evaluate: give --schemes and/or --model")
     # A model plays the scenario it was trained on; the scenario flags may change it only with

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from reqiba_sb3.cli.args import parse_assignments
+from reqiba_sb3.cli.main import USAGE_ERROR, USER_ERRORS, error_text
 from reqiba_sb3.experiments.lookahead_report import ReportSettings, run_report
 from reqiba_sb3.training.presets import preset_scenario
 
@@ -41,7 +42,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     hyperparams = parse_assignments(args.hyperparams, "--hyperparams")
     turns = [(float(h), float(q)) for h, q in (c.split(":") for c in args.turn_cases)]
     cases = [(h, 0.0) for h in args.heights] + turns
-    run_report(args.out_dir, cases, args.train_seeds, settings, scenario, hyperparams, table_only=args.table_only)
+    try:
+        run_report(args.out_dir, cases, args.train_seeds, settings, scenario, hyperparams, table_only=args.table_only)
+    except USER_ERRORS as err:  # one line, as from the reqiba command
+        parser.exit(USAGE_ERROR, f"{parser.prog}: error: {error_text(err)}\n")
     return 0
 
 

@@ -218,7 +218,7 @@ def parse_json(
     """
     try:
         raw = blob.encode("utf-8") if isinstance(blob, str) else bytes(blob)
-    except UnicodeError as err:  # a str holding lone surrogates
+    except UnicodeEncodeError as err:  # a str holding lone surrogates
         raise ReqibaFileError(f"{where} is not UTF-8 text ({err.reason} at character {err.start})") from None
     limit = min(limit, MAX_JSON_BYTES)
     if len(raw) > limit:
@@ -268,15 +268,18 @@ def _directory(fh: Any, where: str, max_members: int) -> None:
     The end record is found by ``zipfile._EndRecData``, the very function :class:`zipfile.ZipFile`
     uses, so the directory checked here is the one it then reads.
     """
+    # zipfile's private names (no stubs for them): the end record it will itself use, and its fields
     try:
-        end = zipfile._EndRecData(fh)  # the end record zipfile itself will use
+        end = zipfile._EndRecData(fh)  # type: ignore[attr-defined]
     except OSError:
         end = None
     if not end:
         raise ReqibaFileError(f"{where} is not a zip archive")
-    if end[zipfile._ECD_SIGNATURE] == zipfile.stringEndArchive64:
+    # zipfile's private names, as above
+    if end[zipfile._ECD_SIGNATURE] == zipfile.stringEndArchive64:  # type: ignore[attr-defined]
         raise ReqibaFileError(f"{where} has ZIP64 records: allowed a zip without them (what SB3 and numpy write)")
-    size, location = int(end[zipfile._ECD_SIZE]), int(end[zipfile._ECD_LOCATION])
+    # zipfile's private names, as above
+    size, location = int(end[zipfile._ECD_SIZE]), int(end[zipfile._ECD_LOCATION])  # type: ignore[attr-defined]
     if size > MAX_ZIP_DIRECTORY_BYTES:
         raise ReqibaFileError(f"{where} has a central directory of {size} bytes: allowed <= {MAX_ZIP_DIRECTORY_BYTES}")
     if size > location:

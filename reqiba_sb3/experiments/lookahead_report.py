@@ -36,6 +36,7 @@ import numpy as np
 from scipy import stats
 
 from reqiba_sb3.baselines import make_env, optimal_association, sequence_value
+from reqiba_sb3.common.errors import ReqibaFileError, shorten
 from reqiba_sb3.common.file_reading import MAX_JSON_BYTES, json_object, read_bytes
 from reqiba_sb3.common.files import write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
@@ -162,6 +163,58 @@ def _t_ci(values: Sequence[float]) -> float:
     return float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
 
 
+def read_record(path: Path) -> dict[str, Any]:
+    """A run's record file (:func:`run_case` writes it), every value the table reads checked: the bounded
+    JSON reader, then the keys, their types, and non-empty lists of finite numbers.
+
+    :param path: the record file.
+    :raises ReqibaFileError: one line naming the file and the key.
+    """
+    where = f"record file {path}"
+    record = json_object(read_bytes(path, MAX_JSON_BYTES, "record file"), where)
+
+    def bad(key: str, allowed: str, value: Any) -> ReqibaFileError:
+        return ReqibaFileError(f"{where}: {key}={shorten(value, 60)} is invalid: allowed {allowed}")
+
+    def numbers(key: str, value: Any) -> None:
+        if not (isinstance(value, list) and value and all(_finite(x) for x in value)):
+            raise bad(key, "a non-empty list of finite numbers", value)
+
+    if not isinstance(record.get("case"), str):
+        raise bad("case", "a string", record.get("case"))
+    for key in ("uav_height_m", "turn_probability", "train_seconds"):
+        if not _finite(record.get(key)):
+            raise bad(key, "a finite number", record.get(key))
+    for key in ("train_seed", "episodes"):
+        if not _integer(record.get(key)):
+            raise bad(key, "an integer", record.get(key))
+    if not isinstance(record.get("hyperparams"), dict):
+        raise bad("hyperparams", "a mapping", record.get("hyperparams"))
+    seeds = record.get("eval_seeds")
+    if not (isinstance(seeds, list) and len(seeds) == 2 and all(_integer(x) for x in seeds)):
+        raise bad("eval_seeds", "two integers", seeds)
+    held_out = record.get("held_out")
+    if not isinstance(held_out, dict):
+        raise bad("held_out", "a mapping of schemes", held_out)
+    for scheme in (AGENT, *BASELINE_SCHEMES):
+        scores = held_out.get(scheme)
+        if not isinstance(scores, dict):
+            raise bad(f"held_out.{scheme}", "a mapping", scores)
+        for key in ("fraction", "handovers_per_min"):
+            numbers(f"held_out.{scheme}.{key}", scores.get(key))
+    for key in ("online_fraction", "online_handovers_per_min"):
+        numbers(key, record.get(key))
+    return record
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def table_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """One row per case: means over the training seeds (fractions of the optimum in %)."""
     rows = []
@@ -241,7 +294,7 @@ def run_report(
         for seed in train_seeds:
             path = runs_dir / f"{case_name(height, q)}_seed{seed}.json"
             if path.exists():
-                record = json_object(read_bytes(path, MAX_JSON_BYTES, "record file"), f"record file {path}")
+                record = read_record(path)
             elif table_only:
                 continue
             else:

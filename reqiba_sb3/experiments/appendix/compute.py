@@ -138,10 +138,30 @@ def _coverage_rows(settings: AppendixSettings, say: Any) -> list[dict[str, Any]]
 
 
 # ------------------------------------------------------------------------------------------ fading sweep
-def read_sweep_rows(path: str | Path, value: float) -> dict[tuple[str, str], dict[str, str]]:
-    """``(protocol, scheme) -> row`` of a ``reqiba sweep`` CSV at one value of the swept field."""
-    table = read_csv(path, "sweep CSV", required=("protocol", "scheme"), numeric=("value",))
+#: Columns of a sweep CSV that the fading section (``text.fading_section``) reads as numbers.
+SWEEP_NUMBERS = (
+    "value",
+    "episodes",
+    "fraction_of_optimum_ratio_of_means",
+    "handover_rate_per_min_mean",
+    "normalised_throughput_ratio_of_means",
+)
+
+
+def read_sweep_rows(path: str | Path, value: float) -> dict[tuple[str, str], dict[str, Any]]:
+    """``(protocol, scheme) -> row`` of a ``reqiba sweep`` CSV at one value of the swept field (the bounded
+    CSV reader: the columns read present, the numbers numbers, a ``closest`` row for each protocol).
+
+    :raises ReqibaFileError: one line naming the file and what is missing or wrong.
+    """
+    table = read_csv(path, "sweep CSV", required=("protocol", "scheme", "label"), numeric=SWEEP_NUMBERS)
     rows = [r for r in table if math.isclose(r["value"], value)]
     if not rows:
-        raise ReqibaFileError(f"{path}: no row at value {value:g}")
-    return {(r["protocol"], r["scheme"]): r for r in rows}
+        raise ReqibaFileError(f"sweep CSV {path}: no row at value {value:g}")
+    out = {(r["protocol"], r["scheme"]): r for r in rows}
+    for protocol in ("online", "heldout"):
+        if (protocol, "closest") not in out:
+            raise ReqibaFileError(f"sweep CSV {path}: no {protocol} row of the closest BS at value {value:g}")
+    for r in rows:  # episodes counts are shown as integers
+        r["episodes"] = int(r["episodes"]) if float(r["episodes"]).is_integer() else r["episodes"]
+    return out

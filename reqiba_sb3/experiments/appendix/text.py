@@ -180,8 +180,8 @@ def _coverage(settings: AppendixSettings, results: AppendixResults) -> str:
 
 
 def fading_section(
-    fading: Mapping[tuple[str, str], Mapping[str, str]],
-    reference: Mapping[tuple[str, str], Mapping[str, str]],
+    fading: Mapping[tuple[str, str], Mapping[str, Any]],
+    reference: Mapping[tuple[str, str], Mapping[str, Any]],
     budget: str,
 ) -> str:
     """Markdown comparing schemes with and without fading (normalised throughput vs closest BS as a
@@ -257,5 +257,5 @@ def _los_name(los: bool) -> str:
     return "LoS" if los else "NLoS"
 
 
-def _num(text: str, digits: int = 3) -> str:
+def _num(text: str | float, digits: int = 3) -> str:
     return f"{float(text):.{digits}f}"
