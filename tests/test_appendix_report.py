@@ -45,11 +45,13 @@ def test_read_sweep_rows(tmp_path) -> None:
         w = csv.writer(f)
         w.writerow(COLUMNS)
         w.writerow(["100.0", "online", "closest", "Closest BS", "3", "1.0", "0.4", "2.0"])
+        w.writerow(["100.0", "heldout", "closest", "Closest BS", "3", "1.0", "0.6", "2.0"])
         w.writerow(["50.0", "online", "closest", "Closest BS", "3", "1.0", "0.5", "2.0"])
     rows = read_sweep_rows(path, 100)
     assert (
-        set(rows) == {("online", "closest")}
-        and rows["online", "closest"]["fraction_of_optimum_ratio_of_means"] == "0.4"
+        set(rows) == {("online", "closest"), ("heldout", "closest")}
+        and rows["online", "closest"]["fraction_of_optimum_ratio_of_means"] == 0.4
+        and rows["online", "closest"]["episodes"] == 3
     )
     with pytest.raises(ValueError, match="no row at value 20"):
         read_sweep_rows(path, 20)
