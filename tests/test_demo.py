@@ -94,7 +94,11 @@ def test_demo_prints_the_first_comparison_of_the_shipped_models(
     assert rows[-1] == "optimum" and "closest" in rows
     assert "held-out: 2 episodes (reset seeds 2000000..2000001, never trained on); shipped models" in out
     assert "First comparison after" in out
-    assert not any(tmp_path.iterdir())  # nothing trained, nothing written
+    # nothing trained; the first comparison's tables only, the printed table's rows
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shipped"]
+    summary = (tmp_path / "shipped" / "summary.md").read_text()
+    assert [line.split("|")[1].strip() for line in summary.splitlines() if line.startswith("| ")][1:] == rows
+    assert "Provenance: reqiba-sb3" in summary
 
 
 def test_demo_trains_and_evaluates_every_agent(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -2,7 +2,9 @@
 
 1. A first comparison within about a minute: the small models shipped with the package
    (:mod:`reqiba_sb3.experiments.demo.models`, with their provenance), every baseline and the exact
-   optimum on a few held-out episodes (``--first-episodes``, 20 by default).
+   optimum on a few held-out episodes (``--first-episodes``, 20 by default); its tables go to
+   ``<out-dir>/shipped/`` (``reqiba demo --no-train --first-episodes 100 --out-dir docs/results`` wrote the
+   committed ``docs/results/shipped/``).
 2. Then it trains every agent of :data:`~reqiba_sb3.experiments.demo.models.DEMO_AGENTS` (REQIBA: frozen
    IPNN + dueling Double DQN, the ``fast`` preset by default, over the paper's candidates and over the
    predicted-SINR candidates, ours: docs/model.md section 11), evaluates them on the same held-out worlds
@@ -54,6 +56,8 @@ if TYPE_CHECKING:  # both import torch: imported when the demo runs
 
 #: Held-out episodes of the first comparison (ours: few, so that the first table comes quickly).
 FIRST_EPISODES = 20
+#: Sub-folder of the output folder that holds the first comparison's tables.
+SHIPPED_TABLES = "shipped"
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ def run_demo(settings: DemoSettings) -> int:
             f"[1/{n_steps}] The models shipped with the package, every baseline and the optimum on "
             f"{settings.first_episodes} held-out episodes"
         )
-        print_first_comparison(settings.first_episodes, start)
+        print_first_comparison(settings.first_episodes, start, out / SHIPPED_TABLES)
     if settings.no_train:
         return 0
 
@@ -120,12 +124,13 @@ def run_demo(settings: DemoSettings) -> int:
     return 0
 
 
-def print_first_comparison(episodes: int, start: float) -> EvaluationResult:
+def print_first_comparison(episodes: int, start: float, out_dir: Path | None = None) -> EvaluationResult:
     """Step 1: the shipped models (those that exist), every baseline and the optimum on ``episodes``
-    held-out episodes; prints each model's provenance, the table and its protocol.
+    held-out episodes; prints each model's provenance, the table and its protocol, and writes the tables.
 
     :param episodes: held-out episodes (seeds ``DEFAULT_SEED`` onwards).
     :param start: ``time.perf_counter()`` at the start of the demo (the elapsed time is printed).
+    :param out_dir: where the tables go (``reqiba evaluate``'s files, with their provenance); None: nowhere.
     """
 
     shipped = []
@@ -140,6 +145,9 @@ def print_first_comparison(episodes: int, start: float) -> EvaluationResult:
     print()
     print(evaluation.to_markdown())
     print(_protocol(evaluation, "shipped models"))
+    if out_dir is not None:
+        paths = evaluation.write(out_dir)
+        print(f"Tables: {paths['summary_md']} (also {paths['summary_csv'].name}, {paths['episodes_csv'].name})")
     print(f"First comparison after {time.perf_counter() - start:.0f} s.")
     print()
     return evaluation
