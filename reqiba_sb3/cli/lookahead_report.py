@@ -35,7 +35,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         episodes=args.episodes,
         eval_seed=args.eval_seed,
         eval_episodes=args.eval_episodes,
-        command=" ".join([COMMAND, *argv]),
+        command=" ".join([COMMAND, *(a for a in argv if a != "--table-only")]),  # a fresh run's command
     )
     scenario = {**preset_scenario(args.preset), **parse_assignments(args.env, "--env")}
     hyperparams = parse_assignments(args.hyperparams, "--hyperparams")
