@@ -48,8 +48,9 @@ def package_version() -> str:
 
 @cache
 def code_commit() -> str:
-    """The git commit of the source tree, with ``+changes`` when tracked files differ from it
-    (``unknown`` outside a git checkout). Cached: one process writes from one tree."""
+    """The git commit of the source tree, with ``+changes`` when the code (the package and
+    pyproject.toml) differs from it; results files being written are not code (``unknown`` outside a git
+    checkout). Cached: one process writes from one tree."""
 
     def git(*args: str) -> str | None:
         try:
@@ -61,7 +62,7 @@ def code_commit() -> str:
     commit = git("rev-parse", "HEAD")
     if not commit:
         return "unknown"
-    dirty = git("status", "--porcelain", "--untracked-files=no")
+    dirty = git("status", "--porcelain", "--untracked-files=no", "--", "reqiba_sb3", "pyproject.toml")
     return commit + ("+changes" if dirty else "")
 
 
