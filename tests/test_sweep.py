@@ -13,6 +13,7 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.cli.main import main
+from reqiba_sb3.common.provenance import PROVENANCE_COLUMNS, settings_hash
 from reqiba_sb3.experiments import (
     SWEEP_COLUMNS,
     SWEEPS,
@@ -63,7 +64,13 @@ def tiny_sweep(tmp_path_factory):
 def test_tiny_sweep_outputs(tiny_sweep) -> None:
     out, report, _ = tiny_sweep
     rows = read_csv(out / "height.csv")
-    assert list(rows[0]) == list(SWEEP_COLUMNS)
+    assert list(rows[0]) == [*SWEEP_COLUMNS, *PROVENANCE_COLUMNS]
+    # the provenance: one settings hash on every row and in the Markdown, its settings in the record
+    record = json.loads((out / "height.provenance.json").read_text())
+    assert {r["settings_hash"] for r in rows} == {record["settings_hash"]}
+    assert record["settings_hash"] == settings_hash(record["settings"], record["behaviour"])
+    assert record["settings"]["values"] == [50.0, 150.0] and record["settings"]["points"]
+    assert (out / "height.md").read_text().rstrip().endswith(f"settings hash {record['settings_hash']}.")
     schemes = ["ddqn_ipnn", "ddqn_none", *SCHEMES]
     # one row per value x protocol x scheme, values and schemes in order
     assert [(float(r["value"]), r["protocol"], r["scheme"]) for r in rows] == [

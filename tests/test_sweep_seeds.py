@@ -150,7 +150,7 @@ def test_two_seed_sweep_writes_one_row_per_seed(tmp_path) -> None:
     )
     assert report.results[0].paths["per_seed_csv"] == tmp_path / "height_per_seed.csv"
     per_seed = read_csv(tmp_path / "height_per_seed.csv")
-    assert list(per_seed[0]) == list(PER_SEED_COLUMNS)
+    assert list(per_seed[0]) == [*PER_SEED_COLUMNS, "package_version", "commit", "settings_hash"]
     keys = [(r["protocol"], r["scheme"], r["training_seed"]) for r in per_seed]
     assert keys == [
         ("online", "ddqn_ipnn", "0"),

@@ -139,6 +139,8 @@ def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def write_provenance_record(out_dir: str | Path, record: Mapping[str, Any]) -> Path:
-    """Write ``record`` to ``<out_dir>/provenance.json`` (atomically)."""
-    return write_text_atomic(Path(out_dir) / RECORD_NAME, json.dumps(record, indent=1, sort_keys=True) + "\n")
+def write_provenance_record(out_dir: str | Path, record: Mapping[str, Any], stem: str | None = None) -> Path:
+    """Write ``record`` to ``<out_dir>/provenance.json`` (or ``<stem>.provenance.json``, when several runs
+    share the folder), atomically."""
+    name = RECORD_NAME if stem is None else f"{stem}.{RECORD_NAME}"
+    return write_text_atomic(Path(out_dir) / name, json.dumps(record, indent=1, sort_keys=True) + "\n")

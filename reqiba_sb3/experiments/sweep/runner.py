@@ -28,10 +28,18 @@ from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
+from reqiba_sb3.common.provenance import (
+    PROVENANCE_COLUMNS,
+    provenance_fields,
+    provenance_line,
+    provenance_record,
+    with_provenance,
+    write_provenance_record,
+)
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.evaluation.schemes import scheme_label
-from reqiba_sb3.evaluation.statistics import CI_NOTE, column_title
+from reqiba_sb3.evaluation.statistics import CI_NOTE, SUMMARY_RULE, column_title
 from reqiba_sb3.evaluation.tables import fmt, fmt_interval, markdown_table, write_csv_atomic
 from reqiba_sb3.experiments.sweep.aggregation import (
     PER_SEED_COLUMNS,
@@ -156,6 +164,7 @@ def run_sweeps(
                 reference=reference,
                 budget=settings.budget_text(),
                 per_seed_rows=per_seed,
+                settings={"points": sorted(s.name for _, specs in plan[d.name] for s in specs)},
             )
         )
     return RunReport(results, ran, sorted(n for n in finished if n not in ran))
@@ -330,6 +339,7 @@ def write_sweep_outputs(
     reference: str = "closest",
     budget: str | None = None,
     per_seed_rows: Sequence[Mapping[str, Any]] | None = None,
+    settings: Mapping[str, Any] | None = None,
 ) -> SweepResult:
     """Write ``<stem>.csv``, ``<stem>_per_seed.csv`` (if ``per_seed_rows`` is given), ``<stem>.md`` and (if
     ``plot``) ``<stem>[_heldout]_throughput.png`` and ``<stem>[_heldout]_handovers.png`` into ``out_dir``;
@@ -338,19 +348,31 @@ def write_sweep_outputs(
 
     :param budget: the training/evaluation budget, printed in the Markdown header and the plot titles.
     :param per_seed_rows: the :data:`PER_SEED_COLUMNS` rows.
+    :param settings: what else the rows depend on, for the provenance's settings hash (``run_sweeps``: the
+        names of the points, which carry the digest of their scenario, seeds and budgets).
     """
     out = Path(out_dir)
     stem = output_stem(definition.name, reference)
-    paths = {"csv": write_csv_atomic(out / f"{stem}.csv", rows, SWEEP_COLUMNS)}
+    hashed = {"sweep": definition.name, "values": [float(v) for v in values], "reference": reference}
+    hashed.update(settings or {})
+    fields = provenance_fields(hashed, SWEEP_BEHAVIOUR)
+    files: dict[str, Sequence[str]] = {f"{stem}.csv": SWEEP_FILE_COLUMNS, f"{stem}.md": []}
+    paths = {"csv": write_csv_atomic(out / f"{stem}.csv", with_provenance(rows, fields), SWEEP_FILE_COLUMNS)}
     if per_seed_rows is not None:
-        paths["per_seed_csv"] = write_csv_atomic(out / f"{stem}_per_seed.csv", per_seed_rows, PER_SEED_COLUMNS)
+        files[f"{stem}_per_seed.csv"] = PER_SEED_FILE_COLUMNS
+        paths["per_seed_csv"] = write_csv_atomic(
+            out / f"{stem}_per_seed.csv", with_provenance(per_seed_rows, fields), PER_SEED_FILE_COLUMNS
+        )
     text = [f"# Sweep {definition.name}: {definition.label} ({definition.figures})\n"]
     if budget:
         text.append(f"Budget: {budget}.\n")
     for prot in PROTOCOLS:
         if any(r["protocol"] == prot for r in rows):
             text.append(sweep_markdown(definition, values, rows, prot, metric))
+    text.append(provenance_line(fields) + "\n")
     paths["markdown"] = write_text_atomic(out / f"{stem}.md", "\n".join(text))
+    record = provenance_record("sweep", hashed, SWEEP_BEHAVIOUR, files)
+    paths["provenance"] = write_provenance_record(out, record, stem)
     if plot:
         paths.update(
             plot_sweep(
@@ -358,6 +380,16 @@ def write_sweep_outputs(
             )
         )
     return SweepResult(definition, list(values), [dict(r) for r in rows], paths, [dict(r) for r in per_seed_rows or ()])
+
+
+#: Behaviour of the sweep tables as the settings hash sees it.
+SWEEP_BEHAVIOUR: dict[str, Any] = {
+    "table": {"format": 1, "columns": list(SWEEP_COLUMNS), "per_seed_columns": list(PER_SEED_COLUMNS)},
+    "summary": SUMMARY_RULE,
+}
+#: Columns of the written ``<stem>.csv`` and ``<stem>_per_seed.csv``.
+SWEEP_FILE_COLUMNS: tuple[str, ...] = (*SWEEP_COLUMNS, *PROVENANCE_COLUMNS)
+PER_SEED_FILE_COLUMNS: tuple[str, ...] = (*PER_SEED_COLUMNS, *PROVENANCE_COLUMNS)
 
 
 def output_stem(sweep: str, reference: str = "closest") -> str:
