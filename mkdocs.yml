@@ -66,6 +66,7 @@ exclude_docs: |
   _hooks/
 not_in_nav: |
   results/predicted_gamma/
+  results/shipped/
   results/sinr_cdf_sweeps/
   results/lookahead/
 
