@@ -51,6 +51,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import channel
 from reqiba_sb3.evaluation import episode_metrics, evaluate_schemes
 from reqiba_sb3.evaluation.models import ModelScheme
+from reqiba_sb3.evaluation.runner import SchemeSpec
 from reqiba_sb3.evaluation.statistics import CI_NOTE, SUMMARY_RULE, column_title, summarise
 from reqiba_sb3.evaluation.tables import markdown_table, write_csv_atomic
 from reqiba_sb3.training import train
@@ -96,7 +97,7 @@ def held_out_scores(
     """Per scheme (the agent, :data:`BASELINE_SCHEMES`): throughput (bit/s/Hz summed over the episode),
     fraction of the optimum and handovers/min per episode; and the exact optimum's throughput per episode."""
 
-    schemes = [*BASELINE_SCHEMES, ModelScheme(model, AGENT, config=config)]
+    schemes: list[SchemeSpec] = [*BASELINE_SCHEMES, ModelScheme(model, AGENT, config=config)]
     result = evaluate_schemes(config, schemes, seeds, optimum=True, progress=False)
     out: dict[str, dict[str, list[float]]] = {}
     for r in result.records:
@@ -126,6 +127,7 @@ def online_optima(
     for i in range(episodes):
         env.reset(seed=seed if i == 0 else None)
         sc, initial = env.scenario, env.initial_bs
+        assert sc is not None  # reset() built it
         if summaries:
             closest = episode_metrics(sc, sc.closest_ids, initial, tau).throughput
             if not math.isclose(closest, summaries[i]["closest_throughput"], rel_tol=1e-9, abs_tol=1e-9):

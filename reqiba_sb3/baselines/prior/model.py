@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from safetensors.torch import load, save_file
 from torch import nn
 
 from reqiba_sb3.baselines.prior.features import n_features, prior_features
@@ -48,6 +49,10 @@ class PriorClassifier(nn.Module):
     :param n_nearest: interferers per candidate in the features.
     :param hidden: width of the two hidden layers (500 in the prior paper).
     """
+
+    # The standardisation buffers (register_buffer in __init__), declared for the type checker.
+    feature_mean: torch.Tensor
+    feature_std: torch.Tensor
 
     def __init__(self, n_candidates: int = 10, n_nearest: int = 5, hidden: int = 500) -> None:
         super().__init__()
@@ -105,8 +110,6 @@ class PriorClassifier(nn.Module):
         :param path: destination file.
         :param metadata: JSON-serialisable training record merged into the stored metadata.
         """
-        from safetensors.torch import save_file
-
         record = {**self.metadata, **dict(metadata or {})}
         record.update(
             format=FORMAT,
@@ -133,8 +136,6 @@ class PriorClassifier(nn.Module):
             valid metadata, of another format, not of the layout, or holds non-finite values; one
             line naming the file.
         """
-        from safetensors.torch import load
-
         p = default_prior_weights_path() if path is None else Path(path)
         if not p.is_file():
             raise ReqibaFileError(f"prior classifier weights not found: {p}")
@@ -151,7 +152,7 @@ class PriorClassifier(nn.Module):
                 f"{p} holds format={shorten(record.get('format'))} version={shorten(record.get('version'))}: "
                 f"expected format={FORMAT!r} version={FORMAT_VERSION}"
             )
-        sizes = {k: record.get(k) for k in ("n_candidates", "n_nearest", "hidden")}
+        sizes: dict[str, Any] = {k: record.get(k) for k in ("n_candidates", "n_nearest", "hidden")}
         if (
             any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in sizes.values())
             or sizes["n_candidates"] < 2
@@ -184,7 +185,7 @@ class PriorClassifier(nn.Module):
 def _layout(n_candidates: int, n_nearest: int, hidden: int) -> dict[str, tuple[int, ...]]:
     """Tensor names and shapes of a :class:`PriorClassifier` (its ``state_dict``)."""
     size = n_features(n_candidates, n_nearest)
-    shapes = {"feature_mean": (size,), "feature_std": (size,)}
+    shapes: dict[str, tuple[int, ...]] = {"feature_mean": (size,), "feature_std": (size,)}
     for i, (a, b) in enumerate([(size, hidden), (hidden, hidden), (hidden, n_candidates)]):
         shapes[f"net.{2 * i}.weight"], shapes[f"net.{2 * i}.bias"] = (b, a), (b,)
     return shapes

@@ -11,10 +11,13 @@ global backend switch, no display needed) and written atomically.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+from matplotlib.figure import Figure
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import atomic_write
@@ -135,7 +138,7 @@ def plot_sweep(
         fig = _figure(definition, mine, names, col, band_col, ylabel, title, reference_line)
         suffix = "throughput" if kind == "throughput_png" else "handovers"
         paths[kind] = atomic_write(
-            out / f"{prefix}_{suffix}.png", lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi)
+            out / f"{prefix}_{suffix}.png", functools.partial(fig.savefig, format="png", dpi=dpi)
         )
     return paths
 
@@ -150,8 +153,6 @@ def _figure(
     title: str,
     reference_line: bool,
 ) -> Any:
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(8.0, 4.8), layout="constrained")
     ax = fig.add_subplot()
     for scheme in names:
