@@ -199,8 +199,7 @@ _FAST_HYPERPARAMS: Mapping[str, Any] = MappingProxyType(
 )
 
 #: preset name -> :class:`Preset`: every preset, in the order the command line lists them. Read-only.
-#: Seconds per episode (ours, measured on the 2-core machine, docs/training.md): ``fast`` 500 episodes in 72-110 s,
-#: ``paper`` 60 episodes in 40-53 s, ``lookahead`` 500 in 281 s, ``authors`` 129 ms per env step.
+#: ``seconds_per_episode``: ours, measured on this project's 2-core machine (docs/training.md, "Presets").
 PRESETS: Mapping[str, Preset] = MappingProxyType(
     {
         p.name: p
