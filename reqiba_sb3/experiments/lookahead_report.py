@@ -110,13 +110,15 @@ def held_out_scores(
 
 
 def online_optima(
-    config: ReqibaConfig, seed: int, episodes: int, summaries: Sequence[Mapping[str, float]] = ()
+    config: ReqibaConfig, seed: int, episodes: int, summaries: Sequence[Mapping[str, float]] = (), first: int = 0
 ) -> list[float]:
     """The exact optimum's throughput on each training episode (one env seeded ``seed``), replayed in order.
 
     :param episodes: training episodes to replay.
     :param summaries: the training summaries, if known: each replayed episode's closest-BS throughput is
         checked against them.
+    :param first: the first episode whose optimum is wanted (the earlier ones are only reset, to advance the
+        env's generator); the list starts there.
     :raises RuntimeError: a replayed episode's closest-BS throughput differs from the training summary's
         (the replay would not be the training's episodes).
     """
@@ -132,6 +134,8 @@ def online_optima(
             closest = episode_metrics(sc, sc.closest_ids, initial, tau).throughput
             if not math.isclose(closest, summaries[i]["closest_throughput"], rel_tol=1e-9, abs_tol=1e-9):
                 raise RuntimeError(f"training episode {i} of seed {seed} could not be replayed (closest throughput)")
+        if i < first:
+            continue
         rates = channel.rate(sc.directional_sinr())
         out.append(sequence_value(rates, optimal_association(rates, tau, initial), tau, initial))
     return out
@@ -208,7 +212,7 @@ def backfill_throughputs(record: dict[str, Any], cache: dict[Any, Any] | None = 
         scores["throughput"] = [float(f * o) for f, o in zip(scores["fraction"], optimum, strict=True)]
     out["held_out_optimum_throughput"] = [float(o) for o in optimum]
     kept = len(record["online_fraction"])
-    online_opt = online_optima(config, record["train_seed"], record["episodes"])[record["episodes"] - kept :]
+    online_opt = online_optima(config, record["train_seed"], record["episodes"], first=record["episodes"] - kept)
     out["online_optimum_throughput"] = online_opt
     out["online_throughput"] = [float(f * o) for f, o in zip(record["online_fraction"], online_opt, strict=True)]
     out["backfilled"] = "throughputs = recorded fractions x the optimum computed again (backfill_throughputs)"
