@@ -48,8 +48,9 @@ def package_version() -> str:
 
 @cache
 def code_commit() -> str:
-    """The git commit of the source tree, with ``+changes`` when tracked files differ from it
-    (``unknown`` outside a git checkout). Cached: one process writes from one tree."""
+    """The git commit of the source tree, with ``+changes`` when the code (the package and
+    pyproject.toml) differs from it; results files being written are not code (``unknown`` outside a git
+    checkout). Cached: one process writes from one tree."""
 
     def git(*args: str) -> str | None:
         try:
@@ -61,7 +62,7 @@ def code_commit() -> str:
     commit = git("rev-parse", "HEAD")
     if not commit:
         return "unknown"
-    dirty = git("status", "--porcelain", "--untracked-files=no")
+    dirty = git("status", "--porcelain", "--untracked-files=no", "--", "reqiba_sb3", "pyproject.toml")
     return commit + ("+changes" if dirty else "")
 
 
@@ -138,6 +139,8 @@ def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def write_provenance_record(out_dir: str | Path, record: Mapping[str, Any]) -> Path:
-    """Write ``record`` to ``<out_dir>/provenance.json`` (atomically)."""
-    return write_text_atomic(Path(out_dir) / RECORD_NAME, json.dumps(record, indent=1, sort_keys=True) + "\n")
+def write_provenance_record(out_dir: str | Path, record: Mapping[str, Any], stem: str | None = None) -> Path:
+    """Write ``record`` to ``<out_dir>/provenance.json`` (or ``<stem>.provenance.json``, when several runs
+    share the folder), atomically."""
+    name = RECORD_NAME if stem is None else f"{stem}.{RECORD_NAME}"
+    return write_text_atomic(Path(out_dir) / name, json.dumps(record, indent=1, sort_keys=True) + "\n")
