@@ -38,6 +38,12 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--runslow", action="store_true", default=False, help="run tests marked slow")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    # The reader fuzz (tests/test_fuzz_readers.py): a few examples per reader by default, many with --runslow.
+    if config.getoption("--runslow"):
+        os.environ.setdefault("REQIBA_FUZZ_EXAMPLES", "300")
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     if config.getoption("--runslow"):
         return

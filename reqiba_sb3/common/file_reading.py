@@ -118,10 +118,14 @@ def read_bytes(path: str | os.PathLike[str], limit: int, what: str) -> bytes:
     :param what: how messages call it, e.g. ``"model file"``.
     """
     p = Path(path)
-    check_regular_file(p, what)
+    size = check_regular_file(p, what).st_size
+    if size > limit:
+        raise ReqibaFileError(f"{what} {shown_path(p)} is larger than {limit} bytes: allowed <= {limit}")
     try:
-        with open(p, "rb") as fh:
-            blob = fh.read(limit + 1)
+        with open(p, "rb") as fh:  # a read of n bytes allocates n first: read what the file holds (and 1 more)
+            blob = fh.read(size + 1)
+            if len(blob) > size:  # it grew since: read on, still within the limit
+                blob += fh.read(limit + 1 - len(blob))
     except OSError as err:
         raise ReqibaFileError(f"{what} {shown_path(p)} cannot be read: {err.strerror or err}") from None
     if len(blob) > limit:
@@ -268,18 +272,17 @@ def _directory(fh: Any, where: str, max_members: int) -> None:
     The end record is found by ``zipfile._EndRecData``, the very function :class:`zipfile.ZipFile`
     uses, so the directory checked here is the one it then reads.
     """
-    # zipfile's private names (no stubs for them): the end record it will itself use, and its fields
+    # zipfile's private names have no stubs: the end record it will itself use, and the fields of that record
+    private: Any = zipfile
     try:
-        end = zipfile._EndRecData(fh)  # type: ignore[attr-defined]
+        end = private._EndRecData(fh)
     except OSError:
         end = None
     if not end:
         raise ReqibaFileError(f"{where} is not a zip archive")
-    # zipfile's private names, as above
-    if end[zipfile._ECD_SIGNATURE] == zipfile.stringEndArchive64:  # type: ignore[attr-defined]
+    if end[private._ECD_SIGNATURE] == private.stringEndArchive64:
         raise ReqibaFileError(f"{where} has ZIP64 records: allowed a zip without them (what SB3 and numpy write)")
-    # zipfile's private names, as above
-    size, location = int(end[zipfile._ECD_SIZE]), int(end[zipfile._ECD_LOCATION])  # type: ignore[attr-defined]
+    size, location = int(end[private._ECD_SIZE]), int(end[private._ECD_LOCATION])
     if size > MAX_ZIP_DIRECTORY_BYTES:
         raise ReqibaFileError(f"{where} has a central directory of {size} bytes: allowed <= {MAX_ZIP_DIRECTORY_BYTES}")
     if size > location:
@@ -548,7 +551,7 @@ def _npy_array(blob: bytes, where: str) -> np.ndarray:
         version = np.lib.format.read_magic(fh)
         read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
         shape, fortran, dtype = read_header(fh)
-    except (ValueError, SyntaxError, TypeError) as err:
+    except Exception as err:  # NumPy parses the header with ast/tokenize: any of their errors (TokenError, ...)
         raise ReqibaFileError(f"{where} is not a plain .npy array ({shorten(str(err))})") from None
     if dtype.hasobject:
         raise ReqibaFileError(f"{where} is not a file of plain arrays (pickled data is never loaded): it holds objects")
