@@ -250,3 +250,37 @@ def test_a_killed_training_run_leaves_no_temporary_that_the_next_keeps(tmp_path:
     assert code == USAGE_ERROR and f"removed {stale}" in captured.out, captured
     assert not stale.exists() and mine.exists()
     assert remove_stale_temporaries(models) == []
+
+
+# ------------------------------------------------------------------- F19: a received rl-zoo3 run
+ZOO_CONFIG = """!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 64
+  - - policy_kwargs
+    - dict(net_arch=[64])
+"""
+
+
+def test_a_received_zoo_run_is_inspected_without_running_it(tmp_path: Path, capsys) -> None:
+    from reqiba_sb3.zoo import main as zoo_main
+    from reqiba_sb3.zoo import read_zoo_config
+
+    run = tmp_path / "logs" / "double_dqn" / "Reqiba-v0_1" / "Reqiba-v0"
+    run.mkdir(parents=True)
+    (run / "config.yml").write_text(ZOO_CONFIG)  # what rl-zoo3 writes (yaml.dump of an OrderedDict)
+    assert read_zoo_config(run / "config.yml") == {"batch_size": 64, "policy_kwargs": "dict(net_arch=[64])"}
+    assert zoo_main(["inspect", str(run.parent)]) == 0
+    out = capsys.readouterr().out
+    assert "batch_size: 64" in out and "Do not run `enjoy` on a run you received" in out
+    marker = tmp_path / "ran"
+    for payload in (
+        f"!!python/object/apply:os.system ['touch {marker}']",
+        "!!python/object/apply:collections.OrderedDict\n- - - x\n"
+        f"    - !!python/object/apply:os.system ['touch {marker}']",
+        "!!python/name:os.system",
+    ):
+        (run / "config.yml").write_text(payload)  # what `enjoy` (yaml.UnsafeLoader) would run
+        assert zoo_main(["inspect", str(run / "config.yml")]) == USAGE_ERROR
+        line = capsys.readouterr().err.strip()
+        assert "\n" not in line and "is refused (nothing in it was run)" in line, line
+        assert not marker.exists()

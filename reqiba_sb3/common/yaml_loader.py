@@ -40,6 +40,7 @@ __all__ = [
     "MAX_EXPANDED_NODES",
     "MAX_FILE_BYTES",
     "ReqibaSafeLoader",
+    "check_expansion",
     "plain_data_problem",
     "read_mapping_file",
     "safe_load",
@@ -106,7 +107,7 @@ def safe_load(text: str) -> Any:
         node = loader.get_single_node()
         if node is None:
             return None
-        _check_expansion(node)
+        check_expansion(node)
         return loader.construct_document(node)
     except RecursionError:
         raise yaml.YAMLError("the document is nested deeper than can be read") from None
@@ -114,7 +115,7 @@ def safe_load(text: str) -> Any:
         loader.dispose()
 
 
-def _check_expansion(root: yaml.Node) -> None:
+def check_expansion(root: yaml.Node) -> None:
     """Refuse a node graph standing for more than :data:`MAX_EXPANDED_NODES` nodes, a cyclic one, or
     one nested deeper than :data:`MAX_DEPTH`."""
     size: dict[int, int] = {}
