@@ -147,9 +147,10 @@ def inspect_run(path: str | os.PathLike[str]) -> int:
     )
     if not files:
         raise ReqibaFileError(f"{p} holds no config.yml (an rl-zoo3 run directory, e.g. logs/double_dqn/Reqiba-v0_1)")
-    for file in files[:20]:
+    read = {file: read_zoo_config(file) for file in files[:20]}  # every file read before anything is printed
+    for file, settings in read.items():
         print(f"{file}:")
-        for key, value in read_zoo_config(file).items():
+        for key, value in settings.items():
             print(f"  {key}: {cut(repr(value), 200)}")
     print(
         "read without running anything. Do not run `enjoy` on a run you received: rl-zoo3 loads config.yml "

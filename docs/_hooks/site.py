@@ -216,6 +216,7 @@ API_PAGES: list[tuple[str, str, tuple[str, ...], bool]] = [
             "reqiba_sb3.common.files",
             "reqiba_sb3.common.file_reading",
             "reqiba_sb3.common.yaml_loader",
+            "reqiba_sb3.common.text",
             "reqiba_sb3.common.extras",
         ),
         False,

@@ -151,4 +151,6 @@ def check_seed(name: str, value: Any, count: int = 1) -> int:
     :param count: how many consecutive seeds are used (>= 1).
     :raises ReqibaValueError: naming the argument, the value and the allowed range.
     """
-    return int(check_int(name, value, 0, MAX_SEED - max(int(count), 1) + 1, note=f"({count} seed(s) from it < 2**32)"))
+    count = max(int(count), 1)
+    note = "(NumPy seeds are below 2**32)" if count == 1 else f"(the {count} seeds from it must be below 2**32)"
+    return int(check_int(name, value, 0, MAX_SEED - count + 1, note=note))
