@@ -122,7 +122,7 @@ def summarise(out: Path, args: argparse.Namespace, seeds: list[int]) -> None:
         opt = json.loads((out / "runs" / f"h{height:g}_optimum.json").read_text())
         per_scheme: dict[str, list[list[tuple[float, float]]]] = {}
         for path in sorted((out / "runs").glob(f"h{height:g}_*.json")):
-            if path.name.endswith("_optimum.json"):
+            if path.name == f"h{height:g}_optimum.json":  # the bound itself (not "independent optimum")
                 continue
             rec = json.loads(path.read_text())
             pairs = [(e["fleet_throughput"], o) for e, o in zip(rec["episodes"], opt["values"], strict=True)]
