@@ -3,7 +3,9 @@ and clear errors on bad inputs."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import math
 import re
@@ -13,6 +15,7 @@ import pytest
 
 from reqiba_sb3 import ReqibaConfig
 from reqiba_sb3.cli.main import main
+from reqiba_sb3.common.provenance import PROVENANCE_COLUMNS, settings_hash
 from reqiba_sb3.experiments import (
     SWEEP_COLUMNS,
     SWEEPS,
@@ -53,9 +56,18 @@ def read_csv(path) -> list[dict[str, str]]:
 def tiny_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     logs: list[str] = []
-    report = run_sweeps(
-        ["height"], values={"height": [50, 150]}, settings=tiny_settings(), out_dir=out, workers=1, log=logs.append
-    )
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        report = run_sweeps(
+            ["height"],
+            values={"height": [50, 150]},
+            settings=tiny_settings(),
+            out_dir=out,
+            workers=1,
+            log=logs.append,
+            progress=True,
+        )
+    logs.append(f"stderr: {err.getvalue()}")
     return out, report, logs
 
 
@@ -63,7 +75,13 @@ def tiny_sweep(tmp_path_factory):
 def test_tiny_sweep_outputs(tiny_sweep) -> None:
     out, report, _ = tiny_sweep
     rows = read_csv(out / "height.csv")
-    assert list(rows[0]) == list(SWEEP_COLUMNS)
+    assert list(rows[0]) == [*SWEEP_COLUMNS, *PROVENANCE_COLUMNS]
+    # the provenance: one settings hash on every row and in the Markdown, its settings in the record
+    record = json.loads((out / "height.provenance.json").read_text())
+    assert {r["settings_hash"] for r in rows} == {record["settings_hash"]}
+    assert record["settings_hash"] == settings_hash(record["settings"], record["behaviour"])
+    assert record["settings"]["values"] == [50.0, 150.0] and record["settings"]["points"]
+    assert (out / "height.md").read_text().rstrip().endswith(f"settings hash {record['settings_hash']}.")
     schemes = ["ddqn_ipnn", "ddqn_none", *SCHEMES]
     # one row per value x protocol x scheme, values and schemes in order
     assert [(float(r["value"]), r["protocol"], r["scheme"]) for r in rows] == [
@@ -73,10 +91,13 @@ def test_tiny_sweep_outputs(tiny_sweep) -> None:
     for r in rows:
         assert int(r["episodes"]) == (4 if r["protocol"] == "online" else 3)  # last K x 1 seed / held-out seeds
         if r["scheme"] == "closest":
-            assert float(r["normalised_throughput_mean"]) == 1.0 and float(r["throughput_ratio_of_means"]) == 1.0
+            assert (
+                float(r["normalised_throughput_mean_of_ratios"]) == 1.0
+                and float(r["normalised_throughput_ratio_of_means"]) == 1.0
+            )
         if r["scheme"] == "optimum":
-            assert float(r["fraction_of_optimum_mean"]) == pytest.approx(1.0, abs=1e-12)
-        assert 0.0 <= float(r["fraction_of_optimum_mean"]) <= 1.0 + 1e-12  # the optimum bounds every scheme
+            assert float(r["fraction_of_optimum_mean_of_ratios"]) == pytest.approx(1.0, abs=1e-12)
+        assert 0.0 <= float(r["fraction_of_optimum_mean_of_ratios"]) <= 1.0 + 1e-12  # the optimum bounds every scheme
     for kind in ("throughput_png", "handovers_png"):
         data = report.results[0].paths[kind].read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
@@ -84,6 +105,14 @@ def test_tiny_sweep_outputs(tiny_sweep) -> None:
     assert "IPNN+DDQN" in md and "| Optimum" in md and "held-out" in md
     assert "Budget: preset fast, 6 training episodes per point (online: the last 4), held-out: 3 episodes, 1 seed" in md
     assert not [p for p in out.rglob(".*")]  # no temporary files left behind
+
+
+def test_the_sweep_progress_is_on_stderr_in_the_style_of_every_command(tiny_sweep) -> None:
+    *_, logs = tiny_sweep
+    err = logs[-1].removeprefix("stderr: ")
+    # the bar counts the points (value x training seed) and ends at 100%, with the time left before that
+    assert re.search(r"^sweep: 100% \((\d+)/\1 points\), [\d.]+ s elapsed$", err, re.M), err
+    assert re.search(r"^sweep: \d+% \(\d+/\d+ points\), .* left$", err, re.M), err
 
 
 def test_held_out_plots_and_other_references_are_written_beside(tiny_sweep) -> None:
@@ -111,7 +140,7 @@ def test_held_out_plots_and_other_references_are_written_beside(tiny_sweep) -> N
     )
     assert not prior.ran and prior.results[0].paths["csv"] == out / "height_vs_omni_sinr.csv"
     rows = read_csv(out / "height_vs_omni_sinr.csv")
-    assert {float(r["throughput_ratio_of_means"]) for r in rows if r["scheme"] == "omni_sinr"} == {1.0}
+    assert {float(r["normalised_throughput_ratio_of_means"]) for r in rows if r["scheme"] == "omni_sinr"} == {1.0}
     assert (out / "height.csv").is_file() and (out / "height_throughput.png").is_file()  # the closest-BS ones stay
 
 
@@ -131,10 +160,10 @@ def test_learned_rows_are_the_last_k_training_episodes(tiny_sweep) -> None:
     thr = np.array([r["throughput"] for r in last])
     closest = np.array([r["closest_throughput"] for r in last])
     assert row["throughput_mean"] == pytest.approx(thr.mean(), rel=1e-12)
-    assert row["normalised_throughput_mean"] == pytest.approx(np.mean(thr / closest), rel=1e-12)
-    assert row["throughput_ratio_of_means"] == pytest.approx(thr.sum() / closest.sum(), rel=1e-12)
+    assert row["normalised_throughput_mean_of_ratios"] == pytest.approx(np.mean(thr / closest), rel=1e-12)
+    assert row["normalised_throughput_ratio_of_means"] == pytest.approx(thr.sum() / closest.sum(), rel=1e-12)
     # the optimum of those training episodes comes from the baselines point: it bounds the agent
-    assert 0.0 < row["fraction_of_optimum_mean"] < 1.0
+    assert 0.0 < row["fraction_of_optimum_mean_of_ratios"] < 1.0
 
 
 def test_tensorboard_hparams_session(tiny_sweep) -> None:
@@ -150,7 +179,7 @@ def test_tensorboard_hparams_session(tiny_sweep) -> None:
     hp = start.session_start_info.hparams
     assert hp["uav_height_m"].number_value == 150.0 and hp["interference"].string_value == "ipnn"
     assert hp["batch_size"].number_value == 16 and hp["preset"].string_value == "fast"
-    assert "online/throughput_ratio_of_means" in acc.Tags()["scalars"]
+    assert "online/normalised_throughput_ratio_of_means" in acc.Tags()["scalars"]
     assert (out / "models" / spec.group / f"{spec.stem}.zip").stat().st_size > 0
 
 
@@ -175,7 +204,7 @@ def test_rerun_reuses_every_point(tiny_sweep) -> None:
         log=logs.append,
     )
     row = next(r for r in by_random.results[0].rows if r["scheme"] == "random" and r["protocol"] == "online")
-    assert by_random.ran == {} and row["normalised_throughput_mean"] == 1.0 and row["reference"] == "random"
+    assert by_random.ran == {} and row["normalised_throughput_mean_of_ratios"] == 1.0 and row["reference"] == "random"
 
 
 def record(scheme, episode, thr, closest, optimum=math.nan, protocol="online", train_seed=0, ho=3.0, rule="paper"):
@@ -209,16 +238,25 @@ def test_aggregation_hand_computed() -> None:
     rows = {r["scheme"]: r for r in aggregate_value(recs, online_episodes=[7, 8])}
     agent = rows["ddqn_ipnn"]
     assert agent["episodes"] == 2
-    assert agent["normalised_throughput_mean"] == pytest.approx(1.5)  # mean of 20/10 and 20/20
-    assert agent["normalised_throughput_median"] == pytest.approx(1.5)
-    assert agent["throughput_ratio_of_means"] == pytest.approx(40.0 / 30.0)
-    assert agent["fraction_of_optimum_mean"] == pytest.approx(0.5)  # the optimum comes from the baselines' records
+    assert agent["normalised_throughput_mean_of_ratios"] == pytest.approx(1.5)  # mean of 20/10 and 20/20
+    assert agent["normalised_throughput_median_of_ratios"] == pytest.approx(1.5)
+    assert agent["normalised_throughput_ratio_of_means"] == pytest.approx(40.0 / 30.0)
+    assert agent["fraction_of_optimum_mean_of_ratios"] == pytest.approx(
+        0.5
+    )  # the optimum comes from the baselines' records
     assert agent["handover_rate_per_min_mean"] == pytest.approx(3.0)
-    # 95% CI of (2, 1): t_{0.975, 1} * std / sqrt(2) = 12.706 * 0.7071 / 1.4142
-    assert agent["normalised_throughput_ci95"] == pytest.approx(12.7062 * 0.5, rel=1e-4)
+    # 95% bootstrap interval over the 2 episodes (ratios 2 and 1): both drawn once -> 40/30, twice -> 2 or 1
+    assert (
+        agent["normalised_throughput_mean_of_ratios_ci95_low"],
+        agent["normalised_throughput_mean_of_ratios_ci95_high"],
+    ) == (1, 2)
+    assert (
+        agent["normalised_throughput_ratio_of_means_ci95_low"],
+        agent["normalised_throughput_ratio_of_means_ci95_high"],
+    ) == (1, 2)
     by_opt = {r["scheme"]: r for r in aggregate_value(recs, "optimum", [7, 8])}
-    assert by_opt["ddqn_ipnn"]["normalised_throughput_mean"] == pytest.approx(0.5)
-    assert by_opt["optimum"]["normalised_throughput_mean"] == 1.0
+    assert by_opt["ddqn_ipnn"]["normalised_throughput_mean_of_ratios"] == pytest.approx(0.5)
+    assert by_opt["optimum"]["normalised_throughput_mean_of_ratios"] == 1.0
     bad = [*recs[:2], record("closest", 7, 10.0, 11.0, 40.0)]  # another episode under the same key
     with pytest.raises(RuntimeError, match="not the same"):
         aggregate_value(bad, online_episodes=[7, 8])

@@ -20,8 +20,9 @@ import time
 from pathlib import Path
 
 from reqiba_sb3.cli.args import add_config_arguments, config_from_args, parse_assignments
+from reqiba_sb3.cli.fleet import run_sweep as run_fleet_sweep
 from reqiba_sb3.common.errors import ReqibaValueError
-from reqiba_sb3.config import CANDIDATE_RULES
+from reqiba_sb3.config import CANDIDATE_RULES, CandidateRule
 from reqiba_sb3.config.variants import INTERFERENCE_MODES
 from reqiba_sb3.evaluation.runner import DEFAULT_SEED
 from reqiba_sb3.evaluation.schemes import scheme_ids
@@ -74,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MODE[:RULE]=S,S,...",
         help="training seeds of some learned variants instead of --seeds, e.g. none=0,1,2 raw=0",
     )
-    default = " ".join(mode if rule == "paper" else f"{mode}:{rule}" for mode, rule in default_learned())
+    default = " ".join(mode if rule is CandidateRule.PAPER else f"{mode}:{rule}" for mode, rule in default_learned())
     budget.add_argument(
         "--interference",
         nargs="*",
@@ -128,16 +129,14 @@ def run(args: argparse.Namespace) -> int:
 
     if args.list:
         for d in SWEEPS.values():
-            values = ", ".join(f"{v:g}" for v in d.values)
-            print(f"{d.name:17s} {d.field:25s} values {values:28s} ({d.figures})")
+            shown = ", ".join(f"{v:g}" for v in d.values)
+            print(f"{d.name:17s} {d.field:25s} values {shown:28s} ({d.figures})")
         return 0
     names = list(SWEEPS) if args.sweeps == ["all"] else list(args.sweeps)
     if "fleet_size" in names:  # the fleet sweep (reqiba_sb3.cli.fleet): its own protocol, no training
         if names != ["fleet_size"]:
             raise ReqibaValueError(f"fleet_size runs alone, not with {[n for n in names if n != 'fleet_size']}")
-        from reqiba_sb3.cli.fleet import run_sweep
-
-        return run_sweep(args, config_from_args(args))
+        return run_fleet_sweep(args, config_from_args(args))
     if not names:
         raise ReqibaValueError(f"no sweep given: allowed {', '.join(SWEEPS)} or 'all' (see --list)")
     unknown = [n for n in names if n not in SWEEPS]
@@ -190,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
         plot_protocol=args.plot_protocol,
         plot_schemes=args.plot_schemes,
         plot=not args.no_plots,
+        progress=True,
     )
     for result in report.results:
         print()

@@ -3,12 +3,14 @@ serving link and the illuminated ring sector (a shapely polygon). Units: metres.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import shapely
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
+from shapely.geometry.base import BaseGeometry
 
 from reqiba_sb3.envs.channel import elevation_rad, ring_radii
 from reqiba_sb3.envs.scenario import Scenario
@@ -23,13 +25,14 @@ def sector_polygon(
     outer_m: float,
     beamwidth_rad: float,
     clip_m: float,
-) -> shapely.Polygon:
+) -> BaseGeometry:
     """The ring sector ``inner <= r <= outer``, ``|angle - bearing| <= beamwidth/2`` around the UAV,
-    clipped to the square ``[-clip_m, clip_m]^2`` (an infinite outer radius is clipped too)."""
+    clipped to the square ``[-clip_m, clip_m]^2`` (an infinite outer radius is clipped too): a polygon, or a
+    collection of them where the clip cuts it, or empty."""
     centre = shapely.Point(*uav_xy)
     reach = 4.0 * clip_m + float(np.hypot(*uav_xy))
     outer = min(outer_m, reach)
-    ring = centre.buffer(outer, quad_segs=32)
+    ring: BaseGeometry = centre.buffer(outer, quad_segs=32)
     if inner_m > 0:
         ring = ring.difference(centre.buffer(inner_m, quad_segs=32))
     angles = bearing_rad + np.linspace(-beamwidth_rad / 2, beamwidth_rad / 2, 33)
@@ -61,19 +64,23 @@ class ScenarioRenderer:
     def __init__(self, human: bool = False) -> None:
         self.human = human
         if human:
+            # Imported where used: pyplot picks a GUI backend, which only the "human" render mode wants.
             import matplotlib.pyplot as plt
 
             self._fig = plt.figure(figsize=(6, 6), dpi=100)
             plt.ion()
         else:
-            from matplotlib.backends.backend_agg import FigureCanvasAgg
-
             self._fig = Figure(figsize=(6, 6), dpi=100)
             FigureCanvasAgg(self._fig)
         self._ax = self._fig.add_axes((0.0, 0.0, 1.0, 1.0))
         self._scenario_id: int | None = None
         self._dynamic: list[Any] = []
         self._background: Any = None
+
+    def _canvas(self) -> FigureCanvasAgg:
+        """The figure's canvas: Agg's off-screen one, or the window's (pyplot's interactive backends draw with
+        Agg too: blitting and ``buffer_rgba``)."""
+        return cast("FigureCanvasAgg", self._fig.canvas)
 
     def _draw_static(self, sc: Scenario) -> None:
         ax = self._ax
@@ -95,8 +102,9 @@ class ScenarioRenderer:
         ax.set_xlim(-half, half)
         ax.set_ylim(-half, half)
         ax.set_axis_off()
-        self._fig.canvas.draw()
-        self._background = self._fig.canvas.copy_from_bbox(self._fig.bbox)
+        canvas = self._canvas()
+        canvas.draw()
+        self._background = canvas.copy_from_bbox(self._fig.bbox)
         self._scenario_id = id(sc)
 
     def draw(self, sc: Scenario, t: int, serving: int) -> NDArray[np.uint8]:
@@ -139,13 +147,13 @@ class ScenarioRenderer:
         )
         self._dynamic.append(ax.scatter([uav[0]], [uav[1]], s=50, c="black", marker="o", zorder=6))
         # Blit: restore the cached static layer and draw only this step's artists on top.
-        canvas = self._fig.canvas
+        canvas = self._canvas()
         canvas.restore_region(self._background)
         for artist in sorted(self._dynamic, key=lambda a: a.get_zorder()):
             ax.draw_artist(artist)
         if self.human:
             canvas.blit(self._fig.bbox)
-        frame = np.asarray(self._fig.canvas.buffer_rgba())[..., :3].copy()
+        frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
         if self.human:
             import matplotlib.pyplot as plt
 

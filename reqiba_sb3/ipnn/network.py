@@ -35,17 +35,13 @@ from torch import nn
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.ipnn.weights import (  # noqa: F401  (PAPER_*, CHANNEL_FIELDS, IPNNWeightsError re-exported)
-    CHANNEL_FIELDS,
+from reqiba_sb3.ipnn.weights import (
     DEFAULT_ACTIVATIONS,
     DEFAULT_FEATURES,
     DEFAULT_HIDDEN_SIZES,
     DISTANCE_REF_M,
     N_FEATURES,
-    PAPER_ACTIVATIONS,
-    PAPER_HIDDEN_SIZES,
     USES_BS_HEIGHT,
-    IPNNWeightsError,
     architecture_from,
     check_architecture,
     default_weights_path,
@@ -74,6 +70,12 @@ class IPNN(nn.Module):
     :param bs_height_m: BS height (m) of the elevation features; None means the default config's
         (30 m). Must match the config the network is trained on and saved with.
     """
+
+    # The affine scaling buffers (register_buffer in __init__), declared for the type checker.
+    input_shift: torch.Tensor
+    input_scale: torch.Tensor
+    output_shift: torch.Tensor
+    output_scale: torch.Tensor
 
     def __init__(
         self,
@@ -117,7 +119,7 @@ class IPNN(nn.Module):
         }
 
     @classmethod
-    def from_architecture(cls, architecture: Mapping[str, Any]) -> IPNN:
+    def from_architecture(cls, architecture: object) -> IPNN:
         """A fresh network of an architecture record (:attr:`architecture`; tensors still to be set).
 
         The one constructor of every IPNN read back (:meth:`load`, a saved policy's extractor).

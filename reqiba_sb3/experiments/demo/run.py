@@ -2,7 +2,9 @@
 
 1. A first comparison within about a minute: the small models shipped with the package
    (:mod:`reqiba_sb3.experiments.demo.models`, with their provenance), every baseline and the exact
-   optimum on a few held-out episodes (``--first-episodes``, 20 by default).
+   optimum on a few held-out episodes (``--first-episodes``, 20 by default); its tables go to
+   ``<out-dir>/shipped/`` (``reqiba demo --no-train --first-episodes 100 --out-dir docs/results`` wrote the
+   committed ``docs/results/shipped/``).
 2. Then it trains every agent of :data:`~reqiba_sb3.experiments.demo.models.DEMO_AGENTS` (REQIBA: frozen
    IPNN + dueling Double DQN, the ``fast`` preset by default, over the paper's candidates and over the
    predicted-SINR candidates, ours: docs/model.md section 11), evaluates them on the same held-out worlds
@@ -24,12 +26,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from reqiba_sb3.baselines import available_baselines
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.evaluation import (
     CANDIDATE_BOUNDS,
+    CI_NOTE,
     DEFAULT_SEED,
     EvaluationResult,
     ModelScheme,
@@ -38,6 +43,7 @@ from reqiba_sb3.evaluation import (
     make_schemes,
     scheme_label,
 )
+from reqiba_sb3.evaluation.runner import SchemeSpec
 from reqiba_sb3.experiments.demo.models import (
     DEMO_AGENTS,
     REGENERATE_COMMAND,
@@ -53,7 +59,8 @@ if TYPE_CHECKING:  # both import torch: imported when the demo runs
 
 #: Held-out episodes of the first comparison (ours: few, so that the first table comes quickly).
 FIRST_EPISODES = 20
-_PROTOCOL = "normalised = mean of per-episode ratios to closest BS, ± = 95% CI half-width"
+#: Sub-folder of the output folder that holds the first comparison's tables.
+SHIPPED_TABLES = "shipped"
 
 
 @dataclass(frozen=True)
@@ -89,7 +96,7 @@ def run_demo(settings: DemoSettings) -> int:
             f"[1/{n_steps}] The models shipped with the package, every baseline and the optimum on "
             f"{settings.first_episodes} held-out episodes"
         )
-        print_first_comparison(settings.first_episodes, start)
+        print_first_comparison(settings.first_episodes, start, out / SHIPPED_TABLES)
     if settings.no_train:
         return 0
 
@@ -101,7 +108,11 @@ def run_demo(settings: DemoSettings) -> int:
     )
 
     # The saved files, loaded without running code from them (what `reqiba evaluate --model` plays).
-    trained = [(agent, ModelScheme.from_file(results[agent.name].model_path, agent.title)) for agent in DEMO_AGENTS]
+    trained = []
+    for agent in DEMO_AGENTS:
+        saved = results[agent.name].model_path
+        assert saved is not None  # train_agents saves every model
+        trained.append((agent, ModelScheme.from_file(saved, agent.title)))
     evaluation = evaluate_agents(trained, _seeds(settings.eval_episodes))
     paths = evaluation.write(out / "evaluation")
     print()
@@ -120,12 +131,13 @@ def run_demo(settings: DemoSettings) -> int:
     return 0
 
 
-def print_first_comparison(episodes: int, start: float) -> EvaluationResult:
+def print_first_comparison(episodes: int, start: float, out_dir: Path | None = None) -> EvaluationResult:
     """Step 1: the shipped models (those that exist), every baseline and the optimum on ``episodes``
-    held-out episodes; prints each model's provenance, the table and its protocol.
+    held-out episodes; prints each model's provenance, the table and its protocol, and writes the tables.
 
     :param episodes: held-out episodes (seeds ``DEFAULT_SEED`` onwards).
     :param start: ``time.perf_counter()`` at the start of the demo (the elapsed time is printed).
+    :param out_dir: where the tables go (``reqiba evaluate``'s files, with their provenance); None: nowhere.
     """
 
     shipped = []
@@ -140,6 +152,9 @@ def print_first_comparison(episodes: int, start: float) -> EvaluationResult:
     print()
     print(evaluation.to_markdown())
     print(_protocol(evaluation, "shipped models"))
+    if out_dir is not None:
+        paths = evaluation.write(out_dir)
+        print(f"Tables: {paths['summary_md']} (also {paths['summary_csv'].name}, {paths['episodes_csv'].name})")
     print(f"First comparison after {time.perf_counter() - start:.0f} s.")
     print()
     return evaluation
@@ -192,11 +207,12 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
     main = evaluate_schemes(base, [*own, *make_schemes(available_baselines())], seeds, progress=True)
     parts = []
     for config, schemes in groups.items():
-        bounds = {
+        bounds: dict[str, SchemeSpec] = {
             scheme_label(baseline_scheme(n, config.candidate_rule)): s
             for n, s in zip(CANDIDATE_BOUNDS, make_schemes(CANDIDATE_BOUNDS), strict=True)
         }
-        parts.append(evaluate_schemes(config, {**{s.label: s for s in schemes}, **bounds}, seeds, progress=True))
+        named: dict[str, SchemeSpec] = {**{s.label: s for s in schemes}, **bounds}
+        parts.append(evaluate_schemes(config, named, seeds, progress=True))
     k = len(own)
     return EvaluationResult(
         base,
@@ -204,6 +220,7 @@ def evaluate_agents(models: Sequence[tuple[DemoAgent, ModelScheme]], seeds: Sequ
         (*main.schemes[:k], *(s for p in parts for s in p.schemes), *main.schemes[k:]),
         [*main.records, *(r for p in parts for r in p.records)],
         [*main.rows[:k], *(r for p in parts for r in p.rows), *main.rows[k:]],
+        main.optimum,
     )
 
 
@@ -216,7 +233,7 @@ def _protocol(evaluation: EvaluationResult, models: str) -> str:
     seeds = evaluation.seeds
     return (
         f"held-out: {len(seeds)} episodes (reset seeds {seeds[0]}..{seeds[-1]}, never trained on); {models}; "
-        f"{_PROTOCOL}"
+        f"ratios of means over the same episodes; {CI_NOTE}"
     )
 
 
@@ -231,9 +248,6 @@ def _rolling(values: np.ndarray, window: int) -> np.ndarray:
 
 def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dict[str, Any]], path: str) -> None:
     """Training curves (left) and the held-out comparison of every scheme (right)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(15, 5.5), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     ax1, ax2, ax3 = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.3, 1, 0.7]})
@@ -250,7 +264,7 @@ def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dic
     ax1.set_title("Training (online, exploring)")
     labels = [str(r["scheme"]) for r in rows]
     ypos = np.arange(len(labels))
-    ax2.barh(ypos, [r["throughput_ratio_of_means"] for r in rows], color="tab:blue")
+    ax2.barh(ypos, [r["normalised_throughput_ratio_of_means"] for r in rows], color="tab:blue")
     ax2.axvline(1.0, color="black", lw=0.8)
     ax2.set_yticks(ypos, labels)
     ax2.invert_yaxis()
@@ -261,5 +275,4 @@ def _plot(episodes: Mapping[str, Sequence[dict[str, float]]], rows: Sequence[dic
     ax3.invert_yaxis()
     ax3.set_xlabel("handovers per minute")
     ax3.set_title("Handover rate")
-    fig.tight_layout()
     fig.savefig(path, format="png")

@@ -28,10 +28,20 @@ from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
 from reqiba_sb3.common.files import remove_stale_temporaries, write_text_atomic
+from reqiba_sb3.common.progress import progress_bar
+from reqiba_sb3.common.provenance import (
+    PROVENANCE_COLUMNS,
+    provenance_fields,
+    provenance_line,
+    provenance_record,
+    with_provenance,
+    write_provenance_record,
+)
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs.limits import check_channel_limits
 from reqiba_sb3.evaluation.schemes import scheme_label
-from reqiba_sb3.evaluation.tables import fmt, markdown_table, write_csv_atomic
+from reqiba_sb3.evaluation.statistics import CI_NOTE, SUMMARY_RULE, column_title
+from reqiba_sb3.evaluation.tables import fmt, fmt_interval, markdown_table, write_csv_atomic
 from reqiba_sb3.experiments.sweep.aggregation import (
     PER_SEED_COLUMNS,
     SWEEP_COLUMNS,
@@ -106,6 +116,7 @@ def run_sweeps(
     plot_schemes: Sequence[str] | None = None,
     plot: bool = True,
     log: Callable[[str], None] = print,
+    progress: bool = False,
 ) -> RunReport:
     """Run sweeps (their points deduplicated and run together), then write their tables and plots.
 
@@ -127,6 +138,8 @@ def run_sweeps(
     :param plot_schemes: schemes drawn (default: :data:`reqiba_sb3.experiments.sweep.plots.DEFAULT_PLOT_SCHEMES`).
     :param plot: write the PNG plots.
     :param log: progress messages.
+    :param progress: a progress bar over the points to compute, with the time left, on standard error
+        (:func:`reqiba_sb3.common.progress.progress_bar`).
     :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
     """
     settings = settings or SweepSettings()
@@ -138,7 +151,7 @@ def run_sweeps(
     store = PointStore(out_dir)
     finished = load_finished(store, unique.values(), log)
     pending = [s for n, s in unique.items() if n not in finished]
-    ran = run_points(pending, store, finished, settings, backend, workers, address, log)
+    ran = run_points(pending, store, finished, settings, backend, workers, address, log, progress=progress)
     results = []
     for d in defs:
         rows, per_seed = sweep_rows(d, plan[d.name], finished, settings, reference)
@@ -155,6 +168,7 @@ def run_sweeps(
                 reference=reference,
                 budget=settings.budget_text(),
                 per_seed_rows=per_seed,
+                settings={"points": sorted(s.name for _, specs in plan[d.name] for s in specs)},
             )
         )
     return RunReport(results, ran, sorted(n for n in finished if n not in ran))
@@ -249,9 +263,11 @@ def run_points(
     workers: int | None,
     address: str | None,
     log: Callable[[str], None],
+    *,
+    progress: bool = False,
 ) -> dict[str, float]:
     """Compute the ``pending`` points on the backend, saving each (and adding it to ``finished``) as
-    soon as it finishes.
+    soon as it finishes; with ``progress``, a bar over the points on standard error.
 
     :return: name -> run time (s) of the points computed.
     :raises RuntimeError: if some point failed (the others are saved; a rerun retries the failed ones).
@@ -262,12 +278,14 @@ def run_points(
     failures: dict[str, BaseException] = {}
     owned = isinstance(backend, str)
     runner = make_backend(backend, workers, address) if isinstance(backend, str) else backend
+    bar = progress_bar(total=len(pending), desc="sweep", unit="point", disable=not progress)
     try:
         log(f"running {len(pending)} point(s) on {runner.describe()}")
         options = PointOptions(settings.tensorboard, settings.save_models, int(settings.last_k or 1))
         start = time.perf_counter()
         for count, (i, out) in enumerate(runner.run(run_point_task, [(s, options) for s in pending]), start=1):
             name = pending[i].name
+            bar.update(1)
             if isinstance(out, BaseException):
                 failures[name] = out
                 log(f"[{count}/{len(pending)}] FAILED {name}: {type(out).__name__}: {out}")
@@ -280,6 +298,7 @@ def run_points(
                 f"({time.perf_counter() - start:.0f} s elapsed)"
             )
     finally:
+        bar.close()
         if owned:
             runner.close()
     if failures:
@@ -329,6 +348,7 @@ def write_sweep_outputs(
     reference: str = "closest",
     budget: str | None = None,
     per_seed_rows: Sequence[Mapping[str, Any]] | None = None,
+    settings: Mapping[str, Any] | None = None,
 ) -> SweepResult:
     """Write ``<stem>.csv``, ``<stem>_per_seed.csv`` (if ``per_seed_rows`` is given), ``<stem>.md`` and (if
     ``plot``) ``<stem>[_heldout]_throughput.png`` and ``<stem>[_heldout]_handovers.png`` into ``out_dir``;
@@ -337,19 +357,31 @@ def write_sweep_outputs(
 
     :param budget: the training/evaluation budget, printed in the Markdown header and the plot titles.
     :param per_seed_rows: the :data:`PER_SEED_COLUMNS` rows.
+    :param settings: what else the rows depend on, for the provenance's settings hash (``run_sweeps``: the
+        names of the points, which carry the digest of their scenario, seeds and budgets).
     """
     out = Path(out_dir)
     stem = output_stem(definition.name, reference)
-    paths = {"csv": write_csv_atomic(out / f"{stem}.csv", rows, SWEEP_COLUMNS)}
+    hashed = {"sweep": definition.name, "values": [float(v) for v in values], "reference": reference}
+    hashed.update(settings or {})
+    fields = provenance_fields(hashed, SWEEP_BEHAVIOUR)
+    files: dict[str, Sequence[str]] = {f"{stem}.csv": SWEEP_FILE_COLUMNS, f"{stem}.md": []}
+    paths = {"csv": write_csv_atomic(out / f"{stem}.csv", with_provenance(rows, fields), SWEEP_FILE_COLUMNS)}
     if per_seed_rows is not None:
-        paths["per_seed_csv"] = write_csv_atomic(out / f"{stem}_per_seed.csv", per_seed_rows, PER_SEED_COLUMNS)
+        files[f"{stem}_per_seed.csv"] = PER_SEED_FILE_COLUMNS
+        paths["per_seed_csv"] = write_csv_atomic(
+            out / f"{stem}_per_seed.csv", with_provenance(per_seed_rows, fields), PER_SEED_FILE_COLUMNS
+        )
     text = [f"# Sweep {definition.name}: {definition.label} ({definition.figures})\n"]
     if budget:
         text.append(f"Budget: {budget}.\n")
     for prot in PROTOCOLS:
         if any(r["protocol"] == prot for r in rows):
             text.append(sweep_markdown(definition, values, rows, prot, metric))
+    text.append(provenance_line(fields) + "\n")
     paths["markdown"] = write_text_atomic(out / f"{stem}.md", "\n".join(text))
+    record = provenance_record("sweep", hashed, SWEEP_BEHAVIOUR, files)
+    paths["provenance"] = write_provenance_record(out, record, stem)
     if plot:
         paths.update(
             plot_sweep(
@@ -357,6 +389,16 @@ def write_sweep_outputs(
             )
         )
     return SweepResult(definition, list(values), [dict(r) for r in rows], paths, [dict(r) for r in per_seed_rows or ()])
+
+
+#: Behaviour of the sweep tables as the settings hash sees it.
+SWEEP_BEHAVIOUR: dict[str, Any] = {
+    "table": {"format": 1, "columns": list(SWEEP_COLUMNS), "per_seed_columns": list(PER_SEED_COLUMNS)},
+    "summary": SUMMARY_RULE,
+}
+#: Columns of the written ``<stem>.csv`` and ``<stem>_per_seed.csv``.
+SWEEP_FILE_COLUMNS: tuple[str, ...] = (*SWEEP_COLUMNS, *PROVENANCE_COLUMNS)
+PER_SEED_FILE_COLUMNS: tuple[str, ...] = (*PER_SEED_COLUMNS, *PROVENANCE_COLUMNS)
 
 
 def output_stem(sweep: str, reference: str = "closest") -> str:
@@ -371,7 +413,9 @@ def sweep_markdown(
     protocol: str = "online",
     metric: str = "ratio_of_means",
 ) -> str:
-    """Two Markdown tables (schemes x values): normalised throughput (``metric``) and handovers/min."""
+    """Four Markdown tables (schemes x values), robust statistics first: throughput, throughput / optimum
+    (ratio of means), handovers per minute, then the throughput over the reference (``metric``); each cell
+    the statistic and its 95% bootstrap interval (:data:`~reqiba_sb3.evaluation.statistics.CI_NOTE`)."""
     mine = [r for r in rows if r["protocol"] == protocol]
     if not mine:
         return ""
@@ -379,18 +423,27 @@ def sweep_markdown(
     cell = {(r["scheme"], r["value"]): r for r in mine}
     header = ["scheme", *(format_value(float(v)) for v in values)]
     what = {"online": "online (training episodes, last K)", "heldout": "held-out (greedy, held-out seeds)"}[protocol]
-    ref = mine[0]["reference"]
+    ref = scheme_label(str(mine[0]["reference"]))
     episodes = sorted({int(r["episodes"]) for r in mine})
+    seeds = sorted({int(r["training_seeds"]) for r in mine if r.get("training_seeds") not in (None, "")})
+    where = f"episodes per seed {episodes}" + (f", training seeds of the learned rows {seeds}" if seeds else "")
+    normalised = NORMALISED_METRICS[metric]
     out = []
-    for title, column, digits in (
-        (f"normalised throughput vs {ref} ({metric.replace('_', ' ')})", NORMALISED_METRICS[metric], 3),
-        ("handovers per minute", "handover_rate_per_min_mean", 2),
+    for column, digits in (
+        ("throughput_mean", 1),
+        ("fraction_of_optimum_ratio_of_means", 3),
+        ("handover_rate_per_min_mean", 2),
+        (normalised, 3),
     ):
-        body = [
-            [scheme_label(s), *(fmt(cell[(s, v)][column], digits) if (s, v) in cell else "-" for v in values)]
-            for s in schemes
-        ]
-        out.append(
-            f"**{definition.field}: {title}, {what}; episodes per cell {episodes}**\n\n" + markdown_table(header, body)
-        )
-    return "\n".join(out)
+        body = [[scheme_label(s), *(_cell(cell.get((s, v)), column, digits) for v in values)] for s in schemes]
+        title = column_title(column, ref)
+        out.append(f"**{definition.field}: {title}, {what}; {where}**\n\n" + markdown_table(header, body))
+    return f"{CI_NOTE}.\n\n" + "\n".join(out)
+
+
+def _cell(row: Mapping[str, Any] | None, column: str, digits: int) -> str:
+    if row is None:
+        return "-"
+    if f"{column}_ci95_low" in row:
+        return fmt_interval(row, column, digits)
+    return fmt(row[column], digits)
