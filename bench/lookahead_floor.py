@@ -26,6 +26,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -65,7 +66,7 @@ def cpu(fn: Callable[[], object]) -> float:
 def reset_stages(env: gym.Env, seed: int) -> dict[str, float]:
     """CPU seconds of each stage of the reset of world ``seed`` (the env's own world, built anew)."""
     env.reset(seed=seed)
-    world = env.unwrapped.scenario
+    world: Scenario = cast(Any, env.unwrapped).scenario
     cfg = world.config
     out: dict[str, float] = {}
     holder: dict[str, object] = {}
@@ -113,7 +114,7 @@ def main() -> None:
         done = False
         start = time.process_time()
         while not done:
-            _, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+            _, _, terminated, truncated, _ = env.step(int(rng.integers(cast(Any, env.action_space).n)))
             steps += 1
             done = terminated or truncated
         step_cpu += time.process_time() - start
