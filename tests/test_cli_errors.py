@@ -184,12 +184,12 @@ def test_an_internal_bug_keeps_its_traceback(
 ) -> None:
     """Only the project's user errors (and OSError, MemoryError) become one line: a plain ValueError
     or KeyError raised inside the code is a bug, and propagates with its traceback."""
-    from reqiba_sb3.evaluation import runner
+    from reqiba_sb3.cli import evaluate
 
     def broken(*args: object, **kwargs: object) -> None:
         raise bug
 
-    monkeypatch.setattr(runner, "evaluate_schemes", broken)
+    monkeypatch.setattr(evaluate, "evaluate_schemes", broken)
     argv = ["evaluate", "--schemes", "closest", "--episodes", "1", "--no-progress", "--out-dir", str(tmp_path)]
     with pytest.raises(type(bug), match="a bug"):
         main(argv)

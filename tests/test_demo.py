@@ -44,7 +44,7 @@ def test_shipped_models_match_their_provenance_and_beat_closest(agent: DemoAgent
     assert record["train_command"].startswith(f"reqiba train --preset {preset} --seed 0")
     result = evaluate_schemes(agent.config, {"shipped": ModelScheme(model), "closest": "closest"}, HELD_OUT)
     # a trained policy: 1.74x (paper candidates) and 2.5x (predicted-SINR) the closest BS over 100 episodes
-    assert result.row("shipped")["throughput_ratio_of_means"] > 1.4
+    assert result.row("shipped")["normalised_throughput_ratio_of_means"] > 1.4
 
 
 def test_regenerating_is_deterministic_and_keeps_what_the_policy_needs(tmp_path: Path) -> None:
@@ -94,13 +94,24 @@ def test_demo_prints_the_first_comparison_of_the_shipped_models(
     assert rows[-1] == "optimum" and "closest" in rows
     assert "held-out: 2 episodes (reset seeds 2000000..2000001, never trained on); shipped models" in out
     assert "First comparison after" in out
-    assert not any(tmp_path.iterdir())  # nothing trained, nothing written
+    # nothing trained; the first comparison's tables only, the printed table's rows
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shipped"]
+    summary = (tmp_path / "shipped" / "summary.md").read_text()
+    assert [line.split("|")[1].strip() for line in summary.splitlines() if line.startswith("| ")][1:] == rows
+    assert "Provenance: reqiba-sb3" in summary
 
 
 def test_demo_trains_and_evaluates_every_agent(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["demo", "--episodes", "3", "--eval-episodes", "2", "--first-episodes", "0", "--out-dir", str(tmp_path)]
     assert main(argv) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
+    # no library warning (matplotlib's "The figure layout has changed to tight", ...) reaches the user (the CLI
+    # prints one as "reqiba demo: warning: ..."); ours for 3 episodes too few to learn from is expected
+    warned = [line for line in err.splitlines() if "warning:" in line and "no gradient step will happen" not in line]
+    assert warned == []
+    # the progress of training and evaluation is on standard error, in one style; the results on standard output
+    assert "training: 100% (" in err and "evaluate: 100% (" in err
+    assert "training:" not in out and "evaluate:" not in out
     n = len(DEMO_AGENTS) + 2
     assert out.splitlines()[0].startswith(f"[1/{n}] Training {DEMO_AGENTS[0].title}")
     assert f"[{n}/{n}] Plotting" in out

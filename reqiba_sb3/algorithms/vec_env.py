@@ -26,14 +26,14 @@ class ReqibaVecEnv(DummyVecEnv):
     Only for envs that return a new ``info`` dict at every ``step`` and ``reset`` and never modify one
     they returned (``Reqiba-v0`` and SB3's ``Monitor`` around it); otherwise use ``DummyVecEnv``.
 
-    :param env_fns: functions that build the envs, as for ``DummyVecEnv``.
+    Built as a ``DummyVecEnv`` is, from ``env_fns``: functions that build the envs.
     """
 
     def step_wait(self) -> VecEnvStepReturn:
         # SB3's DummyVecEnv.step_wait (stable-baselines3 2.9; tests/test_sb3_copies.py watches it)
         # with list(...) in place of deepcopy(...) of the infos.
         for env_idx in range(self.num_envs):
-            obs, self.buf_rews[env_idx], terminated, truncated, self.buf_infos[env_idx] = self.envs[env_idx].step(  # type: ignore[assignment]
+            obs, self.buf_rews[env_idx], terminated, truncated, self.buf_infos[env_idx] = self.envs[env_idx].step(
                 self.actions[env_idx]
             )
             self.buf_dones[env_idx] = terminated or truncated

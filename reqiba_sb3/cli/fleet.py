@@ -51,6 +51,8 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, learned: bool) -> None:
 
 def fleet_config(args: argparse.Namespace) -> Any:
     """The :class:`~reqiba_sb3.fleet.FleetConfig` of the flags."""
+    # Imported where used: reqiba_sb3.fleet needs the optional fleet extra (pettingzoo, supersuit) and
+    # torch, which the commands without --fleet (and their --help) must not.
     from reqiba_sb3.fleet import FleetConfig
 
     given = {
@@ -150,7 +152,9 @@ def run_train(args: argparse.Namespace, settings: dict[str, Any]) -> int:
         rows: list[dict] = []
         if eval_episodes:
             if args.fleet_mode == "centralised":
-                scheme = CentralisedPolicyScheme(model, args.decision_delay_steps)
+                scheme: CentralisedPolicyScheme | SharedPolicyScheme = CentralisedPolicyScheme(
+                    model, args.decision_delay_steps
+                )
             else:
                 scheme = SharedPolicyScheme(model)
             rows = _evaluate(

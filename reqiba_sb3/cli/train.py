@@ -25,18 +25,18 @@ from typing import Any
 
 import numpy as np
 
-from reqiba_sb3.algorithms.hyperparams import check_hyperparams, check_policy_kwargs
+from reqiba_sb3.algorithms.hyperparams import warn_if_untrained
 from reqiba_sb3.callbacks import ReqibaEvalCallback
 from reqiba_sb3.cli.args import add_field_arguments, field_values, parse_assignments
-from reqiba_sb3.cli.fleet import add_fleet_arguments
+from reqiba_sb3.cli.fleet import add_fleet_arguments, run_train
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError, shorten
 from reqiba_sb3.common.files import writable_dir
 from reqiba_sb3.common.yaml_loader import read_mapping_file
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.variants import INTERFERENCE_MODES, learned_label
-from reqiba_sb3.training.presets import PRESETS, estimated_seconds, format_duration, preset, preset_scenario
-from reqiba_sb3.training.train import train
+from reqiba_sb3.training.presets import PRESETS, format_duration, preset_scenario
+from reqiba_sb3.training.train import plan_training, run_training
 
 FILE_KEYS = (
     "env",
@@ -162,10 +162,7 @@ def check_output(path: str | os.PathLike[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-
     if args.fleet is not None:  # a fleet of UAVs (reqiba_sb3.cli.fleet)
-        from reqiba_sb3.cli.fleet import run_train
-
         settings = resolve(args)
         if args.output is None:
             settings["output"] = f"models/fleet_{args.fleet_mode}_n{args.fleet}_seed{settings['seed']}.zip"
@@ -174,9 +171,12 @@ def run(args: argparse.Namespace) -> int:
     eval_freq = settings.pop("eval_freq")
     eval_seeds = settings.pop("eval_seeds")
     defaulted = settings.pop("preset_defaulted")
-    # Checked again by train(); here so that nothing is printed or built before a refusal.
-    check_hyperparams({**preset(settings["preset_name"])[1], **settings["overrides"]})
-    check_policy_kwargs(settings["policy_kwargs"])
+    # Every argument checked once, before anything is printed or built.
+    plan = plan_training(
+        settings["config"],
+        **{k: settings[k] for k in ("preset_name", "interference", "seed", "n_envs", "episodes", "overrides")},
+        policy_kwargs=settings["policy_kwargs"],
+    )
     check_output(settings["output"])
     callbacks = []
     if eval_freq > 0:
@@ -195,18 +195,22 @@ def run(args: argparse.Namespace) -> int:
     changed = {k: v for k, v in cfg.to_dict().items() if v != defaults[k]}
     where = f"paper defaults except {changed}" if changed else "paper defaults (Table I)"
     label = learned_label(settings["interference"], cfg.candidate_rule)
-    name = settings["preset_name"]
-    episodes = preset(name)[0] if settings["episodes"] is None else settings["episodes"]
-    estimate = format_duration(estimated_seconds(name, episodes, cfg.episode_steps))
-    print(f"Training {label} ({name} preset, {episodes} episodes, seed {settings['seed']}) on Reqiba-v0, {where}")
+    name = plan.preset.name
+    estimate = format_duration(plan.preset.estimated_seconds(plan.episodes, cfg.episode_steps))
+    which = f"{name} preset, the default" if defaulted else f"{name} preset"
+    print(f"Training {label} ({which}; {plan.episodes} episodes, seed {plan.seed}) on Reqiba-v0, {where}")
     note = ""
     if defaulted:
-        paper = format_duration(estimated_seconds("paper", preset("paper")[0], cfg.episode_steps))
-        note = f"; the default preset (--preset paper: the paper's Table II, {preset('paper')[0]} episodes, ~{paper})"
+        paper = PRESETS["paper"]
+        paper_time = format_duration(paper.estimated_seconds(paper.episodes, cfg.episode_steps))
+        note = f"; --preset paper (the paper's Table II, {paper.episodes} episodes) takes about {paper_time}"
     print(f"Estimated time: about {estimate} on a 2-core machine (a busy one takes longer){note}", flush=True)
+    warn_if_untrained(plan.hyperparams, plan.episodes, cfg.episode_steps, plan.n_envs)
     start = time.perf_counter()
-    result = train(
-        **settings,
+    result = run_training(
+        plan,
+        tensorboard_log=settings["tensorboard_log"],
+        output=settings["output"],
         callbacks=callbacks,
         progress_bar=not args.no_progress_bar,
         tb_log_name=f"reqiba_{settings['interference']}",

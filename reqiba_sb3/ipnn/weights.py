@@ -40,10 +40,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 from numpy.typing import NDArray
+from safetensors.numpy import load, save_file
 
 from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.common.file_reading import parse_json, read_bytes, safetensors_header
@@ -208,7 +209,7 @@ def check_architecture(
     }
 
 
-def _finite_nonnegative(x: Any) -> bool:
+def _finite_nonnegative(x: Any) -> TypeGuard[int | float]:
     if isinstance(x, bool) or not isinstance(x, int | float):
         return False
     try:
@@ -217,7 +218,7 @@ def _finite_nonnegative(x: Any) -> bool:
         return False
 
 
-def architecture_from(spec: Mapping[str, Any]) -> dict[str, Any]:
+def architecture_from(spec: object) -> dict[str, Any]:
     """:func:`check_architecture` of a mapping with the keys of :attr:`IPNN.architecture
     <reqiba_sb3.policies.IPNN.architecture>` (``features`` and ``bs_height_m`` optional): the one
     reading of an architecture record (weights files, the record a saved policy carries).
@@ -360,8 +361,6 @@ def _parse(blob: bytes, path: Path, architecture: Mapping[str, Sequence[Any]] | 
         )
     _check_wanted(path, arch, architecture)
     _check_tensors(path, arch, header)
-    from safetensors.numpy import load
-
     try:
         tensors = load(blob)
     except Exception as exc:  # safetensors raises its own error types for what the header check let through
@@ -568,8 +567,6 @@ def write_weights(
     :raises ValueError: tensors that do not match the architecture, or elevation features whose BS
         height is not the config's.
     """
-    from safetensors.numpy import save_file
-
     arch = architecture_from(architecture)
     if arch["bs_height_m"] is not None and arch["bs_height_m"] != config.bs_height_m:
         raise ReqibaValueError(

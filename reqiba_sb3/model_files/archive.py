@@ -137,9 +137,10 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
     :raises ReqibaValueError: the scenario is unknown, or a setting has no JSON form (naming it).
     :raises IPNNWeightsError: the scenario's weights file cannot be read (naming the setting).
     """
+    # Imported where used: torch and the modules that import it, which importing this module must not
+    # (the torch-free import).
     from safetensors.torch import save
 
-    # Imported where used: it imports torch, which importing this module must not (the torch-free import).
     from reqiba_sb3.model_files.settings import algorithm_record, policy_record
 
     config, interference = model_scenario(model)
@@ -285,8 +286,10 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     check_policy_size(policy, policy_kwargs, info.config, held, settings)
     env = ReqibaEnv(info.config)
     try:
-        model = algorithm(
-            policy, env, policy_kwargs=policy_kwargs, device=device, replay_memory_budget=MEMORY_BUDGET_BYTES,
+        model: Any = algorithm(  # Any: it carries the scenario attributes set below
+            policy, env, policy_kwargs=policy_kwargs, device=device,
+            # ignore: SB3's DQN (ALGORITHMS names it) takes no budget: its files are refused just below
+            replay_memory_budget=MEMORY_BUDGET_BYTES,  # type: ignore[call-arg]
             **algorithm_kwargs,
         )  # fmt: skip
     except (TypeError, ValueError, AssertionError) as err:

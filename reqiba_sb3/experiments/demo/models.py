@@ -37,7 +37,7 @@ from reqiba_sb3 import __version__
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaFileError
 from reqiba_sb3.common.files import atomic_write, write_text_atomic
-from reqiba_sb3.config import ReqibaConfig
+from reqiba_sb3.config import CandidateRule, ReqibaConfig
 from reqiba_sb3.config.variants import learned_label
 from reqiba_sb3.model_files import INFO_ENTRY, TENSORS_ENTRY, WEIGHTS_ENTRY_DIR
 from reqiba_sb3.training import train
@@ -141,8 +141,10 @@ class DemoAgent:
 #: recommended agent: REQIBA with look-ahead, the ``lookahead`` preset, docs/lookahead.md).
 DEMO_AGENTS: tuple[DemoAgent, ...] = (
     DemoAgent("reqiba"),
-    DemoAgent("reqiba_predicted_sinr", env={"candidate_rule": "predicted_sinr"}),
-    DemoAgent("reqiba_lookahead", env={"lookahead_steps": 8, "candidate_rule": "lookahead"}, preset="lookahead"),
+    DemoAgent("reqiba_predicted_sinr", env={"candidate_rule": CandidateRule.PREDICTED_SINR}),
+    DemoAgent(
+        "reqiba_lookahead", env={"lookahead_steps": 8, "candidate_rule": CandidateRule.LOOKAHEAD}, preset="lookahead"
+    ),
 )
 
 
@@ -260,6 +262,8 @@ def regenerate(
 
 def _code_version() -> dict[str, Any]:
     """The git commit of the code (and whether the tree had changes), the package and library versions."""
+    # Imported where used: SB3 and torch, which importing this module must not (``reqiba demo`` reads the
+    # shipped models' provenance without torch).
     import stable_baselines3
     import torch
 
