@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from reqiba_sb3.experiments.lookahead_report import TABLE_COLUMNS, table_rows
@@ -21,6 +23,7 @@ def _record(seed: int, agent: list[float], greedy: list[float], optimum: list[fl
                      "lookahead_planner": scores(optimum, 5.0)},
         "held_out_optimum_throughput": optimum,
         "online_throughput": agent, "online_optimum_throughput": optimum, "online_handovers_per_min": [7.0, 7.0],
+        "online_fraction": [t / o for t, o in zip(agent, optimum, strict=True)],
     }  # fmt: skip
 
 
@@ -40,3 +43,11 @@ def test_ratio_of_means_per_seed_then_the_mean_over_seeds() -> None:
     assert row["agent_pct_ci95_low"] < 88.0 and row["agent_pct_ci95_high"] > 98.0  # the seeds differ: wide
     assert row["agent_ho_per_min"] == 6.0 and row["agent_online_ho_per_min"] == 7.0
     assert row["train_seeds"] == "0 1"
+    assert row["agent_online_pct"] == row["agent_pct"]  # the same episodes here
+    assert row["agent_online_pct_mean_of_ratios"] == row["agent_pct_mean_of_ratios"]
+    # records completed on their held-out episodes only: the online ratio of means stays empty, the extra not
+    for r in records:
+        del r["online_throughput"]
+    (held_out_only,) = table_rows(records)
+    assert math.isnan(held_out_only["agent_online_pct"]) and held_out_only["agent_pct"] == row["agent_pct"]
+    assert held_out_only["agent_online_pct_mean_of_ratios"] == row["agent_online_pct_mean_of_ratios"]

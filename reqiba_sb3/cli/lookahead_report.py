@@ -29,19 +29,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--env", nargs="*", default=[], metavar="FIELD=VALUE", help="scenario fields over the preset's")
     parser.add_argument("--hyperparams", nargs="*", default=[], metavar="NAME=VALUE")
     parser.add_argument("--table-only", action="store_true", help="tabulate the finished runs, train nothing")
+    parser.add_argument(
+        "--held-out-backfill",
+        action="store_true",
+        help="complete records of an earlier version on their held-out episodes only (no training replay)",
+    )
     args = parser.parse_args(argv)
     settings = ReportSettings(
         preset=args.preset,
         episodes=args.episodes,
         eval_seed=args.eval_seed,
         eval_episodes=args.eval_episodes,
-        command=" ".join([COMMAND, *(a for a in argv if a != "--table-only")]),  # a fresh run's command
+        command=" ".join([COMMAND, *(a for a in argv if a not in ("--table-only", "--held-out-backfill"))]),
     )
     scenario = {**preset_scenario(args.preset), **parse_assignments(args.env, "--env")}
     hyperparams = parse_assignments(args.hyperparams, "--hyperparams")
     turns = [(float(h), float(q)) for h, q in (c.split(":") for c in args.turn_cases)]
     cases = [(h, 0.0) for h in args.heights] + turns
-    run_report(args.out_dir, cases, args.train_seeds, settings, scenario, hyperparams, table_only=args.table_only)
+    run_report(
+        args.out_dir,
+        cases,
+        args.train_seeds,
+        settings,
+        scenario,
+        hyperparams,
+        table_only=args.table_only,
+        online=not args.held_out_backfill,
+    )
     return 0
 
 

@@ -185,19 +185,25 @@ def run_case(
     }
 
 
-def backfill_throughputs(record: dict[str, Any], cache: dict[Any, Any] | None = None) -> dict[str, Any]:
+def backfill_throughputs(
+    record: dict[str, Any], cache: dict[Any, Any] | None = None, online: bool = True
+) -> dict[str, Any]:
     """A record of an earlier version of :func:`run_case` (fractions of the optimum only) with the
     throughputs the summary rule needs: the exact optimum's throughput on every held-out and kept training
     episode is computed again (deterministic: the same worlds from the same seeds), each scheme's throughput
     is its recorded fraction times it. Nothing is trained or played again but ``ipnn_sinr`` and the optimum.
 
     :param cache: held-out optima by (scenario, seeds), shared between the seeds of a case.
+    :param online: also the kept training episodes (a replay of every training episode: most of the cost);
+        False: the held-out episodes only, the online columns then stay empty in the table.
     :raises RuntimeError: ``ipnn_sinr`` played again does not give its recorded fractions (today's worlds
         or scores are not those of the record: the record cannot be completed, only run again).
     """
-    if "held_out_optimum_throughput" in record and "online_throughput" in record:
+    if "held_out_optimum_throughput" in record and ("online_throughput" in record or not online):
         return record
     config = ReqibaConfig(**record["scenario"])
+    if "held_out_optimum_throughput" in record:  # held out done before: the online part only
+        return _backfill_online(record, config)
     first, last = record["eval_seeds"]
     key = (json.dumps(record["scenario"], sort_keys=True), first, last)
     cache = {} if cache is None else cache
@@ -211,18 +217,26 @@ def backfill_throughputs(record: dict[str, Any], cache: dict[Any, Any] | None = 
     for scores in out["held_out"].values():
         scores["throughput"] = [float(f * o) for f, o in zip(scores["fraction"], optimum, strict=True)]
     out["held_out_optimum_throughput"] = [float(o) for o in optimum]
+    out["backfilled"] = "throughputs = recorded fractions x the optimum computed again (backfill_throughputs)"
+    return _backfill_online(out, config) if online else out
+
+
+def _backfill_online(record: dict[str, Any], config: ReqibaConfig) -> dict[str, Any]:
+    """The online part of :func:`backfill_throughputs`: the kept training episodes replayed."""
+    out = json.loads(json.dumps(record))
     kept = len(record["online_fraction"])
     online_opt = online_optima(config, record["train_seed"], record["episodes"], first=record["episodes"] - kept)
     out["online_optimum_throughput"] = online_opt
     out["online_throughput"] = [float(f * o) for f, o in zip(record["online_fraction"], online_opt, strict=True)]
-    out["backfilled"] = "throughputs = recorded fractions x the optimum computed again (backfill_throughputs)"
     return out
 
 
 #: Columns of ``table.csv`` (then :data:`~reqiba_sb3.common.provenance.PROVENANCE_COLUMNS`): ``*_pct`` are
 #: throughput / the exact optimum's (ratio of means per seed, mean over the seeds) in %; ``*_ci95_low`` /
 #: ``*_ci95_high`` the two-level 95% bootstrap interval; ``agent_over_ipnn_sinr_pct`` the agent's throughput /
-#: ``ipnn_sinr``'s on the same episodes (ratio of means) - 1, in %; the extra ``agent_pct_mean_of_ratios``.
+#: ``ipnn_sinr``'s on the same episodes (ratio of means) - 1, in %; the extras ``agent_pct_mean_of_ratios`` and
+#: ``agent_online_pct_mean_of_ratios`` (the mean of per-episode fractions; the online ratio of means is empty
+#: for records completed on their held-out episodes only).
 TABLE_COLUMNS: tuple[str, ...] = (
     "case",
     "uav_height_m",
@@ -245,9 +259,10 @@ TABLE_COLUMNS: tuple[str, ...] = (
     "agent_online_pct_ci95_high",
     "agent_online_ho_per_min",
     "agent_pct_mean_of_ratios",
+    "agent_online_pct_mean_of_ratios",
 )
 #: Behaviour of the table as the settings hash sees it.
-REPORT_BEHAVIOUR: dict[str, Any] = {"table": {"format": 2, "columns": list(TABLE_COLUMNS)}, "summary": SUMMARY_RULE}
+REPORT_BEHAVIOUR: dict[str, Any] = {"table": {"format": 3, "columns": list(TABLE_COLUMNS)}, "summary": SUMMARY_RULE}
 
 
 def record_settings(
@@ -304,18 +319,25 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         agent = summarise(groups(AGENT), reference="ipnn_throughput", shared_episodes=True)
         # the baselines are deterministic: every seed's record holds the same episodes, so one group
         greedy, planner = (summarise(groups(s)[:1], reference="ipnn_throughput") for s in BASELINE_SCHEMES)
-        online = summarise(
-            [
-                _episodes(r["online_throughput"], r["online_optimum_throughput"], r["online_handovers_per_min"])
-                for r in runs
-            ]
-        )
+        frac, over = "fraction_of_optimum_ratio_of_means", "normalised_throughput_ratio_of_means"
+        if all("online_throughput" in r for r in runs):
+            online = summarise(
+                [
+                    _episodes(r["online_throughput"], r["online_optimum_throughput"], r["online_handovers_per_min"])
+                    for r in runs
+                ]
+            )
+        else:  # records completed on their held-out episodes only (backfill_throughputs(online=False))
+            online = {f"{frac}{x}": math.nan for x in ("", "_ci95_low", "_ci95_high")}
+            online["handover_rate_per_min_mean"] = float(
+                np.mean([np.mean(r["online_handovers_per_min"]) for r in runs])
+            )
+        online_mor = float(np.mean([np.mean(r["online_fraction"]) for r in runs]))
         per_seed = [summarise([g], n_resamples=1)["fraction_of_optimum_ratio_of_means"] for g in groups(AGENT)]
 
         def pct(row: Mapping[str, Any], key: str, minus: float = 0.0) -> float:
             return round(100.0 * (float(row[key]) - minus), 2)
 
-        frac, over = "fraction_of_optimum_ratio_of_means", "normalised_throughput_ratio_of_means"
         rows.append(
             {
                 "case": case,
@@ -339,6 +361,7 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 "agent_online_pct_ci95_high": pct(online, f"{frac}_ci95_high"),
                 "agent_online_ho_per_min": round(float(online["handover_rate_per_min_mean"]), 2),
                 "agent_pct_mean_of_ratios": pct(agent, "fraction_of_optimum_mean_of_ratios"),
+                "agent_online_pct_mean_of_ratios": round(100.0 * online_mor, 2),
             }
         )
     return rows
@@ -375,7 +398,7 @@ def write_table(out_dir: Path, records: Sequence[Mapping[str, Any]], settings: R
         f"`*_pct`: {column_title('fraction_of_optimum_ratio_of_means')} "
         "in %, per training seed, then the mean over the seeds (`agent_min_seed_pct`: the lowest seed); "
         "`agent_over_ipnn_sinr_pct`: the agent's throughput / `ipnn_sinr`'s on the same episodes (ratio of means) "
-        f"- 1, in %; `agent_pct_mean_of_ratios`: the extra, the mean of per-episode fractions; {CI_NOTE}.\n"
+        f"- 1, in %; `*_mean_of_ratios`: the extras, means of per-episode fractions; {CI_NOTE}.\n"
         "Reproduce: `" + settings.command + "`\n\n"
     )
     columns = list(TABLE_COLUMNS)
@@ -404,12 +427,15 @@ def run_report(
     hyperparams: Mapping[str, Any],
     *,
     table_only: bool = False,
+    online: bool = True,
 ) -> list[dict[str, Any]]:
     """Train and score every (case, training seed) not yet in ``<out_dir>/records`` (each record written as
     it finishes), then write the table; the records of the table.
 
     :param cases: (UAV height in m, turn probability) pairs.
     :param table_only: tabulate the finished runs, train nothing.
+    :param online: complete an earlier version's records on their training episodes too (see
+        :func:`backfill_throughputs`).
     """
     runs_dir = out_dir / "records"
     runs_dir.mkdir(parents=True, exist_ok=True)
@@ -420,8 +446,9 @@ def run_report(
             path = runs_dir / f"{case_name(height, q)}_seed{seed}.json"
             if path.exists():
                 record = json.loads(path.read_text())
-                if "online_throughput" not in record:  # an earlier version's record: complete it, once
-                    record = backfill_throughputs(record, cache)
+                done = "held_out_optimum_throughput" in record and ("online_throughput" in record or not online)
+                if not done:  # an earlier version's record: complete it, once
+                    record = backfill_throughputs(record, cache, online)
                     write_text_atomic(path, json.dumps(record, indent=1) + "\n")
             elif table_only:
                 continue
