@@ -38,7 +38,6 @@ AWAITING: dict[str, str] = {
     "beamwidth.csv": _SWEEPS.format(stage="others"),
     "handover_penalty.csv": _SWEEPS.format(stage="others"),
     "turn_probability.csv": _SWEEPS.format(stage="others"),
-    "lookahead/test/table.csv": "python -m reqiba_sb3.cli.lookahead_report --table-only (its Reproduce line)",
     "sinr_cdf_sweeps/fading/height.csv": "the fading height sweep of docs/reproduction/appendix.md (Commands)",
     "sinr_cdf_sweeps/no_fading/height.csv": "the no-fading height sweep of docs/reproduction/appendix.md (Commands)",
 }
