@@ -38,6 +38,7 @@ AWAITING: dict[str, str] = {
     "beamwidth.csv": _SWEEPS.format(stage="others"),
     "handover_penalty.csv": _SWEEPS.format(stage="others"),
     "turn_probability.csv": _SWEEPS.format(stage="others"),
+    "fleet/quality.csv": "scripts/fleet_quality.py, once it writes the provenance columns (it writes none yet)",
     "sinr_cdf_sweeps/fading/height.csv": "the fading height sweep of docs/reproduction/appendix.md (Commands)",
     "sinr_cdf_sweeps/no_fading/height.csv": "the no-fading height sweep of docs/reproduction/appendix.md (Commands)",
 }
