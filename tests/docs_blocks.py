@@ -36,6 +36,9 @@ import re
 import shlex
 from pathlib import Path
 
+from sybil import Document, Region
+from sybil.parsers.markdown.lexers import FencedCodeBlockLexer
+
 ROOT = Path(__file__).resolve().parents[1]
 #: fence language -> how it runs
 RUNNERS = {"python": "python", "py": "python", "bash": "shell", "sh": "shell", "shell": "shell", "console": "console"}
@@ -44,7 +47,8 @@ INPUTS = ("zoo_configs", "bench", "docs")
 #: The programs a documented command may start.
 PROGRAMS = ("reqiba", "python", "python3")
 DIRECTIVE = re.compile(r"^\s*<!--\s*docs-test:(.*?)-->\s*$")
-FENCE = re.compile(r"^(?P<indent>\s*)(?P<fence>`{3,}|~{3,})\s*(?P<lang>[\w+-]*)")
+#: Languages of a block that can show the output of the runnable block before it.
+OUTPUT_LANGS = ("", "text", "console", "output")
 LOOKS_RUNNABLE = ("$ ", "reqiba ", "python ", "import ", "from ")
 
 
@@ -67,6 +71,9 @@ class Block:
     subs: tuple[tuple[str, str], ...] = ()
     before: tuple[str, ...] = ()  #: commands run before the block
     file: str | None = None  #: the block's text is saved under this name in the working directory
+    varies: tuple[str, ...] = ()  #: regular expressions of output fields that differ from run to run (timings)
+    not_output: str | None = None  #: why a text block after a runnable block is not its output
+    output_of: Block | None = dataclasses.field(default=None, repr=False)  #: the block whose output this shows
 
     @property
     def where(self) -> str:
@@ -76,10 +83,15 @@ class Block:
     def runner(self) -> str | None:
         return RUNNERS.get(self.lang)
 
-    def source(self) -> str:
-        """The code with the ``sub`` directives applied."""
+    @property
+    def sized(self) -> bool:
+        """Whether the test runs the block changed (``sub``, ``args``): then its output is not the documented one."""
+        return bool(self.subs or self.args)
+
+    def source(self, *, as_written: bool = False) -> str:
+        """The code with the ``sub`` directives applied (``as_written``: as the page shows it)."""
         code = self.code
-        for old, new in self.subs:
+        for old, new in () if as_written else self.subs:
             if old not in code:
                 raise DocsBlockError(f"{self.where}: docs-test sub {old!r}: not in the block")
             code = code.replace(old, new)
@@ -96,10 +108,18 @@ class Command:
     text: str
 
 
+def _compiles(pattern: str) -> bool:
+    try:
+        re.compile(pattern)
+    except re.error:
+        return False
+    return True
+
+
 def _apply_directives(block: Block, text: str) -> None:
     for directive in filter(None, (d.strip() for d in text.split(";"))):
         name, _, rest = directive.partition(" ")
-        words = [] if name == "skip" else shlex.split(rest)
+        words = [] if name in ("skip", "not-output") else shlex.split(rest)
         if name == "skip":
             if not rest.strip():
                 raise DocsBlockError(f"{block.where}: docs-test skip needs a reason")
@@ -116,34 +136,45 @@ def _apply_directives(block: Block, text: str) -> None:
             block.before += (rest.strip(),)
         elif name == "file" and len(words) == 1 and not Path(words[0]).is_absolute() and ".." not in words[0]:
             block.file = words[0]
+        elif name == "varies" and words and all(_compiles(w) for w in words):
+            block.varies += tuple(words)
+        elif name == "not-output" and rest.strip():
+            block.not_output = rest.strip()
         else:
             raise DocsBlockError(
                 f"{block.where}: docs-test directive {directive!r} is invalid: allowed skip REASON, slow, "
-                "args ARG..., env NAME=VALUE..., sub OLD NEW, before COMMAND, file NAME (relative)"
+                "args ARG..., env NAME=VALUE..., sub OLD NEW, before COMMAND, file NAME (relative), "
+                "varies REGEX..., not-output REASON"
             )
     if block.args and block.runner == "python":
         raise DocsBlockError(f"{block.where}: docs-test args applies to commands, not to a python block: use sub")
 
 
+def _fenced_blocks(path: Path, text: str) -> list[tuple[int, str, str]]:
+    """(line of the opening fence, language, body) of every top-level fenced block, lexed by Sybil's Markdown
+    lexer (backtick and tilde fences, indented fences in lists, nested fences); a fence inside another block
+    (an example of the convention in a ``~~~text`` block) belongs to that block."""
+    document = Document(text, str(path))
+    regions = sorted(FencedCodeBlockLexer(language=r"[\w+-]*")(document), key=lambda r: (r.start, -r.end))
+    top: list[Region] = []
+    for region in regions:
+        if top and region.end <= top[-1].end:
+            continue  # nested in the previous top-level block
+        top.append(region)
+    return [(text.count("\n", 0, r.start) + 1, r.lexemes["language"].lower(), str(r.lexemes["source"])) for r in top]
+
+
 def read_blocks(path: Path) -> tuple[list[Block], list[str]]:
     """The fenced code blocks of a Markdown file, and the errors found reading them."""
-    lines = path.read_text(encoding="utf-8").splitlines()
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines()
     blocks: list[Block] = []
     errors: list[str] = []
-    i = 0
-    while i < len(lines):
-        match = FENCE.match(lines[i])
-        if not match:
-            i += 1
-            continue
-        indent, fence, lang = match["indent"], match["fence"], match["lang"].lower()
-        end = i + 1
-        closing = re.compile(rf"^\s*{re.escape(fence[0])}{{{len(fence)},}}\s*$")
-        while end < len(lines) and not closing.match(lines[end]):
-            end += 1
-        body = [line[len(indent) :] if line.startswith(indent) else line.lstrip() for line in lines[i + 1 : end]]
-        block = Block(path=path, line=i + 1, lang=lang, code="\n".join(body) + "\n")
-        j = i - 1
+    previous: Block | None = None
+    for line, lang, source in _fenced_blocks(path, text):
+        body = source.splitlines()
+        block = Block(path=path, line=line, lang=lang, code="\n".join(body) + "\n")
+        j = line - 2
         while j >= 0 and not lines[j].strip():
             j -= 1
         try:
@@ -156,20 +187,28 @@ def read_blocks(path: Path) -> tuple[list[Block], list[str]]:
                     f"{block.where}: an untagged block that starts with {first[:30]!r}: tag it "
                     "python, bash or console (it runs) or text (it does not)"
                 )
-            if directive and block.runner is None and (block.file is None or block.skip or block.slow or block.args):
+            if directive and block.runner is None and not _only_output_directives(block):
                 raise DocsBlockError(
-                    f"{block.where}: a {lang or 'untagged'} block does not run: "
-                    "its only docs-test directive can be file"
+                    f"{block.where}: a {lang or 'untagged'} block does not run: its docs-test directives can be "
+                    "file, varies or not-output"
                 )
         except (DocsBlockError, ValueError) as err:
             errors.append(str(err) if isinstance(err, DocsBlockError) else f"{block.where}: {err}")
+        if block.runner is None and lang in OUTPUT_LANGS and previous is not None and previous.runner:
+            if block.not_output is None and block.file is None:
+                block.output_of = previous
         blocks.append(block)
-        i = end + 1
+        previous = block
     return blocks, errors
 
 
-def _logical_lines(block: Block, code: str) -> list[tuple[int, str]]:
-    """(line number, command text) of a shell or console block, continuations joined."""
+def _only_output_directives(block: Block) -> bool:
+    return not (block.skip or block.slow or block.args or block.env or block.subs or block.before)
+
+
+def _logical_lines(block: Block, code: str, outputs: list[list[str]] | None = None) -> list[tuple[int, str]]:
+    """(line number, command text) of a shell or console block, continuations joined; ``outputs`` receives the
+    lines a console block shows after each command (its output)."""
     commands: list[tuple[int, str]] = []
     pending: tuple[int, str] | None = None
     for offset, raw in enumerate(code.splitlines(), start=block.line + 1):
@@ -177,7 +216,11 @@ def _logical_lines(block: Block, code: str) -> list[tuple[int, str]]:
         if pending is None:
             if block.runner == "console":
                 if not line.startswith("$ "):
+                    if outputs is not None and commands:
+                        outputs[len(commands) - 1].append(line)
                     continue  # output
+                if outputs is not None:
+                    outputs.append([])
                 line = line[2:]
             if not line.strip() or line.lstrip().startswith("#"):
                 continue
@@ -219,13 +262,22 @@ def before_commands(block: Block) -> list[Command]:
     return [_command(block, block.line - 1, text, ()) for text in block.before]
 
 
-def shell_commands(block: Block) -> list[Command]:
-    """The commands of a shell or console block, with the block's ``args`` appended.
+def shell_commands(block: Block, *, as_written: bool = False) -> list[Command]:
+    """The commands of a shell or console block, with the block's ``args`` appended (``as_written``: as the
+    page shows them).
 
     :raises DocsBlockError: a command that is not ``reqiba``/``python`` (mark the block ``skip``), or a
         pipe/redirection the runner does not run.
     """
-    return [_command(block, line, text, block.args) for line, text in _logical_lines(block, block.source())]
+    args = () if as_written else block.args
+    return [_command(block, n, text, args) for n, text in _logical_lines(block, block.source(as_written=as_written))]
+
+
+def console_outputs(block: Block) -> list[str]:
+    """The output a console block shows after each of its commands (one text per command, maybe empty)."""
+    outputs: list[list[str]] = []
+    _logical_lines(block, block.code, outputs)
+    return ["\n".join(lines).strip("\n") for lines in outputs]
 
 
 def documented_pages() -> list[Path]:

@@ -1,10 +1,15 @@
-"""Every code block of the README and the docs runs, so the docs cannot rot.
+"""Every code block of the README and the docs runs, and every output they show is compared, so the docs cannot rot.
 
-One test per page runs its blocks in order (Python blocks in one namespace, commands in one working
-directory); the blocks marked ``slow`` run only in the page's ``slow`` test (``--runslow``, which runs every
-block of the page in order), and the default test only parses their ``reqiba`` commands with the real
-parser; each block marked ``skip`` is listed as a skipped test with its reason. A
-failure names the file and line. The convention: tests/docs_blocks.py and docs/contributing_docs.md.
+The engine is Sybil: its Markdown lexer finds the fenced blocks (tests/docs_blocks.py), each block is a
+region of a Sybil document and each page's blocks are evaluated in order, the Python ones in the document's
+namespace. Our evaluators run the blocks (Python in this process, commands in one working directory) and
+compare the output a page shows with the run's (tests/docs_output.py: numbers to the printed precision,
+``varies`` fields for timings). One test per page; the blocks marked ``slow`` run only in the page's
+``slow`` test (``--runslow``, which runs every block of the page in order), and the default test only parses
+their ``reqiba`` commands with the real parser; each block marked ``skip`` is listed as a skipped test with
+its reason. A block that the test runs changed (``sub``, ``args``: fewer episodes) cannot show its documented
+output: ``--docs-as-written`` runs every block exactly as the page shows it (hours) and compares every
+output. A failure names the file and line. The convention: docs/contributing_docs.md.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import re
 import subprocess
 import sys
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -29,10 +34,13 @@ from docs_blocks import (
     before_commands,
     command_argv,
     command_env,
+    console_outputs,
     documented_pages,
     read_blocks,
     shell_commands,
 )
+from docs_output import output_mismatch
+from sybil import Document, Example, Region
 
 #: Pages not run yet, with the reason (listed as skipped tests).
 PENDING: dict[str, str] = {}
@@ -47,48 +55,58 @@ def _rel(page: Path) -> str:
     return page.relative_to(ROOT).as_posix() if page.is_relative_to(ROOT) else str(page)
 
 
-def _run_python(block: Block, namespace: dict[str, object]) -> None:
+def _run_python(block: Block, namespace: dict[str, object], *, as_written: bool = False) -> str:
+    """Run a python block in ``namespace``: what it printed on standard output."""
     # Leading newlines make the traceback's line numbers those of the Markdown file.
-    code = compile("\n" * block.line + block.source(), str(block.path), "exec")
+    code = compile("\n" * block.line + block.source(as_written=as_written), str(block.path), "exec")
     old_env = dict(os.environ)
     os.environ.update(block.env)
+    out = io.StringIO()
     try:
-        exec(code, namespace)
+        with contextlib.redirect_stdout(out):
+            exec(code, namespace)
     except Exception:
-        pytest.fail(f"{block.where}: the python block failed:\n{traceback.format_exc(limit=-8)}", pytrace=False)
+        pytest.fail(
+            f"{block.where}: the python block failed:\n{out.getvalue()[-2000:]}{traceback.format_exc(limit=-8)}",
+            pytrace=False,
+        )
     finally:
         os.environ.clear()
         os.environ.update(old_env)
+    return out.getvalue()
 
 
-def _run_reqiba(command: Command, env: dict[str, str]) -> tuple[int, str]:
+def _run_reqiba(command: Command, env: dict[str, str]) -> tuple[int, str, str]:
     """A ``reqiba`` command run in this process through the console script's entry point (no new
-    interpreter to start): its exit status and output."""
+    interpreter to start): its exit status, standard output and standard error."""
     from reqiba_sb3.cli.main import main
 
-    out = io.StringIO()
+    out, err = io.StringIO(), io.StringIO()
     old_env = dict(os.environ)
     os.environ.update(env)
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:
                 status = main(command.argv[1:])
-            except SystemExit as err:  # argparse's errors
-                status = err.code if isinstance(err.code, int) else 1
+            except SystemExit as exc:  # argparse's errors
+                status = exc.code if isinstance(exc.code, int) else 1
     except Exception:
-        return 1, out.getvalue() + traceback.format_exc(limit=-8)
+        return 1, out.getvalue(), err.getvalue() + traceback.format_exc(limit=-8)
     finally:
         os.environ.clear()
         os.environ.update(old_env)
-    return status, out.getvalue()
+    return status, out.getvalue(), err.getvalue()
 
 
-def _run_commands(block: Block, commands: list[Command], cwd: Path) -> None:
-    """``reqiba`` commands run in this process, ``python`` ones in a subprocess, all in ``cwd``."""
+def _run_commands(block: Block, commands: list[Command], cwd: Path) -> list[str]:
+    """``reqiba`` commands run in this process, ``python`` ones in a subprocess, all in ``cwd``: what each
+    printed on standard output (progress and warnings go to standard error)."""
+    outputs = []
     for command in commands:
         where = f"{_rel(block.path)}:{command.line}"
         if command.argv[0] == "reqiba":
-            status, output = _run_reqiba(command, {**block.env, **command.env})
+            status, stdout, stderr = _run_reqiba(command, {**block.env, **command.env})
+            output = stdout + "\n" + stderr[-3000:]
         else:
             try:
                 done = subprocess.run(
@@ -102,9 +120,12 @@ def _run_commands(block: Block, commands: list[Command], cwd: Path) -> None:
                 )
             except subprocess.TimeoutExpired:
                 pytest.fail(f"{where}: {command.text!r} ran over {COMMAND_TIMEOUT_S} s", pytrace=False)
-            status, output = done.returncode, done.stdout[-1500:] + "\n" + done.stderr[-3000:]
+            status, stdout = done.returncode, done.stdout
+            output = done.stdout[-1500:] + "\n" + done.stderr[-3000:]
         if status != 0:
             pytest.fail(f"{where}: {' '.join(command.argv)!r} exited with {status}:\n{output[-4000:]}", pytrace=False)
+        outputs.append(stdout)
+    return outputs
 
 
 def _parse_commands(block: Block) -> None:
@@ -122,7 +143,9 @@ def _parse_commands(block: Block) -> None:
             pytest.fail(f"{where}: {command.text!r}: refused by the reqiba parser", pytrace=False)
 
 
-def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, with_slow: bool) -> None:
+def _run_page(
+    page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, with_slow: bool, as_written: bool = False
+) -> None:
     if _rel(page) in PENDING:
         pytest.skip(f"{_rel(page)}: {PENDING[_rel(page)]}")
     blocks, errors = BLOCKS[page]
@@ -133,7 +156,7 @@ def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *, wi
         (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
     monkeypatch.chdir(tmp_path)
     with _torch_threads_restored():
-        _run_blocks(blocks, tmp_path, with_slow=with_slow)
+        _run_blocks(page, blocks, tmp_path, with_slow=with_slow or as_written, as_written=as_written)
 
 
 @contextlib.contextmanager
@@ -149,26 +172,91 @@ def _torch_threads_restored() -> Iterator[None]:
         torch.set_num_threads(threads)
 
 
-def _run_blocks(blocks: list[Block], tmp_path: Path, *, with_slow: bool) -> None:
-    namespace: dict[str, object] = {"__name__": "__main__"}
-    for block in blocks:
+#: Mismatches of the page being run, with REQIBA_DOCS_ACTUAL_DIR set (reported together at its end).
+MISMATCHES: list[str] = []
+#: Key of the document namespace that holds what each block printed (block line -> outputs, or None: the
+#: block ran changed, its documented output cannot be compared).
+OUTPUTS = "__docs_outputs__"
+
+
+def _compare(block: Block, documented: str, actual: str, where: str) -> None:
+    diff = output_mismatch(documented, actual, block.varies)
+    if diff is not None:
+        message = (
+            f"{where}: the output the page shows is not the run's (numbers compared to the printed precision; "
+            f"fields that vary from run to run: the varies directive):\n{diff}"
+        )
+        actual_dir = os.environ.get("REQIBA_DOCS_ACTUAL_DIR")
+        if not actual_dir:
+            pytest.fail(message, pytrace=False)
+        # for a writer refreshing the page: the run's output saved, the page goes on, the test fails at its end
+        name = f"{_rel(block.path).replace('/', '_')}_{where.rsplit(':', 1)[1]}.txt"
+        Path(actual_dir).mkdir(parents=True, exist_ok=True)
+        (Path(actual_dir) / name).write_text(actual, encoding="utf-8")
+        MISMATCHES.append(message)
+
+
+def _code_evaluator(tmp_path: Path, *, with_slow: bool, as_written: bool) -> Callable[[Example], None]:
+    """Sybil evaluator of a runnable block: runs it, keeps what it printed, compares a console block's output."""
+
+    def evaluate(example: Example) -> None:
+        block: Block = example.parsed
+        outputs: dict[int, list[str] | None] = example.namespace.setdefault(OUTPUTS, {})
         if block.file and not block.skip:
             (tmp_path / block.file).parent.mkdir(parents=True, exist_ok=True)
-            (tmp_path / block.file).write_text(block.source(), encoding="utf-8")
+            (tmp_path / block.file).write_text(block.source(as_written=as_written), encoding="utf-8")
         if block.runner is None or block.skip:
-            continue
+            return
         if block.slow and not with_slow:
             if block.runner != "python":
                 _parse_commands(block)
-            continue
+            return
+        compared = as_written or not block.sized
         try:
             _run_commands(block, before_commands(block), tmp_path)
             if block.runner == "python":
-                _run_python(block, namespace)
+                printed = [_run_python(block, example.namespace, as_written=as_written)]
             else:
-                _run_commands(block, shell_commands(block), tmp_path)
+                printed = _run_commands(block, shell_commands(block, as_written=as_written), tmp_path)
         except DocsBlockError as err:
             pytest.fail(str(err), pytrace=False)
+        outputs[block.line] = printed if compared else None
+        if block.runner == "console" and compared:
+            commands = shell_commands(block, as_written=True)
+            for command, documented, actual in zip(commands, console_outputs(block), printed, strict=True):
+                if documented.strip():
+                    _compare(block, documented, actual, f"{_rel(block.path)}:{command.line}")
+
+    return evaluate
+
+
+def _output_evaluator(example: Example) -> None:
+    """Sybil evaluator of an output block: the output of the block before it, as that block printed it."""
+    block: Block = example.parsed
+    source = block.output_of
+    assert source is not None
+    printed = example.namespace.get(OUTPUTS, {}).get(source.line)
+    if printed is None:  # not run here (slow, skipped) or run changed (sub, args): --docs-as-written compares it
+        return
+    _compare(block, block.code, "".join(printed), block.where)
+
+
+def _run_blocks(page: Path, blocks: list[Block], tmp_path: Path, *, with_slow: bool, as_written: bool) -> None:
+    """The page as a Sybil document: one region per block, evaluated in order in one namespace."""
+    text = page.read_text(encoding="utf-8")
+    document = Document(text, str(page))
+    document.namespace["__name__"] = "__main__"
+    starts = [0, *(i + 1 for i, c in enumerate(text) if c == "\n")]
+    code = _code_evaluator(tmp_path, with_slow=with_slow, as_written=as_written)
+    for block in blocks:
+        start = starts[block.line - 1]
+        evaluator = _output_evaluator if block.output_of is not None else code
+        document.add(Region(start, start + 1, parsed=block, evaluator=evaluator))
+    MISMATCHES.clear()
+    for example in document:
+        example.evaluate()
+    if MISMATCHES:
+        pytest.fail("\n".join(MISMATCHES), pytrace=False)
 
 
 def _runnable(page: Path, *, slow: bool) -> bool:
@@ -191,6 +279,19 @@ def test_page_code_runs(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPa
 @pytest.mark.parametrize("page", [p for p in PAGES if _runnable(p, slow=True)], ids=_rel)
 def test_page_code_runs_with_slow_blocks(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     _run_page(page, tmp_path, monkeypatch, with_slow=True)
+
+
+def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
+    """``test_page_as_written`` exists only with ``--docs-as-written`` (one test per page that runs a block)."""
+    if metafunc.function.__name__ == "test_page_as_written":
+        wanted = metafunc.config.getoption("--docs-as-written")
+        pages = [p for p in PAGES if _runnable(p, slow=True) or _runnable(p, slow=False)] if wanted else []
+        metafunc.parametrize("page", pages, ids=_rel)
+
+
+def test_page_as_written(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every block as the page shows it (no sub, no args; slow ones too) and every output compared."""
+    _run_page(page, tmp_path, monkeypatch, with_slow=True, as_written=True)
 
 
 NOT_RUN = [b for p in PAGES if _rel(p) not in PENDING for b in BLOCKS[p][0] if b.runner and b.skip]
@@ -261,7 +362,10 @@ def test_commands_that_cannot_run_must_be_marked(tmp_path: Path, text: str, mess
         ("<!-- docs-test: skip -->\n```bash\nmake\n```\n", "skip needs a reason"),
         ("<!-- docs-test: fast -->\n```bash\nreqiba\n```\n", "directive 'fast' is invalid"),
         ("<!-- docs-test: args -n 2 -->\n```python\nx = 1\n```\n", "args applies to commands"),
-        ("<!-- docs-test: slow -->\n```yaml\na: 1\n```\n", "a yaml block does not run: its only docs-test"),
+        (
+            "<!-- docs-test: slow -->\n```yaml\na: 1\n```\n",
+            "a yaml block does not run: its docs-test directives can be",
+        ),
         ("<!-- docs-test: file ../x.yml -->\n```yaml\na: 1\n```\n", "directive 'file ../x.yml' is invalid"),
     ],
 )
@@ -303,3 +407,82 @@ def test_slow_commands_are_still_parsed_and_files_written(tmp_path: Path, monkey
     finally:
         del BLOCKS[page]
     assert (tmp_path / "w" / "conf" / "train.yml").read_text() == "episodes: 3\n"
+
+
+# ------------------------------------------------------------------------------------- the output rule
+@pytest.mark.parametrize(
+    ("documented", "actual", "varies", "same"),
+    [
+        ("ratio 0.656 of the optimum", "ratio 0.6557 of the optimum", (), True),  # the page's precision
+        ("ipnn_only 853.4 / 7.98", "ipnn_only 853.2 / 8.12", (), False),  # a stale number
+        ("| a  |  1.0 |\n|----|-----:|", "| a  | 12.0 |\n|----|------:|", (), False),
+        ("| a  |  1.0 |\n|----|-----:|", "| a  |  1.0 |\n|----|------:|", (), True),  # wider dashes
+        ("| x |   20 |", "| x |  100 |", (), False),
+        ("sweep took 3285 s on 2 cores", "sweep took 85 s on 2 cores", (), False),
+        ("sweep took 3285 s on 2 cores", "sweep took 85 s on 2 cores", (r"\d+ s\b",), True),  # marked timing
+        ("sweep took 3285 s on 3 cores", "sweep took 85 s on 2 cores", (r"\d+ s\b",), False),
+        ("first\n...\nlast 1.50", "first\nprogress\nmore\nlast 1.5", (), True),  # lines left out
+        ("first\nlast", "first\nlast\nextra", (), False),
+        ("seeds 2000000..2000019", "seeds 2000000..2000099", (), False),
+        ("run reqiba_dqn_1", "run reqiba_dqn_2", (), False),
+    ],
+)
+def test_outputs_match_to_the_printed_precision(documented: str, actual: str, varies: tuple, same: bool) -> None:
+    from docs_output import output_mismatch
+
+    mismatch = output_mismatch(documented, actual, varies)
+    assert (mismatch is None) == same, mismatch
+    if not same:
+        assert "--- documented" in mismatch and "+++ this run" in mismatch
+
+
+def test_a_stale_output_fails_with_its_line_and_the_diff(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    page = tmp_path / "page.md"
+    page.write_text(
+        "```python\nprint(f'{2 / 3:.3f} of the optimum in 0.5 s')\n```\n\nIt prints:\n\n"
+        "<!-- docs-test: varies '[\\d.]+ s' -->\n```text\n0.667 of the optimum in 9.1 s\n```\n\n"
+        "```console\n$ python -c 'print(1.25)'\n1.3\n```\n"
+    )
+    BLOCKS[page] = read_blocks(page)
+    try:
+        with pytest.raises(pytest.fail.Exception) as failed:
+            _run_page(page, tmp_path / "w", monkeypatch, with_slow=False)
+    finally:
+        del BLOCKS[page]
+    # the text block matched (its timing varies); the console output 1.3 is not the run's 1.25 at 1 decimal
+    assert "page.md:13: the output the page shows is not the run's" in str(failed.value)
+    assert "-1.3\n+1.25" in str(failed.value)
+
+
+def test_a_changed_block_is_compared_only_as_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    page = tmp_path / "page.md"
+    page.write_text("<!-- docs-test: sub 'n = 3' 'n = 2' -->\n```python\nn = 3\nprint(n)\n```\n\n```text\n3\n```\n")
+    BLOCKS[page] = read_blocks(page)
+    try:
+        _run_page(page, tmp_path / "w", monkeypatch, with_slow=False)  # printed 2: not compared
+        _run_page(page, tmp_path / "w2", monkeypatch, with_slow=False, as_written=True)  # printed 3: compared
+        page.write_text(page.read_text().replace("```text\n3", "```text\n4"))
+        BLOCKS[page] = read_blocks(page)
+        with pytest.raises(pytest.fail.Exception, match="page.md:7: the output the page shows is not the run's"):
+            _run_page(page, tmp_path / "w3", monkeypatch, with_slow=False, as_written=True)
+    finally:
+        del BLOCKS[page]
+
+
+DURATION = re.compile(r"\d+(?:[.,]\d+)?\s*(?:-\s*\d+(?:[.,]\d+)?\s*)?(?:s|ms|min|minutes?|h|hours?|seconds?)\b")
+
+
+@pytest.mark.parametrize(
+    "block", [b for p in PAGES for b in BLOCKS[p][0] if b.slow and not b.skip], ids=lambda b: b.where
+)
+def test_a_slow_block_says_how_long_it_takes(block: Block) -> None:
+    """The prose since the previous block (or the block's own comments) names a duration."""
+    lines = block.path.read_text(encoding="utf-8").splitlines()
+    blocks = BLOCKS[block.path][0]
+    before = [b for b in blocks if b.line < block.line]
+    start = 0 if not before else before[-1].line + before[-1].code.count("\n") + 1
+    prose = "\n".join(lines[start : block.line - 1])
+    comments = "\n".join(line for line in block.code.splitlines() if "#" in line)
+    assert DURATION.search(prose) or DURATION.search(comments), (
+        f"{block.where}: a slow block that does not say how long"
+    )
