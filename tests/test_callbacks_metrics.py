@@ -183,11 +183,14 @@ def test_dashboard_layout_in_run_names_existing_tags(tmp_path: Any, tiny_dqn: Ca
     model.learn(total_timesteps=T * 4, callback=ReqibaMetricsCallback(rolling_window=5), log_interval=1)
     acc = read_run(str(tmp_path))
     layout = layout_proto_to_dict(layout_from_run(acc))
-    assert layout == reqiba_layout(5, ("rollout/exploration_rate",), ("train/loss",))
+    assert layout == reqiba_layout(5, ("rollout/exploration_rate",), ("train/loss",), reference_run=True)
     board = layout[BOARD_TITLE]
     charts = {title.split(" ")[0] + ("/rolling" if "mean of last" in title else ""): c[1] for title, c in board.items()}
-    assert charts["throughput"] == ["reqiba/throughput$", "reqiba/closest_throughput$"]
-    assert charts["handover"] == ["reqiba/handover_rate_per_min$", "reqiba/closest_handover_rate_per_min$"]
+    # the closest BS is the run closest_bs under the same tags (its own colour), not a second tag of this run
+    assert charts["throughput"] == ["reqiba/throughput$"]
+    assert charts["handover"] == ["reqiba/handover_rate_per_min$"]
+    both = reqiba_layout(5, reference_run=False)[BOARD_TITLE]["throughput per episode (bit/s/Hz): agent vs closest BS"]
+    assert both[1] == ["reqiba/throughput$", "reqiba/closest_throughput$"]
     assert charts["normalised/rolling"] == ["reqiba/normalised_throughput$", "reqiba/rolling/normalised_throughput$"]
     assert charts["exploration"] == ["rollout/exploration_rate$"]
     assert charts["loss"] == ["train/loss$"]
@@ -250,3 +253,48 @@ def test_truncated_episode_is_skipped_and_bad_summary_rejected(tmp_path: Any, ti
     callback.update_locals({"dones": np.array([True]), "infos": [{EPISODE_INFO_KEY: bad}]})
     with pytest.raises(ValueError, match="closest_rate"):
         callback.on_step()
+
+
+def test_train_writes_the_closest_bs_as_its_own_run_hparams_and_eval_charts(tmp_path) -> None:
+    """``train`` with an evaluation callback: the agent's run holds the HParams session and the board with the
+    evaluation charts; the closest BS's figures are the run ``closest_bs`` under the agent's tag names (drawn
+    in their own colour), equal to the agent run's ``closest_*`` tags."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from reqiba_sb3 import ReqibaConfig
+    from reqiba_sb3.callbacks import ReqibaEvalCallback
+    from reqiba_sb3.callbacks.dashboard import REFERENCE_RUN, layout_tags
+    from reqiba_sb3.training import train
+
+    config = ReqibaConfig(episode_steps=10)
+    evaluation = ReqibaEvalCallback(eval_seeds=[5], eval_freq=20, env_kwargs=config.to_dict())
+    train(
+        config,
+        preset_name="fast",
+        episodes=4,
+        tensorboard_log=tmp_path,
+        tb_log_name="run",
+        overrides={"learning_starts": 10, "batch_size": 8},
+        callbacks=[evaluation],
+    )
+    agent = EventAccumulator(str(tmp_path / "run_1"), size_guidance={"tensors": 0, "scalars": 0})
+    agent.Reload()
+    reference = EventAccumulator(str(tmp_path / "run_1" / REFERENCE_RUN), size_guidance={"scalars": 0})
+    reference.Reload()
+    mine = {t: [e.value for e in agent.Scalars(t)] for t in agent.Tags()["scalars"]}
+    theirs = {t: [e.value for e in reference.Scalars(t)] for t in reference.Tags()["scalars"]}
+    assert theirs["reqiba/throughput"] == mine["reqiba/closest_throughput"] and len(theirs["reqiba/throughput"]) == 4
+    assert theirs["reqiba/rolling/handover_rate_per_min"] == mine["reqiba/rolling/closest_handover_rate_per_min"]
+    assert theirs["reqiba/throughput"] != mine["reqiba/throughput"]
+    assert "eval/throughput" in mine  # the evaluation ran, its tags are on the board
+    plugins = agent.PluginTagToContent("hparams")
+    assert set(plugins) >= {"_hparams_/experiment", "_hparams_/session_start_info"}
+    start = plugins["_hparams_/session_start_info"]
+    assert b"fast" in start and b"candidate_rule" in start and b"gamma" in start
+    assert b"eval/throughput" in plugins["_hparams_/experiment"]
+    board = layout_proto_to_dict(layout_from_run(agent))[BOARD_TITLE]
+    assert "evaluation: mean throughput over the seeds, agent vs closest BS" in board
+    from reqiba_sb3.callbacks.metrics import ReqibaMetricsCallback
+
+    tags = layout_tags(ReqibaMetricsCallback(eval_charts=True).layout)
+    assert "reqiba/closest_throughput" not in tags and "reqiba/throughput" in tags

@@ -42,6 +42,11 @@ EPISODES_TAG = "reqiba/episodes"
 EVAL_PREFIX = "eval/"
 #: Title of the dashboard's category in the Custom Scalars tab.
 BOARD_TITLE = "REQIBA"
+#: Sub-directory of a run's log directory holding the closest BS's series under the agent's tag names (a run
+#: of its own in TensorBoard, drawn in its own colour beside the agent's).
+REFERENCE_RUN = "closest_bs"
+#: Summary keys the reference run repeats (``closest_<key>`` of the agent's run, under ``<key>``).
+REFERENCE_KEYS: tuple[str, ...] = ("throughput", "rate", "handovers", "handover_rate_per_min", "mean_sinr_db")
 #: Tag SB3's DQN family logs its epsilon under.
 EXPLORATION_TAG = "rollout/exploration_rate"
 
@@ -81,6 +86,7 @@ def reqiba_layout(
     exploration_tags: Sequence[str] = (EXPLORATION_TAG,),
     loss_tags: Sequence[str] = ("train/loss",),
     eval_charts: bool = False,
+    reference_run: bool = False,
 ) -> dict[str, dict[str, list[Any]]]:
     """The Custom Scalars layout of the REQIBA board, in the form ``SummaryWriter.add_custom_scalars`` takes.
 
@@ -95,34 +101,26 @@ def reqiba_layout(
     :param exploration_tags: tags of the exploration rate (``()`` for algorithms without one).
     :param loss_tags: tags of the training loss(es) (``()`` to leave the chart out).
     :param eval_charts: add the evaluation charts (only when the run has a ``ReqibaEvalCallback``).
+    :param reference_run: the closest BS's training series are a run of their own (a sub-directory,
+        :data:`REFERENCE_RUN`, with the agent's tag names): an "agent vs closest BS" chart then names the agent's
+        tag only, and TensorBoard draws each run in its own colour.
     :return: ``{"REQIBA": {chart title: ["Multiline", [anchored tag regexes]]}}``.
     """
     n = rolling_window
+
+    def versus(tag: Any, key: str) -> list[str]:
+        return [tag(key)] if reference_run else [tag(key), tag(f"closest_{key}")]
+
     charts: dict[str, list[str]] = {
-        "throughput per episode (bit/s/Hz): agent vs closest BS": [
-            train_tag("throughput"),
-            train_tag("closest_throughput"),
-        ],
-        f"throughput, mean of last {n} episodes: agent vs closest BS": [
-            rolling_tag("throughput"),
-            rolling_tag("closest_throughput"),
-        ],
-        "handover rate (per minute): agent vs closest BS": [
-            train_tag("handover_rate_per_min"),
-            train_tag("closest_handover_rate_per_min"),
-        ],
-        f"handover rate, mean of last {n} episodes: agent vs closest BS": [
-            rolling_tag("handover_rate_per_min"),
-            rolling_tag("closest_handover_rate_per_min"),
-        ],
+        "throughput per episode (bit/s/Hz): agent vs closest BS": versus(train_tag, "throughput"),
+        f"throughput, mean of last {n} episodes: agent vs closest BS": versus(rolling_tag, "throughput"),
+        "handover rate (per minute): agent vs closest BS": versus(train_tag, "handover_rate_per_min"),
+        f"handover rate, mean of last {n} episodes: agent vs closest BS": versus(rolling_tag, "handover_rate_per_min"),
         f"normalised throughput (agent / closest BS): episode and mean of last {n}": [
             train_tag("normalised_throughput"),
             rolling_tag("normalised_throughput"),
         ],
-        "mean SINR of the chosen links (dB): agent vs closest BS": [
-            train_tag("mean_sinr_db"),
-            train_tag("closest_mean_sinr_db"),
-        ],
+        "mean SINR of the chosen links (dB): agent vs closest BS": versus(train_tag, "mean_sinr_db"),
         "exploration rate": list(exploration_tags),
         "loss": list(loss_tags),
     }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import math
+import os
 import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -14,6 +15,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from reqiba_sb3.callbacks.dashboard import (
     EPISODES_TAG,
     METRIC_KEYS,
+    REFERENCE_KEYS,
+    REFERENCE_RUN,
     algorithm_tags,
     reqiba_layout,
     rolling_tag,
@@ -84,12 +87,22 @@ class ReqibaMetricsCallback(BaseCallback):
     :param eval_charts: add the ``eval/`` charts to the board; set it when the same run also has a
         :class:`~reqiba_sb3.callbacks.ReqibaEvalCallback` (whose tags appear after its first evaluation).
     :param verbose: 0 silent, 1 prints where the metrics go at training start.
+    :param reference_run: also write the closest BS's per-episode and rolling figures under the agent's tag
+        names into the run ``<log dir>/closest_bs`` (:data:`~reqiba_sb3.callbacks.dashboard.REFERENCE_RUN`), so
+        that TensorBoard draws agent and closest BS in two colours in the same chart.
     """
 
     def __init__(
-        self, rolling_window: int = 100, write_dashboard: bool = True, eval_charts: bool = False, verbose: int = 0
+        self,
+        rolling_window: int = 100,
+        write_dashboard: bool = True,
+        eval_charts: bool = False,
+        verbose: int = 0,
+        reference_run: bool = True,
     ) -> None:
         super().__init__(verbose=verbose)
+        self.reference_run = bool(reference_run)
+        self._reference_writer: Any | None = None
         self.rolling_window = check_int("rolling_window", rolling_window, 1, note="(episodes)")
         self.write_dashboard = bool(write_dashboard)
         self.eval_charts = bool(eval_charts)
@@ -111,11 +124,18 @@ class ReqibaMetricsCallback(BaseCallback):
         return dict(zip(METRIC_KEYS, means.tolist(), strict=True))
 
     @property
+    def log_dir(self) -> str | None:
+        """The TensorBoard directory of the run (None: no TensorBoard output, or not started)."""
+        return None if self._writer is None else str(self._writer.log_dir)
+
+    @property
     def layout(self) -> dict[str, dict[str, list[Any]]]:
         """The Custom Scalars layout this callback writes for its model."""
         model = getattr(self, "model", None)
         exploration, loss = algorithm_tags(model) if model is not None else ((), ())
-        return reqiba_layout(self.rolling_window, exploration, loss, eval_charts=self.eval_charts)
+        return reqiba_layout(
+            self.rolling_window, exploration, loss, eval_charts=self.eval_charts, reference_run=self.reference_run
+        )
 
     # ------------------------------------------------------------------ SB3 hooks
     def _on_training_start(self) -> None:
@@ -124,6 +144,10 @@ class ReqibaMetricsCallback(BaseCallback):
             if self.verbose >= 1:
                 print("ReqibaMetricsCallback: no TensorBoard output, recording through the logger at each dump")
             return
+        if self.reference_run and self._reference_writer is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._reference_writer = SummaryWriter(log_dir=os.path.join(self._writer.log_dir, REFERENCE_RUN))
         if self.write_dashboard and self._writer is not self._layout_writer:
             self._writer.add_custom_scalars(self.layout)
             self._layout_writer = self._writer
@@ -151,6 +175,7 @@ class ReqibaMetricsCallback(BaseCallback):
             if self._writer is not None:
                 for key, value in zip(METRIC_KEYS, values.tolist(), strict=True):
                     self._writer.add_scalar(train_tag(key), value, step)
+                self._write_reference(summary, train_tag, step)
             else:
                 for key, value in zip(METRIC_KEYS, values.tolist(), strict=True):
                     self.logger.record(train_tag(key), value)
@@ -161,6 +186,9 @@ class ReqibaMetricsCallback(BaseCallback):
     def _on_training_end(self) -> None:
         if self._writer is not None:
             self._writer.flush()
+        if self._reference_writer is not None:
+            self._reference_writer.close()
+            self._reference_writer = None
 
     # ------------------------------------------------------------------ internals
     def _write_rolling(self, step: int) -> None:
@@ -171,8 +199,16 @@ class ReqibaMetricsCallback(BaseCallback):
                 self._writer.add_scalar(tag, value, step)
             self.logger.record(tag, value, exclude=exclude)
         if self._writer is not None:
+            self._write_reference(self.rolling_means, rolling_tag, step)
             self._writer.add_scalar(EPISODES_TAG, self.episodes, step)
         self.logger.record(EPISODES_TAG, self.episodes, exclude=exclude)
+
+    def _write_reference(self, values: Mapping[str, float], tag: Any, step: int) -> None:
+        """The closest BS's figures under the agent's tag names, in the reference run."""
+        if self._reference_writer is None:
+            return
+        for key in REFERENCE_KEYS:
+            self._reference_writer.add_scalar(tag(key), float(values[f"closest_{key}"]), step)
 
     def _skip(self) -> None:
         if self.skipped_episodes == 0:

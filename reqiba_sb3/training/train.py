@@ -26,7 +26,7 @@ from reqiba_sb3.algorithms.hyperparams import (
     check_policy_kwargs,
     warn_if_untrained,
 )
-from reqiba_sb3.callbacks import ReqibaMetricsCallback
+from reqiba_sb3.callbacks import ReqibaEvalCallback, ReqibaMetricsCallback
 from reqiba_sb3.callbacks.progress import learn_progress_callback
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
@@ -166,7 +166,8 @@ def train(
         policy_kwargs=policy_kwargs,
         verbose=verbose,
     )
-    metrics = ReqibaMetricsCallback()
+    evaluating = any(isinstance(c, ReqibaEvalCallback) for c in callbacks)
+    metrics = ReqibaMetricsCallback(eval_charts=evaluating)
     with limit_torch_threads(torch_threads):
         model.learn(
             total_timesteps=episodes * config.episode_steps,
@@ -174,10 +175,58 @@ def train(
             tb_log_name=tb_log_name,
             progress_bar=False,  # the callback above: SB3's bar, or plain lines off a terminal
         )
+    if metrics.log_dir is not None:
+        settings = {"preset": preset_name, "interference": interference, "seed": seed, "episodes": episodes}
+        write_hparams(metrics.log_dir, config, {**settings, "n_envs": n_envs}, checked, evaluating)
     result = TrainResult(model=model, episodes=list(metrics.history))
     if output is not None:
         result.model_path = save_model(model, output)
     return result
+
+
+#: Scenario fields and DoubleDQN keywords an HParams session lists (besides the run's preset, interference,
+#: seed, episodes and envs), so that runs can be filtered and compared in TensorBoard's HParams tab.
+HPARAM_FIELDS = ("uav_height_m", "candidate_rule", "handover_penalty", "bs_density_per_km2", "lookahead_steps")
+HPARAM_KEYS = ("learning_rate", "gamma", "batch_size", "buffer_size", "train_freq", "exploration_decay")
+#: The tags an HParams session of ``train`` reports, their last values in the run (evaluation ones with a
+#: :class:`ReqibaEvalCallback`).
+HPARAM_METRICS = (
+    "reqiba/rolling/throughput",
+    "reqiba/rolling/normalised_throughput",
+    "reqiba/rolling/handover_rate_per_min",
+)
+HPARAM_EVAL_METRICS = ("eval/throughput", "eval/normalised_throughput", "eval/handover_rate_per_min")
+
+
+def write_hparams(
+    log_dir: str | os.PathLike[str],
+    config: ReqibaConfig,
+    settings: dict[str, Any],
+    hyperparams: dict[str, Any],
+    evaluating: bool = False,
+) -> None:
+    """An HParams session (TensorBoard's HParams tab) in the run at ``log_dir``: the run's settings, the
+    scenario's :data:`HPARAM_FIELDS` and the algorithm's :data:`HPARAM_KEYS`; its metrics are the last values of
+    :data:`HPARAM_METRICS` (and, with ``evaluating``, :data:`HPARAM_EVAL_METRICS`) that the run logged.
+
+    :param log_dir: the run's TensorBoard directory (``ReqibaMetricsCallback.log_dir``).
+    :param config: the scenario trained on.
+    :param settings: preset, interference, seed, episodes, n_envs.
+    :param hyperparams: the DoubleDQN keywords (preset and overrides).
+    :param evaluating: the run had a :class:`ReqibaEvalCallback`.
+    """
+    from torch.utils.tensorboard import SummaryWriter
+    from torch.utils.tensorboard.summary import hparams
+
+    values = config.to_dict()
+    hp: dict[str, Any] = dict(settings)
+    hp.update({k: values[k] for k in HPARAM_FIELDS if k in values and isinstance(values[k], int | float | str | bool)})
+    hp.update({k: hyperparams[k] for k in HPARAM_KEYS if isinstance(hyperparams.get(k), int | float | str | bool)})
+    tags = (*HPARAM_METRICS, *(HPARAM_EVAL_METRICS if evaluating else ()))
+    # the metric values are read from the run's own scalars of these tags; the dict's values are not written
+    with SummaryWriter(log_dir=str(log_dir)) as writer:
+        for summary in hparams(hp, dict.fromkeys(tags, 0.0)):
+            writer.file_writer.add_summary(summary)
 
 
 def _is_reqiba_extractor(pk: dict[str, Any]) -> bool:
