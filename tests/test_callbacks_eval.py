@@ -6,6 +6,7 @@ import glob
 import os
 import pathlib
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -101,7 +102,13 @@ def test_eval_deterministic_logged_and_best_model_kept(tmp_path: Any, tiny_dqn: 
     layout = layout_pb2.Layout()
     layout.ParseFromString(acc.Tensors("custom_scalars__config__")[0].tensor_proto.string_val[0])
     regexes = [tag for c in layout.category for chart in c.chart for tag in chart.multiline.tag]
-    assert "eval/throughput$" in regexes and "eval/closest_throughput$" in regexes
+    # the closest BS's evaluation figures: the run closest_bs under the agent's eval/ tags (its own colour)
+    assert "eval/throughput$" in regexes and "eval/closest_throughput$" not in regexes
+    reference = EventAccumulator(str(Path(run) / "closest_bs"), size_guidance={"scalars": 0})
+    reference.Reload()
+    assert [e.value for e in reference.Scalars("eval/throughput")] == [
+        e.value for e in acc.Scalars("eval/closest_throughput")
+    ]
     assert missing_tags({"X": {"c": ["Multiline", regexes]}}, acc.Tags()["scalars"]) == []
     for key in METRIC_KEYS:
         events = acc.Scalars(eval_tag(key))

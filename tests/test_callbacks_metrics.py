@@ -287,6 +287,7 @@ def test_train_writes_the_closest_bs_as_its_own_run_hparams_and_eval_charts(tmp_
     assert theirs["reqiba/rolling/handover_rate_per_min"] == mine["reqiba/rolling/closest_handover_rate_per_min"]
     assert theirs["reqiba/throughput"] != mine["reqiba/throughput"]
     assert "eval/throughput" in mine  # the evaluation ran, its tags are on the board
+    assert theirs["eval/throughput"] == mine["eval/closest_throughput"] and len(theirs["eval/throughput"]) == 2
     plugins = agent.PluginTagToContent("hparams")
     assert set(plugins) >= {"_hparams_/experiment", "_hparams_/session_start_info"}
     start = plugins["_hparams_/session_start_info"]

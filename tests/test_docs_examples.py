@@ -172,6 +172,8 @@ def _torch_threads_restored() -> Iterator[None]:
         torch.set_num_threads(threads)
 
 
+#: Key of the document namespace set once a block of the page ran changed (``sub``, ``args``).
+CHANGED = "__docs_changed__"
 #: Mismatches of the page being run, with REQIBA_DOCS_ACTUAL_DIR set (reported together at its end).
 MISMATCHES: list[str] = []
 #: Key of the document namespace that holds what each block printed (block line -> outputs, or None: the
@@ -211,7 +213,10 @@ def _code_evaluator(tmp_path: Path, *, with_slow: bool, as_written: bool) -> Cal
             if block.runner != "python":
                 _parse_commands(block)
             return
-        compared = as_written or not block.sized
+        # a block run changed makes the page's later outputs differ too (they may read what it made)
+        if block.sized and not as_written:
+            example.namespace[CHANGED] = True
+        compared = as_written or not example.namespace.get(CHANGED, False)
         try:
             _run_commands(block, before_commands(block), tmp_path)
             if block.runner == "python":

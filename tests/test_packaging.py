@@ -63,6 +63,23 @@ def test_a_missing_extra_is_one_line_naming_it(monkeypatch: pytest.MonkeyPatch) 
     assert isinstance(err.value, USER_ERRORS)  # reqiba prints it as one line, exit status 2
 
 
+@pytest.mark.parametrize("module", ["pettingzoo", "supersuit"])
+def test_a_fleet_without_the_fleet_extra_is_one_line_naming_it(
+    module: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from reqiba_sb3.cli.main import main
+
+    monkeypatch.setitem(sys.modules, module, None)  # import fails as if it were not installed
+    for argv in (
+        ["train", "--fleet", "2", "--episodes", "1", "--output", str(tmp_path / "f.zip")],
+        ["evaluate", "--fleet", "2", "--episodes", "1", "--out-dir", str(tmp_path)],
+    ):
+        assert main(argv) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err.count("\n") == 1, err
+        assert "--fleet needs the 'fleet' extra" in err and "pip install 'reqiba-sb3[fleet]'" in err
+
+
 def test_the_zoo_entry_without_rl_zoo3_says_which_extra(tmp_path: Path) -> None:
     code = (
         "import sys; sys.modules['rl_zoo3'] = None\nfrom reqiba_sb3.zoo import main\nraise SystemExit(main(['train']))"

@@ -125,15 +125,11 @@ def reqiba_layout(
         "loss": list(loss_tags),
     }
     if eval_charts:
-        charts["evaluation: mean throughput over the seeds, agent vs closest BS"] = [
-            eval_tag("throughput"),
-            eval_tag("closest_throughput"),
-        ]
+        charts["evaluation: mean throughput over the seeds, agent vs closest BS"] = versus(eval_tag, "throughput")
         charts["evaluation: mean normalised throughput"] = [eval_tag("normalised_throughput")]
-        charts["evaluation: handover rate (per minute), agent vs closest BS"] = [
-            eval_tag("handover_rate_per_min"),
-            eval_tag("closest_handover_rate_per_min"),
-        ]
+        charts["evaluation: handover rate (per minute), agent vs closest BS"] = versus(
+            eval_tag, "handover_rate_per_min"
+        )
     return {BOARD_TITLE: {title: ["Multiline", [_anchored(t) for t in tags]] for title, tags in charts.items() if tags}}
 
 

@@ -13,7 +13,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, sync_envs_normalization
 
-from reqiba_sb3.callbacks.dashboard import METRIC_KEYS, eval_tag
+from reqiba_sb3.callbacks.dashboard import METRIC_KEYS, REFERENCE_KEYS, REFERENCE_RUN, eval_tag, tensorboard_writer
 from reqiba_sb3.callbacks.metrics import summary_vector
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
@@ -199,6 +199,23 @@ class ReqibaEvalCallback(EvalCallback):
             self.logger.record(eval_tag(key), float(np.mean(results[key])))
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(self.num_timesteps)
+        self._log_reference(results)
+
+    def _log_reference(self, results: dict[str, np.ndarray]) -> None:
+        """The closest BS's evaluation figures under the agent's ``eval/`` tags, in the run ``<log dir>/closest_bs``
+        (:data:`~reqiba_sb3.callbacks.dashboard.REFERENCE_RUN`): its own colour in TensorBoard."""
+        writer = tensorboard_writer(self.logger)
+        if writer is None:
+            return
+        if getattr(self, "_reference_writer", None) is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._reference_writer = SummaryWriter(log_dir=os.path.join(writer.log_dir, REFERENCE_RUN))
+        for key in REFERENCE_KEYS:
+            self._reference_writer.add_scalar(
+                eval_tag(key), float(np.mean(results[f"closest_{key}"])), self.num_timesteps
+            )
+        self._reference_writer.flush()
 
     def _save_evaluations(self, results: dict[str, np.ndarray]) -> None:
         assert self.log_path is not None

@@ -23,6 +23,7 @@ from typing import Any
 
 from reqiba_sb3.common.checks import check_int
 from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.extras import EXTRAS, require
 from reqiba_sb3.common.files import write_text_atomic
 from reqiba_sb3.config import ReqibaConfig
 
@@ -49,8 +50,21 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, learned: bool) -> None:
         group.add_argument("--eval-episodes", type=int, default=10, help="held-out fleet episodes after training")
 
 
+def require_fleet_extra() -> None:
+    """Before anything imports :mod:`reqiba_sb3.fleet`: its extra's modules, else a one-line error naming it.
+
+    :raises ReqibaExtraError: PettingZoo or SuperSuit cannot be imported.
+    """
+    for module in EXTRAS["fleet"]:
+        require(module, "fleet", "--fleet")
+
+
 def fleet_config(args: argparse.Namespace) -> Any:
-    """The :class:`~reqiba_sb3.fleet.FleetConfig` of the flags."""
+    """The :class:`~reqiba_sb3.fleet.FleetConfig` of the flags.
+
+    :raises ReqibaExtraError: the ``fleet`` extra (PettingZoo, SuperSuit) is not installed: one line naming it.
+    """
+    require_fleet_extra()
     from reqiba_sb3.fleet import FleetConfig
 
     given = {
@@ -99,6 +113,7 @@ def _print_table(rows: list[dict], episodes: int, seed: int) -> None:
 
 def run_train(args: argparse.Namespace, settings: dict[str, Any]) -> int:
     """``reqiba train --fleet N``: train one learned fleet mode, save it, evaluate it on held-out seeds."""
+    require_fleet_extra()
     from stable_baselines3.common.callbacks import BaseCallback
 
     from reqiba_sb3.common.process import limit_torch_threads
@@ -178,6 +193,7 @@ def run_train(args: argparse.Namespace, settings: dict[str, Any]) -> int:
 
 def run_evaluate(args: argparse.Namespace, config: ReqibaConfig) -> int:
     """``reqiba evaluate --fleet N``: the fleet schemes (and single-UAV models applied independently)."""
+    require_fleet_extra()
     from reqiba_sb3.evaluation.models import ModelScheme
     from reqiba_sb3.evaluation.schemes import make_schemes
     from reqiba_sb3.fleet.schemes import FleetGreedy, FleetLookaheadPlanner, Independent
@@ -205,6 +221,7 @@ def run_evaluate(args: argparse.Namespace, config: ReqibaConfig) -> int:
 
 def run_sweep(args: argparse.Namespace, config: ReqibaConfig) -> int:
     """``reqiba sweep fleet_size``: the fleet sweep over size and spread (:mod:`reqiba_sb3.fleet.sweep`)."""
+    require_fleet_extra()
     from reqiba_sb3.fleet.sweep import DEFAULT_SIZES, DEFAULT_SPREADS, run_fleet_sweep
 
     episodes = check_int("--eval-episodes", args.eval_episodes, 1)
