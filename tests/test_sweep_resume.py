@@ -73,6 +73,8 @@ def test_killed_sweep_resumes(tmp_path) -> None:
     rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
     assert rerun.returncode == 0, rerun.stderr
     lines = rerun.stdout.splitlines()
+    assert lines[0].startswith("Sweeping height: ")  # the budget line comes first
+    lines = lines[1:]
     assert lines[0] == f"skipping {len(done)} finished point(s):"
     assert {line.strip() for line in lines[1 : 1 + len(done)]} == set(done)
     finished_now = {line.split()[2] for line in lines if line.startswith("[") and " finished " in line}

@@ -65,6 +65,8 @@ def fleet_config(args: argparse.Namespace) -> Any:
     :raises ReqibaExtraError: the ``fleet`` extra (PettingZoo, SuperSuit) is not installed: one line naming it.
     """
     require_fleet_extra()
+    # Imported where used: reqiba_sb3.fleet needs the optional fleet extra (pettingzoo, supersuit) and
+    # torch, which the commands without --fleet (and their --help) must not.
     from reqiba_sb3.fleet import FleetConfig
 
     given = {
