@@ -208,6 +208,7 @@ class ReqibaEvalCallback(EvalCallback):
         if writer is None:
             return
         if getattr(self, "_reference_writer", None) is None:
+            # Imported where used: TensorBoard's writer, needed only when a run logs to TensorBoard
             from torch.utils.tensorboard import SummaryWriter
 
             self._reference_writer = SummaryWriter(log_dir=os.path.join(writer.log_dir, REFERENCE_RUN))

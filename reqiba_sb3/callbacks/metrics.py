@@ -145,6 +145,7 @@ class ReqibaMetricsCallback(BaseCallback):
                 print("ReqibaMetricsCallback: no TensorBoard output, recording through the logger at each dump")
             return
         if self.reference_run and self._reference_writer is None:
+            # Imported where used: TensorBoard's writer, needed only when a run logs to TensorBoard
             from torch.utils.tensorboard import SummaryWriter
 
             self._reference_writer = SummaryWriter(log_dir=os.path.join(self._writer.log_dir, REFERENCE_RUN))

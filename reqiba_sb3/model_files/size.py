@@ -54,7 +54,7 @@ def meta_policy(policy_class: type, observation_space: Any, action_space: Any, p
     # Imported where used: torch, which importing this module must not (the torch-free import).
     import torch as th
 
-    kwargs = {**policy_kwargs, "optimizer_class": th.optim.SGD}
+    kwargs = {**policy_kwargs, "optimizer_class": _NoOptimizer}  # no torch optimizer (it imports torch._dynamo)
     kwargs.pop("optimizer_kwargs", None)
     meta = type(f"Meta{policy_class.__name__}", (policy_class,), {"device": property(lambda self: th.device("meta"))})
     try:
@@ -85,6 +85,13 @@ def module_bytes(module: Any) -> int:
     for tensor in (*module.parameters(), *module.buffers()):
         seen.setdefault(id(tensor), tensor)
     return sum(t.numel() * t.element_size() for t in seen.values())
+
+
+class _NoOptimizer:
+    """Stands for the optimizer in a meta-device build: takes the parameters and keywords, holds nothing."""
+
+    def __init__(self, params: Any, **kwargs: Any) -> None:
+        self.param_groups: list[dict[str, Any]] = []
 
 
 def _constant(_: float) -> float:
@@ -152,10 +159,15 @@ def check_optimizer(policy_kwargs: Mapping[str, Any], where: str) -> None:
     # Imported where used: torch, which importing this module must not (the torch-free import).
     import torch as th
 
+    # Imported where used: the policies import torch, which importing this module must not.
+    from reqiba_sb3.policies.dqn_policy import optimizer_used
+
     cls = policy_kwargs.get("optimizer_class", th.optim.Adam)
     options = dict(policy_kwargs.get("optimizer_kwargs") or {})
+    used, used_options = optimizer_used(cls, options)  # what ReqibaPolicy builds (FlatAdam for Adam)
     try:
-        cls([th.zeros(1, requires_grad=True)], lr=1e-3, **options)
+        # a torch.optim.Optimizer subclass, which takes lr (the base class's constructor takes defaults instead)
+        used([th.zeros(1, requires_grad=True)], lr=1e-3, **used_options)  # type: ignore[call-arg]
     except _BUILD_ERRORS as err:
         raise ReqibaValueError(
             f"{where}: optimizer {getattr(cls, '__name__', cls)} refuses optimizer_kwargs {cut(repr(options), 100)}: "

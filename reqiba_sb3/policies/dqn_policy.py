@@ -31,6 +31,20 @@ def _is_default(name: str, value: Any) -> bool:
     return name in _DEFAULTS and value is _DEFAULTS[name]
 
 
+def optimizer_used(
+    optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any] | None
+) -> tuple[type[th.optim.Optimizer], dict[str, Any]]:
+    """The optimizer class and keywords :class:`ReqibaPolicy` builds for the ones it is given: Adam and AdamW
+    get ``foreach=True`` unless ``foreach`` or ``fused`` is given, and Adam then runs as
+    :class:`~reqiba_sb3.policies.optimizers.FlatAdam` (the same updates over flat buffers; ours)."""
+    kwargs = dict(optimizer_kwargs or {})
+    if issubclass(optimizer_class, th.optim.Adam | th.optim.AdamW) and not {"foreach", "fused"} & set(kwargs):
+        kwargs["foreach"] = True
+        if optimizer_class is th.optim.Adam:
+            optimizer_class = FlatAdam
+    return optimizer_class, kwargs
+
+
 class ReqibaPolicy(DQNPolicy):
     """DQN policy with :class:`ReqibaExtractor` (frozen IPNN) and a :class:`DuelingQNetwork`.
 
@@ -143,12 +157,7 @@ class ReqibaPolicy(DQNPolicy):
         ).to(self.device)
 
     def _build(self, lr_schedule: Schedule) -> None:
-        kwargs = dict(self.optimizer_kwargs)
-        optimizer_class = self.optimizer_class
-        if issubclass(optimizer_class, th.optim.Adam | th.optim.AdamW) and not {"foreach", "fused"} & set(kwargs):
-            kwargs["foreach"] = True
-            if optimizer_class is th.optim.Adam:  # the same updates over flat buffers (ours)
-                optimizer_class = FlatAdam
+        optimizer_class, kwargs = optimizer_used(self.optimizer_class, self.optimizer_kwargs)
         # SB3's _build ends with an optimizer over every parameter, replaced below: of the class used here, so
         # that a FlatAdam run builds no torch Adam (whose first method call imports torch._dynamo, seconds;
         # reqiba_sb3.policies.optimizers). The class given stays the policy's (saved with the model).

@@ -359,6 +359,7 @@ def write_hparams(
     :param hyperparams: the DoubleDQN keywords (preset and overrides).
     :param evaluating: the run had a :class:`ReqibaEvalCallback`.
     """
+    # Imported where used: TensorBoard's writer, needed only when a run logs to TensorBoard
     from torch.utils.tensorboard import SummaryWriter
     from torch.utils.tensorboard.summary import hparams
 
