@@ -68,7 +68,7 @@ CASES: dict[str, tuple[Callable[[dict[str, Any]], None], str]] = {
     "class elsewhere": (algo(learning_rate={"class": "ReLU"}), r"learning_rate=\{'class': 'ReLU'\} is not allowed"),
     "class not a name": (policy(activation_fn={"class": [1]}), r"activation_fn=\{'class': \[1\]\} is not allowed"),
     "net_arch type": (policy(net_arch=["wide"]), r"policy_kwargs net_arch=\['wide'\] is invalid"),
-    "interference": (extractor(interference="psychic"), r"do not build a model: interference='psychic' is invalid"),
+    "interference": (extractor(interference="psychic"), r"reqiba.json: interference='psychic' is invalid"),
     "top interference": (lambda i: i.update(interference="psychic"), r"interference='psychic' is invalid"),
     "saved_ipnn junk": (extractor(saved_ipnn="x"), r"saved_ipnn='x' is invalid"),
     "ipnn features": (ipnn_record(features="telepathy"), r"features='telepathy' is invalid"),
@@ -102,7 +102,7 @@ def test_json_that_python_cannot_read_is_one_line(saved, tmp_path: Path) -> None
 def test_huge_networks_are_refused_before_they_are_built(saved, tmp_path: Path) -> None:
     """Each would allocate gigabytes; the size is estimated from the JSON and refused first."""
     _, path = saved
-    before = "refused before building them"
+    before = "refused before building them"  # by the memory budget, or by the file's tensors
     one_line(rewrite(path, tmp_path / "wide.zip", info=policy(net_arch=[16000, 16000])), before)
     one_line(rewrite(path, tmp_path / "streams.zip", info=policy(stream_arch=[50000])), before)
     one_line(rewrite(path, tmp_path / "ipnn.zip", info=ipnn_record(hidden_sizes=[12000, 12000])), before)

@@ -60,7 +60,7 @@ def test_weights_that_overflow_the_q_values_are_refused(saved, tmp_path: Path) -
 def test_tensors_that_are_not_the_models_are_refused(saved, tmp_path: Path, edit, match: str) -> None:
     _, path = saved
     refused(
-        rewrite(path, tmp_path / "bad.zip", tensors=edit), f"does not match the model its settings build: .*{match}"
+        rewrite(path, tmp_path / "bad.zip", tensors=edit), f"does not match the model its settings build.*: .*{match}"
     )
 
 

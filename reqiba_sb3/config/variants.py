@@ -17,7 +17,7 @@ raw       the interferer matrices F, L and the mask, no IPNN   "DDQN (With Int.)
 
 from __future__ import annotations
 
-from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaValueError, shorten
 from reqiba_sb3.config.candidate_rule import CandidateRule
 
 #: Interference inputs of the features extractor: the one name of each learned variant.
@@ -32,8 +32,8 @@ INTERFERENCE_LABELS: dict[str, str] = {
 
 def check_interference(interference: str) -> str:
     """``interference`` if it is one of :data:`INTERFERENCE_MODES`, else ``ValueError`` naming it."""
-    if interference not in INTERFERENCE_MODES:
-        raise ReqibaValueError(f"interference={interference!r} is invalid: allowed {list(INTERFERENCE_MODES)}")
+    if not isinstance(interference, str) or interference not in INTERFERENCE_MODES:
+        raise ReqibaValueError(f"interference={shorten(interference)} is invalid: allowed {list(INTERFERENCE_MODES)}")
     return interference
 
 

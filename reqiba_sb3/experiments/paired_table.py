@@ -11,13 +11,14 @@ recomputed.
 
 from __future__ import annotations
 
-import csv
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError
+from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
+from reqiba_sb3.common.file_reading import read_csv
 from reqiba_sb3.common.provenance import PROVENANCE_COLUMNS
 from reqiba_sb3.evaluation.statistics import CI_NOTE, column_title, summarise
 from reqiba_sb3.evaluation.tables import fmt_interval
@@ -69,19 +70,33 @@ def read_episodes(path: str) -> dict[str, dict[int, dict[str, float]]]:
 
     :param path: the file written by ``reqiba evaluate``.
     """
+    if not os.path.lexists(path):
+        raise ReqibaFileError(f"episodes file not found: {path}")
+    needed = ("seed", "throughput", "handover_rate_per_min", OPTIMUM_COLUMN)
     try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise ReqibaFileError(f"episodes file not found: {path}") from None
-    needed = {"scheme", "seed", "throughput", "handover_rate_per_min", OPTIMUM_COLUMN}
-    if not rows or not needed <= set(rows[0]):
-        raise ReqibaFileError(f"{path} is not an episodes.csv of reqiba evaluate: needs columns {sorted(needed)}")
+        rows = read_csv(path, "episodes file", required=("scheme",), numeric=needed)
+    except ReqibaFileError as err:
+        raise ReqibaFileError(f"{err} (it is not an episodes.csv of reqiba evaluate)") from None
+    if not rows:
+        raise ReqibaFileError(f"episodes file {path} has no rows: expected an episodes.csv of reqiba evaluate")
     out: dict[str, dict[int, dict[str, float]]] = {}
     for row in rows:
-        values = {k: float(v) for k, v in row.items() if k not in ("scheme", "seed", *PROVENANCE_COLUMNS)}
-        out.setdefault(row["scheme"], {})[int(row["seed"])] = values
+        seed = row["seed"]
+        if not (seed.is_integer() and 0 <= seed < 2**63):
+            raise ReqibaFileError(f"episodes file {path}: seed={shorten(seed)} is not a seed (an integer >= 0)")
+        values = {k: _number(v, k, path) for k, v in row.items() if k not in ("scheme", "seed", *PROVENANCE_COLUMNS)}
+        out.setdefault(row["scheme"], {})[int(seed)] = values
     return out
+
+
+def _number(value: str | float, column: str, path: str) -> float:
+    """A cell of the episodes file as a number (the columns :func:`read_episodes` asks for already are)."""
+    if isinstance(value, float):
+        return value
+    try:
+        return float(value)
+    except ValueError:
+        raise ReqibaFileError(f"episodes file {path}: {column}={shorten(value, 60)} is not a number") from None
 
 
 def paired_rows(episodes: dict[str, dict[int, dict[str, float]]], reference: str) -> list[PairedRow]:

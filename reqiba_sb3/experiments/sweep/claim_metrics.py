@@ -17,10 +17,12 @@ MoR is the ratio of the two schemes' MoRs (the CSV holds no per-episode values).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.file_reading import read_csv
 from reqiba_sb3.evaluation.tables import fmt, markdown_table
 from reqiba_sb3.experiments.sweep.definitions import PROTOCOLS
 
@@ -76,3 +78,13 @@ def markdown(rows: Sequence[Mapping[str, Any]]) -> str:
             line += [r["RoM best"], f"{100 * r['RoM gain']:+.1f}%", r["MoR best"], f"{100 * r['MoR gain']:+.1f}%"]
         body.append(line)
     return markdown_table(header, body, align_right_from=2)
+
+
+def read_sweep_csv(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The rows of a ``reqiba sweep`` CSV (bounded reader: size, field length, the columns used present, the
+    statistics numbers), for :func:`claim_rows`.
+
+    :param path: the sweep's ``<sweep>.csv``.
+    :raises ReqibaFileError: one line naming the file, the line and the column.
+    """
+    return read_csv(path, "sweep CSV", required=("protocol", "scheme"), numeric=("value", *STATISTICS.values()))
