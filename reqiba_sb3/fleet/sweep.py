@@ -103,18 +103,23 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> dict[str, Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    styles = {"fleet_lookahead_planner": "-o", "fleet_greedy": "--s", "independent lookahead_planner": ":^"}
-    for spread in sorted({r["formation_spread_m"] for r in rows}):
-        for label, style in styles.items():
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    # colour: the scheme; line style: the spread; hollow markers: against fleet_group_bound, not the optimum
+    colours = {"fleet_lookahead_planner": "C0", "fleet_greedy": "C1", "independent lookahead_planner": "C2"}
+    markers = {"fleet_lookahead_planner": "o", "fleet_greedy": "s", "independent lookahead_planner": "^"}
+    lines = ["-", "--", ":", "-."]
+    for k, spread in enumerate(sorted({r["formation_spread_m"] for r in rows})):
+        for label, colour in colours.items():
             pts = [r for r in rows if r["formation_spread_m"] == spread and r["scheme"] == label]
-            if pts:
-                ax.plot(
-                    [r["n_uavs"] for r in pts],
-                    [r["fraction_of_fleet_optimum"] for r in pts],
-                    style,
-                    label=f"{label}, {spread:g} m",
-                )
+            if not pts:
+                continue
+            x = [r["n_uavs"] for r in pts]
+            y = [r["fraction_of_fleet_optimum"] for r in pts]
+            ax.plot(x, y, color=colour, linestyle=lines[k % len(lines)], label=f"{label}, {spread:g} m")
+            for xi, yi, r in zip(x, y, pts, strict=True):
+                exact = r["bound"] == "fleet_optimum"
+                ax.plot(xi, yi, markers[label], color=colour, markerfacecolor=colour if exact else "white")
+    ax.set_title("hollow markers: fraction of the upper bound fleet_group_bound", fontsize=8)
     ax.set_xlabel("fleet size N (UAVs)")
     ax.set_ylabel("fraction of fleet_optimum (or its bound)")
     ax.grid(alpha=0.3)
