@@ -36,6 +36,18 @@ os.environ.setdefault("OMP_NUM_THREADS", "2")
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--runslow", action="store_true", default=False, help="run tests marked slow")
+    parser.addoption(
+        "--docs-as-written",
+        action="store_true",
+        default=False,
+        help="run every code block of the docs as the page shows it and compare every output (hours)",
+    )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # The reader fuzz (tests/test_fuzz_readers.py): a few examples per reader by default, many with --runslow.
+    if config.getoption("--runslow"):
+        os.environ.setdefault("REQIBA_FUZZ_EXAMPLES", "300")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -64,8 +64,8 @@ def test_missing_and_non_mapping_settings_files(tmp_path: Path, capsys: pytest.C
     ("hyperparams", "fragments"),
     [
         (["no_such_param=3"], ["unknown DoubleDQN hyperparameter(s) ['no_such_param']", "'batch_size'", "'gamma'"]),
-        (["batch_size=0"], ["hyperparameter batch_size=0 is invalid", "an integer in [1, inf)"]),
-        (["batch_size=abc"], ["hyperparameter batch_size='abc' is invalid", "an integer in [1, inf)"]),
+        (["batch_size=0"], ["hyperparameter batch_size=0 is invalid", "an integer in [1, 65536]"]),
+        (["batch_size=abc"], ["hyperparameter batch_size='abc' is invalid", "an integer in [1, 65536]"]),
         (["gamma=5"], ["hyperparameter gamma=5 is invalid", "a number in [0, 1]"]),
         (["buffer_size=10**10"], ["hyperparameter buffer_size='10**10' is invalid", "an integer"]),
         (["buffer_size=10000000000"], ["buffer_size=10000000000 is too large", "GiB budget", "allowed buffer_size <="]),
@@ -86,9 +86,9 @@ def test_bad_hyperparameters_are_refused_before_training(
 @pytest.mark.parametrize(
     ("argv", "fragments"),
     [
-        (["--n-envs", "0"], ["n_envs=0 is invalid: allowed an integer >= 1"]),
+        (["--n-envs", "0"], ["n_envs=0 is invalid: allowed an integer in 1..256"]),
         (["--episodes", "0"], ["episodes=0 is invalid: allowed an integer >= 1"]),
-        (["--seed", "-1"], ["seed=-1 is invalid: allowed an integer >= 0"]),
+        (["--seed", "-1"], ["seed=-1 is invalid: allowed an integer in 0..4294967295"]),
         (["--eval-freq", "-5"], ["eval_freq=-5 is invalid"]),
         (["--env", "handover_penalty=3"], ["handover_penalty=3 is out of range: allowed [0, 1]"]),
         (["--env", "uav_hieght_m=3"], ["unknown ReqibaConfig field(s) ['uav_hieght_m']"]),

@@ -30,21 +30,26 @@ Two loaders (ours; the choice is the user's; docs/model_files.md says more):
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import math
 import os
 import re
-import textwrap
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from reqiba_sb3.common.errors import ReqibaFileError, ReqibaValueError, shorten
-from reqiba_sb3.common.file_reading import SAFETENSORS_DTYPES, json_object, open_zip, read_member, safetensors_header
+from reqiba_sb3.common.errors import ReqibaError, ReqibaFileError, ReqibaValueError, cut, shorten
+from reqiba_sb3.common.file_reading import (
+    SAFETENSORS_DTYPES,
+    json_object,
+    open_zip,
+    read_member,
+    safetensors_head,
+    safetensors_header,
+)
 from reqiba_sb3.common.files import atomic_write
 from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
@@ -58,7 +63,7 @@ from reqiba_sb3.ipnn.weights import (
     weights_bytes,
 )
 from reqiba_sb3.model_files.scenario import model_scenario, shipped_weights_digest
-from reqiba_sb3.model_files.size import check_policy_size
+from reqiba_sb3.model_files.size import check_bytes, check_optimizer, meta_policy, module_bytes
 
 #: Zip entries written by :func:`save_model`.
 INFO_ENTRY = "reqiba.json"
@@ -78,7 +83,6 @@ MAX_EMBEDDED_BYTES = MAX_WEIGHTS_BYTES
 #: safetensors name of each torch dtype.
 _DTYPE_NAMES = {"float32": "F32", "float64": "F64", "float16": "F16", "bfloat16": "BF16", "int64": "I64"}
 _SHA256 = re.compile(r"[0-9a-f]{64}")
-_cut = functools.partial(textwrap.shorten, width=300, placeholder=" ...")  # a message's text, cut
 _TRUSTED_HINT = "if you trust the file, load it with reqiba_sb3.DoubleDQN.load(path), which runs code the file holds"
 
 
@@ -137,6 +141,36 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
     :raises ReqibaValueError: the scenario is unknown, or a setting has no JSON form (naming it).
     :raises IPNNWeightsError: the scenario's weights file cannot be read (naming the setting).
     """
+    info, entries = _contents(model)
+
+    def write(tmp: str) -> None:
+        model.save(tmp)
+        with zipfile.ZipFile(tmp, mode="a", compression=zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr(INFO_ENTRY, info)
+            for name, blob in entries.items():
+                archive.writestr(name, blob)
+
+    out = Path(path)
+    return atomic_write(out.with_suffix(".zip") if out.suffix == "" else out, write)
+
+
+def check_saveable(model: Any) -> None:
+    """Refuse, before training, a model that :func:`save_model` could not save or :func:`load_model` could
+    not read back: settings with no JSON form, a ``reqiba.json`` over :data:`MAX_INFO_BYTES` or nested
+    deeper than the JSON reader reads, an unreadable weights file.
+
+    :param model: a :class:`~reqiba_sb3.DoubleDQN` whose scenario is known.
+    :raises ReqibaValueError: naming what cannot be saved.
+    """
+    info, _ = _contents(model)
+    try:
+        json_object(info, f"the model's {INFO_ENTRY}", True, MAX_INFO_BYTES)
+    except ReqibaFileError as err:
+        raise ReqibaValueError(f"{err}: the model could not be saved and read back; refused before training") from None
+
+
+def _contents(model: Any) -> tuple[str, dict[str, bytes]]:
+    """``reqiba.json``'s text and the other entries :func:`save_model` adds."""
     # Imported where used: torch and the modules that import it, which importing this module must not
     # (the torch-free import).
     from safetensors.torch import save
@@ -159,25 +193,19 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
         item = EmbeddedFile("config.ipnn_weights", config.ipnn_weights, hashlib.sha256(blob).hexdigest())
         entries[item.entry] = blob
         embedded.append({"field": item.field, "source": item.source, "sha256": item.sha256})
-    info = {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "config": config.to_dict(),
-        "interference": interference,
-        "algorithm": algorithm_record(model),
-        "policy": policy_record(model.policy),
-        "embedded_files": embedded,
-    }
-
-    def write(tmp: str) -> None:
-        model.save(tmp)
-        with zipfile.ZipFile(tmp, mode="a", compression=zipfile.ZIP_DEFLATED) as archive:
-            archive.writestr(INFO_ENTRY, json.dumps(info, indent=1, sort_keys=True))
-            for name, blob in entries.items():
-                archive.writestr(name, blob)
-
-    out = Path(path)
-    return atomic_write(out.with_suffix(".zip") if out.suffix == "" else out, write)
+    try:
+        info = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "config": config.to_dict(),
+            "interference": interference,
+            "algorithm": algorithm_record(model),
+            "policy": policy_record(model.policy),
+            "embedded_files": embedded,
+        }
+        return json.dumps(info, indent=1, sort_keys=True), entries
+    except (RecursionError, ValueError, TypeError) as err:
+        raise ReqibaValueError(f"the model's settings have no JSON form: {type(err).__name__}: {err}") from None
 
 
 # ------------------------------------------------------------------------------------------- reading
@@ -277,14 +305,27 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     where = f"model file {p}"
     with open_zip(p, "model file", MAX_MEMBERS) as archive:
         info = _read_info(archive, p)
-        blob = read_member(archive, TENSORS_ENTRY, MAX_TENSORS_BYTES, where)
+        blob = read_member(
+            archive, TENSORS_ENTRY, MAX_TENSORS_BYTES, where, safetensors_head(f"{where}: entry {TENSORS_ENTRY!r}")
+        )
     header, _ = safetensors_header(blob, f"{where}: entry {TENSORS_ENTRY!r}")
     settings = f"{where}: {INFO_ENTRY}"
     algorithm, algorithm_kwargs = algorithm_from_record(info.algorithm, settings)
     policy, policy_kwargs = policy_from_record(info.policy, settings, info.config)
-    held = sum(SAFETENSORS_DTYPES[dtype] * math.prod(shape) for dtype, shape in header.values())
-    check_policy_size(policy, policy_kwargs, info.config, held, settings)
     env = ReqibaEnv(info.config)
+    # Built on the meta device first (no storage): it must fit the budget, and its state dict must be the
+    # file's (so the networks built next hold exactly the bytes of the file's tensors).
+    try:
+        meta = meta_policy(policy, env.observation_space, env.action_space, policy_kwargs)
+    except ReqibaError as err:
+        raise ModelFileError(f"{settings}: {err}") from None
+    try:  # the size first: settings describing gigabytes are named as such, not as a mismatch of names
+        check_bytes(module_bytes(meta), MEMORY_BUDGET_BYTES, settings)
+        check_optimizer(policy_kwargs, settings)
+    except ReqibaError as err:
+        raise ModelFileError(str(err)) from None
+    _check_header(meta, header, f"{where}: entry {TENSORS_ENTRY!r}")
+    del meta
     try:
         model: Any = algorithm(  # Any: it carries the scenario attributes set below
             policy, env, policy_kwargs=policy_kwargs, device=device,
@@ -292,8 +333,8 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
             replay_memory_budget=MEMORY_BUDGET_BYTES,  # type: ignore[call-arg]
             **algorithm_kwargs,
         )  # fmt: skip
-    except (TypeError, ValueError, AssertionError) as err:
-        raise ModelFileError(f"{settings}: the settings do not build a model: {_cut(str(err))}") from None
+    except (TypeError, ValueError, AssertionError, RuntimeError, NotImplementedError, KeyError) as err:
+        raise ModelFileError(f"{settings}: the settings do not build a model: {cut(str(err), 150)}") from None
     _set_tensors(model.policy, header, blob, f"{where}: entry {TENSORS_ENTRY!r}")
     _probe(model, env, where)
     model.reqiba_config = info.config.to_dict()
@@ -306,17 +347,11 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
     import torch as th
     from safetensors.torch import load
 
-    expected = {k: (_DTYPE_NAMES.get(str(v.dtype).removeprefix("torch."), str(v.dtype)), tuple(v.shape))
-                for k, v in policy.state_dict().items()}  # fmt: skip
-    if dict(header) != expected:
-        missing, unexpected = sorted(set(expected) - set(header)), sorted(set(header) - set(expected))
-        problems = ([f"missing {missing}"] if missing else []) + ([f"unexpected {unexpected}"] if unexpected else [])
-        problems += [f"{k} is {header[k]}, expected {v}" for k, v in expected.items() if header.get(k, v) != v]
-        raise ModelFileError(f"{where} does not match the model its settings build: {_cut('; '.join(problems))}")
+    _check_header(policy, header, where)
     try:
         tensors = load(blob)
     except Exception as err:  # safetensors' own error types
-        raise ModelFileError(f"{where} is damaged ({_cut(str(err))})") from None
+        raise ModelFileError(f"{where} is damaged ({cut(str(err), 150)})") from None
     bad = sorted(k for k, v in tensors.items() if v.is_floating_point() and not bool(th.isfinite(v).all()))
     if bad:
         raise ModelFileError(f"{where} has non-finite values in {shorten(bad)}")
@@ -326,6 +361,26 @@ def _set_tensors(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]],
             getattr(net.features_extractor, "check_ipnn_loaded", lambda: None)()
         except ValueError as err:
             raise ModelFileError(f"{where}: {err}") from None
+
+
+def _check_header(policy: Any, header: Mapping[str, tuple[str, tuple[int, ...]]], where: str) -> None:
+    """Refuse tensors whose names, dtypes and shapes are not the policy's state dict (a meta-device one will do)."""
+    expected = {k: (_DTYPE_NAMES.get(str(v.dtype).removeprefix("torch."), str(v.dtype)), tuple(v.shape))
+                for k, v in policy.state_dict().items()}  # fmt: skip
+    if dict(header) != expected:
+        missing, unexpected = sorted(set(expected) - set(header)), sorted(set(header) - set(expected))
+        problems = ([f"missing {missing}"] if missing else []) + ([f"unexpected {unexpected}"] if unexpected else [])
+        problems += [f"{k} is {header[k]}, expected {v}" for k, v in expected.items() if header.get(k, v) != v]
+        need = module_bytes(policy)
+        held = sum(SAFETENSORS_DTYPES.get(dtype, 1) * math.prod(shape) for dtype, shape in header.values())
+        size = (
+            f" (networks of {need} bytes, the file's tensors {held}: refused before building them)"
+            if need > held
+            else ""
+        )
+        raise ModelFileError(
+            f"{where} does not match the model its settings build{size}: {cut('; '.join(problems), 100)}"
+        )
 
 
 def _probe(model: Any, env: Any, where: str) -> None:

@@ -26,17 +26,24 @@ from reqiba_sb3.algorithms.hyperparams import (
     check_policy_kwargs,
     warn_if_untrained,
 )
-from reqiba_sb3.callbacks import ReqibaMetricsCallback
+from reqiba_sb3.callbacks import ReqibaEvalCallback, ReqibaMetricsCallback
 from reqiba_sb3.callbacks.progress import learn_progress_callback
-from reqiba_sb3.common.checks import check_int
-from reqiba_sb3.common.errors import ReqibaValueError
+from reqiba_sb3.common.checks import check_int, check_seed
+from reqiba_sb3.common.errors import ReqibaError, ReqibaFileError, ReqibaValueError, shorten
 from reqiba_sb3.common.process import limit_torch_threads
 from reqiba_sb3.config import ReqibaConfig
-from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES
+from reqiba_sb3.config.bounds import MEMORY_BUDGET_BYTES, episode_memory_bytes
 from reqiba_sb3.config.variants import check_interference
+from reqiba_sb3.envs.reqiba_env import ReqibaEnv
 from reqiba_sb3.ipnn.inference import check_scenario_weights
+from reqiba_sb3.model_files.archive import check_saveable
+from reqiba_sb3.model_files.size import TRAINING_COPIES, check_optimizer, check_policy_size
+from reqiba_sb3.policies.dqn_policy import ReqibaPolicy
 from reqiba_sb3.policies.extractors import ReqibaExtractor
 from reqiba_sb3.training.presets import Preset, get_preset
+
+#: Most parallel training envs (ours: far above the cores of a machine; each env holds its episode).
+MAX_N_ENVS = 256
 
 
 @dataclass
@@ -101,13 +108,17 @@ def plan_training(
     found = get_preset(preset_name)
     episodes = found.episodes if episodes is None else episodes
     check_int("episodes", episodes, 1)
-    check_int("n_envs", n_envs, 1)
-    check_int("seed", seed, 0)
+    check_n_envs(n_envs, config)
+    check_seed("seed", seed, n_envs)
     hyperparams = check_hyperparams(found.hyperparams_with(overrides))
     check_scenario_weights(config)  # the scenario's file (the extractor checks its own against the channel)
     pk = check_policy_kwargs(found.policy_kwargs_with(policy_kwargs))
     if _is_reqiba_extractor(pk):
         pk = _reqiba_extractor_kwargs(pk, interference, config)
+    # The networks measured on the meta device (whatever the extractor and head), before any is allocated.
+    spaces = ReqibaEnv(config)
+    check_policy_size(ReqibaPolicy, pk, spaces, MEMORY_BUDGET_BYTES, "policy_kwargs", copies=TRAINING_COPIES)
+    check_optimizer(pk, "policy_kwargs")
     return TrainingPlan(config, found, interference, seed, n_envs, episodes, hyperparams, pk)
 
 
@@ -264,7 +275,10 @@ def run_training(
     Parameters as in :func:`train`.
     """
     model = build_model(plan, tensorboard_log=tensorboard_log, verbose=verbose)
-    metrics = ReqibaMetricsCallback()
+    if output is not None:  # a model whose settings cannot be saved is refused now, not after training
+        check_saveable(model)
+    evaluating = any(isinstance(c, ReqibaEvalCallback) for c in callbacks)
+    metrics = ReqibaMetricsCallback(eval_charts=evaluating)
     with limit_torch_threads(torch_threads):
         model.learn(
             total_timesteps=plan.episodes * plan.config.episode_steps,
@@ -272,10 +286,91 @@ def run_training(
             tb_log_name=tb_log_name,
             progress_bar=False,  # the callback above: SB3's bar, or plain lines off a terminal
         )
+    if metrics.log_dir is not None:
+        settings = {"preset": plan.preset.name, "interference": plan.interference, "seed": plan.seed}
+        settings.update(episodes=plan.episodes, n_envs=plan.n_envs)
+        write_hparams(metrics.log_dir, plan.config, settings, plan.hyperparams, evaluating)
     result = TrainResult(model=model, episodes=list(metrics.history))
     if output is not None:
-        result.model_path = save_model(model, output)
+        result.model_path = _save_or_keep(model, output)
     return result
+
+
+def _save_or_keep(model: DoubleDQN, output: str | os.PathLike[str]) -> Path:
+    """:func:`save_model`; should it refuse the trained model anyway (:func:`check_saveable` refuses what
+    it can foresee), the model is kept in SB3's own format beside ``output`` and the error names that file."""
+    try:
+        return save_model(model, output)
+    except ReqibaError as err:
+        kept = Path(output).with_name(f"{Path(output).stem}.sb3-unchecked.zip")
+        model.save(kept)
+        raise ReqibaFileError(
+            f"{err}: the trained model is kept in SB3's format as {kept} (load it only with "
+            "reqiba_sb3.DoubleDQN.load, which runs code the file holds; it is your own file)"
+        ) from None
+
+
+def check_n_envs(n_envs: Any, config: ReqibaConfig) -> int:
+    """``n_envs`` if it is in ``1..MAX_N_ENVS`` and its episodes fit the memory budget together.
+
+    :param n_envs: parallel training envs (each holds its episode's arrays).
+    :param config: the scenario (:func:`~reqiba_sb3.config.bounds.episode_memory_bytes`).
+    :raises ReqibaValueError: naming ``n_envs``, its value and the largest allowed.
+    """
+    check_int("n_envs", n_envs, 1, MAX_N_ENVS)
+    per_env = episode_memory_bytes(config)
+    if n_envs * per_env > MEMORY_BUDGET_BYTES:
+        most = max(1, int(MEMORY_BUDGET_BYTES // per_env))
+        raise ReqibaValueError(
+            f"n_envs={n_envs} is invalid: {n_envs} episodes of {per_env:.3g} bytes each exceed the "
+            f"{MEMORY_BUDGET_BYTES}-byte memory budget: allowed n_envs <= {most} for this scenario"
+        )
+    return int(n_envs)
+
+
+#: Scenario fields and DoubleDQN keywords an HParams session lists (besides the run's preset, interference,
+#: seed, episodes and envs), so that runs can be filtered and compared in TensorBoard's HParams tab.
+HPARAM_FIELDS = ("uav_height_m", "candidate_rule", "handover_penalty", "bs_density_per_km2", "lookahead_steps")
+HPARAM_KEYS = ("learning_rate", "gamma", "batch_size", "buffer_size", "train_freq", "exploration_decay")
+#: The tags an HParams session of ``train`` reports, their last values in the run (evaluation ones with a
+#: :class:`ReqibaEvalCallback`).
+HPARAM_METRICS = (
+    "reqiba/rolling/throughput",
+    "reqiba/rolling/normalised_throughput",
+    "reqiba/rolling/handover_rate_per_min",
+)
+HPARAM_EVAL_METRICS = ("eval/throughput", "eval/normalised_throughput", "eval/handover_rate_per_min")
+
+
+def write_hparams(
+    log_dir: str | os.PathLike[str],
+    config: ReqibaConfig,
+    settings: dict[str, Any],
+    hyperparams: dict[str, Any],
+    evaluating: bool = False,
+) -> None:
+    """An HParams session (TensorBoard's HParams tab) in the run at ``log_dir``: the run's settings, the
+    scenario's :data:`HPARAM_FIELDS` and the algorithm's :data:`HPARAM_KEYS`; its metrics are the last values of
+    :data:`HPARAM_METRICS` (and, with ``evaluating``, :data:`HPARAM_EVAL_METRICS`) that the run logged.
+
+    :param log_dir: the run's TensorBoard directory (``ReqibaMetricsCallback.log_dir``).
+    :param config: the scenario trained on.
+    :param settings: preset, interference, seed, episodes, n_envs.
+    :param hyperparams: the DoubleDQN keywords (preset and overrides).
+    :param evaluating: the run had a :class:`ReqibaEvalCallback`.
+    """
+    from torch.utils.tensorboard import SummaryWriter
+    from torch.utils.tensorboard.summary import hparams
+
+    values = config.to_dict()
+    hp: dict[str, Any] = dict(settings)
+    hp.update({k: values[k] for k in HPARAM_FIELDS if k in values and isinstance(values[k], int | float | str | bool)})
+    hp.update({k: hyperparams[k] for k in HPARAM_KEYS if isinstance(hyperparams.get(k), int | float | str | bool)})
+    tags = (*HPARAM_METRICS, *(HPARAM_EVAL_METRICS if evaluating else ()))
+    # the metric values are read from the run's own scalars of these tags; the dict's values are not written
+    with SummaryWriter(log_dir=str(log_dir)) as writer:
+        for summary in hparams(hp, dict.fromkeys(tags, 0.0)):
+            writer.file_writer.add_summary(summary)
 
 
 def _is_reqiba_extractor(pk: dict[str, Any]) -> bool:
@@ -289,13 +384,13 @@ def _reqiba_extractor_kwargs(pk: dict[str, Any], interference: str, config: Reqi
     given = ekw.get("interference", interference)
     if given != interference:
         raise ReqibaValueError(
-            f"policy_kwargs features_extractor_kwargs interference={given!r} conflicts with "
+            f"policy_kwargs features_extractor_kwargs interference={shorten(given)} conflicts with "
             f"interference={interference!r}: set it once (--interference)"
         )
     weights = ekw.get("ipnn_weights", config.ipnn_weights)
     if weights != config.ipnn_weights:
         raise ReqibaValueError(
-            f"policy_kwargs features_extractor_kwargs ipnn_weights={weights!r} conflicts with the scenario's "
+            f"policy_kwargs features_extractor_kwargs ipnn_weights={shorten(weights)} conflicts with the scenario's "
             f"ipnn_weights={config.ipnn_weights!r}: set it once (--env ipnn_weights=PATH)"
         )
     ekw.update(interference=interference, ipnn_weights=config.ipnn_weights, config=config.to_dict())
