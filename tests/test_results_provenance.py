@@ -39,6 +39,7 @@ AWAITING: dict[str, str] = {
     "handover_penalty.csv": _SWEEPS.format(stage="others"),
     "turn_probability.csv": _SWEEPS.format(stage="others"),
     "fleet/quality.csv": "scripts/fleet_quality.py, once it writes the provenance columns (it writes none yet)",
+    "fleet/fleet_size.csv": "scripts/fleet_sweep.py, once the fleet sweep writes the provenance columns (none yet)",
     "sinr_cdf_sweeps/fading/height.csv": "the fading height sweep of docs/reproduction/appendix.md (Commands)",
     "sinr_cdf_sweeps/no_fading/height.csv": "the no-fading height sweep of docs/reproduction/appendix.md (Commands)",
 }
