@@ -176,10 +176,11 @@ def test_a_two_gib_ipnn_weights_file_is_refused_from_its_size(tmp_path: Path) ->
     big = tmp_path / "big.safetensors"
     with open(big, "wb") as fh:  # sparse: takes no disk
         fh.truncate(2 * 2**30)
-    settings = tmp_path / "received.yml"
-    settings.write_text(f"env:\n  ipnn_weights: {big}\n")
+    small = tmp_path / "small.safetensors"
+    small.write_bytes(bytes(1000))  # refused too, after being read: the baseline of the same command
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    for argv in (["train", "--config", str(settings)], ["evaluate", "--config", str(settings), "--schemes", "closest"]):
+
+    def run(argv: list[str]) -> tuple[str, int]:
         out = subprocess.run(
             [sys.executable, "-c", PEAK_SCRIPT, *argv],
             capture_output=True,
@@ -191,8 +192,17 @@ def test_a_two_gib_ipnn_weights_file_is_refused_from_its_size(tmp_path: Path) ->
         code, peak_mb = map(int, out.stdout.split()[-2:])
         lines = out.stderr.strip().splitlines()
         assert code == USAGE_ERROR and len(lines) == 1, out.stderr[-2000:]
-        assert str(big) in lines[0] and "is larger than 67108864 bytes" in lines[0], lines[0]
-        assert peak_mb < 1000, f"peak RSS {peak_mb} MB"  # torch and the package take ~500 MB
+        return lines[0], peak_mb
+
+    for command in (["train"], ["evaluate", "--schemes", "closest"]):
+        lines, peaks = {}, {}
+        for weights in (big, small):
+            settings = tmp_path / "received.yml"  # a received --config naming the file
+            settings.write_text(f"env:\n  ipnn_weights: {weights}\n")
+            lines[weights], peaks[weights] = run([*command, "--config", str(settings)])
+        assert str(big) in lines[big] and "is larger than 67108864 bytes" in lines[big], lines[big]
+        # reading the 2 GiB file would add ~2 GB over the baseline (torch and the package take 0.5-1.4 GB)
+        assert peaks[big] - peaks[small] < 100, f"peak RSS {peaks[big]} MB against {peaks[small]} MB"
 
 
 @pytest.mark.parametrize("path", ["/proc/self/pagemap", "/dev/zero", "/proc/self/mem"])
