@@ -14,6 +14,8 @@ $(STAMP): pyproject.toml
 	# CPU build of torch first (a plain `torch` requirement would pull a multi-GB CUDA build)
 	$(BIN)/python -m pip install --quiet torch==2.13.0
 	$(BIN)/python -m pip install --quiet -e ".[dev,zoo,ray,docs,fleet]"
+	# the commit-message rule (subject <= 72 characters) for commits made in this checkout
+	-git config core.hooksPath .githooks 2>/dev/null
 	touch $(STAMP)
 
 install: $(STAMP)
