@@ -329,8 +329,7 @@ def load_model_file(path: str | os.PathLike[str], device: str = "cpu") -> tuple[
     try:
         model: Any = algorithm(  # Any: it carries the scenario attributes set below
             policy, env, policy_kwargs=policy_kwargs, device=device,
-            # ignore: SB3's DQN (ALGORITHMS names it) takes no budget: its files are refused just below
-            replay_memory_budget=MEMORY_BUDGET_BYTES,  # type: ignore[call-arg]
+            replay_memory_budget=MEMORY_BUDGET_BYTES,
             **algorithm_kwargs,
         )  # fmt: skip
     except (TypeError, ValueError, AssertionError, RuntimeError, NotImplementedError, KeyError) as err:

@@ -184,8 +184,9 @@ def _refuse_unknown(names: Any, allowed: Any, what: str, where: str) -> None:
         raise ReqibaFileError(f"{where}: unknown {what} keyword(s) {shorten(unknown)}: allowed {sorted(allowed)}")
 
 
-def algorithm_from_record(raw: Any, where: str) -> tuple[type[DQN], dict[str, Any]]:
-    """The algorithm class to build and its checked keyword arguments (``seed`` among them).
+def algorithm_from_record(raw: Any, where: str) -> tuple[type[DoubleDQN], dict[str, Any]]:
+    """The algorithm class to build and its checked keyword arguments (``seed`` among them): a file naming
+    SB3's ``DQN`` is built as :class:`DoubleDQN` with ``double_q=False`` (the same update, and a bounded buffer).
 
     :param raw: the ``algorithm`` value of a model file's JSON.
     :param where: the file, for messages.
@@ -201,7 +202,7 @@ def algorithm_from_record(raw: Any, where: str) -> tuple[type[DQN], dict[str, An
         kwargs = {**check_hyperparams(kwargs), "seed": seed}
     except ValueError as err:
         raise ReqibaFileError(f"{where}: algorithm settings: {err}") from None
-    return (DoubleDQN, {**kwargs, "double_q": False}) if cls is DQN else (cls, kwargs)
+    return DoubleDQN, ({**kwargs, "double_q": False} if cls is DQN else kwargs)
 
 
 def policy_from_record(raw: Any, where: str, config: ReqibaConfig) -> tuple[type[DQNPolicy], dict[str, Any]]:
