@@ -256,28 +256,37 @@ class ReqibaEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     # ------------------------------------------------------------------ internals
     def _slot(self, action: Any) -> int:
-        if type(action) in _PLAIN_INTEGERS and 0 <= action < self.config.n_candidates:
-            return int(action)  # what SB3's vectorised envs pass (NumPy integer scalars), and plain ints
-        a = action
-        if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
-            a = a.reshape(()).item()
-        if isinstance(a, bool | np.bool_):
-            raise ReqibaValueError(
-                f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
-            )
-        try:
-            slot = operator.index(a)
-        except TypeError:
-            raise ReqibaValueError(
-                f"action={action!r} is invalid: expected an integer slot in 0..{self.config.n_candidates - 1}"
-            ) from None
-        if not 0 <= slot < self.config.n_candidates:
-            raise ReqibaValueError(f"action={slot} is out of range: allowed 0..{self.config.n_candidates - 1}")
-        return slot
+        return checked_slot(action, self.config.n_candidates)
 
 
 #: Action types taken as they are when in range (``bool`` is not among them: it is rejected below).
 _PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.intp})
+
+
+def checked_slot(action: Any, n_candidates: int, name: str = "action") -> int:
+    """``action`` as a candidate slot in 0..n_candidates-1 (the one action check of ``Reqiba-v0`` and the fleet).
+
+    :param action: an integer (plain, NumPy scalar or one-element integer array).
+    :param n_candidates: zeta, the number of slots.
+    :param name: how the messages name the action (e.g. ``"action of uav_0"``).
+    :raises ReqibaValueError: not an integer (``bool`` included), or out of range.
+    """
+    if type(action) in _PLAIN_INTEGERS and 0 <= action < n_candidates:
+        return int(action)  # what SB3's vectorised envs pass (NumPy integer scalars), and plain ints
+    a = action
+    if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
+        a = a.reshape(()).item()
+    if isinstance(a, bool | np.bool_):
+        raise ReqibaValueError(f"{name}={action!r} is invalid: expected an integer slot in 0..{n_candidates - 1}")
+    try:
+        slot = operator.index(a)
+    except TypeError:
+        raise ReqibaValueError(
+            f"{name}={action!r} is invalid: expected an integer slot in 0..{n_candidates - 1}"
+        ) from None
+    if not 0 <= slot < n_candidates:
+        raise ReqibaValueError(f"{name}={slot} is out of range: allowed 0..{n_candidates - 1}")
+    return slot
 
 
 def _observation_space(cfg: ReqibaConfig) -> spaces.Dict:

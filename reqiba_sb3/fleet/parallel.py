@@ -7,7 +7,6 @@ observation's fleet part are ours (:mod:`reqiba_sb3.fleet.config`, :mod:`reqiba_
 from __future__ import annotations
 
 import math
-import operator
 from typing import Any
 
 import gymnasium as gym
@@ -22,6 +21,7 @@ from reqiba_sb3.config import ReqibaConfig
 from reqiba_sb3.envs import EPISODE_INFO_KEY, EpisodeObservations, ReqibaEnv
 from reqiba_sb3.envs.metrics import episode_summary
 from reqiba_sb3.envs.observations import StepCandidates
+from reqiba_sb3.envs.reqiba_env import checked_slot
 from reqiba_sb3.fleet.config import FleetConfig, split_fields
 from reqiba_sb3.fleet.metrics import fleet_metrics
 from reqiba_sb3.fleet.sharing import other_loads
@@ -257,29 +257,7 @@ class FleetParallelEnv(ParallelEnv):
             raise ReqibaValueError(f"agent={agent!r} is unknown: allowed {self.possible_agents}") from None
 
     def _slot(self, agent: str, action: Any) -> int:
-        zeta = self.config.n_candidates
-        if type(action) in _PLAIN_INTEGERS and 0 <= action < zeta:
-            return int(action)
-        a = action
-        if isinstance(a, np.ndarray) and a.size == 1 and np.issubdtype(a.dtype, np.integer):
-            a = a.reshape(()).item()
-        if isinstance(a, bool | np.bool_):
-            raise ReqibaValueError(
-                f"action of {agent}={action!r} is invalid: expected an integer slot in 0..{zeta - 1}"
-            )
-        try:
-            slot = operator.index(a)
-        except TypeError:
-            raise ReqibaValueError(
-                f"action of {agent}={action!r} is invalid: expected an integer slot in 0..{zeta - 1}"
-            ) from None
-        if not 0 <= slot < zeta:
-            raise ReqibaValueError(f"action of {agent}={slot} is out of range: allowed 0..{zeta - 1}")
-        return slot
-
-
-#: Action types taken as they are when in range (``bool`` is refused by the general path).
-_PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.intp})
+        return checked_slot(action, self.config.n_candidates, f"action of {agent}")
 
 
 def parallel_env(n_uavs: int = 3, **fields: Any) -> FleetParallelEnv:
